@@ -1,0 +1,77 @@
+"""What a node sees while it computes: paths, cancellation, progress, stats, warnings, GL."""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Callable
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from .errors import Cancelled
+
+if TYPE_CHECKING:
+    import moderngl
+
+DEFAULT_MEMORY_LIMIT = 2 * 1024**3
+
+
+class CancelToken:
+    """Cooperative cancellation: the scheduler checks it between nodes, long loops inside nodes."""
+
+    def __init__(self) -> None:
+        self._event = threading.Event()
+
+    def cancel(self) -> None:
+        self._event.set()
+
+    @property
+    def cancelled(self) -> bool:
+        return self._event.is_set()
+
+    def check(self) -> None:
+        if self._event.is_set():
+            raise Cancelled("evaluation cancelled")
+
+
+ProgressCallback = Callable[[str, float, str], None]
+"""progress(node_id, fraction of the whole evaluation done, message)."""
+
+
+class ComputeContext:
+    """Per-node services handed to `NodeType.compute`."""
+
+    def __init__(self, node_id: str, node_type: str, base_dir: Path, cancel: CancelToken,
+                 progress: Callable[[float, str], None] | None = None,
+                 memory_limit: int = DEFAULT_MEMORY_LIMIT) -> None:
+        self.node_id = node_id
+        self.node_type = node_type
+        self.base_dir = base_dir
+        self.cancel = cancel
+        self._progress = progress
+        self.memory_limit = memory_limit
+        self.stats: dict[str, Any] = {}
+        self.messages: list[str] = []
+
+    def resolve_path(self, path: str) -> Path:
+        """Relative paths resolve against the graph file's folder."""
+        p = Path(path).expanduser()
+        return p if p.is_absolute() else (self.base_dir / p)
+
+    def check_cancelled(self) -> None:
+        self.cancel.check()
+
+    def progress(self, fraction: float, message: str = "") -> None:
+        """Report progress inside this node (0..1); also a cancellation point."""
+        self.cancel.check()
+        if self._progress is not None:
+            self._progress(min(max(fraction, 0.0), 1.0), message)
+
+    def warn(self, message: str) -> None:
+        """A note for the user (shown in the report, the CLI and on the node in the editor)."""
+        self.messages.append(message)
+
+    def gl(self) -> moderngl.Context:
+        """The engine's GL context for this thread (created on first use)."""
+        from .gl import gl_context
+
+        return gl_context()
