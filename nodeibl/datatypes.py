@@ -306,3 +306,22 @@ def decode(data: Any, arrays: Any) -> Any:
         raise ValueError("malformed serialised value")
     return data
 
+
+
+@datatype("object", color="#e67e22")
+@dataclass(frozen=True, eq=False)
+class Object:
+    """A drawable: a mesh with a material (shader name + params) and the maps it is lit by.
+
+    `material` holds JSON-able params (albedo, eta, ...); `specular` is the environment seen in
+    reflections/refractions, `diffuse` the irradiance cube (E/pi), `prefiltered` a GGX mip chain.
+    """
+
+    mesh: Mesh
+    shader: str
+    material: dict = field(default_factory=dict)
+    specular: Cube | None = None
+    diffuse: Cube | None = None
+    prefiltered: Cube | None = None
+    lights: Lights | None = None
+    meta: dict = field(default_factory=dict)

@@ -1,0 +1,427 @@
+"""Cube-map and lat-long math shared by every IBL node (conventions in docs/conventions.md).
+
+Faces are in OpenGL order +X, -X, +Y, -Y, +Z, -Z and `faces[f, row, col]` is exactly what a GL cube
+texture holds: `col` <-> s, `row` <-> t of the GL spec's face table, so the numpy sampler here and a
+GLSL `samplerCube` read the same texel for the same direction. The world is right-handed, +Y up, the
+camera looks down -Z. Lat-long: centre -Z, u grows toward +X, top row +Y,
+`u = (1 + atan2(x, -z)/pi)/2`, `v = acos(y)/pi`.
+
+Everything is vectorised numpy; geometry tables that depend only on sizes are cached because every
+conversion of the same size needs them again.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+
+FACE_NAMES = ("+X", "-X", "+Y", "-Y", "+Z", "-Z")
+FILTERS = ("nearest", "bilinear")
+
+# For each face: (major axis, sign, (axis, sign) of sc, (axis, sign) of tc), from the GL spec table
+# (OpenGL 4.6 core, table 8.19 "Selection of cube map images").
+_FACE_TABLE = (
+    (0, +1, (2, -1), (1, -1)),  # +X: sc = -rz, tc = -ry
+    (0, -1, (2, +1), (1, -1)),  # -X: sc = +rz, tc = -ry
+    (1, +1, (0, +1), (2, +1)),  # +Y: sc = +rx, tc = +rz
+    (1, -1, (0, +1), (2, -1)),  # -Y: sc = +rx, tc = -rz
+    (2, +1, (0, +1), (1, -1)),  # +Z: sc = +rx, tc = -ry
+    (2, -1, (0, -1), (1, -1)),  # -Z: sc = -rx, tc = -ry
+)
+
+
+def face_basis(face: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(normal, s_axis, t_axis) of a face: a point on it is normal + sc*s_axis + tc*t_axis, sc,tc in [-1,1]."""
+    major, sign, (sa, ss), (ta, ts) = _FACE_TABLE[face]
+    n = np.zeros(3)
+    s = np.zeros(3)
+    t = np.zeros(3)
+    n[major] = sign
+    s[sa] = ss
+    t[ta] = ts
+    return n, s, t
+
+
+def face_point(face: int, sc: np.ndarray, tc: np.ndarray) -> np.ndarray:
+    """Un-normalised direction of face coordinates sc, tc in [-1, 1] (a point on the unit cube)."""
+    n, s, t = face_basis(face)
+    sc = np.asarray(sc, dtype=np.float64)[..., None]
+    tc = np.asarray(tc, dtype=np.float64)[..., None]
+    return n + sc * s + tc * t
+
+
+def _texel_centres(n: int) -> np.ndarray:
+    return (np.arange(n, dtype=np.float64) + 0.5) * (2.0 / n) - 1.0
+
+
+@lru_cache(maxsize=16)
+def _face_directions64(n: int) -> np.ndarray:
+    c = _texel_centres(n)
+    tc, sc = np.meshgrid(c, c, indexing="ij")  # row <-> t, col <-> s
+    d = np.stack([face_point(f, sc, tc) for f in range(6)])
+    d /= np.linalg.norm(d, axis=-1, keepdims=True)
+    d.setflags(write=False)
+    return d
+
+
+def face_directions(n: int, dtype: type = np.float64) -> np.ndarray:
+    """(6, n, n, 3) unit direction through the centre of every texel (row <-> t, col <-> s)."""
+    if n < 1:
+        raise ValueError(f"cube face size must be >= 1, got {n}")
+    return _face_directions64(int(n)).astype(dtype, copy=True)
+
+
+def _area_element(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Solid angle of the face rectangle [0,x] x [0,y] on the z=1 plane (signed)."""
+    return np.arctan2(x * y, np.sqrt(x * x + y * y + 1.0))
+
+
+@lru_cache(maxsize=16)
+def _texel_solid_angles(n: int) -> np.ndarray:
+    e = np.linspace(-1.0, 1.0, n + 1)
+    y0, x0 = np.meshgrid(e[:-1], e[:-1], indexing="ij")
+    y1, x1 = np.meshgrid(e[1:], e[1:], indexing="ij")
+    w = _area_element(x0, y0) - _area_element(x0, y1) - _area_element(x1, y0) + _area_element(x1, y1)
+    out = np.broadcast_to(w, (6, n, n)).copy()
+    out.setflags(write=False)
+    return out
+
+
+def texel_solid_angles(n: int) -> np.ndarray:
+    """(6, n, n) exact solid angle of each texel (atan-based formula; sums to 4*pi)."""
+    if n < 1:
+        raise ValueError(f"cube face size must be >= 1, got {n}")
+    return _texel_solid_angles(int(n)).copy()
+
+
+def direction_to_face_st(dirs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """GL face selection: (face (...,) int, s (...,), t (...,)) with s, t in [0, 1].
+
+    Ties between equal-magnitude axes go to x, then y, then z (GL leaves them to the implementation).
+    Zero vectors map to +X's centre rather than NaN.
+    """
+    d = np.asarray(dirs)
+    if d.shape[-1] != 3:
+        raise ValueError(f"directions must have a last axis of 3, got shape {d.shape}")
+    if d.dtype != np.float32:
+        d = d.astype(np.float64, copy=False)
+    x, y, z = d[..., 0], d[..., 1], d[..., 2]
+    ax, ay, az = np.abs(x), np.abs(y), np.abs(z)
+    use_x = (ax >= ay) & (ax >= az)
+    use_y = ~use_x & (ay >= az)
+    use_z = ~use_x & ~use_y
+    face = np.where(use_x, np.where(x >= 0, 0, 1),
+                    np.where(use_y, np.where(y >= 0, 2, 3), np.where(z >= 0, 4, 5))).astype(np.int64)
+    ma = np.where(use_x, ax, np.where(use_y, ay, az))
+    sc = np.select([face == 0, face == 1, face == 5], [-z, z, -x], default=x)
+    tc = np.select([face == 2, face == 3], [z, -z], default=-y)
+    inv = np.where(ma > 0, 0.5 / np.where(ma > 0, ma, 1), 0)
+    s = sc * inv + 0.5
+    t = tc * inv + 0.5
+    return face, s, t
+
+
+# ------------------------------------------------------------------------------------ cube sampling
+
+
+@lru_cache(maxsize=8)
+def _border_table(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Where each border texel of a 1-texel padded face comes from (seamless filtering).
+
+    Returns (face, row, col) source indices, each (6, n+2, n+2) int; the four corners are -1 (they
+    are the average of the three texels meeting at the cube corner, as GL/D3D seamless filtering does).
+    A border texel at (row -1, col j) of face A is the texel of the neighbouring face that touches the
+    shared edge at the same position along it: found by projecting the edge point onto the neighbour.
+    """
+    m = n + 2
+    src_f = np.full((6, m, m), -1, np.int64)
+    src_r = np.full((6, m, m), -1, np.int64)
+    src_c = np.full((6, m, m), -1, np.int64)
+    idx = np.arange(n)
+    for f in range(6):
+        src_f[f, 1:-1, 1:-1] = f
+        src_r[f, 1:-1, 1:-1] = idx[:, None]
+        src_c[f, 1:-1, 1:-1] = idx[None, :]
+        centres = _texel_centres(n)
+        edges = (  # (rows, cols of the padded border, sc, tc of the edge point)
+            (np.zeros(n, int), idx + 1, centres, np.full(n, -1.0)),  # row -1: t = 0 edge
+            (np.full(n, m - 1), idx + 1, centres, np.full(n, 1.0)),  # row n
+            (idx + 1, np.zeros(n, int), np.full(n, -1.0), centres),  # col -1
+            (idx + 1, np.full(n, m - 1), np.full(n, 1.0), centres),  # col n
+        )
+        major = _FACE_TABLE[f][0]
+        for rows, cols, sc, tc in edges:
+            p = face_point(f, sc, tc)  # on the edge: two coordinates are +-1
+            # the neighbour's axis is the other coordinate at +-1 (not this face's major axis)
+            other = [a for a in range(3) if a != major and np.all(np.abs(np.abs(p[:, a]) - 1) < 1e-12)]
+            a = other[0]
+            sign = np.sign(p[0, a])
+            g = [k for k in range(6) if _FACE_TABLE[k][0] == a and _FACE_TABLE[k][1] == sign][0]
+            _, gs, gt = _project(g, p)
+            src_f[f, rows, cols] = g
+            src_c[f, rows, cols] = np.clip(np.floor(gs * n), 0, n - 1).astype(np.int64)
+            src_r[f, rows, cols] = np.clip(np.floor(gt * n), 0, n - 1).astype(np.int64)
+    return src_f, src_r, src_c
+
+
+def _project(face: int, p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """s, t of points p (..., 3) on a given face (no face selection)."""
+    major, _, (sa, ss), (ta, ts) = _FACE_TABLE[face]
+    ma = np.abs(p[..., major])
+    return np.full(p.shape[:-1], face), ss * p[..., sa] / ma * 0.5 + 0.5, ts * p[..., ta] / ma * 0.5 + 0.5
+
+
+def pad_faces(faces: np.ndarray) -> np.ndarray:
+    """(6, n+2, n+2, C): every face with a one-texel border taken from its neighbours (seamless)."""
+    faces = np.asarray(faces)
+    n = faces.shape[1]
+    sf, sr, sc = _border_table(n)
+    corner = sf < 0
+    out = faces[np.where(corner, 0, sf), np.where(corner, 0, sr), np.where(corner, 0, sc)]
+    m = n + 2
+    for r, c, dr, dc in ((0, 0, 1, 1), (0, m - 1, 1, -1), (m - 1, 0, -1, 1), (m - 1, m - 1, -1, -1)):
+        out[:, r, c] = (out[:, r + dr, c] + out[:, r, c + dc] + out[:, r + dr, c + dc]) / 3.0
+    return out
+
+
+def sample_cube(faces: np.ndarray, dirs: np.ndarray, filter: str = "bilinear") -> np.ndarray:
+    """Sample a cube map (6, n, n, C) in directions (..., 3) -> (..., C), like GL's samplerCube.
+
+    `nearest` reads the texel containing (s, t); `bilinear` filters seamlessly across face edges
+    (GL_TEXTURE_CUBE_MAP_SEAMLESS; at a cube corner the missing fourth texel is the mean of the three).
+    """
+    faces = np.asarray(faces)
+    if faces.ndim != 4 or faces.shape[0] != 6 or faces.shape[1] != faces.shape[2]:
+        raise ValueError(f"cube faces must be (6, N, N, C), got shape {faces.shape}")
+    if filter not in FILTERS:
+        raise ValueError(f"cube filter must be one of {', '.join(FILTERS)}; got {filter!r}")
+    n = faces.shape[1]
+    dirs = np.asarray(dirs)
+    shape = dirs.shape[:-1]
+    f, s, t = direction_to_face_st(dirs.reshape(-1, 3))
+    if filter == "nearest":
+        col = np.clip(np.floor(s * n).astype(np.int64), 0, n - 1)
+        row = np.clip(np.floor(t * n).astype(np.int64), 0, n - 1)
+        return faces[f, row, col].reshape(*shape, faces.shape[3])
+    padded = pad_faces(faces)
+    m = n + 2
+    x = (s * n + 0.5).astype(np.float32)  # padded texel coordinate: centre of texel j is j + 1.5 - 1
+    y = (t * n + 0.5).astype(np.float32)
+    x0 = np.clip(np.floor(x), 0, n).astype(np.int64)
+    y0 = np.clip(np.floor(y), 0, n).astype(np.int64)
+    fx = (x - x0)[:, None]
+    fy = (y - y0)[:, None]
+    flat = padded.reshape(6 * m * m, -1)
+    base = (f * m + y0) * m + x0
+    top = flat[base] * (1 - fx) + flat[base + 1] * fx
+    bot = flat[base + m] * (1 - fx) + flat[base + m + 1] * fx
+    out = top * (1 - fy) + bot * fy
+    return out.astype(faces.dtype, copy=False).reshape(*shape, faces.shape[3])
+
+
+# ------------------------------------------------------------------------------------------ lat-long
+
+
+@lru_cache(maxsize=8)
+def _latlong_directions64(width: int, height: int) -> np.ndarray:
+    u = (np.arange(width) + 0.5) / width
+    v = (np.arange(height) + 0.5) / height
+    phi = (2.0 * u - 1.0) * np.pi
+    theta = v * np.pi
+    st = np.sin(theta)[:, None]
+    d = np.stack(np.broadcast_arrays(st * np.sin(phi)[None, :], np.cos(theta)[:, None],
+                                     -st * np.cos(phi)[None, :]), axis=-1)
+    d.setflags(write=False)
+    return d
+
+
+def latlong_directions(width: int, height: int, dtype: type = np.float64) -> np.ndarray:
+    """(height, width, 3) unit direction of every lat-long pixel centre (row 0 = +Y, centre = -Z)."""
+    if width < 1 or height < 1:
+        raise ValueError(f"lat-long size must be positive, got {width}x{height}")
+    return _latlong_directions64(int(width), int(height)).astype(dtype, copy=True)
+
+
+def direction_to_latlong_uv(dirs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(u, v) in [0, 1] of directions (..., 3): u = (1 + atan2(x, -z)/pi)/2, v = acos(y)/pi."""
+    d = np.asarray(dirs)
+    if d.shape[-1] != 3:
+        raise ValueError(f"directions must have a last axis of 3, got shape {d.shape}")
+    x, y, z = d[..., 0], d[..., 1], d[..., 2]
+    r = np.sqrt(x * x + y * y + z * z)
+    r = np.where(r > 0, r, 1)
+    u = 0.5 + np.arctan2(x, -z) * (0.5 / np.pi)
+    v = np.arccos(np.clip(y / r, -1.0, 1.0)) * (1.0 / np.pi)
+    return u, v
+
+
+def latlong_solid_angles(width: int, height: int) -> np.ndarray:
+    """(height, width) exact solid angle of each lat-long pixel: dphi * (cos theta0 - cos theta1)."""
+    if width < 1 or height < 1:
+        raise ValueError(f"lat-long size must be positive, got {width}x{height}")
+    edges = np.cos(np.linspace(0.0, np.pi, height + 1))
+    rows = (edges[:-1] - edges[1:]) * (2.0 * np.pi / width)
+    return np.repeat(rows[:, None], width, axis=1)
+
+
+def sample_latlong(image: np.ndarray, dirs: np.ndarray) -> np.ndarray:
+    """Bilinear lookup of a lat-long image (H, W, C) in directions (..., 3) -> (..., C); wraps in u."""
+    image = np.asarray(image)
+    if image.ndim == 2:
+        image = image[:, :, None]
+    h, w, c = image.shape
+    dirs = np.asarray(dirs)
+    shape = dirs.shape[:-1]
+    u, v = direction_to_latlong_uv(dirs.reshape(-1, 3))
+    return _bilinear_wrap_u(image, (u * w - 0.5).astype(np.float32),
+                            (v * h - 0.5).astype(np.float32)).reshape(*shape, c)
+
+
+def _bilinear_wrap_u(image: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Bilinear at pixel coordinates (x, y) (centre of pixel i is i): x wraps, y clamps to the edge."""
+    h, w, c = image.shape
+    x0f = np.floor(x)
+    y0f = np.floor(y)
+    fx = (x - x0f)[:, None]
+    fy = (y - y0f)[:, None]
+    x0 = x0f.astype(np.int64) % w
+    x1 = (x0 + 1) % w
+    yi = y0f.astype(np.int64)
+    y0 = np.clip(yi, 0, h - 1)
+    y1 = np.clip(yi + 1, 0, h - 1)
+    flat = image.reshape(h * w, c)
+    r0 = y0 * w
+    r1 = y1 * w
+    top = flat[r0 + x0] * (1 - fx) + flat[r0 + x1] * fx
+    bot = flat[r1 + x0] * (1 - fx) + flat[r1 + x1] * fx
+    return (top * (1 - fy) + bot * fy).astype(image.dtype, copy=False)
+
+
+# --------------------------------------------------------------------------------------- conversions
+
+
+def latlong_to_cube(image: np.ndarray, size: int, filter: str = "bilinear") -> np.ndarray:
+    """Resample a lat-long image (H, W, C) to cube faces (6, size, size, C).
+
+    `bilinear` samples each texel centre; `area` averages every source pixel whose centre falls in a
+    texel, weighted by its solid angle (an exact box filter when minifying a lot); `auto` picks `area`
+    when each texel covers at least ~3x3 source pixels, else `bilinear`.
+    """
+    image = _as_hwc(image)
+    h, w, _ = image.shape
+    mode = resolve_filter(filter, latlong_minification(w, size))
+    if mode == "area":
+        dirs = latlong_directions(w, h, np.float32)
+        weights = latlong_solid_angles(w, h).astype(np.float32)
+        return _splat_area(image.reshape(-1, image.shape[2]), dirs.reshape(-1, 3), weights.ravel(), size,
+                           fallback=lambda d: sample_latlong(image, d))
+    dirs = face_directions(size, np.float32)
+    return sample_latlong(image, dirs)
+
+
+def cube_to_latlong(faces: np.ndarray, width: int, filter: str = "bilinear") -> np.ndarray:
+    """Resample cube faces (6, n, n, C) to a lat-long image (width/2, width, C).
+
+    `bilinear` is GL's seamless filter at each pixel centre; `area` splats every texel, weighted by
+    its exact solid angle, into the pixel containing its centre; `auto` picks `area` when minifying.
+    """
+    faces = np.asarray(faces)
+    if faces.ndim != 4 or faces.shape[0] != 6:
+        raise ValueError(f"cube faces must be (6, N, N, C), got shape {faces.shape}")
+    if width < 2 or width % 2:
+        raise ValueError(f"lat-long width must be an even number >= 2, got {width}")
+    height = width // 2
+    n = faces.shape[1]
+    mode = resolve_filter(filter, (np.pi * n) / width)
+    if mode == "area":
+        src = faces.reshape(-1, faces.shape[3])
+        dirs = face_directions(n, np.float32).reshape(-1, 3)
+        wts = texel_solid_angles(n).astype(np.float32).ravel()
+        u, v = direction_to_latlong_uv(dirs)
+        col = np.clip((u * width).astype(np.int64), 0, width - 1)
+        row = np.clip((v * height).astype(np.int64), 0, height - 1)
+        out = _accumulate(src, wts, row * width + col, width * height)
+        ll_dirs = latlong_directions(width, height, np.float32).reshape(-1, 3)
+        return _fill_empty(out, ll_dirs, lambda d: sample_cube(faces, d)).reshape(height, width, -1)
+    return sample_cube(faces, latlong_directions(width, height, np.float32))
+
+
+def resample_cube(faces: np.ndarray, size: int, filter: str = "bilinear") -> np.ndarray:
+    """Cube (6, n, n, C) -> (6, size, size, C): a copy, an exact solid-angle-weighted box reduction
+    when n is a multiple of size, area splatting or seamless bilinear otherwise."""
+    faces = np.asarray(faces)
+    n = faces.shape[1]
+    if size == n:
+        return faces.copy()
+    mode = resolve_filter(filter, n / size)
+    if mode == "area" and n % size == 0:
+        k = n // size
+        wts = texel_solid_angles(n)[..., None]
+        c = faces.shape[3]
+        num = (faces * wts).reshape(6, size, k, size, k, c).sum(axis=(2, 4))
+        den = wts.reshape(6, size, k, size, k, 1).sum(axis=(2, 4))
+        return (num / den).astype(faces.dtype)
+    if mode == "area":
+        src = faces.reshape(-1, faces.shape[3])
+        dirs = face_directions(n, np.float32).reshape(-1, 3)
+        return _splat_area(src, dirs, texel_solid_angles(n).astype(np.float32).ravel(), size,
+                           fallback=lambda d: sample_cube(faces, d))
+    return sample_cube(faces, face_directions(size, np.float32))
+
+
+# ----------------------------------------------------------------------------------- filter helpers
+
+AREA_MIN_RATIO = 3.0
+"""`auto` uses area averaging from this linear minification (target texel / source pixel) up."""
+
+
+def latlong_minification(width: int, size: int) -> float:
+    """Linear size of a face-centre texel (2/size rad) over a lat-long equator pixel (2*pi/width)."""
+    return width / (np.pi * size)
+
+
+def resolve_filter(filter: str, ratio: float) -> str:
+    """`auto` -> `area` when minifying by at least AREA_MIN_RATIO, else `bilinear`."""
+    if filter not in ("auto", "bilinear", "area"):
+        raise ValueError(f"filter must be auto, bilinear or area; got {filter!r}")
+    if filter == "auto":
+        return "area" if ratio >= AREA_MIN_RATIO else "bilinear"
+    return filter
+
+
+def _as_hwc(image: np.ndarray) -> np.ndarray:
+    image = np.asarray(image)
+    if image.ndim == 2:
+        image = image[:, :, None]
+    if image.ndim != 3:
+        raise ValueError(f"image must be (H, W, C), got shape {image.shape}")
+    return image
+
+
+def _accumulate(values: np.ndarray, weights: np.ndarray, index: np.ndarray, count: int) -> np.ndarray:
+    """Weighted mean of `values` (K, C) per bin; bins that got nothing are NaN."""
+    den = np.bincount(index, weights=weights, minlength=count)
+    out = np.empty((count, values.shape[1]), np.float32)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        for ch in range(values.shape[1]):
+            out[:, ch] = np.bincount(index, weights=weights * values[:, ch], minlength=count) / den
+    out[den <= 0] = np.nan
+    return out
+
+
+def _fill_empty(out: np.ndarray, dirs: np.ndarray, fallback) -> np.ndarray:
+    empty = np.isnan(out[:, 0])
+    if empty.any():
+        out[empty] = fallback(dirs[empty])
+    return out
+
+
+def _splat_area(values: np.ndarray, dirs: np.ndarray, weights: np.ndarray, size: int, fallback) -> np.ndarray:
+    """Box-filter samples (K, C) at directions (K, 3) with solid angles (K,) into cube texels."""
+    f, s, t = direction_to_face_st(dirs)
+    col = np.clip((s * size).astype(np.int64), 0, size - 1)
+    row = np.clip((t * size).astype(np.int64), 0, size - 1)
+    out = _accumulate(values, weights, (f * size + row) * size + col, 6 * size * size)
+    out = _fill_empty(out, face_directions(size, np.float32).reshape(-1, 3), fallback)
+    return out.reshape(6, size, size, values.shape[1])

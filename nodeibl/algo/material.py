@@ -1,0 +1,181 @@
+"""The material model shared by the GL renderer and its numpy reference (one definition, two backends).
+
+Shaders (seed report 4.5.1; I = unit view ray eye->surface, N = unit normal facing the eye,
+R = reflect(I, N), E(N) = diffuse irradiance in E/pi units, env = the `specular` cube):
+
+- reflection:           env(R)
+- diffuse:              albedo * E(N)                                   (world-space N, not view space)
+- reflect_diffuse:      mix(albedo * E(N), env(R), weight)
+- refraction:           mix(env(T), env(R), F),  T = refract(I, N, eta)
+- fresnel_diffuse:      mix(albedo * E(N), env(R), F)
+- chromatic_dispersion: per channel c: mix(env(T_c).c, env(R).c, F_c), T_c = refract(I, N, eta_rgb.c)
+- pbr:                  GGX split sum: kD * albedo * E(N) + pre(R, roughness) * (F0 * A + B)
+- lit:                  Lambert + normalised Blinn-Phong from the lights (+ irradiance ambient)
+
+F is the seed's empirical term (equation 7) F = bias + scale * (1 + dot(I, N))^power with
+bias = 1 - scale, or with `fresnel = dielectric` the exact unpolarised Fresnel reflectance for the
+index ratio eta (zero for eta = 1, so a refracting object with eta = 1 vanishes).
+
+Lights and shadows: the K strongest lights (luminance of their colour) get shadow maps. With
+V_k in [0,1] the visibility of light k and D_k(N) = c_k * max(0, N.l_k) / pi its unshadowed
+contribution (E/pi units), the diffuse irradiance is
+
+    E(N) = max(irr(N) - sum_{k<K} D_k(N), 0) + sum_{k<K} V_k D_k(N)      (with an irradiance cube)
+    E(N) = sum_{k>=K} D_k(N) + sum_{k<K} V_k D_k(N)                        (lights only: `lit`, ground)
+
+so the shadowed lights' energy is taken out of the ambient once and added back times their
+visibility: nothing is counted twice, and with V = 1 the unshadowed irradiance is returned.
+"""
+
+from __future__ import annotations
+
+import math
+from functools import lru_cache
+
+import numpy as np
+
+SHADERS = ("reflection", "diffuse", "reflect_diffuse", "refraction", "fresnel_diffuse",
+           "chromatic_dispersion", "pbr", "lit")
+SEED_SHADERS = SHADERS[:6]
+FRESNEL_MODES = ("empirical", "dielectric")
+LUMINANCE = np.array([0.2125, 0.7154, 0.0721])  # the seed's luminance weights (section 3.2)
+
+# Which maps a shader reads: "specular" (environment), "diffuse" (irradiance), "prefiltered".
+NEEDS: dict[str, tuple[str, ...]] = {
+    "reflection": ("specular",),
+    "diffuse": ("diffuse",),
+    "reflect_diffuse": ("specular", "diffuse"),
+    "refraction": ("specular",),
+    "fresnel_diffuse": ("specular", "diffuse"),
+    "chromatic_dispersion": ("specular",),
+    "pbr": ("diffuse",),  # plus prefiltered or specular (checked separately)
+    "lit": (),  # needs lights (from the object or the render)
+}
+
+DEFAULTS: dict[str, object] = {
+    "albedo": [1.0, 1.0, 1.0],
+    "weight": 0.5,  # reflect_diffuse: share of the mirror term
+    "fresnel_scale": 0.9,  # bias 0.1: a tenth of the mirror shows head-on, all of it at grazing
+    "fresnel_power": 5.0,  # Schlick's exponent
+    "fresnel": "empirical",
+    "eta": 0.66,  # n_air / n_glass (1 / 1.52)
+    "eta_rgb": [0.65, 0.67, 0.69],  # red bends least
+    "roughness": 0.3,
+    "metallic": 0.0,
+}
+
+
+def uses_diffuse(shader: str) -> bool:
+    return shader in ("diffuse", "reflect_diffuse", "fresnel_diffuse", "pbr", "lit")
+
+
+def empirical_fresnel(cos_in: np.ndarray, scale: float, power: float) -> np.ndarray:
+    """Seed equation 7 with cos_in = dot(-I, N): bias + scale * (1 - cos_in)^power, bias = 1 - scale."""
+    x = np.clip(1.0 - cos_in, 0.0, 1.0)
+    return np.clip((1.0 - scale) + scale * x**power, 0.0, 1.0)
+
+
+def dielectric_fresnel(cos_in: np.ndarray, eta: float | np.ndarray) -> np.ndarray:
+    """Unpolarised Fresnel reflectance for the index ratio eta = n1/n2 (1 under total internal reflection)."""
+    ci = np.clip(cos_in, 0.0, 1.0)
+    sin2t = eta * eta * (1.0 - ci * ci)
+    ct = np.sqrt(np.clip(1.0 - sin2t, 0.0, 1.0))
+    rs = (eta * ci - ct) / np.maximum(eta * ci + ct, 1e-12)
+    rp = (ci - eta * ct) / np.maximum(ci + eta * ct, 1e-12)
+    return np.where(sin2t >= 1.0, 1.0, 0.5 * (rs * rs + rp * rp))
+
+
+def reflect(i: np.ndarray, n: np.ndarray) -> np.ndarray:
+    """GLSL reflect: I - 2 dot(N, I) N."""
+    return i - 2.0 * np.sum(n * i, axis=-1, keepdims=True) * n
+
+
+def refract(i: np.ndarray, n: np.ndarray, eta: float) -> np.ndarray:
+    """GLSL refract (zero vector under total internal reflection)."""
+    d = np.sum(n * i, axis=-1, keepdims=True)
+    k = 1.0 - eta * eta * (1.0 - d * d)
+    t = eta * i - (eta * d + np.sqrt(np.maximum(k, 0.0))) * n
+    return np.where(k < 0.0, 0.0, t)
+
+
+def shadow_order(lights_colors: np.ndarray) -> np.ndarray:
+    """Indices of lights, strongest first (stable, so equal lights keep their order)."""
+    lum = np.asarray(lights_colors, np.float64) @ LUMINANCE
+    return np.argsort(-lum, kind="stable")
+
+
+def prefilter_levels(roughnesses: tuple[float, ...] | list[float], n_levels: int,
+                     roughness: float) -> tuple[int, int, float]:
+    """(lower level, upper level, blend) of a prefiltered chain for a material roughness.
+
+    Level roughnesses come from `Cube.roughness`; without them the levels are taken as evenly
+    spaced from 0 to 1. Roughness outside the chain's range clamps to its ends.
+    """
+    if n_levels <= 1:
+        return 0, 0, 0.0
+    r = list(roughnesses) if roughnesses else [i / (n_levels - 1) for i in range(n_levels)]
+    if roughness <= r[0]:
+        return 0, 0, 0.0
+    for i in range(n_levels - 1):
+        if roughness <= r[i + 1]:
+            span = r[i + 1] - r[i]
+            return i, i + 1, float((roughness - r[i]) / span) if span > 0 else 0.0
+    return n_levels - 1, n_levels - 1, 0.0
+
+
+def blinn_exponent(roughness: float) -> float:
+    """Blinn-Phong exponent equivalent to GGX alpha = roughness^2 (Walter et al. 2007: n = 2/alpha^2 - 2)."""
+    a = max(roughness * roughness, 1e-3)
+    return float(min(2.0 / (a * a) - 2.0, 1e4))
+
+
+def _hammersley(n: int) -> np.ndarray:
+    i = np.arange(n, dtype=np.uint32)
+    b = i.copy()
+    b = ((b << 16) | (b >> 16)) & 0xFFFFFFFF
+    b = ((b & 0x55555555) << 1) | ((b & 0xAAAAAAAA) >> 1)
+    b = ((b & 0x33333333) << 2) | ((b & 0xCCCCCCCC) >> 2)
+    b = ((b & 0x0F0F0F0F) << 4) | ((b & 0xF0F0F0F0) >> 4)
+    b = ((b & 0x00FF00FF) << 8) | ((b & 0xFF00FF00) >> 8)
+    return np.stack([i / n, b.astype(np.float64) / 2.0**32], axis=-1)
+
+
+@lru_cache(maxsize=2)
+def brdf_lut(size: int = 32, samples: int = 512) -> np.ndarray:
+    """Split-sum GGX environment BRDF (Karis 2013): (size, size, 2) of (A, B); row <-> roughness,
+    column <-> N.V, texel centres at (i + 0.5) / size, so it samples like a GL texture."""
+    c = (np.arange(size) + 0.5) / size
+    ndv = c[None, :, None]
+    rough = c[:, None, None]
+    alpha = rough * rough
+    xi = _hammersley(samples)
+    phi = 2 * math.pi * xi[:, 0]
+    cos_h = np.sqrt((1 - xi[:, 1]) / (1 + (alpha * alpha - 1) * xi[:, 1]))  # (size, 1, S)
+    sin_h = np.sqrt(1 - cos_h * cos_h)
+    hx, hz = sin_h * np.cos(phi), cos_h
+    vx, vz = np.sqrt(1 - ndv * ndv), ndv
+    vdh = np.clip(vx * hx + vz * hz, 0.0, 1.0)
+    lz = 2 * vdh * hz - vz
+    k = alpha / 2
+    g = (ndv / (ndv * (1 - k) + k)) * (lz / np.maximum(lz * (1 - k) + k, 1e-12))
+    vis = np.where(lz > 0, g * vdh / np.maximum(hz * ndv, 1e-12), 0.0)
+    fc = (1 - vdh) ** 5
+    a = np.mean((1 - fc) * vis, axis=-1)
+    b = np.mean(fc * vis, axis=-1)
+    return np.stack([a, b], axis=-1).astype(np.float32)
+
+
+def sample_2d(tex: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Bilinear, clamp-to-edge lookup like a GL sampler2D (u <-> column, v <-> row, 0..1)."""
+    h, w = tex.shape[:2]
+    x = np.clip(u * w - 0.5, 0, w - 1)
+    y = np.clip(v * h - 0.5, 0, h - 1)
+    x0 = np.minimum(np.floor(x).astype(np.int64), w - 2 if w > 1 else 0)
+    y0 = np.minimum(np.floor(y).astype(np.int64), h - 2 if h > 1 else 0)
+    fx = (x - x0)[..., None]
+    fy = (y - y0)[..., None]
+    x1 = np.minimum(x0 + 1, w - 1)
+    y1 = np.minimum(y0 + 1, h - 1)
+    top = tex[y0, x0] * (1 - fx) + tex[y0, x1] * fx
+    bot = tex[y1, x0] * (1 - fx) + tex[y1, x1] * fx
+    return top * (1 - fy) + bot * fy

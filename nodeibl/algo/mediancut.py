@@ -1,0 +1,244 @@
+"""Median-cut light-probe sampling (Debevec 2005) and its variance-minimising variant
+(Viriyothai & Debevec 2009), on lat-long maps, with summed-area tables.
+
+Energy of a pixel is its luminance Y = 0.2125 R + 0.7154 G + 0.0721 B times its solid angle. The
+exact per-row solid angle (2 pi / W)(cos t0 - cos t1) equals 2 sin(pi/(2H)) (2 pi / W) cos(latitude),
+so this *is* Debevec's cos(latitude) weighting, without the small-angle error. Negative luminance
+(which some HDR files contain) counts as zero energy.
+
+Regions are half-open pixel rectangles (x0, y0, x1, y1).
+
+- `median`: a region is cut across its longest side, the width measured as (x1 - x0) * cos of the
+  latitude of the region's centre, at the column/row where the energy is closest to half.
+- `variance`: every cut in both directions is tried and the one minimising the larger of the two
+  halves' energy-weighted spatial variances sum E |p - centroid|^2 wins (the variance is the one
+  colour-hdri implements; x distances are scaled by cos of the parent's central latitude, so
+  distances are in angle, not in stretched pixels). Five SATs (E, Ex, Ex^2, Ey, Ey^2) make every
+  candidate O(1), all candidates of a region in one vector expression.
+
+Counts: each pass splits every region, as Debevec does, so 2^k gives exactly 2^k regions. For other
+counts the last pass splits only the `count - current` regions with the most energy (ties: the
+earlier region), so any count in 1..4096 is met exactly while the map has enough pixels.
+
+Lights: direction = normalised energy centroid sum(E w) of the region; colour = sum L dw over the
+region (so the lights add up to the map's total); pixel = where the direction falls in the map,
+in continuous pixel coordinates (u W, v H).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import cubemap
+
+LUMA = np.array([0.2125, 0.7154, 0.0721])
+METHODS = ("median", "variance")
+MAX_COUNT = 4096
+
+
+@dataclass(frozen=True)
+class MedianCutResult:
+    """Regions (K, 4) int (x0, y0, x1, y1), directions (K, 3), colours sum L dw (K, C),
+    pixels (K, 2) (u W, v H) and energies sum Y dw (K,)."""
+
+    regions: np.ndarray
+    directions: np.ndarray
+    colors: np.ndarray
+    pixels: np.ndarray
+    energies: np.ndarray
+
+
+def luminance(rgb: np.ndarray) -> np.ndarray:
+    """Y of an (..., 3) array with the Debevec 2005 weights."""
+    return np.asarray(rgb[..., :3], dtype=np.float32) @ LUMA.astype(np.float32)
+
+
+def _sat(a: np.ndarray) -> np.ndarray:
+    """Summed-area table (H+1, W+1) float64, zero first row and column."""
+    s = np.zeros((a.shape[0] + 1, a.shape[1] + 1), dtype=np.float64)
+    np.cumsum(a, axis=0, out=s[1:, 1:])
+    np.cumsum(s[1:, 1:], axis=1, out=s[1:, 1:])
+    return s
+
+
+class _Tables:
+    """SATs over the energy map and, for `variance`, its first and second spatial moments."""
+
+    def __init__(self, energy: np.ndarray, moments: bool) -> None:
+        h, w = energy.shape
+        self.h, self.w = h, w
+        self.e = _sat(energy)
+        if moments:
+            xs = np.arange(w) + 0.5
+            ys = (np.arange(h) + 0.5)[:, None]
+            self.ex = _sat(energy * xs)
+            self.exx = _sat(energy * (xs * xs))
+            self.ey = _sat(energy * ys)
+            self.eyy = _sat(energy * (ys * ys))
+
+    @staticmethod
+    def box(s: np.ndarray, x0, y0, x1, y1):
+        return s[y1, x1] - s[y0, x1] - s[y1, x0] + s[y0, x0]
+
+    def energy(self, r: tuple[int, int, int, int]) -> float:
+        return float(self.box(self.e, *r))
+
+    def cos_lat(self, r: tuple[int, int, int, int]) -> float:
+        """cos(latitude) = sin(polar angle) at the region's vertical centre."""
+        return math.sin(math.pi * 0.5 * (r[1] + r[3]) / self.h)
+
+
+def _cuttable(r: tuple[int, int, int, int]) -> bool:
+    return r[2] - r[0] >= 2 or r[3] - r[1] >= 2
+
+
+def _median_cut(t: _Tables, r: tuple[int, int, int, int]) -> tuple[int, int]:
+    """(axis, position): axis 0 cuts at column x, axis 1 at row y."""
+    x0, y0, x1, y1 = r
+    wide = (x1 - x0) * t.cos_lat(r) >= (y1 - y0)
+    axis = 0 if (wide and x1 - x0 >= 2) or y1 - y0 < 2 else 1
+    total = t.energy(r)
+    if axis == 0:
+        pos = np.arange(x0 + 1, x1)
+        part = t.box(t.e, x0, y0, pos, y1)
+    else:
+        pos = np.arange(y0 + 1, y1)
+        part = t.box(t.e, x0, y0, x1, pos)
+    if total <= 0.0:
+        return axis, int(pos[len(pos) // 2])
+    return axis, int(pos[int(np.argmin(np.abs(part - 0.5 * total)))])
+
+
+def _variance(t: _Tables, x0, y0, x1, y1, scale2: float) -> np.ndarray:
+    """Energy-weighted spatial variance of boxes (broadcasts over array corners)."""
+    e = t.box(t.e, x0, y0, x1, y1)
+    sx, sxx = t.box(t.ex, x0, y0, x1, y1), t.box(t.exx, x0, y0, x1, y1)
+    sy, syy = t.box(t.ey, x0, y0, x1, y1), t.box(t.eyy, x0, y0, x1, y1)
+    safe = np.where(e > 0.0, e, 1.0)
+    v = scale2 * (sxx - sx * sx / safe) + (syy - sy * sy / safe)
+    return np.where(e > 0.0, np.maximum(v, 0.0), 0.0)
+
+
+def _variance_cut(t: _Tables, r: tuple[int, int, int, int]) -> tuple[int, int]:
+    x0, y0, x1, y1 = r
+    s2 = t.cos_lat(r) ** 2
+    best = (math.inf, 0, 0)
+    if x1 - x0 >= 2:
+        pos = np.arange(x0 + 1, x1)
+        cost = np.maximum(_variance(t, x0, y0, pos, y1, s2), _variance(t, pos, y0, x1, y1, s2))
+        i = int(np.argmin(cost))
+        best = min(best, (float(cost[i]), 0, int(pos[i])))
+    if y1 - y0 >= 2:
+        pos = np.arange(y0 + 1, y1)
+        cost = np.maximum(_variance(t, x0, y0, x1, pos, s2), _variance(t, x0, pos, x1, y1, s2))
+        i = int(np.argmin(cost))
+        if float(cost[i]) < best[0]:
+            best = (float(cost[i]), 1, int(pos[i]))
+    return best[1], best[2]
+
+
+def _split(r: tuple[int, int, int, int], axis: int, pos: int) -> list[tuple[int, int, int, int]]:
+    x0, y0, x1, y1 = r
+    if axis == 0:
+        return [(x0, y0, pos, y1), (pos, y0, x1, y1)]
+    return [(x0, y0, x1, pos), (x0, pos, x1, y1)]
+
+
+def cut_regions(energy: np.ndarray, count: int, method: str = "median") -> list[tuple[int, int, int, int]]:
+    """Partition an (H, W) non-negative energy map into `count` regions (fewer only if the map has
+    fewer pixels than that)."""
+    if method not in METHODS:
+        raise ValueError(f"median cut method must be one of {', '.join(METHODS)}; got {method!r}")
+    if not 1 <= count <= MAX_COUNT:
+        raise ValueError(f"median cut count must be in 1..{MAX_COUNT}, got {count}")
+    t = _Tables(energy, moments=method == "variance")
+    cut = _median_cut if method == "median" else _variance_cut
+    h, w = energy.shape
+    regions = [(0, 0, w, h)]
+    while len(regions) < count:
+        candidates = [i for i, r in enumerate(regions) if _cuttable(r)]
+        if not candidates:
+            break
+        need = count - len(regions)
+        if need < len(candidates):
+            energies = np.array([t.energy(regions[i]) for i in candidates])
+            order = np.argsort(-energies, kind="stable")[:need]
+            chosen = {candidates[i] for i in order}
+        else:
+            chosen = set(candidates)
+        nxt: list[tuple[int, int, int, int]] = []
+        for i, r in enumerate(regions):
+            nxt.extend(_split(r, *cut(t, r)) if i in chosen else [r])
+        regions = nxt
+    return regions
+
+
+def _row_geometry(width: int, height: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Per-row solid angle, sin/cos of the polar angle, and per-column (sin phi, -cos phi, 1)."""
+    dw = cubemap.latlong_solid_angles(1, height)[:, 0] / width  # exact per-row solid angle
+    theta = math.pi * (np.arange(height) + 0.5) / height
+    phi = math.pi * (2.0 * (np.arange(width) + 0.5) / width - 1.0)
+    cols = np.stack([np.sin(phi), -np.cos(phi), np.ones(width)], axis=1)
+    return dw, np.sin(theta), np.cos(theta), cols
+
+
+def median_cut(image: np.ndarray, count: int = 64, method: str = "median") -> MedianCutResult:
+    """Sample a lat-long probe (H, W, C>=3) into `count` directional lights (see module doc)."""
+    img = np.asarray(image)
+    if img.ndim != 3 or img.shape[2] < 3:
+        raise ValueError(f"median cut needs an RGB lat-long image (H, W, 3), got shape {img.shape}")
+    h, w = img.shape[:2]
+    dw, sin_t, cos_t, cols = _row_geometry(w, h)
+    y = np.maximum(luminance(img), 0.0)
+    energy = y * dw[:, None]
+    regions = cut_regions(energy, count, method)
+
+    k = len(regions)
+    c = img.shape[2]
+    dirs = np.zeros((k, 3))
+    colors = np.zeros((k, c))
+    energies = np.zeros(k)
+    for i, (x0, y0, x1, y1) in enumerate(regions):
+        sub = energy[y0:y1, x0:x1]
+        m = sub @ cols[x0:x1]  # (rows, 3): sum E sin(phi), sum E -cos(phi), sum E
+        tot = float(m[:, 2].sum())
+        if tot <= 0.0:  # an all-black region: its solid-angle centroid
+            m = np.outer(dw[y0:y1], cols[x0:x1].sum(axis=0))
+        st, ct = sin_t[y0:y1], cos_t[y0:y1]
+        v = np.array([st @ m[:, 0], ct @ m[:, 2], st @ m[:, 1]])
+        dirs[i] = v / max(float(np.linalg.norm(v)), 1e-300)
+        colors[i] = dw[y0:y1] @ img[y0:y1, x0:x1].sum(axis=1, dtype=np.float64)
+        energies[i] = tot
+    u, v = cubemap.direction_to_latlong_uv(dirs)
+    pixels = np.stack([np.asarray(u) * w, np.asarray(v) * h], axis=1)
+    return MedianCutResult(np.array(regions, dtype=np.int64).reshape(-1, 4), dirs, colors, pixels, energies)
+
+
+def overlay(image: np.ndarray, regions: np.ndarray, pixels: np.ndarray,
+            brightness: float | None = None) -> np.ndarray:
+    """The probe (H, W, 3) with region borders (green) and light markers (red squares) drawn in.
+
+    The probe stays HDR; lines are drawn at `brightness` (default: the 99.5th luminance percentile,
+    at least 1) so they show at the exposure that shows the probe's sky, as in the seed's Figure 10.
+    """
+    out = np.array(np.asarray(image)[..., :3], dtype=np.float32)
+    h, w = out.shape[:2]
+    if brightness is None:
+        brightness = max(1.0, float(np.percentile(luminance(out), 99.5)))
+    green = np.array([0.0, brightness, 0.0], np.float32)
+    red = np.array([brightness, 0.0, 0.0], np.float32)
+    for x0, y0, x1, y1 in np.asarray(regions, dtype=np.int64):
+        out[y0:y1, x0] = green
+        out[y0, x0:x1] = green
+        if x1 == w:
+            out[y0:y1, w - 1] = green
+        if y1 == h:
+            out[h - 1, x0:x1] = green
+    r = max(1, round(w / 256))
+    for px, py in np.asarray(pixels, dtype=np.float64):
+        cx, cy = min(int(px), w - 1), min(int(py), h - 1)
+        out[max(0, cy - r):cy + r + 1, max(0, cx - r):cx + r + 1] = red
+    return out

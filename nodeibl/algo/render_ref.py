@@ -1,0 +1,231 @@
+"""Numpy reference renderer: analytic spheres lit by the material model of `material.py`.
+
+It ray-traces what RenderToFBO rasterises (exact sphere normals, exact shadow rays instead of
+shadow maps, the project's seamless cube sampler), so golden images for the GL tests come from
+here and never from the code under test. Pixel and camera conventions are those of `camera.py`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..datatypes import Cube, Lights, Object
+from . import material as mat
+from .camera import OrbitCamera
+from .cubemap import sample_cube
+
+GROUND_EXTENT = 20.0  # ground half size in scene radii (same as the GL renderer)
+
+
+@dataclass(frozen=True)
+class Sphere:
+    center: tuple[float, float, float]
+    radius: float
+    obj: Object
+
+
+def _env(cube: Cube | None, dirs: np.ndarray) -> np.ndarray:
+    if cube is None:
+        return np.zeros((*dirs.shape[:-1], 3))
+    return sample_cube(cube.faces, dirs)[..., :3].astype(np.float64)
+
+
+def _prefiltered(cube: Cube, dirs: np.ndarray, roughness: float) -> np.ndarray:
+    levels = cube.levels
+    lo, hi, t = mat.prefilter_levels(cube.roughness, len(levels), roughness)
+    a = sample_cube(levels[lo], dirs)[..., :3].astype(np.float64)
+    if hi == lo:
+        return a
+    b = sample_cube(levels[hi], dirs)[..., :3].astype(np.float64)
+    return a * (1 - t) + b * t
+
+
+@dataclass(frozen=True)
+class LightSplit:
+    """Lights in shadow order: the first `k` are shadowed (see material.py)."""
+
+    directions: np.ndarray
+    colors: np.ndarray
+    k: int
+
+    @staticmethod
+    def make(lights: Lights | None, shadow_lights: int) -> LightSplit:
+        if lights is None or len(lights) == 0:
+            return LightSplit(np.zeros((0, 3)), np.zeros((0, 3)), 0)
+        order = mat.shadow_order(lights.colors)
+        d = lights.directions[order]
+        d = d / np.linalg.norm(d, axis=-1, keepdims=True)
+        return LightSplit(d, lights.colors[order], min(shadow_lights, len(order)))
+
+    def gather(self, n: np.ndarray, p: np.ndarray, visibility: Callable[[np.ndarray, np.ndarray], np.ndarray]
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(sum_{k<K} V_k D_k, sum_{k<K} D_k, sum_{k>=K} D_k), each (..., 3), E/pi units."""
+        shadowed = np.zeros(n.shape)
+        full = np.zeros(n.shape)
+        rest = np.zeros(n.shape)
+        for i, (d, c) in enumerate(zip(self.directions, self.colors, strict=True)):
+            dk = np.maximum(n @ d, 0.0)[..., None] * c / np.pi
+            if i < self.k:
+                full += dk
+                shadowed += dk * visibility(p, d)[..., None]
+            else:
+                rest += dk
+        return shadowed, full, rest
+
+
+def shade(obj: Object, p: np.ndarray, n: np.ndarray, i: np.ndarray, split: LightSplit,
+          visibility: Callable[[np.ndarray, np.ndarray], np.ndarray]) -> np.ndarray:
+    """Radiance (..., 3) leaving surface points p with unit normals n (facing the eye) toward the eye
+    along unit view rays i (eye -> surface)."""
+    m = {**mat.DEFAULTS, **obj.material}
+    albedo = np.asarray(m["albedo"], np.float64)
+    cos_in = np.clip(-np.sum(i * n, axis=-1), 0.0, 1.0)
+    r = mat.reflect(i, n)
+
+    def fresnel(eta: float) -> np.ndarray:
+        if m["fresnel"] == "dielectric":
+            return mat.dielectric_fresnel(cos_in, eta)[..., None]
+        return mat.empirical_fresnel(cos_in, m["fresnel_scale"], m["fresnel_power"])[..., None]
+
+    def irradiance() -> np.ndarray:
+        shadowed, full, rest = split.gather(n, p, visibility)
+        if obj.diffuse is not None:
+            return np.maximum(_env(obj.diffuse, n) - full, 0.0) + shadowed
+        return rest + shadowed
+
+    def spec_at(d: np.ndarray, fallback: np.ndarray) -> np.ndarray:
+        tir = np.sum(d * d, axis=-1, keepdims=True) == 0
+        return _env(obj.specular, np.where(tir, fallback, d))
+
+    s = obj.shader
+    if s == "reflection":
+        return _env(obj.specular, r)
+    if s == "diffuse":
+        return albedo * irradiance()
+    if s == "reflect_diffuse":
+        w = m["weight"]
+        return albedo * irradiance() * (1 - w) + _env(obj.specular, r) * w
+    if s == "refraction":
+        f = fresnel(m["eta"])
+        return spec_at(mat.refract(i, n, m["eta"]), r) * (1 - f) + _env(obj.specular, r) * f
+    if s == "fresnel_diffuse":
+        f = fresnel(m["eta"])
+        return albedo * irradiance() * (1 - f) + _env(obj.specular, r) * f
+    if s == "chromatic_dispersion":
+        refl = _env(obj.specular, r)
+        out = np.empty(refl.shape)
+        for c, eta in enumerate(m["eta_rgb"]):
+            f = fresnel(eta)[..., 0]
+            t = spec_at(mat.refract(i, n, eta), r)[..., c]
+            out[..., c] = t * (1 - f) + refl[..., c] * f
+        return out
+    if s == "pbr":
+        return _pbr(obj, m, albedo, cos_in, r, irradiance)
+    if s == "lit":
+        return _lit(m, albedo, n, p, i, split, visibility, irradiance)
+    raise ValueError(f"unknown shader '{s}'")
+
+
+def _pbr(obj: Object, m: dict, albedo: np.ndarray, cos_in: np.ndarray, r: np.ndarray,
+         irradiance: Callable[[], np.ndarray]) -> np.ndarray:
+    rough, metal = float(m["roughness"]), float(m["metallic"])
+    ndv = np.maximum(cos_in, 1e-4)[..., None]
+    f0 = 0.04 * (1 - metal) + albedo * metal
+    fr = f0 + (np.maximum(1 - rough, f0) - f0) * (1 - ndv) ** 5  # Schlick with roughness (Lagarde)
+    kd = (1 - fr) * (1 - metal)
+    ab = mat.sample_2d(mat.brdf_lut(), ndv[..., 0], np.full(ndv.shape[:-1], rough))
+    cube = obj.prefiltered if obj.prefiltered is not None else obj.specular
+    pre = _prefiltered(cube, r, rough) if cube is not None else np.zeros(r.shape)
+    return kd * albedo * irradiance() + pre * (f0 * ab[..., :1] + ab[..., 1:])
+
+
+def _lit(m: dict, albedo: np.ndarray, n: np.ndarray, p: np.ndarray, i: np.ndarray, split: LightSplit,
+         visibility: Callable[[np.ndarray, np.ndarray], np.ndarray],
+         irradiance: Callable[[], np.ndarray]) -> np.ndarray:
+    rough, metal = float(m["roughness"]), float(m["metallic"])
+    ks = 0.04 * (1 - metal) + albedo * metal
+    e = mat.blinn_exponent(rough)
+    norm = (e + 8.0) / (8.0 * np.pi)
+    spec = np.zeros(n.shape)
+    for k, (d, c) in enumerate(zip(split.directions, split.colors, strict=True)):
+        ndl = np.maximum(n @ d, 0.0)
+        h = d - i
+        h = h / np.maximum(np.linalg.norm(h, axis=-1, keepdims=True), 1e-12)
+        ndh = np.maximum(np.sum(n * h, axis=-1), 0.0)
+        term = (norm * ndh**e * ndl)[..., None] * c
+        if k < split.k:
+            term = term * visibility(p, d)[..., None]
+        spec += term
+    return albedo * (1 - metal) * irradiance() + ks * spec
+
+
+def _hit_spheres(origins: np.ndarray, d: np.ndarray, spheres: Sequence[Sphere]) -> tuple[np.ndarray, np.ndarray]:
+    """Nearest positive hit of rays (origins (...,3), directions (...,3) unit): (t, index), inf/-1 if none."""
+    best = np.full(origins.shape[:-1], np.inf)
+    idx = np.full(origins.shape[:-1], -1)
+    for k, sp in enumerate(spheres):
+        oc = origins - np.asarray(sp.center)
+        b = np.sum(oc * d, axis=-1)
+        c = np.sum(oc * oc, axis=-1) - sp.radius**2
+        disc = b * b - c
+        root = np.sqrt(np.maximum(disc, 0.0))
+        t = np.where(-b - root > 1e-6, -b - root, -b + root)
+        ok = (disc >= 0) & (t > 1e-6) & (t < best)
+        best = np.where(ok, t, best)
+        idx = np.where(ok, k, idx)
+    return best, idx
+
+
+def render_reference(spheres: Sequence[Sphere], camera: OrbitCamera, width: int, height: int,
+                     background: Cube | None = None, lights: Lights | None = None,
+                     ground: bool = False, shadow_lights: int = 16, supersample: int = 1) -> np.ndarray:
+    """(H, W, 4) float64 radiance + alpha, row 0 at the top; `supersample` n averages n x n rays a pixel."""
+    split = LightSplit.make(lights, shadow_lights)
+    lo = np.array([np.asarray(s.center) - s.radius for s in spheres]) if spheres else np.zeros((1, 3))
+    hi = np.array([np.asarray(s.center) + s.radius for s in spheres]) if spheres else np.zeros((1, 3))
+    bmin, bmax = lo.min(axis=0), hi.max(axis=0)
+    centre, radius = (bmin + bmax) / 2, max(float(np.linalg.norm(bmax - bmin)) / 2, 1e-6)
+
+    def visibility(p: np.ndarray, d: np.ndarray) -> np.ndarray:
+        t, _ = _hit_spheres(p + d * 1e-4 * radius, np.broadcast_to(d, p.shape), spheres)
+        return np.isinf(t).astype(np.float64)
+
+    eye = camera.eye
+    acc = np.zeros((height, width, 4))
+    offsets = (np.arange(supersample) + 0.5) / supersample
+    for oy in offsets:
+        for ox in offsets:
+            d = camera.ray_directions(width, height, (ox, oy))
+            origins = np.broadcast_to(eye, d.shape)
+            rgb = _env(background, d)
+            alpha = np.zeros((height, width))
+            t, idx = _hit_spheres(origins, d, spheres)
+            if ground and spheres:
+                y0 = float(bmin[1])
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    tg = (y0 - eye[1]) / d[..., 1]
+                pg = eye + d * tg[..., None]
+                inside = np.all(np.abs(pg[..., [0, 2]] - centre[[0, 2]]) <= GROUND_EXTENT * radius, axis=-1)
+                hit_g = (tg > 0) & inside & (tg < t)
+                if hit_g.any():
+                    up = np.broadcast_to(np.array([0.0, 1.0, 0.0]), (int(hit_g.sum()), 3))
+                    shadowed, full, rest = split.gather(up, pg[hit_g], visibility)
+                    lum_u = (full + rest) @ mat.LUMINANCE
+                    lum_s = (shadowed + rest) @ mat.LUMINANCE
+                    ratio = np.where(lum_u > 1e-12, lum_s / np.maximum(lum_u, 1e-12), 1.0)
+                    rgb[hit_g] *= ratio[:, None]
+                    alpha[hit_g] = 1.0 - ratio
+            for k, sp in enumerate(spheres):
+                sel = idx == k
+                if not sel.any():
+                    continue
+                p = eye + d[sel] * t[sel][:, None]
+                n = (p - np.asarray(sp.center)) / sp.radius
+                rgb[sel] = shade(sp.obj, p, n, d[sel], split, visibility)
+                alpha[sel] = 1.0
+            acc[..., :3] += rgb
+            acc[..., 3] += alpha
+    return acc / supersample**2

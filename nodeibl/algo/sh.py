@@ -1,0 +1,165 @@
+"""Order-2 (nine-coefficient) spherical harmonics of radiance, after Ramamoorthi & Hanrahan 2001.
+
+Why SH9: irradiance is the radiance convolved with a clamped cosine, whose SH spectrum falls off so
+fast that bands 0..2 reproduce E(n) to a few percent on real probes (R&H 2001). Projection is one
+pass over the map; reconstruction is nine multiply-adds per direction.
+
+Rows of a (9, 3) coefficient array, in this order (`ORDER`), with R&H's eq. 3 basis evaluated on the
+*world* direction (x, y, z) — right-handed, +Y up, -Z forward; no axis swap (R&H's z is our z)::
+
+    0 L00   0.282095                1 L1-1  0.488603 y        2 L10  0.488603 z
+    3 L11   0.488603 x              4 L2-2  1.092548 xy       5 L2-1 1.092548 yz
+    6 L20   0.315392 (3z^2 - 1)     7 L21   1.092548 xz       8 L22  0.546274 (x^2 - y^2)
+
+L_lm = integral of L(w) Y_lm(w) dw (orthonormal real SH, radiance units). Irradiance is
+E(n) = sum_lm A_l L_lm Y_lm(n) with A_0 = pi, A_1 = 2 pi / 3, A_2 = pi / 4 (R&H eq. 7-9).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import cubemap
+
+ORDER = ("L00", "L1-1", "L10", "L11", "L2-2", "L2-1", "L20", "L21", "L22")
+#: band l of every row
+BAND = np.array([0, 1, 1, 1, 2, 2, 2, 2, 2])
+#: A_l of R&H: the clamped-cosine kernel's SH coefficients per band (times sqrt(4 pi / (2l + 1)))
+A_L = np.array([math.pi, 2.0 * math.pi / 3.0, math.pi / 4.0])
+
+_C0 = math.sqrt(1.0 / (4.0 * math.pi))  # 0.282095
+_C1 = math.sqrt(3.0 / (4.0 * math.pi))  # 0.488603
+_C2 = math.sqrt(15.0 / (4.0 * math.pi))  # 1.092548
+_C3 = math.sqrt(5.0 / (16.0 * math.pi))  # 0.315392
+_C4 = math.sqrt(15.0 / (16.0 * math.pi))  # 0.546274
+
+NORMALISATION = (
+    "orthonormal real spherical harmonics as in Ramamoorthi & Hanrahan 2001 eq. 3 "
+    "(Y00=0.282095, Y1m=0.488603*(y,z,x), Y2-2=1.092548*xy, Y2-1=1.092548*yz, "
+    "Y20=0.315392*(3z^2-1), Y21=1.092548*xz, Y22=0.546274*(x^2-y^2)); "
+    "coefficients L_lm = integral of radiance L(w)*Y_lm(w) dw; irradiance "
+    "E(n) = sum A_l*L_lm*Y_lm(n) with A_0=pi, A_1=2pi/3, A_2=pi/4"
+)
+AXES = (
+    "world: right-handed, +Y up, -Z forward (lat-long centre); Y_lm evaluated on the world unit "
+    "direction (x, y, z) exactly as written above, no axis swap"
+)
+
+
+def basis(dirs: np.ndarray) -> np.ndarray:
+    """The nine basis functions at unit directions (..., 3) -> (..., 9), float64, rows in `ORDER`."""
+    d = np.asarray(dirs, dtype=np.float64)
+    x, y, z = d[..., 0], d[..., 1], d[..., 2]
+    return np.stack(
+        [
+            np.full_like(x, _C0),
+            _C1 * y,
+            _C1 * z,
+            _C1 * x,
+            _C2 * x * y,
+            _C2 * y * z,
+            _C3 * (3.0 * z * z - 1.0),
+            _C2 * x * z,
+            _C4 * (x * x - y * y),
+        ],
+        axis=-1,
+    )
+
+
+def project(dirs: np.ndarray, radiance: np.ndarray, solid_angles: np.ndarray) -> np.ndarray:
+    """L_lm = sum of Y_lm(w_i) L_i dw_i over samples: dirs (..., 3), radiance (..., C), dw (...) -> (9, C)."""
+    y = basis(dirs).reshape(-1, 9)
+    rad = np.asarray(radiance, dtype=np.float64)
+    rad = rad.reshape(-1, rad.shape[-1])
+    w = np.asarray(solid_angles, dtype=np.float64).reshape(-1, 1)
+    return y.T @ (rad * w)
+
+
+def project_cube(faces: np.ndarray) -> np.ndarray:
+    """SH9 of a cube map (6, N, N, C) with exact texel solid angles -> (9, C); one face at a time
+    so a 512^2 cube does not need a (6N^2, 9) float64 basis all at once."""
+    n = faces.shape[1]
+    dirs = cubemap.face_directions(n)
+    dw = cubemap.texel_solid_angles(n)
+    return sum(project(dirs[f], faces[f], dw[f]) for f in range(6))
+
+
+def _phi_functions(width: int) -> np.ndarray:
+    """cos/sin products of the azimuth of every lat-long column, (6, W): 1, cos, sin, cos^2, sin cos, sin^2.
+
+    Azimuth phi = atan2(x, -z) = pi (2u - 1) at column centres, so x = sin(theta) sin(phi),
+    z = -sin(theta) cos(phi), y = cos(theta) (docs/conventions.md).
+    """
+    phi = math.pi * (2.0 * (np.arange(width) + 0.5) / width - 1.0)
+    c, s = np.cos(phi), np.sin(phi)
+    return np.stack([np.ones_like(c), c, s, c * c, s * c, s * s])
+
+
+def _theta_weights(height: int, row_solid_angle: np.ndarray) -> np.ndarray:
+    """(9, H, 6): coefficient of each row's azimuth moment in each L_lm (see `project_latlong`)."""
+    theta = math.pi * (np.arange(height) + 0.5) / height
+    s, c = np.sin(theta), np.cos(theta)
+    m = np.zeros((9, height, 6))
+    m[0, :, 0] = _C0
+    m[1, :, 0] = _C1 * c
+    m[2, :, 1] = -_C1 * s
+    m[3, :, 2] = _C1 * s
+    m[4, :, 2] = _C2 * s * c
+    m[5, :, 1] = -_C2 * s * c
+    m[6, :, 3] = 3.0 * _C3 * s * s
+    m[6, :, 0] = -_C3
+    m[7, :, 4] = -_C2 * s * s
+    m[8, :, 5] = _C4 * s * s
+    m[8, :, 0] = -_C4 * c * c
+    return m * row_solid_angle[None, :, None]
+
+
+def project_latlong(image: np.ndarray) -> np.ndarray:
+    """SH9 of a lat-long map (H, W, C) -> (9, C), separably.
+
+    Every Y_lm is a product of a function of latitude and one of {1, cos, sin, cos^2, sin cos, sin^2}
+    of azimuth, so one batched (6, W) @ (W, C) product per row does all the per-pixel work; that is
+    what makes a 2048x1024 probe take milliseconds. Solid angles are the exact per-row ones.
+    """
+    img = np.asarray(image)
+    if img.ndim != 3:
+        raise ValueError(f"lat-long image must be (H, W, C), got shape {img.shape}")
+    h, w = img.shape[:2]
+    if img.dtype not in (np.float32, np.float64):
+        img = img.astype(np.float32)
+    f = _phi_functions(w).astype(img.dtype)
+    moments = np.matmul(f[None], img).astype(np.float64)  # (H, 6, C)
+    row_dw = cubemap.latlong_solid_angles(1, h)[:, 0] / w  # exact per-row solid angle, no (H, W) table
+    m = _theta_weights(h, row_dw)
+    return np.einsum("khj,hjc->kc", m, moments)
+
+
+def radiance(coefficients: np.ndarray, dirs: np.ndarray) -> np.ndarray:
+    """The band-limited radiance sum L_lm Y_lm at directions (..., 3) -> (..., C)."""
+    return basis(dirs) @ np.asarray(coefficients, dtype=np.float64)
+
+
+def irradiance(coefficients: np.ndarray, dirs: np.ndarray) -> np.ndarray:
+    """Irradiance E(n) = sum A_l L_lm Y_lm(n) at unit normals (..., 3) -> (..., C) (not divided by pi)."""
+    c = np.asarray(coefficients, dtype=np.float64) * A_L[BAND][:, None]
+    return basis(dirs) @ c
+
+
+def irradiance_cube(coefficients: np.ndarray, size: int) -> np.ndarray:
+    """E/pi on a cube (6, size, size, C) float32: radiance units, usable directly as a diffuse colour."""
+    return (irradiance(coefficients, cubemap.face_directions(size)) / math.pi).astype(np.float32)
+
+
+def sh_to_json(sh: object) -> dict:
+    """The content of `sh.json`: coefficients in `ORDER`, with their normalisation and axes spelled out."""
+    c = np.asarray(getattr(sh, "coefficients", sh), dtype=np.float64)
+    if c.shape != (9, 3):
+        raise ValueError(f"SH coefficients must be (9, 3), got {c.shape}")
+    return {
+        "coefficients": [[float(v) for v in row] for row in c],
+        "order": list(ORDER),
+        "normalisation": NORMALISATION,
+        "axes": AXES,
+    }

@@ -1,0 +1,297 @@
+"""`nodeibl` command line: run, validate, nodes, info (and gui / batch when installed).
+
+Exit codes: 0 ok, 1 graph or input error (one line per problem), 2 usage error.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from . import registry
+from .errors import GraphError, NodeiblError, Problem
+from .graph import Graph
+from .params import ParamValueError
+
+EXIT_OK, EXIT_ERROR, EXIT_USAGE = 0, 1, 2
+
+
+class UsageError(Exception):
+    """Bad command-line usage (exit 2)."""
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="nodeibl", description="Node-graph image-based lighting.")
+    p.add_argument("--debug", action="store_true", help="show Python tracebacks on errors")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND")
+
+    run = sub.add_parser("run", help="evaluate a graph headless and write its output")
+    run.add_argument("graph", help="graph .json file")
+    run.add_argument("-o", "--output", help="write the output here (.png/.jpg/.hdr/.exr/.json)")
+    run.add_argument("--node", help="evaluate ID or ID.PORT instead of the graph's output")
+    run.add_argument("--set", action="append", default=[], metavar="ID.PARAM=VALUE",
+                     help="override a parameter (repeatable)")
+    run.add_argument("--cache-dir", help="on-disk cache shared between runs")
+    run.add_argument("--report", metavar="REPORT.json", help="write per-node status/timings/stats")
+    run.add_argument("--timings", action="store_true", help="print per-node timings as a table")
+    run.add_argument("--exposure", type=float, default=0.0, help="exposure (stops) applied when writing -o")
+    run.add_argument("--debug", action="store_true", help=argparse.SUPPRESS)
+
+    val = sub.add_parser("validate", help="check a graph and list every problem")
+    val.add_argument("graph")
+    nodes = sub.add_parser("nodes", help="list node types with their ports and params")
+    nodes.add_argument("--json", action="store_true", help="machine-readable catalogue")
+    info = sub.add_parser("info", help="size, channels, luminance range of an image")
+    info.add_argument("image")
+    info.add_argument("--json", action="store_true")
+
+    gui = sub.add_parser("gui", help="open the node editor")
+    gui.add_argument("graph", nargs="?")
+    gui.add_argument("--screenshot", metavar="PNG", help="open, evaluate, save a screenshot, exit")
+    try:
+        from .batch import add_batch_parser
+    except ImportError:
+        pass
+    else:
+        add_batch_parser(sub)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = _parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # argparse: 0 for --help, 2 for usage errors
+        return int(exc.code or 0)
+    if not args.command:
+        parser.print_help(sys.stderr)
+        return EXIT_USAGE
+    handler = {"run": cmd_run, "validate": cmd_validate, "nodes": cmd_nodes, "info": cmd_info,
+               "gui": cmd_gui}.get(args.command)
+    if handler is None:
+        from .batch import cmd_batch
+
+        handler = cmd_batch
+    try:
+        return handler(args)
+    except UsageError as exc:
+        print(f"nodeibl {args.command}: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except GraphError as exc:
+        for line in str(exc).splitlines():
+            print(f"error: {line}", file=sys.stderr)
+        return EXIT_ERROR
+    except NodeiblError as exc:
+        if args.debug:
+            raise
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_ERROR
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+
+
+# ------------------------------------------------------------------------------------------- run
+
+
+def apply_sets(graph: Graph, sets: list[str]) -> None:
+    """Apply `ID.PARAM=VALUE` overrides, parsed with each param's own spec."""
+    problems = []
+    for item in sets:
+        if "=" not in item or "." not in item.split("=", 1)[0]:
+            raise UsageError(f"--set expects ID.PARAM=VALUE, got {item!r}")
+        lhs, text = item.split("=", 1)
+        nid, pname = lhs.rsplit(".", 1)
+        if nid not in graph.nodes:
+            problems.append(Problem(f"--set {lhs}", f"no node '{nid}'"))
+            continue
+        node = graph.nodes[nid]
+        spec = node.cls.param(pname)
+        if spec is None:
+            problems.append(Problem(f"--set {lhs}", f"node '{nid}' ({node.type}) has no param '{pname}'"))
+            continue
+        try:
+            node.params[pname] = spec.parse(text)
+        except ParamValueError as exc:
+            problems.append(Problem(f"--set {lhs}", str(exc)))
+    if problems:
+        raise GraphError(problems)
+
+
+class _ProgressBar:
+    """A one-line progress bar on a terminal's stderr, only for runs longer than half a second."""
+
+    def __init__(self) -> None:
+        self.enabled = sys.stderr.isatty()
+        self.start = time.perf_counter()
+        self.shown = False
+
+    def __call__(self, node_id: str, fraction: float, message: str) -> None:
+        if not self.enabled or time.perf_counter() - self.start < 0.5:
+            return
+        width = 30
+        filled = int(round(fraction * width))
+        sys.stderr.write(f"\r[{'#' * filled}{'.' * (width - filled)}] {fraction * 100:5.1f}% {message[:40]:<40}")
+        sys.stderr.flush()
+        self.shown = True
+
+    def close(self) -> None:
+        if self.shown:
+            sys.stderr.write("\r" + " " * 80 + "\r")
+            sys.stderr.flush()
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from .scheduler import Engine
+    from .writers import write_value
+
+    graph = Graph.load(args.graph)
+    apply_sets(graph, args.set)
+    problems = graph.problems()
+    if problems:
+        raise GraphError(problems, args.graph)
+    target, port = _target(graph, args.node)
+    engine = Engine(cache_dir=args.cache_dir)
+    bar = _ProgressBar()
+    try:
+        result = engine.evaluate(graph, target, progress=bar)
+    finally:
+        bar.close()
+    if args.report:
+        from .io.atomic import atomic_write_text
+
+        atomic_write_text(args.report, json.dumps(result.report_json(), indent=2) + "\n")
+    if args.timings:
+        print_timings(graph, result)
+    for nid, rep in result.reports.items():
+        for msg in rep.messages:
+            print(f"note: node '{nid}' ({graph.nodes[nid].type}): {msg}", file=sys.stderr)
+    errors = result.errors()
+    for nid, rep in errors:
+        print(f"error: {rep.error}", file=sys.stderr)
+        if args.debug and rep.traceback:
+            print(rep.traceback, file=sys.stderr)
+    if errors or not result.ok:
+        return EXIT_ERROR
+    if args.output:
+        value = result.output(target, port)
+        written = write_value(value, args.output, args.exposure)
+        print(f"wrote {written}", file=sys.stderr)
+    return EXIT_OK
+
+
+def _target(graph: Graph, node_arg: str | None) -> tuple[str, str | None]:
+    if node_arg:
+        if node_arg in graph.nodes:
+            nid, port = node_arg, None
+        elif "." in node_arg:
+            nid, port = node_arg.rsplit(".", 1)
+        else:
+            raise GraphError(Problem("--node", f"no node '{node_arg}'"))
+    else:
+        ref = graph.output_ref()
+        if ref is None:
+            raise GraphError(Problem("output", "the graph names no output; pass --node ID[.PORT]"))
+        nid, port = ref
+    if nid not in graph.nodes:
+        raise GraphError(Problem("--node" if node_arg else "output", f"no node '{nid}'"))
+    if port is not None and graph.nodes[nid].cls.output(port) is None:
+        outs = ", ".join(p.name for p in graph.nodes[nid].cls.outputs)
+        raise GraphError(Problem("--node" if node_arg else "output",
+                                 f"node '{nid}' ({graph.nodes[nid].type}) has no output '{port}' (has: {outs})"))
+    return nid, port
+
+
+def print_timings(graph: Graph, result: Any) -> None:
+    rows = [("node", "type", "status", "ms", "bytes")]
+    for nid, rep in result.reports.items():
+        rows.append((nid, graph.nodes[nid].type, rep.status, f"{rep.seconds * 1000:.1f}", _human(rep.bytes)))
+    widths = [max(len(r[i]) for r in rows) for i in range(5)]
+    for j, row in enumerate(rows):
+        print("  ".join(c.ljust(w) if i < 3 else c.rjust(w) for i, (c, w) in enumerate(zip(row, widths, strict=True))))
+        if j == 0:
+            print("  ".join("-" * w for w in widths))
+    print(f"total {result.total_seconds * 1000:.1f} ms")
+
+
+def _human(n: int) -> str:
+    for unit in ("B", "KiB", "MiB", "GiB"):
+        if n < 1024 or unit == "GiB":
+            return f"{n:.0f} {unit}" if unit == "B" else f"{n:.1f} {unit}"
+        n /= 1024
+    return str(n)
+
+
+# ------------------------------------------------------------------------------ validate / nodes / info
+
+
+def cmd_validate(args: argparse.Namespace) -> int:
+    try:
+        graph = Graph.load(args.graph)
+    except GraphError as exc:
+        for line in str(exc).splitlines():
+            print(line)
+        return EXIT_ERROR
+    problems = graph.problems(require_inputs=True)
+    for p in problems:
+        print(f"{args.graph}: {p}")
+    if problems:
+        return EXIT_ERROR
+    print(f"{args.graph}: ok ({len(graph.nodes)} nodes, {len(graph.edges)} edges)")
+    return EXIT_OK
+
+
+def cmd_nodes(args: argparse.Namespace) -> int:
+    cat = registry.catalogue()
+    if args.json:
+        print(json.dumps([cls.describe() for cls in cat.values()], indent=2))
+        return EXIT_OK
+    for cls in cat.values():
+        print(f"{cls.type_name}  [{cls.category}]  v{cls.version}")
+        print(f"    {cls.doc}")
+        for port in cls.inputs:
+            extra = " (optional)" if port.optional else ""
+            extra += " (multi)" if port.multi else ""
+            print(f"    in   {port.name}: {port.type}{extra}")
+        for port in cls.outputs:
+            print(f"    out  {port.name}: {port.type}")
+        for spec in cls.params:
+            rng = ""
+            if spec.choices:
+                rng = " {" + "|".join(spec.choices) + "}"
+            elif spec.min is not None or spec.max is not None:
+                rng = f" [{'' if spec.min is None else f'{spec.min:g}'}..{'' if spec.max is None else f'{spec.max:g}'}]"
+            print(f"    par  {spec.name}: {spec.kind} = {json.dumps(spec.default)}{rng} — {spec.doc}")
+        print()
+    return EXIT_OK
+
+
+def cmd_info(args: argparse.Namespace) -> int:
+    from .context import DEFAULT_MEMORY_LIMIT
+    from .io.images import read_image
+    from .stats import image_stats
+
+    pixels, meta = read_image(Path(args.image), DEFAULT_MEMORY_LIMIT)
+    st = image_stats(pixels)
+    st["format"] = meta.get("format", "")
+    if args.json:
+        print(json.dumps(st, indent=2))
+        return EXIT_OK
+    print(f"{args.image}: {st['width']}x{st['height']}, {st['channels']} channels, {st['format']}")
+    print(f"  luminance min {st['min_luminance']:.6g}  max {st['max_luminance']:.6g}  mean {st['mean_luminance']:.6g}")
+    print(f"  dynamic range {st['dynamic_range_stops']:.2f} stops")
+    if st["non_finite_pixels"]:
+        print(f"  {st['non_finite_pixels']} non-finite pixels")
+    return EXIT_OK
+
+
+def cmd_gui(args: argparse.Namespace) -> int:
+    try:
+        from .ui.app import run_gui
+    except ImportError as exc:
+        raise NodeiblError(f"the editor cannot start: {exc}") from None
+    return run_gui(args.graph, args.screenshot)

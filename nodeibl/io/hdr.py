@@ -1,0 +1,210 @@
+"""Radiance RGBE (`.hdr`) reading.
+
+The header is parsed here (magic `#?RADIANCE` or `#?RGBE`, FORMAT, cumulative EXPOSURE, and the
+resolution line with any of its eight orientations), so the declared size is checked against the
+memory limit *before* anything is allocated. Pixel decoding uses OpenImageIO (fast C++); a numpy
+decoder covers what OpenImageIO refuses (e.g. the `#?RGBE` magic) and serves as a cross-check.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+
+_RES = re.compile(rb"^([+-])([XY]) (\d+) ([+-])([XY]) (\d+)$")
+MAX_HEADER = 64 * 1024
+
+
+@dataclass(frozen=True)
+class HdrHeader:
+    """What a Radiance header declares. `rows`/`cols` are counts in file order."""
+
+    width: int
+    height: int
+    exposure: float
+    fmt: str
+    orientation: bytes  # e.g. b"-Y +X"
+    data_offset: int
+
+    @property
+    def transposed(self) -> bool:
+        return self.orientation[1:2] == b"X"
+
+
+def read_header(path: Path, data: bytes | None = None) -> HdrHeader:
+    """Parse and validate the header; raises InputError naming the file."""
+    if data is None:
+        try:
+            with open(path, "rb") as fh:
+                data = fh.read(MAX_HEADER)
+        except OSError as exc:
+            raise InputError(f"{path}: cannot read: {exc.strerror or exc}") from None
+    if not (data.startswith(b"#?RADIANCE") or data.startswith(b"#?RGBE")):
+        raise InputError(f"{path}: not a Radiance .hdr file (missing '#?RADIANCE' or '#?RGBE' magic)")
+    end = data.find(b"\n\n")
+    if end < 0:
+        raise InputError(f"{path}: truncated or corrupt header (no blank line before the resolution)")
+    exposure, fmt = 1.0, "32-bit_rle_rgbe"
+    for line in data[:end].split(b"\n")[1:]:
+        if line.startswith(b"FORMAT="):
+            fmt = line[7:].strip().decode("ascii", "replace")
+        elif line.startswith(b"EXPOSURE="):
+            try:
+                exposure *= float(line[9:].strip())
+            except ValueError:
+                raise InputError(f"{path}: bad EXPOSURE line {line[:40]!r}") from None
+    if fmt not in ("32-bit_rle_rgbe", "32-bit_rle_xyze"):
+        raise InputError(f"{path}: unsupported FORMAT '{fmt}' (expected 32-bit_rle_rgbe or 32-bit_rle_xyze)")
+    if not exposure > 0:
+        raise InputError(f"{path}: EXPOSURE must be positive, got {exposure}")
+    nl = data.find(b"\n", end + 2)
+    if nl < 0:
+        raise InputError(f"{path}: truncated header (no resolution line)")
+    m = _RES.match(data[end + 2:nl].strip())
+    if not m or m.group(2) == m.group(5):
+        raise InputError(f"{path}: bad resolution line {data[end + 2:nl][:40]!r} (expected like '-Y 512 +X 1024')")
+    n1, n2 = int(m.group(3)), int(m.group(6))
+    if n1 <= 0 or n2 <= 0:
+        raise InputError(f"{path}: image size must be positive, got {n2}x{n1}")
+    orientation = m.group(1) + m.group(2) + b" " + m.group(4) + m.group(5)
+    # In file order the first axis counts scanlines. The image's height is the Y extent.
+    height, width = (n1, n2) if m.group(2) == b"Y" else (n2, n1)
+    return HdrHeader(width, height, exposure, fmt, orientation, nl + 1)
+
+
+def check_size(path: Path, width: int, height: int, channels: int, memory_limit: int) -> None:
+    """Refuse, before allocating, an image whose float32 pixels would exceed `memory_limit` bytes."""
+    need = width * height * channels * 4
+    if need > memory_limit:
+        raise InputError(f"{path}: declared size {width}x{height} would need {need / 2**30:.1f} GiB, "
+                         f"more than the {memory_limit / 2**30:.1f} GiB limit")
+
+
+def orient(rows: np.ndarray, orientation: bytes) -> np.ndarray:
+    """Turn pixels in file order (scanline, position) into the image (row 0 = top, col 0 = left)."""
+    first, second = orientation[:2], orientation[3:5]
+    if first[1:] == b"Y":  # scanlines are rows
+        img = rows
+        if first[:1] == b"+":   # +Y: first scanline is the bottom
+            img = img[::-1]
+        if second[:1] == b"-":  # -X: scanline runs right to left
+            img = img[:, ::-1]
+    else:  # scanlines are columns
+        img = rows.transpose(1, 0, 2)
+        if first[:1] == b"-":   # -X: first column is the right one
+            img = img[:, ::-1]
+        if second[:1] == b"+":  # +Y along a column: bottom to top
+            img = img[::-1]
+    return np.ascontiguousarray(img)
+
+
+def rgbe_to_float(rgbe: np.ndarray) -> np.ndarray:
+    """(…, 4) uint8 RGBE -> (…, 3) float32: mantissa * 2^(e-136), the convention OpenImageIO and
+    stb_image decode with (so both decoders agree bit for bit)."""
+    e = rgbe[..., 3].astype(np.int32)
+    scale = np.where(e > 0, np.ldexp(1.0, e - 136).astype(np.float32), 0.0).astype(np.float32)
+    return (rgbe[..., :3].astype(np.float32) * scale[..., None]).astype(np.float32)
+
+
+def decode_pixels(path: Path, data: bytes, header: HdrHeader) -> np.ndarray:
+    """Numpy decoder: new-style RLE and flat scanlines -> (scanlines, length, 4) uint8 RGBE in file order."""
+    n_lines = header.width if header.transposed else header.height
+    length = header.height if header.transposed else header.width
+    out = np.empty((n_lines, length, 4), np.uint8)
+    buf = np.frombuffer(data, np.uint8)
+    pos = header.data_offset
+    size = len(buf)
+    for y in range(n_lines):
+        if pos + 4 > size:
+            raise InputError(f"{path}: truncated at scanline {y} of {n_lines}")
+        b0, b1, b2, b3 = buf[pos:pos + 4]
+        if 8 <= length < 32768 and b0 == 2 and b1 == 2 and (int(b2) << 8 | int(b3)) == length and not b2 & 0x80:
+            pos += 4
+            for c in range(4):
+                x = 0
+                chan = out[y, :, c]
+                while x < length:
+                    if pos >= size:
+                        raise InputError(f"{path}: truncated at scanline {y} of {n_lines}")
+                    count = int(buf[pos])
+                    pos += 1
+                    if count > 128:
+                        count -= 128
+                        if x + count > length or pos >= size:
+                            raise InputError(f"{path}: corrupt run-length data at scanline {y}")
+                        chan[x:x + count] = buf[pos]
+                        pos += 1
+                    else:
+                        if count == 0 or x + count > length or pos + count > size:
+                            raise InputError(f"{path}: corrupt run-length data at scanline {y}")
+                        chan[x:x + count] = buf[pos:pos + count]
+                        pos += count
+                    x += count
+        else:
+            end = pos + 4 * length
+            if end > size:
+                raise InputError(f"{path}: truncated at scanline {y} of {n_lines}")
+            out[y] = buf[pos:end].reshape(length, 4)
+            pos = end
+    return out
+
+
+def _xyz_to_rgb(xyz: np.ndarray) -> np.ndarray:
+    m = np.array([[3.2404542, -1.5371385, -0.4985314],
+                  [-0.9692660, 1.8760108, 0.0415560],
+                  [0.0556434, -0.2040259, 1.0572252]], np.float32)
+    return np.ascontiguousarray(xyz @ m.T, dtype=np.float32)
+
+
+def read_hdr(path: str | Path, memory_limit: int) -> tuple[np.ndarray, dict]:
+    """Read a Radiance file into (H, W, 3) float32 linear radiance (EXPOSURE divided out)."""
+    path = Path(path)
+    header = read_header(path)
+    check_size(path, header.width, header.height, 3, memory_limit)
+    rows = None
+    if header.fmt == "32-bit_rle_rgbe":
+        rows = _decode_with_oiio(path)
+    if rows is None:
+        try:
+            data = path.read_bytes()
+        except OSError as exc:
+            raise InputError(f"{path}: cannot read: {exc.strerror or exc}") from None
+        rows = rgbe_to_float(decode_pixels(path, data, header))
+    n_lines = header.width if header.transposed else header.height
+    length = header.height if header.transposed else header.width
+    if rows.shape[:2] != (n_lines, length):
+        raise InputError(f"{path}: decoded {rows.shape[1]}x{rows.shape[0]} pixels, header says {length}x{n_lines}")
+    img = orient(rows, header.orientation)
+    if header.fmt == "32-bit_rle_xyze":
+        img = _xyz_to_rgb(img)
+    if header.exposure != 1.0:
+        img = img / np.float32(header.exposure)
+    meta = {"format": "hdr", "exposure": header.exposure, "orientation": header.orientation.decode()}
+    return np.ascontiguousarray(img, dtype=np.float32), meta
+
+
+def _decode_with_oiio(path: Path) -> np.ndarray | None:
+    """Scanlines in file order via OpenImageIO, or None if it cannot open the file."""
+    import OpenImageIO as oiio
+
+    inp = oiio.ImageInput.open(str(path))
+    if inp is None:
+        oiio.geterror()
+        return None
+    try:
+        spec = inp.spec()
+        pixels = inp.read_image(0, 0, 0, 3, oiio.FLOAT)
+        if pixels is None or not hasattr(pixels, "shape"):
+            msg = inp.geterror() or "unknown read error"
+            raise InputError(f"{path}: truncated or corrupt pixel data ({msg})")
+        # OpenImageIO returns scanlines in file order and reports the orientation separately.
+        if pixels.shape[:2] != (spec.height, spec.width):
+            raise InputError(f"{path}: unexpected pixel array shape {pixels.shape}")
+        return np.asarray(pixels, dtype=np.float32)
+    finally:
+        inp.close()

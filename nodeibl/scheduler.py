@@ -1,0 +1,272 @@
+"""Evaluate a graph: only the ancestors of the requested outputs, in topological order, with
+content-hash caching, per-node reports, error attribution and cooperative cancellation.
+
+A node's cache key hashes its type, implementation version, canonical params (paths resolved),
+mute flag, its upstream keys in port order and a digest of every file its path params name.
+Evaluation is pull-based: keys are computed for every ancestor, then values are fetched only where
+a node must actually run, so a fully cached graph costs one hash per node and one cache lookup.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import time
+import traceback
+from dataclasses import dataclass, field
+from typing import Any
+
+import networkx as nx
+
+from .cache import DiskCache, MemoryCache, Outputs, file_digest
+from .context import DEFAULT_MEMORY_LIMIT, CancelToken, ComputeContext, ProgressCallback
+from .datatypes import ANY, type_of, value_nbytes
+from .errors import Cancelled, GraphError, NodeiblError, Problem
+from .graph import Graph, Node
+
+COMPUTED, CACHED, ERROR, BLOCKED = "computed", "cached", "error", "blocked"
+
+
+@dataclass
+class NodeReport:
+    """What happened to one node in one evaluation."""
+
+    status: str
+    seconds: float = 0.0
+    bytes: int = 0
+    stats: dict[str, Any] = field(default_factory=dict)
+    messages: list[str] = field(default_factory=list)
+    error: str | None = None
+    key: str = ""
+    traceback: str | None = None
+
+    def to_json(self) -> dict:
+        d: dict[str, Any] = {"status": self.status, "seconds": round(self.seconds, 6), "bytes": self.bytes,
+                             "stats": self.stats}
+        if self.messages:
+            d["messages"] = self.messages
+        if self.error:
+            d["error"] = self.error
+        return d
+
+
+@dataclass
+class Evaluation:
+    """Result of `Engine.evaluate`: the targets' outputs and a report for every node involved."""
+
+    values: dict[str, Outputs]
+    reports: dict[str, NodeReport]
+    total_seconds: float
+    targets: list[str]
+
+    @property
+    def ok(self) -> bool:
+        return all(self.reports[t].status in (COMPUTED, CACHED) for t in self.targets)
+
+    def errors(self) -> list[tuple[str, NodeReport]]:
+        return [(nid, r) for nid, r in self.reports.items() if r.status == ERROR]
+
+    def output(self, node_id: str, port: str | None = None) -> Any:
+        """One output value of a target (its first output when `port` is None)."""
+        report = self.reports.get(node_id)
+        if report is None or node_id not in self.values:
+            if report is not None and report.error:
+                raise NodeiblError(report.error)
+            raise NodeiblError(f"node '{node_id}' was not evaluated")
+        outs = self.values[node_id]
+        if port is None:
+            return next(iter(outs.values()))
+        if port not in outs:
+            raise NodeiblError(f"node '{node_id}' has no output '{port}'")
+        return outs[port]
+
+    def report_json(self) -> dict:
+        return {"nodes": {nid: r.to_json() for nid, r in self.reports.items()},
+                "total_seconds": round(self.total_seconds, 6)}
+
+
+def _canonical(value: Any) -> str:
+    return json.dumps(value, sort_keys=True, separators=(",", ":"))
+
+
+class Engine:
+    """Evaluates graphs; owns the caches, so repeated evaluations reuse unchanged sub-graphs."""
+
+    def __init__(self, memory_bytes: int | None = None, cache_dir: str | None = None,
+                 memory_limit: int = DEFAULT_MEMORY_LIMIT) -> None:
+        self.memory = MemoryCache() if memory_bytes is None else MemoryCache(memory_bytes)
+        self.disk = DiskCache(cache_dir) if cache_dir else None
+        self.memory_limit = memory_limit
+
+    # ---------------------------------------------------------------------------------- keys
+    def node_key(self, graph: Graph, node: Node, upstream: dict[str, str]) -> str:
+        cls = node.cls
+        params = node.effective_params()
+        files = {}
+        for spec in cls.params:
+            if spec.kind == "path" and params.get(spec.name):
+                resolved = (graph.base_dir / params[spec.name]).resolve()
+                params[spec.name] = str(resolved)
+                files[spec.name] = file_digest(resolved)
+        inputs = []
+        for port in cls.inputs:
+            refs = [f"{upstream[e.src]}:{e.src_port}" for e in graph.edges_into(node.id, port.name)]
+            inputs.append([port.name, refs])
+        text = _canonical([cls.type_name, cls.version, params, node.mute, inputs, files])
+        return hashlib.sha256(text.encode()).hexdigest()
+
+    # ---------------------------------------------------------------------------------- evaluate
+    def evaluate(self, graph: Graph, targets: str | list[str] | None = None,
+                 cancel: CancelToken | None = None, progress: ProgressCallback | None = None) -> Evaluation:
+        """Evaluate `targets` (node ids; default: the graph's output). Raises Cancelled if cancelled."""
+        t0 = time.perf_counter()
+        cancel = cancel or CancelToken()
+        if targets is None:
+            ref = graph.output_ref()
+            if ref is None:
+                raise GraphError(Problem("output", "the graph names no output node; pass a node id"))
+            targets = [ref[0]]
+        elif isinstance(targets, str):
+            targets = [targets]
+        for t in targets:
+            graph.node(t)
+        dg = nx.DiGraph()
+        dg.add_nodes_from(graph.nodes)
+        dg.add_edges_from((e.src, e.dst) for e in graph.edges)
+        needed: set[str] = set(targets)
+        for t in targets:
+            needed |= nx.ancestors(dg, t)
+        try:
+            order = list(nx.topological_sort(dg.subgraph(needed)))
+        except nx.NetworkXUnfeasible:
+            raise GraphError(graph.problems() or [Problem("edges", "the graph has a cycle")]) from None
+
+        keys: dict[str, str] = {}
+        for nid in order:
+            keys[nid] = self.node_key(graph, graph.nodes[nid], keys)
+
+        # Pull pass: which nodes must run, which are served by a cache.
+        values: dict[str, Outputs] = {}
+        reports: dict[str, NodeReport] = {}
+        must_run: set[str] = set()
+        want = set(targets)
+        for nid in reversed(order):
+            if nid not in want:
+                continue
+            hit = self._lookup(graph.nodes[nid], keys[nid])
+            if hit is not None:
+                values[nid] = hit
+                reports[nid] = NodeReport(CACHED, key=keys[nid], bytes=value_nbytes(hit))
+            else:
+                must_run.add(nid)
+                want.update(e.src for e in graph.edges_into(nid))
+        for nid in order:
+            if nid not in reports and nid not in must_run:
+                reports[nid] = NodeReport(CACHED, key=keys[nid])  # represented by a cached descendant
+
+        run_order = [n for n in order if n in must_run]
+        for i, nid in enumerate(run_order):
+            cancel.check()
+            node = graph.nodes[nid]
+            failed = [e.src for e in graph.edges_into(nid) if reports[e.src].status in (ERROR, BLOCKED)]
+            if failed:
+                reports[nid] = NodeReport(BLOCKED, key=keys[nid],
+                                          error=f"not computed: upstream node '{failed[0]}' failed")
+                continue
+            if progress is not None:
+                progress(nid, i / len(run_order), f"{node.type} '{nid}'")
+
+            def node_progress(frac: float, msg: str, _i: int = i, _nid: str = nid) -> None:
+                if progress is not None:
+                    progress(_nid, (_i + frac) / len(run_order), msg)
+
+            reports[nid] = self._run(graph, node, keys[nid], values, cancel, node_progress)
+        if progress is not None:
+            progress("", 1.0, "done")
+        out_values = {t: values[t] for t in targets if t in values}
+        return Evaluation(out_values, reports, time.perf_counter() - t0, list(targets))
+
+    def _lookup(self, node: Node, key: str) -> Outputs | None:
+        if not getattr(node.cls, "cacheable", True):
+            return None
+        hit = self.memory.get(key)
+        if hit is None and self.disk is not None:
+            hit = self.disk.get(key)
+            if hit is not None:
+                self.memory.put(key, hit)
+        return hit
+
+    def _gather_inputs(self, graph: Graph, node: Node, values: dict[str, Outputs]) -> dict[str, Any]:
+        cls = node.cls
+        inputs: dict[str, Any] = {}
+        for port in cls.inputs:
+            edges = graph.edges_into(node.id, port.name)
+            vals = []
+            for e in edges:
+                outs = values[e.src]
+                if e.src_port not in outs:
+                    raise NodeiblError(f"upstream node '{e.src}' produced no output '{e.src_port}'")
+                vals.append(outs[e.src_port])
+            if port.multi:
+                inputs[port.name] = vals
+            elif vals:
+                inputs[port.name] = vals[0]
+            elif port.optional:
+                inputs[port.name] = None
+            else:
+                raise NodeiblError(f"input '{port.name}' is not connected")
+        return inputs
+
+    def _run(self, graph: Graph, node: Node, key: str, values: dict[str, Outputs], cancel: CancelToken,
+             node_progress: Any) -> NodeReport:
+        cls = node.cls
+        ctx = ComputeContext(node.id, node.type, graph.base_dir, cancel, node_progress, self.memory_limit)
+        t = time.perf_counter()
+        try:
+            if node.mute:
+                outs = self._bypass(graph, node, values)
+            else:
+                inputs = self._gather_inputs(graph, node, values)
+                outs = cls().compute(ctx, inputs, node.effective_params())
+                self._check_outputs(node, outs)
+        except Cancelled:
+            raise
+        except Exception as exc:  # noqa: BLE001 - attribute any failure to its node
+            msg = str(exc) if isinstance(exc, (NodeiblError, ValueError, OSError)) else \
+                f"{type(exc).__name__}: {exc}"
+            return NodeReport(ERROR, time.perf_counter() - t, key=key, stats=ctx.stats,
+                              messages=ctx.messages, error=f"node '{node.id}' ({node.type}): {msg}",
+                              traceback=traceback.format_exc())
+        seconds = time.perf_counter() - t
+        nbytes = value_nbytes(outs)
+        values[node.id] = outs
+        if getattr(cls, "cacheable", True):
+            self.memory.put(key, outs, nbytes)
+            if self.disk is not None:
+                self.disk.put(key, outs)
+        return NodeReport(COMPUTED, seconds, nbytes, ctx.stats, ctx.messages, key=key)
+
+    def _bypass(self, graph: Graph, node: Node, values: dict[str, Outputs]) -> Outputs:
+        """A muted node passes one input through to its first output of the same type."""
+        cls = node.cls
+        if not cls.outputs:
+            return {}
+        first = cls.outputs[0]
+        candidates = [p for p in cls.inputs if p.name == cls.bypass_input] or \
+            [p for p in cls.inputs if p.type == first.type and not p.multi]
+        for port in candidates:
+            edges = graph.edges_into(node.id, port.name)
+            if edges:
+                return {first.name: values[edges[0].src][edges[0].src_port]}
+        raise NodeiblError(f"muted, but no connected {first.type} input to pass through")
+
+    @staticmethod
+    def _check_outputs(node: Node, outs: Any) -> None:
+        if not isinstance(outs, dict):
+            raise NodeiblError("compute() must return a dict of outputs")
+        for port in node.cls.outputs:
+            if port.name not in outs:
+                raise NodeiblError(f"compute() returned no output '{port.name}'")
+            got = type_of(outs[port.name])
+            if port.type != ANY and got != port.type:
+                raise NodeiblError(f"output '{port.name}' should be {port.type}, got {got}")

@@ -1,0 +1,45 @@
+"""Write a port value to a file; the writer is chosen by the value's type and the extension.
+
+images -> .png/.jpg (8-bit sRGB) or .hdr/.exr (float); cubes -> .hdr/.exr as a vertical cross
+(or .png, tone-clamped); SH coefficients and light lists -> .json. All writes are atomic.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+from .datatypes import SH, Cube, Image, Lights, type_of
+from .errors import InputError
+from .io.atomic import atomic_write_text
+from .io.images import write_image
+
+
+def write_value(value: Any, path: str | Path, exposure: float = 0.0) -> Path:
+    path = Path(path)
+    ext = path.suffix.lower()
+    if isinstance(value, Image):
+        return write_image(path, value.pixels, exposure)
+    if isinstance(value, Cube):
+        from .algo.layouts import cube_to_layout
+
+        cross = cube_to_layout(value.faces, "vertical_cross")
+        return write_image(path, cross, exposure)
+    if isinstance(value, SH):
+        _need_json(path, "SH coefficients")
+        from .algo.sh import sh_to_json
+
+        atomic_write_text(path, json.dumps(sh_to_json(value), indent=2) + "\n")
+        return path
+    if isinstance(value, Lights):
+        _need_json(path, "lights")
+        atomic_write_text(path, json.dumps(value.to_json(), indent=2) + "\n")
+        return path
+    raise InputError(f"{path}: no file writer for '{type_of(value)}' values (ext '{ext}'); "
+                     "pick another output with --node ID.PORT")
+
+
+def _need_json(path: Path, what: str) -> None:
+    if path.suffix.lower() != ".json":
+        raise InputError(f"{path}: {what} are written as .json")
