@@ -171,7 +171,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         for msg in rep.messages:
             print(f"note: node '{nid}' ({graph.nodes[nid].type}): {msg}", file=sys.stderr)
     errors = result.errors()
-    for nid, rep in errors:
+    for _nid, rep in errors:
         print(f"error: {rep.error}", file=sys.stderr)
         if args.debug and rep.traceback:
             print(rep.traceback, file=sys.stderr)
