@@ -330,13 +330,20 @@ class Graph:
         nodes = doc.get("nodes", [])
         if not isinstance(nodes, list):
             raise GraphError(Problem("nodes", "must be a list"), source)
+        broken: set[str] = set()
         for i, nd in enumerate(nodes):
-            problems.extend(g._load_node(i, nd))
+            found = g._load_node(i, nd)
+            if found and isinstance(nd, dict) and isinstance(nd.get("id"), str) and nd["id"] not in g.nodes:
+                broken.add(nd["id"])
+            problems.extend(found)
         edges = doc.get("edges", [])
         if not isinstance(edges, list):
             problems.append(Problem("edges", "must be a list"))
             edges = []
         for i, ed in enumerate(edges):
+            ends = [_split_ref(ed.get(k)) for k in ("from", "to")] if isinstance(ed, dict) else []
+            if any(r is not None and r[0] in broken for r in ends):
+                continue  # its node already has a problem; a second message would be noise
             problems.extend(g._load_edge(i, ed))
         out = doc.get("output")
         if out is not None and not isinstance(out, str):

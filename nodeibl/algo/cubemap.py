@@ -12,6 +12,8 @@ conversion of the same size needs them again.
 
 from __future__ import annotations
 
+import os
+from concurrent.futures import ThreadPoolExecutor
 from functools import lru_cache
 
 import numpy as np
@@ -204,20 +206,73 @@ def sample_cube(faces: np.ndarray, dirs: np.ndarray, filter: str = "bilinear") -
         col = np.clip(np.floor(s * n).astype(np.int64), 0, n - 1)
         row = np.clip(np.floor(t * n).astype(np.int64), 0, n - 1)
         return faces[f, row, col].reshape(*shape, faces.shape[3])
-    padded = pad_faces(faces)
     m = n + 2
-    x = (s * n + 0.5).astype(np.float32)  # padded texel coordinate: centre of texel j is j + 1.5 - 1
-    y = (t * n + 0.5).astype(np.float32)
-    x0 = np.clip(np.floor(x), 0, n).astype(np.int64)
-    y0 = np.clip(np.floor(y), 0, n).astype(np.int64)
-    fx = (x - x0)[:, None]
-    fy = (y - y0)[:, None]
-    flat = padded.reshape(6 * m * m, -1)
-    base = (f * m + y0) * m + x0
-    top = flat[base] * (1 - fx) + flat[base + 1] * fx
-    bot = flat[base + m] * (1 - fx) + flat[base + m + 1] * fx
-    out = top * (1 - fy) + bot * fy
+    base, fx, fy = _cube_plan(f, s, t, n)
+    out = bilinear_gather(pad_faces(faces).reshape(6 * m * m, -1), base, m, fx, fy)
     return out.astype(faces.dtype, copy=False).reshape(*shape, faces.shape[3])
+
+
+def _cube_plan(f: np.ndarray, s: np.ndarray, t: np.ndarray, n: int):
+    """Bilinear taps into the padded faces (6, n+2, n+2): base index of the top-left tap and weights."""
+    m = n + 2
+    x = (s * n + 0.5).astype(np.float32)  # padded coordinate: texel j's centre is at j + 1
+    y = (t * n + 0.5).astype(np.float32)
+    x0 = np.clip(np.floor(x), 0, n)
+    y0 = np.clip(np.floor(y), 0, n)
+    base = (f * m + y0.astype(np.intp)) * m + x0.astype(np.intp)
+    return base, (x - x0).astype(np.float32), (y - y0).astype(np.float32)
+
+
+_CHUNK = 1 << 16
+_POOL: ThreadPoolExecutor | None = None
+
+
+def _pool() -> ThreadPoolExecutor:
+    global _POOL
+    if _POOL is None:
+        _POOL = ThreadPoolExecutor(max(1, min(4, os.cpu_count() or 1)), thread_name_prefix="nodeibl-bilinear")
+    return _POOL
+
+
+def bilinear_gather(flat: np.ndarray, base: np.ndarray, stride: int, fx: np.ndarray, fy: np.ndarray,
+                    ) -> np.ndarray:
+    """Bilinear blend of the 2x2 taps base, base+1, base+stride, base+stride+1 of `flat` (K, C).
+
+    The one inner loop of every resampling here. It runs in cache-sized chunks on a few threads
+    (numpy releases the GIL in take and arithmetic), which is what makes it several times faster
+    than a whole-array formulation.
+    """
+    k = len(base)
+    out = np.empty((k, flat.shape[1]), np.float32)
+    fx = fx.reshape(-1, 1)
+    fy = fy.reshape(-1, 1)
+
+    def work(lo: int) -> None:
+        sl = slice(lo, min(lo + _CHUNK, k))
+        b = base[sl]
+        wx = fx[sl]
+        a = np.take(flat, b, axis=0)
+        d = np.take(flat, b + 1, axis=0)
+        d -= a
+        d *= wx
+        a += d
+        c = np.take(flat, b + stride, axis=0)
+        d = np.take(flat, b + (stride + 1), axis=0)
+        d -= c
+        d *= wx
+        c += d
+        c -= a
+        c *= fy[sl]
+        a += c
+        out[sl] = a
+
+    starts = range(0, k, _CHUNK)
+    if k <= 2 * _CHUNK:
+        for lo in starts:
+            work(lo)
+    else:
+        list(_pool().map(work, starts))
+    return out
 
 
 # ------------------------------------------------------------------------------------------ lat-long
@@ -274,28 +329,44 @@ def sample_latlong(image: np.ndarray, dirs: np.ndarray) -> np.ndarray:
     dirs = np.asarray(dirs)
     shape = dirs.shape[:-1]
     u, v = direction_to_latlong_uv(dirs.reshape(-1, 3))
-    return _bilinear_wrap_u(image, (u * w - 0.5).astype(np.float32),
-                            (v * h - 0.5).astype(np.float32)).reshape(*shape, c)
+    base, fx, fy = _latlong_plan(u, v, w, h)
+    return bilinear_gather(pad_latlong(image), base, w + 1, fx, fy).astype(image.dtype, copy=False).reshape(
+        *shape, c)
 
 
-def _bilinear_wrap_u(image: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """Bilinear at pixel coordinates (x, y) (centre of pixel i is i): x wraps, y clamps to the edge."""
+def pad_latlong(image: np.ndarray) -> np.ndarray:
+    """(H+2)*(W+1) x C flat copy: column 0 repeated after the last (u wraps), rows clamped top/bottom."""
     h, w, c = image.shape
-    x0f = np.floor(x)
-    y0f = np.floor(y)
-    fx = (x - x0f)[:, None]
-    fy = (y - y0f)[:, None]
-    x0 = x0f.astype(np.int64) % w
-    x1 = (x0 + 1) % w
-    yi = y0f.astype(np.int64)
-    y0 = np.clip(yi, 0, h - 1)
-    y1 = np.clip(yi + 1, 0, h - 1)
-    flat = image.reshape(h * w, c)
-    r0 = y0 * w
-    r1 = y1 * w
-    top = flat[r0 + x0] * (1 - fx) + flat[r0 + x1] * fx
-    bot = flat[r1 + x0] * (1 - fx) + flat[r1 + x1] * fx
-    return (top * (1 - fy) + bot * fy).astype(image.dtype, copy=False)
+    p = np.empty((h + 2, w + 1, c), np.float32)
+    p[1:-1, :w] = image
+    p[1:-1, w] = image[:, 0]
+    p[0] = p[1]
+    p[-1] = p[-2]
+    return p.reshape(-1, c)
+
+
+def _latlong_plan(u: np.ndarray, v: np.ndarray, w: int, h: int):
+    """Bilinear taps into `pad_latlong`'s layout for lat-long coordinates u, v."""
+    x = (u * w - 0.5).astype(np.float32)
+    y = (v * h - 0.5).astype(np.float32)
+    x0 = np.floor(x)
+    y0 = np.clip(np.floor(y), -1, h - 1)
+    fx = x - x0
+    fy = np.clip(y - y0, 0, 1)
+    base = (y0.astype(np.intp) + 1) * (w + 1) + x0.astype(np.intp) % w
+    return base, fx.astype(np.float32), fy.astype(np.float32)
+
+
+@lru_cache(maxsize=4)
+def _latlong_to_cube_plan(w: int, h: int, size: int):
+    u, v = direction_to_latlong_uv(face_directions(size, np.float32).reshape(-1, 3))
+    return _latlong_plan(u, v, w, h)
+
+
+@lru_cache(maxsize=4)
+def _cube_to_latlong_plan(n: int, width: int):
+    f, s, t = direction_to_face_st(latlong_directions(width, width // 2, np.float32).reshape(-1, 3))
+    return _cube_plan(f, s, t, n)
 
 
 # --------------------------------------------------------------------------------------- conversions
@@ -314,10 +385,11 @@ def latlong_to_cube(image: np.ndarray, size: int, filter: str = "bilinear") -> n
     if mode == "area":
         dirs = latlong_directions(w, h, np.float32)
         weights = latlong_solid_angles(w, h).astype(np.float32)
-        return _splat_area(image.reshape(-1, image.shape[2]), dirs.reshape(-1, 3), weights.ravel(), size,
+        return splat_to_cube(image.reshape(-1, image.shape[2]), dirs.reshape(-1, 3), weights.ravel(), size,
                            fallback=lambda d: sample_latlong(image, d))
-    dirs = face_directions(size, np.float32)
-    return sample_latlong(image, dirs)
+    base, fx, fy = _latlong_to_cube_plan(w, h, int(size))
+    out = bilinear_gather(pad_latlong(image), base, w + 1, fx, fy)
+    return out.reshape(6, size, size, image.shape[2])
 
 
 def cube_to_latlong(faces: np.ndarray, width: int, filter: str = "bilinear") -> np.ndarray:
@@ -344,7 +416,9 @@ def cube_to_latlong(faces: np.ndarray, width: int, filter: str = "bilinear") -> 
         out = _accumulate(src, wts, row * width + col, width * height)
         ll_dirs = latlong_directions(width, height, np.float32).reshape(-1, 3)
         return _fill_empty(out, ll_dirs, lambda d: sample_cube(faces, d)).reshape(height, width, -1)
-    return sample_cube(faces, latlong_directions(width, height, np.float32))
+    base, fx, fy = _cube_to_latlong_plan(n, width)
+    out = bilinear_gather(pad_faces(faces).reshape(6 * (n + 2) ** 2, -1), base, n + 2, fx, fy)
+    return out.reshape(height, width, faces.shape[3])
 
 
 def resample_cube(faces: np.ndarray, size: int, filter: str = "bilinear") -> np.ndarray:
@@ -365,7 +439,7 @@ def resample_cube(faces: np.ndarray, size: int, filter: str = "bilinear") -> np.
     if mode == "area":
         src = faces.reshape(-1, faces.shape[3])
         dirs = face_directions(n, np.float32).reshape(-1, 3)
-        return _splat_area(src, dirs, texel_solid_angles(n).astype(np.float32).ravel(), size,
+        return splat_to_cube(src, dirs, texel_solid_angles(n).astype(np.float32).ravel(), size,
                            fallback=lambda d: sample_cube(faces, d))
     return sample_cube(faces, face_directions(size, np.float32))
 
@@ -417,7 +491,7 @@ def _fill_empty(out: np.ndarray, dirs: np.ndarray, fallback) -> np.ndarray:
     return out
 
 
-def _splat_area(values: np.ndarray, dirs: np.ndarray, weights: np.ndarray, size: int, fallback) -> np.ndarray:
+def splat_to_cube(values: np.ndarray, dirs: np.ndarray, weights: np.ndarray, size: int, fallback) -> np.ndarray:
     """Box-filter samples (K, C) at directions (K, 3) with solid angles (K,) into cube texels."""
     f, s, t = direction_to_face_st(dirs)
     col = np.clip((s * size).astype(np.int64), 0, size - 1)

@@ -41,52 +41,86 @@ def irradiance(src_dirs: np.ndarray, src_power: np.ndarray, out_dirs: np.ndarray
     return out.reshape(*shape, sp.shape[1])
 
 
-def cube_source(faces: np.ndarray, src_size: int) -> tuple[np.ndarray, np.ndarray]:
-    """(dirs (M, 3), power L*dw (M, C)) of a cube box-filtered by solid angle to at most src_size.
+def _luma(values: np.ndarray) -> np.ndarray:
+    """Non-negative luminance-like weight of (..., C) values (Rec. 709 Y for RGB, the mean otherwise)."""
+    if values.shape[-1] >= 3:
+        y = values[..., 0] * 0.2126 + values[..., 1] * 0.7152 + values[..., 2] * 0.0722
+    else:
+        y = values.mean(axis=-1)
+    return np.maximum(y, 0.0)
 
-    `cubemap.resample_cube(..., "area")` is an exact reduction when N is a multiple of src_size and
-    an area splat otherwise; either way sum(L dw) is kept, so no energy is lost.
+
+def _reduce_blocks(values: np.ndarray, dirs: np.ndarray, dw: np.ndarray, blocked: tuple[int, ...],
+                   axes: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
+    """Merge fine texels into blocks: power sum(L dw) and the block's energy-centroid direction.
+
+    `blocked` is the shape that splits the texel axes into (coarse, k) pairs and `axes` the two k
+    axes. The centroid is why a coarse source is still accurate: sum_i (n . w_i) P_i equals
+    n . sum_i P_i w_i exactly wherever the cosine is not clamped, so a bright sun inside a block
+    lights the normals as if it were at its true position, not at the block centre.
     """
+    c = values.shape[-1]
+    w = dw[..., None].astype(np.float64)
+    power = (values.astype(np.float64) * w).reshape(*blocked, c).sum(axis=axes)
+    weight = _luma(values.astype(np.float64))[..., None] * w
+    v = (weight * dirs).reshape(*blocked, 3).sum(axis=axes)
+    g = (w * dirs).reshape(*blocked, 3).sum(axis=axes)  # geometric centroid, for black blocks
+    vn = np.linalg.norm(v, axis=-1, keepdims=True)
+    gn = np.linalg.norm(g, axis=-1, keepdims=True)
+    use_v = vn > 1e-12 * np.maximum(gn, 1e-300) * np.maximum(weight.max(), 1e-300)
+    d = np.where(use_v, v / np.where(vn > 0, vn, 1.0), g / np.where(gn > 0, gn, 1.0))
+    return d.reshape(-1, 3), power.reshape(-1, c)
+
+
+def cube_source(faces: np.ndarray, src_size: int = 32) -> tuple[np.ndarray, np.ndarray]:
+    """(dirs (M, 3), power L*dw (M, C)) of a cube merged into (6, s, s) blocks, s <= src_size.
+
+    s divides N (the largest divisor not above src_size, if at least half of it); for an awkward N
+    the cube is first up-sampled (bilinear, so nothing is lost to aliasing) to a multiple of s.
+    """
+    faces = np.asarray(faces, dtype=np.float32)
     n = faces.shape[1]
     s = min(int(src_size), n)
-    small = np.asarray(faces, dtype=np.float32) if s == n else cubemap.resample_cube(faces, s, "area")
-    dirs = cubemap.face_directions(s).reshape(-1, 3)
-    dw = cubemap.texel_solid_angles(s).reshape(-1, 1)
-    return dirs, small.reshape(-1, small.shape[-1]) * dw
+    div = max(d for d in range(1, s + 1) if n % d == 0)
+    if div * 2 >= s:
+        s = div
+    else:
+        faces = cubemap.resample_cube(faces, s * math.ceil(n / s), "bilinear")
+        n = faces.shape[1]
+    k = n // s
+    return _reduce_blocks(faces, cubemap.face_directions(n), cubemap.texel_solid_angles(n),
+                          (6, s, k, s, k), (2, 4))
 
 
-def downsample_latlong(image: np.ndarray, height: int) -> np.ndarray:
-    """Solid-angle-weighted box filter of a lat-long (H, W, C) by the largest factor that divides
-    both H and W and leaves at least `height` rows (factor 1: unchanged)."""
-    h, w = image.shape[:2]
-    k = max(d for d in range(1, max(1, h // max(1, height)) + 1) if h % d == 0 and w % d == 0)
-    if k == 1:
-        return np.asarray(image, dtype=np.float32)
-    dw = cubemap.latlong_solid_angles(w, h).astype(np.float64)
-    c = image.shape[2]
-    p = np.asarray(image, dtype=np.float64) * dw[..., None]
-    power = p.reshape(h // k, k, w // k, k, c).sum(axis=(1, 3))
-    area = dw.reshape(h // k, k, w // k, k).sum(axis=(1, 3))
-    return (power / area[..., None]).astype(np.float32)
+def latlong_source(image: np.ndarray, src_height: int = 64) -> tuple[np.ndarray, np.ndarray]:
+    """(dirs (M, 3), power L*dw (M, C)) of a lat-long map merged into k x k blocks.
+
+    k is the largest common divisor of H and W leaving at least src_height rows; when that leaves
+    more than twice src_height rows (awkward sizes), the map is first up-sampled (bilinear) to
+    (2 k src_height, k src_height).
+    """
+    img = np.asarray(image, dtype=np.float32)
+    if img.ndim != 3:
+        raise ValueError(f"lat-long image must be (H, W, C), got shape {img.shape}")
+    h, w = img.shape[:2]
+    t = max(1, min(int(src_height), h))
+    k = max(d for d in range(1, h // t + 1) if h % d == 0 and w % d == 0)
+    if h // k > 2 * t:
+        k = math.ceil(h / t)
+        h, w = k * t, 2 * k * t
+        img = cubemap.sample_latlong(img, cubemap.latlong_directions(w, h, np.float32))
+    return _reduce_blocks(img, cubemap.latlong_directions(w, h), cubemap.latlong_solid_angles(w, h),
+                          (h // k, k, w // k, k), (1, 3))
 
 
-def latlong_source(image: np.ndarray, src_height: int) -> tuple[np.ndarray, np.ndarray]:
-    """(dirs (M, 3), power L*dw (M, C)) of a lat-long map box-filtered toward src_height rows."""
-    small = downsample_latlong(image, src_height)
-    h, w = small.shape[:2]
-    dirs = cubemap.latlong_directions(w, h).reshape(-1, 3)
-    dw = cubemap.latlong_solid_angles(w, h).reshape(-1, 1)
-    return dirs, small.reshape(-1, small.shape[-1]) * dw
-
-
-def exact_cube(faces: np.ndarray, size: int = 32, src_size: int = 64) -> np.ndarray:
+def exact_cube(faces: np.ndarray, size: int = 32, src_size: int = 32) -> np.ndarray:
     """E/pi of a cube source on a (6, size, size, C) cube, float32 (radiance units)."""
     dirs, power = cube_source(faces, src_size)
     e = irradiance(dirs, power, cubemap.face_directions(size))
     return (e / math.pi).astype(np.float32)
 
 
-def exact_latlong(image: np.ndarray, size: int = 32, src_height: int = 128) -> np.ndarray:
+def exact_latlong(image: np.ndarray, size: int = 32, src_height: int = 64) -> np.ndarray:
     """E/pi of a lat-long source on a (6, size, size, C) cube, float32 (radiance units)."""
     dirs, power = latlong_source(image, src_height)
     e = irradiance(dirs, power, cubemap.face_directions(size))

@@ -179,3 +179,26 @@ def validate(mesh: Mesh, where: str = "mesh") -> None:
     lengths = np.linalg.norm(mesh.normals, axis=1)
     if not np.isfinite(lengths).all() or (np.abs(lengths - 1) > 1e-3).any():
         raise ValueError(f"{where}: mesh normals must be finite unit vectors")
+
+
+def make(shape: str, subdivisions: int = 16, path: str | None = None) -> Mesh:
+    """The mesh for a `shape` name (SHAPES); `subdivisions` matters for sphere, torus and teapot,
+    `path` for obj. Cube, plane and the polyhedra are exact at any resolution and ignore it."""
+    from . import obj, primitives, teapot
+
+    if shape == "obj":
+        if not path:
+            raise ValueError("shape 'obj' needs a path to an OBJ file")
+        return obj.load_obj(path)
+    builders = {
+        "sphere": lambda: primitives.sphere(subdivisions),
+        "torus": lambda: primitives.torus(subdivisions),
+        "teapot": lambda: teapot.teapot(subdivisions),
+        "cube": primitives.cube,
+        "plane": primitives.plane,
+        "dodecahedron": primitives.dodecahedron,
+        "icosahedron": primitives.icosahedron,
+    }
+    if shape not in builders:
+        raise ValueError(f"unknown mesh shape {shape!r}; expected one of {', '.join(SHAPES)}")
+    return builders[shape]()

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..datatypes import Mesh
-from .mesh import new_mesh, normalize_rows
+from .mesh import drop_degenerate, new_mesh, normalize_rows
 
 PHI = (1.0 + 5.0**0.5) / 2.0
 TORUS_MAJOR = 0.75
@@ -52,14 +52,9 @@ def sphere(subdivisions: int = 16) -> Mesh:
     pos[np.abs(pos) < 1e-15] = 0.0
     uu, vv = np.meshgrid(u, 1.0 - theta / np.pi)
     uv = np.stack([uu, vv], -1).reshape(-1, 2)
-    # Row direction (south) × column direction (east-ish, increasing phi) is outward for this layout?
-    # d/dtheta × d/dphi points inward for (sin t sin p, cos t, -sin t cos p), so flip the winding.
-    tris = _grid_indices(rings, segs)[:, ::-1]
-    keep = np.ones(len(tris), bool)
-    per_row = 2 * segs
-    keep[0:per_row:2] = False                               # first ring: the (pole, pole, .) triangles
-    keep[len(tris) - per_row + 1::2] = False                # last ring: the (., pole, pole) triangles
-    tris = tris[keep]
+    # rows run south (d/dtheta), columns east (d/dphi): d/dtheta x d/dphi points inward, so the
+    # grid winding is reversed; the pole cells collapse to one triangle each (zero-area one dropped)
+    tris = drop_degenerate(pos, _grid_indices(rings, segs)[:, ::-1])
     return new_mesh(pos, normalize_rows(pos), uv, tris, "sphere", rings=rings, segments=segs)
 
 
@@ -81,9 +76,8 @@ def torus(subdivisions: int = 16) -> Mesh:
     pos = centre + TORUS_MINOR * nrm
     uu, vv = np.meshgrid(np.linspace(0, 1, minor_n + 1), np.linspace(0, 1, major_n + 1))
     uv = np.stack([uu, vv], -1).reshape(-1, 2)
+    # rows advance the ring angle (d/da), columns the tube angle (d/db); d/da x d/db points outward
     tris = _grid_indices(major_n, minor_n)
-    # rows advance the ring angle (d/da), columns the tube angle (d/db); d/da × d/db points inward
-    tris = tris[:, ::-1]
     return new_mesh(pos, normalize_rows(nrm), uv, tris, "torus", major_radius=TORUS_MAJOR,
                     minor_radius=TORUS_MINOR)
 

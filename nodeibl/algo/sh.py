@@ -86,42 +86,64 @@ def project_cube(faces: np.ndarray) -> np.ndarray:
     return sum(project(dirs[f], faces[f], dw[f]) for f in range(6))
 
 
-def _phi_functions(width: int) -> np.ndarray:
-    """cos/sin products of the azimuth of every lat-long column, (6, W): 1, cos, sin, cos^2, sin cos, sin^2.
+def _phi_integrals(width: int) -> np.ndarray:
+    """(6, W): integrals over every lat-long column of 1, cos, sin, cos^2, sin cos, sin^2 of azimuth.
 
-    Azimuth phi = atan2(x, -z) = pi (2u - 1) at column centres, so x = sin(theta) sin(phi),
-    z = -sin(theta) cos(phi), y = cos(theta) (docs/conventions.md).
+    Azimuth phi = atan2(x, -z) = pi (2u - 1), so x = sin(theta) sin(phi), z = -sin(theta) cos(phi),
+    y = cos(theta) (docs/conventions.md).
     """
-    phi = math.pi * (2.0 * (np.arange(width) + 0.5) / width - 1.0)
-    c, s = np.cos(phi), np.sin(phi)
-    return np.stack([np.ones_like(c), c, s, c * c, s * c, s * s])
+    e = math.pi * (2.0 * np.arange(width + 1) / width - 1.0)
+    a, b = e[:-1], e[1:]
+    d = b - a
+    s2 = (np.sin(2.0 * b) - np.sin(2.0 * a)) / 4.0
+    return np.stack([d, np.sin(b) - np.sin(a), np.cos(a) - np.cos(b), d / 2.0 + s2,
+                     (np.cos(2.0 * a) - np.cos(2.0 * b)) / 4.0, d / 2.0 - s2])
 
 
-def _theta_weights(height: int, row_solid_angle: np.ndarray) -> np.ndarray:
-    """(9, H, 6): coefficient of each row's azimuth moment in each L_lm (see `project_latlong`)."""
-    theta = math.pi * (np.arange(height) + 0.5) / height
-    s, c = np.sin(theta), np.cos(theta)
+def _theta_weights(height: int) -> np.ndarray:
+    """(9, H, 6): weight of each row's six azimuth integrals in each L_lm.
+
+    Every entry is an exact integral over the row's band of a function of the polar angle t times
+    sin(t) dt (in mu = cos t: the integral of 1, mu, sqrt(1 - mu^2), ...), so a map that is constant
+    over each pixel is projected exactly (a uniform map gives L_lm = 0 for l > 0 to rounding).
+    """
+    mu = np.cos(math.pi * np.arange(height + 1) / height)
+    m0, m1 = mu[:-1], mu[1:]
+
+    def prim_s(x: np.ndarray) -> np.ndarray:  # integral of sqrt(1 - mu^2)
+        return 0.5 * (x * np.sqrt(np.maximum(0.0, 1.0 - x * x)) + np.arcsin(np.clip(x, -1.0, 1.0)))
+
+    def prim_sc(x: np.ndarray) -> np.ndarray:  # integral of mu sqrt(1 - mu^2)
+        return -np.maximum(0.0, 1.0 - x * x) ** 1.5 / 3.0
+
+    i1 = m0 - m1
+    ic = (m0 * m0 - m1 * m1) / 2.0
+    icc = (m0 ** 3 - m1 ** 3) / 3.0
+    iss = i1 - icc
+    i_s = prim_s(m0) - prim_s(m1)
+    isc = prim_sc(m0) - prim_sc(m1)
     m = np.zeros((9, height, 6))
-    m[0, :, 0] = _C0
-    m[1, :, 0] = _C1 * c
-    m[2, :, 1] = -_C1 * s
-    m[3, :, 2] = _C1 * s
-    m[4, :, 2] = _C2 * s * c
-    m[5, :, 1] = -_C2 * s * c
-    m[6, :, 3] = 3.0 * _C3 * s * s
-    m[6, :, 0] = -_C3
-    m[7, :, 4] = -_C2 * s * s
-    m[8, :, 5] = _C4 * s * s
-    m[8, :, 0] = -_C4 * c * c
-    return m * row_solid_angle[None, :, None]
+    m[0, :, 0] = _C0 * i1
+    m[1, :, 0] = _C1 * ic
+    m[2, :, 1] = -_C1 * i_s
+    m[3, :, 2] = _C1 * i_s
+    m[4, :, 2] = _C2 * isc
+    m[5, :, 1] = -_C2 * isc
+    m[6, :, 3] = 3.0 * _C3 * iss
+    m[6, :, 0] = -_C3 * i1
+    m[7, :, 4] = -_C2 * iss
+    m[8, :, 5] = _C4 * iss
+    m[8, :, 0] = -_C4 * icc
+    return m
 
 
 def project_latlong(image: np.ndarray) -> np.ndarray:
-    """SH9 of a lat-long map (H, W, C) -> (9, C), separably.
+    """SH9 of a lat-long map (H, W, C) -> (9, C), separably and exactly per pixel.
 
     Every Y_lm is a product of a function of latitude and one of {1, cos, sin, cos^2, sin cos, sin^2}
-    of azimuth, so one batched (6, W) @ (W, C) product per row does all the per-pixel work; that is
-    what makes a 2048x1024 probe take milliseconds. Solid angles are the exact per-row ones.
+    of azimuth, so one batched (6, W) @ (W, C) product per row does all the per-pixel work (that is
+    what makes a 2048x1024 probe take milliseconds), and the basis is integrated exactly over each
+    pixel instead of sampled at its centre.
     """
     img = np.asarray(image)
     if img.ndim != 3:
@@ -129,11 +151,9 @@ def project_latlong(image: np.ndarray) -> np.ndarray:
     h, w = img.shape[:2]
     if img.dtype not in (np.float32, np.float64):
         img = img.astype(np.float32)
-    f = _phi_functions(w).astype(img.dtype)
+    f = _phi_integrals(w).astype(img.dtype)
     moments = np.matmul(f[None], img).astype(np.float64)  # (H, 6, C)
-    row_dw = cubemap.latlong_solid_angles(1, h)[:, 0] / w  # exact per-row solid angle, no (H, W) table
-    m = _theta_weights(h, row_dw)
-    return np.einsum("khj,hjc->kc", m, moments)
+    return np.einsum("khj,hjc->kc", _theta_weights(h), moments)
 
 
 def radiance(coefficients: np.ndarray, dirs: np.ndarray) -> np.ndarray:

@@ -1,0 +1,292 @@
+"""Wavefront OBJ reader: v / vt / vn / f, every face form, polygons, relative indices, bad-line errors.
+
+Speed comes from doing per line only what must be per line (split, classify, count) and converting
+all numbers of one statement kind in a single numpy call. Faces are bucketed by (corner count,
+form) so the common all-triangles file becomes one (F, 3, k) integer array. Only when a bulk
+conversion fails does the reader walk the lines of that bucket to name the culprit's line number.
+
+Output vertices are the unique (v, vt, vn) corner triples, so unwelded corners (uv seams, hard
+edges) keep their own vertex. Missing or zero-length normals are replaced by area-weighted smooth
+normals of the positions (so smoothing crosses uv seams); `meta["normals_recomputed"]` counts them.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..datatypes import Mesh
+from ..errors import InputError
+from .mesh import new_mesh, normalize_rows, smooth_normals
+
+#: statements that carry no triangle geometry; read past without complaint
+IGNORED = frozenset(
+    "o g s usemtl mtllib l p vp cstype deg bmat step curv curv2 surf parm trim hole scrv sp end con mg "
+    "bevel c_interp d_interp lod shadow_obj trace_obj ctech stech maplib usemap call csh".split())
+
+
+class _Where:
+    """Formats 'name:line: message' for InputError."""
+
+    def __init__(self, name: str) -> None:
+        self.name = name
+
+    def error(self, line: int, message: str) -> InputError:
+        return InputError(f"{self.name}:{line}: {message}")
+
+
+def _logical_lines(text: str) -> list[tuple[int, str]]:
+    """(1-based line number, text) of every line, backslash continuations joined onto the first."""
+    raw = text.split("\n")
+    if "\\" not in text:
+        return list(enumerate(raw, 1))
+    out: list[tuple[int, str]] = []
+    i = 0
+    while i < len(raw):
+        start, line = i + 1, raw[i].rstrip("\r")
+        while line.endswith("\\") and i + 1 < len(raw):
+            i += 1
+            line = line[:-1] + " " + raw[i].rstrip("\r")
+        out.append((start, line))
+        i += 1
+    return out
+
+
+def _floats(rows: list[list[str]], lines: list[int], lo: int, hi: int, what: str, where: _Where) -> np.ndarray:
+    """(N, lo) float array from token rows of `lo`..`hi` numbers each (extra ones, e.g. w, dropped)."""
+    if not rows:
+        return np.zeros((0, lo))
+    counts = np.fromiter((len(r) for r in rows), dtype=np.int64, count=len(rows))
+    bad = np.nonzero((counts < lo) | (counts > hi))[0]
+    if len(bad):
+        k = int(bad[0])
+        raise where.error(lines[k], f"{what} needs {lo} to {hi} numbers, got {counts[k]}")
+    flat = [x for r in rows for x in r[:lo]] if (counts != lo).any() else [x for r in rows for x in r]
+    try:
+        arr = np.array(flat, dtype=np.float64).reshape(-1, lo)
+    except ValueError:
+        for k, r in enumerate(rows):
+            try:
+                [float(x) for x in r[:lo]]
+            except ValueError:
+                raise where.error(lines[k], f"non-numeric value in {what}: {' '.join(r)!r}") from None
+        raise
+    bad = np.nonzero(~np.isfinite(arr).all(axis=1))[0]
+    if len(bad):
+        raise where.error(lines[int(bad[0])], f"{what} has a NaN or infinite value")
+    return arr
+
+
+def _corner_form(token: str) -> int:
+    """0: v, 1: v/vt, 2: v//vn, 3: v/vt/vn (-1: malformed, e.g. '1/2/' or '/1')."""
+    if "/" not in token:
+        return 0
+    p = token.split("/")
+    if len(p) == 2:
+        return 1 if p[0] and p[1] else -1
+    if len(p) == 3 and p[0] and p[2]:
+        return 3 if p[1] else 2
+    return -1
+
+
+_FORM_NAMES = ("v", "v/vt", "v//vn", "v/vt/vn")
+_FORM_FIELDS = ((0,), (0, 1), (0, 2), (0, 1, 2))
+
+
+def load_obj(path: str | Path, name: str | None = None) -> Mesh:
+    """Read an OBJ file into a triangle `Mesh` (see the module docstring); InputError on bad input."""
+    path = Path(path)
+    where = _Where(name or path.name)
+    try:
+        text = path.read_text(encoding="utf-8", errors="replace")
+    except OSError as e:
+        raise InputError(f"{where.name}: cannot read OBJ file: {e.strerror or e}") from None
+
+    vs: list[list[str]] = []
+    vts: list[list[str]] = []
+    vns: list[list[str]] = []
+    v_line: list[int] = []
+    vt_line: list[int] = []
+    vn_line: list[int] = []
+    # faces bucketed by (corner count, form): token lists, line numbers, counts of v/vt/vn so far
+    buckets: dict[tuple[int, int], tuple[list[str], list[int], list[tuple[int, int, int]]]] = {}
+
+    for lineno, line in _logical_lines(text):
+        if "#" in line:
+            line = line[:line.index("#")]
+        parts = line.split()
+        if not parts:
+            continue
+        key = parts[0]
+        if key == "v":
+            vs.append(parts[1:])
+            v_line.append(lineno)
+        elif key == "f":
+            corners = parts[1:]
+            if len(corners) < 3:
+                raise where.error(lineno, f"face needs at least 3 vertices, got {len(corners)}")
+            form = _corner_form(corners[0])
+            if form < 0 or any(_corner_form(c) != form for c in corners[1:]):
+                raise where.error(lineno, f"malformed face {' '.join(corners)!r} (mixed or bad "
+                                          f"corner forms; use one of {', '.join(_FORM_NAMES)})")
+            b = buckets.setdefault((len(corners), form), ([], [], []))
+            b[0].extend(corners)
+            b[1].append(lineno)
+            b[2].append((len(vs), len(vts), len(vns)))
+        elif key == "vt":
+            vts.append(parts[1:])
+            vt_line.append(lineno)
+        elif key == "vn":
+            vns.append(parts[1:])
+            vn_line.append(lineno)
+        elif key in IGNORED:
+            continue
+        else:
+            raise where.error(lineno, f"unknown statement {key!r}")
+
+    v = _floats(vs, v_line, 3, 7, "vertex", where)            # x y z [w] or x y z r g b
+    vt = _floats(vts, vt_line, 2, 3, "texture coordinate", where)   # u v [w]
+    vn = _floats(vns, vn_line, 3, 3, "normal", where)
+    if not buckets:
+        raise InputError(f"{where.name}: OBJ file has no faces")
+
+    counts = (len(v), len(vt), len(vn))
+    labels = ("vertex", "texture coordinate", "normal")
+    tris_all: list[np.ndarray] = []
+    for (n, form), (tokens, lines, seen) in buckets.items():
+        fields = _FORM_FIELDS[form]
+        flat = " ".join(tokens).replace("//", " ").replace("/", " ").split()
+        try:
+            raw = np.array(flat, dtype=np.int64).reshape(len(lines), n, len(fields))
+        except ValueError:
+            raise _bad_face(tokens, lines, n, where) from None
+        full = np.full((len(lines), n, 3), -1, dtype=np.int64)
+        seen_arr = np.array(seen, dtype=np.int64)                  # (F, 3): elements defined so far
+        for slot, field in enumerate(fields):
+            idx = raw[:, :, slot]
+            have = seen_arr[:, field][:, None]
+            res = np.where(idx < 0, have + idx, idx - 1)           # negative: relative to this line
+            bad = (idx == 0) | (res < 0) | (res >= counts[field])
+            if bad.any():
+                f, c = np.argwhere(bad)[0]
+                raise where.error(lines[f], f"face {labels[field]} index {idx[f, c]} out of range "
+                                            f"(file has {counts[field]} {labels[field]}s)")
+            full[:, :, field] = res
+        tris_all.append(_triangulate(full, v))
+    corners = np.concatenate(tris_all).reshape(-1, 3)               # (3T, 3) corner triples
+
+    uniq, inv = np.unique(corners, axis=0, return_inverse=True)
+    inv = inv.reshape(-1, 3)
+    tri_v = corners[:, 0].reshape(-1, 3)
+    pos = v[uniq[:, 0]]
+    uvs = np.where(uniq[:, 1:2] >= 0, vt[np.maximum(uniq[:, 1], 0)], 0.0) if len(vt) else np.zeros((len(uniq), 2))
+    nrm = np.where(uniq[:, 2:3] >= 0, vn[np.maximum(uniq[:, 2], 0)], 0.0) if len(vn) else np.zeros((len(uniq), 3))
+    length = np.linalg.norm(nrm, axis=1)
+    missing = length < 1e-12
+    if missing.any():
+        smooth = smooth_normals(v, tri_v)
+        nrm[missing] = smooth[uniq[missing, 0]]
+    nrm = normalize_rows(nrm)
+    return new_mesh(pos, nrm, uvs, inv, path.stem, source=str(path),
+                    normals_recomputed=int(missing.sum()), obj_vertices=len(v))
+
+
+def _bad_face(tokens: list[str], lines: list[int], n: int, where: _Where) -> InputError:
+    """The error for the first face of a bucket whose indices are not integers."""
+    for f, lineno in enumerate(lines):
+        for tok in tokens[f * n:(f + 1) * n]:
+            for part in tok.split("/"):
+                try:
+                    int(part)
+                except ValueError:
+                    return where.error(lineno, f"non-integer face index {tok!r}")
+    return where.error(lines[0], "malformed face indices")
+
+
+def _triangulate(faces: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """(F, n, 3) polygon corners -> (T, 3, 3) triangle corners, keeping the polygon's winding.
+
+    Triangles pass through; quads are split along whichever diagonal lies inside (a non-convex
+    quad has only one); larger polygons are ear-clipped in the plane of their Newell normal.
+    """
+    f, n, _ = faces.shape
+    if n == 3:
+        return faces
+    if n == 4:
+        p = v[faces[:, :, 0]]
+        normal = _newell(p)
+        # diagonal 0-2 is inside iff corners 1 and 3 lie on opposite sides of it (and 0,2 of 1-3)
+        s1 = np.einsum("ij,ij->i", np.cross(p[:, 2] - p[:, 0], p[:, 1] - p[:, 0]), normal)
+        s3 = np.einsum("ij,ij->i", np.cross(p[:, 2] - p[:, 0], p[:, 3] - p[:, 0]), normal)
+        use02 = (s1 * s3) <= 0
+        a = np.where(use02[:, None], faces[:, [0, 1, 2]].reshape(f, -1), faces[:, [1, 2, 3]].reshape(f, -1))
+        b = np.where(use02[:, None], faces[:, [0, 2, 3]].reshape(f, -1), faces[:, [1, 3, 0]].reshape(f, -1))
+        return np.concatenate([a, b]).reshape(-1, 3, 3)
+    out = []
+    for face in faces:
+        for tri in ear_clip(v[face[:, 0]]):
+            out.append(face[list(tri)])
+    return np.array(out, dtype=np.int64).reshape(-1, 3, 3)
+
+
+def _newell(p: np.ndarray) -> np.ndarray:
+    """Newell's polygon normal (..., 3) of corners (..., n, 3): robust for non-planar polygons."""
+    q = np.roll(p, -1, axis=-2)
+    return np.stack([((p[..., 1] - q[..., 1]) * (p[..., 2] + q[..., 2])).sum(-1),
+                     ((p[..., 2] - q[..., 2]) * (p[..., 0] + q[..., 0])).sum(-1),
+                     ((p[..., 0] - q[..., 0]) * (p[..., 1] + q[..., 1])).sum(-1)], -1)
+
+
+def ear_clip(points: np.ndarray) -> list[tuple[int, int, int]]:
+    """Triangulate a simple polygon (n, 3) by ear clipping, keeping its winding; O(n²) per polygon.
+
+    Falls back to a fan when no ear is found (self-intersecting or degenerate input).
+    """
+    n = len(points)
+    normal = _newell(points)
+    length = np.linalg.norm(normal)
+    if length < 1e-30:
+        return [(0, i, i + 1) for i in range(1, n - 1)]
+    normal = normal / length
+    t = points[1] - points[0]
+    t = t - normal * (t @ normal)
+    if np.linalg.norm(t) < 1e-30:
+        t = np.cross(normal, [1.0, 0.0, 0.0]) if abs(normal[0]) < 0.9 else np.cross(normal, [0.0, 1.0, 0.0])
+    t = t / np.linalg.norm(t)
+    b = np.cross(normal, t)
+    xy = np.stack([points @ t, points @ b], -1)                   # CCW in this 2D frame
+
+    def cross2(o, a, c) -> float:
+        return float((a[0] - o[0]) * (c[1] - o[1]) - (a[1] - o[1]) * (c[0] - o[0]))
+
+    ring = list(range(n))
+    tris: list[tuple[int, int, int]] = []
+    guard = 0
+    while len(ring) > 3 and guard < n * n:
+        guard += 1
+        m = len(ring)
+        for k in range(m):
+            i0, i1, i2 = ring[k - 1], ring[k], ring[(k + 1) % m]
+            a, bb, c = xy[i0], xy[i1], xy[i2]
+            if cross2(a, bb, c) <= 0:
+                continue                                           # reflex or flat corner
+            inside = False
+            for j in ring:
+                if j in (i0, i1, i2):
+                    continue
+                p = xy[j]
+                if cross2(a, bb, p) >= 0 and cross2(bb, c, p) >= 0 and cross2(c, a, p) >= 0:
+                    inside = True
+                    break
+            if not inside:
+                tris.append((i0, i1, i2))
+                ring.pop(k)
+                break
+        else:
+            break
+    if len(ring) > 3:
+        tris.extend((ring[0], ring[i], ring[i + 1]) for i in range(1, len(ring) - 1))
+    elif len(ring) == 3:
+        tris.append((ring[0], ring[1], ring[2]))
+    return tris

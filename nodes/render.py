@@ -1,0 +1,174 @@
+"""MaterialShader (mesh + material -> drawable object) and RenderToFBO (objects -> float HDR image).
+
+The shading model is written once in `nodeibl/algo/material.py`; the GL renderer is
+`nodeibl/algo/render_gl.py` and its numpy oracle `nodeibl/algo/render_ref.py`.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from nodeibl.algo import material as mat
+from nodeibl.algo import render_gl
+from nodeibl.algo.camera import OrbitCamera
+from nodeibl.datatypes import Image, Lights, Object
+from nodeibl.errors import InputError
+from nodeibl.params import Bool, Color, Enum, Float, Int, Vec3
+from nodeibl.registry import Input, NodeType, Output, register
+
+SAMPLES = (0, 1, 2, 4, 8)
+
+
+def _required_maps(shader: str) -> list[str]:
+    return list(mat.NEEDS[shader])
+
+
+@register
+class MaterialShader(NodeType):
+    type_name = "MaterialShader"
+    category = "Render"
+    doc = ("A mesh with one of the seed's IBL shaders (reflection, diffuse, reflect_diffuse, refraction, "
+           "fresnel_diffuse, chromatic_dispersion) or pbr (GGX split sum) / lit (Lambert + Blinn-Phong "
+           "from median-cut lights). Diffuse lookups use world-space normals.")
+    inputs = (
+        Input("mesh", "mesh", "the geometry (world space)"),
+        Input("specular", "cube", "environment seen in reflections and refractions", optional=True),
+        Input("diffuse", "cube", "irradiance cube (E/pi units, e.g. from DiffuseConvolve)", optional=True),
+        Input("prefiltered", "cube", "GGX prefiltered chain with per-level roughness (pbr)", optional=True),
+        Input("lights", "lights", "median-cut lights for `lit` (the render's lights take precedence)",
+              optional=True),
+    )
+    outputs = (Output("object", "object", "mesh + material, drawn by RenderToFBO"),)
+    params = (
+        Enum("shader", "reflection", mat.SHADERS, "which shading model (seed report 4.5.1, plus pbr and lit)"),
+        Color("albedo", mat.DEFAULTS["albedo"], "diffuse colour (pbr/lit: base colour)"),
+        Float("weight", mat.DEFAULTS["weight"], "reflect_diffuse: share of the mirror term", min=0.0, max=1.0),
+        Float("fresnel_scale", mat.DEFAULTS["fresnel_scale"],
+              "seed eq. 7 scale; bias = 1 - scale is the reflection seen head-on", min=0.0, max=1.0),
+        Float("fresnel_power", mat.DEFAULTS["fresnel_power"], "seed eq. 7 exponent", min=0.0, max=64.0,
+              soft_max=10.0),
+        Enum("fresnel", mat.DEFAULTS["fresnel"], mat.FRESNEL_MODES,
+             "empirical: seed eq. 7; dielectric: exact Fresnel reflectance from eta"),
+        Float("eta", mat.DEFAULTS["eta"], "index ratio n_outside / n_inside for refract()", min=0.01, max=4.0,
+              soft_min=0.3, soft_max=1.5),
+        Vec3("eta_rgb", mat.DEFAULTS["eta_rgb"], "chromatic_dispersion: eta per channel", min=0.01, max=4.0,
+             soft_min=0.3, soft_max=1.5),
+        Float("roughness", mat.DEFAULTS["roughness"], "pbr/lit: perceptual roughness (GGX alpha = r^2)",
+              min=0.0, max=1.0),
+        Float("metallic", mat.DEFAULTS["metallic"], "pbr/lit: 0 dielectric, 1 metal", min=0.0, max=1.0),
+    )
+
+    def check(self, params: dict[str, Any], connected: set[str]) -> list[str]:
+        shader = params.get("shader", "reflection")
+        problems = [f"{name}: shader '{shader}' needs the '{name}' cube input"
+                    for name in _required_maps(shader) if name not in connected]
+        if shader == "pbr" and not {"prefiltered", "specular"} & connected:
+            problems.append("prefiltered: shader 'pbr' needs a 'prefiltered' (or 'specular') cube input")
+        return problems
+
+    def compute(self, ctx, inputs, params):
+        shader = params["shader"]
+        mesh = inputs["mesh"]
+        if mesh is None:
+            raise InputError("mesh: no mesh connected")
+        for name in _required_maps(shader):
+            if inputs[name] is None:
+                raise InputError(f"{name}: shader '{shader}' needs the '{name}' cube input")
+        if shader == "pbr" and inputs["prefiltered"] is None and inputs["specular"] is None:
+            raise InputError("prefiltered: shader 'pbr' needs a 'prefiltered' (or 'specular') cube input")
+        material = {k: params[k] for k in mat.DEFAULTS}
+        obj = Object(mesh=mesh, shader=shader, material=material, specular=inputs["specular"],
+                     diffuse=inputs["diffuse"], prefiltered=inputs["prefiltered"], lights=inputs["lights"])
+        render_gl.validate_object(obj, "mesh")
+        if shader == "pbr" and inputs["prefiltered"] is None:
+            ctx.warn("pbr without a prefiltered chain: the specular cube's levels stand in for it")
+        ctx.stats["triangles"] = int(len(mesh.indices))
+        return {"object": obj}
+
+
+def _scene_lights(ctx, objects: list[Object], lights: Lights | None) -> Lights | None:
+    """The render's lights, else those an object brought (for `lit`): they get the shadow maps."""
+    if lights is not None:
+        return lights
+    carried = [o.lights for o in objects if o.lights is not None]
+    if not carried:
+        return None
+    first = carried[0]
+    if any(not (np.array_equal(c.directions, first.directions) and np.array_equal(c.colors, first.colors))
+           for c in carried[1:]):
+        ctx.warn("objects bring different light sets: the first one lights the whole scene")
+    return first
+
+
+@register
+class RenderToFBO(NodeType):
+    type_name = "RenderToFBO"
+    category = "Render"
+    uses_gl = True
+    doc = ("Render objects over the background cube (skybox) into a float framebuffer (MSAA resolved): "
+           "linear HDR, alpha = coverage. With lights, the strongest `shadow_lights` cast shadow maps "
+           "onto the objects and the optional shadow-catching ground.")
+    inputs = (
+        Input("objects", "object", "things to draw (none: background only)", optional=True, multi=True),
+        Input("background", "cube", "environment drawn behind everything", optional=True),
+        Input("lights", "lights", "median-cut lights: shadows and `lit` shading", optional=True),
+    )
+    outputs = (Output("image", "image", "linear HDR RGBA, row 0 at the top"),)
+    params = (
+        Int("width", 512, "image width in pixels", min=1, max=8192, soft_max=2048),
+        Int("height", 512, "image height in pixels", min=1, max=8192, soft_max=2048),
+        Int("samples", 4, "MSAA samples per pixel: 0 (off), 1, 2, 4 or 8 (capped by the driver)", min=0, max=8),
+        Enum("format", "rgba16f", tuple(render_gl.FORMATS), "framebuffer precision"),
+        Float("yaw", 0.0, "camera orbit angle about +Y, degrees (0: camera on +Z)", soft_min=-180, soft_max=180),
+        Float("pitch", 15.0, "camera elevation, degrees", min=-89.9, max=89.9),
+        Float("distance", 3.5, "camera distance from the target", min=1e-3, soft_max=20.0),
+        Float("fov", 45.0, "vertical field of view, degrees", min=1.0, max=170.0),
+        Vec3("target", (0.0, 0.0, 0.0), "point the camera orbits and looks at", soft_min=-5.0, soft_max=5.0),
+        Bool("ground", False, "shadow-catching plane under the objects (shows the background, darkened)"),
+        Int("shadow_lights", 16, "the strongest K lights cast shadow maps; the rest light unshadowed",
+            min=0, max=256, soft_max=64),
+        Int("shadow_size", 512, "shadow map size per light (pixels of its atlas tile)", min=16, max=4096),
+        Float("shadow_bias", 0.002, "depth bias against shadow acne (fraction of the scene depth)",
+              min=0.0, max=0.1),
+    )
+
+    def check(self, params: dict[str, Any], connected: set[str]) -> list[str]:
+        if params.get("samples", 4) not in SAMPLES:
+            return [f"samples: must be one of {', '.join(map(str, SAMPLES))}"]
+        return []
+
+    def compute(self, ctx, inputs, params):
+        if params["samples"] not in SAMPLES:
+            raise InputError(f"samples: must be one of {', '.join(map(str, SAMPLES))}, got {params['samples']}")
+        objects = [o for o in inputs["objects"] if o is not None]
+        lights = _scene_lights(ctx, objects, inputs["lights"])
+        if params["ground"] and lights is None:
+            ctx.warn("ground: no lights connected, so nothing casts a shadow on it")
+        camera = OrbitCamera(params["yaw"], params["pitch"], params["distance"], params["fov"],
+                             tuple(params["target"]))
+        settings = render_gl.RenderSettings(
+            width=params["width"], height=params["height"], samples=params["samples"],
+            format=params["format"], camera=camera, ground=params["ground"],
+            shadow_lights=params["shadow_lights"], shadow_size=params["shadow_size"],
+            shadow_bias=params["shadow_bias"])
+        ctx.progress(0.0, "uploading scene")
+        renderer = render_gl.SceneRenderer(objects, inputs["background"], lights, settings)
+        try:
+            if params["samples"] > 1 and renderer.samples < params["samples"]:
+                ctx.warn(f"samples: the driver allows at most {renderer.max_samples}; "
+                         f"rendered with {renderer.samples}")
+            ctx.progress(0.3, "rendering")
+            pixels = renderer.render()
+            ctx.stats["samples"] = renderer.samples
+            ctx.stats["shadowed_lights"] = renderer.num_shadowed
+            ctx.stats["lights"] = len(renderer.light_dirs)
+        finally:
+            renderer.release()
+        ctx.stats["objects"] = len(objects)
+        ctx.stats["triangles"] = int(sum(len(o.mesh.indices) for o in objects))
+        meta = {"camera": {"yaw": camera.yaw, "pitch": camera.pitch, "distance": camera.distance,
+                           "fov": camera.fov, "target": list(camera.target)},
+                "format": params["format"], "linear": True}
+        return {"image": Image(pixels, meta)}

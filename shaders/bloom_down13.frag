@@ -1,0 +1,45 @@
+// Jimenez's 13-tap down-sample as five overlapping groups of 2x2 boxes read from the 6x6 source
+// texels around 2p (reference: nodeibl.algo.tonemap.down13). BRIGHT 1 applies the soft-knee bright
+// pass to every source texel first (the first level); KARIS 1 weights each group by 1/(1+luma).
+#include "image_common.glsl"
+#include "bloom_common.glsl"
+uniform sampler2D src;
+out vec4 frag;
+
+vec3 T[36];
+
+vec3 box(int oy, int ox) {  // 2x2 box starting at source texel 2p + (ox, oy)
+    int a = oy + 2;
+    int b = ox + 2;
+    return ((T[a * 6 + b] + T[(a + 1) * 6 + b]) + (T[a * 6 + b + 1] + T[(a + 1) * 6 + b + 1])) * 0.25;
+}
+
+void main() {
+    ivec2 origin = ivec2(gl_FragCoord.xy) * 2 - 2;
+    for (int r = 0; r < 6; ++r) {
+        for (int c = 0; c < 6; ++c) {
+            vec3 v = fetch_mirror(src, origin + ivec2(c, r)).rgb;
+#if BRIGHT
+            v = bright_soft_knee(v);
+#endif
+            T[r * 6 + c] = v;
+        }
+    }
+    vec3 e = box(0, 0);
+    vec3 g0 = ((box(-1, -1) + box(-1, 1)) + (box(1, -1) + box(1, 1))) * 0.25;
+    vec3 g1 = ((box(-2, -2) + box(-2, 0)) + (box(0, -2) + e)) * 0.25;
+    vec3 g2 = ((box(-2, 0) + box(-2, 2)) + (e + box(0, 2))) * 0.25;
+    vec3 g3 = ((box(0, -2) + e) + (box(2, -2) + box(2, 0))) * 0.25;
+    vec3 g4 = ((e + box(0, 2)) + (box(2, 0) + box(2, 2))) * 0.25;
+#if KARIS
+    float w0 = 0.5 / (1.0 + dot(g0, LUMA));
+    float w1 = 0.125 / (1.0 + dot(g1, LUMA));
+    float w2 = 0.125 / (1.0 + dot(g2, LUMA));
+    float w3 = 0.125 / (1.0 + dot(g3, LUMA));
+    float w4 = 0.125 / (1.0 + dot(g4, LUMA));
+    vec3 num = w0 * g0 + w1 * g1 + w2 * g2 + w3 * g3 + w4 * g4;
+    frag = vec4(num / (w0 + w1 + w2 + w3 + w4), 0.0);
+#else
+    frag = vec4(g0 * 0.5 + ((g1 + g2) + (g3 + g4)) * 0.125, 0.0);
+#endif
+}

@@ -1,0 +1,33 @@
+// Shared helpers of the image passes (nodeibl/algo/gpu_image.py). Every read is a texelFetch at an
+// index reflected or clamped into the texture, so nothing outside it is ever sampled.
+
+// Half-sample symmetric reflection into [0, n) (period 2n), as nodeibl.algo.blur.mirror_index.
+int mirror_index(int i, int n) {
+    if (i < 0) i = -1 - i;
+    int m = i % (2 * n);
+    return m >= n ? 2 * n - 1 - m : m;
+}
+
+vec4 fetch_mirror(sampler2D s, ivec2 p) {
+    ivec2 n = textureSize(s, 0);
+    return texelFetch(s, ivec2(mirror_index(p.x, n.x), mirror_index(p.y, n.y)), 0);
+}
+
+// Texel-index coordinate in a level `scale` times coarser of output texel p's centre.
+vec2 level_coord(ivec2 p, float scale) {
+    return (vec2(p) + 0.5) / scale - 0.5;
+}
+
+// Bilinear read at a texel-index coordinate (clamped to the texture), as blur._lerp_axis x then y.
+vec4 bilinear(sampler2D s, vec2 c) {
+    ivec2 n = textureSize(s, 0);
+    c = clamp(c, vec2(0.0), vec2(n - 1));
+    ivec2 i0 = ivec2(floor(c));
+    ivec2 i1 = min(i0 + 1, n - 1);
+    vec2 t = c - vec2(i0);
+    vec4 a = mix(texelFetch(s, i0, 0), texelFetch(s, ivec2(i1.x, i0.y), 0), t.x);
+    vec4 b = mix(texelFetch(s, ivec2(i0.x, i1.y), 0), texelFetch(s, i1, 0), t.x);
+    return mix(a, b, t.y);
+}
+
+const vec3 LUMA = vec3(0.2126, 0.7152, 0.0722);

@@ -1,0 +1,102 @@
+// The material model of nodeibl/algo/material.py; one SHADER_* define selects the shader.
+#include "lights.glsl"
+in vec3 vWorld;
+in vec3 vNormal;
+out vec4 fragColor;
+
+uniform vec3 eye;
+uniform samplerCube specMap;   // environment seen in reflections and refractions
+uniform samplerCube diffMap;   // irradiance, E/pi units
+uniform samplerCube preLo;     // prefiltered chain: the two levels around the roughness
+uniform samplerCube preHi;
+uniform float preT;
+uniform sampler2D brdfLut;     // split-sum (A, B): u = N.V, v = roughness
+uniform bool useIrr;
+uniform vec3 albedo;
+uniform float weight;
+uniform float fresnelScale;
+uniform float fresnelPower;
+uniform int fresnelMode;       // 0 empirical (seed eq. 7), 1 dielectric
+uniform float eta;
+uniform vec3 etaRGB;
+uniform float roughness;
+uniform float metallic;
+uniform float blinnExponent;
+
+float fresnel(float cosIn, float e) {
+    if (fresnelMode == 1) {
+        float ci = clamp(cosIn, 0.0, 1.0);
+        float sin2t = e * e * (1.0 - ci * ci);
+        if (sin2t >= 1.0) return 1.0;
+        float ct = sqrt(1.0 - sin2t);
+        float rs = (e * ci - ct) / max(e * ci + ct, 1e-12);
+        float rp = (ci - e * ct) / max(ci + e * ct, 1e-12);
+        return 0.5 * (rs * rs + rp * rp);
+    }
+    float x = clamp(1.0 - cosIn, 0.0, 1.0);
+    return clamp((1.0 - fresnelScale) + fresnelScale * pow(x, fresnelPower), 0.0, 1.0);
+}
+
+vec3 env(vec3 d) { return texture(specMap, d).rgb; }
+
+vec3 refractedEnv(vec3 I, vec3 N, float e, vec3 R) {
+    vec3 T = refract(I, N, e);
+    return env(dot(T, T) == 0.0 ? R : T);
+}
+
+vec3 irradiance(vec3 N, vec3 P) {
+    vec3 shadowed, full, rest;
+    gatherLights(N, P, shadowed, full, rest);
+    if (useIrr) return max(texture(diffMap, N).rgb - full, vec3(0.0)) + shadowed;
+    return rest + shadowed;
+}
+
+void main() {
+    vec3 N = normalize(vNormal);
+    if (!gl_FrontFacing) N = -N;
+    vec3 I = normalize(vWorld - eye);
+    float cosIn = clamp(-dot(I, N), 0.0, 1.0);
+    vec3 R = reflect(I, N);
+    vec3 c;
+#if defined(SHADER_REFLECTION)
+    c = env(R);
+#elif defined(SHADER_DIFFUSE)
+    c = albedo * irradiance(N, vWorld);
+#elif defined(SHADER_REFLECT_DIFFUSE)
+    c = mix(albedo * irradiance(N, vWorld), env(R), weight);
+#elif defined(SHADER_REFRACTION)
+    c = mix(refractedEnv(I, N, eta, R), env(R), fresnel(cosIn, eta));
+#elif defined(SHADER_FRESNEL_DIFFUSE)
+    c = mix(albedo * irradiance(N, vWorld), env(R), fresnel(cosIn, eta));
+#elif defined(SHADER_CHROMATIC_DISPERSION)
+    vec3 refl = env(R);
+    c.r = mix(refractedEnv(I, N, etaRGB.r, R).r, refl.r, fresnel(cosIn, etaRGB.r));
+    c.g = mix(refractedEnv(I, N, etaRGB.g, R).g, refl.g, fresnel(cosIn, etaRGB.g));
+    c.b = mix(refractedEnv(I, N, etaRGB.b, R).b, refl.b, fresnel(cosIn, etaRGB.b));
+#elif defined(SHADER_PBR)
+    float ndv = max(cosIn, 1e-4);
+    vec3 f0 = mix(vec3(0.04), albedo, metallic);
+    vec3 fr = f0 + (max(vec3(1.0 - roughness), f0) - f0) * pow(1.0 - ndv, 5.0);
+    vec3 kd = (1.0 - fr) * (1.0 - metallic);
+    vec2 ab = texture(brdfLut, vec2(ndv, roughness)).rg;
+    vec3 pre = mix(texture(preLo, R).rgb, texture(preHi, R).rgb, preT);
+    c = kd * albedo * irradiance(N, vWorld) + pre * (f0 * ab.x + ab.y);
+#elif defined(SHADER_LIT)
+    vec3 ks = mix(vec3(0.04), albedo, metallic);
+    float norm = (blinnExponent + 8.0) / (8.0 * 3.14159265358979);
+    vec3 spec = vec3(0.0);
+    for (int k = 0; k < numLights; ++k) {
+        vec3 L = lights[k].dir.xyz;
+        float ndl = dot(N, L);
+        if (ndl <= 0.0) continue;
+        vec3 H = normalize(L - I);
+        vec3 t = lights[k].color.rgb * (norm * pow(max(dot(N, H), 0.0), blinnExponent) * ndl);
+        if (k < numShadowed) t *= lightVisibility(k, vWorld, N);
+        spec += t;
+    }
+    c = albedo * (1.0 - metallic) * irradiance(N, vWorld) + ks * spec;
+#else
+#error "object.frag needs a SHADER_* define"
+#endif
+    fragColor = vec4(c, 1.0);
+}

@@ -1,0 +1,4 @@
+// Depth-only pass into one light's tile of the shadow atlas.
+layout(location = 0) in vec3 in_position;
+uniform mat4 lightViewProj;
+void main() { gl_Position = lightViewProj * vec4(in_position, 1.0); }
