@@ -147,8 +147,14 @@ def register(cls: type[NodeType]) -> type[NodeType]:
     return cls
 
 
+_builtins_loaded = False
+
+
 def _load_builtin_nodes() -> None:
-    from . import nodes  # noqa: F401  (importing registers every built-in family)
+    global _builtins_loaded
+    if not _builtins_loaded:
+        _builtins_loaded = True
+        from . import nodes  # noqa: F401  (importing registers every built-in family)
 
 
 def get(type_name: str) -> type[NodeType] | None:

@@ -99,7 +99,8 @@ class Engine:
         self.memory_limit = memory_limit
 
     # ---------------------------------------------------------------------------------- keys
-    def node_key(self, graph: Graph, node: Node, upstream: dict[str, str]) -> str:
+    def node_key(self, graph: Graph, node: Node, upstream: dict[str, str],
+                 incoming: list | None = None) -> str:
         cls = node.cls
         params = node.effective_params()
         files = {}
@@ -108,9 +109,10 @@ class Engine:
                 resolved = (graph.base_dir / params[spec.name]).resolve()
                 params[spec.name] = str(resolved)
                 files[spec.name] = file_digest(resolved)
+        edges = graph.edges_into(node.id) if incoming is None else incoming
         inputs = []
         for port in cls.inputs:
-            refs = [f"{upstream[e.src]}:{e.src_port}" for e in graph.edges_into(node.id, port.name)]
+            refs = [f"{upstream[e.src]}:{e.src_port}" for e in edges if e.dst_port == port.name]
             inputs.append([port.name, refs])
         text = _canonical([cls.type_name, cls.version, params, node.mute, inputs, files])
         return hashlib.sha256(text.encode()).hexdigest()
@@ -132,18 +134,21 @@ class Engine:
             graph.node(t)
         dg = nx.DiGraph()
         dg.add_nodes_from(graph.nodes)
-        dg.add_edges_from((e.src, e.dst) for e in graph.edges)
+        incoming: dict[str, list] = {nid: [] for nid in graph.nodes}
+        for e in graph.edges:
+            dg.add_edge(e.src, e.dst)
+            incoming[e.dst].append(e)
         needed: set[str] = set(targets)
         for t in targets:
             needed |= nx.ancestors(dg, t)
         try:
-            order = list(nx.topological_sort(dg.subgraph(needed)))
+            order = [n for n in nx.topological_sort(dg) if n in needed]
         except nx.NetworkXUnfeasible:
             raise GraphError(graph.problems() or [Problem("edges", "the graph has a cycle")]) from None
 
         keys: dict[str, str] = {}
         for nid in order:
-            keys[nid] = self.node_key(graph, graph.nodes[nid], keys)
+            keys[nid] = self.node_key(graph, graph.nodes[nid], keys, incoming[nid])
 
         # Pull pass: which nodes must run, which are served by a cache.
         values: dict[str, Outputs] = {}
@@ -159,7 +164,7 @@ class Engine:
                 reports[nid] = NodeReport(CACHED, key=keys[nid], bytes=value_nbytes(hit))
             else:
                 must_run.add(nid)
-                want.update(e.src for e in graph.edges_into(nid))
+                want.update(e.src for e in incoming[nid])
         for nid in order:
             if nid not in reports and nid not in must_run:
                 reports[nid] = NodeReport(CACHED, key=keys[nid])  # represented by a cached descendant
@@ -168,7 +173,7 @@ class Engine:
         for i, nid in enumerate(run_order):
             cancel.check()
             node = graph.nodes[nid]
-            failed = [e.src for e in graph.edges_into(nid) if reports[e.src].status in (ERROR, BLOCKED)]
+            failed = [e.src for e in incoming[nid] if reports[e.src].status in (ERROR, BLOCKED)]
             if failed:
                 reports[nid] = NodeReport(BLOCKED, key=keys[nid],
                                           error=f"not computed: upstream node '{failed[0]}' failed")

@@ -10,25 +10,33 @@ REC709_Y = np.array([0.2126, 0.7152, 0.0722], np.float32)
 
 
 def luminance(rgb: np.ndarray) -> np.ndarray:
+    """Rec. 709 luminance (the probes' primaries) of (..., 3+) linear RGB."""
     return np.asarray(rgb[..., :3], np.float32) @ REC709_Y
 
 
 def image_stats(pixels: np.ndarray) -> dict:
-    """Size, channels, min/max/mean luminance and dynamic range in stops (of the positive pixels)."""
+    """Size, channels, min/max/mean luminance and dynamic range in stops (of the positive pixels).
+
+    A few linear passes: HDRLoad computes this on every load, so it must stay cheap."""
     px = np.asarray(pixels, np.float32)
     rgb = px[..., :3] if px.shape[-1] >= 3 else np.repeat(px[..., :1], 3, axis=-1)
-    y = luminance(rgb)
-    finite = np.isfinite(y)
-    yf = y[finite]
-    pos = yf[yf > 0]
-    stops = float(math.log2(pos.max() / pos.min())) if pos.size else 0.0
+    y = luminance(rgb).ravel()
+    lo, hi = (float(y.min()), float(y.max())) if y.size else (0.0, 0.0)
+    bad = 0
+    if not (math.isfinite(lo) and math.isfinite(hi)):
+        finite = np.isfinite(y)
+        bad = int((~finite).sum())
+        y = y[finite]
+        lo, hi = (float(y.min()), float(y.max())) if y.size else (0.0, 0.0)
+    pos_min = lo if lo > 0 else (float(np.min(y, where=y > 0, initial=np.inf)) if y.size else np.inf)
+    stops = math.log2(hi / pos_min) if hi > 0 and math.isfinite(pos_min) else 0.0
     return {
         "width": int(px.shape[1]),
         "height": int(px.shape[0]),
         "channels": int(px.shape[2]),
-        "min_luminance": float(yf.min()) if yf.size else 0.0,
-        "max_luminance": float(yf.max()) if yf.size else 0.0,
-        "mean_luminance": float(yf.mean()) if yf.size else 0.0,
+        "min_luminance": lo,
+        "max_luminance": hi,
+        "mean_luminance": float(y.mean()) if y.size else 0.0,  # numpy's pairwise float32 sum
         "dynamic_range_stops": round(stops, 3),
-        "non_finite_pixels": int((~finite).sum()),
+        "non_finite_pixels": bad,
     }

@@ -27,7 +27,7 @@ float fresnel(float cosIn, float e) {
     if (fresnelMode == 1) {
         float ci = clamp(cosIn, 0.0, 1.0);
         float sin2t = e * e * (1.0 - ci * ci);
-        if (sin2t >= 1.0) return 1.0;
+        if (sin2t > 1.0) return 1.0;
         float ct = sqrt(1.0 - sin2t);
         float rs = (e * ci - ct) / max(e * ci + ct, 1e-12);
         float rp = (ci - e * ct) / max(ci + e * ct, 1e-12);

@@ -54,7 +54,7 @@ def make_hdr(img: np.ndarray, orientation: str = "-Y +X", rle: bool = True, magi
     """Encode `img` (H, W, 3; row 0 top) with the given Radiance orientation, walking the axes as the
     format defines them (first axis: scanlines; '-Y' = top first; '+X' = left first)."""
     h, w = img.shape[:2]
-    (s1, a1), (s2, a2) = (orientation[0], orientation[1]), (orientation[3], orientation[4])
+    (s1, a1), (s2, _a2) = (orientation[0], orientation[1]), (orientation[3], orientation[4])
     rows_y = range(h) if (s1 if a1 == "Y" else s2) == "-" else range(h - 1, -1, -1)
     cols_x = range(w) if (s1 if a1 == "X" else s2) == "+" else range(w - 1, -1, -1)
     if a1 == "Y":

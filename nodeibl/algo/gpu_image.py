@@ -122,9 +122,11 @@ class GpuPasses:
         fbo = self._fbos.pop(id(tex), None)
         if fbo is not None:
             fbo.release()
-        if tex in self._textures:
-            self._textures.remove(tex)
-            tex.release()
+        for i, t in enumerate(self._textures):
+            if t is tex:
+                del self._textures[i]
+                tex.release()
+                break
 
     def release(self) -> None:
         for fbo in self._fbos.values():

@@ -82,7 +82,7 @@ def dielectric_fresnel(cos_in: np.ndarray, eta: float | np.ndarray) -> np.ndarra
     ct = np.sqrt(np.clip(1.0 - sin2t, 0.0, 1.0))
     rs = (eta * ci - ct) / np.maximum(eta * ci + ct, 1e-12)
     rp = (ci - eta * ct) / np.maximum(ci + eta * ct, 1e-12)
-    return np.where(sin2t >= 1.0, 1.0, 0.5 * (rs * rs + rp * rp))
+    return np.where(sin2t > 1.0, 1.0, 0.5 * (rs * rs + rp * rp))
 
 
 def reflect(i: np.ndarray, n: np.ndarray) -> np.ndarray:

@@ -91,6 +91,7 @@ def _corner_form(token: str) -> int:
 
 
 _FORM_NAMES = ("v", "v/vt", "v//vn", "v/vt/vn")
+_SLASHES = (0, 1, 2, 2)
 _FORM_FIELDS = ((0,), (0, 1), (0, 2), (0, 1, 2))
 
 
@@ -127,7 +128,9 @@ def load_obj(path: str | Path, name: str | None = None) -> Mesh:
             if len(corners) < 3:
                 raise where.error(lineno, f"face needs at least 3 vertices, got {len(corners)}")
             form = _corner_form(corners[0])
-            if form < 0 or any(_corner_form(c) != form for c in corners[1:]):
+            n = len(corners)
+            # every corner has the first one's form iff the slash counts add up (cheaper than parsing)
+            if form < 0 or line.count("/") != n * _SLASHES[form] or line.count("//") != (n if form == 2 else 0):
                 raise where.error(lineno, f"malformed face {' '.join(corners)!r} (mixed or bad "
                                           f"corner forms; use one of {', '.join(_FORM_NAMES)})")
             b = buckets.setdefault((len(corners), form), ([], [], []))
@@ -153,6 +156,7 @@ def load_obj(path: str | Path, name: str | None = None) -> Mesh:
 
     counts = (len(v), len(vt), len(vn))
     labels = ("vertex", "texture coordinate", "normal")
+    plurals = ("vertices", "texture coordinates", "normals")
     tris_all: list[np.ndarray] = []
     for (n, form), (tokens, lines, seen) in buckets.items():
         fields = _FORM_FIELDS[form]
@@ -171,12 +175,19 @@ def load_obj(path: str | Path, name: str | None = None) -> Mesh:
             if bad.any():
                 f, c = np.argwhere(bad)[0]
                 raise where.error(lines[f], f"face {labels[field]} index {idx[f, c]} out of range "
-                                            f"(file has {counts[field]} {labels[field]}s)")
+                                            f"(file has {counts[field]} {plurals[field]})")
             full[:, :, field] = res
         tris_all.append(_triangulate(full, v))
     corners = np.concatenate(tris_all).reshape(-1, 3)               # (3T, 3) corner triples
 
-    uniq, inv = np.unique(corners, axis=0, return_inverse=True)
+    # unique (v, vt, vn) triples; packed into one int64 key when it fits (1-D unique is much faster)
+    span = np.array(counts, dtype=np.int64) + 1
+    if float(span[0]) * float(span[1]) * float(span[2]) < 2.0**62:
+        key = ((corners[:, 0] + 1) * span[1] + corners[:, 1] + 1) * span[2] + corners[:, 2] + 1
+        _, first, inv = np.unique(key, return_index=True, return_inverse=True)
+        uniq = corners[first]
+    else:
+        uniq, inv = np.unique(corners, axis=0, return_inverse=True)
     inv = inv.reshape(-1, 3)
     tri_v = corners[:, 0].reshape(-1, 3)
     pos = v[uniq[:, 0]]

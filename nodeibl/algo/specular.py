@@ -7,9 +7,12 @@ alpha = r^2 (Burley / Filament). A shader picks lod = roughness * (levels - 1).
 Each texel of level i > 0 is sum_k L(l_k) (n.l_k) / sum_k (n.l_k) over `samples` Hammersley GGX
 half-vectors h_k around n (with Karis's n = v = r assumption), which converges to
 integral L (n.l) D(h) dl / integral (n.l) D(h) dl. Every sample is read from a mip of the source
-chosen from its PDF (GPU Gems 3 ch. 20 / Filament cmgen): lod = 0.5 log2(Omega_s / Omega_p) + 1,
+chosen from its PDF (GPU Gems 3 ch. 20 / Filament cmgen): lod = 0.5 log2(Omega_s / Omega_p) + LOD_BIAS,
 Omega_s = 1 / (samples pdf), Omega_p = 4 pi / (6 N^2); with n = v, pdf = D(h) / 4 depends only on
 the sample, so one vectorised (trilinear, seamless) lookup serves all texels of a level per sample.
+LOD_BIAS is 0, not GPU Gems' +1: against the brute-force integral (`prefilter_reference`) the +1
+over-blurs, with about 3x the error at 32..256 samples (e.g. 5.2% vs 1.5% rel. RMS at roughness
+0.4, 64 samples, on pisa).
 
 DFG LUT: GGX with Smith *height-correlated* visibility (Heitz 2014; Filament's choice), giving the
 split-sum scale and bias f0 * scale + bias. Columns are n.v in (0, 1], rows perceptual roughness,
@@ -25,6 +28,7 @@ import numpy as np
 from . import cubemap
 
 LUT_SAMPLES = 1024
+LOD_BIAS = 0.0
 
 
 def level_roughness(levels: int) -> list[float]:
@@ -113,7 +117,7 @@ def prefilter_level(chain: list[np.ndarray], size: int, roughness: float, sample
     nol = 2.0 * h[:, 2] ** 2 - 1.0  # n = v: l = 2 (v.h) h - v, so n.l = 2 (n.h)^2 - 1
     pdf = ggx_d(h[:, 2], alpha) / 4.0
     omega_p = 4.0 * math.pi / (6.0 * chain[0].shape[1] ** 2)
-    lods = 0.5 * np.log2(1.0 / (samples * pdf) / omega_p) + 1.0
+    lods = 0.5 * np.log2(1.0 / (samples * pdf) / omega_p) + LOD_BIAS
     acc = np.zeros((len(n), chain[0].shape[3]), dtype=np.float64)
     total = 0.0
     for k in np.nonzero(nol > 0.0)[0]:
@@ -126,7 +130,7 @@ def prefilter_level(chain: list[np.ndarray], size: int, roughness: float, sample
     return (acc / total).reshape(6, size, size, -1).astype(np.float32)
 
 
-def prefilter(faces: np.ndarray, size: int = 128, levels: int = 6, samples: int = 64,
+def prefilter(faces: np.ndarray, size: int = 128, levels: int = 6, samples: int = 128,
               progress=None) -> tuple[list[np.ndarray], list[float]]:
     """The prefiltered chain: (levels as (6, s, s, C) arrays with s = max(1, size >> i), roughness)."""
     if size < 1:

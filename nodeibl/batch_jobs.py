@@ -1,0 +1,92 @@
+"""Worker side of `nodeibl batch`: run one job (one headless graph evaluation) and write its output.
+
+Jobs travel as plain JSON-able dicts (the graph document with the job's overrides already applied,
+its base folder, target, output path) and come back as plain dicts, so a worker needs nothing from
+the client but this module and the node types. Everything that can go wrong inside a job is caught
+and returned as an error result: one bad input fails its own job, never the batch or the worker.
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+import threading
+import time
+from typing import Any
+
+from .cache import DEFAULT_MEMORY_BYTES
+
+#: per-worker in-memory cache: a worker runs many jobs, and consecutive jobs on the same probe reuse
+#: its cube/irradiance from memory before even reaching the shared disk cache.
+WORKER_MEMORY_BYTES = min(DEFAULT_MEMORY_BYTES, 1024**3)
+
+_engines: dict[str | None, Any] = {}
+_lock = threading.Lock()
+
+
+def _engine(cache_dir: str | None) -> Any:
+    """One Engine per worker process and cache folder, kept between jobs (its memory cache is the point)."""
+    from .scheduler import Engine
+
+    with _lock:
+        engine = _engines.get(cache_dir)
+        if engine is None:
+            engine = Engine(memory_bytes=WORKER_MEMORY_BYTES, cache_dir=cache_dir)
+            _engines[cache_dir] = engine
+        return engine
+
+
+def worker_name() -> str:
+    """Who ran the job: the Dask worker address when inside one, with host and pid."""
+    where = f"{socket.gethostname()}:{os.getpid()}"
+    try:
+        from distributed import get_worker
+
+        return f"{get_worker().address} ({where})"
+    except (ImportError, ValueError):
+        return where
+
+
+def run_job(spec: dict[str, Any]) -> dict[str, Any]:
+    """Evaluate one job; returns {"status", "error", "timings", "worker", "outputs"} (never raises
+    for a job-level failure)."""
+    t0 = time.perf_counter()
+    result: dict[str, Any] = {"index": spec["index"], "status": "error", "error": None,
+                              "timings": {}, "worker": worker_name(), "outputs": []}
+    try:
+        _run(spec, result)
+    except Exception as exc:  # noqa: BLE001 - any failure belongs to this job alone
+        from .errors import NodeiblError
+
+        msg = str(exc) if isinstance(exc, (NodeiblError, ValueError, OSError)) else f"{type(exc).__name__}: {exc}"
+        result["status"], result["error"] = "error", msg.replace("\n", "; ")
+    result["timings"]["total"] = round(time.perf_counter() - t0, 6)
+    return result
+
+
+def _run(spec: dict[str, Any], result: dict[str, Any]) -> None:
+    from .graph import Graph
+    from .writers import write_value
+
+    graph = Graph.from_json(spec["graph"], spec["base_dir"], source=spec.get("graph_path", ""))
+    problems = graph.problems()
+    if problems:
+        result["error"] = "; ".join(str(p) for p in problems)
+        return
+    target, port = spec["target"], spec["port"]
+    engine = _engine(spec.get("cache_dir"))
+    t = time.perf_counter()
+    evaluation = engine.evaluate(graph, target)
+    result["timings"]["evaluate"] = round(time.perf_counter() - t, 6)
+    result["timings"]["nodes"] = {nid: {"status": rep.status, "seconds": round(rep.seconds, 6)}
+                                  for nid, rep in evaluation.reports.items()}
+    errors = [rep.error for _nid, rep in evaluation.errors()]
+    if errors or not evaluation.ok:
+        result["error"] = "; ".join(e for e in errors if e) or f"node '{target}' was not computed"
+        return
+    value = evaluation.output(target, port)
+    t = time.perf_counter()
+    written = write_value(value, spec["output"], spec.get("exposure", 0.0))
+    result["timings"]["write"] = round(time.perf_counter() - t, 6)
+    result["outputs"] = [str(written)]
+    result["status"] = "ok"

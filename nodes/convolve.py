@@ -1,0 +1,177 @@
+"""Environment convolutions for shading: diffuse irradiance (SH9 or exact) and GGX specular prefilter."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from nodeibl.algo import cubemap, irradiance, sh, specular
+from nodeibl.datatypes import SH, Cube, Image
+from nodeibl.errors import InputError
+from nodeibl.params import Enum, Int
+from nodeibl.registry import Input, NodeType, Output, register
+
+#: resolutions of the cheap accuracy check put in DiffuseConvolve's stats
+CHECK_SIZE = 8
+CHECK_SRC_CUBE = 16
+CHECK_SRC_ROWS = 32
+
+
+def one_source(node: str, inputs: dict[str, Any]) -> tuple[str, Any]:
+    """('cube' | 'image', value) of a node fed by exactly one of its `cube` / `image` inputs."""
+    given = [k for k in ("cube", "image") if inputs.get(k) is not None]
+    if len(given) != 1:
+        raise InputError(f"{node}: connect exactly one of 'cube' or 'image' (got "
+                         f"{' and '.join(given) if given else 'neither'})")
+    return given[0], inputs[given[0]]
+
+
+def check_one_source(connected: set[str]) -> list[str]:
+    n = len({"cube", "image"} & connected)
+    return [] if n == 1 else ["connect exactly one of inputs 'cube' or 'image' (a lat-long probe)"]
+
+
+def rgb(a: np.ndarray) -> np.ndarray:
+    """The first three channels of (..., C) data; grey is broadcast to RGB."""
+    return a[..., :3] if a.shape[-1] >= 3 else np.repeat(a[..., :1], 3, axis=-1)
+
+
+def latlong_pixels(image: Image, ctx: Any, node: str) -> np.ndarray:
+    if image.width != 2 * image.height:
+        ctx.warn(f"{node}: image is {image.width}x{image.height}, not 2:1; read as lat-long anyway")
+    return rgb(image.pixels)
+
+
+def _sh_meta(coeffs: np.ndarray) -> dict:
+    return {k: v for k, v in sh.sh_to_json(coeffs).items() if k != "coefficients"}
+
+
+@register
+class DiffuseConvolve(NodeType):
+    type_name = "DiffuseConvolve"
+    category = "IBL"
+    doc = ("Diffuse irradiance of a probe, stored as E/pi (radiance units: usable directly as a diffuse "
+           "colour), plus its nine SH coefficients (Ramamoorthi & Hanrahan 2001).")
+    inputs = (
+        Input("cube", "cube", "the environment as a cube map", optional=True),
+        Input("image", "image", "or: the environment as a lat-long probe", optional=True),
+    )
+    outputs = (
+        Output("irradiance", "cube", "E/pi per direction (a white Lambertian surface shows this colour)"),
+        Output("sh", "sh", "the radiance's SH9 coefficients L_lm (R&H order and normalisation)"),
+    )
+    params = (
+        Enum("method", "sh9", ("sh9", "exact"),
+             "sh9: reconstruct from nine SH coefficients (fast, a few % error); exact: the full "
+             "clamped-cosine integral over a down-sampled source (reference quality)"),
+        Int("size", 32, "irradiance face size in texels", min=1, max=1024, soft_max=128),
+    )
+
+    def check(self, params: dict[str, Any], connected: set[str]) -> list[str]:
+        return check_one_source(connected)
+
+    def compute(self, ctx: Any, inputs: dict[str, Any], params: dict[str, Any]) -> dict[str, Any]:
+        kind, value = one_source(self.type_name, inputs)
+        size = params["size"]
+        if kind == "cube":
+            src = rgb(value.faces)
+            coeffs = sh.project_cube(src)
+            meta = dict(value.meta)
+        else:
+            src = latlong_pixels(value, ctx, self.type_name)
+            coeffs = sh.project_latlong(src)
+            meta = dict(value.meta)
+        ctx.progress(0.3, "SH projection")
+        if params["method"] == "sh9":
+            faces = sh.irradiance_cube(coeffs, size)
+            ctx.stats["sh9_rel_rms_vs_exact"] = self._sh_error(kind, src, coeffs)
+            fine = sh.irradiance(coeffs, cubemap.face_directions(max(size, 32)))
+            low = float(min(fine.min(), faces.min() * math.pi))
+            ctx.stats["sh_negative"] = bool(low < 0.0)
+            ctx.stats["sh_min_irradiance_over_pi"] = low / math.pi
+            if low < 0.0:
+                ctx.warn(f"{self.type_name}: the SH9 irradiance goes negative (min E/pi {low / math.pi:.4g}); "
+                         "use method 'exact' for this probe")
+        else:
+            if kind == "cube":
+                dirs, power = irradiance.cube_source(src, 32)
+            else:
+                dirs, power = irradiance.latlong_source(src, 64)
+            ctx.progress(0.5, "exact irradiance")
+            e = irradiance.irradiance(dirs, power, cubemap.face_directions(size))
+            faces = (e / math.pi).astype(np.float32)
+            ctx.stats["exact_source_texels"] = int(len(dirs))
+        ctx.stats["method"] = params["method"]
+        ctx.stats["size"] = size
+        cube_meta = {**meta, "units": "E/pi (radiance)", "method": params["method"]}
+        return {"irradiance": Cube(faces, meta=cube_meta), "sh": SH(coeffs, meta=_sh_meta(coeffs))}
+
+    @staticmethod
+    def _sh_error(kind: str, src: np.ndarray, coeffs: np.ndarray) -> float:
+        """Relative RMS (solid-angle weighted) of SH9 vs exact irradiance on 8^2 faces: a cheap check."""
+        if kind == "cube":
+            dirs, power = irradiance.cube_source(src, CHECK_SRC_CUBE)
+        else:
+            dirs, power = irradiance.latlong_source(src, CHECK_SRC_ROWS)
+        out = cubemap.face_directions(CHECK_SIZE)
+        ref = irradiance.irradiance(dirs, power, out)
+        return irradiance.relative_rms(sh.irradiance(coeffs, out), ref, cubemap.texel_solid_angles(CHECK_SIZE))
+
+
+@register
+class SpecularConvolve(NodeType):
+    type_name = "SpecularConvolve"
+    category = "IBL"
+    doc = ("GGX-prefiltered mip chain (importance sampled, PDF-based source mip selection) and the "
+           "split-sum DFG table (GGX, Smith height-correlated) for the pbr shader.")
+    inputs = (Input("cube", "cube", "the environment"),)
+    outputs = (
+        Output("prefiltered", "cube", "level i: size >> i, perceptual roughness i / (levels - 1), alpha = r^2"),
+        Output("brdf_lut", "image", "64x64 (scale, bias): column n.v, row roughness (row 0 = smooth)"),
+    )
+    params = (
+        Int("size", 128, "face size of level 0 (roughness 0, the source resampled)", min=1, max=2048,
+            soft_max=512),
+        Int("levels", 6, "number of mip levels (at most log2(size) + 1)", min=1, max=12),
+        Int("samples", 128, "GGX samples per texel", min=1, max=4096, soft_max=1024),
+    )
+
+    def compute(self, ctx: Any, inputs: dict[str, Any], params: dict[str, Any]) -> dict[str, Any]:
+        cube: Cube = inputs["cube"]
+        size, samples = params["size"], params["samples"]
+        levels = params["levels"]
+        most = int(math.log2(size)) + 1
+        if levels > most:
+            ctx.warn(f"{self.type_name}: {levels} levels do not fit a {size}^2 cube; using {most}")
+            levels = most
+        src = rgb(cube.faces)
+        chain, rough = specular.prefilter(src, size, levels, samples,
+                                          progress=lambda f: ctx.progress(0.9 * f, "GGX prefilter"))
+        lut = specular.dfg_lut(64)
+        ctx.progress(0.95, "DFG table")
+        ctx.stats["levels"] = levels
+        ctx.stats["roughness"] = [round(r, 6) for r in rough]
+        ctx.stats["sizes"] = [int(c.shape[1]) for c in chain]
+        ctx.stats["lut"] = "64x64 GGX + Smith height-correlated, (scale, bias)"
+        if levels > 1:
+            ctx.stats.update(self._accuracy(src, rough, samples))
+        meta = {**cube.meta, "roughness": "perceptual r per level, alpha = r^2, lod = r * (levels - 1)"}
+        lut_meta = {"axes": "column: n.v (texel centres), row: perceptual roughness (row 0 = 0)",
+                    "channels": "scale, bias: specular = prefiltered * (f0 * scale + bias)",
+                    "model": "GGX, Smith height-correlated visibility"}
+        return {"prefiltered": Cube(chain[0], mips=tuple(chain[1:]), roughness=tuple(rough), meta=meta),
+                "brdf_lut": Image(lut, lut_meta)}
+
+    @staticmethod
+    def _accuracy(src: np.ndarray, rough: list[float], samples: int) -> dict[str, float]:
+        """The estimator's relative RMS against the brute-force GGX integral at the level nearest
+        roughness 0.5, on 4^2 faces from a 16^2 copy of the source (milliseconds)."""
+        r = min(rough[1:], key=lambda x: abs(x - 0.5))
+        small = cubemap.resample_cube(src, min(16, src.shape[1]), "auto")
+        chain = specular.source_chain(small)
+        est = specular.prefilter_level(chain, 4, r, samples)
+        ref = specular.prefilter_reference(small, cubemap.face_directions(4), r).reshape(est.shape)
+        err = irradiance.relative_rms(est, ref, cubemap.texel_solid_angles(4))
+        return {"ggx_check_roughness": r, "ggx_rel_rms_vs_bruteforce": err}

@@ -1,0 +1,80 @@
+"""MedianCut: a light probe as a few directional lights (Debevec 2005; Viriyothai & Debevec 2009)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from nodeibl.algo import cubemap, irradiance, mediancut
+from nodeibl.datatypes import Image, Lights
+from nodeibl.params import Enum, Int
+from nodeibl.registry import Input, NodeType, Output, register
+
+from .convolve import check_one_source, latlong_pixels, one_source, rgb
+
+#: face size of the irradiance check in the stats (E from the lights vs exact)
+CHECK_SIZE = 16
+CHECK_SRC_ROWS = 64
+#: a cube input is resampled to a lat-long this many times its face size wide (at most MAX_WIDTH)
+CUBE_WIDTH_FACTOR = 4
+MAX_WIDTH = 4096
+
+
+def lights_error(image: np.ndarray, directions: np.ndarray, colors: np.ndarray) -> float:
+    """Relative RMS (solid-angle weighted) of sum color max(0, n.d) vs the exact irradiance, 16^2 faces."""
+    out = cubemap.face_directions(CHECK_SIZE)
+    ref = irradiance.irradiance(*irradiance.latlong_source(image, CHECK_SRC_ROWS), out)
+    est = irradiance.irradiance(directions, colors, out)
+    return irradiance.relative_rms(est, ref, cubemap.texel_solid_angles(CHECK_SIZE))
+
+
+@register
+class MedianCut(NodeType):
+    type_name = "MedianCut"
+    category = "IBL"
+    doc = ("Sample a probe into directional lights of equal energy (median cut) or minimal spread "
+           "(variance cut); each light carries sum L dw of its region, so they add up to the map.")
+    inputs = (
+        Input("image", "image", "a lat-long probe", optional=True),
+        Input("cube", "cube", "or: a cube map (resampled to lat-long)", optional=True),
+    )
+    outputs = (
+        Output("lights", "lights", "direction (energy centroid), colour sum L dw, pixel, region"),
+        Output("overlay", "image", "the probe with region borders (green) and lights (red)"),
+    )
+    params = (
+        Int("count", 64, "number of lights (a power of two gives exactly Debevec's partition)",
+            min=1, max=mediancut.MAX_COUNT, soft_max=1024),
+        Enum("method", "median", mediancut.METHODS,
+             "median: cut where the energy halves (Debevec 2005); variance: cut to minimise the larger "
+             "half's spatial energy variance (Viriyothai & Debevec 2009)"),
+    )
+
+    def check(self, params: dict[str, Any], connected: set[str]) -> list[str]:
+        return check_one_source(connected)
+
+    def compute(self, ctx: Any, inputs: dict[str, Any], params: dict[str, Any]) -> dict[str, Any]:
+        kind, value = one_source(self.type_name, inputs)
+        if kind == "cube":
+            width = min(MAX_WIDTH, max(8, CUBE_WIDTH_FACTOR * value.size))
+            img = cubemap.cube_to_latlong(rgb(value.faces), width, "auto")
+            ctx.stats["resampled_to"] = [width, width // 2]
+        else:
+            img = latlong_pixels(value, ctx, self.type_name)
+        count = params["count"]
+        res = mediancut.median_cut(img, count, params["method"])
+        ctx.progress(0.7, "lights")
+        if len(res.regions) < count:
+            ctx.warn(f"{self.type_name}: only {len(res.regions)} regions fit a {img.shape[1]}x{img.shape[0]} map")
+        h, w = img.shape[:2]
+        total = (img.astype(np.float64) * cubemap.latlong_solid_angles(w, h)[..., None]).sum(axis=(0, 1))
+        ctx.stats["lights"] = len(res.regions)
+        ctx.stats["method"] = params["method"]
+        ctx.stats["energy_ratio"] = [float(v) for v in res.colors.sum(axis=0) / np.where(total != 0, total, 1)]
+        ctx.stats["irradiance_rel_rms_vs_exact"] = lights_error(img, res.directions, res.colors)
+        meta = {"method": params["method"], "probe_size": [w, h],
+                "pixel": "continuous lat-long pixel coordinates (u W, v H) of the direction"}
+        lights = Lights(res.directions, res.colors, res.pixels, res.regions, meta)
+        over = mediancut.overlay(img, res.regions, res.pixels)
+        return {"lights": lights, "overlay": Image(over, {"source": "median cut overlay"})}

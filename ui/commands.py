@@ -1,0 +1,199 @@
+"""Undo commands: the only code that edits the document. Each one records exactly what its undo needs."""
+
+from __future__ import annotations
+
+import copy
+from typing import Any
+
+from PySide6.QtGui import QUndoCommand
+
+from nodeibl import registry
+from nodeibl.errors import GraphError, Problem
+from nodeibl.graph import Edge, Node
+from nodeibl.params import ParamValueError
+
+from .document import Document
+
+_SET_PARAMS_ID = 1001
+
+
+def _validate(type_name: str, node_id: str, params: dict[str, Any]) -> None:
+    cls = registry.get(type_name)
+    if cls is None:
+        raise GraphError(Problem(f"node '{node_id}'", f"unknown node type '{type_name}'"))
+    for name, value in params.items():
+        spec = cls.param(name)
+        if spec is None:
+            raise GraphError(Problem(f"node '{node_id}' ({type_name}) param '{name}'", "unknown parameter"))
+        try:
+            spec.coerce(value)
+        except ParamValueError as exc:
+            raise GraphError(Problem(f"node '{node_id}' ({type_name}) param '{name}'", str(exc))) from None
+
+
+class AddNode(QUndoCommand):
+    def __init__(self, doc: Document, type_name: str, node_id: str | None = None,
+                 params: dict[str, Any] | None = None, pos: tuple[float, float] = (0.0, 0.0)) -> None:
+        super().__init__(f"add {type_name}")
+        self.doc, self.type_name, self.params = doc, type_name, dict(params or {})
+        self.node_id = node_id or doc.graph.unique_id(type_name.lower())
+        self.pos = [float(pos[0]), float(pos[1])]
+        _validate(type_name, self.node_id, self.params)  # a bad command never lands on the stack
+
+    def redo(self) -> None:
+        self.doc.add_node(self.type_name, self.node_id, self.params, {"pos": list(self.pos)})
+
+    def undo(self) -> None:
+        self.doc.remove_node(self.node_id)
+
+
+class DeleteItems(QUndoCommand):
+    """Delete nodes (with their edges) and individually selected edges."""
+
+    def __init__(self, doc: Document, node_ids: list[str], edges: list[Edge] = ()) -> None:
+        super().__init__(f"delete {len(node_ids)} node(s)" if node_ids else "delete edge(s)")
+        self.doc = doc
+        self.node_ids = [n for n in node_ids if n in doc.graph.nodes]
+        self.edges = [e for e in edges if e.src not in node_ids and e.dst not in node_ids]
+        self._nodes: list[Node] = []
+        self._edges: list[tuple[int, Edge]] = []
+        self._output: str | None = None
+
+    def redo(self) -> None:
+        g = self.doc.graph
+        self._output = g.output
+        self._edges = [(i, e) for i, e in enumerate(g.edges)
+                       if e in self.edges or e.src in self.node_ids or e.dst in self.node_ids]
+        for e in self.edges:
+            if e in g.edges:
+                self.doc.disconnect(e)
+        self._nodes = []
+        for nid in self.node_ids:
+            node, _edges, _was_out = self.doc.remove_node(nid)
+            self._nodes.append(node)
+
+    def undo(self) -> None:
+        for node in self._nodes:
+            self.doc.restore_node(node)
+        self.doc.restore_edges(self._edges)
+        if self.doc.graph.output != self._output:
+            self.doc.set_output(self._output)
+
+
+class Connect(QUndoCommand):
+    def __init__(self, doc: Document, src: str, src_port: str, dst: str, dst_port: str) -> None:
+        super().__init__(f"connect {src}.{src_port} -> {dst}.{dst_port}")
+        self.doc, self.args = doc, (src, src_port, dst, dst_port)
+        self._edge: Edge | None = None
+        self._replaced: list[tuple[int, Edge]] = []
+
+    def redo(self) -> None:
+        self._edge, self._replaced = self.doc.connect(*self.args)
+
+    def undo(self) -> None:
+        if self._edge is not None:
+            self.doc.disconnect(self._edge)
+        self.doc.restore_edges(self._replaced)
+
+
+class SetParams(QUndoCommand):
+    """Set one or more params of a node. Commands with the same node and `merge_key` merge, so one
+    slider drag (or one orbit drag) is one undo step. A value of None resets to the default."""
+
+    def __init__(self, doc: Document, node_id: str, values: dict[str, Any], merge_key: Any = None) -> None:
+        names = ", ".join(values)
+        super().__init__(f"set {node_id}.{names}")
+        self.doc, self.node_id, self.merge_key = doc, node_id, merge_key
+        node = doc.graph.node(node_id)
+        _validate(node.type, node_id, {k: v for k, v in values.items() if v is not None})
+        self.new = copy.deepcopy(values)
+        self.old = {name: copy.deepcopy(node.params.get(name)) for name in values}
+
+    def id(self) -> int:
+        return _SET_PARAMS_ID
+
+    def mergeWith(self, other: QUndoCommand) -> bool:
+        if not isinstance(other, SetParams) or self.merge_key is None:
+            return False
+        if other.node_id != self.node_id or other.merge_key != self.merge_key:
+            return False
+        for name, value in other.new.items():
+            self.old.setdefault(name, other.old[name])
+            self.new[name] = value
+        return True
+
+    def redo(self) -> None:
+        for name, value in self.new.items():
+            self.doc.set_param(self.node_id, name, value)
+
+    def undo(self) -> None:
+        for name, value in self.old.items():
+            self.doc.set_param(self.node_id, name, value)
+
+
+class MoveNodes(QUndoCommand):
+    def __init__(self, doc: Document, moves: dict[str, tuple[tuple[float, float], tuple[float, float]]],
+                 text: str = "move") -> None:
+        super().__init__(text)
+        self.doc, self.moves = doc, moves
+
+    def redo(self) -> None:
+        for nid, (_old, new) in self.moves.items():
+            self.doc.move(nid, new)
+
+    def undo(self) -> None:
+        for nid, (old, _new) in self.moves.items():
+            self.doc.move(nid, old)
+
+
+class SetMute(QUndoCommand):
+    def __init__(self, doc: Document, node_ids: list[str], mute: bool) -> None:
+        super().__init__("mute" if mute else "unmute")
+        self.doc, self.mute = doc, mute
+        self.old = {n: doc.graph.node(n).mute for n in node_ids}
+
+    def redo(self) -> None:
+        for nid in self.old:
+            self.doc.set_mute(nid, self.mute)
+
+    def undo(self) -> None:
+        for nid, old in self.old.items():
+            self.doc.set_mute(nid, old)
+
+
+class SetOutput(QUndoCommand):
+    def __init__(self, doc: Document, ref: str | None) -> None:
+        super().__init__(f"set output {ref}")
+        self.doc, self.new, self.old = doc, ref, doc.graph.output
+
+    def redo(self) -> None:
+        self.doc.set_output(self.new)
+
+    def undo(self) -> None:
+        self.doc.set_output(self.old)
+
+
+class Paste(QUndoCommand):
+    """Add remapped nodes and the edges among them (paste, duplicate, drops of several files)."""
+
+    def __init__(self, doc: Document, nodes: list[dict], edges: list[tuple[str, str, str, str]],
+                 text: str = "paste") -> None:
+        super().__init__(text)
+        self.doc, self.nodes = doc, nodes
+        ids = {n["id"] for n in nodes}
+        self.edges = [e for e in edges if e[0] in ids and e[2] in ids]
+
+    @property
+    def node_ids(self) -> list[str]:
+        return [n["id"] for n in self.nodes]
+
+    def redo(self) -> None:
+        for n in self.nodes:
+            self.doc.add_node(n["type"], n["id"], n.get("params"), n.get("ui"), n.get("mute", False))
+        for e in self.edges:
+            if self.doc.graph.can_connect(*e) is None:
+                self.doc.connect(*e)
+
+    def undo(self) -> None:
+        for n in reversed(self.nodes):
+            self.doc.remove_node(n["id"])

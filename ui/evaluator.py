@@ -1,0 +1,172 @@
+"""Evaluation off the UI thread: one long-lived worker (the engine's GL context is per thread, so the
+same thread must run every evaluation), latest-request-wins coalescing and cancellation of stale work.
+
+A job runs in two phases: first the viewed node alone (so the viewport updates as soon as possible),
+then every other node for statuses and thumbnails. A newer request cancels whatever is running; the
+nodes finished before the cancel stay in the engine's cache, so no work is wasted.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+from PySide6.QtCore import QObject, Signal
+
+from nodeibl.context import CancelToken
+from nodeibl.errors import Cancelled, NodeiblError
+from nodeibl.graph import Graph
+from nodeibl.scheduler import Engine, NodeReport
+
+from . import preview
+
+
+@dataclass
+class Job:
+    graph: Graph  # a private copy: the editor keeps editing its own graph meanwhile
+    view: str | None  # node id to show, or None
+    view_port: str | None = None
+    generation: int = 0
+    requested_at: float = field(default_factory=time.perf_counter)
+
+
+@dataclass
+class Result:
+    generation: int
+    phase: str  # "view" (the viewed node) or "all" (every node, for statuses and thumbnails)
+    reports: dict[str, NodeReport]
+    view: str | None = None
+    view_value: Any = None
+    thumbnails: dict[str, Any] = field(default_factory=dict)
+    error: str | None = None  # a graph-level problem (cycle, no output)
+    seconds: float = 0.0
+    requested_at: float = 0.0
+
+
+class Evaluator(QObject):
+    """Queue of one: `request()` replaces the pending job and cancels the running one."""
+
+    resultReady = Signal(object)  # Result, delivered in the UI thread (queued connection)
+    busyChanged = Signal(bool)
+    progress = Signal(str, float, str)
+
+    def __init__(self, engine: Engine | None = None, parent: QObject | None = None) -> None:
+        super().__init__(parent)
+        self.engine = engine or Engine()
+        self._cond = threading.Condition()
+        self._pending: Job | None = None
+        self._token: CancelToken | None = None
+        self._stop = False
+        self._busy = False
+        self._thumb_keys: dict[str, str] = {}
+        self._thread = threading.Thread(target=self._loop, name="nodeibl-eval", daemon=True)
+        self._thread.start()
+
+    def request(self, job: Job) -> None:
+        with self._cond:
+            self._pending = job
+            if self._token is not None:
+                self._token.cancel()
+            self._cond.notify()
+
+    def idle(self) -> bool:
+        with self._cond:
+            return self._pending is None and not self._busy
+
+    def shutdown(self, timeout: float = 5.0) -> None:
+        with self._cond:
+            self._stop = True
+            if self._token is not None:
+                self._token.cancel()
+            self._cond.notify()
+        self._thread.join(timeout)
+
+    # ---------------------------------------------------------------------------------- worker
+    def _loop(self) -> None:
+        while True:
+            with self._cond:
+                while self._pending is None and not self._stop:
+                    self._busy = False
+                    self._cond.wait()
+                if self._stop:
+                    return
+                job, self._pending = self._pending, None
+                token = self._token = CancelToken()
+                self._busy = True
+            self.busyChanged.emit(True)
+            try:
+                self._run(job, token)
+            except Cancelled:
+                pass
+            except Exception as exc:  # noqa: BLE001 - never let the worker die; show the problem
+                self.resultReady.emit(Result(job.generation, "all", {}, error=f"{type(exc).__name__}: {exc}"))
+            with self._cond:
+                self._token = None
+                done = self._pending is None
+            if done:
+                self.busyChanged.emit(False)
+
+    def _progress(self, node_id: str, fraction: float, message: str) -> None:
+        self.progress.emit(node_id, fraction, message)
+
+    def _run(self, job: Job, token: CancelToken) -> None:
+        g = job.graph
+        t0 = time.perf_counter()
+        reports: dict[str, NodeReport] = {}
+        values: dict[str, Any] = {}
+        if job.view is not None and job.view in g.nodes:
+            ev = self._evaluate(job, [job.view], token)
+            if ev is None:
+                return
+            reports.update(ev.reports)
+            values.update(ev.values)
+            value = None
+            outs = ev.values.get(job.view)
+            if outs:
+                value = outs.get(job.view_port) if job.view_port in outs else next(iter(outs.values()))
+            self.resultReady.emit(Result(job.generation, "view", dict(ev.reports), job.view, value,
+                                         seconds=time.perf_counter() - t0, requested_at=job.requested_at))
+        token.check()
+        # Non-cacheable nodes (e.g. Save, which writes a file) run only when they are viewed.
+        rest = [n for n, node in g.nodes.items()
+                if n not in reports and getattr(node.cls, "cacheable", True)]
+        if rest:
+            ev = self._evaluate(job, rest, token)
+            if ev is None:
+                return
+            reports.update(ev.reports)
+            values.update(ev.values)
+        thumbs = self._thumbnails(reports, values, token)
+        self.resultReady.emit(Result(job.generation, "all", reports, thumbnails=thumbs,
+                                     seconds=time.perf_counter() - t0, requested_at=job.requested_at))
+
+    def _evaluate(self, job: Job, targets: list[str], token: CancelToken) -> Any:
+        """One engine call; a graph-level error (cycle...) is reported as a result and gives None."""
+        try:
+            return self.engine.evaluate(job.graph, targets, cancel=token, progress=self._progress)
+        except Cancelled:
+            raise
+        except NodeiblError as exc:
+            self.resultReady.emit(Result(job.generation, "all", {}, error=str(exc), requested_at=job.requested_at))
+            return None
+
+    def _thumbnails(self, reports: dict[str, NodeReport], values: dict[str, Any],
+                    token: CancelToken) -> dict[str, Any]:
+        """Thumbnails of nodes whose cache key changed since their last thumbnail (None = clear)."""
+        out: dict[str, Any] = {}
+        for nid, rep in reports.items():
+            outs = values.get(nid)
+            if rep.status not in ("computed", "cached") or not outs:
+                if nid in self._thumb_keys and rep.status in ("error", "blocked"):
+                    self._thumb_keys.pop(nid)
+                    out[nid] = None
+                continue
+            if self._thumb_keys.get(nid) == rep.key:
+                continue
+            token.check()
+            thumb = preview.thumbnail(next(iter(outs.values())))
+            self._thumb_keys[nid] = rep.key
+            out[nid] = thumb
+        return out

@@ -1,0 +1,109 @@
+"""What the editor can show of a port value: display arrays, thumbnails, one-line summaries.
+
+Pure numpy (no Qt) so the worker thread can prepare thumbnails and tests can check the numbers.
+The display transform (exposure, then the sRGB curve) here is the reference for the viewport shader.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from nodeibl.datatypes import Cube, Image, Lights, Mesh
+
+THUMB_W, THUMB_H = 112, 56
+
+
+def display_kind(value: Any) -> str | None:
+    """'image' or 'cube' for values the viewport can draw, else None."""
+    if isinstance(value, Image):
+        return "image"
+    if isinstance(value, Cube):
+        return "cube"
+    return None
+
+
+def to_srgb8(rgb: np.ndarray, exposure: float = 0.0) -> np.ndarray:
+    """Linear RGB -> 8-bit sRGB after `exposure` stops (the viewport shader does the same)."""
+    x = np.clip(np.asarray(rgb, np.float32) * np.float32(2.0 ** exposure), 0.0, 1.0)
+    x = np.nan_to_num(x, nan=0.0)
+    s = np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1 / 2.4) - 0.055)
+    return (s * 255.0 + 0.5).astype(np.uint8)
+
+
+def image_rgb(value: Image) -> np.ndarray:
+    return np.ascontiguousarray(value.rgb, np.float32)
+
+
+def cube_latlong(value: Cube, width: int) -> np.ndarray:
+    """A cube shown as a 2:1 lat-long (the fallback viewer and thumbnails use this)."""
+    from nodeibl.algo.cubemap import cube_to_latlong
+
+    faces = value.faces
+    if faces.shape[3] < 3:
+        faces = np.repeat(faces[..., :1], 3, axis=3)
+    return np.ascontiguousarray(cube_to_latlong(faces[..., :3], width, filter="bilinear"), np.float32)
+
+
+def _shrink(rgb: np.ndarray, w: int, h: int) -> np.ndarray:
+    """Box-average down to fit (w, h), keeping the aspect ratio (cheap: strided means)."""
+    H, W = rgb.shape[:2]
+    scale = max(W / w, H / h, 1.0)
+    step = max(1, int(scale))
+    if step > 1:
+        Hc, Wc = (H // step) * step, (W // step) * step
+        rgb = rgb[:Hc, :Wc].reshape(Hc // step, step, Wc // step, step, -1).mean(axis=(1, 3))
+    H, W = rgb.shape[:2]
+    tw, th = max(1, min(w, round(W / (scale / step)))), max(1, min(h, round(H / (scale / step))))
+    ys = np.minimum((np.arange(th) + 0.5) * H / th, H - 1).astype(int)
+    xs = np.minimum((np.arange(tw) + 0.5) * W / tw, W - 1).astype(int)
+    return rgb[ys][:, xs]
+
+
+def auto_exposure(rgb: np.ndarray) -> float:
+    """Stops that put the image's 90th-percentile luminance near display white (for thumbnails)."""
+    lum = rgb.reshape(-1, 3) @ np.array([0.2126, 0.7152, 0.0722], np.float32)
+    lum = lum[np.isfinite(lum)]
+    if lum.size == 0:
+        return 0.0
+    p = float(np.percentile(lum, 90))
+    return float(np.clip(-np.log2(p), -16, 16)) if p > 1e-8 else 0.0
+
+
+def thumbnail(value: Any, w: int = THUMB_W, h: int = THUMB_H) -> np.ndarray | None:
+    """(h', w', 3) uint8 sRGB preview of an image or cube, auto-exposed; None for other values."""
+    kind = display_kind(value)
+    if kind == "image":
+        rgb = _shrink(image_rgb(value), w, h)
+    elif kind == "cube":
+        rgb = cube_latlong(value, max(8, min(2 * value.size, w)))
+        rgb = _shrink(rgb, w, h)
+    else:
+        return None
+    return np.ascontiguousarray(to_srgb8(rgb, auto_exposure(rgb)))
+
+
+def summary(value: Any) -> str:
+    """One line describing a value (shown in the viewport and node tooltips)."""
+    if isinstance(value, Image):
+        return f"image {value.width}x{value.height}x{value.channels}"
+    if isinstance(value, Cube):
+        levels = f", {1 + len(value.mips)} levels" if value.mips else ""
+        return f"cube 6x{value.size}x{value.size}x{value.faces.shape[3]}{levels}"
+    if isinstance(value, Mesh):
+        return f"mesh: {len(value.positions)} vertices, {len(value.indices)} triangles"
+    if isinstance(value, Lights):
+        return f"lights: {len(value)} directional"
+    name = getattr(type(value), "type_name", type(value).__name__)
+    return f"{name} value"
+
+
+def pixel_under(value: Any, x: float, y: float) -> tuple[float, ...] | None:
+    """The linear value of image pixel (x, y), for the viewport's readout."""
+    if not isinstance(value, Image):
+        return None
+    ix, iy = int(x), int(y)
+    if 0 <= ix < value.width and 0 <= iy < value.height:
+        return tuple(float(v) for v in value.pixels[iy, ix])
+    return None
