@@ -22,10 +22,9 @@ def write_value(value: Any, path: str | Path, exposure: float = 0.0) -> Path:
     if isinstance(value, Image):
         return write_image(path, value.pixels, exposure)
     if isinstance(value, Cube):
-        from .algo.layouts import cube_to_layout
+        from .algo.layouts import cube_to_cells
 
-        cross = cube_to_layout(value.faces, "vertical_cross")
-        return write_image(path, cross, exposure)
+        return write_image(path, cube_to_cells(value.faces, "vertical_cross"), exposure)
     if isinstance(value, SH):
         _need_json(path, "SH coefficients")
         from .algo.sh import sh_to_json

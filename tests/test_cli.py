@@ -130,3 +130,24 @@ def test_cache_dir_second_run_reuses_everything(tmp_path, probe_graph):
     assert main(["run", str(probe_graph), "--cache-dir", str(cache), "--report", str(rep2)]) == 0
     assert json.loads(rep1.read_text())["nodes"]["load"]["status"] == "computed"
     assert json.loads(rep2.read_text())["nodes"]["load"]["status"] == "cached"
+
+
+def test_writers_by_type(tmp_path):
+    from nodeibl.algo.layouts import cells_to_cube
+    from nodeibl.datatypes import SH, Cube, Lights
+    from nodeibl.errors import InputError
+    from nodeibl.writers import write_value
+
+    faces = np.random.default_rng(0).uniform(0, 5, (6, 4, 4, 3)).astype(np.float32)
+    write_value(Cube(faces), tmp_path / "cross.exr")
+    cross, _ = read_image(tmp_path / "cross.exr", 2**31)
+    assert cross.shape == (16, 12, 3)
+    assert np.allclose(cells_to_cube(cross, "vertical_cross"), faces, rtol=1e-3)
+    write_value(SH(np.arange(27.0).reshape(9, 3)), tmp_path / "sh.json")
+    sh = json.loads((tmp_path / "sh.json").read_text())
+    assert sh["coefficients"][8] == [24.0, 25.0, 26.0] and len(sh["order"]) == 9
+    write_value(Lights(np.eye(3), np.ones((3, 3)) * 2), tmp_path / "lights.json")
+    lights = json.loads((tmp_path / "lights.json").read_text())
+    assert lights[1]["direction"] == [0.0, 1.0, 0.0] and lights[1]["color"] == [2.0, 2.0, 2.0]
+    with pytest.raises(InputError, match="written as .json"):
+        write_value(Lights(np.eye(3), np.ones((3, 3))), tmp_path / "lights.png")

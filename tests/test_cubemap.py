@@ -150,8 +150,7 @@ def test_sample_latlong_wraps_in_u() -> None:
     img = np.zeros((4, 8, 1), np.float32)
     img[:, 0] = 1.0
     img[:, 7] = 3.0
-    d = np.array([[0.0, 0.0, 1.0]])  # +Z is exactly on the u seam, half way between col 7 and col 0
-    d = np.array([[np.sin(1e-9), 0.0, 1.0]])
+    d = np.array([[np.sin(1e-9), 0.0, 1.0]])  # +Z: on the u seam, half way between col 7 and col 0
     assert cm.sample_latlong(img, d)[0, 0] == pytest.approx(2.0, abs=1e-5)
     dirs = cm.latlong_directions(8, 4)
     assert np.allclose(cm.sample_latlong(img, dirs), img, atol=1e-6)

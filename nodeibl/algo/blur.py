@@ -82,7 +82,7 @@ def gaussian_half_kernel(sigma: float) -> np.ndarray:
     """Normalised weights w[0..r] of a symmetric kernel (w[0] is the centre), float32, r <= MAX_RADIUS."""
     if sigma < 1e-3:
         return np.ones(1, np.float32)
-    r = min(int(math.ceil(3.0 * sigma)), MAX_RADIUS)
+    r = min(int(math.ceil(4.0 * sigma)), MAX_RADIUS)
     x = np.arange(r + 1, dtype=np.float64)
     g = np.exp(-0.5 * (x / sigma) ** 2)
     g /= g[0] + 2.0 * g[1:].sum()

@@ -112,7 +112,6 @@ def direction_to_face_st(dirs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.n
     ax, ay, az = np.abs(x), np.abs(y), np.abs(z)
     use_x = (ax >= ay) & (ax >= az)
     use_y = ~use_x & (ay >= az)
-    use_z = ~use_x & ~use_y
     face = np.where(use_x, np.where(x >= 0, 0, 1),
                     np.where(use_y, np.where(y >= 0, 2, 3), np.where(z >= 0, 4, 5))).astype(np.int64)
     ma = np.where(use_x, ax, np.where(use_y, ay, az))

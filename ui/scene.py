@@ -1,0 +1,474 @@
+"""The node graph drawn as QGraphicsItems: nodes with typed coloured ports, status, timing and a
+thumbnail; edges as curves; drag-to-connect with the refusal reason shown at the cursor.
+
+The scene is a view of the Document: it never edits the graph itself, it pushes undo commands.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from PySide6.QtCore import QPointF, QRectF, Qt, QTimer, Signal
+from PySide6.QtGui import QBrush, QColor, QFont, QImage, QPainter, QPainterPath, QPen, QPixmap
+from PySide6.QtWidgets import (
+    QGraphicsItem,
+    QGraphicsPathItem,
+    QGraphicsScene,
+    QGraphicsSceneMouseEvent,
+    QGraphicsSimpleTextItem,
+    QStyleOptionGraphicsItem,
+    QWidget,
+)
+
+from nodeibl.datatypes import type_color
+from nodeibl.graph import Edge
+from nodeibl.registry import Port
+
+from . import commands
+from .document import Document
+from .model import node_pos
+
+NODE_W = 170.0
+HEADER_H = 22.0
+ROW_H = 18.0
+FOOTER_H = 16.0
+PORT_R = 5.5
+THUMB_H = 56.0
+STATUS_COLORS = {"computed": "#4caf50", "cached": "#2e86c1", "error": "#e74c3c", "blocked": "#e67e22",
+                 "pending": "#777777"}
+
+
+def array_to_pixmap(rgb8: np.ndarray) -> QPixmap:
+    """(H, W, 3) uint8 -> QPixmap (copies, so the array may be freed)."""
+    a = np.ascontiguousarray(rgb8)
+    h, w = a.shape[:2]
+    img = QImage(a.data, w, h, 3 * w, QImage.Format.Format_RGB888)
+    return QPixmap.fromImage(img.copy())
+
+
+class PortItem(QGraphicsItem):
+    """One input or output socket; its colour is the port type's."""
+
+    def __init__(self, node: NodeItem, port: Port, is_output: bool, index: int) -> None:
+        super().__init__(node)
+        self.node, self.port, self.is_output = node, port, is_output
+        x = NODE_W if is_output else 0.0
+        self.setPos(x, HEADER_H + ROW_H * (index + 0.5))
+        self.color = QColor(type_color(port.type))
+        self.setAcceptHoverEvents(True)
+        self.hover = False
+        flags = [port.type] + (["optional"] if port.optional else []) + (["multi"] if port.multi else [])
+        self.setToolTip(f"{port.name}: {', '.join(flags)}" + (f"\n{port.doc}" if port.doc else ""))
+
+    @property
+    def ref(self) -> tuple[str, str]:
+        return self.node.node_id, self.port.name
+
+    def boundingRect(self) -> QRectF:
+        r = PORT_R + 3
+        return QRectF(-r, -r, 2 * r, 2 * r)
+
+    def paint(self, p: QPainter, option: QStyleOptionGraphicsItem, widget: QWidget | None = None) -> None:
+        p.setRenderHint(QPainter.RenderHint.Antialiasing)
+        p.setPen(QPen(QColor("#ffffff") if self.hover else QColor("#202020"), 1.5))
+        p.setBrush(QBrush(self.color if not self.port.optional or self.hover else self.color.darker(130)))
+        r = PORT_R + (1.5 if self.hover else 0)
+        p.drawEllipse(QPointF(0, 0), r, r)
+
+    def hoverEnterEvent(self, event: Any) -> None:
+        self.hover = True
+        self.update()
+
+    def hoverLeaveEvent(self, event: Any) -> None:
+        self.hover = False
+        self.update()
+
+
+class NodeItem(QGraphicsItem):
+    """A node box: header (id, type), port rows, optional thumbnail, status footer."""
+
+    def __init__(self, scene: NodeScene, node_id: str) -> None:
+        super().__init__()
+        self.node_scene = scene
+        self.node_id = node_id
+        node = scene.doc.graph.node(node_id)
+        self.cls = node.cls
+        self.setFlags(QGraphicsItem.GraphicsItemFlag.ItemIsMovable | QGraphicsItem.GraphicsItemFlag.ItemIsSelectable
+                      | QGraphicsItem.GraphicsItemFlag.ItemSendsGeometryChanges)
+        self.setAcceptHoverEvents(True)
+        self.inputs = [PortItem(self, p, False, i) for i, p in enumerate(self.cls.inputs)]
+        self.outputs = [PortItem(self, p, True, i) for i, p in enumerate(self.cls.outputs)]
+        self.rows = max(len(self.inputs), len(self.outputs), 1)
+        self.status = "pending"
+        self.ms: float | None = None
+        self.error: str | None = None
+        self.messages: list[str] = []
+        self.thumb: QPixmap | None = None
+        self.viewed = False
+        self._syncing = False
+        self.setPos(*node_pos(scene.doc.graph, node_id))
+        self._update_tooltip()
+
+    # ------------------------------------------------------------------------------ geometry
+    def height(self) -> float:
+        return HEADER_H + ROW_H * self.rows + (THUMB_H + 6 if self.thumb is not None else 0) + FOOTER_H
+
+    def boundingRect(self) -> QRectF:
+        return QRectF(-PORT_R - 2, -2, NODE_W + 2 * PORT_R + 4, self.height() + 4)
+
+    def port(self, name: str, output: bool) -> PortItem | None:
+        return next((p for p in (self.outputs if output else self.inputs) if p.port.name == name), None)
+
+    # ------------------------------------------------------------------------------ state
+    @property
+    def muted(self) -> bool:
+        node = self.node_scene.doc.graph.nodes.get(self.node_id)
+        return bool(node and node.mute)
+
+    def set_report(self, status: str, seconds: float | None, error: str | None, messages: list[str]) -> None:
+        self.status, self.error, self.messages = status, error, list(messages)
+        if status == "computed" and seconds is not None:
+            self.ms = seconds * 1000.0
+        self._update_tooltip()
+        self.update()
+
+    def set_thumbnail(self, rgb8: np.ndarray | None) -> None:
+        self.prepareGeometryChange()
+        self.thumb = array_to_pixmap(rgb8) if rgb8 is not None else None
+        self.update()
+
+    def _update_tooltip(self) -> None:
+        lines = [f"{self.node_id} ({self.cls.type_name})", self.cls.doc]
+        if self.muted:
+            lines.append("muted (bypassed)")
+        lines.append(f"status: {self.status}" + (f", last {self.ms:.1f} ms" if self.ms is not None else ""))
+        if self.error:
+            lines.append(self.error)
+        lines.extend(f"note: {m}" for m in self.messages)
+        self.setToolTip("\n".join(line for line in lines if line))
+
+    # ------------------------------------------------------------------------------ painting
+    def paint(self, p: QPainter, option: QStyleOptionGraphicsItem, widget: QWidget | None = None) -> None:
+        p.setRenderHint(QPainter.RenderHint.Antialiasing)
+        h = self.height()
+        body = QRectF(0, 0, NODE_W, h)
+        selected = self.isSelected()
+        border = QColor("#f0c040") if selected else (QColor("#8fd3ff") if self.viewed else QColor("#151515"))
+        p.setPen(QPen(border, 2.0 if selected or self.viewed else 1.0))
+        p.setBrush(QColor("#3a3a3a") if not self.muted else QColor("#2a2a2a"))
+        p.drawRoundedRect(body, 6, 6)
+        # header
+        header = QPainterPath()
+        header.addRoundedRect(QRectF(0, 0, NODE_W, HEADER_H), 6, 6)
+        p.fillPath(header, QColor("#505a66") if not self.muted else QColor("#444444"))
+        p.setPen(QColor("#f0f0f0") if not self.muted else QColor("#999999"))
+        f = QFont()
+        f.setPointSizeF(8.5)
+        f.setBold(True)
+        p.setFont(f)
+        is_output = self.node_scene.doc.graph.output in (self.node_id,) or str(
+            self.node_scene.doc.graph.output or "").startswith(self.node_id + ".")
+        title = self.node_id + ("  \u25c9" if is_output else "")
+        p.drawText(QRectF(8, 0, NODE_W - 16, HEADER_H), Qt.AlignmentFlag.AlignVCenter, title)
+        f.setBold(False)
+        f.setPointSizeF(7.5)
+        p.setFont(f)
+        p.setPen(QColor("#b8c4d0"))
+        p.drawText(QRectF(8, 0, NODE_W - 14, HEADER_H), Qt.AlignmentFlag.AlignVCenter | Qt.AlignmentFlag.AlignRight,
+                   self.cls.type_name)
+        # port labels
+        p.setPen(QColor("#d0d0d0"))
+        for item in self.inputs:
+            p.drawText(QRectF(10, item.pos().y() - ROW_H / 2, NODE_W / 2, ROW_H), Qt.AlignmentFlag.AlignVCenter,
+                       item.port.name)
+        for item in self.outputs:
+            p.drawText(QRectF(NODE_W / 2 - 10, item.pos().y() - ROW_H / 2, NODE_W / 2, ROW_H),
+                       Qt.AlignmentFlag.AlignVCenter | Qt.AlignmentFlag.AlignRight, item.port.name)
+        y = HEADER_H + ROW_H * self.rows
+        if self.thumb is not None:
+            tw, th = self.thumb.width(), self.thumb.height()
+            scale = min((NODE_W - 12) / tw, THUMB_H / th)
+            rect = QRectF((NODE_W - tw * scale) / 2, y + 2, tw * scale, th * scale)
+            p.drawPixmap(rect, self.thumb, QRectF(0, 0, tw, th))
+            y += THUMB_H + 6
+        # footer: status light, status and time
+        color = QColor(STATUS_COLORS.get(self.status, "#777777"))
+        p.setPen(Qt.PenStyle.NoPen)
+        p.setBrush(color)
+        p.drawEllipse(QPointF(10, y + FOOTER_H / 2), 4, 4)
+        p.setPen(QColor("#e0e0e0") if self.status != "error" else QColor("#ff8a80"))
+        text = ("muted · " if self.muted else "") + self.status
+        if self.ms is not None:
+            text += f" · {self.ms:.1f} ms"
+        p.drawText(QRectF(18, y, NODE_W - 22, FOOTER_H), Qt.AlignmentFlag.AlignVCenter, text)
+
+    # ------------------------------------------------------------------------------ events
+    def itemChange(self, change: QGraphicsItem.GraphicsItemChange, value: Any) -> Any:
+        if change == QGraphicsItem.GraphicsItemChange.ItemPositionHasChanged:
+            self.node_scene.update_edges_of(self.node_id)
+        return super().itemChange(change, value)
+
+    def mouseDoubleClickEvent(self, event: QGraphicsSceneMouseEvent) -> None:
+        self.node_scene.viewRequested.emit(self.node_id)
+        event.accept()
+
+
+class EdgeItem(QGraphicsPathItem):
+    """A connection drawn as a horizontal S-curve, coloured by its type."""
+
+    def __init__(self, scene: NodeScene, edge: Edge) -> None:
+        super().__init__()
+        self.edge = edge
+        self.node_scene = scene
+        self.setZValue(-1)
+        self.setFlag(QGraphicsItem.GraphicsItemFlag.ItemIsSelectable)
+        out = scene.nodes[edge.src].port(edge.src_port, True)
+        self.color = QColor(out.color) if out is not None else QColor("#a0a0a0")
+        self.setToolTip(str(edge))
+        self.update_path()
+
+    def update_path(self) -> None:
+        a = self.node_scene.port_pos(self.edge.src, self.edge.src_port, True)
+        b = self.node_scene.port_pos(self.edge.dst, self.edge.dst_port, False)
+        self.setPath(curve(a, b))
+
+    def paint(self, p: QPainter, option: QStyleOptionGraphicsItem, widget: QWidget | None = None) -> None:
+        p.setRenderHint(QPainter.RenderHint.Antialiasing)
+        pen = QPen(QColor("#f0c040") if self.isSelected() else self.color, 3.0 if self.isSelected() else 2.0)
+        p.setPen(pen)
+        p.setBrush(Qt.BrushStyle.NoBrush)
+        p.drawPath(self.path())
+
+    def shape(self) -> QPainterPath:
+        from PySide6.QtGui import QPainterPathStroker
+
+        stroker = QPainterPathStroker()
+        stroker.setWidth(10)
+        return stroker.createStroke(self.path())
+
+
+def curve(a: QPointF, b: QPointF) -> QPainterPath:
+    path = QPainterPath(a)
+    dx = max(40.0, abs(b.x() - a.x()) * 0.5)
+    path.cubicTo(QPointF(a.x() + dx, a.y()), QPointF(b.x() - dx, b.y()), b)
+    return path
+
+
+class NodeScene(QGraphicsScene):
+    """Keeps items in step with the Document and turns mouse gestures into undo commands."""
+
+    viewRequested = Signal(str)
+    message = Signal(str)  # status-bar text (e.g. why a connection was refused)
+
+    def __init__(self, doc: Document, parent: Any = None) -> None:
+        super().__init__(parent)
+        self.doc = doc
+        self.nodes: dict[str, NodeItem] = {}
+        self.edges: dict[Edge, EdgeItem] = {}
+        self.setBackgroundBrush(QColor("#262626"))
+        self.setItemIndexMethod(QGraphicsScene.ItemIndexMethod.NoIndex)
+        self._drag_port: PortItem | None = None
+        self._drag_path: QGraphicsPathItem | None = None
+        self._press_positions: dict[str, tuple[float, float]] = {}
+        self._refusal = QGraphicsSimpleTextItem()
+        self._refusal.setBrush(QColor("#ff6e6e"))
+        self._refusal.setZValue(10)
+        self._refusal.hide()
+        self.addItem(self._refusal)
+        self._refusal_timer = QTimer(self)
+        self._refusal_timer.setSingleShot(True)
+        self._refusal_timer.timeout.connect(self._refusal.hide)
+        self.last_refusal: str | None = None
+        doc.nodeAdded.connect(self._on_node_added)
+        doc.nodeRemoved.connect(self._on_node_removed)
+        doc.edgeAdded.connect(self._on_edge_added)
+        doc.edgeRemoved.connect(self._on_edge_removed)
+        doc.nodeMoved.connect(self._on_node_moved)
+        doc.muteChanged.connect(self._on_node_changed)
+        doc.outputChanged.connect(self._on_output_changed)
+        doc.reset.connect(self.rebuild)
+        self.rebuild()
+
+    # ------------------------------------------------------------------------------ sync with the model
+    def rebuild(self) -> None:
+        for item in list(self.nodes.values()):
+            self.removeItem(item)
+        for item in list(self.edges.values()):
+            self.removeItem(item)
+        self.nodes.clear()
+        self.edges.clear()
+        for nid in self.doc.graph.nodes:
+            self._on_node_added(nid)
+        for e in self.doc.graph.edges:
+            self._on_edge_added(e)
+
+    def _on_node_added(self, nid: str) -> None:
+        item = NodeItem(self, nid)
+        self.nodes[nid] = item
+        self.addItem(item)
+
+    def _on_node_removed(self, nid: str) -> None:
+        item = self.nodes.pop(nid, None)
+        if item is not None:
+            self.removeItem(item)
+
+    def _on_edge_added(self, e: Edge) -> None:
+        if e.src in self.nodes and e.dst in self.nodes:
+            item = EdgeItem(self, e)
+            self.edges[e] = item
+            self.addItem(item)
+
+    def _on_edge_removed(self, e: Edge) -> None:
+        item = self.edges.pop(e, None)
+        if item is not None:
+            self.removeItem(item)
+
+    def _on_node_moved(self, nid: str) -> None:
+        item = self.nodes.get(nid)
+        if item is not None:
+            item.setPos(*node_pos(self.doc.graph, nid))
+
+    def _on_node_changed(self, nid: str) -> None:
+        item = self.nodes.get(nid)
+        if item is not None:
+            item._update_tooltip()
+            item.update()
+
+    def _on_output_changed(self) -> None:
+        for item in self.nodes.values():
+            item.update()
+
+    def update_edges_of(self, nid: str) -> None:
+        for e, item in self.edges.items():
+            if nid in (e.src, e.dst):
+                item.update_path()
+
+    def port_pos(self, nid: str, port: str, output: bool) -> QPointF:
+        node = self.nodes[nid]
+        item = node.port(port, output)
+        return item.scenePos() if item is not None else node.scenePos()
+
+    # ------------------------------------------------------------------------------ status
+    def apply_reports(self, reports: dict[str, Any]) -> None:
+        for nid, rep in reports.items():
+            item = self.nodes.get(nid)
+            if item is not None:
+                item.set_report(rep.status, rep.seconds, rep.error, rep.messages)
+
+    def apply_thumbnails(self, thumbs: dict[str, Any]) -> None:
+        for nid, rgb8 in thumbs.items():
+            item = self.nodes.get(nid)
+            if item is not None:
+                item.set_thumbnail(rgb8)
+                self.update_edges_of(nid)
+
+    def set_viewed(self, nid: str | None) -> None:
+        for k, item in self.nodes.items():
+            if item.viewed != (k == nid):
+                item.viewed = k == nid
+                item.update()
+
+    def selected_node_ids(self) -> list[str]:
+        return [i.node_id for i in self.selectedItems() if isinstance(i, NodeItem)]
+
+    def selected_edges(self) -> list[Edge]:
+        return [i.edge for i in self.selectedItems() if isinstance(i, EdgeItem)]
+
+    def select_nodes(self, ids: list[str]) -> None:
+        self.clearSelection()
+        for nid in ids:
+            if nid in self.nodes:
+                self.nodes[nid].setSelected(True)
+
+    # ------------------------------------------------------------------------------ connecting
+    def connection_reason(self, a: PortItem, b: PortItem) -> tuple[str | None, tuple[str, str, str, str] | None]:
+        """(why refused or None, the edge as src, src_port, dst, dst_port) for a drag from a to b."""
+        if a.is_output == b.is_output:
+            kind = "outputs" if a.is_output else "inputs"
+            return f"cannot connect two {kind} ({a.ref[0]}.{a.ref[1]}, {b.ref[0]}.{b.ref[1]})", None
+        src, dst = (a, b) if a.is_output else (b, a)
+        edge = (*src.ref, *dst.ref)
+        return self.doc.graph.can_connect(*edge), edge
+
+    def try_connect(self, a: PortItem, b: PortItem) -> bool:
+        why, edge = self.connection_reason(a, b)
+        if why or edge is None:
+            self.show_refusal(why or "refused", b.scenePos())
+            return False
+        self.doc.undo.push(commands.Connect(self.doc, *edge))
+        self.message.emit(f"connected {edge[0]}.{edge[1]} -> {edge[2]}.{edge[3]}")
+        return True
+
+    def show_refusal(self, why: str, at: QPointF) -> None:
+        self.last_refusal = why
+        self._refusal.setText(why)
+        self._refusal.setPos(at + QPointF(12, -24))
+        self._refusal.show()
+        self._refusal_timer.start(3000)
+        self.message.emit(why)
+
+    def _port_at(self, pos: QPointF) -> PortItem | None:
+        for item in self.items(pos):
+            if isinstance(item, PortItem):
+                return item
+        # a little slack around the socket
+        for item in self.items(QRectF(pos.x() - 6, pos.y() - 6, 12, 12)):
+            if isinstance(item, PortItem):
+                return item
+        return None
+
+    def mousePressEvent(self, event: QGraphicsSceneMouseEvent) -> None:
+        if event.button() == Qt.MouseButton.LeftButton:
+            port = self._port_at(event.scenePos())
+            if port is not None:
+                self._drag_port = port
+                self._drag_path = QGraphicsPathItem()
+                self._drag_path.setPen(QPen(port.color, 2.0, Qt.PenStyle.DashLine))
+                self._drag_path.setZValue(5)
+                self.addItem(self._drag_path)
+                event.accept()
+                return
+        super().mousePressEvent(event)
+        self._press_positions = {nid: (item.pos().x(), item.pos().y()) for nid, item in self.nodes.items()
+                                 if item.isSelected()}
+
+    def mouseMoveEvent(self, event: QGraphicsSceneMouseEvent) -> None:
+        if self._drag_port is not None and self._drag_path is not None:
+            a, b = self._drag_port.scenePos(), event.scenePos()
+            self._drag_path.setPath(curve(a, b) if self._drag_port.is_output else curve(b, a))
+            target = self._port_at(b)
+            if target is not None and target is not self._drag_port:
+                why, _edge = self.connection_reason(self._drag_port, target)
+                color = QColor("#ff5050") if why else QColor("#60ff60")
+                self._drag_path.setPen(QPen(color, 2.0, Qt.PenStyle.DashLine))
+                if why:
+                    self.show_refusal(why, b)
+                else:
+                    self._refusal.hide()
+            else:
+                self._drag_path.setPen(QPen(self._drag_port.color, 2.0, Qt.PenStyle.DashLine))
+            event.accept()
+            return
+        super().mouseMoveEvent(event)
+
+    def mouseReleaseEvent(self, event: QGraphicsSceneMouseEvent) -> None:
+        if self._drag_port is not None:
+            start, self._drag_port = self._drag_port, None
+            if self._drag_path is not None:
+                self.removeItem(self._drag_path)
+                self._drag_path = None
+            target = self._port_at(event.scenePos())
+            if target is not None and target is not start:
+                self.try_connect(start, target)
+            event.accept()
+            return
+        super().mouseReleaseEvent(event)
+        moves = {}
+        for nid, old in self._press_positions.items():
+            item = self.nodes.get(nid)
+            if item is not None and (item.pos().x(), item.pos().y()) != old:
+                moves[nid] = (old, (item.pos().x(), item.pos().y()))
+        self._press_positions = {}
+        if moves:
+            self.doc.undo.push(commands.MoveNodes(self.doc, moves))

@@ -1,0 +1,202 @@
+"""The node editor's QGraphicsView: wheel zoom under the cursor, middle-mouse pan, box select,
+framing (F), Tab search-to-add and file drops."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from PySide6.QtCore import QPoint, QPointF, QRectF, Qt, Signal
+from PySide6.QtGui import QKeyEvent, QMouseEvent, QPainter, QWheelEvent
+from PySide6.QtWidgets import QFrame, QGraphicsView, QLineEdit, QListWidget, QVBoxLayout, QWidget
+
+from nodeibl import registry
+
+from .model import search_types
+from .scene import NodeScene
+
+ZOOM_MIN, ZOOM_MAX = 0.1, 4.0
+
+
+class TabSearch(QFrame):
+    """A popup: type to filter node types, Enter adds the highlighted one where Tab was pressed."""
+
+    chosen = Signal(str, QPointF)
+
+    def __init__(self, parent: QWidget) -> None:
+        super().__init__(parent)
+        self.setFrameShape(QFrame.Shape.StyledPanel)
+        self.setAutoFillBackground(True)
+        self.edit = QLineEdit(self)
+        self.edit.setPlaceholderText("add node…")
+        self.list = QListWidget(self)
+        lay = QVBoxLayout(self)
+        lay.setContentsMargins(3, 3, 3, 3)
+        lay.addWidget(self.edit)
+        lay.addWidget(self.list)
+        self.resize(240, 260)
+        self.scene_pos = QPointF()
+        self.edit.textChanged.connect(self.refill)
+        self.edit.returnPressed.connect(self.accept)
+        self.list.itemActivated.connect(lambda _item: self.accept())
+        self.edit.installEventFilter(self)
+        self.hide()
+
+    def open_at(self, widget_pos: QPoint, scene_pos: QPointF) -> None:
+        self.scene_pos = scene_pos
+        self.move(widget_pos)
+        self.edit.clear()
+        self.refill("")
+        self.show()
+        self.raise_()
+        self.edit.setFocus()
+
+    def refill(self, text: str) -> None:
+        self.list.clear()
+        cat = registry.catalogue()
+        for name in search_types(text):
+            self.list.addItem(name)
+            self.list.item(self.list.count() - 1).setToolTip(f"[{cat[name].category}] {cat[name].doc}")
+        if self.list.count():
+            self.list.setCurrentRow(0)
+
+    def accept(self) -> None:
+        item = self.list.currentItem()
+        self.hide()
+        if item is not None:
+            self.chosen.emit(item.text(), self.scene_pos)
+        if self.parentWidget() is not None:
+            self.parentWidget().setFocus()
+
+    def eventFilter(self, obj: Any, event: Any) -> bool:
+        if obj is self.edit and event.type() == event.Type.KeyPress:
+            key = event.key()
+            if key == Qt.Key.Key_Escape:
+                self.hide()
+                self.parentWidget().setFocus()
+                return True
+            if key in (Qt.Key.Key_Down, Qt.Key.Key_Up):
+                row = self.list.currentRow() + (1 if key == Qt.Key.Key_Down else -1)
+                self.list.setCurrentRow(max(0, min(self.list.count() - 1, row)))
+                return True
+        return super().eventFilter(obj, event)
+
+
+class NodeView(QGraphicsView):
+    filesDropped = Signal(list, QPointF)
+    addRequested = Signal(str, QPointF)
+
+    def __init__(self, scene: NodeScene, parent: QWidget | None = None) -> None:
+        super().__init__(scene, parent)
+        self.node_scene = scene
+        self.setRenderHints(QPainter.RenderHint.Antialiasing | QPainter.RenderHint.TextAntialiasing)
+        self.setDragMode(QGraphicsView.DragMode.RubberBandDrag)
+        self.setTransformationAnchor(QGraphicsView.ViewportAnchor.AnchorUnderMouse)
+        self.setViewportUpdateMode(QGraphicsView.ViewportUpdateMode.SmartViewportUpdate)
+        self.setSceneRect(QRectF(-50000, -50000, 100000, 100000))
+        self.setAcceptDrops(True)
+        self.setFocusPolicy(Qt.FocusPolicy.StrongFocus)
+        self._pan_from: QPoint | None = None
+        self.search = TabSearch(self)
+        self.search.chosen.connect(self.addRequested)
+
+    # ------------------------------------------------------------------------------ zoom / pan / frame
+    def zoom(self) -> float:
+        return self.transform().m11()
+
+    def wheelEvent(self, event: QWheelEvent) -> None:
+        factor = 1.0015 ** event.angleDelta().y()
+        target = max(ZOOM_MIN, min(ZOOM_MAX, self.zoom() * factor))
+        factor = target / self.zoom()
+        self.scale(factor, factor)
+        event.accept()
+
+    def mousePressEvent(self, event: QMouseEvent) -> None:
+        if event.button() == Qt.MouseButton.MiddleButton:
+            self._pan_from = event.position().toPoint()
+            self.setCursor(Qt.CursorShape.ClosedHandCursor)
+            event.accept()
+            return
+        super().mousePressEvent(event)
+
+    def mouseMoveEvent(self, event: QMouseEvent) -> None:
+        if self._pan_from is not None:
+            pos = event.position().toPoint()
+            d = pos - self._pan_from
+            self._pan_from = pos
+            self.horizontalScrollBar().setValue(self.horizontalScrollBar().value() - d.x())
+            self.verticalScrollBar().setValue(self.verticalScrollBar().value() - d.y())
+            event.accept()
+            return
+        super().mouseMoveEvent(event)
+
+    def mouseReleaseEvent(self, event: QMouseEvent) -> None:
+        if event.button() == Qt.MouseButton.MiddleButton and self._pan_from is not None:
+            self._pan_from = None
+            self.unsetCursor()
+            event.accept()
+            return
+        super().mouseReleaseEvent(event)
+
+    def frame(self, selected_only: bool = True) -> None:
+        """Fit the selected nodes (or all when nothing is selected) in the view."""
+        items = [i for i in self.node_scene.nodes.values() if i.isSelected()] if selected_only else []
+        items = items or list(self.node_scene.nodes.values())
+        if not items:
+            return
+        rect = items[0].sceneBoundingRect()
+        for i in items[1:]:
+            rect = rect.united(i.sceneBoundingRect())
+        rect.adjust(-40, -40, 40, 40)
+        self.resetTransform()
+        self.fitInView(rect, Qt.AspectRatioMode.KeepAspectRatio)
+        if self.zoom() > 1.5:
+            self.resetTransform()
+            self.scale(1.5, 1.5)
+            self.centerOn(rect.center())
+        elif self.zoom() < ZOOM_MIN:
+            f = ZOOM_MIN / self.zoom()
+            self.scale(f, f)
+
+    # ------------------------------------------------------------------------------ keys
+    def focusNextPrevChild(self, next: bool) -> bool:
+        return False  # Tab opens the search popup instead of moving focus
+
+    def keyPressEvent(self, event: QKeyEvent) -> None:
+        if event.key() == Qt.Key.Key_Tab and not event.modifiers():
+            self.open_search()
+            event.accept()
+            return
+        if event.key() == Qt.Key.Key_F and not event.modifiers():
+            self.frame(True)
+            event.accept()
+            return
+        super().keyPressEvent(event)
+
+    def open_search(self) -> None:
+        local = self.mapFromGlobal(self.cursor().pos())
+        if not self.rect().contains(local):
+            local = self.rect().center()
+        pos = QPoint(min(local.x(), max(0, self.width() - self.search.width())),
+                     min(local.y(), max(0, self.height() - self.search.height())))
+        self.search.open_at(pos, self.mapToScene(local))
+
+    # ------------------------------------------------------------------------------ drops
+    def dragEnterEvent(self, event: Any) -> None:
+        if event.mimeData().hasUrls():
+            event.acceptProposedAction()
+        else:
+            super().dragEnterEvent(event)
+
+    def dragMoveEvent(self, event: Any) -> None:
+        if event.mimeData().hasUrls():
+            event.acceptProposedAction()
+        else:
+            super().dragMoveEvent(event)
+
+    def dropEvent(self, event: Any) -> None:
+        if event.mimeData().hasUrls():
+            paths = [u.toLocalFile() for u in event.mimeData().urls() if u.isLocalFile()]
+            self.filesDropped.emit(paths, self.mapToScene(event.position().toPoint()))
+            event.acceptProposedAction()
+        else:
+            super().dropEvent(event)
