@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import OpenImageIO as oiio
 
+from nodeibl import registry
 from nodeibl.algo import cubemap as cm
 from nodeibl.datatypes import Image
 from nodeibl.testing import run_node
@@ -46,6 +47,7 @@ def main() -> None:
     big = cm.sample_latlong(probe, cm.latlong_directions(2048, 1024, np.float32))
     big = (big * (1 + 0.1 * rng.standard_normal(big.shape))).astype(np.float32)
     image = Image(big)
+    registry.catalogue()  # import the node modules outside the timings
 
     t0 = time.perf_counter()
     run_node("CrossToCube", {"image": image}, layout="latlong", size=512, filter="bilinear")

@@ -57,12 +57,17 @@ def _texel_centres(n: int) -> np.ndarray:
     return (np.arange(n, dtype=np.float64) + 0.5) * (2.0 / n) - 1.0
 
 
-@lru_cache(maxsize=16)
-def _face_directions64(n: int) -> np.ndarray:
-    c = _texel_centres(n)
+@lru_cache(maxsize=8)
+def _face_directions(n: int, dtype: type) -> np.ndarray:
+    c = _texel_centres(n).astype(dtype)
     tc, sc = np.meshgrid(c, c, indexing="ij")  # row <-> t, col <-> s
-    d = np.stack([face_point(f, sc, tc) for f in range(6)])
-    d /= np.linalg.norm(d, axis=-1, keepdims=True)
+    r = (1.0 / np.sqrt(1.0 + sc * sc + tc * tc)).astype(dtype)  # the same on every face
+    comps = {"n": r, "s": sc * r, "t": tc * r}
+    d = np.empty((6, n, n, 3), dtype)
+    for f, (major, sign, (sa, ss), (ta, ts)) in enumerate(_FACE_TABLE):
+        d[f, ..., major] = sign * comps["n"]
+        d[f, ..., sa] = ss * comps["s"]
+        d[f, ..., ta] = ts * comps["t"]
     d.setflags(write=False)
     return d
 
@@ -71,7 +76,7 @@ def face_directions(n: int, dtype: type = np.float64) -> np.ndarray:
     """(6, n, n, 3) unit direction through the centre of every texel (row <-> t, col <-> s)."""
     if n < 1:
         raise ValueError(f"cube face size must be >= 1, got {n}")
-    return _face_directions64(int(n)).astype(dtype, copy=True)
+    return _face_directions(int(n), np.dtype(dtype).type).copy()
 
 
 def _area_element(x: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -352,7 +357,9 @@ def _latlong_plan(u: np.ndarray, v: np.ndarray, w: int, h: int):
     y0 = np.clip(np.floor(y), -1, h - 1)
     fx = x - x0
     fy = np.clip(y - y0, 0, 1)
-    base = (y0.astype(np.intp) + 1) * (w + 1) + x0.astype(np.intp) % w
+    xi = x0.astype(np.intp)
+    xi[xi < 0] = w - 1  # u just below 0: the taps are the last column and (padded) column 0
+    base = (y0.astype(np.intp) + 1) * (w + 1) + xi
     return base, fx.astype(np.float32), fy.astype(np.float32)
 
 
