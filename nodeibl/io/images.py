@@ -155,11 +155,9 @@ def _write_float(path: Path, px: np.ndarray) -> None:
 def _write_ldr(path: Path, px: np.ndarray) -> None:
     import imageio.v3 as iio
 
+    # 8-bit files are for viewing: RGB only. A render's alpha is object coverage while its RGB already
+    # holds the background, so an RGBA PNG would show the background as transparent. EXR keeps alpha.
     rgb = px[:, :, :3] if px.shape[2] >= 3 else np.repeat(px[:, :, :1], 3, axis=2)
-    enc = linear_to_srgb(rgb)
-    if px.shape[2] == 4 and path.suffix.lower() in (".png", ".tga", ".tif", ".tiff"):
-        alpha = np.clip(np.nan_to_num(px[:, :, 3:4], nan=0.0), 0.0, 1.0)
-        enc = np.concatenate([enc, alpha], axis=2)
-    data = np.round(enc * 255.0).astype(np.uint8)
+    data = np.round(linear_to_srgb(rgb) * 255.0).astype(np.uint8)
     with atomic_path(path) as tmp:
         iio.imwrite(tmp, data, extension=path.suffix.lower())
