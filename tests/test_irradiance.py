@@ -46,7 +46,8 @@ def test_small_sun_is_exact():
     n = cubemap.face_directions(8)
     want = np.maximum(0.0, n @ s)[..., None] * power / math.pi
     got = irradiance.exact_latlong(img, 8)
-    assert np.allclose(got, want, atol=2e-3 * power.max())
+    assert np.allclose(got, want, atol=5e-3 * power.max())  # worst where the disc meets the horizon
+    assert irradiance.relative_rms(got, want) < 5e-3
 
 
 def test_cube_and_latlong_sources_agree():

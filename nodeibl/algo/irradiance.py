@@ -109,8 +109,38 @@ def latlong_source(image: np.ndarray, src_height: int = 64) -> tuple[np.ndarray,
         k = math.ceil(h / t)
         h, w = k * t, 2 * k * t
         img = cubemap.sample_latlong(img, cubemap.latlong_directions(w, h, np.float32))
-    return _reduce_blocks(img, cubemap.latlong_directions(w, h), cubemap.latlong_solid_angles(w, h),
-                          (h // k, k, w // k, k), (1, 3))
+    return _reduce_latlong(img, k)
+
+
+def _reduce_latlong(img: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """`_reduce_blocks` for k x k lat-long blocks, done separably: solid angle depends on the row only
+    and w = (sin t sin p, cos t, -sin t cos p), so every sum is a column pass then a weighted row
+    pass (a 2048x1024 probe in tens of milliseconds instead of half a second)."""
+    h, w, c = img.shape
+    hb, wb = h // k, w // k
+    dw = cubemap.latlong_solid_angles(1, h)[:, 0] / w
+    theta = math.pi * (np.arange(h) + 0.5) / h
+    phi = math.pi * (2.0 * (np.arange(w) + 0.5) / w - 1.0)
+    st, ct = np.sin(theta), np.cos(theta)
+    # column pass: sums over each block's k columns
+    lc = img.reshape(h, wb, k, c).sum(axis=2, dtype=np.float64)  # (H, Wb, C)
+    y = _luma(img.astype(np.float32, copy=False)).reshape(h, wb, k)
+    fp = np.stack([np.sin(phi), -np.cos(phi), np.ones(w)], axis=0).reshape(3, wb, k).astype(np.float32)
+    yc = np.einsum("rbk,jbk->rbj", y, fp, dtype=np.float64)  # (H, Wb, 3): Y sin p, Y -cos p, Y
+    # row pass, weighted by each row's solid angle (and sin t / cos t for the direction)
+    power = np.einsum("ar,arbc->abc", dw.reshape(hb, k), lc.reshape(hb, k, wb, c))
+    wr = np.stack([dw * st, dw * ct, dw * st], axis=0).reshape(3, hb, k)
+    ycr = yc.reshape(hb, k, wb, 3)
+    v = np.stack([np.einsum("ar,arb->ab", wr[0], ycr[..., 0]), np.einsum("ar,arb->ab", wr[1], ycr[..., 2]),
+                  np.einsum("ar,arb->ab", wr[2], ycr[..., 1])], axis=-1)  # (Hb, Wb, 3)
+    gp = fp.astype(np.float64).sum(axis=2)  # (3, Wb): sum over the block's columns of sin p, -cos p, 1
+    g = np.stack([np.outer(wr[0].sum(1), gp[0]), np.outer(wr[1].sum(1), gp[2]),
+                  np.outer(wr[2].sum(1), gp[1])], axis=-1)
+    vn = np.linalg.norm(v, axis=-1, keepdims=True)
+    gn = np.linalg.norm(g, axis=-1, keepdims=True)
+    use_v = vn > 1e-12 * gn * max(float(y.max()), 1e-300)
+    d = np.where(use_v, v / np.where(vn > 0, vn, 1.0), g / np.where(gn > 0, gn, 1.0))
+    return d.reshape(-1, 3), power.reshape(-1, c)
 
 
 def exact_cube(faces: np.ndarray, size: int = 32, src_size: int = 32) -> np.ndarray:

@@ -206,18 +206,22 @@ def median_cut(image: np.ndarray, count: int = 64, method: str = "median") -> Me
     k = len(regions)
     c = img.shape[2]
     flat = img.reshape(h, w * c)  # a region's rows are contiguous runs of (cols * C) values
+    # float32 products (BLAS sgemv/sgemm on views, no copies); the per-region sums are then float64
+    cols32 = cols.astype(np.float32)
+    dw32 = dw.astype(flat.dtype if flat.dtype in (np.float32, np.float64) else np.float32)
     dirs = np.zeros((k, 3))
     colors = np.zeros((k, c))
     energies = np.zeros(k)
     for i, (x0, y0, x1, y1) in enumerate(regions):
-        m = energy[y0:y1, x0:x1] @ cols[x0:x1]  # (rows, 3): sum E sin(phi), sum E -cos(phi), sum E
+        # (rows, 3): sum E sin(phi), sum E -cos(phi), sum E
+        m = (energy[y0:y1, x0:x1] @ cols32[x0:x1]).astype(np.float64)
         tot = float(m[:, 2].sum())
         if tot <= 0.0:  # an all-black region: its solid-angle centroid
             m = np.outer(dw[y0:y1], cols[x0:x1].sum(axis=0))
         st = sin_t[y0:y1]
         v = np.array([st @ m[:, 0], cos_t[y0:y1] @ m[:, 2], st @ m[:, 1]])
         dirs[i] = v / max(float(np.linalg.norm(v)), 1e-300)
-        colors[i] = (dw[y0:y1] @ flat[y0:y1, x0 * c:x1 * c]).reshape(-1, c).sum(axis=0)
+        colors[i] = (dw32[y0:y1] @ flat[y0:y1, x0 * c:x1 * c]).reshape(-1, c).sum(axis=0, dtype=np.float64)
         energies[i] = tot
     u, v = cubemap.direction_to_latlong_uv(dirs)
     pixels = np.stack([np.asarray(u) * w, np.asarray(v) * h], axis=1)

@@ -1,0 +1,73 @@
+"""DiffuseConvolve timings: sh9 on a 2048x1024 probe and `exact` at 32^2 faces, against the seed
+report's HDRShop diffuse convolution (1536 s for a 252x127 map, section 4.1). One run prints a table.
+
+    /work/venv/bin/python benchmarks/bench_convolve.py
+"""
+
+from __future__ import annotations
+
+import statistics
+import time
+from pathlib import Path
+
+import numpy as np
+import OpenImageIO as oiio
+
+from nodeibl.algo import cubemap, irradiance, sh, specular
+
+PROBE = Path(__file__).resolve().parent.parent / "graphs" / "probes" / "grace.hdr"
+SEED_SECONDS = 1536.0
+
+
+def best_of(fn, repeat: int) -> float:
+    fn()  # warm caches (geometry tables, BLAS threads)
+    times = []
+    for _ in range(repeat):
+        t = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t)
+    return statistics.median(times)
+
+
+def big_probe() -> np.ndarray:
+    """The bundled 256x128 probe up-sampled (bilinear) to 2048x1024: real content at benchmark size."""
+    small = oiio.ImageBuf(str(PROBE)).get_pixels(oiio.FLOAT)[:, :, :3]
+    return cubemap.sample_latlong(small, cubemap.latlong_directions(2048, 1024, np.float32))
+
+
+def main() -> None:
+    img = big_probe()
+    cube128 = cubemap.latlong_to_cube(img, 128, "auto")
+
+    def sh9() -> None:
+        sh.irradiance_cube(sh.project_latlong(img), 32)
+
+    def exact_ll() -> None:
+        d, p = irradiance.latlong_source(img, 64)
+        irradiance.irradiance(d, p, cubemap.face_directions(32))
+
+    def exact_cube() -> None:
+        irradiance.exact_cube(cube128, 32, 32)
+
+    def spec() -> None:
+        specular.prefilter(cube128, 128, 6, 128)
+
+    rows = [
+        ("sh9, 2048x1024 lat-long -> 32^2 faces", best_of(sh9, 9), 0.050, True),
+        ("exact, 2048x1024 lat-long -> 32^2 faces", best_of(exact_ll, 3), 1.0, True),
+        ("exact, 128^2 cube -> 32^2 faces", best_of(exact_cube, 3), 1.0, True),
+        ("GGX prefilter 128^2, 6 levels, 128 samples", best_of(spec, 1), None, False),
+    ]
+    print(f"{'case':46s} {'ours':>10s} {'goal':>8s} {'vs seed 1536 s':>16s}")
+    for name, t, goal, diffuse in rows:
+        g = f"{goal * 1e3:.0f} ms" if goal is not None else "-"
+        ok = "" if goal is None else ("  ok" if t < goal else "  MISSED")
+        ratio = f"{SEED_SECONDS / t:14.0f}x" if diffuse else f"{'(not in seed)':>15s}"
+        print(f"{name:46s} {t * 1e3:8.1f} ms {g:>8s} {ratio}{ok}")
+    err = irradiance.relative_rms(sh.irradiance_cube(sh.project_latlong(img), 32),
+                                  irradiance.exact_latlong(img, 32), cubemap.texel_solid_angles(32))
+    print(f"sh9 vs exact relative RMS on this probe: {err:.4f}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,110 @@
+"""GGX prefiltered chain and the split-sum DFG table, against brute-force numpy integrals."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import OpenImageIO as oiio
+import pytest
+
+from nodeibl.algo import cubemap, irradiance, specular
+from nodeibl.datatypes import Cube
+from nodeibl.testing import run_node
+from tests.conftest import PROBES
+
+
+def probe_cube(name: str = "pisa", size: int = 32) -> np.ndarray:
+    img = oiio.ImageBuf(str(PROBES / f"{name}.hdr")).get_pixels(oiio.FLOAT)[:, :, :3]
+    return cubemap.latlong_to_cube(img, size, "auto")
+
+
+def test_hammersley_is_stratified():
+    u = specular.hammersley(64)
+    assert u.shape == (64, 2) and u.min() >= 0 and u.max() < 1
+    assert np.allclose(np.sort(u[:, 1]), np.arange(64) / 64)  # radical inverse: a permutation of i/64
+
+
+@pytest.mark.parametrize("alpha", [0.1, 0.5, 1.0])
+def test_ggx_d_is_normalised(alpha):
+    th = (np.arange(20000) + 0.5) * (0.5 * math.pi / 20000)
+    integral = np.sum(specular.ggx_d(np.cos(th), alpha) * np.cos(th) * np.sin(th)) * (0.5 * math.pi / 20000)
+    assert 2 * math.pi * integral == pytest.approx(1.0, rel=1e-4)
+
+
+def test_tangent_frames_are_orthonormal():
+    n = cubemap.face_directions(4).reshape(-1, 3)
+    n = np.concatenate([n, [[0, 0, -1.0], [0, 0, 1.0]]])
+    t, b = specular.tangent_frames(n)
+    for a, c in ((t, b), (t, n), (b, n)):
+        assert np.abs(np.sum(a * c, axis=1)).max() < 1e-12
+    assert np.allclose(np.linalg.norm(t, axis=1), 1) and np.allclose(np.linalg.norm(b, axis=1), 1)
+
+
+def test_level_roughness_is_linear():
+    assert specular.level_roughness(5) == [0.0, 0.25, 0.5, 0.75, 1.0]
+    assert specular.level_roughness(1) == [0.0]
+
+
+def test_roughness_zero_is_the_source():
+    src = probe_cube(size=16)
+    chain, rough = specular.prefilter(src, 16, 5, 8)
+    assert rough[0] == 0.0
+    assert np.array_equal(chain[0], src)
+    assert [c.shape[1] for c in chain] == [16, 8, 4, 2, 1]
+    # the sampler path at roughness 0 is a plain lookup of the source too
+    assert np.allclose(specular.prefilter_level(specular.source_chain(src), 16, 0.0, 8), src, rtol=1e-5)
+
+
+def test_uniform_map_stays_uniform_at_every_level():
+    src = np.full((6, 16, 16, 3), [0.5, 1.0, 4.0], np.float32)
+    chain, _ = specular.prefilter(src, 16, 5, 32)
+    for level in chain:
+        assert np.allclose(level, [0.5, 1.0, 4.0], rtol=1e-5)
+
+
+@pytest.mark.parametrize("roughness", [0.4, 0.7, 1.0])
+def test_prefilter_matches_brute_force(roughness):
+    src = probe_cube("pisa", 32)
+    est = specular.prefilter_level(specular.source_chain(src), 4, roughness, 256)
+    ref = specular.prefilter_reference(src, cubemap.face_directions(4), roughness).reshape(est.shape)
+    err = irradiance.relative_rms(est, ref, cubemap.texel_solid_angles(4))
+    print(f"roughness {roughness}: GGX prefilter vs brute force relative RMS {err:.4f}")
+    assert err < 0.03
+
+
+def test_lut_matches_numpy_integration():
+    lut = specular.dfg_lut(16)
+    centres = (np.arange(16) + 0.5) / 16
+    for r in (5, 9, 15):  # roughness 0.34, 0.59, 0.97 (a plain grid cannot resolve sharper lobes)
+        for v in (1, 7, 14):
+            scale, bias = specular.dfg_reference(centres[v], centres[r], 768, 768)
+            assert lut[r, v, 0] == pytest.approx(scale, abs=0.02)
+            assert lut[r, v, 1] == pytest.approx(bias, abs=0.005)
+    assert np.all(lut.sum(axis=2) <= 1.0 + 1e-3) and np.all(lut >= 0)  # energy: F <= 1 never adds light
+
+
+def test_lut_smooth_limit():
+    # near-mirror, facing: the split-sum is ~ (1, 0) (Smith G ~ 1, Fresnel off at v.h = 1)
+    lut = specular.dfg_lut(32)
+    assert lut[0, 31, 0] == pytest.approx(1.0, abs=0.02) and lut[0, 31, 1] < 0.01
+
+
+def test_specular_convolve_node():
+    cube = Cube(probe_cube("grace", 16))
+    out, ctx = run_node("SpecularConvolve", {"cube": cube}, size=16, levels=5, samples=16)
+    pre = out["prefiltered"]
+    assert pre.roughness == (0.0, 0.25, 0.5, 0.75, 1.0)
+    assert [m.shape for m in pre.mips] == [(6, 8, 8, 3), (6, 4, 4, 3), (6, 2, 2, 3), (6, 1, 1, 3)]
+    assert np.array_equal(pre.faces, cube.faces)
+    lut = out["brdf_lut"]
+    assert lut.pixels.shape == (64, 64, 2)
+    assert ctx.stats["sizes"] == [16, 8, 4, 2, 1]
+    assert 0 <= ctx.stats["ggx_rel_rms_vs_bruteforce"] < 0.5
+
+
+def test_specular_convolve_clamps_levels():
+    cube = Cube(np.ones((6, 8, 8, 3), np.float32))
+    out, ctx = run_node("SpecularConvolve", {"cube": cube}, size=8, levels=9, samples=4)
+    assert len(out["prefiltered"].levels) == 4
+    assert any("levels" in m for m in ctx.messages)
