@@ -6,19 +6,24 @@
 uniform sampler2D src;
 out vec4 frag;
 
-vec3 T[36];
-
-vec3 box(int oy, int ox) {  // 2x2 box starting at source texel 2p + (ox, oy)
-    int a = oy + 2;
-    int b = ox + 2;
-    return ((T[a * 6 + b] + T[(a + 1) * 6 + b]) + (T[a * 6 + b + 1] + T[(a + 1) * 6 + b + 1])) * 0.25;
-}
+// 2x2 box starting at source texel 2p + (ox, oy); T is main's local 6x6 array (constant indices
+// after unrolling, so it stays in registers).
+#define box(oy, ox) (((T[((oy) + 2) * 6 + (ox) + 2] + T[((oy) + 3) * 6 + (ox) + 2]) \
+                      + (T[((oy) + 2) * 6 + (ox) + 3] + T[((oy) + 3) * 6 + (ox) + 3])) * 0.25)
 
 void main() {
     ivec2 origin = ivec2(gl_FragCoord.xy) * 2 - 2;
+    ivec2 n = textureSize(src, 0);
+    int xs[6];
+    int ys[6];
+    for (int i = 0; i < 6; ++i) {
+        xs[i] = mirror_index(origin.x + i, n.x);
+        ys[i] = mirror_index(origin.y + i, n.y);
+    }
+    vec3 T[36];
     for (int r = 0; r < 6; ++r) {
         for (int c = 0; c < 6; ++c) {
-            vec3 v = fetch_mirror(src, origin + ivec2(c, r)).rgb;
+            vec3 v = texelFetch(src, ivec2(xs[c], ys[r]), 0).rgb;
 #if BRIGHT
             v = bright_soft_knee(v);
 #endif

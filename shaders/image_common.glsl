@@ -2,10 +2,12 @@
 // index reflected or clamped into the texture, so nothing outside it is ever sampled.
 
 // Half-sample symmetric reflection into [0, n) (period 2n), as nodeibl.algo.blur.mirror_index.
+// Branch-free so it vectorises (integer % does not): the float floor may be one period off only at
+// a period boundary, where the clamp lands on the same reflected texel (... 1 0 | 0 1 ...).
 int mirror_index(int i, int n) {
-    if (i < 0) i = -1 - i;
-    int m = i % (2 * n);
-    return m >= n ? 2 * n - 1 - m : m;
+    int p = 2 * n;
+    int m = clamp(i - p * int(floor(float(i) / float(p))), 0, p - 1);
+    return m >= n ? p - 1 - m : m;
 }
 
 vec4 fetch_mirror(sampler2D s, ivec2 p) {

@@ -45,10 +45,10 @@ vec3 refractedEnv(vec3 I, vec3 N, float e, vec3 R) {
 }
 
 vec3 irradiance(vec3 N, vec3 P) {
-    vec3 shadowed, full, rest;
-    gatherLights(N, P, shadowed, full, rest);
+    vec3 shadowed, full;
+    gatherShadowed(N, P, shadowed, full);
     if (useIrr) return max(texture(diffMap, N).rgb - full, vec3(0.0)) + shadowed;
-    return rest + shadowed;
+    return gatherRest(N) + shadowed;
 }
 
 void main() {
@@ -85,16 +85,25 @@ void main() {
     vec3 ks = mix(vec3(0.04), albedo, metallic);
     float norm = (blinnExponent + 8.0) / (8.0 * 3.14159265358979);
     vec3 spec = vec3(0.0);
+    // one pass over the lights: Lambert split and Blinn-Phong share each light's visibility
+    vec3 shadowed = vec3(0.0), full = vec3(0.0), rest = vec3(0.0);
     for (int k = 0; k < numLights; ++k) {
-        vec3 L = lights[k].dir.xyz;
+        vec3 L = lightDir[k].xyz;
         float ndl = dot(N, L);
         if (ndl <= 0.0) continue;
         vec3 H = normalize(L - I);
-        vec3 t = lights[k].color.rgb * (norm * pow(max(dot(N, H), 0.0), blinnExponent) * ndl);
-        if (k < numShadowed) t *= lightVisibility(k, vWorld, N);
-        spec += t;
+        float v = k < numShadowed ? lightVisibility(k, vWorld, N) : 1.0;
+        vec3 d = lightColor[k].rgb * (ndl * INV_PI);
+        if (k < numShadowed) {
+            full += d;
+            shadowed += d * v;
+        } else {
+            rest += d;
+        }
+        spec += lightColor[k].rgb * (v * norm * pow(max(dot(N, H), 0.0), blinnExponent) * ndl);
     }
-    c = albedo * (1.0 - metallic) * irradiance(N, vWorld) + ks * spec;
+    vec3 e = useIrr ? max(texture(diffMap, N).rgb - full, vec3(0.0)) + shadowed : rest + shadowed;
+    c = albedo * (1.0 - metallic) * e + ks * spec;
 #else
 #error "object.frag needs a SHADER_* define"
 #endif

@@ -245,19 +245,24 @@ def test_bloom_below_threshold_is_the_identity(backend, method):
 @pytest.mark.parametrize("method", T.BLOOM_METHODS)
 @pytest.mark.parametrize("shape", [(64, 128), (45, 67)])
 def test_bloom_adds_intensity_times_the_bright_energy(backend, method, shape):
-    """sum(out - in) = intensity * sum(bright part) (Karis off); Karis only removes firefly energy."""
+    """sum(out - in) = intensity * sum(bright part), at odd sizes and with Karis too."""
     rgb = fake_render(*shape)
     bright = T.bright_part(rgb, method, 1.0, 0.5).sum(dtype=np.float64)
-    tol = 1e-4 if shape[0] % 2 == 0 else 0.02  # odd sizes: the pyramid covers one extra row/column
-    for intensity in (0.3, 2.0):
+    for intensity, karis in ((0.3, False), (2.0, True)):
         out, _ = run_node("Bloom", {"image": Image(rgb)}, method=method, threshold=1.0, knee=0.5,
-                          intensity=intensity, radius=4.0, levels=5, karis=False, backend=backend)
+                          intensity=intensity, radius=4.0, levels=5, karis=karis, backend=backend)
         added = (out["image"].pixels.astype(np.float64) - rgb).sum()
-        assert added == pytest.approx(intensity * bright, rel=tol)
-    out, _ = run_node("Bloom", {"image": Image(rgb)}, method="multiscale", karis=True, intensity=1.0,
-                      backend=backend)
-    added = (out["image"].pixels.astype(np.float64) - rgb).sum()
-    assert 0.0 < added <= T.bright_part(rgb, "multiscale", 1.0, 0.5).sum(dtype=np.float64) * (1 + 1e-5)
+        assert added == pytest.approx(intensity * bright, rel=1e-4)
+
+
+def test_multiscale_chain_itself_conserves_energy_at_divisible_sizes():
+    """Before renormalisation: 13-tap down and tent up chains keep the energy (reflected borders)."""
+    rgb = fake_render(64, 128)
+    rgb[0, 0] = rgb[-1, 5] = 300.0  # lights on the border too
+    bright, glow = T.bloom_multiscale_raw(rgb, 1.0, 0.5, 5, karis=False)
+    assert glow.sum(dtype=np.float64) == pytest.approx(bright.sum(dtype=np.float64), rel=1e-5)
+    _, glow_k = T.bloom_multiscale_raw(rgb, 1.0, 0.5, 5, karis=True)
+    assert glow_k.sum(dtype=np.float64) < 0.9 * bright.sum(dtype=np.float64)  # Karis tames the fireflies
 
 
 @pytest.mark.parametrize("method", T.BLOOM_METHODS)
@@ -294,6 +299,13 @@ def no_black_blocks(out: np.ndarray, clean: np.ndarray) -> bool:
             if (clean[y:y + 4, x:x + 4] > 0).all() and not (out[y:y + 4, x:x + 4] > 0).any():
                 return False
     return True
+
+
+def test_black_block_detector_finds_blocks():
+    clean = np.ones((16, 16, 3), np.float32)
+    holed = clean.copy()
+    holed[6:11, 3:8] = 0.0
+    assert no_black_blocks(clean, clean) and not no_black_blocks(holed, clean)
 
 
 @pytest.mark.parametrize("backend", ["gpu", "numpy"])

@@ -32,6 +32,7 @@ class GpuPasses:
         self.ctx = gl.gl_context()
         self._textures: list[moderngl.Texture] = []
         self._fbos: dict[int, moderngl.Framebuffer] = {}
+        self._pool: dict[tuple[int, int], list[moderngl.Texture]] = {}
         self._limit = max_texture_size()
 
     def __enter__(self) -> GpuPasses:
@@ -69,8 +70,12 @@ class GpuPasses:
         return self._track(self.ctx.texture((w, h), 4, a.tobytes(), dtype="f4", alignment=1))
 
     def target(self, w: int, h: int) -> moderngl.Texture:
-        """A new rgba32f render target (its contents are defined once a pass has covered it)."""
+        """An rgba32f render target (its contents are defined once a pass has covered it); reuses a
+        freed one of the same size, because allocating and first touching 16 MB costs milliseconds."""
         self._check_size(w, h)
+        spare = self._pool.get((w, h))
+        if spare:
+            return spare.pop()
         return self._track(self.ctx.texture((w, h), 4, dtype="f4", alignment=1))
 
     def read(self, tex: moderngl.Texture, channels: int = 4) -> np.ndarray:
@@ -109,8 +114,10 @@ class GpuPasses:
                 prog[name].write(np.ascontiguousarray(value, dtype=np.float32).tobytes())
             else:
                 prog[name].value = value
-        fbo = self.ctx.framebuffer(color_attachments=[out])
-        self._fbos[id(out)] = fbo
+        fbo = self._fbos.get(id(out))
+        if fbo is None:
+            fbo = self.ctx.framebuffer(color_attachments=[out])
+            self._fbos[id(out)] = fbo
         fbo.use()
         self.ctx.disable(moderngl.BLEND | moderngl.DEPTH_TEST | moderngl.CULL_FACE)
         self.ctx.scissor = None
@@ -118,23 +125,21 @@ class GpuPasses:
         return out
 
     def free(self, tex: moderngl.Texture) -> None:
-        """Release one intermediate early (keeps peak memory down in long chains)."""
-        fbo = self._fbos.pop(id(tex), None)
-        if fbo is not None:
-            fbo.release()
-        for i, t in enumerate(self._textures):
-            if t is tex:
-                del self._textures[i]
-                tex.release()
-                break
+        """Hand an intermediate back for reuse by a later pass of this scope (never use it again)."""
+        if any(t is tex for t in self._textures):
+            spares = self._pool.setdefault(tex.size, [])
+            if not any(t is tex for t in spares):
+                spares.append(tex)
 
     def release(self) -> None:
+        """Release every texture and framebuffer this scope made."""
         for fbo in self._fbos.values():
             fbo.release()
         self._fbos.clear()
         for tex in self._textures:
             tex.release()
         self._textures.clear()
+        self._pool.clear()
 
     @property
     def live(self) -> int:

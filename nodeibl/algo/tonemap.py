@@ -26,6 +26,8 @@ from .blur import (
 
 MAX_VALUE = 1e30
 """Finite values above this are clamped: 2^20 stops of exposure or bloom on top must stay finite."""
+TINY = np.float32(np.finfo(np.float32).tiny)
+"""Smallest normal float32; positive values below it are flushed to 0 like the GPU does."""
 LOG_AVG_DELTA = 1e-6
 """Reinhard's delta in the log-average luminance exp(mean(log(delta + L)))."""
 BRIGHT_EPS = 1e-6
@@ -81,17 +83,22 @@ class SanitizeReport:
 
 def sanitize(rgb: np.ndarray) -> tuple[np.ndarray, SanitizeReport]:
     """NaN -> 0, -Inf and negatives -> 0, values > MAX_VALUE -> MAX_VALUE, +Inf -> the largest finite
-    value left (1 if there is none). Why: one NaN spreads through a blur into a black block."""
+    value left (1 if there is none). Why: one NaN spreads through a blur into a black block.
+    Subnormals are flushed to 0 silently (GPUs do so, and the backends must agree)."""
     a = np.asarray(rgb, dtype=np.float32)
     finite = np.isfinite(a)
     if finite.all() and (a.size == 0 or (a.min() >= 0.0 and a.max() <= MAX_VALUE)):
-        return a, SanitizeReport()
+        subnormal = (a > 0.0) & (a < TINY)
+        if not subnormal.any():
+            return a, SanitizeReport()
+        return np.where(subnormal, np.float32(0.0), a), SanitizeReport()
     nan = np.isnan(a)
     pinf = np.isposinf(a)
     ninf = np.isneginf(a)
     neg = finite & (a < 0.0)
     large = finite & (a > MAX_VALUE)
     out = np.where(finite, np.clip(a, 0.0, MAX_VALUE), np.float32(0.0)).astype(np.float32)
+    out[out < TINY] = 0.0
     peak = float(out.max()) if out.size else 0.0
     fill = peak if peak > 0.0 else 1.0
     out[pinf] = fill
@@ -273,20 +280,37 @@ def bloom_levels(h: int, w: int, levels: int) -> int:
     return max(1, min(int(levels), pyramid_depth(h, w)))
 
 
-def bloom_multiscale(rgb: np.ndarray, threshold: float = 1.0, knee: float = 0.5, intensity: float = 0.5,
-                     levels: int = 6, karis: bool = True) -> np.ndarray:
-    """Modern bloom: soft knee, 13-tap down chain (Karis on the first level), tent up chain summing
-    every level; the sum is divided by the level count so the added energy is intensity times the
-    bright part's (exactly without Karis, which by design removes some firefly energy)."""
+def bloom_multiscale_raw(rgb: np.ndarray, threshold: float, knee: float, levels: int, karis: bool
+                         ) -> tuple[np.ndarray, np.ndarray]:
+    """(bright part, glow): the glow is the mean of the tent-upsampled chain levels, before
+    renormalisation."""
     h, w = rgb.shape[:2]
     nlev = bloom_levels(h, w, levels)
-    downs = [down13(bright_soft_knee(rgb, threshold, knee), karis)]
+    bright = bright_soft_knee(rgb, threshold, knee)
+    downs = [down13(bright, karis)]
     for _ in range(nlev - 1):
         downs.append(down13(downs[-1], False))
     up = downs[-1]
     for d in reversed(downs[:-1]):
         up = d + tent_up(up, *d.shape[:2])
-    return rgb + np.float32(intensity / nlev) * tent_up(up, h, w)
+    return bright, tent_up(up, h, w) * np.float32(1.0 / nlev)
+
+
+def energy_factor(bright_sum: float, glow_sum: float) -> float:
+    """Scale making the glow's total equal the bright part's (0 when there is no glow)."""
+    return bright_sum / glow_sum if glow_sum > 0.0 else 0.0
+
+
+def bloom_multiscale(rgb: np.ndarray, threshold: float = 1.0, knee: float = 0.5, intensity: float = 0.5,
+                     levels: int = 6, karis: bool = True) -> np.ndarray:
+    """Modern bloom: soft knee, 13-tap down chain (Karis on the first level), tent up chain summing
+    every level, averaged. The glow is then rescaled so its total equals the bright part's: the added
+    energy is exactly intensity times the bright energy. Why: at sizes not divisible by 2^levels the
+    levels overhang the image and up to ~20% of the glow would be lost, and Karis removes firefly
+    energy by design (at divisible sizes without Karis the factor is 1 to float precision)."""
+    bright, glow = bloom_multiscale_raw(rgb, threshold, knee, levels, karis)
+    factor = energy_factor(float(bright.sum(dtype=np.float64)), float(glow.sum(dtype=np.float64)))
+    return rgb + np.float32(intensity * factor) * glow
 
 
 def bloom(rgb: np.ndarray, method: str, threshold: float, knee: float, intensity: float, radius: float,

@@ -67,7 +67,7 @@ def upsample_tex(g: GpuPasses, small: Tex, scale: float, size: tuple[int, int], 
                  base: Tex | None = None) -> Tex:
     texs = {"small": small} if base is None else {"small": small, "base": base}
     return g.run("upsample_add.frag", size, texs, {"scale": float(scale), "up_weight": float(weight)},
-                 {"HAS_BASE": int(base is not None)})
+                 {"HAS_BASE": int(base is not None), "SAME_SIZE": int(scale == 1.0 and small.size == size)})
 
 
 def blur_tex(g: GpuPasses, tex: Tex, sigma: float) -> Tex:
@@ -156,6 +156,24 @@ def bloom_seed_tex(g: GpuPasses, tex: Tex, threshold: float, knee: float, intens
     return out
 
 
+def total_tex(g: GpuPasses, tex: Tex, bright: bool = False, threshold: float = 0.0, knee: float = 0.0) -> float:
+    """Sum of all RGB texels (of their soft-knee bright part if `bright`): a 2x2-sum pyramid down to
+    <= 16x16 texels, read back and summed in float64."""
+    src = tex
+    first = True
+    while first or max(_size(src)) > 16:
+        w, h = _size(src)
+        h2, w2 = half_size(h, w)
+        nxt = g.run("sum_down.frag", (w2, h2), {"src": src}, {"threshold": float(threshold), "knee": float(knee)},
+                    {"BRIGHT": int(bright and first)})
+        if not first:
+            g.free(src)
+        src, first = nxt, False
+    total = float(g.read(src, 3).sum(dtype=np.float64))
+    g.free(src)
+    return total
+
+
 def bloom_multiscale_tex(g: GpuPasses, tex: Tex, threshold: float, knee: float, intensity: float,
                          levels: int, karis: bool = True) -> Tex:
     w, h = _size(tex)
@@ -171,12 +189,15 @@ def bloom_multiscale_tex(g: GpuPasses, tex: Tex, threshold: float, knee: float, 
         downs.append(src)
     up = downs[-1]
     for d in reversed(downs[:-1]):
-        nxt = g.run("bloom_up.frag", _size(d), {"small": up, "base": d}, {"up_weight": 1.0})
+        nxt = g.run("bloom_up.frag", _size(d), {"small": up, "base": d}, {"up_weight": 1.0}, {"HAS_BASE": 1})
         g.free(up)
         g.free(d)
         up = nxt
-    out = g.run("bloom_up.frag", (w, h), {"small": up, "base": tex}, {"up_weight": float(intensity / nlev)})
+    glow = g.run("bloom_up.frag", (w, h), {"small": up}, {"up_weight": float(1.0 / nlev)}, {"HAS_BASE": 0})
     g.free(up)
+    factor = ref.energy_factor(total_tex(g, tex, True, threshold, knee), total_tex(g, glow))
+    out = upsample_tex(g, glow, 1.0, (w, h), intensity * factor, base=tex)
+    g.free(glow)
     return out
 
 
