@@ -3,7 +3,7 @@ reference renderer (the same scene traced on the CPU: what rendering without GL 
 
 Scenes: Newell's teapot at 1024^2 with `refraction`, skybox and 4x MSAA (goal < 50 ms a frame), and a
 shadowed scene (teapot on the shadow-catching ground, `lit` + irradiance, 64 median-cut lights of the
-grace probe, all 64 with shadow maps; goal < 300 ms). "frame" = render + resolve + readback of an
+grace probe, 64 or the default 16 of them with shadow maps; goal < 300 ms). "frame" = render + resolve + readback of an
 uploaded scene (what the viewport pays per orbit step); "one-shot" adds upload, the shadow atlas and
 release (what the node pays).
 
@@ -71,18 +71,18 @@ def main() -> None:
     rows.append(("  same, one-shot (upload + render + release)", one_ms, 50.0, "goal"))
 
     lit = Object(teapot, "lit", {"roughness": 0.5, "albedo": [0.8, 0.8, 0.8]}, diffuse=irr)
-    ss = rg.RenderSettings(size, size, 4, "rgba16f", OrbitCamera(30.0, 30.0, 4.0, 45.0),
-                           ground=True, shadow_lights=64, shadow_size=256)
-    scene = rg.SceneRenderer([lit], env, lights, ss)
-    first = time.perf_counter()
-    scene.render()  # includes the 64-tile shadow atlas pass
-    first_ms = (time.perf_counter() - first) * 1000
-    frame_ms, _ = timed(scene.render, args.repeat)
-    scene.release()
-    rows.append(("shadowed: lit + ground, 64 lights / 64 shadow maps 256^2, frame", frame_ms, 300.0, "goal"))
-    rows.append(("  same, first frame (with the shadow atlas pass)", first_ms, 300.0, "goal"))
-    one_ms, _ = timed(lambda: rg.render_scene([lit], env, lights, ss), 1)
-    rows.append(("  same, one-shot (upload + atlas + render + release)", one_ms, 300.0, "goal"))
+    for k, samples in ((64, 4), (64, 0), (16, 4), (16, 0)):
+        ss = rg.RenderSettings(size, size, samples, "rgba16f", OrbitCamera(30.0, 30.0, 4.0, 45.0),
+                               ground=True, shadow_lights=k, shadow_size=256)
+        scene = rg.SceneRenderer([lit], env, lights, ss)
+        first = time.perf_counter()
+        scene.render()  # includes the shadow atlas pass
+        first_ms = (time.perf_counter() - first) * 1000
+        frame_ms, _ = timed(scene.render, max(1, args.repeat // 2))
+        scene.release()
+        rows.append((f"shadowed: lit + ground, 64 lights, {k} shadow maps 256^2, {samples}x MSAA, frame",
+                     frame_ms, 300.0, "goal"))
+        rows.append(("  same, first frame (with the shadow atlas pass)", first_ms, 300.0, "goal"))
 
     # GL against the numpy reference renderer on the scene it can trace: a sphere
     ref_size = min(size, 512)

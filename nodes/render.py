@@ -159,6 +159,9 @@ class RenderToFBO(NodeType):
             if params["samples"] > 1 and renderer.samples < params["samples"]:
                 ctx.warn(f"samples: the driver allows at most {renderer.max_samples}; "
                          f"rendered with {renderer.samples}")
+            if renderer.dropped_lights and any(o.shader == "lit" for o in objects):
+                ctx.warn(f"lights: `lit` loops over the strongest {render_gl.MAX_LIGHTS}; the weakest "
+                         f"{renderer.dropped_lights} only reach it through the irradiance cube")
             ctx.progress(0.3, "rendering")
             pixels = renderer.render()
             ctx.stats["samples"] = renderer.samples

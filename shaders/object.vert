@@ -3,6 +3,7 @@ layout(location = 0) in vec3 in_position;
 layout(location = 1) in vec3 in_normal;
 uniform mat4 viewProj;
 out vec3 vWorld;
+invariant gl_Position;  // the depth pre-pass and the shading pass must agree exactly
 out vec3 vNormal;
 void main() {
     vWorld = in_position;

@@ -351,3 +351,12 @@ def test_camera_conventions():
     assert OrbitCamera(pitch=30).eye[1] > 0
     with pytest.raises(ValueError, match="distance"):
         OrbitCamera(distance=0)
+
+
+def test_oversized_shadow_atlas_is_refused_cleanly():
+    lights = Lights(np.tile([[0.0, 1.0, 0.0]], (256, 1)), np.ones((256, 3)))
+    o = material_node("diffuse", diffuse=IRR)
+    with pytest.raises(InputError, match="shadow atlas"):
+        render_nodes([o], None, lights, shadow_lights=256, shadow_size=4096)
+    img, _ = render_nodes([o], None, lights, shadow_lights=4, shadow_size=64)  # the context still works
+    assert img[..., 3].max() == 1.0

@@ -26,7 +26,8 @@ from .camera import OrbitCamera, gl_bytes, look_at, orthographic
 FORMATS = {"rgba16f": "f2", "rgba32f": "f4"}
 GROUND_EXTENT = 20.0  # ground half size in scene radii (render_ref uses the same)
 _SHADER_DEFINE = {s: "SHADER_" + s.upper() for s in mat.SHADERS}
-_LIGHT_STRIDE = 112  # std430 Light: vec4 dir, vec4 color, mat4 shadow, vec4 tile
+MAX_LIGHTS = 1024  # lights.glsl: the per-pixel loops of `lit` (beyond it only ambients see them)
+MAX_SHADOWED = 256  # lights.glsl: lights with a shadow-map tile
 
 
 @dataclass(frozen=True)
@@ -86,13 +87,21 @@ class SceneRenderer:
         self.bmin, self.bmax = scene_bounds(objects)
         self.center = (self.bmin + self.bmax) / 2
         self.radius = max(float(np.linalg.norm(self.bmax - self.bmin)) / 2, 1e-6)
-        self.background = self._cube(background.faces) if background is not None else None
-        self._dummy_cube = self._cube(np.zeros((6, 1, 1, 3), np.float32))
-        self._lut = None
-        self._setup_lights(objects, lights)
-        self._setup_targets()
-        self._draws = [self._setup_object(o) for o in objects]
-        self._setup_ground()
+        try:
+            self.background = self._cube(background.faces) if background is not None else None
+            self._dummy_cube = self._cube(np.zeros((6, 1, 1, 3), np.float32))
+            self._lut = None
+            self._setup_lights(objects, lights)
+            self._setup_targets()
+            self._draws = [self._setup_object(o) for o in objects]
+            depth_prog = gl.program("shadow_depth.vert", "shadow_depth.frag")
+            self._depth_vaos = [self._keep(self.ctx.vertex_array(depth_prog, [(vbo, "3f 12x", "in_position")],
+                                                                 ibo))
+                                for vbo, ibo in (self._mesh(o) for o in objects)]
+            self._setup_ground()
+        except BaseException:
+            self.release()  # a refused scene must not leak GL objects into the thread's context
+            raise
 
     # ------------------------------------------------------------------ resources
     def _keep(self, res):
@@ -139,7 +148,7 @@ class SceneRenderer:
             d = lights.directions[order]
             self.light_dirs = d / np.linalg.norm(d, axis=-1, keepdims=True)
             self.light_colors = lights.colors[order]
-            self.num_shadowed = min(s.shadow_lights, len(order)) if objects else 0
+            self.num_shadowed = min(s.shadow_lights, len(order), MAX_SHADOWED) if objects else 0
         k = self.num_shadowed
         grid = max(1, math.ceil(math.sqrt(k)))
         atlas = grid * s.shadow_size if k else 1
@@ -152,23 +161,31 @@ class SceneRenderer:
         self.atlas.filter = (moderngl.LINEAR, moderngl.LINEAR)
         self.atlas.repeat_x = self.atlas.repeat_y = False
         n = len(self.light_dirs)
-        data = np.zeros((max(n, 1), 28), np.float32)
+        self.dropped_lights = max(0, n - MAX_LIGHTS)
+        colors = np.zeros((MAX_LIGHTS, 4), np.float32)
+        dirs = np.zeros((MAX_LIGHTS, 4), np.float32)
+        dirs[:min(n, MAX_LIGHTS), :3] = self.light_dirs[:MAX_LIGHTS]
+        colors[:min(n, MAX_LIGHTS), :3] = self.light_colors[:MAX_LIGHTS]
+        shadows = np.zeros((MAX_SHADOWED, 4, 4), np.float32)
+        tiles = np.zeros((MAX_SHADOWED, 4), np.float32)
         to_unit = np.array([[0.5, 0, 0, 0.5], [0, 0.5, 0, 0.5], [0, 0, 0.5, 0.5], [0, 0, 0, 1.0]])
         self.light_vp: list[np.ndarray] = []
         self.tiles: list[tuple[int, int]] = []
         r = self.radius * 1.02
-        for i in range(n):
-            data[i, 0:3] = self.light_dirs[i]
-            data[i, 4:7] = self.light_colors[i]
-            if i < k:
-                view = look_at(self.center + self.light_dirs[i] * 2 * r, self.center)
-                vp = orthographic(r, r, r, 3 * r) @ view
-                self.light_vp.append(vp)
-                tx, ty = i % grid, i // grid
-                self.tiles.append((tx * s.shadow_size, ty * s.shadow_size))
-                data[i, 8:24] = np.asarray(to_unit @ vp, np.float32).T.reshape(-1)
-                data[i, 24:28] = [tx / grid, ty / grid, 1 / grid, 1 / grid]
-        self.lights_buf = self._keep(self.ctx.buffer(data.tobytes()))
+        for i in range(k):
+            view = look_at(self.center + self.light_dirs[i] * 2 * r, self.center)
+            vp = orthographic(r, r, r, 3 * r) @ view
+            self.light_vp.append(vp)
+            tx, ty = i % grid, i // grid
+            self.tiles.append((tx * s.shadow_size, ty * s.shadow_size))
+            shadows[i] = (to_unit @ vp).T  # column-major for GLSL
+            tiles[i] = [tx / grid, ty / grid, 1 / grid, 1 / grid]
+        self.light_ubo = self._keep(self.ctx.buffer(np.concatenate([dirs, colors]).tobytes()))
+        self.shadow_ubo = self._keep(self.ctx.buffer(shadows.tobytes() + tiles.tobytes()))
+        # the ground's normal is +Y everywhere: its unshadowed lights sum to one constant (all of them)
+        up = np.maximum(self.light_dirs[k:, 1], 0.0) if n > k else np.zeros(0)
+        self.ground_rest = tuple(float(v) for v in (up @ self.light_colors[k:] / math.pi if n > k
+                                                     else np.zeros(3)))
         self.shadow_normal_offset = 1.5 * (2 * r / s.shadow_size)
         self.tile_margin = 0.5 / s.shadow_size
         self._shadow_pass_done = False
@@ -238,8 +255,7 @@ class SceneRenderer:
         fbo.use()
         fbo.clear(depth=1.0)
         prog = gl.program("shadow_depth.vert", "shadow_depth.frag")
-        vaos = [self._keep(ctx.vertex_array(prog, [(vbo, "3f 12x", "in_position")], ibo))
-                for vbo, ibo in (self._mesh(o) for o in self.objects)]
+        vaos = self._depth_vaos
         ctx.enable(moderngl.DEPTH_TEST)
         ctx.disable(moderngl.CULL_FACE)
         ctx.polygon_offset = (1.5, 2.0)
@@ -252,9 +268,12 @@ class SceneRenderer:
         self._shadow_pass_done = True
 
     def _bind_lights(self, prog: moderngl.Program, unit: int) -> None:
-        self.lights_buf.bind_to_storage_buffer(0)
+        for i, (block, buf) in enumerate((("LightBlock", self.light_ubo), ("ShadowBlock", self.shadow_ubo))):
+            if block in prog:
+                prog[block].binding = i
+                buf.bind_to_uniform_block(i)
         self.atlas.use(unit)
-        values = {"numLights": len(self.light_dirs), "numShadowed": self.num_shadowed,
+        values = {"numLights": min(len(self.light_dirs), MAX_LIGHTS), "numShadowed": self.num_shadowed,
                   "shadowAtlas": unit, "shadowNormalOffset": self.shadow_normal_offset,
                   "shadowBias": self.settings.shadow_bias, "tileMargin": self.tile_margin}
         for name, v in values.items():
@@ -289,11 +308,20 @@ class SceneRenderer:
             prog["bgMap"].value = 0
             gl.fullscreen_quad(prog).render(vertices=3)
         ctx.enable(moderngl.DEPTH_TEST)
+        if self._draws:  # depth pre-pass: light loops run once per pixel, and not on hidden ground
+            depth_prog = gl.program("shadow_depth.vert", "shadow_depth.frag")
+            depth_prog["lightViewProj"].write(gl_bytes(vp))
+            ctx.color_mask = (False, False, False, False)
+            for vao in self._depth_vaos:
+                vao.render(moderngl.TRIANGLES)
+            ctx.color_mask = (True, True, True, True)
+            ctx.depth_func = "<="
         if self.ground_vao is not None:
             prog = self.ground_prog
             prog["viewProj"].write(gl_bytes(vp))
             prog["eye"].value = eye
             prog["hasBg"].value = self.background is not None
+            prog["groundRest"].value = self.ground_rest
             (self.background or self._dummy_cube).use(0)
             prog["bgMap"].value = 0
             self._bind_lights(prog, 1)
@@ -311,6 +339,7 @@ class SceneRenderer:
                     unit += 1
             self._bind_lights(prog, unit)
             vao.render(moderngl.TRIANGLES)
+        ctx.depth_func = "<"
         if self.resolve_fbo is not self.fbo:
             ctx.copy_framebuffer(self.resolve_fbo, self.fbo)
         raw = self.resolve_fbo.read(components=4, dtype="f4")
