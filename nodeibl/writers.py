@@ -20,7 +20,7 @@ def write_value(value: Any, path: str | Path, exposure: float = 0.0) -> Path:
     path = Path(path)
     ext = path.suffix.lower()
     if isinstance(value, Image):
-        return write_image(path, value.pixels, exposure)
+        return write_image(path, value.pixels, exposure, is_display_referred(value))
     if isinstance(value, Cube):
         from .algo.layouts import cube_to_cells
 
@@ -37,6 +37,11 @@ def write_value(value: Any, path: str | Path, exposure: float = 0.0) -> Path:
         return path
     raise InputError(f"{path}: no file writer for '{type_of(value)}' values (ext '{ext}'); "
                      "pick another output with --node ID.PORT")
+
+
+def is_display_referred(image: Image) -> bool:
+    """True for tone-mapped / display-encoded images (shown and written without another sRGB curve)."""
+    return image.meta.get("encoding") == "display"
 
 
 def _need_json(path: Path, what: str) -> None:

@@ -58,9 +58,10 @@ class Save(NodeType):
         if not params["path"]:
             raise InputError("param 'path' is empty")
         target = ctx.resolve_path(params["path"])
-        write_image(target, inputs["image"].pixels, params["exposure"])
+        image = inputs["image"]
+        write_image(target, image.pixels, params["exposure"], image.meta.get("encoding") == "display")
         ctx.stats["written"] = str(target)
-        return {"image": inputs["image"]}
+        return {"image": image}
 
 
 @register

@@ -60,7 +60,10 @@ def _use_gpu(ctx: ComputeContext, params: dict[str, Any], rgb: np.ndarray) -> bo
 
 
 def _run(ctx: ComputeContext, inputs: dict[str, Any], params: dict[str, Any],
-         gpu: Callable[[np.ndarray], np.ndarray], cpu: Callable[[np.ndarray], np.ndarray]) -> dict[str, Any]:
+         gpu: Callable[[np.ndarray], np.ndarray], cpu: Callable[[np.ndarray], np.ndarray],
+         encoding: str | None = None) -> dict[str, Any]:
+    """Sanitise, run on the GPU (or the numpy reference), merge alpha back. `encoding` "display" marks
+    the result as display-referred, so writers and the viewer show it as is (no second sRGB curve)."""
     img = inputs.get("image")
     if not isinstance(img, Image):
         raise InputError(f"{ctx.node_type} '{ctx.node_id}': input 'image' is not connected to an image")
@@ -73,7 +76,10 @@ def _run(ctx: ComputeContext, inputs: dict[str, Any], params: dict[str, Any],
     ctx.stats["backend"] = "gpu" if use_gpu else "numpy"
     ctx.progress(0.1, "tone mapping")
     out = gpu(rgb) if use_gpu else cpu(rgb)
-    return {"image": Image(_merge(out, img.pixels, alpha), dict(img.meta))}
+    meta = dict(img.meta)
+    if encoding:
+        meta["encoding"] = encoding
+    return {"image": Image(_merge(out, img.pixels, alpha), meta)}
 
 
 class _ToneNode(NodeType):
@@ -108,7 +114,7 @@ class SCurve(_ToneNode):
 
         return _run(ctx, inputs, params,
                     lambda rgb: glp.scurve(rgb, n, sigma_of(rgb), exposure),
-                    lambda rgb: ref.scurve(rgb, n, sigma_of(rgb), exposure))
+                    lambda rgb: ref.scurve(rgb, n, sigma_of(rgb), exposure), encoding="display")
 
 
 @register
@@ -151,7 +157,8 @@ class Retinex(_ToneNode):
             return out
 
         return _run(ctx, inputs, params, lambda rgb: finish(glp.retinex(rgb, **kw)),
-                    lambda rgb: finish(ref.retinex(rgb, **kw)))
+                    lambda rgb: finish(ref.retinex(rgb, **kw)),
+                    encoding="display" if params["normalize"] == "percentile" else None)
 
 
 @register
@@ -194,4 +201,5 @@ class Exposure(_ToneNode):
 
     def compute(self, ctx, inputs, params):
         args = (params["exposure"], params["transform"], params["gamma"], params["clamp"])
-        return _run(ctx, inputs, params, lambda rgb: glp.display(rgb, *args), lambda rgb: ref.display(rgb, *args))
+        return _run(ctx, inputs, params, lambda rgb: glp.display(rgb, *args), lambda rgb: ref.display(rgb, *args),
+                    encoding="display" if params["transform"] != "linear" else None)

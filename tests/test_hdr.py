@@ -245,3 +245,18 @@ def test_hdrload_stats():
     st = ctx.stats
     assert (st["width"], st["height"], st["channels"]) == (256, 128, 3)
     assert st["max_luminance"] > 1000 and st["dynamic_range_stops"] > 20
+
+
+def test_display_referred_images_are_written_without_a_second_srgb_curve(tmp_path):
+    import imageio.v3 as iio
+
+    from nodeibl.datatypes import Image
+    from nodeibl.writers import write_value
+
+    px = np.full((1, 1, 3), 0.5, np.float32)
+    write_value(Image(px), tmp_path / "lin.png")
+    write_value(Image(px, {"encoding": "display"}), tmp_path / "disp.png")
+    assert iio.imread(tmp_path / "lin.png")[0, 0, 0] == 188  # sRGB(0.5)
+    assert iio.imread(tmp_path / "disp.png")[0, 0, 0] == 128
+    out, _ = run_node("SCurve", {"image": Image(px)})
+    assert out["image"].meta["encoding"] == "display"

@@ -32,6 +32,7 @@ class Document(QObject):
         super().__init__(parent)
         self.graph = graph or Graph(Path.cwd())
         self.undo = QUndoStack(self)
+        self._order: dict[str, int] = {}  # list position of removed nodes, for undo
 
     # ------------------------------------------------------------------------------ whole graph
     def replace(self, graph: Graph) -> None:
@@ -59,6 +60,7 @@ class Document(QObject):
         """Remove a node; returns what undo needs: the node, its edges with their list positions,
         and whether it was the graph's output."""
         node = copy.deepcopy(self.graph.node(node_id))
+        self._order[node_id] = list(self.graph.nodes).index(node_id)
         indexed = [(i, e) for i, e in enumerate(self.graph.edges) if node_id in (e.src, e.dst)]
         was_output = self.graph.output
         self.graph.remove_node(node_id)
@@ -74,6 +76,11 @@ class Document(QObject):
         """Undo of a removal: the same id, params, ui state, mute flag and unknown keys."""
         restored = self.graph.add_node(node.type, node.id, node.params, node.ui)
         restored.mute, restored.extra = node.mute, copy.deepcopy(node.extra)
+        index = self._order.pop(node.id, None)
+        if index is not None and index < len(self.graph.nodes) - 1:  # back to its place: files stay diff-stable
+            items = [(k, v) for k, v in self.graph.nodes.items() if k != node.id]
+            items.insert(index, (node.id, restored))
+            self.graph.nodes = dict(items)
         self.nodeAdded.emit(node.id)
         if output is not None:
             self.graph.output = output

@@ -131,12 +131,14 @@ class Evaluator(QObject):
         token.check()
         # Non-cacheable nodes (e.g. Save, which writes a file) run only when they are viewed.
         rest = [n for n, node in g.nodes.items()
-                if n not in reports and getattr(node.cls, "cacheable", True)]
+                if n != job.view and getattr(node.cls, "cacheable", True)]
         if rest:
             ev = self._evaluate(job, rest, token)
             if ev is None:
                 return
-            reports.update(ev.reports)
+            for nid, rep in ev.reports.items():  # phase one's "computed" stays: it ran in this job
+                if nid not in reports or rep.status != "cached":
+                    reports[nid] = rep
             values.update(ev.values)
         thumbs = self._thumbnails(reports, values, token)
         self.resultReady.emit(Result(job.generation, "all", reports, thumbnails=thumbs,

@@ -33,6 +33,13 @@ def to_srgb8(rgb: np.ndarray, exposure: float = 0.0) -> np.ndarray:
 
 
 def image_rgb(value: Image) -> np.ndarray:
+    """Linear RGB for the display transform. A display-referred image (a tone mapper's output) is
+    decoded from sRGB first, so the viewer shows exactly the values a PNG of it holds."""
+    from nodeibl.io.images import srgb_to_linear
+    from nodeibl.writers import is_display_referred
+
+    if is_display_referred(value):
+        return np.ascontiguousarray(srgb_to_linear(np.clip(np.nan_to_num(value.rgb), 0.0, 1.0)))
     return np.ascontiguousarray(value.rgb, np.float32)
 
 
@@ -62,13 +69,13 @@ def _shrink(rgb: np.ndarray, w: int, h: int) -> np.ndarray:
 
 
 def auto_exposure(rgb: np.ndarray) -> float:
-    """Stops that put the image's 90th-percentile luminance near display white (for thumbnails)."""
+    """Stops that put the image's 90th-percentile luminance at 0.8 (thumbnails of any range stay readable)."""
     lum = rgb.reshape(-1, 3) @ np.array([0.2126, 0.7152, 0.0722], np.float32)
     lum = lum[np.isfinite(lum)]
     if lum.size == 0:
         return 0.0
     p = float(np.percentile(lum, 90))
-    return float(np.clip(-np.log2(p), -16, 16)) if p > 1e-8 else 0.0
+    return float(np.clip(np.log2(0.8 / p), -16, 16)) if p > 1e-8 else 0.0
 
 
 def thumbnail(value: Any, w: int = THUMB_W, h: int = THUMB_H) -> np.ndarray | None:
@@ -76,6 +83,8 @@ def thumbnail(value: Any, w: int = THUMB_W, h: int = THUMB_H) -> np.ndarray | No
     kind = display_kind(value)
     if kind == "image":
         rgb = _shrink(image_rgb(value), w, h)
+        if value.meta.get("encoding") == "display":
+            return np.ascontiguousarray(to_srgb8(rgb, 0.0))
     elif kind == "cube":
         rgb = cube_latlong(value, max(8, min(2 * value.size, w)))
         rgb = _shrink(rgb, w, h)

@@ -112,8 +112,11 @@ def _read_ldr(path: Path, memory_limit: int) -> tuple[np.ndarray, dict]:
                                                          "srgb": True}
 
 
-def write_image(path: str | Path, pixels: np.ndarray, exposure: float = 0.0) -> Path:
-    """Write (H, W, C) float pixels atomically; the format follows the extension."""
+def write_image(path: str | Path, pixels: np.ndarray, exposure: float = 0.0, display_referred: bool = False) -> Path:
+    """Write (H, W, C) float pixels atomically; the format follows the extension.
+
+    8-bit files get the sRGB curve unless the pixels are already display-referred (the output of a
+    tone mapper or display transform: meta["encoding"] == "display"), which are written as is."""
     path = Path(path)
     ext = path.suffix.lower()
     px = np.asarray(pixels, np.float32)
@@ -125,7 +128,7 @@ def write_image(path: str | Path, pixels: np.ndarray, exposure: float = 0.0) -> 
     if ext in FLOAT_EXTS:
         _write_float(path, px)
     elif ext in (".png", ".jpg", ".jpeg", ".bmp", ".tga", ".tif", ".tiff"):
-        _write_ldr(path, px)
+        _write_ldr(path, px, display_referred)
     else:
         raise InputError(f"{path}: cannot write images as '{ext}' (use .png, .jpg, .hdr or .exr)")
     return path
@@ -152,12 +155,13 @@ def _write_float(path: Path, px: np.ndarray) -> None:
             raise InputError(f"{path}: write failed ({oiio.geterror()})")
 
 
-def _write_ldr(path: Path, px: np.ndarray) -> None:
+def _write_ldr(path: Path, px: np.ndarray, display_referred: bool) -> None:
     import imageio.v3 as iio
 
     # 8-bit files are for viewing: RGB only. A render's alpha is object coverage while its RGB already
     # holds the background, so an RGBA PNG would show the background as transparent. EXR keeps alpha.
     rgb = px[:, :, :3] if px.shape[2] >= 3 else np.repeat(px[:, :, :1], 3, axis=2)
-    data = np.round(linear_to_srgb(rgb) * 255.0).astype(np.uint8)
+    enc = np.clip(np.nan_to_num(rgb, nan=0.0, posinf=1.0, neginf=0.0), 0, 1) if display_referred else linear_to_srgb(rgb)
+    data = np.round(enc * 255.0).astype(np.uint8)
     with atomic_path(path) as tmp:
         iio.imwrite(tmp, data, extension=path.suffix.lower())

@@ -1,0 +1,193 @@
+"""Editor responsiveness: time to open a 200-node graph, and the latency from a parameter change to
+the viewport showing the new result (goal: < 1 s and < 100 ms on this machine).
+
+Baseline for the latency: the engine alone re-evaluating the same change headless (what the GUI
+cannot beat); the ratio is the editor's overhead (copy, thread hop, upload, paint). Runs under Xvfb
+with the GL viewport when Xvfb is installed, else offscreen with the raster viewer.
+
+    python benchmarks/bench_gui.py [--graph G.json --param NODE.PARAM --values 0.5,1.5]
+
+By default the drag is SCurve `sigma` if a graph in graphs/ has an SCurve, else Constant `intensity`
+on a 512x512 image.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+def start_display() -> subprocess.Popen | None:
+    if os.environ.get("DISPLAY") or not shutil.which("Xvfb"):
+        os.environ.setdefault("QT_QPA_PLATFORM", "xcb" if os.environ.get("DISPLAY") else "offscreen")
+        return None
+    n = next(i for i in range(150, 200) if not Path(f"/tmp/.X11-unix/X{i}").exists())
+    proc = subprocess.Popen(["Xvfb", f":{n}", "-screen", "0", "1600x1000x24", "-nolisten", "tcp"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    t0 = time.perf_counter()
+    while not Path(f"/tmp/.X11-unix/X{n}").exists() and time.perf_counter() - t0 < 10:
+        time.sleep(0.05)
+    os.environ["DISPLAY"] = f":{n}"
+    os.environ["QT_QPA_PLATFORM"] = "xcb"
+    return proc
+
+
+def big_graph(path: Path, n: int = 200) -> Path:
+    """n nodes: chains of image->image nodes hanging off Constants (generic over the catalogue)."""
+    from nodeibl import registry
+
+    filters = [name for name, cls in registry.catalogue().items()
+               if getattr(cls, "cacheable", True) and [p.type for p in cls.inputs if not p.optional] == ["image"]
+               and cls.outputs and cls.outputs[0].type == "image" and not cls.uses_gl] or ["Save"]
+    nodes, edges = [], []
+    chain = 4
+    for i in range(n // chain):
+        src = f"c{i}"
+        nodes.append({"id": src, "type": "Constant", "params": {"intensity": 1.0 + i % 7}})
+        for j in range(chain - 1):
+            t = filters[(i + j) % len(filters)]
+            nid = f"n{i}_{j}"
+            params = {"path": f"out/{nid}.png"} if t == "Save" else {}
+            nodes.append({"id": nid, "type": t, "params": params})
+            port = registry.get(t).inputs[0].name
+            edges.append({"from": f"{src}.image", "to": f"{nid}.{port}"})
+            src = nid
+    path.write_text(json.dumps({"format": "nodeibl-graph", "version": 1, "nodes": nodes, "edges": edges,
+                                "output": "c0"}))
+    return path
+
+
+def drag_target(tmp: Path, args: argparse.Namespace) -> tuple[Path, str, str, list[float]]:
+    if args.graph:
+        nid, param = args.param.rsplit(".", 1)
+        return Path(args.graph), nid, param, [float(v) for v in args.values.split(",")]
+    for g in sorted((REPO / "graphs").glob("*.json")):
+        try:
+            doc = json.loads(g.read_text())
+        except (OSError, json.JSONDecodeError):
+            continue
+        for nd in doc.get("nodes", []):
+            if nd.get("type") == "SCurve":
+                return g, nd["id"], "sigma", [0.2 + 0.05 * i for i in range(20)]
+    path = tmp / "flat.json"
+    path.write_text(json.dumps({"format": "nodeibl-graph", "version": 1, "output": "c", "edges": [],
+                                "nodes": [{"id": "c", "type": "Constant",
+                                           "params": {"width": 512, "height": 512}}]}))
+    return path, "c", "intensity", [1.0 + 0.1 * i for i in range(20)]
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--graph")
+    ap.add_argument("--param", default="")
+    ap.add_argument("--values", default="")
+    args = ap.parse_args()
+    xvfb = start_display()
+    try:
+        rc = run(args)
+    finally:
+        sys.stdout.flush()
+        if xvfb is not None:
+            xvfb.terminate()
+    os._exit(rc)  # skip Qt's teardown: the X server it would talk to is gone
+
+
+def run(args: argparse.Namespace) -> int:
+    from nodeibl.ui import commands
+    from nodeibl.ui.app import application, wait_until_shown
+
+    from nodeibl.graph import Graph
+    from nodeibl.scheduler import Engine
+
+    tmp = Path(tempfile.mkdtemp(prefix="bench_gui_"))
+    os.environ["NODEIBL_APP_DIR"] = str(tmp / "app")
+    app = application()
+    from nodeibl.ui.mainwindow import MainWindow
+
+    rows = []
+    # 1. open a 200-node graph: load + validate + build the scene + first paint (evaluation excluded)
+    big = big_graph(tmp / "big.json")
+    win = MainWindow(interactive=False)
+    win.show()
+    app.processEvents()
+    t0 = time.perf_counter()
+    win.open_path(big, offer_recovery=False)
+    app.processEvents()
+    win.view.viewport().repaint()
+    t_open = time.perf_counter() - t0
+    t_load = min(_timed(lambda: Graph.load(big)) for _ in range(3))
+    rows.append(("open 200-node graph", f"{t_open * 1000:.0f} ms", f"{t_load * 1000:.0f} ms (Graph.load)",
+                 f"{t_open / t_load:.1f}x", "< 1000 ms", "ok" if t_open < 1.0 else "MISS"))
+    wait_until_shown(app, win, 120)
+    win.evaluator.shutdown()
+    win.close()
+
+    # 2. parameter change -> viewport shows the new result
+    graph_path, nid, param, values = drag_target(tmp, args)
+    win = MainWindow(interactive=False)
+    win.show()
+    win.open_path(graph_path, offer_recovery=False)
+    win.set_view(nid if nid in win.doc.graph.nodes and args.graph else None)
+    wait_until_shown(app, win, 300)
+    painted = []
+    win.viewport.framePainted.connect(lambda: painted.append(time.perf_counter()))
+    shown = []
+    win.viewport.shown.connect(lambda: shown.append(time.perf_counter()))
+    latencies = []
+    for v in values:
+        n_shown, n_painted = len(shown), len(painted)
+        t0 = time.perf_counter()
+        win.doc.undo.push(commands.SetParams(win.doc, nid, {param: v}, ("bench", 1)))
+        while len(shown) == n_shown or (win.viewport.gl and len(painted) == n_painted):
+            app.processEvents()
+            if time.perf_counter() - t0 > 30:
+                raise SystemExit("no viewport update within 30 s")
+        end = painted[-1] if win.viewport.gl else shown[-1]
+        latencies.append(end - t0)
+        wait_until_shown(app, win, 60)
+    # baseline: the engine alone re-evaluating the viewed node after the same change
+    g = Graph.load(graph_path)
+    engine = Engine()
+    view = win.viewed_node()
+    engine.evaluate(g, [view])
+    base = []
+    for v in values:
+        g.set_param(nid, param, v)
+        base.append(_timed(lambda: engine.evaluate(g, [view])))
+    med, base_med = statistics.median(latencies), statistics.median(base)
+    p90 = sorted(latencies)[int(0.9 * (len(latencies) - 1))]
+    rows.append((f"{nid}.{param} change -> viewport ({win.viewport.describe().split(',')[0]})",
+                 f"{med * 1000:.1f} ms (p90 {p90 * 1000:.1f})", f"{base_med * 1000:.1f} ms (engine)",
+                 f"{med / base_med:.1f}x", "< 100 ms", "ok" if med < 0.1 else "MISS"))
+    win.evaluator.shutdown()
+    win.close()
+    _table(["measure", "ours", "baseline", "ratio", "goal", ""], rows)
+    return 0
+
+
+def _timed(fn) -> float:
+    t0 = time.perf_counter()
+    fn()
+    return time.perf_counter() - t0
+
+
+def _table(head: list[str], rows: list[tuple]) -> None:
+    widths = [max(len(str(r[i])) for r in [head, *rows]) for i in range(len(head))]
+    for j, r in enumerate([head, *rows]):
+        print("  ".join(str(c).ljust(w) for c, w in zip(r, widths, strict=True)))
+        if j == 0:
+            print("  ".join("-" * w for w in widths))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

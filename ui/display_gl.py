@@ -1,0 +1,174 @@
+"""The viewport's GL drawing, independent of Qt: images with pan/zoom, cubes as a skybox or a
+lat-long, all through the display transform (exposure, sRGB) of `preview.to_srgb8`.
+
+It draws into whatever framebuffer is bound, so the QOpenGLWidget uses it on Qt's framebuffer and
+the tests use it on an offscreen one to compare against the numpy reference.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import moderngl
+import numpy as np
+
+from nodeibl.algo.camera import OrbitCamera
+
+VERT = """
+#version 330 core
+void main() {
+    vec2 p = vec2(float((gl_VertexID << 1) & 2), float(gl_VertexID & 2));
+    gl_Position = vec4(p * 2.0 - 1.0, 0.0, 1.0);
+}
+"""
+
+FRAG = """
+#version 330 core
+uniform int mode;              // 0 image, 1 cube as skybox, 2 cube as lat-long
+uniform sampler2D img;
+uniform samplerCube cube;
+uniform vec2 view_size;        // framebuffer pixels
+uniform vec2 img_size;         // displayed image size in image pixels
+uniform vec2 offset;           // framebuffer pixel where image pixel (0, 0)'s corner lands (top-left origin)
+uniform float scale;           // framebuffer pixels per image pixel
+uniform float exposure;        // stops
+uniform mat3 cam_to_world;
+uniform float tan_half_fov;
+out vec4 frag;
+
+const float PI = 3.14159265358979;
+
+vec3 display(vec3 x) {
+    x = clamp(x * exp2(exposure), 0.0, 1.0);
+    vec3 lo = 12.92 * x;
+    vec3 hi = 1.055 * pow(x, vec3(1.0 / 2.4)) - 0.055;
+    return mix(hi, lo, vec3(lessThanEqual(x, vec3(0.0031308))));
+}
+
+vec3 background(vec2 p) {
+    float c = mod(floor(p.x / 12.0) + floor(p.y / 12.0), 2.0);
+    return vec3(0.16 + 0.03 * c);
+}
+
+void main() {
+    vec2 p = vec2(gl_FragCoord.x, view_size.y - gl_FragCoord.y);
+    if (mode == 1) {
+        vec2 ndc = p / view_size * 2.0 - 1.0;
+        float aspect = view_size.x / view_size.y;
+        vec3 d = cam_to_world * vec3(ndc.x * tan_half_fov * aspect, -ndc.y * tan_half_fov, -1.0);
+        frag = vec4(display(texture(cube, normalize(d)).rgb), 1.0);
+        return;
+    }
+    vec2 ip = (p - offset) / scale;
+    if (ip.x < 0.0 || ip.y < 0.0 || ip.x >= img_size.x || ip.y >= img_size.y) {
+        frag = vec4(background(p), 1.0);
+        return;
+    }
+    vec2 uv = ip / img_size;
+    vec3 c;
+    if (mode == 2) {
+        float phi = (2.0 * uv.x - 1.0) * PI;
+        float theta = uv.y * PI;
+        vec3 d = vec3(sin(theta) * sin(phi), cos(theta), -sin(theta) * cos(phi));
+        c = texture(cube, d).rgb;
+    } else {
+        c = texture(img, uv).rgb;
+    }
+    frag = vec4(display(c), 1.0);
+}
+"""
+
+
+@dataclass
+class ViewParams:
+    """What to draw and how: shared by the GL and raster viewports."""
+
+    exposure: float = 0.0
+    scale: float = 1.0
+    offset: tuple[float, float] = (0.0, 0.0)
+    look_yaw: float = 0.0
+    look_pitch: float = 0.0
+    fov: float = 75.0
+
+
+def cam_to_world(yaw: float, pitch: float) -> np.ndarray:
+    """Rotation from camera to world for a skybox look direction (the orbit camera's convention)."""
+    view = OrbitCamera(yaw=yaw, pitch=pitch, distance=1.0).view()
+    return np.ascontiguousarray(view[:3, :3].T, np.float32)
+
+
+class DisplayRenderer:
+    """Owns the program and textures on one moderngl context."""
+
+    def __init__(self, ctx: moderngl.Context) -> None:
+        self.ctx = ctx
+        self.prog = ctx.program(vertex_shader=VERT, fragment_shader=FRAG)
+        self.vao = ctx.vertex_array(self.prog, [])
+        self.tex: moderngl.Texture | None = None
+        self.cube: moderngl.TextureCube | None = None
+        self.mode = -1
+        self.size = (1, 1)
+
+    def set_image(self, rgb: np.ndarray) -> None:
+        h, w = rgb.shape[:2]
+        data = np.ascontiguousarray(rgb[:, :, :3], np.float32)
+        if self.tex is None or self.tex.size != (w, h):
+            if self.tex is not None:
+                self.tex.release()
+            self.tex = self.ctx.texture((w, h), 3, dtype="f4")
+            self.tex.repeat_x = self.tex.repeat_y = False
+        self.tex.write(data.tobytes())
+        self.mode, self.size = 0, (w, h)
+
+    def set_cube(self, faces: np.ndarray, latlong: bool) -> None:
+        n = faces.shape[1]
+        data = np.ascontiguousarray(faces[..., :3] if faces.shape[3] >= 3 else np.repeat(faces[..., :1], 3, 3),
+                                    np.float32)
+        if self.cube is None or self.cube.size != (n, n):
+            if self.cube is not None:
+                self.cube.release()
+            self.cube = self.ctx.texture_cube((n, n), 3, dtype="f4")
+            self.cube.filter = (moderngl.LINEAR, moderngl.LINEAR)
+        for f in range(6):
+            self.cube.write(f, data[f].tobytes())
+        self.ctx.enable_direct(0x884F)  # GL_TEXTURE_CUBE_MAP_SEAMLESS
+        self.mode, self.size = (2 if latlong else 1), (2 * n, n)
+
+    def set_cube_mode(self, latlong: bool) -> None:
+        if self.mode in (1, 2):
+            self.mode = 2 if latlong else 1
+
+    def clear(self) -> None:
+        self.mode = -1
+
+    def draw(self, view_size: tuple[int, int], params: ViewParams, virtual_size: tuple[float, float] | None = None
+             ) -> None:
+        """Draw into the bound framebuffer (viewport = the whole `view_size`)."""
+        self.ctx.viewport = (0, 0, view_size[0], view_size[1])
+        if self.mode < 0:
+            self.ctx.clear(0.16, 0.16, 0.16, 1.0)
+            return
+        smooth = params.scale < 3.0
+        if self.tex is not None:
+            self.tex.filter = (moderngl.LINEAR, moderngl.LINEAR) if smooth else (moderngl.NEAREST, moderngl.NEAREST)
+            self.tex.use(0)
+        if self.cube is not None:
+            self.cube.use(1)
+        u = self.prog
+        u["img"].value = 0
+        u["cube"].value = 1
+        u["mode"].value = self.mode
+        u["view_size"].value = (float(view_size[0]), float(view_size[1]))
+        u["img_size"].value = virtual_size or (float(self.size[0]), float(self.size[1]))
+        u["offset"].value = (float(params.offset[0]), float(params.offset[1]))
+        u["scale"].value = float(params.scale)
+        u["exposure"].value = float(params.exposure)
+        u["cam_to_world"].write(cam_to_world(params.look_yaw, params.look_pitch).T.tobytes())
+        u["tan_half_fov"].value = math.tan(math.radians(params.fov) / 2)
+        self.vao.render(moderngl.TRIANGLES, vertices=3)
+
+    def release(self) -> None:
+        for obj in (self.tex, self.cube, self.vao, self.prog):
+            if obj is not None:
+                obj.release()
