@@ -3,8 +3,8 @@
 The client (this module) does everything that can be checked up front: it loads the graph, expands
 `--over` globs/lists into jobs, parses every value with its param's spec, formats each job's output
 path, computes each job's content key, skips jobs finished by an earlier run, and orders the rest.
-Workers (`batch_jobs.run_job`) only evaluate and write. Jobs go to the cluster just in time, one per
-free worker thread, so the client can keep two jobs that share unfinished upstream work apart.
+Workers (`batch_jobs.run_job`) only evaluate and write. Jobs go to the cluster just in time (two per
+worker thread), so the client can keep jobs that share unfinished upstream work apart.
 """
 
 from __future__ import annotations
@@ -96,14 +96,14 @@ def cmd_batch(args: argparse.Namespace) -> int:
     started = time.perf_counter()
     todo = [j for j in plan.jobs if j.status != "skipped"]
     workers = 0
-    if todo:
-        with connect(args.scheduler, args.workers, len(todo), args.retries, args.preload) as client:
-            workers = len(client.nthreads())
-            run_jobs(client, plan, args.retries)
-    else:
-        write_manifest(plan, 0.0)
-    seconds = time.perf_counter() - started
-    write_manifest(plan, seconds)
+    try:
+        if todo:
+            with connect(args.scheduler, args.workers, len(todo), args.retries, args.preload) as client:
+                workers = len(client.nthreads())
+                run_jobs(client, plan, args.retries)
+    finally:  # also on Ctrl-C: unfinished jobs are recorded as pending, and a re-run picks them up
+        seconds = time.perf_counter() - started
+        write_manifest(plan, seconds)
     failed = [j for j in plan.jobs if j.status == "error"]
     for job in failed:
         print(f"error: job {job.index} ({_describe(job)}): {job.error}", file=sys.stderr)
@@ -407,7 +407,7 @@ def connect(scheduler: str, workers: int | None, jobs: int, retries: int, preloa
         env = {}
         if "LP_NUM_THREADS" not in os.environ:  # llvmpipe: one render thread per core, not per worker
             env["LP_NUM_THREADS"] = str(max(1, (os.cpu_count() or 1) // n))
-        with LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+        with LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
                           silence_logs=logging.ERROR, scheduler_kwargs={"allowed_failures": retries},
                           preload=list(preload), env=env) as cluster, Client(cluster) as client:
             yield client
@@ -425,7 +425,7 @@ def connect(scheduler: str, workers: int | None, jobs: int, retries: int, preloa
 
 
 class _Progress:
-    """`[####......] 7/16 ok 5 skipped 1 failed 1 running 2` on a terminal's stderr."""
+    """`[####......] 7/16  ok 5  skipped 1  failed 1  in flight 4` on a terminal's stderr."""
 
     def __init__(self, total: int) -> None:
         self.total = total
@@ -440,7 +440,7 @@ class _Progress:
         width = 30
         filled = int(round(width * done / max(1, self.total)))
         sys.stderr.write(f"\r[{'#' * filled}{'.' * (width - filled)}] {done}/{self.total}  ok {c['ok']}  "
-                         f"skipped {c['skipped']}  failed {c['error']}  running {running} ")
+                         f"skipped {c['skipped']}  failed {c['error']}  in flight {running} ")
         sys.stderr.flush()
         self.shown = True
 
@@ -453,7 +453,7 @@ class _Progress:
 def run_jobs(client: Any, plan: Plan, retries: int, manifest_every: float = 2.0) -> None:
     """Run the plan's pending jobs on the cluster, recording each result on its Job.
 
-    Jobs are submitted just in time, one per free worker thread, picking (in plan order) the job that
+    Jobs are submitted just in time, two per worker thread, picking (in plan order) the job that
     shares the fewest still-uncomputed upstream nodes with jobs in flight, so two workers rarely compute
     the same cube at once; when every candidate overlaps, the least-overlapping one runs anyway
     (a duplicate computation costs less than an idle worker)."""
@@ -486,7 +486,8 @@ def run_jobs(client: Any, plan: Plan, retries: int, manifest_every: float = 2.0)
         return pending.pop(best)
 
     def fill() -> None:
-        slots = max(1, sum(client.nthreads().values()))
+        # two per worker thread: each worker has its next job queued, so it never waits on the client
+        slots = 2 * max(1, sum(client.nthreads().values()))
         while pending and len(in_flight) < slots:
             job = pick()
             fut = client.submit(run_job, job.spec, key=f"nodeibl-job-{job.index}-{batch_id}", pure=False,

@@ -161,7 +161,10 @@ def _write_ldr(path: Path, px: np.ndarray, display_referred: bool) -> None:
     # 8-bit files are for viewing: RGB only. A render's alpha is object coverage while its RGB already
     # holds the background, so an RGBA PNG would show the background as transparent. EXR keeps alpha.
     rgb = px[:, :, :3] if px.shape[2] >= 3 else np.repeat(px[:, :, :1], 3, axis=2)
-    enc = np.clip(np.nan_to_num(rgb, nan=0.0, posinf=1.0, neginf=0.0), 0, 1) if display_referred else linear_to_srgb(rgb)
+    if display_referred:
+        enc = np.clip(np.nan_to_num(rgb, nan=0.0, posinf=1.0, neginf=0.0), 0, 1)
+    else:
+        enc = linear_to_srgb(rgb)
     data = np.round(enc * 255.0).astype(np.uint8)
     with atomic_path(path) as tmp:
         iio.imwrite(tmp, data, extension=path.suffix.lower())
