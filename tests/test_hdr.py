@@ -260,3 +260,12 @@ def test_display_referred_images_are_written_without_a_second_srgb_curve(tmp_pat
     assert iio.imread(tmp_path / "disp.png")[0, 0, 0] == 128
     out, _ = run_node("SCurve", {"image": Image(px)})
     assert out["image"].meta["encoding"] == "display"
+
+
+def test_written_files_get_normal_permissions(tmp_path):
+    import os
+
+    write_image(tmp_path / "p.exr", np.ones((2, 2, 3)))
+    umask = os.umask(0)
+    os.umask(umask)
+    assert (tmp_path / "p.exr").stat().st_mode & 0o777 == 0o666 & ~umask
