@@ -39,6 +39,10 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--report", metavar="REPORT.json", help="write per-node status/timings/stats")
     run.add_argument("--timings", action="store_true", help="print per-node timings as a table")
     run.add_argument("--exposure", type=float, default=0.0, help="exposure (stops) applied when writing -o")
+    run.add_argument("--memory-limit", type=float, default=2.0, metavar="GIB",
+                     help="refuse input images whose pixels would need more than this (default 2 GiB)")
+    run.add_argument("--cache-memory", type=float, default=2.0, metavar="GIB",
+                     help="bound of the in-memory result cache (default 2 GiB)")
     run.add_argument("--debug", action="store_true", help=argparse.SUPPRESS)
 
     val = sub.add_parser("validate", help="check a graph and list every problem")
@@ -156,7 +160,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     if problems:
         raise GraphError(problems, args.graph)
     target, port = _target(graph, args.node)
-    engine = Engine(cache_dir=args.cache_dir)
+    if args.memory_limit <= 0 or args.cache_memory < 0:
+        raise UsageError("--memory-limit must be positive and --cache-memory not negative")
+    engine = Engine(memory_bytes=int(args.cache_memory * 2**30), cache_dir=args.cache_dir,
+                    memory_limit=int(args.memory_limit * 2**30))
     bar = _ProgressBar()
     try:
         result = engine.evaluate(graph, target, progress=bar)

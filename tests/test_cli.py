@@ -151,3 +151,9 @@ def test_writers_by_type(tmp_path):
     assert lights[1]["direction"] == [0.0, 1.0, 0.0] and lights[1]["color"] == [2.0, 2.0, 2.0]
     with pytest.raises(InputError, match="written as .json"):
         write_value(Lights(np.eye(3), np.ones((3, 3))), tmp_path / "lights.png")
+
+
+def test_memory_limit_flag_refuses_large_images(probe_graph, capsys):
+    assert main(["run", str(probe_graph), "--memory-limit", "0.0001"]) == 1
+    assert "would need" in capsys.readouterr().err
+    assert main(["run", str(probe_graph), "--memory-limit", "0"]) == 2
