@@ -73,11 +73,16 @@ class UiTestSlow(NodeType):
     params = (Float("seconds", 0.5, "run time", min=0.0), Float("gain", 1.0, "multiplier"))
 
     def compute(self, ctx, inputs: dict[str, Any], params: dict[str, Any]) -> dict[str, Any]:
+        SLOW_RUNS.append(("started", params["gain"]))
         t0 = time.perf_counter()
         while time.perf_counter() - t0 < params["seconds"]:
             ctx.progress((time.perf_counter() - t0) / max(params["seconds"], 1e-6), "sleeping")
             time.sleep(0.01)
+        SLOW_RUNS.append(("finished", params["gain"]))
         return {"image": Image(inputs["image"].pixels * np.float32(params["gain"]))}
+
+
+SLOW_RUNS: list[tuple[str, float]] = []
 
 
 @pytest.fixture
@@ -317,12 +322,15 @@ def test_rapid_edits_coalesce_and_stale_evaluations_are_cancelled(win, qtbot):
     seen: list[tuple[int, str]] = []
     win.evaluated.connect(lambda r: seen.append((r.generation, r.phase)))
     qtbot.wait(0)
+    SLOW_RUNS.clear()
     for g in (2.0, 3.0, 4.0, 5.0):  # a "drag": four edits while the slow node runs
         win.doc.undo.push(commands.SetParams(win.doc, "slow", {"gain": g}, ("drag", 99)))
         qtbot.wait(60)
     t0 = time.perf_counter()
     settle(qtbot, win)
-    assert time.perf_counter() - t0 < 2.5  # not 4 x 0.6 s: stale runs were cancelled
+    assert time.perf_counter() - t0 < 2.5
+    finished = [g for what, g in SLOW_RUNS if what == "finished"]
+    assert finished == [5.0], SLOW_RUNS  # every stale run was cancelled mid-way; only the latest completed
     gens = {g for g, _p in seen}
     assert max(gens) == win.generation and len(gens) < 4
     assert win.viewport.value.pixels[0, 0, 0] == pytest.approx(5.0)
