@@ -57,7 +57,7 @@ def add_batch_parser(sub: Any) -> None:
     p.add_argument("-o", "--output", required=True, metavar="TEMPLATE",
                    help="output path per job, e.g. 'out/{load.path.stem}_{node}.png'; fields: {ID.PARAM}, "
                         "{ID.PARAM.stem}, {ID.PARAM.name}, {node}, {port}, {index}")
-    p.add_argument("--node", help="evaluate and write ID or ID.PORT instead of the graph's output")
+    p.add_argument("--node", metavar="ID.PORT", help="evaluate and write ID or ID.PORT instead of the graph's output")
     p.add_argument("--scheduler", default="local", metavar="ADDRESS|local",
                    help="Dask scheduler address (tcp://host:8786), or 'local' to start a LocalCluster")
     p.add_argument("--workers", type=int, metavar="N",
@@ -399,6 +399,7 @@ def write_manifest(plan: Plan, seconds: float) -> None:
 @contextmanager
 def connect(scheduler: str, workers: int | None, jobs: int, retries: int, preload: list[str]) -> Iterator[Any]:
     """A Dask client: on a fresh LocalCluster of single-threaded worker processes, or a running cluster."""
+    import dask
     from distributed import Client, LocalCluster
 
     if scheduler == "local":
@@ -407,9 +408,12 @@ def connect(scheduler: str, workers: int | None, jobs: int, retries: int, preloa
         env = {}
         if "LP_NUM_THREADS" not in os.environ:  # llvmpipe: one render thread per core, not per worker
             env["LP_NUM_THREADS"] = str(max(1, (os.cpu_count() or 1) // n))
-        with LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
-                          silence_logs=logging.ERROR, scheduler_kwargs={"allowed_failures": retries},
-                          preload=list(preload), env=env) as cluster, Client(cluster) as client:
+        # Dask's statistical profiler samples each worker's stack every 10 ms: pure overhead for jobs that
+        # are one long task each, so local workers run without it.
+        with dask.config.set({"distributed.worker.profile.enabled": False}), \
+                LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
+                             silence_logs=logging.ERROR, scheduler_kwargs={"allowed_failures": retries},
+                             preload=list(preload), env=env) as cluster, Client(cluster) as client:
             yield client
         return
     try:
