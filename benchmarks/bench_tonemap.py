@@ -1,14 +1,17 @@
 """Tone-mapping passes on a 1024^2 float image: GL (this machine's driver, e.g. llvmpipe) vs the numpy
 references, and the SCurve -> Bloom -> Retinex(4 scales) chain against the 100 ms goal.
 
-GL times are wall clock up to ctx.finish(), median of several runs after a warm-up (shader
-compilation excluded). "pass only" starts from a texture already on the GPU and ends with the result
-in a texture; "with transfer" adds sanitising, upload and read-back of the full image.
+GL times are wall clock up to ctx.finish(), median (and best) of several runs after a warm-up (shader
+compilation excluded). "passes only" starts from a texture already on the GPU and ends with the result
+in a texture; "+ sanitise/upload/readback" adds sanitising, upload and read-back of the full image,
+which is what a node pays. The machine is shared: the load average is printed before and after, and
+times under load are not comparable with idle ones (run old and new back to back to compare).
 Run: /work/venv/bin/python benchmarks/bench_tonemap.py [size]
 """
 
 from __future__ import annotations
 
+import os
 import statistics
 import sys
 import time
@@ -24,7 +27,8 @@ from nodeibl.algo.blur import bilinear_up
 from nodeibl.algo.gpu_image import GpuPasses
 
 REPO = Path(__file__).resolve().parent.parent
-RUNS = 5
+RUNS = 7
+GOAL_MS = 100.0
 
 
 def test_image(size: int) -> np.ndarray:
@@ -34,14 +38,24 @@ def test_image(size: int) -> np.ndarray:
     return np.ascontiguousarray(bilinear_up(a, size, size, p.shape[0] / size))
 
 
-def timed(fn: Callable[[], object], runs: int = RUNS) -> float:
+def timed(fn: Callable[[], object], runs: int = RUNS) -> tuple[float, float]:
+    """(median, best) wall time in ms after one warm-up call."""
     fn()
     samples = []
     for _ in range(runs):
         t0 = time.perf_counter()
         fn()
         samples.append(time.perf_counter() - t0)
-    return statistics.median(samples) * 1000.0
+    return statistics.median(samples) * 1000.0, min(samples) * 1000.0
+
+
+def load() -> str:
+    return "load average " + " ".join(f"{x:.2f}" for x in os.getloadavg()) + f" on {os.cpu_count()} cores"
+
+
+def row(name: str, gl_t: tuple[float, float], np_t: tuple[float, float], goal: str, ok: bool) -> str:
+    return (f"{name:34s} {gl_t[0]:8.1f} {gl_t[1]:8.1f} {np_t[0]:9.1f} {np_t[0] / gl_t[0]:8.1f}x"
+            f"  {goal:>17s}  {'ok' if ok else 'MISSED'}")
 
 
 def main() -> None:
@@ -73,11 +87,12 @@ def main() -> None:
         ("Exposure + sRGB", gl_pass(lambda: G.display_tex(g, src, 0.5, "srgb", 2.2, False)),
          lambda: T.display(rgb, 0.5, "srgb")),
     ]
-    print(f"image {size}x{size} RGB float32, GL renderer: {ctx.info['GL_RENDERER']}")
-    print(f"{'pass':32s} {'GL ms':>9s} {'numpy ms':>10s} {'numpy/GL':>9s}")
+    print(f"image {size}x{size} RGB float32, GL renderer: {ctx.info['GL_RENDERER']}; {load()}")
+    header = f"{'pass':34s} {'GL ms':>8s} {'GL best':>8s} {'numpy ms':>9s} {'numpy/GL':>9s}  {'goal':>17s}  status"
+    print(header)
     for name, gl_fn, np_fn in cases:
         t_gl, t_np = timed(gl_fn), timed(np_fn, 3)
-        print(f"{name:32s} {t_gl:9.1f} {t_np:10.1f} {t_np / t_gl:8.1f}x")
+        print(row(name, t_gl, t_np, "faster than numpy", t_gl[0] < t_np[0]))
 
     def chain_tex(tex):
         a = G.scurve_tex(g, tex, sc["n"], sc["sigma"])
@@ -98,18 +113,22 @@ def main() -> None:
         out = chain_tex(tex)
         g.read(out, 3)
         g.free(out)
-        g.free(tex)
+        tex.release()
 
     def chain_numpy() -> None:
-        a = T.scurve(rgb, **sc)
+        clean, _ = T.sanitize(rgb)
+        a = T.scurve(clean, **sc)
         b = T.bloom_multiscale(a, levels=6, **bl)
         T.retinex(b, **rx)
 
     t_pass, t_xfer, t_np = timed(chain_gpu), timed(chain_gpu_transfer), timed(chain_numpy, 3)
     print()
-    print("chain SCurve -> Bloom multiscale -> Retinex(4)  (goal < 100 ms)")
-    print(f"{'GL, passes only':32s} {t_pass:9.1f} {t_np:10.1f} {t_np / t_pass:8.1f}x")
-    print(f"{'GL, + sanitise/upload/readback':32s} {t_xfer:9.1f} {t_np:10.1f} {t_np / t_xfer:8.1f}x")
+    print(f"chain SCurve -> Bloom multiscale (6 levels) -> Retinex (4 scales), {size}x{size}")
+    print(header)
+    goal = f"< {GOAL_MS:.0f} ms"
+    print(row("GL, passes only", t_pass, t_np, goal, t_pass[0] < GOAL_MS))
+    print(row("GL, + sanitise/upload/readback", t_xfer, t_np, goal, t_xfer[0] < GOAL_MS))
+    print(f"({load()})")
     g.release()
 
 

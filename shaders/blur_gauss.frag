@@ -1,24 +1,25 @@
 // One axis of a separable Gaussian with reflected borders (reference: nodeibl.algo.blur.gauss_1d).
+// AXIS 0: along x, 1: along y; RADIUS (taps each side) is a compile-time constant so the loop unrolls.
 #include "image_common.glsl"
-#define MAX_RADIUS 64
 uniform sampler2D src;
-uniform ivec2 axis;       // (1, 0): along x; (0, 1): along y
-uniform int radius;
-uniform float weights[MAX_RADIUS + 1];  // half kernel, weights[0] at the centre
+uniform float weights[RADIUS + 1];  // half kernel, weights[0] at the centre
 out vec4 frag;
-vec4 tap(ivec2 p, int along, int n) {  // reflect only the coordinate along the blur axis
-    int m = mirror_index(along, n);
-    return texelFetch(src, axis.x == 1 ? ivec2(m, p.y) : ivec2(p.x, m), 0);
-}
 
 void main() {
-    ivec2 p = ivec2(gl_FragCoord.xy);
-    ivec2 size = textureSize(src, 0);
-    int n = axis.x == 1 ? size.x : size.y;
-    int c = axis.x == 1 ? p.x : p.y;
-    vec4 acc = texelFetch(src, p, 0) * weights[0];
-    for (int j = 1; j <= radius; ++j) {
-        acc += (tap(p, c - j, n) + tap(p, c + j, n)) * weights[j];
+    vec2 inv = 1.0 / vec2(textureSize(src, 0));
+    vec2 uv = gl_FragCoord.xy * inv;
+#if AXIS == 0
+    float c = gl_FragCoord.x, n = float(textureSize(src, 0).x), step_uv = inv.x;
+#define AT(t) vec2((t) * step_uv, uv.y)
+#else
+    float c = gl_FragCoord.y, n = float(textureSize(src, 0).y), step_uv = inv.y;
+#define AT(t) vec2(uv.x, (t) * step_uv)
+#endif
+    vec4 acc = textureLod(src, uv, 0.0) * weights[0];
+    for (int j = 1; j <= RADIUS; ++j) {
+        vec4 lo = textureLod(src, AT(mirror_centre(c - float(j), n)), 0.0);
+        vec4 hi = textureLod(src, AT(mirror_centre(c + float(j), n)), 0.0);
+        acc += (lo + hi) * weights[j];
     }
     frag = acc;
 }

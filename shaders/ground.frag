@@ -1,18 +1,32 @@
 // Shadow catcher: the background behind the ground times the shadow ratio (shadowed / unshadowed
 // light-only irradiance, luminance); alpha is the shadow's opacity 1 - ratio.
+// The normal is +Y everywhere, so every unshadowed sum is one constant of the scene (computed on the
+// CPU) and each shadowed light's atlas position is affine in (x, z): per pixel only the lookups remain.
 #include "lights.glsl"
+layout(std140) uniform GroundBlock {
+    vec4 groundX[MAX_SHADOWED];     // xyz: d(atlas u, v, depth)/dx; w: the light's luminance weight lum(D_k(+Y))
+    vec4 groundZ[MAX_SHADOWED];     // xyz: d(atlas u, v, depth)/dz
+    vec4 groundO[MAX_SHADOWED];     // xyz: the value at x = z = 0 (receiver offset along +Y included)
+    vec4 groundTile[MAX_SHADOWED];  // xy, zw: lowest and highest atlas uv inside the light's tile
+};
 in vec3 vWorld;
 out vec4 fragColor;
 uniform vec3 eye;
 uniform bool hasBg;
 uniform samplerCube bgMap;
-uniform vec3 groundRest;  // sum_{k>=K} D_k(+Y): the unshadowed lights, the same on all the plane
-const vec3 LUM = vec3(0.2125, 0.7154, 0.0721);
+uniform int groundList[MAX_SHADOWED];  // the shadowed lights whose tile this part of the ground can reach
+uniform int numGround;
+uniform float groundRest;      // the weights of all other lights (their visibility is 1 here)
+uniform float groundInvTotal;  // 1 / (the weights of all lights)
 void main() {
-    vec3 shadowed, full;
-    gatherShadowed(vec3(0.0, 1.0, 0.0), vWorld, shadowed, full);
-    float lu = dot(full + groundRest, LUM);
-    float ratio = lu > 1e-12 ? dot(shadowed + groundRest, LUM) / lu : 1.0;
+    float lit = groundRest;
+    int n = shadedCount(numGround);
+    for (int j = 0; j < n; ++j) {
+        int k = groundList[j];
+        vec3 q = groundO[k].xyz + vWorld.x * groundX[k].xyz + vWorld.z * groundZ[k].xyz;
+        lit += groundX[k].w * shadowLookup(q, groundTile[k]);
+    }
+    float ratio = lit * groundInvTotal;
     vec3 bg = hasBg ? texture(bgMap, normalize(vWorld - eye)).rgb : vec3(0.0);
     fragColor = vec4(bg * ratio, 1.0 - ratio);
 }

@@ -1,5 +1,6 @@
-// Shared helpers of the image passes (nodeibl/algo/gpu_image.py). Every read is a texelFetch at an
-// index reflected or clamped into the texture, so nothing outside it is ever sampled.
+// Shared helpers of the image passes (nodeibl/algo/gpu_image.py). Every read is at an index reflected
+// or clamped into the texture, so nothing outside it is ever sampled. Reads are textureLod at texel
+// centres through a NEAREST + CLAMP_TO_EDGE sampler (cheaper than texelFetch on llvmpipe, and exact).
 
 // Half-sample symmetric reflection into [0, n) (period 2n), as nodeibl.algo.blur.mirror_index.
 // Branch-free so it vectorises (integer % does not): the float floor may be one period off only at
@@ -8,6 +9,16 @@ int mirror_index(int i, int n) {
     int p = 2 * n;
     int m = clamp(i - p * int(floor(float(i) / float(p))), 0, p - 1);
     return m >= n ? p - 1 - m : m;
+}
+
+// Texel i of s (nearest, exact); an index outside the texture reads the edge texel (CLAMP_TO_EDGE).
+vec4 texel(sampler2D s, ivec2 i, vec2 inv_size) {
+    return textureLod(s, (vec2(i) + 0.5) * inv_size, 0.0);
+}
+
+// mirror_index on texel centres: the centre (index + 0.5) that centre t reflects to, in [0, n].
+float mirror_centre(float t, float n) {
+    return n - abs(n - mod(t, 2.0 * n));
 }
 
 vec4 fetch_mirror(sampler2D s, ivec2 p) {
@@ -27,8 +38,9 @@ vec4 bilinear(sampler2D s, vec2 c) {
     ivec2 i0 = ivec2(floor(c));
     ivec2 i1 = min(i0 + 1, n - 1);
     vec2 t = c - vec2(i0);
-    vec4 a = mix(texelFetch(s, i0, 0), texelFetch(s, ivec2(i1.x, i0.y), 0), t.x);
-    vec4 b = mix(texelFetch(s, ivec2(i0.x, i1.y), 0), texelFetch(s, i1, 0), t.x);
+    vec2 inv = 1.0 / vec2(n);
+    vec4 a = mix(texel(s, i0, inv), texel(s, ivec2(i1.x, i0.y), inv), t.x);
+    vec4 b = mix(texel(s, ivec2(i0.x, i1.y), inv), texel(s, i1, inv), t.x);
     return mix(a, b, t.y);
 }
 

@@ -16,25 +16,33 @@ uniform vec3 albedo;
 uniform float weight;
 uniform float fresnelScale;
 uniform float fresnelPower;
-uniform int fresnelMode;       // 0 empirical (seed eq. 7), 1 dielectric
 uniform float eta;
 uniform vec3 etaRGB;
 uniform float roughness;
 uniform float metallic;
 uniform float blinnExponent;
 
+// FRESNEL_DIELECTRIC (a define, not a uniform: llvmpipe would run both branches of a uniform `if`)
+// selects the exact unpolarised reflectance; otherwise the seed's empirical term (equation 7).
 float fresnel(float cosIn, float e) {
-    if (fresnelMode == 1) {
-        float ci = clamp(cosIn, 0.0, 1.0);
-        float sin2t = e * e * (1.0 - ci * ci);
-        if (sin2t > 1.0) return 1.0;
-        float ct = sqrt(1.0 - sin2t);
-        float rs = (e * ci - ct) / max(e * ci + ct, 1e-12);
-        float rp = (ci - e * ct) / max(ci + e * ct, 1e-12);
-        return 0.5 * (rs * rs + rp * rp);
-    }
+#ifdef FRESNEL_DIELECTRIC
+    float ci = clamp(cosIn, 0.0, 1.0);
+    float sin2t = e * e * (1.0 - ci * ci);
+    if (sin2t > 1.0) return 1.0;
+    float ct = sqrt(1.0 - sin2t);
+    float rs = (e * ci - ct) / max(e * ci + ct, 1e-12);
+    float rp = (ci - e * ct) / max(ci + e * ct, 1e-12);
+    return 0.5 * (rs * rs + rp * rp);
+#else
     float x = clamp(1.0 - cosIn, 0.0, 1.0);
     return clamp((1.0 - fresnelScale) + fresnelScale * pow(x, fresnelPower), 0.0, 1.0);
+#endif
+}
+
+// Blinn-Phong lobe without the normalisation; H = 0 (light straight along the view ray) gives 0, not NaN.
+float blinn(vec3 N, vec3 L, vec3 I) {
+    vec3 h = L - I;
+    return pow(max(dot(N, h), 0.0) * inversesqrt(max(dot(h, h), 1e-30)), blinnExponent);
 }
 
 vec3 env(vec3 d) { return texture(specMap, d).rgb; }
@@ -84,26 +92,28 @@ void main() {
 #elif defined(SHADER_LIT)
     vec3 ks = mix(vec3(0.04), albedo, metallic);
     float norm = (blinnExponent + 8.0) / (8.0 * 3.14159265358979);
-    vec3 spec = vec3(0.0);
-    // one pass over the lights: Lambert split and Blinn-Phong share each light's visibility
-    vec3 shadowed = vec3(0.0), full = vec3(0.0), rest = vec3(0.0);
-    for (int k = 0; k < numLights; ++k) {
+    // Lambert split and Blinn-Phong share each shadowed light's visibility; the unshadowed lights
+    // get their own loop (no shadow lookup) and their Lambert sum only without an irradiance cube.
+    vec3 spec = vec3(0.0), shadowed = vec3(0.0), full = vec3(0.0), rest = vec3(0.0);
+    int nS = shadedCount(numShadowed), nL = shadedCount(numLights);
+    for (int k = 0; k < nS; ++k) {
         vec3 L = lightDir[k].xyz;
-        float ndl = dot(N, L);
-        if (ndl <= 0.0) continue;
-        vec3 H = normalize(L - I);
-        float v = k < numShadowed ? lightVisibility(k, vWorld, N) : 1.0;
+        float ndl = max(dot(N, L), 0.0);
+        float v = lightVisibility(k, vWorld, N);
         vec3 d = lightColor[k].rgb * (ndl * INV_PI);
-        if (k < numShadowed) {
-            full += d;
-            shadowed += d * v;
-        } else {
-            rest += d;
-        }
-        spec += lightColor[k].rgb * (v * norm * pow(max(dot(N, H), 0.0), blinnExponent) * ndl);
+        full += d;
+        shadowed += d * v;
+        spec += lightColor[k].rgb * (v * ndl * blinn(N, L, I));
     }
-    vec3 e = useIrr ? max(texture(diffMap, N).rgb - full, vec3(0.0)) + shadowed : rest + shadowed;
-    c = albedo * (1.0 - metallic) * e + ks * spec;
+    for (int k = numShadowed; k < nL; ++k) {
+        vec3 L = lightDir[k].xyz;
+        float ndl = max(dot(N, L), 0.0);
+        vec3 c = lightColor[k].rgb * ndl;
+        rest += c;
+        spec += c * blinn(N, L, I);
+    }
+    vec3 e = useIrr ? max(texture(diffMap, N).rgb - full, vec3(0.0)) + shadowed : rest * INV_PI + shadowed;
+    c = albedo * (1.0 - metallic) * e + ks * (norm * spec);
 #else
 #error "object.frag needs a SHADER_* define"
 #endif

@@ -1,15 +1,11 @@
-// Exact 2x2 sum reduction (texels outside the source count 0, nothing is reflected); BRIGHT 1 sums
-// the soft-knee bright part instead (reference: the float64 sums in tonemap.bloom_multiscale).
-#include "bloom_common.glsl"
+// Exact 2x2 sum reduction of rgb (texels outside the source count 0, nothing is reflected): the rest of
+// the multiscale bloom's energy totals after shaders/bloom_sums.frag (reference: the float64 sums in
+// tonemap.bloom_multiscale).
 uniform sampler2D src;
 out vec4 frag;
 vec3 term(ivec2 q, ivec2 n) {
     if (q.x >= n.x || q.y >= n.y) return vec3(0.0);
-    vec3 v = texelFetch(src, q, 0).rgb;
-#if BRIGHT
-    v = bright_soft_knee(v);
-#endif
-    return v;
+    return texelFetch(src, q, 0).rgb;
 }
 void main() {
     ivec2 n = textureSize(src, 0);

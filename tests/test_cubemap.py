@@ -237,6 +237,61 @@ def test_latlong_to_cube_matches_field() -> None:
     assert np.max(np.abs(faces[..., 0] - v) / v) < 0.002
 
 
+def _latlong_to_cube_reference(img: np.ndarray, n: int) -> np.ndarray:
+    """Bilinear lat-long -> cube in float64, texel by texel from the written conventions (independent
+    of the symmetric plan): direction, u = (1 + atan2(x, -z)/pi)/2, v = acos(y)/pi, pixel centres at
+    (i + 1/2)/W, u wraps, rows clamp at the poles."""
+    h, w, _ = img.shape
+    c = (np.arange(n) + 0.5) * (2.0 / n) - 1
+    tc, sc = np.meshgrid(c, c, indexing="ij")
+    out = np.empty((6, n, n, img.shape[2]))
+    src = img.astype(np.float64)
+    for f in range(6):
+        p = cm.face_point(f, sc, tc)
+        p /= np.linalg.norm(p, axis=-1, keepdims=True)
+        x = (0.5 + np.arctan2(p[..., 0], -p[..., 2]) / (2 * np.pi)) * w - 0.5
+        y = np.arccos(np.clip(p[..., 1], -1, 1)) / np.pi * h - 0.5
+        x0, y0 = np.floor(x), np.floor(y)
+        fx, fy = (x - x0)[..., None], (y - y0)[..., None]
+        xa, xb = x0.astype(int) % w, (x0.astype(int) + 1) % w
+        ya, yb = np.clip(y0.astype(int), 0, h - 1), np.clip(y0.astype(int) + 1, 0, h - 1)
+        top = src[ya, xa] * (1 - fx) + src[ya, xb] * fx
+        bot = src[yb, xa] * (1 - fx) + src[yb, xb] * fx
+        out[f] = top * (1 - fy) + bot * fy
+    return out
+
+
+@pytest.mark.parametrize("w, h, n, ch", [(256, 128, 64, 3), (64, 32, 7, 1), (100, 50, 13, 4), (30, 15, 9, 2),
+                                         (130, 65, 31, 3), (6, 3, 5, 1), (4, 2, 3, 1), (2, 1, 4, 1), (8, 4, 1, 3)])
+def test_latlong_to_cube_bilinear_matches_reference(w: int, h: int, n: int, ch: int) -> None:
+    # odd n puts texels exactly on the poles and on the u seam (+Z's middle column); widths that are
+    # not multiples of 4, and 1- or 2-row images, leave the symmetric plan's fast paths
+    rng = np.random.default_rng(w * n + ch)
+    img = rng.random((h, w, ch)).astype(np.float32)
+    got = cm.latlong_to_cube(img, n, "bilinear")
+    assert got.shape == (6, n, n, ch) and got.dtype == np.float32
+    ref = _latlong_to_cube_reference(img, n)
+    d = cm.face_directions(n)
+    pole = (d[..., 0] == 0) & (d[..., 2] == 0)  # exactly on a pole u is undefined: compared below
+    assert np.abs(got - ref)[~pole].max() < 3e-5  # float32 coordinates only; texel values are O(1)
+    # and the generic sampler (float32 directions, the same u at the poles) agrees texel by texel
+    assert np.abs(got - cm.sample_latlong(img, cm.face_directions(n, np.float32))).max() < 2e-4
+
+
+def test_latlong_to_cube_plan_is_a_pure_function_of_sizes(monkeypatch: pytest.MonkeyPatch) -> None:
+    rng = np.random.default_rng(5)
+    a = rng.random((64, 128, 3)).astype(np.float32)
+    b = rng.random((64, 128, 1)).astype(np.float32)
+    first = cm.latlong_to_cube(a, 24)
+    cm.latlong_to_cube(b, 24)  # same plan, other content and channel count
+    assert np.array_equal(cm.latlong_to_cube(a, 24), first)
+    cm.clear_caches()
+    assert np.array_equal(cm.latlong_to_cube(a, 24), first)
+    # many small row blocks on the thread pool give exactly the single-block result
+    monkeypatch.setattr(cm, "_TEXELS_PER_TASK", 24 * 3)
+    assert np.array_equal(cm.latlong_to_cube(a, 24), first)
+
+
 def _smooth_part(d: np.ndarray) -> np.ndarray:
     return 1 + 0.5 * d[..., 0] + 0.3 * d[..., 1] ** 2
 

@@ -102,6 +102,22 @@ def test_upload_pass_readback_keeps_rows_and_sizes(shape):
     assert np.array_equal(G.display(rgb, 0.0, "linear"), rgb)
 
 
+@pytest.mark.parametrize("channels", [1, 2, 3, 4])
+def test_upload_keeps_its_channels_and_is_never_a_target(channels):
+    """Uploads keep the array's channel count (missing colour reads 0); a freed RGB/RG/R upload is not
+    pooled as an rgba32f render target."""
+    rgb = np.arange(5 * 7 * channels, dtype=np.float32).reshape(5, 7, channels) + 0.5
+    with GpuPasses() as g:
+        tex = g.upload(rgb)
+        back = g.read(tex, 3)
+        assert np.array_equal(back[..., : min(channels, 3)], rgb[..., :3])
+        assert not back[..., min(channels, 3):].any()
+        out = G.display_tex(g, tex, 0.0, "linear", 2.2, False)
+        assert out.components == 4 and np.array_equal(g.read(out, 3), back)
+        g.free(tex)
+        assert (g.target(7, 5) is tex) == (channels == 4)
+
+
 def test_gpu_scope_releases_everything(monkeypatch):
     made = []
     original = GpuPasses._track

@@ -13,8 +13,10 @@ conversion of the same size needs them again.
 from __future__ import annotations
 
 import os
+import threading
 from concurrent.futures import ThreadPoolExecutor
 from functools import lru_cache
+from typing import NamedTuple
 
 import numpy as np
 
@@ -228,6 +230,7 @@ def _cube_plan(f: np.ndarray, s: np.ndarray, t: np.ndarray, n: int):
 
 
 _CHUNK = 1 << 16
+_TEXELS_PER_TASK = 1 << 15
 _POOL: ThreadPoolExecutor | None = None
 
 
@@ -363,16 +366,248 @@ def _latlong_plan(u: np.ndarray, v: np.ndarray, w: int, h: int):
     return base, fx.astype(np.float32), fy.astype(np.float32)
 
 
+class _LatlongCubePlan(NamedTuple):
+    """Where every texel of `latlong_to_cube` reads a flat, unpadded lat-long image (H*W, C).
+
+    Texel (r, c) of a face blends the 2x2 block whose upper-left pixel is t = `index`: pixels t,
+    t+1, t+W, t+W+1, by fx across and fy down. Those four reads are one index array taken from four
+    shifted views of the image, so the inner loop does no index arithmetic. The side faces share
+    `side_row` and `side_fy` (v is the same on all four) and add a per-column `side_col` (u
+    depends on the column only); -Y is +Y mirrored (views, rows taken bottom-up). The few texels
+    whose block wraps around u = 0 or is clamped at a pole are `special`: computed separately and
+    written over the main result.
+    """
+
+    side_row: np.ndarray  # (n, n) int32: flat offset of the upper row
+    side_fy: np.ndarray  # (n, n) float32
+    side_col: tuple[np.ndarray, ...]  # per side face (n,) int32
+    side_fx: tuple[np.ndarray, ...]  # per side face (n,) float32
+    cap_index: np.ndarray  # (n, n) int32: +Y
+    cap_mirror_index: np.ndarray  # (n, n) int32: -Y, its row n-1-r at row r (in +Y's order)
+    cap_fx: np.ndarray  # (n, n) float32: +Y, and -Y in +Y's order
+    cap_fy: np.ndarray  # (n, n) float32
+    special: np.ndarray  # (K,) flat texel index into (6*n*n)
+    special_taps: np.ndarray  # (4, K) flat pixel indices
+    special_w: np.ndarray  # (2, K) float32 fx, fy
+
+
+_SIDES = (0, 1, 4, 5)
+
+
+def _latlong_columns(azimuth: np.ndarray, w: int) -> tuple[np.ndarray, np.ndarray]:
+    """Left tap column (w-1 where the right tap wraps to column 0) and weight, from atan2(x, -z):
+    x = u*w - 1/2 with u = 1/2 + azimuth/(2 pi). Overwrites `azimuth`."""
+    x = azimuth
+    x *= w / (2 * np.pi)
+    x += w / 2 - 0.5
+    x0 = np.floor(x)
+    x -= x0
+    xi = x0.astype(np.int32)
+    xi[xi < 0] = w - 1  # u just below 0: the taps are the last column and column 0
+    return xi, x.astype(np.float32, copy=False)
+
+
+def _latlong_rows(polar: np.ndarray, h: int, offset: float) -> tuple[np.ndarray, np.ndarray]:
+    """Upper tap row (unclamped: -1 or h-1 at the poles) and weight, from the polar angle
+    v*pi = polar + offset: y = v*h - 1/2. Overwrites `polar`."""
+    y = polar
+    y *= h / np.pi
+    y += offset * h / np.pi - 0.5
+    y0 = np.floor(y)
+    y -= y0
+    return y0.astype(np.int32), y
+
+
+def _outside(yi: np.ndarray, h: int) -> np.ndarray:
+    """Rows whose 2x2 block leaves the image (yi = -1 or h-1: clamped at a pole), in one compare."""
+    return yi.view(np.uint32) >= h - 1
+
+
+def _special_taps(xi: np.ndarray, yi: np.ndarray, fy: np.ndarray, w: int, h: int, up: bool = False):
+    """Explicit (4, K) taps for texels whose block wraps or leaves the image: rows clamped, u wrapped.
+    `up`: the second row is above the first (-Y read bottom-up)."""
+    y1 = yi - 1 if up else yi + 1
+    r0 = np.clip(yi, 0, h - 1) * w
+    r1 = np.clip(y1, 0, h - 1) * w
+    x1 = np.where(xi == w - 1, 0, xi + 1)
+    return np.stack([r0 + xi, r0 + x1, r1 + xi, r1 + x1]), np.clip(fy, 0, 1)
+
+
 @lru_cache(maxsize=4)
-def _latlong_to_cube_plan(w: int, h: int, size: int):
-    u, v = direction_to_latlong_uv(face_directions(size, np.float32).reshape(-1, 3))
-    return _latlong_plan(u, v, w, h)
+def _latlong_to_cube_plan(w: int, h: int, n: int) -> _LatlongCubePlan:
+    """Sampling plan of `latlong_to_cube`: a pure function of the sizes, so it is cached.
+
+    Built from the (sc, tc) grid that all faces share instead of 6*n*n direction vectors. On the
+    side faces (+X, -X, +Z, -Z) y = -tc, so the polar angle pi/2 + atan(tc / sqrt(1 + sc^2)) is one
+    (n, n) table for all four, and u depends on the column only (n atan2 per face). On +Y the polar
+    angle atan(sqrt(sc^2 + tc^2)) depends on the radius only, and -Y is +Y upside down (v -> 1 - v,
+    rows reversed), so only one face needs a per-texel atan2. These atan forms equal acos(y) but
+    stay accurate in float32 near the poles, where acos loses half its digits. Tables are small
+    (int32, unexpanded weights, built in place) because a cold call pays for every fresh page.
+    """
+    nn = n * n
+    c = _texel_centres(n)
+    c = 0.5 * (c - c[::-1])  # exactly antisymmetric, so the -Y mirror is exact
+    c32 = c.astype(np.float32)
+    tc, sc = c32[:, None], c32[None, :]
+    special, taps, wts = [], [], []
+
+    def add_special(face: int, r: np.ndarray, k: np.ndarray, xi, yi, fx, fy, up: bool = False) -> None:
+        special.append(face * nn + r * n + k)
+        t, fy = _special_taps(xi, yi, fy, w, h, up)
+        taps.append(t)
+        wts.append(np.stack([fx, fy]))
+
+    yi, side_fy = _latlong_rows(np.arctan(tc / np.sqrt(1 + sc * sc)), h, np.pi / 2)
+    clamped = _outside(yi, h)  # only in tiny images: the side faces stay within 55 degrees of level
+    cols, fxs = [], []
+    for f in _SIDES:
+        major, sign, (sa, ss), _ = _FACE_TABLE[f]
+        comp = {major: np.full(n, float(sign)), sa: ss * c}  # signs applied as `face_directions` does
+        xi, fx = _latlong_columns(np.arctan2(comp[0], -comp[2]), w)
+        cols.append(xi)
+        fxs.append(fx)
+        odd = clamped | (xi == w - 1)[None, :]
+        r, k = np.nonzero(odd)
+        if len(r):
+            add_special(f, r, k, xi[k], yi[r, k], fx[k], side_fy[r, k])
+    yi *= w
+    side_row = yi
+
+    xi, fx = _latlong_columns(np.arctan2(sc, -tc), w)  # +Y: x = sc, z = tc
+    yi, fy = _latlong_rows(np.arctan(np.sqrt(sc * sc + tc * tc)), h, 0.0)
+    odd = _outside(yi, h)
+    odd |= xi == w - 1
+    r, k = np.nonzero(odd)
+    add_special(2, r, k, xi[r, k], yi[r, k], fx[r, k], fy[r, k])
+    # -Y texel (r, c) looks where +Y texel (n-1-r, c) does, mirrored in y: its first row is h-1-yi
+    # (weight 1-fy), its second the one above; as a block it starts at row h-2-yi
+    dodd = odd[::-1].copy()
+    if n % 2:  # the exact pole texel: -Y takes atan2(+0, +0) there, not +Y's atan2(+0, -0)
+        dodd[n // 2, n // 2] = True
+    r, k = np.nonzero(dodd)
+    dxi, dfx = xi[::-1][r, k], fx[::-1][r, k]
+    if n % 2:
+        pole = (r == n // 2) & (k == n // 2)
+        pxi, pfx = _latlong_columns(np.zeros(1), w)
+        dxi, dfx = np.where(pole, pxi[0], dxi), np.where(pole, pfx[0], dfx)
+    add_special(3, r, k, dxi, h - 1 - yi[::-1][r, k], dfx, fy[::-1][r, k], up=True)
+    yi *= w
+    yi += xi
+    up_index = yi
+    down_index = 2 * xi
+    down_index -= up_index
+    down_index += (h - 2) * w
+
+    plan = _LatlongCubePlan(side_row, side_fy, tuple(cols), tuple(fxs), up_index, down_index, fx, fy,
+                            np.concatenate(special).astype(np.intp),
+                            np.concatenate(taps, axis=1).astype(np.intp),
+                            np.concatenate(wts, axis=1).astype(np.float32))
+    for a in (side_row, side_fy, *cols, *fxs, up_index, down_index, fx, fy, *plan[-3:]):
+        a.setflags(write=False)
+    return plan
+
+
+def _channels(a: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """Weights a (...) copied to every channel of out (..., C): numpy multiplies (K, 3) by (K, 3)
+    several times faster than by (K, 1)."""
+    for k in range(out.shape[-1]):
+        out[..., k] = a
+    return out
+
+
+def _blend_block(taps: tuple[np.ndarray, ...], index: np.ndarray, fx: np.ndarray, fy: np.ndarray,
+                 scratch: list[np.ndarray], out: np.ndarray) -> None:
+    """out = bilinear blend of the 2x2 blocks at `index` of the four shifted views `taps`."""
+    a, e, c = scratch
+    np.take(taps[0], index, axis=0, out=a, mode="clip")
+    np.take(taps[1], index, axis=0, out=e, mode="clip")
+    e -= a
+    e *= fx
+    a += e
+    np.take(taps[2], index, axis=0, out=c, mode="clip")
+    np.take(taps[3], index, axis=0, out=e, mode="clip")
+    e -= c
+    e *= fx
+    c += e
+    c -= a
+    c *= fy
+    np.add(a, c, out=out)
+
+
+def _latlong_to_cube_bilinear(image: np.ndarray, size: int) -> np.ndarray:
+    """`latlong_to_cube`'s bilinear path: cached plan, blocks of face rows spread over a few threads."""
+    h, w, ch = image.shape
+    if h < 2 or w < 2:
+        u, v = direction_to_latlong_uv(face_directions(size, np.float32).reshape(-1, 3))
+        base, fx, fy = _latlong_plan(u, v, w, h)
+        return bilinear_gather(pad_latlong(image), base, w + 1, fx, fy).reshape(6, size, size, ch)
+    src = np.ascontiguousarray(image, dtype=np.float32).reshape(h * w, ch)
+    plan = _latlong_to_cube_plan(w, h, size)
+    n = size
+    out = np.empty((6, n, n, ch), np.float32)
+    down = (src, src[1:], src[w:], src[w + 1:])  # pixels t, t+1, t+W, t+W+1 of index t
+    up = (down[2], down[3], down[0], down[1])  # -Y: the second row is the one above
+    side_fx = [_channels(fx[:, None], np.empty((n, 1, ch), np.float32)).reshape(n, ch) for fx in plan.side_fx]
+    step = max(1, _TEXELS_PER_TASK // n)
+    blocks = [slice(r, min(r + step, n)) for r in range(0, n, step)]
+    local = threading.local()
+
+    def buffers(rows: int) -> list[np.ndarray]:
+        if getattr(local, "rows", None) != rows:
+            local.rows = rows
+            local.bufs = [np.empty((rows, n, ch), np.float32) for _ in range(5)]
+        return local.bufs
+
+    def sides(rows: slice) -> None:
+        bufs = buffers(rows.stop - rows.start)
+        fy = _channels(plan.side_fy[rows], bufs[3])
+        index = np.empty((rows.stop - rows.start, n), np.intp)
+        for k, f in enumerate(_SIDES):
+            np.add(plan.side_row[rows], plan.side_col[k], out=index)
+            _blend_block(down, index, side_fx[k], fy, bufs[:3], out[f, rows])
+
+    def caps(rows: slice) -> None:
+        # -Y's rows n-1-r are +Y's rows r mirrored: one expansion of the weights serves both
+        bufs = buffers(rows.stop - rows.start)
+        fx = _channels(plan.cap_fx[rows], bufs[3])
+        fy = _channels(plan.cap_fy[rows], bufs[4])
+        index = plan.cap_index[rows].astype(np.intp)  # once here, not inside each of the four takes
+        _blend_block(down, index, fx, fy, bufs[:3], out[2, rows])
+        np.copyto(index, plan.cap_mirror_index[rows])
+        _blend_block(up, index, fx, fy, bufs[:3], out[3, ::-1][rows])
+
+    jobs = [(fn, rows) for rows in blocks for fn in (sides, caps)]
+    if len(jobs) <= 2:
+        for fn, arg in jobs:
+            fn(arg)
+    else:
+        list(_pool().map(lambda job: job[0](job[1]), jobs))
+    if len(plan.special):
+        t = plan.special_taps
+        flat = out.reshape(-1, ch)
+        a, b, c, d = (np.take(src, t[i], axis=0) for i in range(4))
+        fx, fy = plan.special_w[0][:, None], plan.special_w[1][:, None]
+        top = a + (b - a) * fx
+        flat[plan.special] = top + (c + (d - c) * fx - top) * fy
+    return out
 
 
 @lru_cache(maxsize=4)
 def _cube_to_latlong_plan(n: int, width: int):
     f, s, t = direction_to_face_st(latlong_directions(width, width // 2, np.float32).reshape(-1, 3))
     return _cube_plan(f, s, t, n)
+
+
+def clear_caches() -> None:
+    """Drop every cached geometry table (face directions, solid angles, sampling plans).
+
+    They are pure functions of sizes, so this never changes a result: it frees memory, and lets a
+    benchmark time a cold first call.
+    """
+    for fn in (_face_directions, _texel_solid_angles, _border_table, _latlong_directions64,
+               _latlong_to_cube_plan, _cube_to_latlong_plan):
+        fn.cache_clear()
 
 
 # --------------------------------------------------------------------------------------- conversions
@@ -393,9 +628,7 @@ def latlong_to_cube(image: np.ndarray, size: int, filter: str = "bilinear") -> n
         weights = latlong_solid_angles(w, h).astype(np.float32)
         return splat_to_cube(image.reshape(-1, image.shape[2]), dirs.reshape(-1, 3), weights.ravel(), size,
                            fallback=lambda d: sample_latlong(image, d))
-    base, fx, fy = _latlong_to_cube_plan(w, h, int(size))
-    out = bilinear_gather(pad_latlong(image), base, w + 1, fx, fy)
-    return out.reshape(6, size, size, image.shape[2])
+    return _latlong_to_cube_bilinear(image, int(size))
 
 
 def cube_to_latlong(faces: np.ndarray, width: int, filter: str = "bilinear") -> np.ndarray:

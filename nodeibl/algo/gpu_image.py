@@ -4,9 +4,11 @@ Why a scope object: every texture and framebuffer a computation makes is release
 so a long editing session does not leak GPU memory. Conventions that keep the passes exact:
 - array row 0 is texture row 0 (t = 0); a pass writes texel (x, y) from gl_FragCoord, and reading
   a target back gives row 0 first again, so nothing is ever flipped;
-- textures are rgba32f with NEAREST filtering and CLAMP_TO_EDGE, and shaders read with texelFetch
-  at indices they reflect into the image themselves (shaders/image_common.glsl): nothing outside
-  a texture or uninitialised is ever sampled;
+- textures are rgba32f, CLAMP_TO_EDGE, and shaders reflect indices into the image themselves
+  (shaders/image_common.glsl): nothing outside a texture or uninitialised is ever sampled;
+- reads go through a sampler object bound per unit: NEAREST by default, LINEAR where a pass asks
+  for it (`filters`). Why: on llvmpipe textureLod at a texel centre costs about half of a
+  texelFetch (its fetch path is the vectorised one), and one LINEAR tap replaces four fetches;
 - a pass covers its whole target with one triangle, so every texel of a target is written.
 """
 
@@ -34,6 +36,10 @@ class GpuPasses:
         self._fbos: dict[int, moderngl.Framebuffer] = {}
         self._pool: dict[tuple[int, int], list[moderngl.Texture]] = {}
         self._limit = max_texture_size()
+        self._samplers = {
+            name: self.ctx.sampler(filter=(f, f), repeat_x=False, repeat_y=False)
+            for name, f in (("nearest", moderngl.NEAREST), ("linear", moderngl.LINEAR))
+        }
 
     def __enter__(self) -> GpuPasses:
         return self
@@ -56,7 +62,9 @@ class GpuPasses:
         return tex
 
     def upload(self, pixels: np.ndarray) -> moderngl.Texture:
-        """(H, W, C<=4) array -> rgba32f texture; missing channels are 0."""
+        """(H, W, C<=4) array -> a float32 texture with C channels (passes read .rgb: missing colour
+        channels read 0, a missing alpha reads 1). Why C channels and the array's own buffer: padding
+        to RGBA on the CPU took 25 ms of a 1024^2 upload; this takes about 1.5 ms."""
         a = np.asarray(pixels, dtype=np.float32)
         if a.ndim == 2:
             a = a[:, :, None]
@@ -64,10 +72,7 @@ class GpuPasses:
         if c > 4:
             raise ValueError(f"cannot upload {c} channels (at most 4)")
         self._check_size(w, h)
-        if c < 4:
-            a = np.concatenate([a, np.zeros((h, w, 4 - c), np.float32)], axis=2)
-        a = np.ascontiguousarray(a)
-        return self._track(self.ctx.texture((w, h), 4, a.tobytes(), dtype="f4", alignment=1))
+        return self._track(self.ctx.texture((w, h), c, np.ascontiguousarray(a), dtype="f4", alignment=1))
 
     def target(self, w: int, h: int) -> moderngl.Texture:
         """An rgba32f render target (its contents are defined once a pass has covered it); reuses a
@@ -79,20 +84,36 @@ class GpuPasses:
         return self._track(self.ctx.texture((w, h), 4, dtype="f4", alignment=1))
 
     def read(self, tex: moderngl.Texture, channels: int = 4) -> np.ndarray:
-        """Texture -> (H, W, channels) float32, row 0 first."""
+        """Texture -> (H, W, channels) float32, row 0 first. Read through its framebuffer with
+        glReadPixels in the wanted format: the driver drops the other channels (a texture read plus a
+        numpy slice copy cost 7x more at 1024^2)."""
         w, h = tex.size
-        data = np.frombuffer(tex.read(alignment=1), dtype=np.float32).reshape(h, w, 4)
-        return np.array(data[:, :, :channels])
+        if tex.components != 4:  # an upload (RGB32F need not be colour-renderable): a plain texture read
+            data = np.frombuffer(tex.read(alignment=1), dtype=np.float32).reshape(h, w, tex.components)
+            out = np.zeros((h, w, channels), np.float32)
+            c = min(channels, tex.components)
+            out[:, :, :c] = data[:, :, :c]
+            return out
+        out = np.empty((h, w, channels), np.float32)
+        self._fbo(tex).read_into(out, components=channels, alignment=1, dtype="f4")
+        return out
+
+    def _fbo(self, tex: moderngl.Texture) -> moderngl.Framebuffer:
+        fbo = self._fbos.get(id(tex))
+        if fbo is None:
+            fbo = self.ctx.framebuffer(color_attachments=[tex])
+            self._fbos[id(tex)] = fbo
+        return fbo
 
     # -------------------------------------------------------------------------------------- passes
     def run(self, fragment: str, size: tuple[int, int], textures: Mapping[str, Any] | None = None,
-            uniforms: Mapping[str, Any] | None = None, defines: Mapping[str, object] | None = None
-            ) -> moderngl.Texture:
+            uniforms: Mapping[str, Any] | None = None, defines: Mapping[str, object] | None = None,
+            filters: Mapping[str, str] | None = None) -> moderngl.Texture:
         """Render `fragment` (a shader file in the package) into a new (w, h) target and return it.
 
         `textures` maps sampler names to a texture or a list of textures (a sampler array);
-        `uniforms` maps names to values (arrays are written as float32 bytes). Names the compiler
-        optimised away are skipped.
+        `filters` maps sampler names to "linear" (default "nearest"); `uniforms` maps names to values
+        (arrays are written as float32 bytes). Names the compiler optimised away are skipped.
         """
         w, h = size
         out = self.target(w, h)
@@ -100,9 +121,11 @@ class GpuPasses:
         unit = 0
         for name, tex in (textures or {}).items():
             texs = list(tex) if isinstance(tex, (list, tuple)) else [tex]
+            sampler = self._samplers[(filters or {}).get(name, "nearest")]
             units = []
             for t in texs:
                 t.use(location=unit)
+                sampler.use(location=unit)
                 units.append(unit)
                 unit += 1
             if name in prog:
@@ -114,19 +137,16 @@ class GpuPasses:
                 prog[name].write(np.ascontiguousarray(value, dtype=np.float32).tobytes())
             else:
                 prog[name].value = value
-        fbo = self._fbos.get(id(out))
-        if fbo is None:
-            fbo = self.ctx.framebuffer(color_attachments=[out])
-            self._fbos[id(out)] = fbo
-        fbo.use()
+        self._fbo(out).use()
         self.ctx.disable(moderngl.BLEND | moderngl.DEPTH_TEST | moderngl.CULL_FACE)
         self.ctx.scissor = None
         gl.fullscreen_quad(prog).render(mode=moderngl.TRIANGLES, vertices=3)
         return out
 
     def free(self, tex: moderngl.Texture) -> None:
-        """Hand an intermediate back for reuse by a later pass of this scope (never use it again)."""
-        if any(t is tex for t in self._textures):
+        """Hand an intermediate back for reuse by a later pass of this scope (never use it again). Only
+        rgba32f textures are pooled: an upload has the array's channel count and is not a target."""
+        if tex.components == 4 and any(t is tex for t in self._textures):
             spares = self._pool.setdefault(tex.size, [])
             if not any(t is tex for t in spares):
                 spares.append(tex)
@@ -140,6 +160,9 @@ class GpuPasses:
             tex.release()
         self._textures.clear()
         self._pool.clear()
+        for sampler in self._samplers.values():
+            sampler.release()
+        self._samplers.clear()
 
     @property
     def live(self) -> int:

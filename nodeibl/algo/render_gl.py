@@ -28,6 +28,7 @@ GROUND_EXTENT = 20.0  # ground half size in scene radii (render_ref uses the sam
 _SHADER_DEFINE = {s: "SHADER_" + s.upper() for s in mat.SHADERS}
 MAX_LIGHTS = 1024  # lights.glsl: the per-pixel loops of `lit` (beyond it only ambients see them)
 MAX_SHADOWED = 256  # lights.glsl: lights with a shadow-map tile
+GROUND_CELLS = 16  # the shadow catcher's grid over the region shadows can reach (per axis)
 
 
 @dataclass(frozen=True)
@@ -63,6 +64,9 @@ def validate_object(obj: Object, where: str) -> None:
     for name in mat.NEEDS[obj.shader]:
         if getattr(obj, name) is None:
             raise InputError(f"{where}: shader '{obj.shader}' needs the '{name}' cube")
+    fresnel = obj.material.get("fresnel", mat.DEFAULTS["fresnel"])
+    if fresnel not in mat.FRESNEL_MODES:
+        raise InputError(f"{where}: unknown fresnel mode '{fresnel}' (one of {', '.join(mat.FRESNEL_MODES)})")
     if obj.shader == "pbr" and obj.prefiltered is None and obj.specular is None:
         raise InputError(f"{where}: shader 'pbr' needs a 'prefiltered' (or 'specular') cube")
 
@@ -168,50 +172,62 @@ class SceneRenderer:
         colors[:min(n, MAX_LIGHTS), :3] = self.light_colors[:MAX_LIGHTS]
         shadows = np.zeros((MAX_SHADOWED, 4, 4), np.float32)
         tiles = np.zeros((MAX_SHADOWED, 4), np.float32)
-        to_unit = np.array([[0.5, 0, 0, 0.5], [0, 0.5, 0, 0.5], [0, 0, 0.5, 0.5], [0, 0, 0, 1.0]])
         self.light_vp: list[np.ndarray] = []
         self.tiles: list[tuple[int, int]] = []
         r = self.radius * 1.02
+        self.shadow_normal_offset = 1.5 * (2 * r / s.shadow_size)
+        margin = 0.5 / s.shadow_size  # half a texel: the 2x2 compare taps never reach a neighbour tile
+        self.tile_margin = margin / grid  # in atlas uv
+        self.shadow_atlas_vp: list[np.ndarray] = []
         for i in range(k):
             view = look_at(self.center + self.light_dirs[i] * 2 * r, self.center)
             vp = orthographic(r, r, r, 3 * r) @ view
             self.light_vp.append(vp)
             tx, ty = i % grid, i // grid
             self.tiles.append((tx * s.shadow_size, ty * s.shadow_size))
-            shadows[i] = (to_unit @ vp).T  # column-major for GLSL
-            tiles[i] = [tx / grid, ty / grid, 1 / grid, 1 / grid]
+            # clip -> atlas uv of the tile and light depth minus the bias, in one matrix
+            to_atlas = np.array([[0.5 / grid, 0, 0, (tx + 0.5) / grid], [0, 0.5 / grid, 0, (ty + 0.5) / grid],
+                                 [0, 0, 0.5, 0.5 - s.shadow_bias], [0, 0, 0, 1.0]])
+            m = to_atlas @ vp
+            self.shadow_atlas_vp.append(m)
+            shadows[i] = m.T  # column-major for GLSL
+            tiles[i] = [(tx + margin) / grid, (ty + margin) / grid, (tx + 1 - margin) / grid,
+                        (ty + 1 - margin) / grid]
         self.light_ubo = self._keep(self.ctx.buffer(np.concatenate([dirs, colors]).tobytes()))
         self.shadow_ubo = self._keep(self.ctx.buffer(shadows.tobytes() + tiles.tobytes()))
-        # the ground's normal is +Y everywhere: its unshadowed lights sum to one constant (all of them)
-        up = np.maximum(self.light_dirs[k:, 1], 0.0) if n > k else np.zeros(0)
-        self.ground_rest = tuple(float(v) for v in (up @ self.light_colors[k:] / math.pi if n > k
-                                                     else np.zeros(3)))
-        self.shadow_normal_offset = 1.5 * (2 * r / s.shadow_size)
-        self.tile_margin = 0.5 / s.shadow_size
+        self.tile_rects = tiles
         self._shadow_pass_done = False
 
     def _setup_targets(self) -> None:
+        """Framebuffers reused by every frame. With MSAA, colour and depth are multisampled textures that
+        the resolve pass (resolve_sky.frag) reads; the resolved image lands in a single-sample buffer."""
         s = self.settings
         dt = FORMATS[s.format]
         size = (s.width, s.height)
-        color = self._keep(self.ctx.renderbuffer(size, 4, samples=self.samples, dtype=dt))
-        depth = self._keep(self.ctx.depth_renderbuffer(size, samples=self.samples))
-        self.fbo = self._keep(self.ctx.framebuffer([color], depth))
         if self.samples:
+            self.color_ms = self._keep(self.ctx.texture(size, 4, samples=self.samples, dtype=dt))
+            self.depth_ms = self._keep(self.ctx.depth_texture(size, samples=self.samples))
+            self.depth_ms.compare_func = ""  # read as depth values, not comparisons
+            self.fbo = self._keep(self.ctx.framebuffer([self.color_ms], self.depth_ms))
             resolved = self._keep(self.ctx.renderbuffer(size, 4, dtype=dt))
             self.resolve_fbo = self._keep(self.ctx.framebuffer([resolved]))
         else:
-            self.resolve_fbo = self.fbo
+            color = self._keep(self.ctx.renderbuffer(size, 4, dtype=dt))
+            depth = self._keep(self.ctx.depth_renderbuffer(size))
+            self.fbo = self.resolve_fbo = self._keep(self.ctx.framebuffer([color], depth))
 
     def _setup_object(self, obj: Object) -> tuple:
-        prog = gl.program("object.vert", "object.frag", {_SHADER_DEFINE[obj.shader]: 1})
+        m = {**mat.DEFAULTS, **obj.material}
+        defines = {_SHADER_DEFINE[obj.shader]: 1}
+        if m["fresnel"] == "dielectric":
+            defines["FRESNEL_DIELECTRIC"] = 1
+        prog = gl.program("object.vert", "object.frag", defines)
         vbo, ibo = self._mesh(obj)
         vao = self._keep(self.ctx.vertex_array(prog, [(vbo, "3f 3f", "in_position", "in_normal")], ibo))
-        m = {**mat.DEFAULTS, **obj.material}
         uniforms = {
             "albedo": tuple(float(v) for v in m["albedo"]), "weight": float(m["weight"]),
             "fresnelScale": float(m["fresnel_scale"]), "fresnelPower": float(m["fresnel_power"]),
-            "fresnelMode": mat.FRESNEL_MODES.index(m["fresnel"]), "eta": float(m["eta"]),
+            "eta": float(m["eta"]),
             "etaRGB": tuple(float(v) for v in m["eta_rgb"]), "roughness": float(m["roughness"]),
             "metallic": float(m["metallic"]), "blinnExponent": mat.blinn_exponent(float(m["roughness"])),
             "useIrr": obj.diffuse is not None,
@@ -232,18 +248,89 @@ class SceneRenderer:
         return prog, vao, uniforms, textures
 
     def _setup_ground(self) -> None:
-        self.ground_vao = None
+        """The catcher as a grid of cells, each drawn with the shadowed lights whose tile it can reach.
+
+        Its normal is +Y everywhere, so the unshadowed lights' sum is one constant of the scene, and a
+        shadowed light's atlas position is affine in the ground's (x, z). Where that position falls outside
+        the light's tile the lookup reads the tile's clear border (visibility exactly 1), so a cell skips
+        those lights and adds their weight as a constant: the same sum, with a fraction of the lookups.
+        """
+        self.ground_vao = self.ground_ubo = None
         if not (self.settings.ground and self.objects):
             return
+        k = self.num_shadowed
         y = float(self.bmin[1])
         e = GROUND_EXTENT * self.radius
         cx, cz = float(self.center[0]), float(self.center[2])
-        quad = np.array([[cx - e, y, cz - e], [cx - e, y, cz + e], [cx + e, y, cz + e],
-                         [cx - e, y, cz - e], [cx + e, y, cz + e], [cx + e, y, cz - e]], np.float32)
+        lum = self.light_colors @ mat.LUMINANCE if len(self.light_dirs) else np.zeros(0)
+        weight = lum * np.maximum(self.light_dirs[:, 1], 0.0) / math.pi if len(lum) else np.zeros(0)
+        total = float(weight.sum())
+        rest = float(weight[k:].sum())
+        # per shadowed light: d(atlas u, v, depth)/dx, /dz and the value at x = z = 0 (offset receiver)
+        ry = y + self.shadow_normal_offset
+        block = np.zeros((4, MAX_SHADOWED, 4), np.float32)
+        up = [i for i in range(k) if weight[i] > 0] if total > 1e-12 else []
+        for i in up:
+            m = self.shadow_atlas_vp[i]
+            block[0, i, :3], block[0, i, 3] = m[:3, 0], weight[i]
+            block[1, i, :3] = m[:3, 2]
+            block[2, i, :3] = m[:3, 1] * ry + m[:3, 3]
+            block[3, i] = self.tile_rects[i]
+        self.ground_ubo = self._keep(self.ctx.buffer(block.tobytes()))
+        self.ground_inv_total = 1.0 / total if total > 1e-12 else 1.0
+        grid = max(1, math.ceil(math.sqrt(k)))
+        xs, zs = self._ground_grid(block, up, grid, cx, cz, e)
+        groups: dict[tuple[int, ...], list[np.ndarray]] = {}
+        for x0, x1 in zip(xs[:-1], xs[1:], strict=True):
+            for z0, z1 in zip(zs[:-1], zs[1:], strict=True):
+                corners = np.array([[x0, z0], [x1, z0], [x0, z1], [x1, z1]])
+                reach = []
+                for i in up:
+                    uv = corners[:, :1] * block[0, i, :2] + corners[:, 1:] * block[1, i, :2] + block[2, i, :2]
+                    lo = np.array([i % grid, i // grid]) / grid
+                    if np.all(uv.max(axis=0) >= lo) and np.all(uv.min(axis=0) <= lo + 1.0 / grid):
+                        reach.append(i)
+                quad = [[x0, y, z0], [x0, y, z1], [x1, y, z1], [x0, y, z0], [x1, y, z1], [x1, y, z0]]
+                groups.setdefault(tuple(reach), []).append(np.array(quad, np.float32))
+        vertices, self.ground_draws = [], []
+        for reach, quads in groups.items():
+            first = sum(len(v) for v in vertices)
+            vertices.append(np.concatenate(quads))
+            index = np.zeros(MAX_SHADOWED, np.int32)
+            index[:len(reach)] = reach
+            skipped = float(weight[up].sum() - weight[list(reach)].sum()) if up else 0.0
+            const = rest + skipped if total > 1e-12 else 1.0
+            self.ground_draws.append((first, 6 * len(quads), index.tobytes(), len(reach), const))
         prog = gl.program("ground.vert", "ground.frag")
-        vbo = self._keep(self.ctx.buffer(quad.tobytes()))
+        vbo = self._keep(self.ctx.buffer(np.concatenate(vertices).tobytes()))
         self.ground_prog = prog
         self.ground_vao = self._keep(self.ctx.vertex_array(prog, [(vbo, "3f", "in_position")]))
+
+    @staticmethod
+    def _ground_grid(block: np.ndarray, up: list[int], grid: int, cx: float, cz: float, e: float,
+                     cells: int = GROUND_CELLS) -> tuple[np.ndarray, np.ndarray]:
+        """Cell edges in x and z: a cells x cells grid over the part of the ground any shadow can reach
+        (where some light's atlas position lands in its tile), plus the bands around it."""
+        lo, hi = np.array([cx - e, cz - e]), np.array([cx + e, cz + e])
+        pts = []
+        for i in up:
+            jac = np.array([block[0, i, :2], block[1, i, :2]], np.float64).T  # d(u, v)/d(x, z)
+            if abs(np.linalg.det(jac)) < 1e-12:
+                return np.linspace(lo[0], hi[0], cells + 1), np.linspace(lo[1], hi[1], cells + 1)
+            t0 = np.array([i % grid, i // grid], np.float64) / grid
+            for du in (0.0, 1.0):
+                for dv in (0.0, 1.0):
+                    uv = t0 + np.array([du, dv]) / grid
+                    pts.append(np.linalg.solve(jac, uv - block[2, i, :2]))
+        if not pts:
+            return np.array([lo[0], hi[0]]), np.array([lo[1], hi[1]])
+        pts = np.array(pts)
+        a, b = np.clip(pts.min(axis=0), lo, hi), np.clip(pts.max(axis=0), lo, hi)
+        axes = []
+        for d in range(2):
+            inner = np.linspace(a[d], b[d], cells + 1) if b[d] > a[d] else np.array([a[d]])
+            axes.append(np.unique(np.concatenate([[lo[d]], inner, [hi[d]]])))
+        return axes[0], axes[1]
 
     # ------------------------------------------------------------------ passes
     def _shadow_pass(self) -> None:
@@ -268,8 +355,9 @@ class SceneRenderer:
         self._shadow_pass_done = True
 
     def _bind_lights(self, prog: moderngl.Program, unit: int) -> None:
-        for i, (block, buf) in enumerate((("LightBlock", self.light_ubo), ("ShadowBlock", self.shadow_ubo))):
-            if block in prog:
+        blocks = (("LightBlock", self.light_ubo), ("ShadowBlock", self.shadow_ubo), ("GroundBlock", self.ground_ubo))
+        for i, (block, buf) in enumerate(blocks):
+            if block in prog and buf is not None:
                 prog[block].binding = i
                 buf.bind_to_uniform_block(i)
         self.atlas.use(unit)
@@ -280,52 +368,17 @@ class SceneRenderer:
             if name in prog:
                 prog[name].value = v
 
-    def render(self, camera: OrbitCamera | None = None) -> np.ndarray:
-        """(H, W, 4) float32 linear radiance + coverage alpha, row 0 at the top."""
-        ctx, s = self.ctx, self.settings
-        cam = camera or s.camera
-        self._shadow_pass()
-        aspect = s.width / s.height
+    def _matrices(self, cam: OrbitCamera) -> tuple[np.ndarray, np.ndarray]:
+        """(view, view-projection) of a camera, with clip planes enclosing the objects (and the ground)."""
+        s = self.settings
         near, far = cam.clip_range(self.center, self.radius)
         if self.ground_vao is not None:  # the ground reaches past the objects, toward and away from the eye
             far = cam.clip_range(self.center, self.radius * GROUND_EXTENT * 1.5)[1]
             near = max(min(near, 0.25 * cam.distance), far * 1e-4)
         view = cam.view()
-        vp = cam.projection(aspect, near, far) @ view
-        eye = tuple(float(v) for v in cam.eye)
-        self.fbo.use()
-        self.fbo.viewport = (0, 0, s.width, s.height)
-        self.fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
-        ctx.disable(moderngl.BLEND | moderngl.CULL_FACE)
-        if self.background is not None:
-            ctx.disable(moderngl.DEPTH_TEST)
-            prog = gl.program("fullscreen.vert", "skybox.frag")
-            f = 1.0 / math.tan(math.radians(cam.fov) / 2)
-            # row-major bytes of the world->camera rotation read as a column-major mat3 = its inverse
-            prog["camToWorld"].write(np.ascontiguousarray(view[:3, :3], np.float32).tobytes())
-            prog["tanHalf"].value = (aspect / f, 1.0 / f)
-            self.background.use(0)
-            prog["bgMap"].value = 0
-            gl.fullscreen_quad(prog).render(vertices=3)
-        ctx.enable(moderngl.DEPTH_TEST)
-        if self._draws:  # depth pre-pass: light loops run once per pixel, and not on hidden ground
-            depth_prog = gl.program("shadow_depth.vert", "shadow_depth.frag")
-            depth_prog["lightViewProj"].write(gl_bytes(vp))
-            ctx.color_mask = (False, False, False, False)
-            for vao in self._depth_vaos:
-                vao.render(moderngl.TRIANGLES)
-            ctx.color_mask = (True, True, True, True)
-            ctx.depth_func = "<="
-        if self.ground_vao is not None:
-            prog = self.ground_prog
-            prog["viewProj"].write(gl_bytes(vp))
-            prog["eye"].value = eye
-            prog["hasBg"].value = self.background is not None
-            prog["groundRest"].value = self.ground_rest
-            (self.background or self._dummy_cube).use(0)
-            prog["bgMap"].value = 0
-            self._bind_lights(prog, 1)
-            self.ground_vao.render(moderngl.TRIANGLES)
+        return view, cam.projection(s.width / s.height, near, far) @ view
+
+    def _draw_objects(self, vp: np.ndarray, eye: tuple[float, float, float]) -> None:
         for prog, vao, uniforms, textures in self._draws:
             prog["viewProj"].write(gl_bytes(vp))
             for name, v in {**uniforms, "eye": eye}.items():
@@ -338,13 +391,110 @@ class SceneRenderer:
                     prog[name].value = unit
                     unit += 1
             self._bind_lights(prog, unit)
-            vao.render(moderngl.TRIANGLES)
+            self._front_then_back(vao)
+
+    def _front_then_back(self, vao: moderngl.VertexArray) -> None:
+        """Every triangle once, front faces first: back faces behind them then fail the depth test (and
+        skip their shading where the driver can). Open meshes still show their insides."""
+        ctx = self.ctx
+        ctx.enable(moderngl.CULL_FACE)
+        ctx.cull_face = "back"
+        vao.render(moderngl.TRIANGLES)
+        ctx.cull_face = "front"
+        vao.render(moderngl.TRIANGLES)
+        ctx.cull_face = "back"
+        ctx.disable(moderngl.CULL_FACE)
+
+    def _masks(self, color: bool | None = None, depth: bool | None = None) -> None:
+        """Write masks of the frame's framebuffer (moderngl applies them when it is bound)."""
+        if color is not None:
+            self.fbo.color_mask = (color,) * 4
+        if depth is not None:
+            self.fbo.depth_mask = depth
+        self.fbo.use()
+
+    def draw(self, camera: OrbitCamera | None = None) -> None:
+        """Queue one frame, resolved: `read()` (or `ctx.finish()`) waits for it.
+
+        Order: objects (front faces first), then the ground, so hidden samples fail the depth test early
+        and skip the light loops (lights.glsl). Then the sky: with MSAA the resolve pass fills the samples
+        nothing covered (resolve_sky.frag); without, a far-plane triangle with LEQUAL does. Either way only
+        depth is cleared. No depth pre-pass: with this order it measured slower on llvmpipe (it rasterises
+        every triangle once more and saves no shading there).
+        """
+        ctx, s = self.ctx, self.settings
+        cam = camera or s.camera
+        self._shadow_pass()
+        view, vp = self._matrices(cam)
+        eye = tuple(float(v) for v in cam.eye)
+        self.fbo.use()
+        self.fbo.viewport = (0, 0, s.width, s.height)
+        if self.samples or self.background is not None:  # every sample gets the sky or something nearer
+            self._masks(color=False)
+            self.fbo.clear(depth=1.0)
+            self._masks(color=True)
+        else:
+            self.fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
+        ctx.disable(moderngl.BLEND | moderngl.CULL_FACE)
+        ctx.enable(moderngl.DEPTH_TEST)
         ctx.depth_func = "<"
-        if self.resolve_fbo is not self.fbo:
-            ctx.copy_framebuffer(self.resolve_fbo, self.fbo)
+        self._draw_objects(vp, eye)
+        if self.ground_vao is not None:
+            prog = self.ground_prog
+            prog["viewProj"].write(gl_bytes(vp))
+            prog["eye"].value = eye
+            prog["hasBg"].value = self.background is not None
+            prog["groundInvTotal"].value = self.ground_inv_total
+            (self.background or self._dummy_cube).use(0)
+            prog["bgMap"].value = 0
+            self._bind_lights(prog, 1)
+            for first, count, index, n, const in self.ground_draws:
+                prog["groundList"].write(index)
+                prog["numGround"].value = n
+                prog["groundRest"].value = const
+                self.ground_vao.render(moderngl.TRIANGLES, vertices=count, first=first)
+        f = 1.0 / math.tan(math.radians(cam.fov) / 2)
+        # row-major bytes of the world->camera rotation read as a column-major mat3 = its inverse
+        sky = {"camToWorld": np.ascontiguousarray(view[:3, :3], np.float32).tobytes(),
+               "tanHalf": (s.width / s.height / f, 1.0 / f)}
+        if self.samples:
+            ctx.disable(moderngl.DEPTH_TEST)
+            self.resolve_fbo.use()
+            self.resolve_fbo.viewport = (0, 0, s.width, s.height)
+            prog = gl.program("fullscreen.vert", "resolve_sky.frag")
+            self.color_ms.use(0)
+            self.depth_ms.use(1)
+            (self.background or self._dummy_cube).use(2)
+            prog["colorMS"].value, prog["depthMS"].value, prog["bgMap"].value = 0, 1, 2
+            prog["samples"].value = self.samples
+            prog["hasBg"].value = self.background is not None
+            prog["camToWorld"].write(sky["camToWorld"])
+            prog["tanHalf"].value = sky["tanHalf"]
+            gl.fullscreen_quad(prog).render(vertices=3)
+            ctx.enable(moderngl.DEPTH_TEST)
+        elif self.background is not None:
+            ctx.depth_func = "<="
+            prog = gl.program("skybox.vert", "skybox.frag")
+            prog["camToWorld"].write(sky["camToWorld"])
+            prog["tanHalf"].value = sky["tanHalf"]
+            self.background.use(0)
+            prog["bgMap"].value = 0
+            self._masks(depth=False)
+            gl.fullscreen_quad(prog).render(vertices=3)
+            self._masks(depth=True)
+        ctx.depth_func = "<"
+
+    def read(self) -> np.ndarray:
+        """The last frame: (H, W, 4) float32 linear radiance + coverage alpha, row 0 at the top."""
+        s = self.settings
         raw = self.resolve_fbo.read(components=4, dtype="f4")
         img = np.frombuffer(raw, np.float32).reshape(s.height, s.width, 4)
         return np.ascontiguousarray(img[::-1])
+
+    def render(self, camera: OrbitCamera | None = None) -> np.ndarray:
+        """(H, W, 4) float32 linear radiance + coverage alpha, row 0 at the top."""
+        self.draw(camera)
+        return self.read()
 
     def release(self) -> None:
         for res in reversed(self._owned):

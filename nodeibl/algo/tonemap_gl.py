@@ -13,7 +13,7 @@ import moderngl
 import numpy as np
 
 from . import tonemap as ref
-from .blur import MAX_RADIUS, blur_plan, gaussian_half_kernel, half_size
+from .blur import blur_plan, gaussian_half_kernel, half_size
 from .gpu_image import GpuPasses
 
 Tex = moderngl.Texture
@@ -23,28 +23,25 @@ def _size(tex: Tex) -> tuple[int, int]:
     return tex.size
 
 
-def _weights(half: np.ndarray) -> np.ndarray:
-    out = np.zeros(MAX_RADIUS + 1, np.float32)
-    out[: len(half)] = half
-    return out
-
-
 # --------------------------------------------------------------------------------------- blurs
 
 
-def box_down_tex(g: GpuPasses, tex: Tex) -> Tex:
+def box_down_tex(g: GpuPasses, tex: Tex, bright_threshold: float | None = None, knee: float = 0.0) -> Tex:
+    """Next pyramid level; with `bright_threshold` of the seed bloom's bright part of `tex`."""
     w, h = _size(tex)
     h2, w2 = half_size(h, w)
-    return g.run("box_down.frag", (w2, h2), {"src": tex})
+    if bright_threshold is None:
+        return g.run("box_down.frag", (w2, h2), {"src": tex}, defines={"BRIGHT": 0})
+    return g.run("box_down.frag", (w2, h2), {"src": tex}, {"threshold": float(bright_threshold), "knee": float(knee)},
+                 {"BRIGHT": 1})
 
 
 def gaussian_tex(g: GpuPasses, tex: Tex, sigma: float) -> Tex:
     """Separable Gaussian of `sigma` texels at this level (x then y), reflected borders."""
     half = gaussian_half_kernel(sigma)
-    wts = _weights(half)
     r = len(half) - 1
-    x = g.run("blur_gauss.frag", _size(tex), {"src": tex}, {"axis": (1, 0), "radius": r, "weights": wts})
-    y = g.run("blur_gauss.frag", _size(tex), {"src": x}, {"axis": (0, 1), "radius": r, "weights": wts})
+    x = g.run("blur_gauss.frag", _size(tex), {"src": tex}, {"weights": half}, {"AXIS": 0, "RADIUS": r})
+    y = g.run("blur_gauss.frag", _size(tex), {"src": x}, {"weights": half}, {"AXIS": 1, "RADIUS": r})
     g.free(x)
     return y
 
@@ -100,8 +97,9 @@ def display_tex(g: GpuPasses, tex: Tex, exposure: float, transform: str, gamma: 
                  {"TRANSFORM": ref.DISPLAY_TRANSFORMS.index(transform)})
 
 
-def retinex_log_tex(g: GpuPasses, tex: Tex, scales: int, f: float, k: float, sigma_min: float,
-                    sigma_ratio: float, epsilon: float) -> Tex:
+def retinex_surrounds_tex(g: GpuPasses, tex: Tex, scales: int, sigma_min: float, sigma_ratio: float
+                          ) -> list[tuple[Tex, float]]:
+    """The blurred pyramid level (and its scale 2^k) standing for each surround Gaussian G_n."""
     w, h = _size(tex)
     sigmas = ref.retinex_sigmas(scales, sigma_min, sigma_ratio)
     depth = max(blur_plan(h, w, s)[0] for s in sigmas)
@@ -109,73 +107,85 @@ def retinex_log_tex(g: GpuPasses, tex: Tex, scales: int, f: float, k: float, sig
     levels = [blurred_level_tex(g, pyr, s) for s in sigmas]
     for t in pyr[1:]:
         g.free(t)
-    out = g.run("retinex_log.frag", (w, h), {"src": tex, "blurs": [t for t, _ in levels]},
-                {"level_scale": np.array([s for _, s in levels], np.float32),
-                 "wn": ref.retinex_weights(scales, f).astype(np.float32), "k": float(k),
-                 "eps": float(epsilon)},
-                {"SCALES": scales})
-    for t, _ in levels:
-        g.free(t)
-    return out
+    return levels
+
+
+def _retinex_pass(g: GpuPasses, tex: Tex, levels: list[tuple[Tex, float]], size: tuple[int, int], mode: int,
+                  f: float, k: float, epsilon: float, **uniforms: float | int) -> Tex:
+    scales = len(levels)
+    return g.run("retinex_log.frag", size, {"src": tex, "blurs": [t for t, _ in levels]},
+                 {"uv_scale": np.array([1.0 / s for _, s in levels], np.float32),
+                  "wn": ref.retinex_weights(scales, f).astype(np.float32), "k": float(k), "eps": float(epsilon),
+                  **uniforms},
+                 {"SCALES": scales, "MODE": mode}, filters={"blurs": "linear"})
 
 
 def retinex_tex(g: GpuPasses, tex: Tex, scales: int = 4, f: float = 0.0, k: float = 0.8,
                 sigma_min: float = 5.0, sigma_ratio: float = 3.0, epsilon: float = 1e-4,
                 normalize: str = "percentile", clip_low: float = 0.5, clip_high: float = 99.5
                 ) -> tuple[Tex, tuple[float, float]]:
-    """Retinex; the percentiles come from a strided subsample read back (<= 256^2 texels)."""
+    """Retinex. The percentiles come from the exponent evaluated on a strided subsample (<= 256^2
+    texels, read back); the full-resolution pass then computes the exponent and maps it in one go."""
     if normalize not in ref.RETINEX_NORMALIZE:
         raise ValueError(f"retinex normalize must be one of {ref.RETINEX_NORMALIZE}, got {normalize!r}")
     w, h = _size(tex)
-    log_r = retinex_log_tex(g, tex, scales, f, k, sigma_min, sigma_ratio, epsilon)
+    levels = retinex_surrounds_tex(g, tex, scales, sigma_min, sigma_ratio)
     lo = hi = 0.0
     if normalize == "percentile":
         s = ref.retinex_subsample(h, w)
-        sub = g.run("retinex_sample.frag", (-(-w // s), -(-h // s)), {"src": log_r}, {"stride": s})
+        sub = _retinex_pass(g, tex, levels, (-(-w // s), -(-h // s)), 0, f, k, epsilon, stride=s)
         lo, hi = ref.retinex_range(g.read(sub, 3), clip_low, clip_high)
         g.free(sub)
-    flat = hi - lo < ref.RETINEX_FLAT
-    out = g.run("retinex_map.frag", (w, h), {"src": log_r},
-                {"lo": float(lo), "inv_range": 0.0 if flat else float(1.0 / (hi - lo)), "flat_range": int(flat)},
-                {"NORMALIZE": ref.RETINEX_NORMALIZE.index(normalize)})
-    g.free(log_r)
+        flat = hi - lo < ref.RETINEX_FLAT
+        out = _retinex_pass(g, tex, levels, (w, h), 1, f, k, epsilon, lo=float(lo),
+                            inv_range=0.0 if flat else float(1.0 / (hi - lo)), flat_range=int(flat))
+    else:
+        out = _retinex_pass(g, tex, levels, (w, h), 2, f, k, epsilon)
+    for t, _ in levels:
+        g.free(t)
     return out, (lo, hi)
 
 
 def bloom_seed_tex(g: GpuPasses, tex: Tex, threshold: float, knee: float, intensity: float,
                    radius: float) -> Tex:
+    """The bright pass is fused into the first box down-sample (no full-resolution bright image) unless the
+    radius is blurred at full resolution."""
     w, h = _size(tex)
-    bright = g.run("bloom_bright.frag", (w, h), {"src": tex}, {"threshold": float(threshold), "knee": float(knee)})
     k, _ = blur_plan(h, w, radius)
-    pyr = pyramid_tex(g, bright, k)
+    if k == 0:
+        bright = g.run("bloom_bright.frag", (w, h), {"src": tex}, {"threshold": float(threshold), "knee": float(knee)})
+        pyr = [bright]
+    else:
+        pyr = [tex, box_down_tex(g, tex, threshold, knee)]
+        for _ in range(k - 1):
+            pyr.append(box_down_tex(g, pyr[-1]))
     level, scale = blurred_level_tex(g, pyr, radius)
-    for t in pyr:
+    for t in pyr if k == 0 else pyr[1:]:
         g.free(t)
     out = upsample_tex(g, level, scale, (w, h), intensity, base=tex)
     g.free(level)
     return out
 
 
-def total_tex(g: GpuPasses, tex: Tex, bright: bool = False, threshold: float = 0.0, knee: float = 0.0) -> float:
-    """Sum of all RGB texels (of their soft-knee bright part if `bright`): a 2x2-sum pyramid down to
-    <= 16x16 texels, read back and summed in float64."""
-    src = tex
-    first = True
-    while first or max(_size(src)) > 16:
+def bloom_sums_tex(g: GpuPasses, first: Tex, up: Tex, size: tuple[int, int]) -> Tex:
+    """1x1 texture (r: bright part's total, g: total of tent(up) at `size`): 2x2-sum passes down to one
+    texel (pairwise float32 sums), so the energy rescale needs no read-back."""
+    w, h = _size(first)
+    h2, w2 = half_size(h, w)
+    src = g.run("bloom_sums.frag", (w2, h2), {"level": first, "up": up}, {"out_size": size})
+    while _size(src) != (1, 1):
         w, h = _size(src)
         h2, w2 = half_size(h, w)
-        nxt = g.run("sum_down.frag", (w2, h2), {"src": src}, {"threshold": float(threshold), "knee": float(knee)},
-                    {"BRIGHT": int(bright and first)})
-        if not first:
-            g.free(src)
-        src, first = nxt, False
-    total = float(g.read(src, 3).sum(dtype=np.float64))
-    g.free(src)
-    return total
+        nxt = g.run("sum_down.frag", (w2, h2), {"src": src})
+        g.free(src)
+        src = nxt
+    return src
 
 
 def bloom_multiscale_tex(g: GpuPasses, tex: Tex, threshold: float, knee: float, intensity: float,
                          levels: int, karis: bool = True) -> Tex:
+    """The first down-sample applies the bright pass and also writes the bright part's box sums; the up
+    chain stops at the first level, and one full-resolution pass adds tent(up) * intensity * bright / W."""
     w, h = _size(tex)
     nlev = ref.bloom_levels(h, w, levels)
     downs: list[Tex] = []
@@ -188,16 +198,25 @@ def bloom_multiscale_tex(g: GpuPasses, tex: Tex, threshold: float, knee: float, 
                     {"BRIGHT": int(i == 0), "KARIS": int(i == 0 and karis)})
         downs.append(src)
     up = downs[-1]
-    for d in reversed(downs[:-1]):
-        nxt = g.run("bloom_up.frag", _size(d), {"small": up, "base": d}, {"up_weight": 1.0}, {"HAS_BASE": 1})
+    for d in reversed(downs[1:-1] if nlev > 1 else []):
+        nxt = g.run("bloom_up.frag", _size(d), {"small": up, "base": d}, {"up_weight": 1.0},
+                    {"HAS_BASE": 1, "FINAL": 0})
         g.free(up)
         g.free(d)
         up = nxt
-    glow = g.run("bloom_up.frag", (w, h), {"small": up}, {"up_weight": float(1.0 / nlev)}, {"HAS_BASE": 0})
+    first = downs[0]
+    if nlev > 1:
+        nxt = g.run("bloom_up.frag", _size(first), {"small": up, "base": first}, {"up_weight": 1.0},
+                    {"HAS_BASE": 1, "FINAL": 0})
+        g.free(up)
+        up = nxt
+    sums = bloom_sums_tex(g, first, up, (w, h))
+    if up is not first:
+        g.free(first)
+    out = g.run("bloom_up.frag", (w, h), {"small": up, "base": tex, "sums": sums}, {"intensity": float(intensity)},
+                {"HAS_BASE": 1, "FINAL": 1})
     g.free(up)
-    factor = ref.energy_factor(total_tex(g, tex, True, threshold, knee), total_tex(g, glow))
-    out = upsample_tex(g, glow, 1.0, (w, h), intensity * factor, base=tex)
-    g.free(glow)
+    g.free(sums)
     return out
 
 
