@@ -423,6 +423,11 @@ def _outside(yi: np.ndarray, h: int) -> np.ndarray:
     return yi.view(np.uint32) >= h - 1
 
 
+def _nonzero(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(rows, cols) of a 2-D mask; flatnonzero is an order of magnitude faster than 2-D nonzero."""
+    return np.divmod(np.flatnonzero(mask), mask.shape[1])
+
+
 def _special_taps(xi: np.ndarray, yi: np.ndarray, fy: np.ndarray, w: int, h: int, up: bool = False):
     """Explicit (4, K) taps for texels whose block wraps or leaves the image: rows clamped, u wrapped.
     `up`: the second row is above the first (-Y read bottom-up)."""
@@ -467,8 +472,11 @@ def _latlong_to_cube_plan(w: int, h: int, n: int) -> _LatlongCubePlan:
         xi, fx = _latlong_columns(np.arctan2(comp[0], -comp[2]), w)
         cols.append(xi)
         fxs.append(fx)
-        odd = clamped | (xi == w - 1)[None, :]
-        r, k = np.nonzero(odd)
+        if clamped.any():
+            r, k = _nonzero(clamped | (xi == w - 1)[None, :])
+        else:  # only the column(s) at the u seam, all rows
+            seam = np.flatnonzero(xi == w - 1)
+            r, k = np.repeat(np.arange(n), len(seam)), np.tile(seam, n)
         if len(r):
             add_special(f, r, k, xi[k], yi[r, k], fx[k], side_fy[r, k])
     yi *= w
@@ -478,20 +486,18 @@ def _latlong_to_cube_plan(w: int, h: int, n: int) -> _LatlongCubePlan:
     yi, fy = _latlong_rows(np.arctan(np.sqrt(sc * sc + tc * tc)), h, 0.0)
     odd = _outside(yi, h)
     odd |= xi == w - 1
-    r, k = np.nonzero(odd)
+    r, k = _nonzero(odd)
     add_special(2, r, k, xi[r, k], yi[r, k], fx[r, k], fy[r, k])
     # -Y texel (r, c) looks where +Y texel (n-1-r, c) does, mirrored in y: its first row is h-1-yi
     # (weight 1-fy), its second the one above; as a block it starts at row h-2-yi
-    dodd = odd[::-1].copy()
+    if n % 2 and not odd[n // 2, n // 2]:  # -Y's exact pole texel is special (below) in any case
+        r, k = np.append(r, n // 2), np.append(k, n // 2)
+    dxi, dfx = xi[r, k], fx[r, k]
     if n % 2:  # the exact pole texel: -Y takes atan2(+0, +0) there, not +Y's atan2(+0, -0)
-        dodd[n // 2, n // 2] = True
-    r, k = np.nonzero(dodd)
-    dxi, dfx = xi[::-1][r, k], fx[::-1][r, k]
-    if n % 2:
         pole = (r == n // 2) & (k == n // 2)
         pxi, pfx = _latlong_columns(np.zeros(1), w)
         dxi, dfx = np.where(pole, pxi[0], dxi), np.where(pole, pfx[0], dfx)
-    add_special(3, r, k, dxi, h - 1 - yi[::-1][r, k], dfx, fy[::-1][r, k], up=True)
+    add_special(3, n - 1 - r, k, dxi, h - 1 - yi[r, k], dfx, fy[r, k], up=True)
     yi *= w
     yi += xi
     up_index = yi
