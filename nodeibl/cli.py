@@ -120,7 +120,12 @@ def apply_sets(graph: Graph, sets: list[str]) -> None:
             problems.append(Problem(f"--set {lhs}", f"node '{nid}' ({node.type}) has no param '{pname}'"))
             continue
         try:
-            node.params[pname] = spec.parse(text)
+            value = spec.parse(text)
+            if spec.kind == "path" and value and not Path(value).expanduser().is_absolute():
+                # typed in a shell: relative to the current folder (if it exists there), else to the graph's
+                here = Path(value).expanduser().resolve()
+                value = str(here) if here.exists() else value
+            node.params[pname] = value
         except ParamValueError as exc:
             problems.append(Problem(f"--set {lhs}", str(exc)))
     if problems:

@@ -157,3 +157,12 @@ def test_memory_limit_flag_refuses_large_images(probe_graph, capsys):
     assert main(["run", str(probe_graph), "--memory-limit", "0.0001"]) == 1
     assert "would need" in capsys.readouterr().err
     assert main(["run", str(probe_graph), "--memory-limit", "0"]) == 2
+
+
+def test_set_path_is_relative_to_the_current_folder(tmp_path, probe_graph, monkeypatch):
+    monkeypatch.chdir(PROBES.parent)
+    out = tmp_path / "g.exr"
+    assert main(["run", str(probe_graph), "--set", "load.path=probes/grace.hdr", "-o", str(out)]) == 0
+    img, _ = read_image(out, 2**31)
+    ref, _ = read_image(PROBES / "grace.hdr", 2**31)
+    assert np.allclose(img, ref, rtol=1e-3, atol=1e-3)
