@@ -2,7 +2,7 @@
 
 Lat-long 2048x1024 -> 6 x 512^2 faces, bilinear: the CrossToCube node against
 `py360convert.e2c(face_w=512, mode="bilinear")` on the same data. Both libraries cache their
-sampling geometry (ours: `cubemap._latlong_to_cube_plan`; theirs: `EquirecSampler.from_cubemap`),
+sampling geometry (ours: `cubemap._latlong_side_plan`, `_latlong_cap_plan`; theirs: `EquirecSampler.from_cubemap`),
 so each is timed cold (caches cleared: what converting one probe costs) and warm (geometry cached,
 as in an interactive session). The machine is shared, so the kinds are interleaved round by round
 and each ratio is formed from numbers of this run (min over rounds; the load average is printed).

@@ -103,11 +103,10 @@ def main() -> int:
 
 
 def run(args: argparse.Namespace) -> int:
-    from nodeibl.ui import commands
-    from nodeibl.ui.app import application, wait_until_shown
-
     from nodeibl.graph import Graph
     from nodeibl.scheduler import Engine
+    from nodeibl.ui import commands
+    from nodeibl.ui.app import application, wait_until_shown
 
     tmp = Path(tempfile.mkdtemp(prefix="bench_gui_"))
     os.environ["NODEIBL_APP_DIR"] = str(tmp / "app")

@@ -7,11 +7,11 @@ import math
 import numpy as np
 import OpenImageIO as oiio
 import pytest
-from nodeibl.nodes.mediancut import lights_error
 
 from nodeibl.algo import cubemap, irradiance, mediancut
 from nodeibl.datatypes import Cube, Image
 from nodeibl.errors import InputError
+from nodeibl.nodes.mediancut import lights_error
 from nodeibl.testing import run_node
 from tests.conftest import LATLONG_PROBES, PROBES
 from tests.test_sh import small_sun

@@ -7,7 +7,9 @@ camera looks down -Z. Lat-long: centre -Z, u grows toward +X, top row +Y,
 `u = (1 + atan2(x, -z)/pi)/2`, `v = acos(y)/pi`.
 
 Everything is vectorised numpy; geometry tables that depend only on sizes are cached because every
-conversion of the same size needs them again.
+conversion of the same size needs them again (`clear_caches` drops them). `latlong_to_cube`, the
+CrossToCube hot path, builds its table from the symmetry of the six faces rather than from 6*n*n
+direction vectors, so even its first call (table built) costs little more than a cached one.
 """
 
 from __future__ import annotations
@@ -230,7 +232,7 @@ def _cube_plan(f: np.ndarray, s: np.ndarray, t: np.ndarray, n: int):
 
 
 _CHUNK = 1 << 16
-_TEXELS_PER_TASK = 1 << 15
+_TEXELS_PER_TASK = 1 << 14  # face rows per task: 32 at 512^2, so the scratch stays in L2
 _POOL: ThreadPoolExecutor | None = None
 
 
@@ -247,31 +249,37 @@ def bilinear_gather(flat: np.ndarray, base: np.ndarray, stride: int, fx: np.ndar
 
     The one inner loop of every resampling here. It runs in cache-sized chunks on a few threads
     (numpy releases the GIL in take and arithmetic), which is what makes it several times faster
-    than a whole-array formulation.
+    than a whole-array formulation; the weights are copied to every channel per chunk, because
+    numpy multiplies (K, 3) by (K, 3) several times faster than by (K, 1).
     """
     k = len(base)
-    out = np.empty((k, flat.shape[1]), np.float32)
-    fx = fx.reshape(-1, 1)
-    fy = fy.reshape(-1, 1)
+    ch = flat.shape[1]
+    out = np.empty((k, ch), np.float32)
+    local = threading.local()
 
     def work(lo: int) -> None:
         sl = slice(lo, min(lo + _CHUNK, k))
+        m = sl.stop - lo
+        if getattr(local, "size", None) != m:
+            local.size = m
+            local.bufs = [np.empty((m, ch), np.float32) for _ in range(5)]
+        a, c, d, wx, wy = local.bufs
         b = base[sl]
-        wx = fx[sl]
-        a = np.take(flat, b, axis=0)
-        d = np.take(flat, b + 1, axis=0)
+        _channels(fx[sl], wx)
+        _channels(fy[sl], wy)
+        np.take(flat, b, axis=0, out=a, mode="clip")
+        np.take(flat, b + 1, axis=0, out=d, mode="clip")
         d -= a
         d *= wx
         a += d
-        c = np.take(flat, b + stride, axis=0)
-        d = np.take(flat, b + (stride + 1), axis=0)
+        np.take(flat, b + stride, axis=0, out=c, mode="clip")
+        np.take(flat, b + (stride + 1), axis=0, out=d, mode="clip")
         d -= c
         d *= wx
         c += d
         c -= a
-        c *= fy[sl]
-        a += c
-        out[sl] = a
+        c *= wy
+        np.add(a, c, out=out[sl])
 
     starts = range(0, k, _CHUNK)
     if k <= 2 * _CHUNK:
@@ -366,29 +374,37 @@ def _latlong_plan(u: np.ndarray, v: np.ndarray, w: int, h: int):
     return base, fx.astype(np.float32), fy.astype(np.float32)
 
 
-class _LatlongCubePlan(NamedTuple):
-    """Where every texel of `latlong_to_cube` reads a flat, unpadded lat-long image (H*W, C).
+class _Specials(NamedTuple):
+    """Texels whose 2x2 block wraps around u = 0 or is clamped at a pole, with explicit taps: computed
+    apart from the main loop and written over its result."""
 
-    Texel (r, c) of a face blends the 2x2 block whose upper-left pixel is t = `index`: pixels t,
-    t+1, t+W, t+W+1, by fx across and fy down. Those four reads are one index array taken from four
-    shifted views of the image, so the inner loop does no index arithmetic. The side faces share
-    `side_row` and `side_fy` (v is the same on all four) and add a per-column `side_col` (u
-    depends on the column only); -Y is +Y mirrored (views, rows taken bottom-up). The few texels
-    whose block wraps around u = 0 or is clamped at a pole are `special`: computed separately and
-    written over the main result.
-    """
+    texel: np.ndarray  # (K,) flat index into (6*n*n)
+    taps: np.ndarray  # (4, K) flat pixel indices
+    weights: np.ndarray  # (2, K) float32 fx, fy
 
-    side_row: np.ndarray  # (n, n) int32: flat offset of the upper row
-    side_fy: np.ndarray  # (n, n) float32
-    side_col: tuple[np.ndarray, ...]  # per side face (n,) int32
-    side_fx: tuple[np.ndarray, ...]  # per side face (n,) float32
-    cap_index: np.ndarray  # (n, n) int32: +Y
-    cap_mirror_index: np.ndarray  # (n, n) int32: -Y, its row n-1-r at row r (in +Y's order)
-    cap_fx: np.ndarray  # (n, n) float32: +Y, and -Y in +Y's order
-    cap_fy: np.ndarray  # (n, n) float32
-    special: np.ndarray  # (K,) flat texel index into (6*n*n)
-    special_taps: np.ndarray  # (4, K) flat pixel indices
-    special_w: np.ndarray  # (2, K) float32 fx, fy
+
+class _SidePlan(NamedTuple):
+    """+X, -X, +Z, -Z: texel (r, c) of face k blends the 2x2 block at pixel row[r, c] + col[k][c]
+    (pixels t, t+1, t+W, t+W+1; one index array taken from four shifted views of the image, so the
+    inner loop does no index arithmetic) by fx[k][c] across and fy[r, c] down. v is the same on all
+    four faces and u depends on the column only, so `row` and `fy` are shared."""
+
+    row: np.ndarray  # (n, n) int32: flat offset of the upper row
+    fy: np.ndarray  # (n, n) float32
+    col: tuple[np.ndarray, ...]  # per side face (n,) int32
+    fx: tuple[np.ndarray, ...]  # per side face (n,) float32
+    specials: _Specials
+
+
+class _CapPlan(NamedTuple):
+    """+Y, and -Y as +Y mirrored: -Y's row n-1-r looks where +Y's row r does, with the rows of the
+    image taken bottom-up, so the weights are shared and `mirror_index` is kept in +Y's row order."""
+
+    index: np.ndarray  # (n, n) int32: +Y's blocks
+    mirror_index: np.ndarray  # (n, n) int32: -Y's blocks, its row n-1-r at row r
+    fx: np.ndarray  # (n, n) float32
+    fy: np.ndarray  # (n, n) float32
+    specials: _Specials
 
 
 _SIDES = (0, 1, 4, 5)
@@ -438,32 +454,56 @@ def _special_taps(xi: np.ndarray, yi: np.ndarray, fy: np.ndarray, w: int, h: int
     return np.stack([r0 + xi, r0 + x1, r1 + xi, r1 + x1]), np.clip(fy, 0, 1)
 
 
-@lru_cache(maxsize=4)
-def _latlong_to_cube_plan(w: int, h: int, n: int) -> _LatlongCubePlan:
-    """Sampling plan of `latlong_to_cube`: a pure function of the sizes, so it is cached.
+class _SpecialList:
+    """Collects special texels (see `_Specials`) while a plan is built."""
 
-    Built from the (sc, tc) grid that all faces share instead of 6*n*n direction vectors. On the
-    side faces (+X, -X, +Z, -Z) y = -tc, so the polar angle pi/2 + atan(tc / sqrt(1 + sc^2)) is one
-    (n, n) table for all four, and u depends on the column only (n atan2 per face). On +Y the polar
-    angle atan(sqrt(sc^2 + tc^2)) depends on the radius only, and -Y is +Y upside down (v -> 1 - v,
-    rows reversed), so only one face needs a per-texel atan2. These atan forms equal acos(y) but
-    stay accurate in float32 near the poles, where acos loses half its digits. Tables are small
-    (int32, unexpanded weights, built in place) because a cold call pays for every fresh page.
-    """
-    nn = n * n
+    def __init__(self, w: int, h: int, n: int) -> None:
+        self.w, self.h, self.nn, self.n = w, h, n * n, n
+        self.texel: list[np.ndarray] = []
+        self.taps: list[np.ndarray] = []
+        self.weights: list[np.ndarray] = []
+
+    def add(self, face: int, r: np.ndarray, k: np.ndarray, xi, yi, fx, fy, up: bool = False) -> None:
+        self.texel.append(face * self.nn + r * self.n + k)
+        t, fy = _special_taps(xi, yi, fy, self.w, self.h, up)
+        self.taps.append(t)
+        self.weights.append(np.stack([fx, fy]))
+
+    def done(self) -> _Specials:
+        out = _Specials(np.concatenate(self.texel).astype(np.intp) if self.texel else np.zeros(0, np.intp),
+                        np.concatenate(self.taps, axis=1).astype(np.intp) if self.taps else np.zeros((4, 0), np.intp),
+                        np.concatenate(self.weights, axis=1).astype(np.float32) if self.weights
+                        else np.zeros((2, 0), np.float32))
+        for a in out:
+            a.setflags(write=False)
+        return out
+
+
+def _face_grid(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Texel centres in float64 (exactly antisymmetric, so the -Y mirror is exact) and as float32
+    (n, 1) tc and (1, n) sc."""
     c = _texel_centres(n)
-    c = 0.5 * (c - c[::-1])  # exactly antisymmetric, so the -Y mirror is exact
+    c = 0.5 * (c - c[::-1])
     c32 = c.astype(np.float32)
-    tc, sc = c32[:, None], c32[None, :]
-    special, taps, wts = [], [], []
+    return c, c32[:, None], c32[None, :]
 
-    def add_special(face: int, r: np.ndarray, k: np.ndarray, xi, yi, fx, fy, up: bool = False) -> None:
-        special.append(face * nn + r * n + k)
-        t, fy = _special_taps(xi, yi, fy, w, h, up)
-        taps.append(t)
-        wts.append(np.stack([fx, fy]))
 
-    yi, side_fy = _latlong_rows(np.arctan(tc / np.sqrt(1 + sc * sc)), h, np.pi / 2)
+# Plans of `latlong_to_cube`: pure functions of the sizes, so they are cached. Built from the
+# (sc, tc) grid that all faces share instead of 6*n*n direction vectors. On the side faces (+X, -X,
+# +Z, -Z) y = -tc, so the polar angle pi/2 + atan(tc / sqrt(1 + sc^2)) is one (n, n) table for all
+# four, and u depends on the column only (n atan2 per face). On +Y the polar angle
+# atan(sqrt(sc^2 + tc^2)) depends on the radius only, and -Y is +Y upside down (v -> 1 - v, rows
+# reversed), so only one face needs a per-texel atan2. These atan forms equal acos(y) but stay
+# accurate in float32 near the poles, where acos loses half its digits. Tables are small (int32,
+# unexpanded weights, built in place) because a cold call pays for every fresh page.
+
+
+@lru_cache(maxsize=4)
+def _latlong_side_plan(w: int, h: int, n: int) -> _SidePlan:
+    """The four side faces' plan (see the comment above)."""
+    c, tc, sc = _face_grid(n)
+    specials = _SpecialList(w, h, n)
+    yi, fy = _latlong_rows(np.arctan(tc / np.sqrt(1 + sc * sc)), h, np.pi / 2)
     clamped = _outside(yi, h)  # only in tiny images: the side faces stay within 55 degrees of level
     cols, fxs = [], []
     for f in _SIDES:
@@ -478,16 +518,24 @@ def _latlong_to_cube_plan(w: int, h: int, n: int) -> _LatlongCubePlan:
             seam = np.flatnonzero(xi == w - 1)
             r, k = np.repeat(np.arange(n), len(seam)), np.tile(seam, n)
         if len(r):
-            add_special(f, r, k, xi[k], yi[r, k], fx[k], side_fy[r, k])
+            specials.add(f, r, k, xi[k], yi[r, k], fx[k], fy[r, k])
     yi *= w
-    side_row = yi
+    for a in (yi, fy, *cols, *fxs):
+        a.setflags(write=False)
+    return _SidePlan(yi, fy, tuple(cols), tuple(fxs), specials.done())
 
+
+@lru_cache(maxsize=4)
+def _latlong_cap_plan(w: int, h: int, n: int) -> _CapPlan:
+    """+Y's and -Y's plan (see the comment above)."""
+    _, tc, sc = _face_grid(n)
+    specials = _SpecialList(w, h, n)
     xi, fx = _latlong_columns(np.arctan2(sc, -tc), w)  # +Y: x = sc, z = tc
     yi, fy = _latlong_rows(np.arctan(np.sqrt(sc * sc + tc * tc)), h, 0.0)
     odd = _outside(yi, h)
     odd |= xi == w - 1
     r, k = _nonzero(odd)
-    add_special(2, r, k, xi[r, k], yi[r, k], fx[r, k], fy[r, k])
+    specials.add(2, r, k, xi[r, k], yi[r, k], fx[r, k], fy[r, k])
     # -Y texel (r, c) looks where +Y texel (n-1-r, c) does, mirrored in y: its first row is h-1-yi
     # (weight 1-fy), its second the one above; as a block it starts at row h-2-yi
     if n % 2 and not odd[n // 2, n // 2]:  # -Y's exact pole texel is special (below) in any case
@@ -497,21 +545,15 @@ def _latlong_to_cube_plan(w: int, h: int, n: int) -> _LatlongCubePlan:
         pole = (r == n // 2) & (k == n // 2)
         pxi, pfx = _latlong_columns(np.zeros(1), w)
         dxi, dfx = np.where(pole, pxi[0], dxi), np.where(pole, pfx[0], dfx)
-    add_special(3, n - 1 - r, k, dxi, h - 1 - yi[r, k], dfx, fy[r, k], up=True)
+    specials.add(3, n - 1 - r, k, dxi, h - 1 - yi[r, k], dfx, fy[r, k], up=True)
     yi *= w
     yi += xi
-    up_index = yi
-    down_index = 2 * xi
-    down_index -= up_index
-    down_index += (h - 2) * w
-
-    plan = _LatlongCubePlan(side_row, side_fy, tuple(cols), tuple(fxs), up_index, down_index, fx, fy,
-                            np.concatenate(special).astype(np.intp),
-                            np.concatenate(taps, axis=1).astype(np.intp),
-                            np.concatenate(wts, axis=1).astype(np.float32))
-    for a in (side_row, side_fy, *cols, *fxs, up_index, down_index, fx, fy, *plan[-3:]):
+    mirror = 2 * xi
+    mirror -= yi
+    mirror += (h - 2) * w
+    for a in (yi, mirror, fx, fy):
         a.setflags(write=False)
-    return plan
+    return _CapPlan(yi, mirror, fx, fy, specials.done())
 
 
 def _channels(a: np.ndarray, out: np.ndarray) -> np.ndarray:
@@ -549,53 +591,59 @@ def _latlong_to_cube_bilinear(image: np.ndarray, size: int) -> np.ndarray:
         base, fx, fy = _latlong_plan(u, v, w, h)
         return bilinear_gather(pad_latlong(image), base, w + 1, fx, fy).reshape(6, size, size, ch)
     src = np.ascontiguousarray(image, dtype=np.float32).reshape(h * w, ch)
-    plan = _latlong_to_cube_plan(w, h, size)
     n = size
+    pool = _pool()
+    # the caps' table is the costlier one: a first call builds it on a worker while the side faces run
+    cap_plan = pool.submit(_latlong_cap_plan, w, h, n)
+    side = _latlong_side_plan(w, h, n)
     out = np.empty((6, n, n, ch), np.float32)
     down = (src, src[1:], src[w:], src[w + 1:])  # pixels t, t+1, t+W, t+W+1 of index t
     up = (down[2], down[3], down[0], down[1])  # -Y: the second row is the one above
-    side_fx = [_channels(fx[:, None], np.empty((n, 1, ch), np.float32)).reshape(n, ch) for fx in plan.side_fx]
+    side_fx = [_channels(fx[:, None], np.empty((n, 1, ch), np.float32)).reshape(n, ch) for fx in side.fx]
     step = max(1, _TEXELS_PER_TASK // n)
     blocks = [slice(r, min(r + step, n)) for r in range(0, n, step)]
     local = threading.local()
 
     def buffers(rows: int) -> list[np.ndarray]:
+        """Per-thread scratch: three blend temporaries, two expanded weights, one index block."""
         if getattr(local, "rows", None) != rows:
             local.rows = rows
-            local.bufs = [np.empty((rows, n, ch), np.float32) for _ in range(5)]
+            local.bufs = [np.empty((rows, n, ch), np.float32) for _ in range(5)] + [np.empty((rows, n), np.intp)]
         return local.bufs
 
     def sides(rows: slice) -> None:
         bufs = buffers(rows.stop - rows.start)
-        fy = _channels(plan.side_fy[rows], bufs[3])
-        index = np.empty((rows.stop - rows.start, n), np.intp)
+        fy = _channels(side.fy[rows], bufs[3])
+        index = bufs[5]
         for k, f in enumerate(_SIDES):
-            np.add(plan.side_row[rows], plan.side_col[k], out=index)
+            np.add(side.row[rows], side.col[k], out=index)
             _blend_block(down, index, side_fx[k], fy, bufs[:3], out[f, rows])
 
     def caps(rows: slice) -> None:
         # -Y's rows n-1-r are +Y's rows r mirrored: one expansion of the weights serves both
         bufs = buffers(rows.stop - rows.start)
-        fx = _channels(plan.cap_fx[rows], bufs[3])
-        fy = _channels(plan.cap_fy[rows], bufs[4])
-        index = plan.cap_index[rows].astype(np.intp)  # once here, not inside each of the four takes
+        fx = _channels(cap.fx[rows], bufs[3])
+        fy = _channels(cap.fy[rows], bufs[4])
+        index = bufs[5]
+        np.copyto(index, cap.index[rows])  # to intp once here, not inside each of the four takes
         _blend_block(down, index, fx, fy, bufs[:3], out[2, rows])
-        np.copyto(index, plan.cap_mirror_index[rows])
+        np.copyto(index, cap.mirror_index[rows])
         _blend_block(up, index, fx, fy, bufs[:3], out[3, ::-1][rows])
 
-    jobs = [(fn, rows) for rows in blocks for fn in (sides, caps)]
-    if len(jobs) <= 2:
-        for fn, arg in jobs:
-            fn(arg)
-    else:
-        list(_pool().map(lambda job: job[0](job[1]), jobs))
-    if len(plan.special):
-        t = plan.special_taps
-        flat = out.reshape(-1, ch)
-        a, b, c, d = (np.take(src, t[i], axis=0) for i in range(4))
-        fx, fy = plan.special_w[0][:, None], plan.special_w[1][:, None]
-        top = a + (b - a) * fx
-        flat[plan.special] = top + (c + (d - c) * fx - top) * fy
+    for fn in (sides, caps):
+        if fn is caps:
+            cap = cap_plan.result()
+        if len(blocks) == 1:
+            fn(blocks[0])
+        else:
+            list(pool.map(fn, blocks))
+    flat = out.reshape(-1, ch)
+    for sp in (side.specials, cap.specials):
+        if len(sp.texel):
+            a, b, c, d = (np.take(src, sp.taps[i], axis=0) for i in range(4))
+            fx, fy = sp.weights[0][:, None], sp.weights[1][:, None]
+            top = a + (b - a) * fx
+            flat[sp.texel] = top + (c + (d - c) * fx - top) * fy
     return out
 
 
@@ -612,7 +660,7 @@ def clear_caches() -> None:
     benchmark time a cold first call.
     """
     for fn in (_face_directions, _texel_solid_angles, _border_table, _latlong_directions64,
-               _latlong_to_cube_plan, _cube_to_latlong_plan):
+               _latlong_side_plan, _latlong_cap_plan, _cube_to_latlong_plan):
         fn.cache_clear()
 
 

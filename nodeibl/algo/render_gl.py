@@ -7,6 +7,14 @@ numpy reference in `render_ref.py` is its test oracle.
 
 Shadows: the K strongest lights get a depth tile each in one square atlas, rendered with an
 orthographic projection fitted to the objects' bounding sphere; receivers outside a tile are lit.
+
+A frame (`draw`): depth clear, objects (front faces, then back faces), the ground, then the sky in
+the samples nothing covered (with MSAA inside the resolve pass). What it is shaped by, measured on
+Mesa llvmpipe (the node and the viewport run on it here): llvmpipe executes both sides of a branch on
+masked SIMD lanes but real loops with uniform bounds, and under MSAA it shades 4x4 blocks even when
+every sample failed the depth test. So light loops come split (shadowed / unshadowed), are bounded
+by the post-depth coverage (lights.glsl), and the ground is cut into cells that each loop only over
+the shadow maps that can reach them.
 """
 
 from __future__ import annotations
@@ -71,6 +79,35 @@ def validate_object(obj: Object, where: str) -> None:
         raise InputError(f"{where}: shader 'pbr' needs a 'prefiltered' (or 'specular') cube")
 
 
+def inside(point: tuple[float, float, float], bounds: np.ndarray) -> bool:
+    """Whether a point is in a (min, max) box (closed: on its faces counts as inside)."""
+    b = np.asarray(bounds, np.float64)
+    return bool(np.all(np.asarray(point) >= b[0]) and np.all(np.asarray(point) <= b[1]))
+
+
+def closed_outward(positions: np.ndarray, indices: np.ndarray) -> bool:
+    """Whether a mesh is a closed surface with counter-clockwise (front) faces outward: then from any
+    eye outside it only front faces can be seen, and back faces need not be drawn at all. Vertices are
+    welded by exact position only, so a mesh with a crack (or an open one, like Newell's teapot) is
+    always drawn whole."""
+    tris = np.asarray(indices, np.int64).reshape(-1, 3)
+    if len(tris) == 0:
+        return False
+    _, weld = np.unique(np.asarray(positions, np.float64), axis=0, return_inverse=True)
+    t = weld.reshape(-1)[tris]
+    if np.any((t[:, 0] == t[:, 1]) | (t[:, 1] == t[:, 2]) | (t[:, 0] == t[:, 2])):
+        return False
+    directed = np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]])
+    # closed and consistently wound: every directed edge once, and its reverse once
+    if len(np.unique(directed, axis=0)) != len(directed):
+        return False
+    fwd = {(int(a), int(b)) for a, b in directed}
+    if any((b, a) not in fwd for a, b in fwd):
+        return False
+    p = np.asarray(positions, np.float64)[tris]
+    return float(np.einsum("ij,ij->i", p[:, 0], np.cross(p[:, 1], p[:, 2])).sum()) > 0.0  # outward: volume > 0
+
+
 class SceneRenderer:
     """GPU resources for one scene; `render(camera)` may be called many times. Call `release()`."""
 
@@ -97,6 +134,7 @@ class SceneRenderer:
             self._lut = None
             self._setup_lights(objects, lights)
             self._setup_targets()
+            self._closed = [closed_outward(o.mesh.positions, o.mesh.indices) for o in objects]
             self._draws = [self._setup_object(o) for o in objects]
             depth_prog = gl.program("shadow_depth.vert", "shadow_depth.frag")
             self._depth_vaos = [self._keep(self.ctx.vertex_array(depth_prog, [(vbo, "3f 12x", "in_position")],
@@ -252,8 +290,8 @@ class SceneRenderer:
 
         Its normal is +Y everywhere, so the unshadowed lights' sum is one constant of the scene, and a
         shadowed light's atlas position is affine in the ground's (x, z). Where that position falls outside
-        the light's tile the lookup reads the tile's clear border (visibility exactly 1), so a cell skips
-        those lights and adds their weight as a constant: the same sum, with a fraction of the lookups.
+        the light's tile its visibility is exactly 1 (lights.glsl `shadowLookup`), so a cell skips those
+        lights and adds their weight as a constant: the same sum, with a fraction of the lookups.
         """
         self.ground_vao = self.ground_ubo = None
         if not (self.settings.ground and self.objects):
@@ -280,27 +318,31 @@ class SceneRenderer:
         self.ground_inv_total = 1.0 / total if total > 1e-12 else 1.0
         grid = max(1, math.ceil(math.sqrt(k)))
         xs, zs = self._ground_grid(block, up, grid, cx, cz, e)
+        x0, z0 = np.meshgrid(xs[:-1], zs[:-1], indexing="ij")
+        x1, z1 = np.meshgrid(xs[1:], zs[1:], indexing="ij")
+        x0, z0, x1, z1 = (v.reshape(-1) for v in (x0, z0, x1, z1))
+        # which lights' tiles each cell can reach: the bounding box of its corners' atlas positions
+        corners = np.stack([np.stack([x0, z0], -1), np.stack([x1, z0], -1), np.stack([x0, z1], -1),
+                            np.stack([x1, z1], -1)], axis=1)  # (cells, 4, 2)
+        ups = np.array(up, np.int64)
+        uv = (corners[:, :, None, :1] * block[0, ups, :2] + corners[:, :, None, 1:] * block[1, ups, :2]
+              + block[2, ups, :2])  # (cells, 4, lights, 2)
+        lo = np.stack([ups % grid, ups // grid], -1) / grid
+        reach = np.all(uv.max(axis=1) >= lo, -1) & np.all(uv.min(axis=1) <= lo + 1.0 / grid, -1)
         groups: dict[tuple[int, ...], list[np.ndarray]] = {}
-        for x0, x1 in zip(xs[:-1], xs[1:], strict=True):
-            for z0, z1 in zip(zs[:-1], zs[1:], strict=True):
-                corners = np.array([[x0, z0], [x1, z0], [x0, z1], [x1, z1]])
-                reach = []
-                for i in up:
-                    uv = corners[:, :1] * block[0, i, :2] + corners[:, 1:] * block[1, i, :2] + block[2, i, :2]
-                    lo = np.array([i % grid, i // grid]) / grid
-                    if np.all(uv.max(axis=0) >= lo) and np.all(uv.min(axis=0) <= lo + 1.0 / grid):
-                        reach.append(i)
-                quad = [[x0, y, z0], [x0, y, z1], [x1, y, z1], [x0, y, z0], [x1, y, z1], [x1, y, z0]]
-                groups.setdefault(tuple(reach), []).append(np.array(quad, np.float32))
+        for c in range(len(x0)):
+            quad = [[x0[c], y, z0[c]], [x0[c], y, z1[c]], [x1[c], y, z1[c]],
+                    [x0[c], y, z0[c]], [x1[c], y, z1[c]], [x1[c], y, z0[c]]]
+            groups.setdefault(tuple(int(i) for i in ups[reach[c]]), []).append(np.array(quad, np.float32))
         vertices, self.ground_draws = [], []
-        for reach, quads in groups.items():
+        for reached, quads in groups.items():
             first = sum(len(v) for v in vertices)
             vertices.append(np.concatenate(quads))
             index = np.zeros(MAX_SHADOWED, np.int32)
-            index[:len(reach)] = reach
-            skipped = float(weight[up].sum() - weight[list(reach)].sum()) if up else 0.0
+            index[:len(reached)] = reached
+            skipped = float(weight[up].sum() - weight[list(reached)].sum()) if up else 0.0
             const = rest + skipped if total > 1e-12 else 1.0
-            self.ground_draws.append((first, 6 * len(quads), index.tobytes(), len(reach), const))
+            self.ground_draws.append((first, 6 * len(quads), index.tobytes(), len(reached), const))
         prog = gl.program("ground.vert", "ground.frag")
         vbo = self._keep(self.ctx.buffer(np.concatenate(vertices).tobytes()))
         self.ground_prog = prog
@@ -349,8 +391,9 @@ class SceneRenderer:
         for vp, (x, y) in zip(self.light_vp, self.tiles, strict=True):
             fbo.viewport = (x, y, s.shadow_size, s.shadow_size)
             prog["lightViewProj"].write(gl_bytes(vp))
-            for vao in vaos:
-                vao.render(moderngl.TRIANGLES)
+            for vao, closed in zip(vaos, self._closed, strict=True):
+                # the light sits outside the objects' sphere: a closed mesh's nearest faces face it
+                self._draw_faces(vao, front_only=closed)
         ctx.polygon_offset = (0.0, 0.0)
         self._shadow_pass_done = True
 
@@ -379,7 +422,8 @@ class SceneRenderer:
         return view, cam.projection(s.width / s.height, near, far) @ view
 
     def _draw_objects(self, vp: np.ndarray, eye: tuple[float, float, float]) -> None:
-        for prog, vao, uniforms, textures in self._draws:
+        for (prog, vao, uniforms, textures), closed, obj in zip(self._draws, self._closed, self.objects, strict=True):
+            mesh = obj.mesh
             prog["viewProj"].write(gl_bytes(vp))
             for name, v in {**uniforms, "eye": eye}.items():
                 if name in prog:
@@ -391,18 +435,19 @@ class SceneRenderer:
                     prog[name].value = unit
                     unit += 1
             self._bind_lights(prog, unit)
-            self._front_then_back(vao)
+            self._draw_faces(vao, front_only=closed and not inside(eye, mesh.bounds))
 
-    def _front_then_back(self, vao: moderngl.VertexArray) -> None:
-        """Every triangle once, front faces first: back faces behind them then fail the depth test (and
-        skip their shading where the driver can). Open meshes still show their insides."""
+    def _draw_faces(self, vao: moderngl.VertexArray, front_only: bool) -> None:
+        """Front faces first, so back faces behind them fail the depth test (and skip their light loops);
+        then the back faces, which open meshes show through their holes, unless `front_only`."""
         ctx = self.ctx
         ctx.enable(moderngl.CULL_FACE)
         ctx.cull_face = "back"
         vao.render(moderngl.TRIANGLES)
-        ctx.cull_face = "front"
-        vao.render(moderngl.TRIANGLES)
-        ctx.cull_face = "back"
+        if not front_only:
+            ctx.cull_face = "front"
+            vao.render(moderngl.TRIANGLES)
+            ctx.cull_face = "back"
         ctx.disable(moderngl.CULL_FACE)
 
     def _masks(self, color: bool | None = None, depth: bool | None = None) -> None:
