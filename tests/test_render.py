@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from nodeibl.algo import material as mat
+from nodeibl.algo import mesh as meshalgo
 from nodeibl.algo import render_gl as rg
 from nodeibl.algo import render_ref as rr
 from nodeibl.algo.camera import OrbitCamera
@@ -360,3 +361,42 @@ def test_oversized_shadow_atlas_is_refused_cleanly():
         render_nodes([o], None, lights, shadow_lights=256, shadow_size=4096)
     img, _ = render_nodes([o], None, lights, shadow_lights=4, shadow_size=64)  # the context still works
     assert img[..., 3].max() == 1.0
+
+
+def test_closed_meshes_skip_back_faces_without_changing_the_image():
+    cube = Mesh(np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float), np.zeros((8, 3)),
+                np.zeros((8, 2)), np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
+                                            [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]]))
+    assert rg.closed_outward(cube.positions, cube.indices)
+    assert not rg.closed_outward(cube.positions, cube.indices[:, ::-1])  # inward faces
+    assert not rg.closed_outward(cube.positions, cube.indices[1:])  # a hole
+    assert not rg.closed_outward(SPHERE.positions, SPHERE.indices)  # poles: degenerate triangles, drawn whole
+    ico = meshalgo.make("sphere", 32)
+    assert rg.closed_outward(ico.positions, ico.indices)
+    o = obj("lit", mesh=ico)
+    lights = Lights([[0.3, 1.0, 0.5], [-0.6, 0.4, 0.2]], [[2.0, 1.8, 1.5], [0.6, 0.6, 0.7]])
+    s = settings(ground=True, samples=4, format="rgba16f")
+    culled = rg.render_scene([o], ENV, lights, s)
+    full = rg.SceneRenderer([o], ENV, lights, s)
+    try:
+        full._closed = [False]
+        whole = full.render()
+    finally:
+        full.release()
+    differ = np.any(np.abs(culled - whole) > 1e-3, axis=-1)
+    assert differ.mean() < 0.005  # at most a silhouette sample where a back face tied the front one
+
+
+def test_many_shadowed_lights_on_the_ground_match_ray_traced_shadows():
+    """The ground's cells loop only over the lights whose shadow can reach them; the rest add up as lit."""
+    rng = np.random.default_rng(3)
+    d = rng.normal(size=(12, 3))
+    d[:, 1] = np.abs(d[:, 1]) + 0.3
+    lights = Lights(d / np.linalg.norm(d, axis=1, keepdims=True), rng.uniform(0.2, 1.0, (12, 3)))
+    o = material_node("diffuse", diffuse=IRR, mesh=ABOVE)
+    gl = rg.render_scene([o], ENV, lights, settings(camera=SHADOW_CAM, ground=True, shadow_lights=12,
+                                                    shadow_size=256))
+    ref = rr.render_reference([rr.Sphere((0, 1, 0), 1.0, o)], SHADOW_CAM, SIZE, SIZE, background=ENV,
+                              lights=lights, ground=True, shadow_lights=12)
+    assert ref[..., 3].max() > 0.2  # there are shadows
+    assert np.sqrt(np.mean((gl[..., 3] - ref[..., 3]) ** 2)) < 0.05

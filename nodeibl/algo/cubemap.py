@@ -232,6 +232,7 @@ def _cube_plan(f: np.ndarray, s: np.ndarray, t: np.ndarray, n: int):
 
 
 _CHUNK = 1 << 16
+_SCRATCH = threading.local()
 _TEXELS_PER_TASK = 1 << 14  # face rows per task: 32 at 512^2, so the scratch stays in L2
 _POOL: ThreadPoolExecutor | None = None
 
@@ -398,12 +399,13 @@ class _SidePlan(NamedTuple):
 
 class _CapPlan(NamedTuple):
     """+Y, and -Y as +Y mirrored: -Y's row n-1-r looks where +Y's row r does, with the rows of the
-    image taken bottom-up, so the weights are shared and `mirror_index` is kept in +Y's row order."""
+    image taken bottom-up, so the weights are shared and `mirror_index` is kept in +Y's row order.
+    The weights are stored per channel (built off the critical path, see `_latlong_to_cube_bilinear`)."""
 
     index: np.ndarray  # (n, n) int32: +Y's blocks
     mirror_index: np.ndarray  # (n, n) int32: -Y's blocks, its row n-1-r at row r
-    fx: np.ndarray  # (n, n) float32
-    fy: np.ndarray  # (n, n) float32
+    fx: np.ndarray  # (n, n, C) float32
+    fy: np.ndarray  # (n, n, C) float32
     specials: _Specials
 
 
@@ -526,7 +528,7 @@ def _latlong_side_plan(w: int, h: int, n: int) -> _SidePlan:
 
 
 @lru_cache(maxsize=4)
-def _latlong_cap_plan(w: int, h: int, n: int) -> _CapPlan:
+def _latlong_cap_plan(w: int, h: int, n: int, channels: int) -> _CapPlan:
     """+Y's and -Y's plan (see the comment above)."""
     _, tc, sc = _face_grid(n)
     specials = _SpecialList(w, h, n)
@@ -551,9 +553,12 @@ def _latlong_cap_plan(w: int, h: int, n: int) -> _CapPlan:
     mirror = 2 * xi
     mirror -= yi
     mirror += (h - 2) * w
+    sp = specials.done()
+    fx = _channels(fx, np.empty((n, n, channels), np.float32))
+    fy = _channels(fy, np.empty((n, n, channels), np.float32))
     for a in (yi, mirror, fx, fy):
         a.setflags(write=False)
-    return _CapPlan(yi, mirror, fx, fy, specials.done())
+    return _CapPlan(yi, mirror, fx, fy, sp)
 
 
 def _channels(a: np.ndarray, out: np.ndarray) -> np.ndarray:
@@ -594,7 +599,7 @@ def _latlong_to_cube_bilinear(image: np.ndarray, size: int) -> np.ndarray:
     n = size
     pool = _pool()
     # the caps' table is the costlier one: a first call builds it on a worker while the side faces run
-    cap_plan = pool.submit(_latlong_cap_plan, w, h, n)
+    cap_plan = pool.submit(_latlong_cap_plan, w, h, n, ch)
     side = _latlong_side_plan(w, h, n)
     out = np.empty((6, n, n, ch), np.float32)
     down = (src, src[1:], src[w:], src[w + 1:])  # pixels t, t+1, t+W, t+W+1 of index t
@@ -602,29 +607,27 @@ def _latlong_to_cube_bilinear(image: np.ndarray, size: int) -> np.ndarray:
     side_fx = [_channels(fx[:, None], np.empty((n, 1, ch), np.float32)).reshape(n, ch) for fx in side.fx]
     step = max(1, _TEXELS_PER_TASK // n)
     blocks = [slice(r, min(r + step, n)) for r in range(0, n, step)]
-    local = threading.local()
 
     def buffers(rows: int) -> list[np.ndarray]:
-        """Per-thread scratch: three blend temporaries, two expanded weights, one index block."""
-        if getattr(local, "rows", None) != rows:
-            local.rows = rows
-            local.bufs = [np.empty((rows, n, ch), np.float32) for _ in range(5)] + [np.empty((rows, n), np.intp)]
-        return local.bufs
+        """Per-thread scratch, kept between calls: three blend temporaries, an expanded weight, an index."""
+        if getattr(_SCRATCH, "shape", None) != (rows, n, ch):
+            _SCRATCH.shape = (rows, n, ch)
+            _SCRATCH.bufs = [np.empty((rows, n, ch), np.float32) for _ in range(4)] + [np.empty((rows, n), np.intp)]
+        return _SCRATCH.bufs
 
     def sides(rows: slice) -> None:
         bufs = buffers(rows.stop - rows.start)
         fy = _channels(side.fy[rows], bufs[3])
-        index = bufs[5]
+        index = bufs[4]
         for k, f in enumerate(_SIDES):
             np.add(side.row[rows], side.col[k], out=index)
             _blend_block(down, index, side_fx[k], fy, bufs[:3], out[f, rows])
 
     def caps(rows: slice) -> None:
-        # -Y's rows n-1-r are +Y's rows r mirrored: one expansion of the weights serves both
+        # -Y's rows n-1-r are +Y's rows r mirrored: the same weights serve both
         bufs = buffers(rows.stop - rows.start)
-        fx = _channels(cap.fx[rows], bufs[3])
-        fy = _channels(cap.fy[rows], bufs[4])
-        index = bufs[5]
+        fx, fy = cap.fx[rows], cap.fy[rows]
+        index = bufs[4]
         np.copyto(index, cap.index[rows])  # to intp once here, not inside each of the four takes
         _blend_block(down, index, fx, fy, bufs[:3], out[2, rows])
         np.copyto(index, cap.mirror_index[rows])

@@ -97,12 +97,11 @@ def closed_outward(positions: np.ndarray, indices: np.ndarray) -> bool:
     t = weld.reshape(-1)[tris]
     if np.any((t[:, 0] == t[:, 1]) | (t[:, 1] == t[:, 2]) | (t[:, 0] == t[:, 2])):
         return False
-    directed = np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]])
     # closed and consistently wound: every directed edge once, and its reverse once
-    if len(np.unique(directed, axis=0)) != len(directed):
-        return False
-    fwd = {(int(a), int(b)) for a, b in directed}
-    if any((b, a) not in fwd for a, b in fwd):
+    n = int(weld.max()) + 1
+    a, b = np.concatenate([t[:, 0], t[:, 1], t[:, 2]]), np.concatenate([t[:, 1], t[:, 2], t[:, 0]])
+    fwd, rev = np.sort(a * n + b), np.sort(b * n + a)
+    if np.any(fwd[1:] == fwd[:-1]) or not np.array_equal(fwd, rev):
         return False
     p = np.asarray(positions, np.float64)[tris]
     return float(np.einsum("ij,ij->i", p[:, 0], np.cross(p[:, 1], p[:, 2])).sum()) > 0.0  # outward: volume > 0
