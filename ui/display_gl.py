@@ -145,6 +145,7 @@ class DisplayRenderer:
     def draw(self, view_size: tuple[int, int], params: ViewParams, virtual_size: tuple[float, float] | None = None
              ) -> None:
         """Draw into the bound framebuffer (viewport = the whole `view_size`)."""
+        self.ctx.disable(moderngl.DEPTH_TEST | moderngl.BLEND | moderngl.CULL_FACE)  # state others may have left
         self.ctx.viewport = (0, 0, view_size[0], view_size[1])
         if self.mode < 0:
             self.ctx.clear(0.16, 0.16, 0.16, 1.0)

@@ -527,6 +527,7 @@ class SceneRenderer:
             gl.fullscreen_quad(prog).render(vertices=3)
             self._masks(depth=True)
         ctx.depth_func = "<"
+        ctx.disable(moderngl.DEPTH_TEST)  # the context is shared: leave GL's default state behind
 
     def read(self) -> np.ndarray:
         """The last frame: (H, W, 4) float32 linear radiance + coverage alpha, row 0 at the top."""
