@@ -14,10 +14,11 @@ def luminance(rgb: np.ndarray) -> np.ndarray:
     return np.asarray(rgb[..., :3], np.float32) @ REC709_Y
 
 
-def image_stats(pixels: np.ndarray) -> dict:
+def image_stats(pixels: np.ndarray, dynamic_range: bool = True) -> dict:
     """Size, channels, min/max/mean luminance and dynamic range in stops (of the positive pixels).
 
-    A few linear passes: HDRLoad computes this on every load, so it must stay cheap."""
+    A few linear passes. HDRLoad computes this on every load and skips the dynamic range (the
+    smallest positive pixel costs a masked pass); `nodeibl info` reports everything."""
     px = np.asarray(pixels, np.float32)
     rgb = px[..., :3] if px.shape[-1] >= 3 else np.repeat(px[..., :1], 3, axis=-1)
     y = luminance(rgb).ravel()
@@ -28,15 +29,16 @@ def image_stats(pixels: np.ndarray) -> dict:
         bad = int((~finite).sum())
         y = y[finite]
         lo, hi = (float(y.min()), float(y.max())) if y.size else (0.0, 0.0)
-    pos_min = lo if lo > 0 else (float(np.min(y, where=y > 0, initial=np.inf)) if y.size else np.inf)
-    stops = math.log2(hi / pos_min) if hi > 0 and math.isfinite(pos_min) else 0.0
-    return {
+    out = {
         "width": int(px.shape[1]),
         "height": int(px.shape[0]),
         "channels": int(px.shape[2]),
         "min_luminance": lo,
         "max_luminance": hi,
         "mean_luminance": float(y.mean()) if y.size else 0.0,  # numpy's pairwise float32 sum
-        "dynamic_range_stops": round(stops, 3),
         "non_finite_pixels": bad,
     }
+    if dynamic_range:
+        pos_min = lo if lo > 0 else (float(np.min(y, where=y > 0, initial=np.inf)) if y.size else np.inf)
+        out["dynamic_range_stops"] = round(math.log2(hi / pos_min), 3) if hi > 0 and math.isfinite(pos_min) else 0.0
+    return out

@@ -35,7 +35,7 @@ class HDRLoad(NodeType):
             raise InputError("param 'path' is empty: choose an image file")
         pixels, meta = read_image(ctx.resolve_path(params["path"]), ctx.memory_limit)
         meta["path"] = params["path"]
-        ctx.stats.update(image_stats(pixels))
+        ctx.stats.update(image_stats(pixels, dynamic_range=False))
         return {"image": Image(pixels, meta)}
 
 

@@ -244,7 +244,7 @@ def test_hdrload_stats():
     _, ctx = run_node("HDRLoad", path=str(PROBES / "grace.hdr"))
     st = ctx.stats
     assert (st["width"], st["height"], st["channels"]) == (256, 128, 3)
-    assert st["max_luminance"] > 1000 and st["dynamic_range_stops"] > 20
+    assert st["max_luminance"] > 1000 and 0.3 < st["mean_luminance"] < 0.6
 
 
 def test_display_referred_images_are_written_without_a_second_srgb_curve(tmp_path):
