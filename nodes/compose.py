@@ -53,4 +53,8 @@ class ContactSheet(NodeType):
         tiles = [(labels[i] if i < len(labels) else "", im.rgb) for i, im in enumerate(images)]
         sheet = grid(tiles, params["columns"], params["gap"], params["font_size"], params["background"])
         ctx.stats.update({"tiles": len(tiles), "width": int(sheet.shape[1]), "height": int(sheet.shape[0])})
-        return {"image": Image(sheet)}
+        encodings = {im.meta.get("encoding", "linear") for im in images}
+        if len(encodings) > 1:
+            ctx.warn("mixing display-referred (tone-mapped) and linear tiles; the sheet is treated as linear")
+        meta = {"encoding": "display"} if encodings == {"display"} else {}
+        return {"image": Image(sheet, meta)}

@@ -41,3 +41,11 @@ def test_grid_columns_and_labels():
 def test_needs_an_image():
     with pytest.raises(ValueError, match="at least one image"):
         run_node("ContactSheet", {"images": []})
+
+
+def test_display_referred_tiles_make_a_display_referred_sheet():
+    disp = Image(np.full((4, 4, 3), 0.5, np.float32), {"encoding": "display"})
+    out, ctx = run_node("ContactSheet", {"images": [disp, disp]})
+    assert out["image"].meta == {"encoding": "display"} and not ctx.messages
+    out, ctx = run_node("ContactSheet", {"images": [disp, tile(0.5)]})
+    assert out["image"].meta == {} and "mixing" in ctx.messages[0]
