@@ -400,3 +400,42 @@ def test_many_shadowed_lights_on_the_ground_match_ray_traced_shadows():
                               lights=lights, ground=True, shadow_lights=12)
     assert ref[..., 3].max() > 0.2  # there are shadows
     assert np.sqrt(np.mean((gl[..., 3] - ref[..., 3]) ** 2)) < 0.05
+
+
+# ------------------------------------------------------------------------------- back faces only through openings
+
+def test_opening_caps_of_open_and_closed_meshes():
+    cube = meshalgo.make("cube", 1)
+    assert rg.opening_caps(cube.positions, cube.indices) is None  # closed: nothing to cap
+    tris = cube.indices.reshape(-1, 3)
+    keep = np.ones(len(tris), bool)
+    top = np.all(cube.positions[tris][:, :, 1] > cube.positions[:, 1].max() - 1e-5, axis=1)
+    keep[top] = False  # an open box: the top face removed
+    caps = rg.opening_caps(cube.positions, tris[keep].reshape(-1))
+    assert caps is not None and len(caps) == 1
+    rim = caps[0]
+    assert np.allclose(rim[:-1, 1], cube.positions[:, 1].max()) and np.allclose(rim[-1], rim[:-1].mean(axis=0))
+    flipped = tris[keep].copy()
+    flipped[0] = flipped[0, ::-1]  # one face wound the other way: no safe caps
+    assert rg.opening_caps(cube.positions, flipped.reshape(-1)) is None
+    teapot = meshalgo.make("teapot", 6)
+    assert len(rg.opening_caps(teapot.positions, teapot.indices)) == 6  # rims of body and lid, spout, handle
+
+
+@pytest.mark.parametrize("samples", [0, 4])
+def test_back_faces_drawn_only_through_openings_change_nothing(samples):
+    teapot = meshalgo.fit_unit_sphere(meshalgo.make("teapot", 8))
+    env = smooth_env(16)
+    obj = Object(teapot, "refraction", {}, specular=env)
+    for yaw, pitch in ((30.0, 20.0), (200.0, 60.0), (100.0, -30.0)):
+        st = rg.RenderSettings(96, 96, samples, "rgba32f", OrbitCamera(yaw, pitch, 3.0, 45.0))
+        r = rg.SceneRenderer([obj], env, None, st)
+        try:
+            assert r._caps[0] is not None
+            scissored = r.render()
+            r._caps = [None]  # every back face, everywhere
+            full = r.render()
+        finally:
+            r.release()
+        diff = np.abs(scissored - full).max(axis=-1)
+        assert np.mean(diff > 0) < 1e-3  # only samples where a back face ties the front one at a silhouette

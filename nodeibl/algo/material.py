@@ -29,10 +29,11 @@ visibility: nothing is counted twice, and with V = 1 the unshadowed irradiance i
 
 from __future__ import annotations
 
-import math
 from functools import lru_cache
 
 import numpy as np
+
+from . import specular
 
 SHADERS = ("reflection", "diffuse", "reflect_diffuse", "refraction", "fresnel_diffuse",
            "chromatic_dispersion", "pbr", "lit")
@@ -129,40 +130,17 @@ def blinn_exponent(roughness: float) -> float:
     return float(min(2.0 / (a * a) - 2.0, 1e4))
 
 
-def _hammersley(n: int) -> np.ndarray:
-    i = np.arange(n, dtype=np.uint32)
-    b = i.copy()
-    b = ((b << 16) | (b >> 16)) & 0xFFFFFFFF
-    b = ((b & 0x55555555) << 1) | ((b & 0xAAAAAAAA) >> 1)
-    b = ((b & 0x33333333) << 2) | ((b & 0xCCCCCCCC) >> 2)
-    b = ((b & 0x0F0F0F0F) << 4) | ((b & 0xF0F0F0F0) >> 4)
-    b = ((b & 0x00FF00FF) << 8) | ((b & 0xFF00FF00) >> 8)
-    return np.stack([i / n, b.astype(np.float64) / 2.0**32], axis=-1)
-
-
 @lru_cache(maxsize=2)
-def brdf_lut(size: int = 32, samples: int = 512) -> np.ndarray:
-    """Split-sum GGX environment BRDF (Karis 2013): (size, size, 2) of (A, B); row <-> roughness,
-    column <-> N.V, texel centres at (i + 0.5) / size, so it samples like a GL texture."""
-    c = (np.arange(size) + 0.5) / size
-    ndv = c[None, :, None]
-    rough = c[:, None, None]
-    alpha = rough * rough
-    xi = _hammersley(samples)
-    phi = 2 * math.pi * xi[:, 0]
-    cos_h = np.sqrt((1 - xi[:, 1]) / (1 + (alpha * alpha - 1) * xi[:, 1]))  # (size, 1, S)
-    sin_h = np.sqrt(1 - cos_h * cos_h)
-    hx, hz = sin_h * np.cos(phi), cos_h
-    vx, vz = np.sqrt(1 - ndv * ndv), ndv
-    vdh = np.clip(vx * hx + vz * hz, 0.0, 1.0)
-    lz = 2 * vdh * hz - vz
-    k = alpha / 2
-    g = (ndv / (ndv * (1 - k) + k)) * (lz / np.maximum(lz * (1 - k) + k, 1e-12))
-    vis = np.where(lz > 0, g * vdh / np.maximum(hz * ndv, 1e-12), 0.0)
-    fc = (1 - vdh) ** 5
-    a = np.mean((1 - fc) * vis, axis=-1)
-    b = np.mean(fc * vis, axis=-1)
-    return np.stack([a, b], axis=-1).astype(np.float32)
+def brdf_lut(size: int = 64, samples: int = specular.LUT_SAMPLES) -> np.ndarray:
+    """Split-sum GGX environment BRDF (Karis 2013), (size, size, 2) of (scale, bias): row <-> roughness,
+    column <-> N.V, texel centres at (i + 0.5) / size, so it samples like a GL texture. It is the table of
+    `specular.dfg_lut` (the SpecularConvolve node's output, height-correlated Smith), cached: one
+    implementation of the split sum, so a rendered `pbr` object and the node's LUT agree. scale + bias is
+    the lobe's directional albedo with F = 1, at most 1; where the sampled estimate overshoots it (grazing
+    N.V, by up to 0.5 %) both are scaled back to 1, so a white furnace never gains energy."""
+    lut = specular.dfg_lut(size, samples)
+    total = lut.sum(axis=-1, keepdims=True)
+    return (lut / np.maximum(total, 1.0)).astype(np.float32)
 
 
 def sample_2d(tex: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:

@@ -8,8 +8,10 @@ numpy reference in `render_ref.py` is its test oracle.
 Shadows: the K strongest lights get a depth tile each in one square atlas, rendered with an
 orthographic projection fitted to the objects' bounding sphere; receivers outside a tile are lit.
 
-A frame (`draw`): depth clear, objects (front faces, then back faces), the ground, then the sky in
-the samples nothing covered (with MSAA inside the resolve pass). What it is shaped by, measured on
+A frame (`draw`): depth clear, objects (front faces, then back faces: of an open mesh only inside its
+openings' screen rectangles, `opening_caps`), the ground, then the sky in the samples nothing covered
+(with MSAA inside the resolve pass, and outside the objects' screen rectangle the sky alone, no sample
+fetches). What it is shaped by, measured on
 Mesa llvmpipe (the node and the viewport run on it here): llvmpipe executes both sides of a branch on
 masked SIMD lanes but real loops with uniform bounds, and under MSAA it shades 4x4 blocks even when
 every sample failed the depth test. So light loops come split (shadowed / unshadowed), are bounded
@@ -107,6 +109,102 @@ def closed_outward(positions: np.ndarray, indices: np.ndarray) -> bool:
     return float(np.einsum("ij,ij->i", p[:, 0], np.cross(p[:, 1], p[:, 2])).sum()) > 0.0  # outward: volume > 0
 
 
+def opening_caps(positions: np.ndarray, indices: np.ndarray) -> list[np.ndarray] | None:
+    """The openings of an open mesh, each as its boundary loop's points plus their centroid: the corners of
+    a fan that caps it. Where the mesh and its caps make closed, consistently wound parts, each outward
+    (positive volume), an eye outside the mesh's box sees a back face only through an opening: along the
+    ray, the first crossing of the capped surface is front-facing, so it is a cap nearer than that back
+    face. Back faces then need drawing only inside the caps' screen rectangles. None where that does not
+    hold (no boundary, a non-manifold or inconsistently wound edge, a branching boundary, an inward part)."""
+    tris = np.asarray(indices, np.int64).reshape(-1, 3)
+    pos = np.asarray(positions, np.float64)
+    if len(tris) == 0:
+        return None
+    uniq, weld = np.unique(pos, axis=0, return_inverse=True)
+    t = weld.reshape(-1)[tris]
+    t = t[(t[:, 0] != t[:, 1]) & (t[:, 1] != t[:, 2]) & (t[:, 0] != t[:, 2])]
+    n = len(uniq)
+    a, b = np.concatenate([t[:, 0], t[:, 1], t[:, 2]]), np.concatenate([t[:, 1], t[:, 2], t[:, 0]])
+    fwd = np.sort(a * n + b)
+    if np.any(fwd[1:] == fwd[:-1]):
+        return None  # an edge used twice the same way: non-manifold or inconsistently wound
+    rev = b * n + a
+    at = np.minimum(np.searchsorted(fwd, rev), len(fwd) - 1)
+    open_edge = fwd[at] != rev  # b -> a has no a -> b: a boundary edge a -> b
+    ba, bb = a[open_edge], b[open_edge]
+    if len(ba) == 0 or np.any(np.diff(np.sort(ba)) == 0) or np.any(np.diff(np.sort(bb)) == 0):
+        return None  # no opening, or a boundary vertex where two openings touch
+    nxt = dict(zip(ba.tolist(), bb.tolist(), strict=True))
+    loops, seen, _caps = [], set(), []
+    for start in nxt:
+        if start in seen:
+            continue
+        loop = [start]
+        seen.add(start)
+        v = nxt[start]
+        while v != start:
+            if v in seen or v not in nxt:
+                return None
+            loop.append(v)
+            seen.add(v)
+            v = nxt[v]
+        loops.append(np.array(loop))
+    # cap fans (centroid, b, a) pair every boundary edge a -> b with its reverse
+    centroids = np.array([uniq[lp].mean(axis=0) for lp in loops])
+    allp = np.vstack([uniq, centroids])
+    cap = [np.stack([np.full(len(lp), n + k), np.roll(lp, -1), lp], axis=1) for k, lp in enumerate(loops)]
+    closed = np.vstack([t, *cap])
+    comp = components(len(allp), np.concatenate([closed[:, :2], closed[:, 1:]]))
+    p = allp[closed]
+    vol = np.einsum("ij,ij->i", p[:, 0], np.cross(p[:, 1], p[:, 2]))
+    _, part = np.unique(comp[closed[:, 0]], return_inverse=True)
+    if np.any(np.bincount(part.reshape(-1), weights=vol) <= 0.0):
+        return None
+    return [np.vstack([uniq[lp], centroids[k]]) for k, lp in enumerate(loops)]
+
+
+def components(n: int, edges: np.ndarray) -> np.ndarray:
+    """Connected-component label (the smallest vertex index in it) of each of n vertices: hook every
+    edge's roots to the smaller one, then compress paths, until nothing changes (a few rounds)."""
+    lab = np.arange(n)
+    while True:
+        a, b = lab[edges[:, 0]], lab[edges[:, 1]]
+        low = np.minimum(a, b)
+        new = lab.copy()
+        np.minimum.at(new, a, low)
+        np.minimum.at(new, b, low)
+        while True:
+            jumped = new[new]
+            if np.array_equal(jumped, new):
+                break
+            new = jumped
+        if np.array_equal(new, lab):
+            return lab
+        lab = new
+
+
+def merge_rects(rects: list[tuple[int, int, int, int]]) -> list[tuple[int, int, int, int]]:
+    """Pixel rectangles (x, y, w, h) with overlapping ones joined where their union box is no larger than
+    both, so no area is drawn twice for nothing."""
+    boxes = [[x, y, x + w, y + h] for x, y, w, h in rects if w > 0 and h > 0]
+    merged = True
+    while merged:
+        merged = False
+        for i in range(len(boxes)):
+            for j in range(i + 1, len(boxes)):
+                p, q = boxes[i], boxes[j]
+                u = [min(p[0], q[0]), min(p[1], q[1]), max(p[2], q[2]), max(p[3], q[3])]
+                area = (u[2] - u[0]) * (u[3] - u[1])
+                if area <= (p[2] - p[0]) * (p[3] - p[1]) + (q[2] - q[0]) * (q[3] - q[1]):
+                    boxes[i] = u
+                    del boxes[j]
+                    merged = True
+                    break
+            if merged:
+                break
+    return [(x0, y0, x1 - x0, y1 - y0) for x0, y0, x1, y1 in boxes]
+
+
 class SceneRenderer:
     """GPU resources for one scene; `render(camera)` may be called many times. Call `release()`."""
 
@@ -134,6 +232,8 @@ class SceneRenderer:
             self._setup_lights(objects, lights)
             self._setup_targets()
             self._closed = [closed_outward(o.mesh.positions, o.mesh.indices) for o in objects]
+            self._caps = [None if c else opening_caps(o.mesh.positions, o.mesh.indices)
+                          for o, c in zip(objects, self._closed, strict=True)]
             self._draws = [self._setup_object(o) for o in objects]
             depth_prog = gl.program("shadow_depth.vert", "shadow_depth.frag")
             self._depth_vaos = [self._keep(self.ctx.vertex_array(depth_prog, [(vbo, "3f 12x", "in_position")],
@@ -421,7 +521,8 @@ class SceneRenderer:
         return view, cam.projection(s.width / s.height, near, far) @ view
 
     def _draw_objects(self, vp: np.ndarray, eye: tuple[float, float, float]) -> None:
-        for (prog, vao, uniforms, textures), closed, obj in zip(self._draws, self._closed, self.objects, strict=True):
+        for (prog, vao, uniforms, textures), closed, caps, obj in zip(self._draws, self._closed, self._caps,
+                                                                       self.objects, strict=True):
             mesh = obj.mesh
             prog["viewProj"].write(gl_bytes(vp))
             for name, v in {**uniforms, "eye": eye}.items():
@@ -434,18 +535,50 @@ class SceneRenderer:
                     prog[name].value = unit
                     unit += 1
             self._bind_lights(prog, unit)
-            self._draw_faces(vao, front_only=closed and not inside(eye, mesh.bounds))
+            outside = not inside(eye, mesh.bounds)
+            self._draw_faces(vao, front_only=closed and outside,
+                             back_rects=self._cap_rects(caps, vp) if caps is not None and outside else None)
 
-    def _draw_faces(self, vao: moderngl.VertexArray, front_only: bool) -> None:
+    def _cap_rects(self, caps: list[np.ndarray], vp: np.ndarray) -> list[tuple[int, int, int, int]] | None:
+        """Screen rectangles (a pixel of margin) of an open mesh's opening caps; None (everywhere) where a cap
+        reaches behind the eye."""
+        rects = [self._screen_rect(pts, vp) for pts in caps]
+        return None if any(r is None for r in rects) else merge_rects(rects)
+
+    def _screen_rect(self, points: np.ndarray, vp: np.ndarray) -> tuple[int, int, int, int] | None:
+        """Pixel rectangle (x, y, w, h), a pixel of margin, holding the projection of the points' convex
+        hull; None where one reaches behind the eye."""
+        s = self.settings
+        c = np.concatenate([points, np.ones((len(points), 1))], axis=1) @ vp.T
+        if np.any(c[:, 3] <= 1e-6 * np.abs(c[:, :3]).max()):
+            return None
+        px = (c[:, :2] / c[:, 3:] * 0.5 + 0.5) * np.array([s.width, s.height])
+        lo, hi = np.floor(px.min(axis=0)) - 1, np.ceil(px.max(axis=0)) + 1
+        x0, y0 = int(min(max(lo[0], 0), s.width)), int(min(max(lo[1], 0), s.height))
+        x1, y1 = int(min(max(hi[0], x0), s.width)), int(min(max(hi[1], y0), s.height))
+        return x0, y0, x1 - x0, y1 - y0
+
+    def _draw_faces(self, vao: moderngl.VertexArray, front_only: bool,
+                    back_rects: list[tuple[int, int, int, int]] | None = None) -> None:
         """Front faces first, so back faces behind them fail the depth test (and skip their light loops);
-        then the back faces, which open meshes show through their holes, unless `front_only`."""
+        then the back faces, which open meshes show through their holes, unless `front_only`; with
+        `back_rects` only inside those (scissored: under MSAA llvmpipe shades every block a triangle
+        touches, even where the depth test fails in all its samples, so hidden back faces cost as much as
+        seen ones unless they are not rasterised at all)."""
         ctx = self.ctx
         ctx.enable(moderngl.CULL_FACE)
         ctx.cull_face = "back"
         vao.render(moderngl.TRIANGLES)
         if not front_only:
             ctx.cull_face = "front"
-            vao.render(moderngl.TRIANGLES)
+            if back_rects is None:
+                vao.render(moderngl.TRIANGLES)
+            else:
+                fbo = self.fbo  # only the frame's objects pass rectangles
+                for rect in back_rects:
+                    fbo.scissor = rect
+                    vao.render(moderngl.TRIANGLES)
+                fbo.scissor = None
             ctx.cull_face = "back"
         ctx.disable(moderngl.CULL_FACE)
 
@@ -503,18 +636,7 @@ class SceneRenderer:
                "tanHalf": (s.width / s.height / f, 1.0 / f)}
         if self.samples:
             ctx.disable(moderngl.DEPTH_TEST)
-            self.resolve_fbo.use()
-            self.resolve_fbo.viewport = (0, 0, s.width, s.height)
-            prog = gl.program("fullscreen.vert", "resolve_sky.frag")
-            self.color_ms.use(0)
-            self.depth_ms.use(1)
-            (self.background or self._dummy_cube).use(2)
-            prog["colorMS"].value, prog["depthMS"].value, prog["bgMap"].value = 0, 1, 2
-            prog["samples"].value = self.samples
-            prog["hasBg"].value = self.background is not None
-            prog["camToWorld"].write(sky["camToWorld"])
-            prog["tanHalf"].value = sky["tanHalf"]
-            gl.fullscreen_quad(prog).render(vertices=3)
+            self._resolve(vp, sky)
             ctx.enable(moderngl.DEPTH_TEST)
         elif self.background is not None:
             ctx.depth_func = "<="
@@ -528,6 +650,57 @@ class SceneRenderer:
             self._masks(depth=True)
         ctx.depth_func = "<"
         ctx.disable(moderngl.DEPTH_TEST)  # the context is shared: leave GL's default state behind
+
+    def covered_rect(self, vp: np.ndarray) -> tuple[int, int, int, int] | None:
+        """Pixel rectangle (x, y, w, h) outside which no sample can be covered this frame: the objects'
+        bounding box projected, a pixel of margin; None (the whole frame) with the ground or when the box
+        reaches behind the eye."""
+        if self.ground_vao is not None or not self.objects:
+            return None if self.objects else (0, 0, 0, 0)
+        corners = np.array([[x, y, z] for x in (self.bmin[0], self.bmax[0]) for y in (self.bmin[1], self.bmax[1])
+                            for z in (self.bmin[2], self.bmax[2])])
+        return self._screen_rect(corners, vp)
+
+    def _resolve(self, vp: np.ndarray, sky: dict) -> None:
+        """MSAA resolve + sky (resolve_sky.frag) inside the covered rectangle; outside it every sample is
+        sky, so the sky alone is drawn there (skybox.frag: the same ray, alpha 0, no multisample fetches)
+        or, without a background, cleared to zero."""
+        s = self.settings
+        fbo = self.resolve_fbo
+        fbo.use()
+        fbo.viewport = (0, 0, s.width, s.height)
+        rect = self.covered_rect(vp)
+        if rect is not None:
+            x, y, w, h = rect
+            bands = [(0, 0, s.width, y), (0, y + h, s.width, s.height - y - h), (0, y, x, h),
+                     (x + w, y, s.width - x - w, h)]
+            if self.background is None:
+                fbo.clear(0.0, 0.0, 0.0, 0.0)
+            else:
+                prog = gl.program("skybox.vert", "skybox.frag")
+                prog["camToWorld"].write(sky["camToWorld"])
+                prog["tanHalf"].value = sky["tanHalf"]
+                self.background.use(0)
+                prog["bgMap"].value = 0
+                for band in bands:
+                    if band[2] > 0 and band[3] > 0:
+                        fbo.scissor = band
+                        gl.fullscreen_quad(prog).render(vertices=3)
+            if w == 0 or h == 0:
+                fbo.scissor = None
+                return
+            fbo.scissor = rect
+        prog = gl.program("fullscreen.vert", "resolve_sky.frag")
+        self.color_ms.use(0)
+        self.depth_ms.use(1)
+        (self.background or self._dummy_cube).use(2)
+        prog["colorMS"].value, prog["depthMS"].value, prog["bgMap"].value = 0, 1, 2
+        prog["samples"].value = self.samples
+        prog["hasBg"].value = self.background is not None
+        prog["camToWorld"].write(sky["camToWorld"])
+        prog["tanHalf"].value = sky["tanHalf"]
+        gl.fullscreen_quad(prog).render(vertices=3)
+        fbo.scissor = None
 
     def read(self) -> np.ndarray:
         """The last frame: (H, W, 4) float32 linear radiance + coverage alpha, row 0 at the top."""
