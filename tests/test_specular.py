@@ -108,3 +108,10 @@ def test_specular_convolve_clamps_levels():
     out, ctx = run_node("SpecularConvolve", {"cube": cube}, size=8, levels=9, samples=4)
     assert len(out["prefiltered"].levels) == 4
     assert any("levels" in m for m in ctx.messages)
+
+
+def test_lut_never_gains_energy():
+    from nodeibl.algo.specular import dfg_lut
+
+    lut = dfg_lut(32, 256)
+    assert lut.sum(axis=-1).max() <= 1.0 + 1e-6 and lut.min() >= 0.0

@@ -135,12 +135,8 @@ def brdf_lut(size: int = 64, samples: int = specular.LUT_SAMPLES) -> np.ndarray:
     """Split-sum GGX environment BRDF (Karis 2013), (size, size, 2) of (scale, bias): row <-> roughness,
     column <-> N.V, texel centres at (i + 0.5) / size, so it samples like a GL texture. It is the table of
     `specular.dfg_lut` (the SpecularConvolve node's output, height-correlated Smith), cached: one
-    implementation of the split sum, so a rendered `pbr` object and the node's LUT agree. scale + bias is
-    the lobe's directional albedo with F = 1, at most 1; where the sampled estimate overshoots it (grazing
-    N.V, by up to 0.5 %) both are scaled back to 1, so a white furnace never gains energy."""
-    lut = specular.dfg_lut(size, samples)
-    total = lut.sum(axis=-1, keepdims=True)
-    return (lut / np.maximum(total, 1.0)).astype(np.float32)
+    implementation of the split sum, so a rendered `pbr` object and the node's LUT agree."""
+    return specular.dfg_lut(size, samples)
 
 
 def sample_2d(tex: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:

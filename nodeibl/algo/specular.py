@@ -165,14 +165,18 @@ def prefilter_reference(faces: np.ndarray, normals: np.ndarray, roughness: float
 
 
 def dfg_lut(size: int = 64, samples: int = LUT_SAMPLES) -> np.ndarray:
-    """(size, size, 2) float32 split-sum table: [row roughness, col n.v] -> (scale, bias)."""
+    """(size, size, 2) float32 split-sum table: [row roughness, col n.v] -> (scale, bias).
+
+    scale + bias is the lobe's directional albedo with F = 1, at most 1; where the sampled estimate
+    overshoots it (grazing n.v, by up to 0.5 %) both are scaled back, so a white furnace never gains energy."""
     nov = (np.arange(size) + 0.5) / size
     rough = (np.arange(size) + 0.5) / size
     u = hammersley(samples)
-    out = np.empty((size, size, 2), dtype=np.float32)
+    out = np.empty((size, size, 2), dtype=np.float64)
     for r, pr in enumerate(rough):
         out[r] = _dfg_row(nov, float(pr), u)
-    return out
+    out /= np.maximum(out.sum(axis=-1, keepdims=True), 1.0)
+    return out.astype(np.float32)
 
 
 def _dfg_row(nov: np.ndarray, roughness: float, u: np.ndarray) -> np.ndarray:
