@@ -5,7 +5,8 @@ GL times are wall clock up to ctx.finish(), median (and best) of several runs af
 compilation excluded). "passes only" starts from a texture already on the GPU and ends with the result
 in a texture; "+ sanitise/upload/readback" adds sanitising, upload and read-back of the full image,
 which is what a node pays. The machine is shared: the load average is printed before and after, and
-times under load are not comparable with idle ones (run old and new back to back to compare).
+times under load are not comparable with idle ones (run old and new back to back to compare; with
+LP_NUM_THREADS=0 llvmpipe renders on the calling thread, which is slower but steadier on a busy machine).
 Run: /work/venv/bin/python benchmarks/bench_tonemap.py [size]
 """
 

@@ -118,6 +118,26 @@ def test_upload_keeps_its_channels_and_is_never_a_target(channels):
         assert (g.target(7, 5) is tex) == (channels == 4)
 
 
+def test_box_grids_pass_writes_both_targets_and_they_are_released():
+    """The bloom's one-pass box grids (a two-output pass) equal the reference's even and odd 2x2 boxes of
+    the reflected source, and the scope releases both targets and their framebuffer."""
+    from nodeibl.algo.blur import mirror_index
+
+    rgb = (np.arange(5 * 7 * 3, dtype=np.float32).reshape(5, 7, 3) * 0.37) % 2.0
+    with GpuPasses() as g:
+        even, odd = g.run_multi("bloom_boxes.frag", (6, 5), 2, {"src": g.upload(rgb)},
+                                {"threshold": 0.0, "knee": 0.0}, {"BRIGHT": 0})
+        got_even, got_odd = g.read(even, 3), g.read(odd, 3)
+        assert g.live > 0
+    assert g.live == 0 and type(even.mglo).__name__ == "InvalidObject"
+    for got, first in ((got_even, -2), (got_odd, -1)):
+        ys = mirror_index(np.arange(2 * 5) + first, 5)
+        xs = mirror_index(np.arange(2 * 6) + first, 7)
+        a = rgb[ys][:, xs]
+        want = ((a[0::2, 0::2] + a[1::2, 0::2]) + (a[0::2, 1::2] + a[1::2, 1::2])) * np.float32(0.25)
+        assert np.abs(got - want).max() < 1e-6
+
+
 def test_gpu_scope_releases_everything(monkeypatch):
     made = []
     original = GpuPasses._track

@@ -10,6 +10,8 @@ so a long editing session does not leak GPU memory. Conventions that keep the pa
   for it (`filters`). Why: on llvmpipe textureLod at a texel centre costs about half of a
   texelFetch (its fetch path is the vectorised one), and one LINEAR tap replaces four fetches;
 - a pass covers its whole target with one triangle, so every texel of a target is written.
+- a pass may write several targets of one size (`run_multi`, one per colour output) when the
+  images come from the same source texels: llvmpipe's cost is per texel read, so they are read once.
 """
 
 from __future__ import annotations
@@ -33,7 +35,7 @@ class GpuPasses:
     def __init__(self) -> None:
         self.ctx = gl.gl_context()
         self._textures: list[moderngl.Texture] = []
-        self._fbos: dict[int, moderngl.Framebuffer] = {}
+        self._fbos: dict[tuple[int, ...], moderngl.Framebuffer] = {}
         self._pool: dict[tuple[int, int], list[moderngl.Texture]] = {}
         self._limit = max_texture_size()
         self._samplers = {
@@ -98,11 +100,12 @@ class GpuPasses:
         self._fbo(tex).read_into(out, components=channels, alignment=1, dtype="f4")
         return out
 
-    def _fbo(self, tex: moderngl.Texture) -> moderngl.Framebuffer:
-        fbo = self._fbos.get(id(tex))
+    def _fbo(self, *texs: moderngl.Texture) -> moderngl.Framebuffer:
+        key = tuple(id(t) for t in texs)
+        fbo = self._fbos.get(key)
         if fbo is None:
-            fbo = self.ctx.framebuffer(color_attachments=[tex])
-            self._fbos[id(tex)] = fbo
+            fbo = self.ctx.framebuffer(color_attachments=list(texs))
+            self._fbos[key] = fbo
         return fbo
 
     # -------------------------------------------------------------------------------------- passes
@@ -115,8 +118,16 @@ class GpuPasses:
         `filters` maps sampler names to "linear" (default "nearest"); `uniforms` maps names to values
         (arrays are written as float32 bytes). Names the compiler optimised away are skipped.
         """
+        return self.run_multi(fragment, size, 1, textures, uniforms, defines, filters)[0]
+
+    def run_multi(self, fragment: str, size: tuple[int, int], outputs: int,
+                  textures: Mapping[str, Any] | None = None, uniforms: Mapping[str, Any] | None = None,
+                  defines: Mapping[str, object] | None = None,
+                  filters: Mapping[str, str] | None = None) -> list[moderngl.Texture]:
+        """`run` for a shader with `outputs` colour outputs (locations 0, 1, ...): one target each, all
+        (w, h). Why: a pass that derives several images from the same source texels reads them once."""
         w, h = size
-        out = self.target(w, h)
+        outs = [self.target(w, h) for _ in range(outputs)]
         prog = gl.program("fullscreen.vert", fragment, dict(defines or {}))
         unit = 0
         for name, tex in (textures or {}).items():
@@ -137,11 +148,11 @@ class GpuPasses:
                 prog[name].write(np.ascontiguousarray(value, dtype=np.float32).tobytes())
             else:
                 prog[name].value = value
-        self._fbo(out).use()
+        self._fbo(*outs).use()
         self.ctx.disable(moderngl.BLEND | moderngl.DEPTH_TEST | moderngl.CULL_FACE)
         self.ctx.scissor = None
         gl.fullscreen_quad(prog).render(mode=moderngl.TRIANGLES, vertices=3)
-        return out
+        return outs
 
     def free(self, tex: moderngl.Texture) -> None:
         """Hand an intermediate back for reuse by a later pass of this scope (never use it again). Only

@@ -40,8 +40,11 @@ def gaussian_tex(g: GpuPasses, tex: Tex, sigma: float) -> Tex:
     """Separable Gaussian of `sigma` texels at this level (x then y), reflected borders."""
     half = gaussian_half_kernel(sigma)
     r = len(half) - 1
-    x = g.run("blur_gauss.frag", _size(tex), {"src": tex}, {"weights": half}, {"AXIS": 0, "RADIUS": r})
-    y = g.run("blur_gauss.frag", _size(tex), {"src": x}, {"weights": half}, {"AXIS": 1, "RADIUS": r})
+    w, h = _size(tex)
+    x = g.run("blur_gauss.frag", (w, h), {"src": tex}, {"weights": half},
+              {"AXIS": 0, "RADIUS": r, "REFLECT_ONCE": int(r <= w)})
+    y = g.run("blur_gauss.frag", (w, h), {"src": x}, {"weights": half},
+              {"AXIS": 1, "RADIUS": r, "REFLECT_ONCE": int(r <= h)})
     g.free(x)
     return y
 
@@ -113,11 +116,14 @@ def retinex_surrounds_tex(g: GpuPasses, tex: Tex, scales: int, sigma_min: float,
 def _retinex_pass(g: GpuPasses, tex: Tex, levels: list[tuple[Tex, float]], size: tuple[int, int], mode: int,
                   f: float, k: float, epsilon: float, **uniforms: float | int) -> Tex:
     scales = len(levels)
+    wn = ref.retinex_weights(scales, f).astype(np.float32)
+    equal = bool(np.all(wn == wn[0])) and epsilon >= np.finfo(np.float32).tiny
+    weights = {"w_equal": float(wn[0])} if equal else {"wn": wn}
     return g.run("retinex_log.frag", size, {"src": tex, "blurs": [t for t, _ in levels]},
                  {"uv_scale": np.array([1.0 / s for _, s in levels], np.float32),
-                  "wn": ref.retinex_weights(scales, f).astype(np.float32), "k": float(k), "eps": float(epsilon),
-                  **uniforms},
-                 {"SCALES": scales, "MODE": mode}, filters={"blurs": "linear"})
+                  "k": float(k), "eps": float(epsilon), **weights, **uniforms},
+                 {"SCALES": scales, "MODE": mode, "EQUAL_WEIGHTS": int(equal)},
+                 filters={"blurs": "linear"})
 
 
 def retinex_tex(g: GpuPasses, tex: Tex, scales: int = 4, f: float = 0.0, k: float = 0.8,
@@ -182,39 +188,59 @@ def bloom_sums_tex(g: GpuPasses, first: Tex, up: Tex, size: tuple[int, int]) -> 
     return src
 
 
+def down13_tex(g: GpuPasses, src: Tex, bright: bool, threshold: float, knee: float, karis: bool) -> Tex:
+    """One 13-tap down-sample: the even and odd 2x2-box grids in one pass (shaders/bloom_boxes.frag),
+    then their combination (shaders/bloom_down13.frag); 9 + 13 taps per output instead of 36."""
+    sw, sh = _size(src)
+    h2, w2 = half_size(sh, sw)
+    even, odd = g.run_multi("bloom_boxes.frag", (w2 + 2, h2 + 2), 2, {"src": src},
+                            {"threshold": float(threshold), "knee": float(knee)}, {"BRIGHT": int(bright)})
+    out = g.run("bloom_down13.frag", (w2, h2), {"even": even, "odd": odd}, None,
+                {"BRIGHT": int(bright), "KARIS": int(bright and karis)})
+    g.free(even)
+    g.free(odd)
+    return out
+
+
+def tent_up_tex(g: GpuPasses, small: Tex, base: Tex, sums: Tex | None = None, intensity: float = 1.0) -> Tex:
+    """base + tent(small) at base's size, x half then y half (shaders/bloom_up_rows.frag, bloom_up.frag);
+    with `sums` the tent is scaled by intensity * bright / W (the final step)."""
+    w, h = _size(base)
+    final = sums is not None
+    texs = {"small": small, "sums": sums} if final else {"small": small}
+    rows = g.run("bloom_up_rows.frag", (w, _size(small)[1]), texs, {"intensity": float(intensity)},
+                 {"FINAL": int(final)})
+    out = g.run("bloom_up.frag", (w, h), {"rows": rows, "base": base}, {"up_weight": 1.0}, {"FINAL": int(final)})
+    g.free(rows)
+    return out
+
+
 def bloom_multiscale_tex(g: GpuPasses, tex: Tex, threshold: float, knee: float, intensity: float,
                          levels: int, karis: bool = True) -> Tex:
     """The first down-sample applies the bright pass and also writes the bright part's box sums; the up
-    chain stops at the first level, and one full-resolution pass adds tent(up) * intensity * bright / W."""
+    chain stops at the first level, and one full-resolution step adds tent(up) * intensity * bright / W."""
     w, h = _size(tex)
     nlev = ref.bloom_levels(h, w, levels)
     downs: list[Tex] = []
     src = tex
     for i in range(nlev):
-        sw, sh = _size(src)
-        h2, w2 = half_size(sh, sw)
-        src = g.run("bloom_down13.frag", (w2, h2), {"src": src},
-                    {"threshold": float(threshold), "knee": float(knee)},
-                    {"BRIGHT": int(i == 0), "KARIS": int(i == 0 and karis)})
+        src = down13_tex(g, src, i == 0, threshold, knee, karis)
         downs.append(src)
     up = downs[-1]
     for d in reversed(downs[1:-1] if nlev > 1 else []):
-        nxt = g.run("bloom_up.frag", _size(d), {"small": up, "base": d}, {"up_weight": 1.0},
-                    {"HAS_BASE": 1, "FINAL": 0})
+        nxt = tent_up_tex(g, up, d)
         g.free(up)
         g.free(d)
         up = nxt
     first = downs[0]
     if nlev > 1:
-        nxt = g.run("bloom_up.frag", _size(first), {"small": up, "base": first}, {"up_weight": 1.0},
-                    {"HAS_BASE": 1, "FINAL": 0})
+        nxt = tent_up_tex(g, up, first)
         g.free(up)
         up = nxt
     sums = bloom_sums_tex(g, first, up, (w, h))
     if up is not first:
         g.free(first)
-    out = g.run("bloom_up.frag", (w, h), {"small": up, "base": tex, "sums": sums}, {"intensity": float(intensity)},
-                {"HAS_BASE": 1, "FINAL": 1})
+    out = tent_up_tex(g, up, tex, sums, intensity)
     g.free(up)
     g.free(sums)
     return out
