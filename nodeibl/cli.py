@@ -340,6 +340,15 @@ def cmd_info(args: argparse.Namespace) -> int:
 
 
 def cmd_gui(args: argparse.Namespace) -> int:
+    import os
+
+    headless = sys.platform.startswith("linux") and not (
+        os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY") or os.environ.get("QT_QPA_PLATFORM"))
+    if headless:  # Qt would abort the process; say what to do instead
+        if not args.screenshot:
+            raise NodeiblError("no display to open the editor on (DISPLAY is not set): run it under "
+                               "`xvfb-run -a nodeibl gui ...`, or pass --screenshot PNG for a headless capture")
+        os.environ["QT_QPA_PLATFORM"] = "offscreen"  # screenshots work without a display (raster viewer)
     try:
         from .ui.app import run_gui
     except ImportError as exc:

@@ -166,3 +166,11 @@ def test_set_path_is_relative_to_the_current_folder(tmp_path, probe_graph, monke
     img, _ = read_image(out, 2**31)
     ref, _ = read_image(PROBES / "grace.hdr", 2**31)
     assert np.allclose(img, ref, rtol=1e-3, atol=1e-3)
+
+
+def test_gui_without_a_display_fails_cleanly(monkeypatch, capsys):
+    for var in ("DISPLAY", "WAYLAND_DISPLAY", "QT_QPA_PLATFORM"):
+        monkeypatch.delenv(var, raising=False)
+    monkeypatch.setattr(sys, "platform", "linux")
+    assert main(["gui", str(PROBES.parent / "teapot.json")]) == 1
+    assert "xvfb-run" in capsys.readouterr().err
