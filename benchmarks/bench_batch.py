@@ -37,6 +37,9 @@ from nodeibl.batch_jobs import run_job
 from nodeibl.io.images import write_image
 
 REPO = Path(__file__).resolve().parent.parent
+#: the environment as started: a LocalCluster's nannies write OMP_NUM_THREADS=1 & co. into this process's
+#: os.environ, and the serial runs after the first batch must not inherit them
+CLEAN_ENV = dict(os.environ)
 LATLONG = ["ennis", "grace", "pisa", "uffizi", "wells"]
 STAGES = ("CrossToCube", "DiffuseConvolve", "MedianCut", "Mesh", "MaterialShader", "RenderToFBO", "SCurve")
 SHARED = ("cube", "irr", "lights")
@@ -99,17 +102,43 @@ def serial_child(spec_file: str) -> None:
 
 def serial(p: batch.Plan, one_thread: bool) -> tuple[float, float]:
     """(wall seconds, cores used) of every job run one after another in a fresh process, exactly the
-    code a worker runs; `one_thread` gives it a worker's thread settings (llvmpipe, BLAS: 1 thread)."""
+    code a worker runs, like `nodeibl run` without a disk cache (one process keeps everything in memory);
+    `one_thread` gives it a worker's thread settings (llvmpipe, BLAS: 1 thread)."""
     spec_file = p.manifest.with_name("serial_specs.json")
     spec_file.parent.mkdir(parents=True, exist_ok=True)
-    spec_file.write_text(json.dumps([j.spec for j in p.jobs]), encoding="utf-8")
-    env = dict(os.environ)
+    spec_file.write_text(json.dumps([{**j.spec, "cache_dir": None} for j in p.jobs]), encoding="utf-8")
+    env = dict(CLEAN_ENV)
     if one_thread:
         env.update({k: "1" for k in ("LP_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")})
     out = subprocess.run([sys.executable, __file__, "--serial-child", str(spec_file)], env=env, check=True,
                          capture_output=True, text=True).stdout
     doc = json.loads(out.strip().splitlines()[-1])
     return doc["wall"], doc["cpu"] / doc["wall"]
+
+
+def batch_child(args_file: str) -> None:
+    """Child process: plan and run one batch, timed like `serial_child` (its own imports excluded, Dask's
+    import and the cluster start included); print the seconds and the job results as JSON."""
+    a = json.loads(Path(args_file).read_text(encoding="utf-8"))
+    p = plan(Path(a["graph"]), a["over"], Path(a["out"]), Path(a["cache"]))
+    total, jobs, n = on_cluster(p, a["scheduler"], a["workers"])
+    print(json.dumps({"total": total, "jobs": jobs, "workers": n,
+                      "timings": [j.timings for j in sorted(p.jobs, key=lambda j: j.index)]}))
+
+
+def batch_cold(graph: Path, over: list[str], out: Path, cache: Path, scheduler: str,
+               workers: int) -> tuple[float, float, int]:
+    """`on_cluster` in a fresh process each time, so every run pays a cold start as `nodeibl batch` does
+    (Dask's import included; in one long process it would be paid by the first run only)."""
+    args_file = out.with_name(out.name + "_args.json")
+    args_file.write_text(json.dumps({"graph": str(graph), "over": over, "out": str(out), "cache": str(cache),
+                                     "scheduler": scheduler, "workers": workers}), encoding="utf-8")
+    res = subprocess.run([sys.executable, __file__, "--batch-child", str(args_file)], env=CLEAN_ENV,
+                         capture_output=True, text=True)
+    if res.returncode:
+        raise SystemExit(f"batch run failed:\n{res.stderr[-3000:]}")
+    doc = json.loads(res.stdout.strip().splitlines()[-1])
+    return doc["total"], doc["jobs"], doc["workers"]
 
 
 def on_cluster(p: batch.Plan, scheduler: str, workers: int) -> tuple[float, float, int]:
@@ -165,9 +194,13 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=3, help="runs of each mode in the first table (best is shown)")
     ap.add_argument("--workdir", help="folder for probes/outputs/caches (must be shared with remote workers)")
     ap.add_argument("--serial-child", help=argparse.SUPPRESS)
+    ap.add_argument("--batch-child", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.serial_child:
         serial_child(args.serial_child)
+        return
+    if args.batch_child:
+        batch_child(args.batch_child)
         return
     missing = [s for s in STAGES if registry.get(s) is None]
     if missing:
@@ -187,7 +220,7 @@ def main() -> None:
                 wall, cores[mode] = serial(plan(graph, over, root / f"out_{mode}{rep}", root / f"cache_{mode}{rep}"),
                                            one_thread=mode == "serial1")
                 runs[mode].append(wall)
-            t_total, t_jobs, n = on_cluster(plan(graph, over, root / f"out_batch{rep}", root / f"cache_batch{rep}"),
+            t_total, t_jobs, n = batch_cold(graph, over, root / f"out_batch{rep}", root / f"cache_batch{rep}",
                                             args.scheduler, args.workers)
             runs["total"].append(t_total)
             runs["jobs"].append(t_jobs)

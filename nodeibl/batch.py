@@ -266,6 +266,12 @@ def plan_batch(graph_path: str, overs: list[str], template: str, node: str | Non
         common = os.path.commonpath([os.path.dirname(os.path.abspath(j.output)) for j in jobs])
         rel = os.path.relpath(common)
         manifest_path = Path(common if os.path.isabs(template) or rel.startswith("..") else rel) / "manifest.json"
+    # The shared --cache-dir holds what one job computes for another: node results more than one job needs.
+    # Nothing else is read back in this batch (a re-run skips finished jobs by the manifest), so workers
+    # write only these (batch_jobs.SharedDiskCache).
+    counts = Counter(k for j in jobs for k in j.upstream)
+    for job in jobs:
+        job.spec["disk_keys"] = sorted(k for k in job.upstream if counts[k] > 1)
     ordered = [jobs[i] for i in order_jobs([j.upstream for j in jobs])]
     return Plan(str(graph_path), target, port, ordered, manifest_path, cache)
 
@@ -396,6 +402,24 @@ def write_manifest(plan: Plan, seconds: float) -> None:
 # ------------------------------------------------------------------------------------------ running
 
 
+#: Dask settings for the local cluster, each measured on the look-dev benchmark (benchmarks/bench_batch.py).
+LOCAL_CONFIG: dict[str, Any] = {
+    # The statistical profiler samples each worker's stack every 10 ms: pure overhead for jobs that are
+    # one long task each.
+    "distributed.worker.profile.enabled": False,
+    # Dask sets MALLOC_TRIM_THRESHOLD_=64 KiB in workers, which also turns off glibc's adaptive mmap
+    # threshold: every large numpy temporary becomes a fresh mmap + page faults (+12 % CPU per job).
+    "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
+    # Fewer wake-ups of each process's event loop (tick 20 ms, system monitor 500 ms, the nannies' memory
+    # poll 100 ms, all in processes that share the 2 cores with the jobs).
+    "distributed.admin.tick.interval": "200ms",
+    "distributed.admin.system-monitor.interval": "2s",
+    "distributed.worker.memory.monitor-interval": "500ms",
+    # Workers start by 'spawn' (Dask's default). Measured: 'forkserver' (one clean process that imports
+    # the node library once, workers forked from it) starts the cluster ~0.2 s sooner, but its workers ran
+    # every job ~25 % slower; 'fork' of this client is unsafe (it may hold llvmpipe threads or a Qt app).
+}
+
 @contextmanager
 def connect(scheduler: str, workers: int | None, jobs: int, retries: int, preload: list[str]) -> Iterator[Any]:
     """A Dask client: on a fresh LocalCluster of single-threaded worker processes, or a running cluster."""
@@ -408,9 +432,7 @@ def connect(scheduler: str, workers: int | None, jobs: int, retries: int, preloa
         env = {}
         if "LP_NUM_THREADS" not in os.environ:  # llvmpipe: one render thread per core, not per worker
             env["LP_NUM_THREADS"] = str(max(1, (os.cpu_count() or 1) // n))
-        # Dask's statistical profiler samples each worker's stack every 10 ms: pure overhead for jobs that
-        # are one long task each, so local workers run without it.
-        with dask.config.set({"distributed.worker.profile.enabled": False}), \
+        with dask.config.set(LOCAL_CONFIG), \
                 LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
                              silence_logs=logging.ERROR, scheduler_kwargs={"allowed_failures": retries},
                              preload=list(preload), env=env) as cluster, Client(cluster) as client:

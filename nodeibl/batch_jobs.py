@@ -10,11 +10,13 @@ from __future__ import annotations
 
 import os
 import socket
+import sys
 import threading
 import time
+from pathlib import Path
 from typing import Any
 
-from .cache import DEFAULT_MEMORY_BYTES
+from .cache import DEFAULT_MEMORY_BYTES, DiskCache, Outputs
 
 #: per-worker in-memory cache: a worker runs many jobs, and consecutive jobs on the same probe reuse
 #: its cube/irradiance from memory before even reaching the shared disk cache.
@@ -24,6 +26,32 @@ _engines: dict[str | None, Any] = {}
 _lock = threading.Lock()
 
 
+class SharedDiskCache(DiskCache):
+    """The batch's `--cache-dir`, written only for results another job of the batch reads.
+
+    Every job used to write every intermediate (~15 MB of .npz per look-dev job, each fsynced): about
+    an eighth of a job's time, spent on results nothing reads (the target's value is the job's output
+    file; a node only one job uses is never looked up again). The client knows from the job keys which
+    node results are shared; `allow` collects them (a set that only grows, so concurrent jobs on one
+    worker cannot un-share each other's keys). `allow = None` writes everything, as a plain Engine does."""
+
+    def __init__(self, root: str | Path) -> None:
+        super().__init__(root)
+        self.allow: set[str] | None = set()
+
+    def share(self, keys: list[str] | None) -> None:
+        with _lock:
+            if keys is None:
+                self.allow = None
+            elif self.allow is not None:
+                self.allow.update(keys)
+
+    def put(self, key: str, outputs: Outputs) -> None:
+        allow = self.allow
+        if allow is None or key in allow:
+            super().put(key, outputs)
+
+
 def _engine(cache_dir: str | None) -> Any:
     """One Engine per worker process and cache folder, kept between jobs (its memory cache is the point)."""
     from .scheduler import Engine
@@ -31,7 +59,9 @@ def _engine(cache_dir: str | None) -> Any:
     with _lock:
         engine = _engines.get(cache_dir)
         if engine is None:
-            engine = Engine(memory_bytes=WORKER_MEMORY_BYTES, cache_dir=cache_dir)
+            engine = Engine(memory_bytes=WORKER_MEMORY_BYTES)
+            if cache_dir is not None:
+                engine.disk = SharedDiskCache(cache_dir)
             _engines[cache_dir] = engine
         return engine
 
@@ -39,6 +69,8 @@ def _engine(cache_dir: str | None) -> Any:
 def worker_name() -> str:
     """Who ran the job: the Dask worker address when inside one, with host and pid."""
     where = f"{socket.gethostname()}:{os.getpid()}"
+    if "distributed" not in sys.modules:  # a plain sequential run: no worker to ask, and no 0.4 s import
+        return where
     try:
         from distributed import get_worker
 
@@ -75,6 +107,8 @@ def _run(spec: dict[str, Any], result: dict[str, Any]) -> None:
         return
     target, port = spec["target"], spec["port"]
     engine = _engine(spec.get("cache_dir"))
+    if engine.disk is not None:
+        engine.disk.share(spec.get("disk_keys"))
     t = time.perf_counter()
     evaluation = engine.evaluate(graph, target)
     result["timings"]["evaluate"] = round(time.perf_counter() - t, 6)

@@ -152,6 +152,25 @@ def test_rerun_skips_finished_jobs(work: Path, scheduler: str) -> None:
     assert _manifest(work / "out" / "manifest.json")["summary"]["ok"] == 3
 
 
+def test_cache_dir_holds_only_results_shared_between_jobs(work: Path, scheduler: str) -> None:
+    """Two exposures of one probe share its load: that goes to --cache-dir (under the key the client
+    computed, so the second job reads it), the per-job Exposure results do not."""
+    graph = _graph(work / "expo.json",
+                   [{"id": "load", "type": "HDRLoad", "params": {"path": "probes/pisa.hdr"}},
+                    {"id": "expo", "type": "Exposure", "params": {}}],
+                   [{"from": "load.image", "to": "expo.image"}], "expo.image")
+    plan = batch.plan_batch(str(graph), ["expo.exposure=-1,1"], "out/{expo.exposure}.exr", cache_dir="cache")
+    (load_key,) = {k for j in plan.jobs for k in j.spec["disk_keys"]}
+    rc = main(["batch", str(graph), "--over", "expo.exposure=-1,1", "-o", "out/{expo.exposure}.exr",
+               "--scheduler", scheduler, "--cache-dir", "cache"])
+    assert rc == 0
+    assert sorted(p.name for p in (work / "cache").rglob("*") if p.is_file()) == [f"{load_key}.json", f"{load_key}.npz"]
+    for stops in ("-1", "1"):
+        ref = work / f"ref_{stops}.exr"
+        assert main(["run", str(graph), "--set", f"expo.exposure={stops}", "-o", str(ref)]) == 0
+        np.testing.assert_array_equal(_pixels(work / "out" / f"{stops}.exr"), _pixels(ref))
+
+
 def test_killed_worker_job_is_retried(work: Path) -> None:
     """A node SIGKILLs its worker the first time it runs; Dask reruns that job and the batch completes.
     Runs on the command's own LocalCluster, with the test node type preloaded on its workers."""
