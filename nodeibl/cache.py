@@ -92,7 +92,7 @@ class DiskCache:
             with np.load(npz, allow_pickle=False) as arrays:
                 loaded = {name: arrays[name] for name in arrays.files}
             return decode(doc["outputs"], loaded)
-        except (OSError, ValueError, KeyError, TypeError):
+        except Exception:  # noqa: BLE001 - any unreadable entry (truncated, zero-length, bad zip) is a miss
             return None
 
     def put(self, key: str, outputs: Outputs) -> None:
@@ -100,10 +100,11 @@ class DiskCache:
         npz.parent.mkdir(parents=True, exist_ok=True)
         arrays: dict[str, np.ndarray] = {}
         doc = {"format": _DISK_FORMAT, "outputs": encode(outputs, arrays)}
-        with atomic_path(npz) as tmp:
+        # no fsync: an entry a crash leaves unreadable is a cache miss (get() checks), not lost work
+        with atomic_path(npz, durable=False) as tmp:
             with open(tmp, "wb") as fh:
                 np.savez(fh, **arrays)
-        atomic_write_text(meta, json.dumps(doc))
+        atomic_write_text(meta, json.dumps(doc), durable=False)
 
     def size_bytes(self) -> int:
         return sum(f.stat().st_size for f in self.root.rglob("*") if f.is_file())

@@ -115,8 +115,10 @@ def test_disk_cache_round_trips_every_value_type_without_pickle(tmp_path):
 def test_corrupt_disk_entry_is_a_miss(tmp_path):
     dc = DiskCache(tmp_path)
     dc.put("a" * 64, {"img": Image(np.ones((2, 2, 3)))})
-    (tmp_path / "aa" / ("a" * 64 + ".npz")).write_bytes(b"garbage")
-    assert dc.get("a" * 64) is None
+    npz = tmp_path / "aa" / ("a" * 64 + ".npz")
+    for junk in (b"garbage", b"", b"PK\x03\x04truncated zip"):
+        npz.write_bytes(junk)
+        assert dc.get("a" * 64) is None
 
 
 def test_memory_cache_is_lru_bounded_in_bytes():

@@ -16,9 +16,10 @@ os.umask(_UMASK)  # read once: mkstemp makes 0600 files, the result should get t
 
 
 @contextmanager
-def atomic_path(target: str | Path, suffix: str | None = None) -> Iterator[Path]:
+def atomic_path(target: str | Path, suffix: str | None = None, durable: bool = True) -> Iterator[Path]:
     """Yield a temp path in the target's folder (same extension, for encoders that need it);
-    on success it replaces the target, on error it is removed."""
+    on success it replaces the target, on error it is removed. `durable=False` skips the fsync: for
+    cache entries, which are re-computed if a crash leaves them unreadable."""
     target = Path(target)
     target.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{target.stem}.", suffix=suffix or target.suffix, dir=target.parent)
@@ -26,8 +27,9 @@ def atomic_path(target: str | Path, suffix: str | None = None) -> Iterator[Path]
     tmp_path = Path(tmp)
     try:
         yield tmp_path
-        with open(tmp_path, "rb+") as fh:
-            os.fsync(fh.fileno())
+        if durable:
+            with open(tmp_path, "rb+") as fh:
+                os.fsync(fh.fileno())
         os.chmod(tmp_path, 0o666 & ~_UMASK)
         os.replace(tmp_path, target)
     finally:
@@ -40,8 +42,9 @@ def atomic_write_bytes(target: str | Path, data: bytes) -> None:
         tmp.write_bytes(data)
 
 
-def atomic_write_text(target: str | Path, text: str) -> None:
-    atomic_write_bytes(target, text.encode("utf-8"))
+def atomic_write_text(target: str | Path, text: str, durable: bool = True) -> None:
+    with atomic_path(target, durable=durable) as tmp:
+        tmp.write_bytes(text.encode("utf-8"))
 
 
 def atomic_write_with(target: str | Path, writer: Callable[[Path], None]) -> None:
