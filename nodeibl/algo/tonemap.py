@@ -14,6 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from nodeibl.stats import luminance
+
 from .blur import (
     blur,
     blur_plan,
@@ -36,7 +38,6 @@ RETINEX_SAMPLES = 256
 """Retinex percentiles are estimated on a regular subsample of at most this many texels per side."""
 RETINEX_FLAT = 1e-5
 """A Retinex log range narrower than this is flat: the image maps to constant mid-grey."""
-LUMA = np.array([0.2126, 0.7152, 0.0722], np.float32)
 """Rec. 709 luminance weights (linear RGB)."""
 BLOOM_METHODS = ("seed", "multiscale")
 DISPLAY_TRANSFORMS = ("linear", "srgb", "gamma")
@@ -105,10 +106,6 @@ def sanitize(rgb: np.ndarray) -> tuple[np.ndarray, SanitizeReport]:
     rep = SanitizeReport(int(nan.sum()), int(pinf.sum()), int(ninf.sum()), int(neg.sum()), int(large.sum()),
                          fill if pinf.any() else 0.0)
     return out, rep
-
-
-def luminance(rgb: np.ndarray) -> np.ndarray:
-    return rgb @ LUMA
 
 
 def log_average_luminance(rgb: np.ndarray) -> float:
