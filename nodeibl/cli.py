@@ -57,12 +57,9 @@ def _parser() -> argparse.ArgumentParser:
     gui = sub.add_parser("gui", help="open the node editor")
     gui.add_argument("graph", nargs="?")
     gui.add_argument("--screenshot", metavar="PNG", help="open, evaluate, save a screenshot, exit")
-    try:
-        from .batch import add_batch_parser
-    except ImportError:
-        pass
-    else:
-        add_batch_parser(sub)
+    from .batch import add_batch_parser  # Dask itself is imported only when a batch runs
+
+    add_batch_parser(sub)
     return p
 
 
@@ -75,12 +72,10 @@ def main(argv: list[str] | None = None) -> int:
     if not args.command:
         parser.print_help(sys.stderr)
         return EXIT_USAGE
-    handler = {"run": cmd_run, "validate": cmd_validate, "nodes": cmd_nodes, "info": cmd_info,
-               "gui": cmd_gui}.get(args.command)
-    if handler is None:
-        from .batch import cmd_batch
+    from .batch import cmd_batch
 
-        handler = cmd_batch
+    handler = {"run": cmd_run, "validate": cmd_validate, "nodes": cmd_nodes, "info": cmd_info,
+               "gui": cmd_gui, "batch": cmd_batch}[args.command]
     try:
         return handler(args)
     except UsageError as exc:
