@@ -135,6 +135,8 @@ def register(cls: type[NodeType]) -> type[NodeType]:
         raise ValueError(f"{cls.__name__} has no type_name")
     if name in _REGISTRY and _REGISTRY[name] is not cls:
         raise ValueError(f"node type '{name}' registered twice")
+    if cls.compute is NodeType.compute:
+        raise TypeError(f"node type '{name}' ({cls.__name__}) does not define compute()")
     seen: set[str] = set()
     for port in (*cls.inputs, *cls.outputs):
         if not is_known_type(port.type):

@@ -221,3 +221,8 @@ def test_subgraph_json_for_clipboard():
     g = Graph.from_json(doc())
     clip = g.subgraph_json(["add"])
     assert [n["id"] for n in clip["nodes"]] == ["add"] and clip["edges"] == []
+
+
+def test_register_refuses_a_node_type_without_compute():
+    with pytest.raises(TypeError, match="does not define compute"):
+        register(type("TestNoCompute", (NodeType,), {"type_name": "TestNoCompute"}))
