@@ -32,6 +32,7 @@ import OpenImageIO as oiio
 from nodeibl.algo import mesh as meshalgo
 from nodeibl.algo import render_gl as rg
 from nodeibl.algo import render_ref as rr
+from nodeibl.algo import shapes
 from nodeibl.algo.camera import OrbitCamera
 from nodeibl.algo.cubemap import latlong_to_cube
 from nodeibl.algo.irradiance import exact_latlong
@@ -65,7 +66,7 @@ def main() -> None:
     irr = Cube(exact_latlong(probe, 32))  # E/pi, as DiffuseConvolve makes it
     mc = median_cut(probe, 64)
     lights = Lights(mc.directions, mc.colors)
-    teapot = meshalgo.fit_unit_sphere(meshalgo.make("teapot", 16))
+    teapot = meshalgo.fit_unit_sphere(shapes.make("teapot", 16))
     ctx = gl_context()
     print(f"GL: {ctx.info['GL_RENDERER']} ({ctx.info['GL_VERSION']}); teapot {len(teapot.indices)} triangles; "
           f"{size}x{size}, rgba16f; min of {rounds} interleaved rounds")
@@ -119,7 +120,7 @@ def main() -> None:
 
     # GL against the numpy reference renderer on the scene it can trace: a sphere (one-shot, node path)
     ref_size = min(size, 512)
-    sphere = meshalgo.make("sphere", 64)
+    sphere = shapes.make("sphere", 64)
     sp = Object(sphere, "refraction", {}, specular=env)
     sr = rg.RenderSettings(ref_size, ref_size, 0, "rgba32f", cam)
     ds = rg.RenderSettings(ref_size, ref_size, 0, "rgba32f", cam, ground=True, shadow_lights=16)

@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import Any
 
 from nodeibl.algo import mesh as meshalgo
+from nodeibl.algo import shapes
 from nodeibl.errors import InputError
 from nodeibl.params import Bool, Enum, Float, Int, Path, Vec3
 from nodeibl.registry import NodeType, Output, register
@@ -19,7 +20,7 @@ class MeshNode(NodeType):
     inputs = ()
     outputs = (Output("mesh", "mesh", "positions, unit normals, uvs, triangle indices"),)
     params = (
-        Enum("shape", "sphere", meshalgo.SHAPES, "what to build; obj reads `path`"),
+        Enum("shape", "sphere", shapes.SHAPES, "what to build; obj reads `path`"),
         Path("path", "", "OBJ file (used when shape is obj); relative to the graph file",
              filters=(".obj",)),
         Int("subdivisions", 16, "sphere: rings (segments = 2x); torus: tube segments; teapot: quads "
@@ -48,7 +49,7 @@ class MeshNode(NodeType):
                 raise InputError(f"path: OBJ file not found: {resolved}")
             path = str(resolved)
         ctx.progress(0.0, f"building {shape}")
-        mesh = meshalgo.make(shape, params["subdivisions"], path)
+        mesh = shapes.make(shape, params["subdivisions"], path)
         if params["normalize"]:
             mesh = meshalgo.fit_unit_sphere(mesh)
         mesh = meshalgo.transform(mesh, params["translate"], params["rotate"], params["scale"])

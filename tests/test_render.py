@@ -9,6 +9,7 @@ from nodeibl.algo import material as mat
 from nodeibl.algo import mesh as meshalgo
 from nodeibl.algo import render_gl as rg
 from nodeibl.algo import render_ref as rr
+from nodeibl.algo import shapes
 from nodeibl.algo.camera import OrbitCamera
 from nodeibl.algo.cubemap import face_directions, sample_cube
 from nodeibl.datatypes import Cube, Lights, Mesh, Object, decode, encode
@@ -371,7 +372,7 @@ def test_closed_meshes_skip_back_faces_without_changing_the_image():
     assert not rg.closed_outward(cube.positions, cube.indices[:, ::-1])  # inward faces
     assert not rg.closed_outward(cube.positions, cube.indices[1:])  # a hole
     assert not rg.closed_outward(SPHERE.positions, SPHERE.indices)  # poles: degenerate triangles, drawn whole
-    ico = meshalgo.make("sphere", 32)
+    ico = shapes.make("sphere", 32)
     assert rg.closed_outward(ico.positions, ico.indices)
     o = obj("lit", mesh=ico)
     lights = Lights([[0.3, 1.0, 0.5], [-0.6, 0.4, 0.2]], [[2.0, 1.8, 1.5], [0.6, 0.6, 0.7]])
@@ -405,7 +406,7 @@ def test_many_shadowed_lights_on_the_ground_match_ray_traced_shadows():
 # ------------------------------------------------------------------------------- back faces only through openings
 
 def test_opening_caps_of_open_and_closed_meshes():
-    cube = meshalgo.make("cube", 1)
+    cube = shapes.make("cube", 1)
     assert rg.opening_caps(cube.positions, cube.indices) is None  # closed: nothing to cap
     tris = cube.indices.reshape(-1, 3)
     keep = np.ones(len(tris), bool)
@@ -418,13 +419,13 @@ def test_opening_caps_of_open_and_closed_meshes():
     flipped = tris[keep].copy()
     flipped[0] = flipped[0, ::-1]  # one face wound the other way: no safe caps
     assert rg.opening_caps(cube.positions, flipped.reshape(-1)) is None
-    teapot = meshalgo.make("teapot", 6)
+    teapot = shapes.make("teapot", 6)
     assert len(rg.opening_caps(teapot.positions, teapot.indices)) == 6  # rims of body and lid, spout, handle
 
 
 @pytest.mark.parametrize("samples", [0, 4])
 def test_back_faces_drawn_only_through_openings_change_nothing(samples):
-    teapot = meshalgo.fit_unit_sphere(meshalgo.make("teapot", 8))
+    teapot = meshalgo.fit_unit_sphere(shapes.make("teapot", 8))
     env = smooth_env(16)
     obj = Object(teapot, "refraction", {}, specular=env)
     for yaw, pitch in ((30.0, 20.0), (200.0, 60.0), (100.0, -30.0)):

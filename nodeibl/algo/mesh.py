@@ -5,7 +5,8 @@ Conventions every mesh here follows (docs/conventions.md: right-handed, +Y up):
 - normals are unit length and point outward; uvs lie in [0, 1] with v = 0 at the bottom (GL/OBJ);
 - positions, normals and uvs are float32, indices uint32 (F, 3), returned as `datatypes.Mesh`.
 
-The generators live in `primitives.py` and `teapot.py`, the OBJ reader in `obj.py`; `make` picks one.
+The generators live in `primitives.py` and `teapot.py`, the OBJ reader in `obj.py`; `shapes.make` picks one
+(a module of its own, so that this one imports none of them and they all import this one).
 """
 
 from __future__ import annotations
@@ -13,8 +14,6 @@ from __future__ import annotations
 import numpy as np
 
 from ..datatypes import Mesh
-
-SHAPES = ("sphere", "cube", "torus", "plane", "dodecahedron", "icosahedron", "teapot", "obj")
 
 
 def new_mesh(positions: np.ndarray, normals: np.ndarray, uvs: np.ndarray, indices: np.ndarray,
@@ -179,26 +178,3 @@ def validate(mesh: Mesh, where: str = "mesh") -> None:
     lengths = np.linalg.norm(mesh.normals, axis=1)
     if not np.isfinite(lengths).all() or (np.abs(lengths - 1) > 1e-3).any():
         raise ValueError(f"{where}: mesh normals must be finite unit vectors")
-
-
-def make(shape: str, subdivisions: int = 16, path: str | None = None) -> Mesh:
-    """The mesh for a `shape` name (SHAPES); `subdivisions` matters for sphere, torus and teapot,
-    `path` for obj. Cube, plane and the polyhedra are exact at any resolution and ignore it."""
-    from . import obj, primitives, teapot
-
-    if shape == "obj":
-        if not path:
-            raise ValueError("shape 'obj' needs a path to an OBJ file")
-        return obj.load_obj(path)
-    builders = {
-        "sphere": lambda: primitives.sphere(subdivisions),
-        "torus": lambda: primitives.torus(subdivisions),
-        "teapot": lambda: teapot.teapot(subdivisions),
-        "cube": primitives.cube,
-        "plane": primitives.plane,
-        "dodecahedron": primitives.dodecahedron,
-        "icosahedron": primitives.icosahedron,
-    }
-    if shape not in builders:
-        raise ValueError(f"unknown mesh shape {shape!r}; expected one of {', '.join(SHAPES)}")
-    return builders[shape]()
