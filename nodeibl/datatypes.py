@@ -13,6 +13,8 @@ from typing import Any
 
 import numpy as np
 
+from .color import as_rgb, is_display_meta
+
 _TYPES: dict[str, type] = {}
 _COLORS: dict[str, str] = {}
 _DOCS: dict[str, str] = {}
@@ -103,10 +105,12 @@ class Image:
     @property
     def rgb(self) -> np.ndarray:
         """The first three channels (grey images are broadcast to RGB)."""
-        p = self.pixels
-        if p.shape[2] >= 3:
-            return p[:, :, :3]
-        return np.repeat(p[:, :, :1], 3, axis=2)
+        return as_rgb(self.pixels)
+
+    @property
+    def display_referred(self) -> bool:
+        """True for tone-mapped / display-encoded pixels: shown and written without another curve."""
+        return is_display_meta(self.meta)
 
 
 @datatype("cube", color="#4aa3df")

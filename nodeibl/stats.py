@@ -6,12 +6,9 @@ import math
 
 import numpy as np
 
-REC709_Y = np.array([0.2126, 0.7152, 0.0722], np.float32)
+from .color import REC709_Y, as_rgb, luminance
 
-
-def luminance(rgb: np.ndarray) -> np.ndarray:
-    """Rec. 709 luminance (the probes' primaries) of (..., 3+) linear RGB."""
-    return np.asarray(rgb[..., :3], np.float32) @ REC709_Y
+__all__ = ["REC709_Y", "image_stats", "luminance"]
 
 
 def image_stats(pixels: np.ndarray, dynamic_range: bool = True) -> dict:
@@ -20,7 +17,7 @@ def image_stats(pixels: np.ndarray, dynamic_range: bool = True) -> dict:
     A few linear passes. HDRLoad computes this on every load and skips the dynamic range (the
     smallest positive pixel costs a masked pass); `nodeibl info` reports everything."""
     px = np.asarray(pixels, np.float32)
-    rgb = px[..., :3] if px.shape[-1] >= 3 else np.repeat(px[..., :1], 3, axis=-1)
+    rgb = as_rgb(px)
     y = luminance(rgb).ravel()
     lo, hi = (float(y.min()), float(y.max())) if y.size else (0.0, 0.0)
     bad = 0

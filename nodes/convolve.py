@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 
 from nodeibl.algo import cubemap, irradiance, sh, specular
+from nodeibl.color import as_rgb
 from nodeibl.datatypes import SH, Cube, Image
 from nodeibl.errors import InputError
 from nodeibl.params import Enum, Int
@@ -35,7 +36,7 @@ def check_one_source(connected: set[str]) -> list[str]:
 
 def rgb(a: np.ndarray) -> np.ndarray:
     """The first three channels of (..., C) data; grey is broadcast to RGB."""
-    return a[..., :3] if a.shape[-1] >= 3 else np.repeat(a[..., :1], 3, axis=-1)
+    return as_rgb(a)
 
 
 def latlong_pixels(image: Image, ctx: Any, node: str) -> np.ndarray:

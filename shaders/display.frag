@@ -1,4 +1,5 @@
 // Exposure then display encoding (reference: tonemap.display). TRANSFORM 0 linear, 1 sRGB, 2 gamma.
+#include "color.glsl"
 uniform sampler2D src;
 uniform float exposure_scale;
 uniform float inv_gamma;
@@ -7,10 +8,9 @@ out vec4 frag;
 void main() {
     vec3 x = texelFetch(src, ivec2(gl_FragCoord.xy), 0).rgb * exposure_scale;
 #if TRANSFORM == 1
-    vec3 hi = 1.055 * pow(max(x, vec3(0.0031308)), vec3(1.0 / 2.4)) - 0.055;
-    x = mix(hi, x * 12.92, lessThanEqual(x, vec3(0.0031308)));
+    x = srgb_encode(x);
 #elif TRANSFORM == 2
-    x = pow(x, vec3(inv_gamma));
+    x = gamma_encode(x, inv_gamma);
 #endif
     if (clamp_output != 0) x = clamp(x, 0.0, 1.0);
     frag = vec4(x, 0.0);

@@ -44,4 +44,4 @@ vec4 bilinear(sampler2D s, vec2 c) {
     return mix(a, b, t.y);
 }
 
-const vec3 LUMA = vec3(0.2126, 0.7152, 0.0722);
+#include "color.glsl"

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from nodeibl.stats import luminance
+from nodeibl.color import gamma_encode, luminance, srgb_encode
 
 from .blur import (
     blur,
@@ -327,13 +327,6 @@ def bright_part(rgb: np.ndarray, method: str, threshold: float, knee: float) -> 
 # -------------------------------------------------------------------------------------- display
 
 
-def srgb_encode(x: np.ndarray) -> np.ndarray:
-    """IEC 61966-2-1 transfer function (values above 1 follow the same power segment)."""
-    x = np.asarray(x, np.float32)
-    hi = np.float32(1.055) * np.power(np.maximum(x, 0.0031308), np.float32(1.0 / 2.4)) - np.float32(0.055)
-    return np.where(x <= 0.0031308, x * np.float32(12.92), hi).astype(np.float32)
-
-
 def display(rgb: np.ndarray, exposure: float = 0.0, transform: str = "srgb", gamma: float = 2.2,
             clamp: bool = False) -> np.ndarray:
     """rgb * 2^exposure, then encoded: 'linear' (none), 'srgb', or 'gamma' (x^(1/gamma))."""
@@ -341,7 +334,7 @@ def display(rgb: np.ndarray, exposure: float = 0.0, transform: str = "srgb", gam
     if transform == "srgb":
         x = srgb_encode(x)
     elif transform == "gamma":
-        x = np.power(x, np.float32(1.0 / gamma)).astype(np.float32)
+        x = gamma_encode(x, gamma)
     elif transform != "linear":
         raise ValueError(f"display transform must be one of {DISPLAY_TRANSFORMS}, got {transform!r}")
     if clamp:
