@@ -20,6 +20,7 @@ Node logic never imports Qt.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, ClassVar
 
@@ -67,6 +68,9 @@ class NodeType:
     inputs: ClassVar[tuple[Port, ...]] = ()
     outputs: ClassVar[tuple[Port, ...]] = ()
     params: ClassVar[tuple[Param, ...]] = ()
+    #: False for nodes whose point is a side effect (Save writes a file): never served from a cache
+    cacheable: ClassVar[bool] = True
+    #: True for nodes that need the engine's OpenGL context (the editor evaluates them on its GL thread)
     uses_gl: ClassVar[bool] = False
     #: name of an input that a muted (bypassed) node passes through to its first output
     bypass_input: ClassVar[str | None] = None
@@ -125,46 +129,84 @@ def _copy(v: Any) -> Any:
     return list(v) if isinstance(v, list) else v
 
 
-_REGISTRY: dict[str, type[NodeType]] = {}
+class Registry:
+    """A catalogue of node types by name. Graphs and engines look types up in one of these.
 
+    `BUILTINS` holds the built-in node families (imported on first lookup). A test or a plug-in
+    host makes its own with `BUILTINS.extended()`: types registered there are visible through it
+    (and its children) only, so nothing leaks into the process-wide catalogue.
+    """
 
-def register(cls: type[NodeType]) -> type[NodeType]:
-    """Class decorator: add a node type to the catalogue (checks its declaration once, here)."""
-    name = cls.type_name
-    if not name:
-        raise ValueError(f"{cls.__name__} has no type_name")
-    if name in _REGISTRY and _REGISTRY[name] is not cls:
-        raise ValueError(f"node type '{name}' registered twice")
-    if cls.compute is NodeType.compute:
-        raise TypeError(f"node type '{name}' ({cls.__name__}) does not define compute()")
-    seen: set[str] = set()
-    for port in (*cls.inputs, *cls.outputs):
-        if not is_known_type(port.type):
-            raise ValueError(f"{name}.{port.name}: unknown port type '{port.type}'")
-    for p in cls.params:
-        if p.name in seen:
-            raise ValueError(f"{name}: duplicate param '{p.name}'")
-        seen.add(p.name)
-    _REGISTRY[name] = cls
-    return cls
+    def __init__(self, parent: Registry | None = None, loader: Callable[[], None] | None = None) -> None:
+        self._types: dict[str, type[NodeType]] = {}
+        self._parent = parent
+        self._loader = loader
 
+    def _load(self) -> None:
+        if self._loader is not None:
+            loader, self._loader = self._loader, None
+            loader()
 
-_builtins_loaded = False
+    def register(self, cls: type[NodeType]) -> type[NodeType]:
+        """Add a node type (checks its declaration once, here); usable as a class decorator."""
+        name = cls.type_name
+        if not name:
+            raise ValueError(f"{cls.__name__} has no type_name")
+        known = self._types.get(name) or (self._parent.get(name) if self._parent else None)
+        if known is not None and known is not cls:
+            raise ValueError(f"node type '{name}' registered twice")
+        if cls.compute is NodeType.compute:
+            raise TypeError(f"node type '{name}' ({cls.__name__}) does not define compute()")
+        seen: set[str] = set()
+        for port in (*cls.inputs, *cls.outputs):
+            if not is_known_type(port.type):
+                raise ValueError(f"{name}.{port.name}: unknown port type '{port.type}'")
+        for p in cls.params:
+            if p.name in seen:
+                raise ValueError(f"{name}: duplicate param '{p.name}'")
+            seen.add(p.name)
+        self._types[name] = cls
+        return cls
+
+    def get(self, type_name: str) -> type[NodeType] | None:
+        self._load()
+        cls = self._types.get(type_name)
+        if cls is None and self._parent is not None:
+            cls = self._parent.get(type_name)
+        return cls
+
+    def catalogue(self) -> dict[str, type[NodeType]]:
+        """All node types visible here by name, sorted (a parent's first, overlaid by this one's)."""
+        self._load()
+        types = self._parent.catalogue() if self._parent is not None else {}
+        types.update(self._types)
+        return dict(sorted(types.items()))
+
+    def extended(self, *types: type[NodeType]) -> Registry:
+        """A child catalogue: everything here plus `types` (and whatever is registered on it later)."""
+        child = Registry(parent=self)
+        for cls in types:
+            child.register(cls)
+        return child
 
 
 def _load_builtin_nodes() -> None:
-    global _builtins_loaded
-    if not _builtins_loaded:
-        _builtins_loaded = True
-        from . import nodes  # noqa: F401  (importing registers every built-in family)
+    from . import nodes  # noqa: F401  (importing registers every built-in family)
+
+
+#: The built-in node types; the default catalogue of `Graph` and `Engine`.
+BUILTINS = Registry(loader=_load_builtin_nodes)
+
+
+def register(cls: type[NodeType]) -> type[NodeType]:
+    """Class decorator: add a node type to the built-in catalogue (`BUILTINS`)."""
+    return BUILTINS.register(cls)
 
 
 def get(type_name: str) -> type[NodeType] | None:
-    _load_builtin_nodes()
-    return _REGISTRY.get(type_name)
+    return BUILTINS.get(type_name)
 
 
 def catalogue() -> dict[str, type[NodeType]]:
-    """All registered node types by name (built-ins loaded on first use)."""
-    _load_builtin_nodes()
-    return dict(sorted(_REGISTRY.items()))
+    """All built-in node types by name (loaded on first use)."""
+    return BUILTINS.catalogue()

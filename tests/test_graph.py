@@ -226,3 +226,22 @@ def test_subgraph_json_for_clipboard():
 def test_register_refuses_a_node_type_without_compute():
     with pytest.raises(TypeError, match="does not define compute"):
         register(type("TestNoCompute", (NodeType,), {"type_name": "TestNoCompute"}))
+
+
+def test_extended_registry_keeps_test_types_out_of_the_builtins():
+    from nodeibl import registry as reg
+
+    class OnlyHere(NodeType):
+        type_name = "OnlyHereForThisTest"
+        outputs = (Output("image", "image"),)
+
+        def compute(self, ctx, inputs, params):
+            return {}
+
+    child = reg.BUILTINS.extended(OnlyHere)
+    assert child.get("OnlyHereForThisTest") is OnlyHere
+    assert child.get("SCurve") is reg.get("SCurve")  # the built-ins stay visible
+    assert reg.get("OnlyHereForThisTest") is None and "OnlyHereForThisTest" not in reg.catalogue()
+    assert list(child.catalogue()) == sorted(child.catalogue()) and "OnlyHereForThisTest" in child.catalogue()
+    with pytest.raises(ValueError, match="registered twice"):
+        child.extended().register(type("Clash", (OnlyHere,), {}))
