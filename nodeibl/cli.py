@@ -31,7 +31,7 @@ def _parser() -> argparse.ArgumentParser:
 
     run = sub.add_parser("run", help="evaluate a graph headless and write its output")
     run.add_argument("graph", help="graph .json file")
-    run.add_argument("-o", "--output", help="write the output here (.png/.jpg/.hdr/.exr/.json)")
+    run.add_argument("-o", "--output", help="write the output here (.png/.jpg/.hdr/.exr/.ktx2/.json)")
     run.add_argument("--node", help="evaluate ID or ID.PORT instead of the graph's output")
     run.add_argument("--set", action="append", default=[], metavar="ID.PARAM=VALUE",
                      help="override a parameter (repeatable)")

@@ -1,7 +1,8 @@
 """Write a port value to a file; the writer is chosen by the value's type and the extension.
 
 images -> .png/.jpg (8-bit sRGB) or .hdr/.exr (float); cubes -> .hdr/.exr as a vertical cross
-(or .png, tone-clamped); SH coefficients and light lists -> .json. All writes are atomic.
+(or .png, tone-clamped) or .ktx2 cube maps with their mips; SH coefficients and light lists -> .json.
+All writes are atomic.
 """
 
 from __future__ import annotations
@@ -23,6 +24,11 @@ def write_value(value: Any, path: str | Path, exposure: float = 0.0) -> Path:
         return write_image(path, value.pixels, exposure, is_display_referred(value))
     if isinstance(value, Cube):
         from .algo.layouts import cube_to_cells
+
+        if ext == ".ktx2":  # a KTX2 cube map with the mip chain (nodeibl/io/ktx2.py)
+            from .io.ktx2 import write_cube
+
+            return write_cube(path, value)
 
         return write_image(path, cube_to_cells(value.faces, "vertical_cross"), exposure)
     if isinstance(value, SH):

@@ -47,8 +47,8 @@ class Save(NodeType):
     inputs = (Input("image", "image"),)
     outputs = (Output("image", "image", "the input, unchanged"),)
     params = (
-        Path("path", "render.png", "output file: .png/.jpg (8-bit sRGB) or .hdr/.exr (float)",
-             filters=(".png", ".jpg", ".hdr", ".exr")),
+        Path("path", "render.png", "output file: .png/.jpg (8-bit sRGB), .hdr/.exr (float) or .ktx2 (a 2D "
+             "RGBA16F/32F texture)", filters=(".png", ".jpg", ".hdr", ".exr", ".ktx2")),
         Float("exposure", 0.0, "exposure in stops applied to the written file only", soft_min=-10, soft_max=10),
     )
     cacheable = False  # writing is its side effect: it must run whenever its output is requested

@@ -16,7 +16,7 @@ from .hdr import check_size, read_hdr
 
 FLOAT_EXTS = {".hdr", ".exr"}
 LDR_EXTS = {".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".tga"}
-READ_EXTS = FLOAT_EXTS | LDR_EXTS
+READ_EXTS = FLOAT_EXTS | LDR_EXTS | {".ktx2"}
 
 
 def srgb_to_linear(v: np.ndarray) -> np.ndarray:
@@ -43,6 +43,10 @@ def read_image(path: str | Path, memory_limit: int) -> tuple[np.ndarray, dict]:
         return _read_exr(path, memory_limit)
     if ext in LDR_EXTS:
         return _read_ldr(path, memory_limit)
+    if ext == ".ktx2":
+        from .ktx2 import read_image as read_ktx2  # a cube comes back as a 6:1 strip of GL faces
+
+        return read_ktx2(path, memory_limit)
     raise InputError(f"{path}: unsupported image type '{ext}' (supported: {', '.join(sorted(READ_EXTS))})")
 
 
@@ -129,8 +133,12 @@ def write_image(path: str | Path, pixels: np.ndarray, exposure: float = 0.0, dis
         _write_float(path, px)
     elif ext in (".png", ".jpg", ".jpeg", ".bmp", ".tga", ".tif", ".tiff"):
         _write_ldr(path, px, display_referred)
+    elif ext == ".ktx2":
+        from .ktx2 import write_image as write_ktx2
+
+        write_ktx2(path, px)
     else:
-        raise InputError(f"{path}: cannot write images as '{ext}' (use .png, .jpg, .hdr or .exr)")
+        raise InputError(f"{path}: cannot write images as '{ext}' (use .png, .jpg, .hdr, .exr or .ktx2)")
     return path
 
 
