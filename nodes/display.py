@@ -1,0 +1,85 @@
+"""DisplayTransform: an OpenColorIO display/view transform (ACES, AgX, Filmic ... views of any config).
+
+The output is display-referred (meta "encoding" = "display", as the tone mappers mark it), so PNG
+writers and the viewer show it as is instead of applying another sRGB curve.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from nodeibl.algo import ocio
+from nodeibl.datatypes import Image
+from nodeibl.errors import InputError
+from nodeibl.params import String
+from nodeibl.registry import Input, NodeType, Output, register
+
+
+def _selection(node: str, params: dict[str, Any]) -> ocio.Selection:
+    try:
+        return ocio.resolve(params["config"], params["display"], params["view"], params["look"],
+                            params["colorspace"])
+    except ocio.OcioError as exc:
+        raise InputError(f"DisplayTransform '{node}': {exc}") from None
+
+
+@register
+class DisplayTransform(NodeType):
+    type_name = "DisplayTransform"
+    category = "Tone"
+    uses_gl = False
+    bypass_input = "image"
+    doc = ("OpenColorIO display/view transform (like Nuke's viewer process): colour space -> look -> "
+           "display/view of the config. The result is display-referred (written and shown as is).")
+    inputs = (Input("image", "image", "scene-linear float image (alpha passes through)"),)
+    outputs = (Output("image", "image", "display-encoded values for the chosen display"),)
+    params = (
+        String("config", "", "OCIO config file or URI; blank: $OCIO if set, else ocio://default (the built-in "
+                             "ACES config). The cache key holds this text, so set it explicitly for cached runs"),
+        String("display", "", "display from the config (blank: its default display, e.g. 'sRGB - Display')"),
+        String("view", "", "view of that display (blank: its default view, e.g. 'ACES 2.0 - SDR 100 nits (Rec.709)')"),
+        String("look", "", "look(s) from the config applied before the view, comma-separated (blank: none)"),
+        String("colorspace", ocio.DEFAULT_COLORSPACE,
+               "colour space of the input: a colour space or role of the config (scene_linear is ACEScg in "
+               "the built-in config; 'Linear Rec.709 (sRGB)' for sRGB-primaries probes)"),
+    )
+
+    def check(self, params: dict[str, Any], connected: set[str]) -> list[str]:
+        try:
+            ocio.resolve(params.get("config", ""), params.get("display", ""), params.get("view", ""),
+                         params.get("look", ""), params.get("colorspace", ocio.DEFAULT_COLORSPACE))
+        except ocio.OcioError as exc:
+            return [str(exc)]
+        except ImportError:
+            return ["OpenColorIO is not installed (pip install opencolorio)"]
+        return []
+
+    def compute(self, ctx: Any, inputs: dict[str, Any], params: dict[str, Any]) -> dict[str, Any]:
+        img = inputs.get("image")
+        if not isinstance(img, Image):
+            raise InputError(f"DisplayTransform '{ctx.node_id}': input 'image' is not connected to an image")
+        sel = _selection(ctx.node_id, params)
+        px = img.pixels
+        c = px.shape[2]
+        rgb = px[:, :, :3] if c >= 3 else np.repeat(px[:, :, :1], 3, axis=2)
+        bad = ~np.isfinite(rgb)
+        if bad.any():
+            ctx.warn(f"{int(bad.sum())} NaN/Inf values set to 0 before the display transform")
+            rgb = np.where(bad, np.float32(0.0), rgb)
+        ctx.stats["non_finite"] = int(bad.sum())
+        ctx.progress(0.2, "OCIO display transform")
+        try:
+            out = ocio.apply(sel, rgb)
+        except ocio.OcioError as exc:
+            raise InputError(f"DisplayTransform '{ctx.node_id}': {exc}") from None
+        if c < 3:
+            out = out[:, :, :1]
+        if c in (2, 4):
+            out = np.concatenate([out, px[:, :, c - 1:]], axis=2)
+        ctx.stats.update({"config": sel.config, "display": sel.display, "view": sel.view, "look": sel.look,
+                          "colorspace": sel.colorspace})
+        meta = {**img.meta, "encoding": "display",
+                "ocio": {"config": sel.config, "display": sel.display, "view": sel.view, "look": sel.look}}
+        return {"image": Image(out, meta)}
