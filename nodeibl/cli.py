@@ -60,6 +60,9 @@ def _parser() -> argparse.ArgumentParser:
     from .batch import add_batch_parser  # Dask itself is imported only when a batch runs
 
     add_batch_parser(sub)
+    from .bake import add_bake_parser
+
+    add_bake_parser(sub)
     return p
 
 
@@ -72,10 +75,11 @@ def main(argv: list[str] | None = None) -> int:
     if not args.command:
         parser.print_help(sys.stderr)
         return EXIT_USAGE
+    from .bake import cmd_bake
     from .batch import cmd_batch
 
     handler = {"run": cmd_run, "validate": cmd_validate, "nodes": cmd_nodes, "info": cmd_info,
-               "gui": cmd_gui, "batch": cmd_batch}[args.command]
+               "gui": cmd_gui, "batch": cmd_batch, "bake": cmd_bake}[args.command]
     try:
         return handler(args)
     except UsageError as exc:

@@ -1,0 +1,93 @@
+"""`nodeibl bake`: the bundle's files, their numbers against the nodes, the SH snippet, and errors."""
+
+from __future__ import annotations
+
+import math
+import re
+
+import numpy as np
+import OpenImageIO as oiio
+import pytest
+
+from nodeibl.algo import cubemap, specular
+from nodeibl.algo import sh as shm
+from nodeibl.bake import FILES, prescaled_sh
+from nodeibl.cli import main
+from nodeibl.io import ktx2
+from tests.conftest import PROBES
+from tests.test_ktx2 import parse
+
+ARGS = ["--skybox-size", "32", "--specular-size", "16", "--irradiance-size", "8", "--samples", "16"]
+
+
+@pytest.fixture(scope="module")
+def bundle(tmp_path_factory):
+    out = tmp_path_factory.mktemp("bake")
+    assert main(["bake", str(PROBES / "uffizi.hdr"), "-o", str(out), *ARGS]) == 0
+    return out
+
+
+def test_bundle_files_and_ktx2_headers(bundle):
+    assert sorted(p.name for p in bundle.iterdir()) == sorted(FILES)
+    spec = parse((bundle / "specular.ktx2").read_bytes())
+    assert (spec["faceCount"], spec["levelCount"], spec["pixelWidth"], spec["vkFormat"]) == (6, 5, 16, 97)
+    assert [length for _, length, _ in spec["levels"]] == [6 * (16 >> p) ** 2 * 8 for p in range(5)]
+    sky = parse((bundle / "skybox.ktx2").read_bytes())
+    assert (sky["levelCount"], sky["pixelWidth"]) == (1, 32)
+    irr = parse((bundle / "irradiance.ktx2").read_bytes())
+    assert (irr["levelCount"], irr["pixelWidth"]) == (1, 8)
+    back = ktx2.read_cube(bundle / "specular.ktx2")
+    assert back.roughness == pytest.approx([p / 4 for p in range(5)])
+
+
+def test_bake_json_rebuilds_the_same_specular_file(bundle, tmp_path):
+    """The bundle comes from a normal graph: `run` of the saved graph writes byte-identical KTX2."""
+    again = tmp_path / "spec.ktx2"
+    assert main(["run", str(bundle / "bake.json"), "--node", "spec.prefiltered", "-o", str(again)]) == 0
+    assert again.read_bytes() == (bundle / "specular.ktx2").read_bytes()
+
+
+def _glsl_coefficients(text: str) -> np.ndarray:
+    rows = re.findall(r"vec3\(([-\d.e+]+), ([-\d.e+]+), ([-\d.e+]+)\)", text)
+    return np.array(rows, dtype=np.float64)
+
+
+def test_sh_snippet_evaluates_to_the_irradiance_cube(bundle):
+    import json
+
+    doc = json.loads((bundle / "sh.json").read_text())
+    raw = np.array(doc["coefficients"])
+    pre = _glsl_coefficients((bundle / "sh.glsl").read_text())
+    assert pre.shape == (9, 3)
+    np.testing.assert_allclose(pre, np.array(doc["prescaled"]), rtol=1e-7, atol=1e-12)
+    n = cubemap.face_directions(8)
+    x, y, z = n[..., 0:1], n[..., 1:2], n[..., 2:3]
+    poly = [1.0, y, z, x, y * x, y * z, 3 * z * z - 1, z * x, x * x - y * y]
+    shader = sum(pre[i] * poly[i] for i in range(9))
+    np.testing.assert_allclose(shader, shm.irradiance(raw, n) / math.pi, rtol=1e-6, atol=1e-9)
+    cube = ktx2.read_cube(bundle / "irradiance.ktx2").faces[..., :3]  # E/pi, stored as half
+    np.testing.assert_allclose(cube, np.maximum(shader, 0), rtol=2e-3, atol=1e-4)
+    # a uniform environment: sh[0] is its radiance, the rest vanish
+    uniform = np.zeros((9, 3))
+    uniform[0] = 2.0 * 4 * math.pi * 0.282095  # L00 of radiance 2 everywhere
+    np.testing.assert_allclose(prescaled_sh(uniform)[0], 2.0, rtol=1e-5)
+
+
+def test_brdf_lut_files(bundle):
+    lut = specular.dfg_lut(64)
+    exr = oiio.ImageBuf(str(bundle / "brdf_lut.exr")).get_pixels(oiio.FLOAT)
+    np.testing.assert_allclose(exr[..., :2], lut, atol=1e-3)
+    assert np.all(exr[..., 2] == 0)
+    png = oiio.ImageBuf(str(bundle / "brdf_lut.png")).get_pixels(oiio.UINT8)
+    np.testing.assert_array_equal(png[..., :2], np.round(lut * 255).astype(np.uint8))
+
+
+def test_bake_errors_are_one_line(tmp_path, capsys):
+    assert main(["bake", str(tmp_path / "none.hdr"), "-o", str(tmp_path / "o")]) == 1
+    err = capsys.readouterr().err.strip()
+    assert "none.hdr" in err and "\n" not in err
+    (tmp_path / "file").write_text("x")
+    assert main(["bake", str(PROBES / "uffizi.hdr"), "-o", str(tmp_path / "file"), *ARGS]) == 1
+    assert "not a folder" in capsys.readouterr().err
+    assert main(["bake", str(PROBES / "uffizi.hdr"), "-o", str(tmp_path / "o2"), "--samples", "0"]) == 1
+    assert "samples" in capsys.readouterr().err
