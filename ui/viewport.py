@@ -29,6 +29,7 @@ from PySide6.QtWidgets import (
 
 from . import preview
 from .display_gl import ViewParams
+from .ocio_view import OcioView
 
 ORBIT_DEG_PER_PX = 0.4
 _orbit_ids = itertools.count(1)
@@ -312,6 +313,9 @@ class Viewport(QWidget):
         self.cube_mode.setToolTip("how a cubemap is shown")
         self.cube_mode.currentTextChanged.connect(lambda t: self.canvas.set_cube_mode(t == "lat-long"))
         bar.addWidget(self.cube_mode)
+        self.ocio_view = OcioView()  # display / view menu (issue 16)
+        self.ocio_view.changed.connect(lambda: self.show_value(self.node_id, self.value))
+        bar.addWidget(self.ocio_view)
         fit = QPushButton("fit")
         fit.clicked.connect(lambda: self.canvas.fit())
         bar.addWidget(fit)
@@ -344,7 +348,9 @@ class Viewport(QWidget):
     def show_value(self, node_id: str | None, value: Any, note: str = "") -> None:
         self.node_id, self.value = node_id, value
         kind = preview.display_kind(value)
-        if kind == "image":
+        if kind and self.ocio_view.present(self.canvas, value, self.exposure.value()):
+            pass
+        elif kind == "image":
             self.canvas.show_array("image", preview.image_rgb(value), None)
         elif kind == "cube":
             self.canvas.show_array("cube", None, value.faces)
@@ -360,10 +366,12 @@ class Viewport(QWidget):
         self.exposure_slider.setValue(round(v * 10))
         self.exposure_slider.blockSignals(False)
         self.canvas.params.exposure = float(v)
+        if self.ocio_view.selection() is not None:
+            self.show_value(self.node_id, self.value)
         self.canvas.refresh()
 
     def show_pixel(self, x: float, y: float) -> None:
-        px = preview.pixel_under(self.value, x, y)
+        px = preview.pixel_under(self.value, x * self.ocio_view.step, y * self.ocio_view.step)
         if px is not None:
             self.info.setText(f"({int(x)}, {int(y)})  " + "  ".join(f"{v:.4g}" for v in px))
 
