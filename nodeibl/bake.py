@@ -88,8 +88,9 @@ def sh_document(coefficients: np.ndarray) -> dict:
 
 def bake(probe: str | Path, out_dir: str | Path, skybox_size: int = 1024, specular_size: int = 256,
          irradiance_size: int = 32, samples: int = 128, cache_dir: str | None = None,
-         memory_limit: int = 2 * 2**30) -> dict[str, Any]:
-    """Run the bake graph and write the bundle into `out_dir`; returns a summary (files, seconds)."""
+         memory_limit: int = 2 * 2**30, orientation: str = "gl") -> dict[str, Any]:
+    """Run the bake graph and write the bundle into `out_dir`; returns a summary (files, seconds).
+    `orientation` "threejs" mirrors the KTX2 cubes for three.js's CubeTexture (see io/ktx2.py)."""
     from .io.images import write_image
     from .io.ktx2 import write_cube
     from .scheduler import Engine
@@ -97,6 +98,8 @@ def bake(probe: str | Path, out_dir: str | Path, skybox_size: int = 1024, specul
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise InputError(f"{out}: exists and is not a folder")
+    if orientation not in ("gl", "threejs"):
+        raise InputError(f"bake: orientation '{orientation}': expected gl or threejs")
     if not Path(probe).is_file():
         raise InputError(f"{probe}: no such probe file")
     graph = build_graph(probe, skybox_size, specular_size, irradiance_size, samples)
@@ -109,9 +112,9 @@ def bake(probe: str | Path, out_dir: str | Path, skybox_size: int = 1024, specul
     irr, coeffs = result.output("diff", "irradiance"), result.output("diff", "sh")
     lut = result.output("spec", "brdf_lut").pixels
     out.mkdir(parents=True, exist_ok=True)
-    write_cube(out / "skybox.ktx2", sky)
-    write_cube(out / "specular.ktx2", spec)
-    write_cube(out / "irradiance.ktx2", irr)
+    write_cube(out / "skybox.ktx2", sky, orientation=orientation)
+    write_cube(out / "specular.ktx2", spec, orientation=orientation)
+    write_cube(out / "irradiance.ktx2", irr, orientation=orientation)
     atomic_write_text(out / "sh.json", json.dumps(sh_document(coeffs.coefficients), indent=2) + "\n")
     atomic_write_text(out / "sh.glsl", sh_glsl(prescaled_sh(coeffs.coefficients)))
     lut3 = np.concatenate([lut[:, :, :2], np.zeros_like(lut[:, :, :1])], axis=2)
@@ -136,6 +139,9 @@ def add_bake_parser(sub: Any) -> None:
     p.add_argument("--specular-size", type=int, default=256, help="specular level-0 face size (default 256)")
     p.add_argument("--irradiance-size", type=int, default=32, help="irradiance face size (default 32)")
     p.add_argument("--samples", type=int, default=128, help="GGX samples per texel (default 128)")
+    p.add_argument("--orientation", choices=("gl", "threejs"), default="gl",
+                   help="KTX2 cube faces: gl (as GL samples nodeibl's right-handed world; default) or threejs "
+                        "(mirrored for three.js CubeTexture, which samples at (-x, y, z))")
     p.add_argument("--cache-dir", help="on-disk cache shared between runs")
     p.add_argument("--memory-limit", type=float, default=2.0, metavar="GIB",
                    help="refuse probes whose pixels would need more than this (default 2 GiB)")
@@ -146,7 +152,7 @@ def cmd_bake(args: argparse.Namespace) -> int:
     if args.memory_limit <= 0:
         raise InputError("bake: --memory-limit must be positive")
     summary = bake(args.probe, args.output, args.skybox_size, args.specular_size, args.irradiance_size,
-                   args.samples, args.cache_dir, int(args.memory_limit * 2**30))
+                   args.samples, args.cache_dir, int(args.memory_limit * 2**30), args.orientation)
     for note in summary["notes"]:
         print(f"note: {note}", file=sys.stderr)
     for f in summary["files"]:

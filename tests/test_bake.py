@@ -91,3 +91,14 @@ def test_bake_errors_are_one_line(tmp_path, capsys):
     assert "not a folder" in capsys.readouterr().err
     assert main(["bake", str(PROBES / "uffizi.hdr"), "-o", str(tmp_path / "o2"), "--samples", "0"]) == 1
     assert "samples" in capsys.readouterr().err
+
+
+def test_threejs_orientation_bundle_reads_back_the_same_cubes(bundle, tmp_path):
+    out = tmp_path / "three"
+    assert main(["bake", str(PROBES / "uffizi.hdr"), "-o", str(out), "--orientation", "threejs", *ARGS]) == 0
+    for name in ("skybox.ktx2", "specular.ktx2", "irradiance.ktx2"):
+        a, b = ktx2.read_cube(bundle / name), ktx2.read_cube(out / name)
+        for x, y in zip(a.levels, b.levels, strict=True):
+            np.testing.assert_array_equal(x, y)
+        raw = ktx2.read(out / name).levels[0]
+        np.testing.assert_array_equal(raw, ktx2.mirror_x(ktx2.read(bundle / name).levels[0]))

@@ -182,3 +182,24 @@ def test_bad_files_give_one_line_errors(tmp_path, damage, message):
 def test_writer_rejects_a_wrong_mip_size(tmp_path):
     with pytest.raises(InputError, match="mip level 1"):
         ktx2.encode([smooth_cube(8), smooth_cube(2)])
+
+
+def test_threejs_orientation_is_the_x_mirror_three_undoes(tmp_path):
+    """three.js samples a CubeTexture at (-x, y, z): the mirrored file must then show our cube."""
+    n = 8
+    faces = smooth_cube(n)
+    mirrored = ktx2.mirror_x(faces)
+    dirs = cubemap.face_directions(n).reshape(-1, 3)
+    flipped = dirs * np.array([-1.0, 1.0, 1.0], np.float32)
+    three_sees = cubemap.sample_cube(mirrored, flipped, "nearest")
+    np.testing.assert_array_equal(three_sees, cubemap.sample_cube(faces, dirs, "nearest"))
+    np.testing.assert_array_equal(ktx2.mirror_x(mirrored), faces)
+    half = faces.astype(np.float16).astype(np.float32)
+    path = ktx2.write_cube(tmp_path / "t.ktx2", Cube(half), orientation="threejs")
+    h = parse(data := path.read_bytes())
+    off, length, _ = h["levels"][0]
+    stored = np.frombuffer(data, "<f2", count=length // 2, offset=off).reshape(6, n, n, 4)
+    np.testing.assert_array_equal(stored, ktx2.mirror_x(half))
+    np.testing.assert_array_equal(ktx2.read_cube(path).faces, half)  # the reader undoes it
+    with pytest.raises(InputError, match="orientation"):
+        ktx2.write_cube(tmp_path / "u.ktx2", Cube(half), orientation="dx")

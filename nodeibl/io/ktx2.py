@@ -163,11 +163,30 @@ def encode(levels: list[np.ndarray], fmt: str = "auto", writer: str | None = Non
     return bytes(header + index + dfd + kvd + body)
 
 
-def write_cube(path: str | Path, cube: object, fmt: str = "auto") -> Path:
-    """Write a `Cube` (level 0 + its mips) atomically as a KTX2 cube map."""
+ORIENTATIONS = ("gl", "threejs")
+
+
+def mirror_x(faces: np.ndarray) -> np.ndarray:
+    """The cube M with M(d) = C(-dx, dy, dz): +X and -X swapped, every face's columns reversed.
+
+    Why: three.js samples a (non render-target) CubeTexture at (-x, y, z) (its `flipEnvMap`), so
+    it needs this mirror of a GL-oriented right-handed cube to show it unmirrored. Its own inverse."""
+    return np.ascontiguousarray(np.asarray(faces)[[1, 0, 2, 3, 4, 5], :, ::-1])
+
+
+def write_cube(path: str | Path, cube: object, fmt: str = "auto", orientation: str = "gl") -> Path:
+    """Write a `Cube` (level 0 + its mips) atomically as a KTX2 cube map.
+
+    `gl`: faces exactly as `Cube.faces` (GL cube sampler, nodeibl's right-handed world, no flip);
+    `threejs`: mirrored in x for three.js's CubeTexture convention (recorded in our metadata)."""
     path = Path(path)
+    if orientation not in ORIENTATIONS:
+        raise InputError(f"{path}: orientation '{orientation}': expected one of {', '.join(ORIENTATIONS)}")
     levels = [np.asarray(a) for a in cube.levels]  # type: ignore[attr-defined]
-    info: dict = {"units": str(cube.meta.get("units", "radiance"))}  # type: ignore[attr-defined]
+    if orientation == "threejs":
+        levels = [mirror_x(a) for a in levels]
+    info: dict = {"units": str(cube.meta.get("units", "radiance")),  # type: ignore[attr-defined]
+                  "orientation": orientation}
     if cube.roughness:  # type: ignore[attr-defined]
         info["roughness"] = list(cube.roughness)  # type: ignore[attr-defined]
     try:
@@ -271,7 +290,10 @@ def read_cube(path: str | Path, memory_limit: int | None = None):
     info = tex.info()
     rough = info.get("roughness", [])
     rough = tuple(rough) if isinstance(rough, list) and len(rough) == len(tex.levels) else ()
-    return Cube(tex.levels[0], mips=tuple(tex.levels[1:]), roughness=rough, meta={"format": "ktx2"})
+    levels = tex.levels
+    if info.get("orientation") == "threejs":  # written mirrored for three.js: undo it
+        levels = [mirror_x(a) for a in levels]
+    return Cube(levels[0], mips=tuple(levels[1:]), roughness=rough, meta={"format": "ktx2"})
 
 
 def read_image(path: str | Path, memory_limit: int | None = None) -> tuple[np.ndarray, dict]:
