@@ -203,3 +203,17 @@ def test_threejs_orientation_is_the_x_mirror_three_undoes(tmp_path):
     np.testing.assert_array_equal(ktx2.read_cube(path).faces, half)  # the reader undoes it
     with pytest.raises(InputError, match="orientation"):
         ktx2.write_cube(tmp_path / "u.ktx2", Cube(half), orientation="dx")
+
+
+def test_graph_hdrload_ktx2_then_crosstocube_is_the_cube(tmp_path):
+    from nodeibl.graph import Graph
+    from nodeibl.scheduler import Engine
+
+    faces = smooth_cube(8).astype(np.float16).astype(np.float32)
+    write_value(Cube(faces), tmp_path / "c.ktx2")
+    g = Graph(tmp_path)
+    g.add_node("HDRLoad", "load", {"path": "c.ktx2"})
+    g.add_node("CrossToCube", "cube")
+    g.connect("load", "image", "cube", "image")
+    cube = Engine().evaluate(g, "cube").output("cube", "cube")
+    np.testing.assert_array_equal(cube.faces, faces)
