@@ -102,3 +102,17 @@ def test_threejs_orientation_bundle_reads_back_the_same_cubes(bundle, tmp_path):
             np.testing.assert_array_equal(x, y)
         raw = ktx2.read(out / name).levels[0]
         np.testing.assert_array_equal(raw, ktx2.mirror_x(ktx2.read(bundle / name).levels[0]))
+
+
+def test_sh_json_coefficients_are_what_three_js_light_probes_expect(bundle):
+    """three.js's shGetIrradianceAt (lights_pars_begin, r187) applied to sh.json's raw coefficients is
+    the irradiance E(n) (three multiplies by albedo / pi itself): same order, axes and constants."""
+    import json
+
+    c = np.array(json.loads((bundle / "sh.json").read_text())["coefficients"])
+    n = cubemap.face_directions(4).reshape(-1, 3)
+    x, y, z = n[:, 0:1], n[:, 1:2], n[:, 2:3]
+    three = (c[0] * 0.886227 + c[1] * 2.0 * 0.511664 * y + c[2] * 2.0 * 0.511664 * z + c[3] * 2.0 * 0.511664 * x
+             + c[4] * 2.0 * 0.429043 * x * y + c[5] * 2.0 * 0.429043 * y * z + c[6] * (0.743125 * z * z - 0.247708)
+             + c[7] * 2.0 * 0.429043 * x * z + c[8] * 0.429043 * (x * x - y * y))
+    np.testing.assert_allclose(three, shm.irradiance(c, n), rtol=5e-5, atol=1e-6)  # three: 6-digit constants
