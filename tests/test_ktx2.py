@@ -217,3 +217,21 @@ def test_graph_hdrload_ktx2_then_crosstocube_is_the_cube(tmp_path):
     g.connect("load", "image", "cube", "image")
     cube = Engine().evaluate(g, "cube").output("cube", "cube")
     np.testing.assert_array_equal(cube.faces, faces)
+
+
+def test_damaged_files_never_crash():
+    """Truncations and byte flips anywhere give an InputError or a valid texture, nothing else."""
+    data = ktx2.encode(chain(4, 3))
+    rng = np.random.default_rng(7)
+    for cut in range(0, len(data), 7):
+        with pytest.raises(InputError):
+            ktx2.decode(data[:cut])
+    for _ in range(300):
+        bad = bytearray(data)
+        for i in rng.integers(0, 200, size=3):
+            bad[i] = int(rng.integers(0, 256))
+        try:
+            tex = ktx2.decode(bytes(bad))
+        except InputError:
+            continue
+        assert tex.levels[0].dtype == np.float32

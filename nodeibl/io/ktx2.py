@@ -272,8 +272,13 @@ def read(path: str | Path, memory_limit: int | None = None) -> Texture:
     path = Path(path)
     if not path.exists():
         raise InputError(f"{path}: no such file")
-    data = path.read_bytes()
-    if memory_limit is not None and len(data) >= 28:
+    if path.is_dir():
+        raise InputError(f"{path}: is a folder, not a KTX2 file")
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read ({exc.strerror or exc})") from None
+    if memory_limit is not None and len(data) >= HEADER_SIZE:
         _, type_size, w, h, _, _, faces = struct.unpack_from("<7I", data, 12)
         if w * max(h, 1) * max(faces, 1) * 16 > memory_limit:
             raise InputError(f"{path}: {w}x{h}x{faces} texels exceed the memory limit")
