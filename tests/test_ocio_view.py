@@ -69,3 +69,24 @@ def test_viewport_menu_switches_the_view(qtbot):
     assert np.abs(preview.to_srgb8(vp.canvas.rgb, 1.0).astype(int) - want).max() <= 1
     vp.ocio_view.setCurrentText(ocio_view.BUILTIN)
     np.testing.assert_array_equal(vp.canvas.rgb, rgb)
+
+
+def test_gl_display_renderer_shows_the_ocio_view():
+    """The GL canvas' own shader (exposure + sRGB) on our values draws OCIO's display values."""
+    from nodeibl.gl import gl_context
+    from nodeibl.ui.display_gl import DisplayRenderer, ViewParams
+
+    gl = gl_context()
+    sel = ocio.resolve(view="ACES 2.0 - SDR 100 nits (Rec.709)")
+    rgb = hdr(24, 40)
+    _, shown, _, _ = ocio_view.display_arrays(sel, Image(rgb), 0.5)
+    r = DisplayRenderer(gl)
+    r.set_image(shown)
+    fbo = gl.simple_framebuffer((40, 24), components=4)
+    fbo.use()
+    r.draw((40, 24), ViewParams(exposure=0.5))
+    out = np.frombuffer(fbo.read(components=3), np.uint8).reshape(24, 40, 3)[::-1].astype(int)
+    fbo.release()
+    r.release()
+    want = np.round(np.clip(ocio.apply(sel, rgb * 2**0.5, exact=True), 0, 1) * 255)
+    assert np.abs(out - want).max() <= 1
