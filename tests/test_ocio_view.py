@@ -45,9 +45,11 @@ def test_cubes_large_images_and_display_referred_images():
     assert kind == "cube" and shown.shape == faces.shape and step == 1
     want = np.round(np.clip(ocio.apply(sel, faces, exact=True), 0, 1) * 255)
     assert np.abs(preview.to_srgb8(shown).astype(int) - want).max() <= 1
-    big = Image(np.ones((2100, 4200, 3), np.float32))
+    big = Image(np.ones((1100, 2200, 3), np.float32))  # 2.4 Mpixel > MAX_PIXELS: shrunk 2x
     _, shown, _, step = ocio_view.display_arrays(sel, big, 0.0)
-    assert step == 2 and shown.shape == (1050, 2100, 3)
+    assert step == 2 and shown.shape == (550, 1100, 3)
+    _, _, faces_shown, step = ocio_view.display_arrays(sel, Cube(np.ones((6, 300, 300, 3), np.float32)), 0.0)
+    assert step == 2 and faces_shown.shape == (6, 150, 150, 3)
     assert ocio_view.display_arrays(sel, Image(hdr(), {"encoding": "display"}), 0.0) is None
 
 

@@ -22,8 +22,8 @@ from nodeibl.io.images import srgb_to_linear
 from nodeibl.writers import is_display_referred
 
 BUILTIN = "sRGB (built-in)"
-MAX_PIXELS = 4_000_000
-MAX_FACE = 512
+MAX_PIXELS = 1_000_000
+MAX_FACE = 256
 
 
 def _shrink(a: np.ndarray, step: int) -> np.ndarray:

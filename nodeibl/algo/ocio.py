@@ -113,13 +113,28 @@ def processor(sel: Selection):
         raise OcioError(f"OCIO cannot build {sel.colorspace} -> {sel.display} / {sel.view}: {exc}") from None
 
 
+#: pixels per thread task: OCIO's applyRGB releases the GIL, so row chunks run on all cores
+CHUNK = 1 << 17
+
+
 def apply(sel: Selection, rgb: np.ndarray, exact: bool = False) -> np.ndarray:
     """Apply the transform to (..., 3) float data on the CPU; `exact` uses OCIO's unoptimised
-    processor (the reference), else its default one (lookup-table approximations allowed)."""
+    processor (the reference), else its default one (lookup-table approximations allowed).
+    Large arrays are cut into chunks processed by a thread pool (per-pixel ops: same result)."""
     import PyOpenColorIO as ocio
 
     proc = processor(sel)
     cpu = proc.getOptimizedCPUProcessor(ocio.OPTIMIZATION_NONE) if exact else proc.getDefaultCPUProcessor()
-    out = np.ascontiguousarray(rgb, dtype=np.float32).copy()
-    cpu.applyRGB(out)
+    out = np.array(rgb, dtype=np.float32, order="C", copy=True)
+    flat = out.reshape(-1, 3)
+    n = len(flat)
+    workers = min(os.cpu_count() or 1, max(1, n // CHUNK))
+    if workers <= 1:
+        cpu.applyRGB(flat)
+        return out
+    from concurrent.futures import ThreadPoolExecutor
+
+    bounds = range(0, n, CHUNK)
+    with ThreadPoolExecutor(workers) as pool:
+        list(pool.map(lambda i: cpu.applyRGB(flat[i:i + CHUNK]), bounds))
     return out
