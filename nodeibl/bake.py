@@ -39,7 +39,7 @@ _C = [math.sqrt(k / (4.0 * math.pi)) for k in (1.0, 3.0, 15.0, 5.0 / 4.0, 15.0 /
 BASIS_CONST = np.array([_C[0], _C[1], _C[1], _C[1], _C[2], _C[2], _C[3], _C[2], _C[4]])
 
 
-def build_graph(probe: str | Path, skybox_size: int = 1024, specular_size: int = 256, irradiance_size: int = 32,
+def build_graph(probe: str | Path, skybox_size: int = 0, specular_size: int = 256, irradiance_size: int = 32,
                 samples: int = 128, base_dir: str | Path = ".") -> Graph:
     """The bake graph: load -> sky (CrossToCube) -> spec (SpecularConvolve, full chain) + diff."""
     if specular_size < 1:
@@ -86,7 +86,7 @@ def sh_document(coefficients: np.ndarray) -> dict:
     return doc
 
 
-def bake(probe: str | Path, out_dir: str | Path, skybox_size: int = 1024, specular_size: int = 256,
+def bake(probe: str | Path, out_dir: str | Path, skybox_size: int = 0, specular_size: int = 256,
          irradiance_size: int = 32, samples: int = 128, cache_dir: str | None = None,
          memory_limit: int = 2 * 2**30, orientation: str = "gl") -> dict[str, Any]:
     """Run the bake graph and write the bundle into `out_dir`; returns a summary (files, seconds).
@@ -135,7 +135,8 @@ def add_bake_parser(sub: Any) -> None:
                        description="Bake PROBE into DIR: " + ", ".join(FILES[:-1]) + " (and bake.json, the graph).")
     p.add_argument("probe", help="light probe (.hdr/.exr; lat-long, cross, angular or strip)")
     p.add_argument("-o", "--output", required=True, metavar="DIR", help="folder for the bundle")
-    p.add_argument("--skybox-size", type=int, default=1024, help="skybox face size (default 1024; 0: the probe's)")
+    p.add_argument("--skybox-size", type=int, default=0,
+                   help="skybox face size (default 0: the probe's own resolution, no resampling loss or bloat)")
     p.add_argument("--specular-size", type=int, default=256, help="specular level-0 face size (default 256)")
     p.add_argument("--irradiance-size", type=int, default=32, help="irradiance face size (default 32)")
     p.add_argument("--samples", type=int, default=128, help="GGX samples per texel (default 128)")
