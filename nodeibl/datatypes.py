@@ -325,3 +325,31 @@ class Object:
     prefiltered: Cube | None = None
     lights: Lights | None = None
     meta: dict = field(default_factory=dict)
+
+
+@datatype("curve", color="#e84393")
+@dataclass(frozen=True, eq=False)
+class Curve:
+    """A sampled function per channel, y (K, C) at x (K,) ascending (e.g. a camera response); plottable.
+
+    `meta` may name the axes (`x_label`, `y_label`) and say what the curve is (`kind`)."""
+
+    x: np.ndarray
+    y: np.ndarray
+    meta: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        x = np.ascontiguousarray(self.x, dtype=np.float64).reshape(-1)
+        y = np.ascontiguousarray(self.y, dtype=np.float64)
+        if y.ndim == 1:
+            y = y[:, None]
+        if y.ndim != 2 or y.shape[0] != x.size or x.size < 2:
+            raise ValueError(f"curve needs y (K, C) for x (K,), K >= 2; got x {x.shape}, y {y.shape}")
+        if np.any(np.diff(x) <= 0):
+            raise ValueError("curve x must be strictly ascending")
+        object.__setattr__(self, "x", x)
+        object.__setattr__(self, "y", y)
+
+    def __call__(self, x: np.ndarray, channel: int = 0) -> np.ndarray:
+        """Linear interpolation of one channel (clamped at the ends)."""
+        return np.interp(np.asarray(x, np.float64), self.x, self.y[:, channel])

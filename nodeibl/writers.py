@@ -1,7 +1,7 @@
 """Write a port value to a file; the writer is chosen by the value's type and the extension.
 
 images -> .png/.jpg (8-bit sRGB) or .hdr/.exr (float); cubes -> .hdr/.exr as a vertical cross
-(or .png, tone-clamped); SH coefficients and light lists -> .json. All writes are atomic.
+(or .png, tone-clamped); SH coefficients, light lists and curves -> .json. All writes are atomic.
 """
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-from .datatypes import SH, Cube, Image, Lights, type_of
+from .datatypes import SH, Cube, Curve, Image, Lights, type_of
 from .errors import InputError
 from .io.atomic import atomic_write_text
 from .io.images import write_image
@@ -34,6 +34,12 @@ def write_value(value: Any, path: str | Path, exposure: float = 0.0) -> Path:
     if isinstance(value, Lights):
         _need_json(path, "lights")
         atomic_write_text(path, json.dumps(value.to_json(), indent=2) + "\n")
+        return path
+    if isinstance(value, Curve):
+        _need_json(path, "curves")
+        doc = {"x": value.x.tolist(), "y": value.y.tolist(), **{k: v for k, v in value.meta.items()
+                                                                 if isinstance(v, (str, int, float))}}
+        atomic_write_text(path, json.dumps(doc) + "\n")
         return path
     raise InputError(f"{path}: no file writer for '{type_of(value)}' values (ext '{ext}'); "
                      "pick another output with --node ID.PORT")

@@ -10,8 +10,8 @@ import numpy as np
 from nodeibl.context import ComputeContext
 from nodeibl.datatypes import Image
 from nodeibl.errors import InputError
-from nodeibl.io.images import READ_EXTS, write_image
-from nodeibl.params import Color, Float, Int, Path
+from nodeibl.io.images import COLORSPACES, READ_EXTS, write_image
+from nodeibl.params import Color, Enum, Float, Int, Path
 from nodeibl.registry import Input, NodeType, Output, register
 from nodeibl.stats import image_stats
 
@@ -20,10 +20,16 @@ from nodeibl.stats import image_stats
 class HDRLoad(NodeType):
     type_name = "HDRLoad"
     category = "Input"
-    doc = "Read a Radiance .hdr, OpenEXR or LDR (PNG/JPEG, linearised from sRGB) image as float32 linear."
-    outputs = (Output("image", "image", "linear RGB(A) radiance"),)
+    version = 2  # 2: colorspace param; float TIFFs stay linear; EXIF camera settings in meta/stats
+    doc = ("Read a Radiance .hdr, OpenEXR or LDR (PNG/JPEG/TIFF) image as float32; LDR brackets keep "
+           "their EXIF exposure time, f-number and ISO (stats and meta) for MergeExposures.")
+    outputs = (Output("image", "image", "linear RGB(A) radiance (raw: code values in [0, 1])"),)
     params = (Path("path", "", "image file; relative paths resolve against the graph file's folder",
-                   filters=tuple(sorted(READ_EXTS))),)
+                   filters=tuple(sorted(READ_EXTS))),
+              Enum("colorspace", "auto", COLORSPACES,
+                   "auto: 8/16-bit files are sRGB, float files linear; srgb: decode the sRGB curve; "
+                   "linear: scale code values to [0, 1]; raw: the same, marked as camera code values "
+                   "for response recovery (MergeExposures)"))
 
     def check(self, params: dict[str, Any], connected: set[str]) -> list[str]:
         return [] if params["path"] else ["param 'path' is empty: choose an image file"]
@@ -33,9 +39,11 @@ class HDRLoad(NodeType):
 
         if not params["path"]:
             raise InputError("param 'path' is empty: choose an image file")
-        pixels, meta = read_image(ctx.resolve_path(params["path"]), ctx.memory_limit)
+        pixels, meta = read_image(ctx.resolve_path(params["path"]), ctx.memory_limit,
+                                  params.get("colorspace", "auto"))
         meta["path"] = params["path"]
         ctx.stats.update(image_stats(pixels, dynamic_range=False))
+        ctx.stats.update({k: meta[k] for k in ("colorspace", "exposure_time", "f_number", "iso") if k in meta})
         return {"image": Image(pixels, meta)}
 
 

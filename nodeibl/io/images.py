@@ -29,8 +29,17 @@ def linear_to_srgb(v: np.ndarray) -> np.ndarray:
     return np.where(v <= 0.0031308, v * 12.92, 1.055 * np.power(v, 1 / 2.4) - 0.055).astype(np.float32)
 
 
-def read_image(path: str | Path, memory_limit: int) -> tuple[np.ndarray, dict]:
-    """Read any supported image into (H, W, C) float32 linear, C = 3 or 4. Errors name the file."""
+COLORSPACES = ("auto", "linear", "srgb", "raw")
+
+
+def read_image(path: str | Path, memory_limit: int, colorspace: str = "auto") -> tuple[np.ndarray, dict]:
+    """Read any supported image into (H, W, C) float32, C = 3 or 4. Errors name the file.
+
+    `colorspace` says how integer (LDR) code values become floats: `auto`/`srgb` decode the sRGB
+    curve, `linear` and `raw` only scale to [0, 1] (`raw` marks them as camera code values for
+    response recovery). Float files are linear already; `srgb` on them decodes the curve anyway."""
+    if colorspace not in COLORSPACES:
+        raise InputError(f"{path}: unknown colorspace {colorspace!r}; expected one of {', '.join(COLORSPACES)}")
     path = Path(path)
     if not path.exists():
         raise InputError(f"{path}: no such file")
@@ -38,11 +47,11 @@ def read_image(path: str | Path, memory_limit: int) -> tuple[np.ndarray, dict]:
         raise InputError(f"{path}: is a folder, not an image")
     ext = path.suffix.lower()
     if ext == ".hdr" or _starts_with(path, (b"#?RADIANCE", b"#?RGBE")):
-        return read_hdr(path, memory_limit)
+        return _float_colorspace(*read_hdr(path, memory_limit), colorspace)
     if ext == ".exr":
-        return _read_exr(path, memory_limit)
+        return _float_colorspace(*_read_exr(path, memory_limit), colorspace)
     if ext in LDR_EXTS:
-        return _read_ldr(path, memory_limit)
+        return _read_ldr(path, memory_limit, colorspace)
     raise InputError(f"{path}: unsupported image type '{ext}' (supported: {', '.join(sorted(READ_EXTS))})")
 
 
@@ -83,15 +92,26 @@ def _read_exr(path: Path, memory_limit: int) -> tuple[np.ndarray, dict]:
     return np.ascontiguousarray(pixels), {"format": "exr", "channels": names}
 
 
-def _read_ldr(path: Path, memory_limit: int) -> tuple[np.ndarray, dict]:
+def _float_colorspace(pixels: np.ndarray, meta: dict, colorspace: str) -> tuple[np.ndarray, dict]:
+    if colorspace == "srgb":
+        pixels = pixels.copy()
+        pixels[:, :, :3] = srgb_to_linear(np.maximum(pixels[:, :, :3], 0))
+    return pixels, {**meta, "colorspace": "srgb" if colorspace == "srgb" else "linear"}
+
+
+def _read_ldr(path: Path, memory_limit: int, colorspace: str = "auto") -> tuple[np.ndarray, dict]:
     import imageio.v3 as iio
     import OpenImageIO as oiio
 
+    from .exif import camera_settings
+
     inp = oiio.ImageInput.open(str(path))  # header only: the size check happens before decoding
+    exif: dict = {}
     if inp is not None:
         spec = inp.spec()
         inp.close()
         check_size(path, spec.width, spec.height, max(3, spec.nchannels), memory_limit)
+        exif = camera_settings(spec)
     else:
         oiio.geterror()
     try:
@@ -102,14 +122,17 @@ def _read_ldr(path: Path, memory_limit: int) -> tuple[np.ndarray, dict]:
         data = data[:, :, None]
     if data.ndim != 3:
         raise InputError(f"{path}: unsupported image layout {data.shape}")
-    maxv = 65535.0 if data.dtype == np.uint16 else 255.0 if data.dtype == np.uint8 else 1.0
+    integer = data.dtype.kind in "ui"
+    maxv = float(np.iinfo(data.dtype).max) if integer else 1.0
     v = data.astype(np.float32) / np.float32(maxv)
     if v.shape[2] in (1, 2):
         v = np.concatenate([np.repeat(v[:, :, :1], 3, axis=2), v[:, :, 1:]], axis=2)
-    rgb = srgb_to_linear(v[:, :, :3])
+    applied = ("srgb" if integer else "linear") if colorspace == "auto" else colorspace
+    rgb = srgb_to_linear(v[:, :, :3]) if applied == "srgb" else v[:, :, :3]
     out = np.concatenate([rgb, v[:, :, 3:4]], axis=2) if v.shape[2] >= 4 else rgb
-    return np.ascontiguousarray(out, dtype=np.float32), {"format": path.suffix.lower().lstrip("."),
-                                                         "srgb": True}
+    meta = {"format": path.suffix.lower().lstrip("."), "srgb": applied == "srgb", "colorspace": applied,
+            "bits": int(data.dtype.itemsize * 8) if integer else 32, **exif}
+    return np.ascontiguousarray(out, dtype=np.float32), meta
 
 
 def write_image(path: str | Path, pixels: np.ndarray, exposure: float = 0.0, display_referred: bool = False) -> Path:

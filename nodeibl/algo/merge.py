@@ -1,0 +1,240 @@
+"""Bracketed exposures to one HDR image: camera response recovery and weighted merging.
+
+Debevec & Malik 1997 ("Recovering High Dynamic Range Radiance Maps from Photographs") solve, in
+the least-squares sense, g(Z_ij) = ln E_i + ln t_j for the log inverse response g over the code
+values, with a hat weighting w(z) and a smoothness term lambda * g''(z). Robertson, Borman &
+Stevenson 1999 iterate E_i = sum_j w t_j I(Z_ij) / sum_j w t_j^2 and I(m) = mean of E_i t_j over
+the samples with code m. Both curves are known only up to a scale; they are pinned so that the
+middle code value means the exposure an sRGB camera would give it, so an sRGB camera's recovered
+curve lands on the `srgb` one.
+
+Everything works on code values z in [0, 1] quantised to `LEVELS` bins (8-bit brackets exactly,
+16-bit ones binned for the recovery and interpolated for the merge).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from fractions import Fraction
+
+import numpy as np
+
+RESPONSES = ("debevec", "robertson", "srgb", "linear")
+WEIGHTINGS = ("hat", "uniform")
+LEVELS = 256
+MID = (LEVELS - 1) / 2
+
+
+def srgb_decode(z: np.ndarray) -> np.ndarray:
+    z = np.asarray(z, np.float64)
+    return np.where(z <= 0.04045, z / 12.92, ((z + 0.055) / 1.055) ** 2.4)
+
+
+_ANCHOR = float(srgb_decode(np.array(0.5)))  # exposure an sRGB camera records as code 0.5
+
+
+def parse_times(text: str) -> list[float]:
+    """'1/60, 1/15, 0.25, 1' -> seconds. ValueError names the bad entry."""
+    out = []
+    for part in re.split(r"[,\s;]+", text.strip()):
+        if not part:
+            continue
+        try:
+            v = float(Fraction(part)) if "/" in part else float(part)
+        except (ValueError, ZeroDivisionError):
+            raise ValueError(f"cannot read exposure time {part!r} (seconds, e.g. 0.5 or 1/60)") from None
+        if not math.isfinite(v) or v <= 0:
+            raise ValueError(f"exposure time {part!r} must be a positive number of seconds")
+        out.append(v)
+    return out
+
+
+def weights(weighting: str = "hat", levels: int = LEVELS) -> np.ndarray:
+    """w(z) per level: Debevec's hat (z - zmin or zmax - z) or flat; 0 at both ends (clipped codes)."""
+    if weighting not in WEIGHTINGS:
+        raise ValueError(f"weighting must be one of {', '.join(WEIGHTINGS)}; got {weighting!r}")
+    z = np.arange(levels, dtype=np.float64)
+    w = np.minimum(z, levels - 1 - z) if weighting == "hat" else np.ones(levels)
+    w[0] = w[-1] = 0.0
+    return w
+
+
+def to_levels(z: np.ndarray, levels: int = LEVELS) -> np.ndarray:
+    """Code values in [0, 1] -> nearest bin index."""
+    return np.clip(np.rint(np.asarray(z, np.float64) * (levels - 1)), 0, levels - 1).astype(np.int64)
+
+
+def choose_samples(zi: np.ndarray, log_t: np.ndarray, count: int) -> np.ndarray:
+    """Pixel indices whose radiance is evenly spaced in log over the whole recoverable range.
+
+    zi is (P, N) bins. A rough log radiance (mean of ln(z) - ln t over the unclipped brackets, as if
+    the camera were linear) only orders the pixels; even spacing in it gives the dark and bright
+    ends as many samples as the common middle (sampling by rank starves them and bends the curve)."""
+    levels_max = LEVELS - 1
+    ok = (zi > 0) & (zi < levels_max)
+    lz = np.log(np.maximum(zi, 1) / levels_max) - log_t[:, None]
+    rough = np.where(ok, lz, 0.0).sum(axis=0) / np.maximum(ok.sum(axis=0), 1)
+    good = np.flatnonzero(ok.any(axis=0))
+    if good.size == 0:
+        good = np.arange(zi.shape[1])
+    r = rough[good]
+    order = np.argsort(r, kind="stable")
+    targets = np.linspace(r[order[0]], r[order[-1]], min(count, good.size))
+    idx = np.searchsorted(r[order], targets).clip(0, order.size - 1)
+    return good[order[np.unique(idx)]]
+
+
+def debevec_response(zi: np.ndarray, log_t: np.ndarray, smoothness: float, w: np.ndarray) -> np.ndarray:
+    """Least-squares g (LEVELS,) from samples zi (P, N) of N pixels at P exposures, g(MID) = 0."""
+    p_count, n = zi.shape
+    levels = w.size
+    rows = p_count * n + 1 + (levels - 2)
+    a = np.zeros((rows, levels + n))
+    b = np.zeros(rows)
+    k = np.arange(p_count * n)
+    z = zi.reshape(-1)
+    wij = w[z]
+    a[k, z] = wij
+    a[k, levels + np.tile(np.arange(n), p_count)] = -wij
+    b[k] = wij * np.repeat(log_t, n)
+    r = p_count * n
+    a[r, int(MID)] = 0.5  # g between the two middle codes is 0: fixes the free scale
+    a[r, int(MID) + 1] = 0.5
+    lam = float(smoothness)  # Debevec & Malik (and OpenCV) scale the g'' rows by lambda itself
+    zz = np.arange(1, levels - 1)
+    rr = r + 1 + np.arange(levels - 2)
+    a[rr, zz - 1] = lam * w[zz]
+    a[rr, zz] = -2 * lam * w[zz]
+    a[rr, zz + 1] = lam * w[zz]
+    sol = np.linalg.lstsq(a, b, rcond=None)[0]
+    return _monotone(sol[:levels])
+
+
+def robertson_response(zi: np.ndarray, times: np.ndarray, w: np.ndarray, iterations: int = 30) -> np.ndarray:
+    """Robertson's iteration on (P, N) bins; returns ln I (LEVELS,) with ln I(MID) = 0."""
+    levels = w.size
+    curve = np.linspace(0.0, 2.0, levels)  # linear start, I(MID) = 1
+    t = times[:, None]
+    wz = w[zi]
+    den = (wz * t * t).sum(axis=0)
+    den = np.where(den > 0, den, 1.0)
+    counts = np.bincount(zi.ravel(), minlength=levels)
+    filled = counts > 0
+    for _ in range(iterations):
+        e = (wz * t * curve[zi]).sum(axis=0) / den
+        sums = np.bincount(zi.ravel(), weights=(e[None, :] * t).ravel(), minlength=levels)
+        new = np.where(filled, sums / np.maximum(counts, 1), 0.0)
+        new = np.interp(np.arange(levels), np.flatnonzero(filled), new[filled])
+        mid = np.interp(MID, np.arange(levels), new)
+        if mid <= 0:
+            break
+        curve = new / mid
+    return _monotone(np.log(np.maximum(curve, 1e-12)))
+
+
+def _monotone(g: np.ndarray) -> np.ndarray:
+    """A response is monotone: repair small non-monotone wiggles at the poorly sampled ends."""
+    mid = int(MID)
+    out = g.copy()
+    out[mid:] = np.maximum.accumulate(out[mid:])
+    out[: mid + 1] = np.minimum.accumulate(out[: mid + 1][::-1])[::-1]
+    return out
+
+
+def log_response(kind: str, zi: np.ndarray | None, times: np.ndarray, smoothness: float,
+                 w: np.ndarray, samples: int = 256) -> np.ndarray:
+    """ln exposure per level (LEVELS, C) for one kind, pinned so the middle code is srgb's exposure.
+
+    zi is (P, H*W, C) bins (used by debevec/robertson only)."""
+    x = np.arange(w.size) / (w.size - 1)
+    if kind == "linear":
+        g = np.log(np.maximum(x, 0.5 / (w.size - 1)))[:, None]
+        return np.repeat(g, 3 if zi is None else zi.shape[2], axis=1)
+    if kind == "srgb":
+        g = np.log(np.maximum(srgb_decode(x), srgb_decode(0.5 / (w.size - 1))))[:, None]
+        return np.repeat(g, 3 if zi is None else zi.shape[2], axis=1)
+    if zi is None:
+        raise ValueError(f"response {kind} needs the brackets")
+    curves = []
+    for c in range(zi.shape[2]):
+        ch = zi[:, :, c]
+        if kind == "debevec":
+            g = debevec_response(ch[:, choose_samples(ch, np.log(times), samples)], np.log(times), smoothness, w)
+        elif kind == "robertson":
+            step = max(1, ch.shape[1] // 65536)
+            g = robertson_response(ch[:, ::step], times, w)
+        else:
+            raise ValueError(f"response must be one of {', '.join(RESPONSES)}; got {kind!r}")
+        curves.append(g)
+    g = np.stack(curves, axis=1)
+    g_mid = 0.5 * (g[int(MID)] + g[int(MID) + 1])
+    return g - g_mid + math.log(_ANCHOR)
+
+
+def merge(codes: list[np.ndarray], times: np.ndarray, log_g: np.ndarray, w: np.ndarray,
+          domain: str = "log") -> np.ndarray:
+    """Weighted merge of code-value images (H, W, C) in [0, 1] with ln-response log_g (L, C).
+
+    `log`: Debevec's ln E = sum w (g(z) - ln t) / sum w; `linear`: Robertson's sum w t X / sum w t^2.
+    A pixel clipped in every bracket takes the shortest exposure if bright, the longest if dark."""
+    levels = w.size
+    grid = np.arange(levels, dtype=np.float64)
+    shape = codes[0].shape
+    num = np.zeros(shape)
+    den = np.zeros(shape)
+    order = np.argsort(times)
+    for j, z in enumerate(codes):
+        f = np.clip(np.asarray(z, np.float64), 0, 1) * (levels - 1)
+        wz = np.interp(f, grid, w)
+        for c in range(shape[2]):
+            g = np.interp(f[:, :, c], grid, log_g[:, c])
+            if domain == "log":
+                num[:, :, c] += wz[:, :, c] * (g - math.log(times[j]))
+                den[:, :, c] += wz[:, :, c]
+            else:
+                num[:, :, c] += wz[:, :, c] * times[j] * np.exp(g)
+                den[:, :, c] += wz[:, :, c] * times[j] ** 2
+    with np.errstate(invalid="ignore", divide="ignore"):
+        est = num / den
+    if domain == "log":
+        est = np.exp(est)
+    none = den <= 0
+    if none.any():
+        fallback = np.empty(shape)
+        for j in (order[0], order[-1]):  # bright pixels from the shortest bracket, dark from the longest
+            z = np.clip(np.asarray(codes[j], np.float64), 0, 1)
+            pick = none & ((z >= 0.5) if j == order[0] else (z < 0.5))
+            for c in range(shape[2]):
+                g = np.exp(np.interp(z[:, :, c] * (levels - 1), grid, log_g[:, c])) / times[j]
+                fallback[:, :, c] = np.where(pick[:, :, c], g, fallback[:, :, c])
+        est = np.where(none, fallback, est)
+    return est.astype(np.float32)
+
+
+def merge_exposures(codes: list[np.ndarray], times: list[float], response: str = "debevec",
+                    smoothness: float = 10.0, weighting: str = "hat") -> tuple[np.ndarray, np.ndarray, dict]:
+    """Brackets (code values in [0, 1], (H, W, C) each) + seconds -> (HDR image, exposure curve
+    (LEVELS, C) linear, info). Raises ValueError for mismatched input."""
+    if len(codes) < 2:
+        raise ValueError(f"needs at least two brackets, got {len(codes)}")
+    if len(times) != len(codes):
+        raise ValueError(f"{len(times)} exposure times for {len(codes)} images")
+    shape = codes[0].shape
+    for i, z in enumerate(codes):
+        if z.shape != shape:
+            raise ValueError(f"bracket {i} is {z.shape[1]}x{z.shape[0]}x{z.shape[2]}, bracket 0 is "
+                             f"{shape[1]}x{shape[0]}x{shape[2]}: brackets must have the same size")
+    t = np.asarray(times, np.float64)
+    w = weights(weighting)
+    zi = None
+    if response in ("debevec", "robertson"):
+        zi = np.stack([to_levels(z).reshape(-1, shape[2]) for z in codes])
+    log_g = log_response(response, zi, t, smoothness, w)
+    image = merge(codes, t, log_g, w, "linear" if response == "robertson" else "log")
+    clipped = 0
+    if zi is not None:
+        clipped = int(((w[zi] > 0).sum(axis=0) == 0).any(axis=1).sum())
+    info = {"brackets": len(codes), "response": response, "stops_spanned": round(math.log2(t.max() / t.min()), 3),
+            "pixels_clipped_everywhere": clipped}
+    return image, np.exp(log_g).astype(np.float32), info
