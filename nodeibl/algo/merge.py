@@ -238,3 +238,24 @@ def merge_exposures(codes: list[np.ndarray], times: list[float], response: str =
     info = {"brackets": len(codes), "response": response, "stops_spanned": round(math.log2(t.max() / t.min()), 3),
             "pixels_clipped_everywhere": clipped}
     return image, np.exp(log_g).astype(np.float32), info
+
+
+def filmic_response(x: np.ndarray) -> np.ndarray:
+    """A made-up, non-sRGB monotone camera curve (toe, shoulder, gamma 1/1.6) for synthetic brackets."""
+    x = np.clip(np.asarray(x, np.float64), 0, None)
+    return np.clip((x * 1.6 / (x + 0.6)) ** (1 / 1.6), 0, 1)
+
+
+def synthetic_brackets(radiance: np.ndarray, times: list[float], key: float = 0.25,
+                       response=filmic_response, bits: int = 8) -> list[np.ndarray]:
+    """Photograph linear radiance (H, W, 3) at `times` through `response`, quantised to `bits`.
+
+    The exposure is scaled so the log-average luminance reaches `key` at t = 1. Returns integer arrays."""
+    from ..stats import luminance
+
+    lum = luminance(np.asarray(radiance, np.float32))
+    pos = lum[lum > 0]
+    scale = key / float(np.exp(np.mean(np.log(pos)))) if pos.size else 1.0
+    top = 2**bits - 1
+    dtype = np.uint8 if bits <= 8 else np.uint16
+    return [np.rint(response(np.asarray(radiance, np.float64) * scale * t) * top).astype(dtype) for t in times]

@@ -114,10 +114,12 @@ def _read_ldr(path: Path, memory_limit: int, colorspace: str = "auto") -> tuple[
         exif = camera_settings(spec)
     else:
         oiio.geterror()
-    try:
-        data = iio.imread(path)
-    except Exception as exc:  # noqa: BLE001 - imageio raises many types for corrupt data
-        raise InputError(f"{path}: cannot decode image ({exc})") from None
+    data = _read_uint16(path) if inp is not None and spec.format == oiio.UINT16 else None
+    if data is None:  # imageio's PNG reader narrows 16-bit files to 8 bits: those go through OIIO
+        try:
+            data = iio.imread(path)
+        except Exception as exc:  # noqa: BLE001 - imageio raises many types for corrupt data
+            raise InputError(f"{path}: cannot decode image ({exc})") from None
     if data.ndim == 2:
         data = data[:, :, None]
     if data.ndim != 3:
@@ -133,6 +135,20 @@ def _read_ldr(path: Path, memory_limit: int, colorspace: str = "auto") -> tuple[
     meta = {"format": path.suffix.lower().lstrip("."), "srgb": applied == "srgb", "colorspace": applied,
             "bits": int(data.dtype.itemsize * 8) if integer else 32, **exif}
     return np.ascontiguousarray(out, dtype=np.float32), meta
+
+
+def _read_uint16(path: Path) -> np.ndarray:
+    import OpenImageIO as oiio
+
+    inp = oiio.ImageInput.open(str(path))
+    try:
+        spec = inp.spec()
+        data = inp.read_image(0, 0, 0, spec.nchannels, oiio.UINT16)
+        if data is None or not hasattr(data, "shape"):
+            raise InputError(f"{path}: truncated or corrupt pixel data ({inp.geterror() or 'read error'})")
+    finally:
+        inp.close()
+    return np.asarray(data, np.uint16).reshape(spec.height, spec.width, spec.nchannels)
 
 
 def write_image(path: str | Path, pixels: np.ndarray, exposure: float = 0.0, display_referred: bool = False) -> Path:
