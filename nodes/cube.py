@@ -6,7 +6,7 @@ from typing import Any
 
 from nodeibl.algo import layouts
 from nodeibl.datatypes import Cube, Image
-from nodeibl.params import Enum, Int
+from nodeibl.params import Enum, Int, Vec3
 from nodeibl.registry import Input, NodeType, Output, register
 
 _FILTER_DOC = ("bilinear: sample each texel centre; area: solid-angle-weighted box average of every "
@@ -18,16 +18,21 @@ _FILTER_DOC = ("bilinear: sample each texel centre; area: solid-angle-weighted b
 class CrossToCube(NodeType):
     type_name = "CrossToCube"
     category = "IBL"
-    doc = ("Turn a light probe (lat-long, vertical/horizontal cross, angular map or 6:1 strip) into a cube "
-           "map in OpenGL face order (docs/conventions.md).")
+    doc = ("Turn a light probe (lat-long, vertical/horizontal cross, angular map, mirror ball or 6:1 strip) "
+           "into a cube map in OpenGL face order (docs/conventions.md), optionally turning the environment.")
     inputs = (Input("image", "image", "the probe"),)
     outputs = (Output("cube", "cube", "faces +X,-X,+Y,-Y,+Z,-Z"),)
     params = (
-        Enum("layout", "auto", ("auto", "latlong", "vertical_cross", "horizontal_cross", "angular", "strip"),
-             "layout of the input; auto decides from the aspect ratio (2:1, 3:4, 4:3, 1:1, 6:1)"),
+        Enum("layout", "auto", ("auto", "latlong", "vertical_cross", "horizontal_cross", "angular", "strip",
+                                "mirror_ball"),
+             "layout of the input; auto decides from the aspect ratio (2:1, 3:4, 4:3, 1:1 = angular, 6:1); "
+             "mirror_ball: a chrome-ball photograph cropped to the ball (r = sin(theta/2))"),
         Int("size", 0, "face size in texels; 0 keeps the source's resolution", min=0, max=8192,
             soft_max=2048),
         Enum("filter", "auto", ("auto", "bilinear", "area"), _FILTER_DOC),
+        Vec3("rotation", [0.0, 0.0, 0.0], "turn the environment: [yaw, pitch, roll] degrees, yaw about +Y "
+             "(counter-clockwise seen from above), then pitch about +X, then roll about -Z; applied while "
+             "resampling (no second filtering)", soft_min=-180.0, soft_max=180.0),
     )
 
     def compute(self, ctx: Any, inputs: dict[str, Any], params: dict[str, Any]) -> dict[str, Any]:
@@ -36,8 +41,12 @@ class CrossToCube(NodeType):
         if layout == "auto":
             layout = layouts.detect_layout(image.width, image.height)
             ctx.warn(f"layout auto: {image.width}x{image.height} read as {layout}")
-        faces, info = layouts.image_to_cube(image.pixels, layout, params["size"], params["filter"])
+        rotation = params.get("rotation", [0.0, 0.0, 0.0])
+        faces, info = layouts.image_to_cube(image.pixels, layout, params["size"], params["filter"],
+                                            layouts.rotation_matrix(*rotation) if any(rotation) else None)
         ctx.stats.update(info)
+        if any(rotation):
+            ctx.stats["rotation"] = [float(v) for v in rotation]
         if params["layout"] == "auto":
             ctx.stats["layout_detected"] = True
         return {"cube": Cube(faces, meta={**image.meta, "source_layout": layout})}
@@ -47,11 +56,11 @@ class CrossToCube(NodeType):
 class CubeToImage(NodeType):
     type_name = "CubeToImage"
     category = "IBL"
-    doc = "Lay a cube map out as a lat-long, a vertical or horizontal cross, or an angular map."
+    doc = "Lay a cube map out as a lat-long, a vertical or horizontal cross, an angular map or a mirror ball."
     inputs = (Input("cube", "cube"),)
     outputs = (Output("image", "image"),)
     params = (
-        Enum("layout", "latlong", ("latlong", "vertical_cross", "horizontal_cross", "angular"),
+        Enum("layout", "latlong", ("latlong", "vertical_cross", "horizontal_cross", "angular", "mirror_ball"),
              "layout of the output image"),
         Int("width", 0, "output width in pixels (crosses: a multiple of 3 or 4); 0 keeps the cube's "
             "resolution", min=0, max=16384, soft_max=4096),
@@ -73,4 +82,5 @@ class CubeToImage(NodeType):
 
 def default_width(layout: str, n: int) -> int:
     """Width that keeps the cube's resolution: 4n for lat-long (90 degrees = n pixels), cells of n."""
-    return {"latlong": 4 * n, "vertical_cross": 3 * n, "horizontal_cross": 4 * n, "angular": 4 * n}[layout]
+    return {"latlong": 4 * n, "vertical_cross": 3 * n, "horizontal_cross": 4 * n, "angular": 4 * n,
+            "mirror_ball": 4 * n}[layout]

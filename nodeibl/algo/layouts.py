@@ -1,4 +1,5 @@
-"""Image layouts of an environment (lat-long, crosses, angular map, strip) to and from cube faces.
+"""Image layouts of an environment (lat-long, crosses, angular map, mirror ball, strip) to and from
+cube faces, optionally turning the environment (a rotation folded into the one resampling).
 
 A cross or strip is a set of square cells, each one cube face seen with a given image `right` and
 `up` direction. Defining cells by those two world vectors (rather than by hand-written flips) makes
@@ -15,7 +16,8 @@ import numpy as np
 
 from . import cubemap as cm
 
-LAYOUTS = ("latlong", "vertical_cross", "horizontal_cross", "angular", "strip")
+LAYOUTS = ("latlong", "vertical_cross", "horizontal_cross", "angular", "mirror_ball", "strip")
+DISCS = ("angular", "mirror_ball")
 
 
 @dataclass(frozen=True)
@@ -65,6 +67,7 @@ _RATIOS = {  # (width units, height units)
     "horizontal_cross": (4, 3),
     "angular": (1, 1),
     "strip": (6, 1),
+    "mirror_ball": (1, 1),  # never auto-detected: a 1:1 image reads as angular
 }
 
 
@@ -74,7 +77,7 @@ _RATIOS = {  # (width units, height units)
 def detect_layout(width: int, height: int) -> str:
     """The layout implied by an image's aspect ratio (2:1, 3:4, 4:3, 1:1, 6:1), or ValueError."""
     for name, (a, b) in _RATIOS.items():
-        if width * b == height * a:
+        if width * b == height * a and name != "mirror_ball":
             return name
     raise ValueError(f"cannot tell the layout of a {width}x{height} image: expected an aspect ratio of "
                      "2:1 (latlong), 3:4 (vertical_cross), 4:3 (horizontal_cross), 1:1 (angular) or 6:1 (strip)")
@@ -191,10 +194,62 @@ def angular_solid_angles(width: int) -> np.ndarray:
 def sample_angular(image: np.ndarray, dirs: np.ndarray) -> np.ndarray:
     """Bilinear lookup of an angular map (W, W, C) in directions (..., 3), clamped at the border."""
     image = np.asarray(image, dtype=np.float32)
-    w = image.shape[1]
     c = image.shape[2]
     shape = dirs.shape[:-1]
     u, v = direction_to_angular_uv(dirs.reshape(-1, 3))
+    return _disc_gather(image, u, v).reshape(*shape, c)
+
+
+# ----------------------------------------------------------------------------------- mirror ball
+
+
+def mirror_ball_directions(width: int) -> tuple[np.ndarray, np.ndarray]:
+    """(directions (W, W, 3), inside (W, W)) of a mirror-ball image: centre -Z, rim +Z, r = sin(theta/2)."""
+    c = (np.arange(width) + 0.5) * (2.0 / width) - 1.0
+    v, u = np.meshgrid(-c, c, indexing="ij")
+    r = np.sqrt(u * u + v * v)
+    theta = 2.0 * np.arcsin(np.minimum(r, 1.0))
+    scale = np.where(r > 0, np.sin(theta) / np.where(r > 0, r, 1), 0.0)
+    d = np.stack([u * scale, v * scale, -np.cos(theta)], axis=-1)
+    return d, r <= 1.0
+
+
+def direction_to_mirror_ball_uv(dirs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(u, v) in [-1, 1] of directions on a mirror ball: radius sin(theta/2), theta the angle from -Z."""
+    d = np.asarray(dirs, dtype=np.float64)
+    x, y, z = d[..., 0], d[..., 1], d[..., 2]
+    rxy = np.sqrt(x * x + y * y)
+    theta = np.arctan2(rxy, -z)
+    k = np.where(rxy > 0, np.sin(theta / 2) / np.where(rxy > 0, rxy, 1), 0.0)
+    return x * k, y * k
+
+
+def disc_directions(layout: str, width: int) -> tuple[np.ndarray, np.ndarray]:
+    return angular_directions(width) if layout == "angular" else mirror_ball_directions(width)
+
+
+def disc_solid_angles(layout: str, width: int) -> np.ndarray:
+    """Pixel solid angles; a mirror ball's is the same everywhere: dω/dA = 4 (4π over the unit disc)."""
+    if layout == "angular":
+        return angular_solid_angles(width)
+    c = (np.arange(width) + 0.5) * (2.0 / width) - 1.0
+    v, u = np.meshgrid(c, c, indexing="ij")
+    return np.where(u * u + v * v <= 1.0, 4.0 * (2.0 / width) ** 2, 0.0)
+
+
+def sample_disc(image: np.ndarray, dirs: np.ndarray, layout: str) -> np.ndarray:
+    """Bilinear lookup of an angular map or mirror ball (W, W, C) in directions (..., 3)."""
+    if layout == "angular":
+        return sample_angular(image, dirs)
+    image = np.asarray(image, dtype=np.float32)
+    c = image.shape[2]
+    shape = dirs.shape[:-1]
+    u, v = direction_to_mirror_ball_uv(dirs.reshape(-1, 3))
+    return _disc_gather(image, u, v).reshape(*shape, c)
+
+
+def _disc_gather(image: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    w, c = image.shape[1], image.shape[2]
     x = ((u + 1) * 0.5 * w - 0.5).astype(np.float32)
     y = ((1 - v) * 0.5 * w - 0.5).astype(np.float32)
     x0 = np.clip(np.floor(x), -1, w - 1)
@@ -203,17 +258,19 @@ def sample_angular(image: np.ndarray, dirs: np.ndarray) -> np.ndarray:
     fy = np.clip(y - y0, 0, 1)
     p = np.pad(image, ((1, 1), (1, 1), (0, 0)), mode="edge").reshape(-1, c)
     base = (y0.astype(np.intp) + 1) * (w + 2) + x0.astype(np.intp) + 1
-    return cm.bilinear_gather(p, base, w + 2, fx, fy).reshape(*shape, c)
+    return cm.bilinear_gather(p, base, w + 2, fx, fy)
 
 
 # ------------------------------------------------------------------------------ whole conversions
 
 
-def image_to_cube(image: np.ndarray, layout: str, size: int, filter: str = "auto") -> tuple[np.ndarray, dict]:
+def image_to_cube(image: np.ndarray, layout: str, size: int, filter: str = "auto",
+                  rotation: np.ndarray | None = None) -> tuple[np.ndarray, dict]:
     """Any layout (H, W, C) -> faces (6, size, size, C); also returns what it did (for node stats).
 
-    `size` 0 keeps the source's own resolution. Filters as in `cubemap.latlong_to_cube`.
-    """
+    `size` 0 keeps the source's own resolution. Filters as in `cubemap.latlong_to_cube`. `rotation`
+    (3x3, see `rotation_matrix`) turns the environment: a source direction d lands at rotation @ d.
+    It rotates the lookup directions of the one resampling, so it costs no extra filtering."""
     image = np.asarray(image, dtype=np.float32)
     h, w = image.shape[:2]
     check_layout(layout, w, h)
@@ -224,22 +281,75 @@ def image_to_cube(image: np.ndarray, layout: str, size: int, filter: str = "auto
     else:
         ratio = native / size
     mode = cm.resolve_filter(filter, ratio)
-    if layout == "latlong":
+    rot = None if rotation is None or np.allclose(rotation, np.eye(3), atol=1e-12) else np.asarray(rotation)
+    if rot is not None:
+        faces = _rotated_to_cube(image, layout, size, mode, rot)
+    elif layout == "latlong":
         faces = cm.latlong_to_cube(image, size, mode)
-    elif layout == "angular":
+    elif layout in DISCS:
         if mode == "area":
-            dirs, inside = angular_directions(w)
-            wts = angular_solid_angles(w)
+            dirs, inside = disc_directions(layout, w)
+            wts = disc_solid_angles(layout, w)
             faces = cm.splat_to_cube(image[inside], dirs[inside].astype(np.float32),
                                    wts[inside].astype(np.float32), size,
-                                   fallback=lambda d: sample_angular(image, d))
+                                   fallback=lambda d: sample_disc(image, d, layout))
         else:
-            faces = sample_angular(image, cm.face_directions(size, np.float32))
+            faces = sample_disc(image, cm.face_directions(size, np.float32), layout)
     else:
         faces = cm.resample_cube(cells_to_cube(image, layout), size, mode)
     info = {"layout": layout, "source": f"{w}x{h}", "face_size": size, "native_face_size": native,
             "minification": round(float(ratio), 3), "minified": bool(ratio > 1.0 + 1e-9), "filter": mode}
     return faces.astype(np.float32, copy=False), info
+
+
+def _rotated_to_cube(image: np.ndarray, layout: str, size: int, mode: str, rot: np.ndarray) -> np.ndarray:
+    """One resampling with rotated directions: bilinear looks the source up at rot^T d (rows: d @ rot);
+    area splats every source sample at rot @ d."""
+    h, w = image.shape[:2]
+    if layout == "latlong":
+        def sampler(d: np.ndarray) -> np.ndarray:
+            return cm.sample_latlong(image, d)
+    elif layout in DISCS:
+        def sampler(d: np.ndarray) -> np.ndarray:
+            return sample_disc(image, d, layout)
+    else:
+        src = cells_to_cube(image, layout)
+
+        def sampler(d: np.ndarray) -> np.ndarray:
+            return cm.sample_cube(src, d)
+
+    if layout in CELLS and np.array_equal(np.abs(rot), np.abs(rot).astype(bool)):
+        # a multiple of 90 degrees maps texel centres onto texel centres: permute them exactly
+        return cm.sample_cube(cm.resample_cube(src, size, mode), cm.face_directions(size) @ rot, "nearest")
+
+    def lookup(d: np.ndarray) -> np.ndarray:
+        return sampler((d.reshape(-1, 3) @ rot).astype(np.float32)).reshape(*d.shape[:-1], -1)
+
+    if mode != "area":
+        return lookup(cm.face_directions(size, np.float32))
+    if layout == "latlong":
+        dirs, wts, vals = cm.latlong_directions(w, h), cm.latlong_solid_angles(w, h), image
+    elif layout in DISCS:
+        dirs, inside = disc_directions(layout, w)
+        dirs, wts, vals = dirs[inside], disc_solid_angles(layout, w)[inside], image[inside]
+    else:
+        n = src.shape[1]
+        dirs, wts, vals = cm.face_directions(n), cm.texel_solid_angles(n), src
+    c = image.shape[-1]
+    return cm.splat_to_cube(vals.reshape(-1, c), (dirs.reshape(-1, 3) @ rot.T).astype(np.float32),
+                            np.asarray(wts, np.float32).ravel(), size, fallback=lookup)
+
+
+def rotation_matrix(yaw: float, pitch: float, roll: float) -> np.ndarray:
+    """R = R_-z(roll) R_x(pitch) R_y(yaw) from degrees: yaw about +Y, counter-clockwise seen from above
+    (right-hand rule: yaw 90 takes -Z to -X), then pitch about +X, then roll about -Z."""
+    a, b, c = np.radians([yaw, pitch, roll])
+    ry = np.array([[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]])
+    rx = np.array([[1, 0, 0], [0, np.cos(b), -np.sin(b)], [0, np.sin(b), np.cos(b)]])
+    rz = np.array([[np.cos(-c), -np.sin(-c), 0], [np.sin(-c), np.cos(-c), 0], [0, 0, 1]])
+    r = rz @ rx @ ry
+    r[np.abs(r) < 1e-15] = 0.0  # multiples of 90 degrees give an exact signed permutation
+    return np.rint(r) if np.allclose(r, np.rint(r), atol=1e-12) else r
 
 
 def cube_to_image(faces: np.ndarray, layout: str, width: int, filter: str = "auto") -> np.ndarray:
@@ -248,12 +358,14 @@ def cube_to_image(faces: np.ndarray, layout: str, width: int, filter: str = "aut
     n = faces.shape[1]
     if layout == "latlong":
         return cm.cube_to_latlong(faces, width, filter)
-    if layout == "angular":
-        ratio = np.pi * n / width  # centre pixel (2 pi / width rad) over a face-centre texel (2 / n)
+    if layout in DISCS:
+        # centre pixel (angular: 2 pi / width rad, mirror ball: 4 / width) over a face-centre texel (2 / n)
+        span = np.pi if layout == "angular" else 2.0
+        ratio = span * n / width
         src = faces
         if cm.resolve_filter(filter, ratio) == "area" and ratio >= 2:
-            src = cm.resample_cube(faces, max(1, int(np.ceil(width / np.pi))), "area")
-        dirs, inside = angular_directions(width)
+            src = cm.resample_cube(faces, max(1, int(np.ceil(width / span))), "area")
+        dirs, inside = disc_directions(layout, width)
         out = cm.sample_cube(src, dirs.astype(np.float32))
         out[~inside] = 0
         return out
