@@ -13,6 +13,7 @@ import numpy as np
 from nodeibl.algo import material as mat
 from nodeibl.algo import render_gl
 from nodeibl.algo.camera import OrbitCamera
+from nodeibl.algo.depth_gl import render_depth
 from nodeibl.datatypes import Image, Lights, Object
 from nodeibl.errors import InputError
 from nodeibl.params import Bool, Color, Enum, Float, Int, Vec3
@@ -115,7 +116,9 @@ class RenderToFBO(NodeType):
         Input("background", "cube", "environment drawn behind everything", optional=True),
         Input("lights", "lights", "median-cut lights: shadows and `lit` shading", optional=True),
     )
-    outputs = (Output("image", "image", "linear HDR RGBA, row 0 at the top"),)
+    outputs = (Output("image", "image", "linear HDR RGBA, row 0 at the top"),
+               Output("depth", "image", "linear view depth (distance along the view axis, scene units) at "
+                      "each pixel centre; +inf where only the background shows (for DepthOfField)"))
     params = (
         Int("width", 512, "image width in pixels", min=1, max=8192, soft_max=2048),
         Int("height", 512, "image height in pixels", min=1, max=8192, soft_max=2048),
@@ -164,6 +167,7 @@ class RenderToFBO(NodeType):
                          f"{renderer.dropped_lights} only reach it through the irradiance cube")
             ctx.progress(0.3, "rendering")
             pixels = renderer.render()
+            depth = render_depth(renderer, camera)
             ctx.stats["samples"] = renderer.samples
             ctx.stats["shadowed_lights"] = renderer.num_shadowed
             ctx.stats["lights"] = len(renderer.light_dirs)
@@ -174,4 +178,5 @@ class RenderToFBO(NodeType):
         meta = {"camera": {"yaw": camera.yaw, "pitch": camera.pitch, "distance": camera.distance,
                            "fov": camera.fov, "target": list(camera.target)},
                 "format": params["format"], "linear": True}
-        return {"image": Image(pixels, meta)}
+        depth_meta = {"camera": meta["camera"], "kind": "depth", "units": "scene"}
+        return {"image": Image(pixels, meta), "depth": Image(depth[:, :, None], depth_meta)}
