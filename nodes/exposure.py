@@ -65,9 +65,9 @@ class MergeExposures(NodeType):
             raise InputError(f"{where}: {exc}") from None
         ctx.stats.update(info)
         ctx.stats["exposure_times"] = [float(t) for t in times]
-        if info["pixels_clipped_everywhere"]:
-            ctx.warn(f"{info['pixels_clipped_everywhere']} pixels are clipped in every bracket "
-                     "(estimated from the shortest/longest exposure)")
+        if info["pixels_saturated_everywhere"]:
+            ctx.warn(f"{info['pixels_saturated_everywhere']} pixels are saturated even in the shortest bracket "
+                     "(their radiance is a lower bound): add a shorter exposure")
         meta = {k: v for k, v in images[0].meta.items() if k not in ("colorspace", "srgb", "bits", "exposure_time")}
         meta.update({"colorspace": "linear", "merged_from": len(images)})
         x = np.arange(mg.LEVELS) / (mg.LEVELS - 1)

@@ -214,6 +214,6 @@ def test_clipped_everywhere_pixels_use_the_extreme_brackets():
     e = np.array([[[1e-6] * 3, [1e6] * 3, [0.05] * 3]], np.float32)
     codes = [np.clip(e * t, 0, 1) for t in (1.0, 4.0)]
     out, _, info = mg.merge_exposures(codes, [1.0, 4.0], "linear")
-    assert info["pixels_clipped_everywhere"] == 0  # linear/srgb: no bins counted
+    assert info["pixels_saturated_everywhere"] == 1 and info["pixels_dark_everywhere"] == 1
     assert math.isclose(out[0, 1, 0], 1.0, rel_tol=1e-3)  # saturated: shortest bracket, code 1 / t 1
     assert out[0, 0, 0] < 1e-2 and math.isclose(out[0, 2, 0], 0.05, rel_tol=0.02)

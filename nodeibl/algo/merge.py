@@ -107,7 +107,11 @@ def debevec_response(zi: np.ndarray, log_t: np.ndarray, smoothness: float, w: np
     a[rr, zz - 1] = lam * w[zz]
     a[rr, zz] = -2 * lam * w[zz]
     a[rr, zz + 1] = lam * w[zz]
-    sol = np.linalg.lstsq(a, b, rcond=None)[0]
+    # normal equations: (levels + N)^2 is small, and much faster than an SVD of the tall system
+    try:
+        sol = np.linalg.solve(a.T @ a, a.T @ b)
+    except np.linalg.LinAlgError:  # e.g. a pixel with no weighted sample: fall back to least squares
+        sol = np.linalg.lstsq(a, b, rcond=None)[0]
     return _monotone(sol[:levels])
 
 
@@ -232,11 +236,12 @@ def merge_exposures(codes: list[np.ndarray], times: list[float], response: str =
         zi = np.stack([to_levels(z).reshape(-1, shape[2]) for z in codes])
     log_g = log_response(response, zi, t, smoothness, w)
     image = merge(codes, t, log_g, w, "linear" if response == "robertson" else "log")
-    clipped = 0
-    if zi is not None:
-        clipped = int(((w[zi] > 0).sum(axis=0) == 0).any(axis=1).sum())
+    zq = zi if zi is not None else np.stack([to_levels(z).reshape(-1, shape[2]) for z in codes])
+    unweighted = (w[zq] > 0).sum(axis=0) == 0  # (pixels, C): no bracket says anything
+    bright = zq[int(np.argmin(t))] > MID
     info = {"brackets": len(codes), "response": response, "stops_spanned": round(math.log2(t.max() / t.min()), 3),
-            "pixels_clipped_everywhere": clipped}
+            "pixels_saturated_everywhere": int((unweighted & bright).any(axis=1).sum()),
+            "pixels_dark_everywhere": int((unweighted & ~bright).any(axis=1).sum())}
     return image, np.exp(log_g).astype(np.float32), info
 
 
