@@ -46,9 +46,9 @@ class MergeExposures(NodeType):
              "srgb / linear: a known camera curve (no recovery)"),
         Float("smoothness", 10.0, "Debevec's lambda: weight of the g'' = 0 rows against the data",
               min=0.0, max=10000.0, soft_max=100.0),
-        Enum("weighting", "hat", mg.WEIGHTINGS,
-             "hat: Debevec's triangle, trusting mid-range codes most; uniform: equal weights; both drop "
-             "codes 0 and 255 (clipped)"),
+        Enum("weighting", "auto", mg.WEIGHTINGS,
+             "hat: Debevec's triangle, trusting mid-range codes most; gaussian: Robertson's bump; uniform: "
+             "equal weights; all drop codes 0 and 255 (clipped); auto: gaussian for robertson, else hat"),
     )
 
     def compute(self, ctx: ComputeContext, inputs: dict[str, Any], params: dict[str, Any]) -> dict[str, Any]:

@@ -107,9 +107,13 @@ def test_parse_times():
             mg.parse_times(bad)
 
 
-def test_hat_weights():
+def test_weights():
     w = mg.weights("hat")
     assert w[0] == w[255] == 0 and w[1] == 1 and w[127] == 127 and w[128] == 127 and w[254] == 1
+    g = mg.weights("gaussian")
+    assert g[0] == g[255] == 0 and g[1] > 0 and g.max() == pytest.approx(1.0, abs=1e-4)
+    assert np.array_equal(mg.weights("auto", response="robertson"), g)
+    assert np.array_equal(mg.weights("auto", response="debevec"), w)
 
 
 def test_known_curves_recover_exact_radiance():
@@ -150,13 +154,19 @@ def test_recovered_curve_follows_the_true_response(brackets):
     assert np.all(np.diff(curve[:, 1]) >= 0)
 
 
-def test_robertson_and_srgb_run_and_are_ordered(brackets):
-    """Robertson recovers a usable curve; assuming sRGB for a non-sRGB camera is measurably worse."""
+def test_robertson_matches_opencv_and_the_curves_are_ordered(brackets):
+    """Robertson recovers a usable curve (as good as OpenCV's); assuming sRGB for a non-sRGB camera is
+    measurably worse than recovering the curve, and assuming linear worse still."""
+    cv2 = pytest.importorskip("cv2")
     radiance, shots, rec = brackets
     codes = [s / 255.0 for s in shots]
     errs = {r: _log_rms(mg.merge_exposures(codes, TIMES, r)[0], radiance, rec) for r in mg.RESPONSES}
     assert errs["debevec"] < errs["srgb"] < errs["linear"]
     assert errs["robertson"] < errs["linear"]
+    bgr = [np.ascontiguousarray(s[:, :, ::-1]) for s in shots]
+    t = np.array(TIMES, np.float32)
+    theirs = cv2.createMergeRobertson().process(bgr, t, cv2.createCalibrateRobertson().process(bgr, t))
+    assert errs["robertson"] <= _log_rms(theirs[:, :, ::-1], radiance, rec) * 1.02
 
 
 # --------------------------------------------------------------------------------------- node

@@ -21,7 +21,7 @@ from fractions import Fraction
 import numpy as np
 
 RESPONSES = ("debevec", "robertson", "srgb", "linear")
-WEIGHTINGS = ("hat", "uniform")
+WEIGHTINGS = ("auto", "hat", "gaussian", "uniform")
 LEVELS = 256
 MID = (LEVELS - 1) / 2
 
@@ -50,12 +50,23 @@ def parse_times(text: str) -> list[float]:
     return out
 
 
-def weights(weighting: str = "hat", levels: int = LEVELS) -> np.ndarray:
-    """w(z) per level: Debevec's hat (z - zmin or zmax - z) or flat; 0 at both ends (clipped codes)."""
+def weights(weighting: str = "hat", levels: int = LEVELS, response: str = "debevec") -> np.ndarray:
+    """w(z) per level, 0 at both ends (clipped codes): Debevec's hat (z - zmin or zmax - z), the Gaussian
+    bump Robertson et al. use (OpenCV's form: exp(-4 (2z/zmax - 1)^2), shifted and scaled to 0 at the
+    ends, 1 in the middle) or flat. `auto`: gaussian for robertson (its iteration drifts with the hat),
+    hat otherwise."""
     if weighting not in WEIGHTINGS:
         raise ValueError(f"weighting must be one of {', '.join(WEIGHTINGS)}; got {weighting!r}")
+    if weighting == "auto":
+        weighting = "gaussian" if response == "robertson" else "hat"
     z = np.arange(levels, dtype=np.float64)
-    w = np.minimum(z, levels - 1 - z) if weighting == "hat" else np.ones(levels)
+    if weighting == "hat":
+        w = np.minimum(z, levels - 1 - z)
+    elif weighting == "gaussian":
+        e4 = math.exp(4.0)
+        w = (np.exp(-4.0 * (2.0 * z / (levels - 1) - 1.0) ** 2) * e4 - 1.0) / (e4 - 1.0)
+    else:
+        w = np.ones(levels)
     w[0] = w[-1] = 0.0
     return w
 
@@ -205,19 +216,18 @@ def merge(codes: list[np.ndarray], times: np.ndarray, log_g: np.ndarray, w: np.n
         est = np.exp(est)
     none = den <= 0
     if none.any():
-        fallback = np.empty(shape)
-        for j in (order[0], order[-1]):  # bright pixels from the shortest bracket, dark from the longest
-            z = np.clip(np.asarray(codes[j], np.float64), 0, 1)
-            pick = none & ((z >= 0.5) if j == order[0] else (z < 0.5))
-            for c in range(shape[2]):
-                g = np.exp(np.interp(z[:, :, c] * (levels - 1), grid, log_g[:, c])) / times[j]
-                fallback[:, :, c] = np.where(pick[:, :, c], g, fallback[:, :, c])
-        est = np.where(none, fallback, est)
+        # saturated everywhere: the top code in the shortest bracket (a lower bound); black everywhere:
+        # half the exposure of code 1 in the longest (the recovered curve says nothing below code 1)
+        short, long_ = order[0], order[-1]
+        bright = np.clip(np.asarray(codes[short], np.float64), 0, 1) >= 0.5
+        top = np.exp(log_g[-1]) / times[short]
+        bottom = 0.5 * np.exp(log_g[1]) / times[long_]
+        est = np.where(none, np.where(bright, top, bottom), est)
     return est.astype(np.float32)
 
 
 def merge_exposures(codes: list[np.ndarray], times: list[float], response: str = "debevec",
-                    smoothness: float = 10.0, weighting: str = "hat") -> tuple[np.ndarray, np.ndarray, dict]:
+                    smoothness: float = 10.0, weighting: str = "auto") -> tuple[np.ndarray, np.ndarray, dict]:
     """Brackets (code values in [0, 1], (H, W, C) each) + seconds -> (HDR image, exposure curve
     (LEVELS, C) linear, info). Raises ValueError for mismatched input."""
     if len(codes) < 2:
@@ -230,7 +240,7 @@ def merge_exposures(codes: list[np.ndarray], times: list[float], response: str =
             raise ValueError(f"bracket {i} is {z.shape[1]}x{z.shape[0]}x{z.shape[2]}, bracket 0 is "
                              f"{shape[1]}x{shape[0]}x{shape[2]}: brackets must have the same size")
     t = np.asarray(times, np.float64)
-    w = weights(weighting)
+    w = weights(weighting, response=response)
     zi = None
     if response in ("debevec", "robertson"):
         zi = np.stack([to_levels(z).reshape(-1, shape[2]) for z in codes])
