@@ -97,33 +97,41 @@ def choose_samples(zi: np.ndarray, log_t: np.ndarray, count: int) -> np.ndarray:
 
 
 def debevec_response(zi: np.ndarray, log_t: np.ndarray, smoothness: float, w: np.ndarray) -> np.ndarray:
-    """Least-squares g (LEVELS,) from samples zi (P, N) of N pixels at P exposures, g(MID) = 0."""
+    """Least-squares g (LEVELS,) from samples zi (P, N) of N pixels at P exposures, g(MID) = 0.
+
+    Unknowns: g(0..L-1) and ln E of each sample. Rows: w(z) (g(z) - ln E_i) = w(z) ln t_j per sample
+    and exposure, one row pinning g at the middle code, and lam w(z) g''(z) = 0 for the inner codes.
+    Every row has at most three non-zeros, so the normal equations are accumulated directly."""
     p_count, n = zi.shape
     levels = w.size
-    rows = p_count * n + 1 + (levels - 2)
-    a = np.zeros((rows, levels + n))
-    b = np.zeros(rows)
-    k = np.arange(p_count * n)
     z = zi.reshape(-1)
     wij = w[z]
-    a[k, z] = wij
-    a[k, levels + np.tile(np.arange(n), p_count)] = -wij
-    b[k] = wij * np.repeat(log_t, n)
-    r = p_count * n
-    a[r, int(MID)] = 0.5  # g between the two middle codes is 0: fixes the free scale
-    a[r, int(MID) + 1] = 0.5
+    data_cols = np.stack([z, levels + np.tile(np.arange(n), p_count), np.zeros_like(z)], axis=1)
+    data_vals = np.stack([wij, -wij, np.zeros_like(wij)], axis=1)
     lam = float(smoothness)  # Debevec & Malik (and OpenCV) scale the g'' rows by lambda itself
     zz = np.arange(1, levels - 1)
-    rr = r + 1 + np.arange(levels - 2)
-    a[rr, zz - 1] = lam * w[zz]
-    a[rr, zz] = -2 * lam * w[zz]
-    a[rr, zz + 1] = lam * w[zz]
-    # normal equations: (levels + N)^2 is small, and much faster than an SVD of the tall system
-    try:
-        sol = np.linalg.solve(a.T @ a, a.T @ b)
-    except np.linalg.LinAlgError:  # e.g. a pixel with no weighted sample: fall back to least squares
-        sol = np.linalg.lstsq(a, b, rcond=None)[0]
-    return _monotone(sol[:levels])
+    smooth_cols = np.stack([zz - 1, zz, zz + 1], axis=1)
+    smooth_vals = lam * w[zz][:, None] * np.array([1.0, -2.0, 1.0])
+    pin_cols = np.array([[int(MID), int(MID) + 1, 0]])  # g between the two middle codes is 0
+    pin_vals = np.array([[0.5, 0.5, 0.0]])
+    cols = np.concatenate([data_cols, smooth_cols, pin_cols])
+    vals = np.concatenate([data_vals, smooth_vals, pin_vals])
+    rhs = np.concatenate([wij * np.repeat(log_t, n), np.zeros(levels - 2), [0.0]])
+    size = levels + n
+    ata = np.zeros((size, size))
+    atb = np.zeros(size)
+    for k in range(3):
+        np.add.at(atb, cols[:, k], vals[:, k] * rhs)
+        for m in range(3):
+            np.add.at(ata, (cols[:, k], cols[:, m]), vals[:, k] * vals[:, m])
+    # the ln E block is diagonal (a sample only meets itself): eliminate it (Schur complement)
+    d = np.diag(ata)[levels:]
+    if np.all(d > 0):
+        c = ata[:levels, levels:]
+        g = np.linalg.solve(ata[:levels, :levels] - (c / d) @ c.T, atb[:levels] - c @ (atb[levels:] / d))
+    else:  # a sample with no weighted code: the minimum-norm least squares of the whole system
+        g = np.linalg.lstsq(ata, atb, rcond=None)[0][:levels]
+    return _monotone(g)
 
 
 def robertson_response(zi: np.ndarray, times: np.ndarray, w: np.ndarray, iterations: int = 30) -> np.ndarray:
@@ -201,9 +209,11 @@ def merge(codes: list[np.ndarray], times: np.ndarray, log_g: np.ndarray, w: np.n
     order = np.argsort(times)
     for j, z in enumerate(codes):
         f = np.clip(np.asarray(z, np.float64), 0, 1) * (levels - 1)
-        wz = np.interp(f, grid, w)
+        fi = np.rint(f).astype(np.intp)
+        exact = bool(np.abs(f - fi).max() < 1e-4) if f.size else True  # 8-bit codes: table lookups
+        wz = w[fi] if exact else np.interp(f, grid, w)
         for c in range(shape[2]):
-            g = np.interp(f[:, :, c], grid, log_g[:, c])
+            g = log_g[fi[:, :, c], c] if exact else np.interp(f[:, :, c], grid, log_g[:, c])
             if domain == "log":
                 num[:, :, c] += wz[:, :, c] * (g - math.log(times[j]))
                 den[:, :, c] += wz[:, :, c]
