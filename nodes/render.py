@@ -10,8 +10,8 @@ from typing import Any
 
 import numpy as np
 
+from nodeibl.algo import interreflect, render_gl
 from nodeibl.algo import material as mat
-from nodeibl.algo import render_gl
 from nodeibl.algo.camera import OrbitCamera
 from nodeibl.algo.depth_gl import render_depth
 from nodeibl.datatypes import Image, Lights, Object
@@ -135,6 +135,9 @@ class RenderToFBO(NodeType):
         Int("shadow_size", 512, "shadow map size per light (pixels of its atlas tile)", min=16, max=4096),
         Float("shadow_bias", 0.002, "depth bias against shadow acne (fraction of the scene depth)",
               min=0.0, max=0.1),
+        Bool("interreflection", False, "objects see each other (one bounce): each reflective object's "
+             "environment becomes a cube rendered from its centre with the other objects in it"),
+        Int("interreflection_size", 128, "face size of those cubes", min=8, max=1024, soft_max=512),
     )
 
     def check(self, params: dict[str, Any], connected: set[str]) -> list[str]:
@@ -147,6 +150,12 @@ class RenderToFBO(NodeType):
             raise InputError(f"samples: must be one of {', '.join(map(str, SAMPLES))}, got {params['samples']}")
         objects = [o for o in inputs["objects"] if o is not None]
         lights = _scene_lights(ctx, objects, inputs["lights"])
+        if params.get("interreflection"):
+            ctx.progress(0.0, "rendering interreflection cubes")
+            objects, captured = interreflect.with_interreflections(
+                objects, inputs["background"], lights, params["interreflection_size"], params["format"],
+                params["shadow_lights"])
+            ctx.stats["interreflection_cubes"] = captured
         if params["ground"] and lights is None:
             ctx.warn("ground: no lights connected, so nothing casts a shadow on it")
         camera = OrbitCamera(params["yaw"], params["pitch"], params["distance"], params["fov"],
