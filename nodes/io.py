@@ -23,7 +23,7 @@ class HDRLoad(NodeType):
     version = 2  # 2: colorspace param; float TIFFs stay linear; EXIF camera settings in meta/stats
     doc = ("Read a Radiance .hdr, OpenEXR or LDR (PNG/JPEG/TIFF) image as float32; LDR brackets keep "
            "their EXIF exposure time, f-number and ISO (stats and meta) for MergeExposures.")
-    outputs = (Output("image", "image", "linear RGB(A) radiance (raw: code values in [0, 1])"),)
+    outputs = (Output("image", "image", "linear RGB(A) radiance"),)
     params = (Path("path", "", "image file; relative paths resolve against the graph file's folder",
                    filters=tuple(sorted(READ_EXTS))),
               Enum("colorspace", "auto", COLORSPACES,

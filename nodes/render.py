@@ -106,6 +106,7 @@ def _scene_lights(ctx, objects: list[Object], lights: Lights | None) -> Lights |
 @register
 class RenderToFBO(NodeType):
     type_name = "RenderToFBO"
+    version = 2  # 2: the `depth` output (a cached v1 result lacks it); interreflection switch
     category = "Render"
     uses_gl = True
     doc = ("Render objects over the background cube (skybox) into a float framebuffer (MSAA resolved): "

@@ -227,3 +227,11 @@ def test_clipped_everywhere_pixels_use_the_extreme_brackets():
     assert info["pixels_saturated_everywhere"] == 1 and info["pixels_dark_everywhere"] == 1
     assert math.isclose(out[0, 1, 0], 1.0, rel_tol=1e-3)  # saturated: shortest bracket, code 1 / t 1
     assert out[0, 0, 0] < 1e-2 and math.isclose(out[0, 2, 0], 0.05, rel_tol=0.02)
+
+
+def test_16bit_brackets_merge_at_least_as_well(brackets):
+    radiance, shots8, rec = brackets
+    shots16 = mg.synthetic_brackets(radiance, TIMES, bits=16)
+    e8 = _log_rms(mg.merge_exposures([s / 255.0 for s in shots8], TIMES, "debevec")[0], radiance, rec)
+    e16 = _log_rms(mg.merge_exposures([s / 65535.0 for s in shots16], TIMES, "debevec")[0], radiance, rec)
+    assert e16 <= e8 * 1.05 and e16 < 0.05

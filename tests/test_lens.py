@@ -44,8 +44,8 @@ def test_coc_formula():
     z = np.array([1.5, 3.0, 6.0, np.inf])
     c = dof.coc_pixels(z, zf, n, f, sensor, h)
     fm = f / 1000
-    want = (fm / n) * fm / (zf - fm) * np.abs(z - zf) / z * h / (sensor / 1000)
-    want[-1] = (fm / n) * fm / (zf - fm) * h / (sensor / 1000)
+    k = (fm / n) * fm / (zf - fm) * h / (sensor / 1000)
+    want = np.append(k * np.abs(z[:-1] - zf) / z[:-1], k)  # |z - z_f| / z -> 1 at infinity
     assert np.allclose(c, want, rtol=1e-5)
     assert c[1] == 0
     assert dof.focal_length_from_fov(2 * math.degrees(math.atan(12 / 50)), 24) == pytest.approx(50)
