@@ -235,3 +235,18 @@ def test_16bit_brackets_merge_at_least_as_well(brackets):
     e8 = _log_rms(mg.merge_exposures([s / 255.0 for s in shots8], TIMES, "debevec")[0], radiance, rec)
     e16 = _log_rms(mg.merge_exposures([s / 65535.0 for s in shots16], TIMES, "debevec")[0], radiance, rec)
     assert e16 <= e8 * 1.05 and e16 < 0.05
+
+
+def test_response_curve_is_written_as_json(tmp_path, brackets):
+    import json
+
+    from nodeibl.writers import write_value
+
+    _, shots, _ = brackets
+    out, _ = run_node("MergeExposures", {"images": _images(shots[:3], "raw")}, exposure_times="0.125, 0.5, 2")
+    curve = out["response"]
+    doc = json.loads(write_value(curve, tmp_path / "response.json").read_text())
+    assert len(doc["x"]) == 256 and np.allclose(doc["y"], curve.y) and doc["kind"] == "camera_response"
+    assert curve(0.5, 1) == pytest.approx(float(np.interp(0.5, curve.x, curve.y[:, 1])))
+    with pytest.raises(InputError, match=r"\.json"):
+        write_value(curve, tmp_path / "response.png")

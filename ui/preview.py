@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from nodeibl.datatypes import Cube, Image, Lights, Mesh
+from nodeibl.datatypes import Cube, Curve, Image, Lights, Mesh
 
 THUMB_W, THUMB_H = 112, 56
 
@@ -104,6 +104,8 @@ def summary(value: Any) -> str:
         return f"mesh: {len(value.positions)} vertices, {len(value.indices)} triangles"
     if isinstance(value, Lights):
         return f"lights: {len(value)} directional"
+    if isinstance(value, Curve):
+        return f"curve: {len(value.x)} points x {value.y.shape[1]} channels ({value.meta.get('kind', 'curve')})"
     name = getattr(type(value), "type_name", type(value).__name__)
     return f"{name} value"
 
