@@ -498,7 +498,32 @@ class MainWindow(QMainWindow):
                     queue.append(e.src)
         return None
 
+    def environment_node(self) -> str | None:
+        """The nearest node at or upstream of the viewed one with a vec3 `rotation` (CrossToCube)."""
+        start = self.viewed_node()
+        if start is None:
+            return None
+        g = self.doc.graph
+        seen, queue = {start}, [start]
+        while queue:
+            nid = queue.pop(0)
+            spec = g.nodes[nid].cls.param("rotation")
+            if spec is not None and spec.kind == "vec3":
+                return nid
+            for e in g.edges_into(nid):
+                if e.src not in seen:
+                    seen.add(e.src)
+                    queue.append(e.src)
+        return None
+
     def _update_camera(self) -> None:
+        env = self.environment_node()
+
+        def rotation(nid: str | None = env) -> list[float]:
+            node = self.doc.graph.nodes.get(nid) if nid else None
+            return [float(v) for v in node.effective_params()["rotation"]] if node else [0.0, 0.0, 0.0]
+
+        self.viewport.set_environment(env, rotation if env else None)
         cam = self.camera_node()
         if cam is None:
             self.viewport.set_camera(None, {}, None)

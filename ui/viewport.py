@@ -1,7 +1,8 @@
 """The viewer: shows the viewed node's output. Images pan/zoom with a display exposure; cubes are a
 skybox to look around or a lat-long; when the viewed node is (or comes from) a camera node — one with
 `yaw`, `pitch` and `distance` params, like RenderToFBO — dragging orbits that camera by editing those
-params through the undo stack, so what you see is what `nodeibl run` renders.
+params through the undo stack, so what you see is what `nodeibl run` renders. In skybox mode a
+Shift-drag turns the environment: it edits the `rotation` of the nearest node with one (CrossToCube).
 
 The canvas is a QOpenGLWidget drawing with moderngl when OpenGL is available, else a raster widget
 drawing the same numpy display transform (offscreen tests, machines without GL).
@@ -107,6 +108,9 @@ class CanvasMixin:
         start = None
         if event.button() == Qt.MouseButton.LeftButton and self.vp.camera_node and not self._skybox():
             start = (self.vp.camera_values(), ("orbit", next(_orbit_ids)))
+        elif (event.button() == Qt.MouseButton.LeftButton and self._skybox() and self.vp.env_node
+              and event.modifiers() & Qt.KeyboardModifier.ShiftModifier):
+            start = (self.vp.environment_rotation(), ("turn", next(_orbit_ids)))
         self._drag = (event.button(), event.position(), start)
         event.accept()
 
@@ -121,7 +125,10 @@ class CanvasMixin:
         if button == Qt.MouseButton.LeftButton and start is not None:
             values, key = start
             total = pos - self._drag[1]
-            self.vp.orbit(values, total.x(), total.y(), key)
+            if key[0] == "turn":
+                self.vp.turn_environment(values, total.x(), total.y(), key)
+            else:
+                self.vp.orbit(values, total.x(), total.y(), key)
             return  # keep the press point: orbit is relative to where the drag started
         if button == Qt.MouseButton.LeftButton and self._skybox():
             self.params.look_yaw -= d.x() * self.params.fov / max(self.height(), 1)
@@ -291,6 +298,8 @@ class Viewport(QWidget):
         self.camera_node: str | None = None
         self.camera_specs: dict[str, Any] = {}
         self._camera_getter: Any = None
+        self.env_node: str | None = None  # the node whose `rotation` a Shift-drag on the skybox turns
+        self._env_getter: Any = None
         bar = QHBoxLayout()
         bar.setContentsMargins(4, 2, 4, 2)
         self.title = QLabel("no node viewed")
@@ -388,6 +397,21 @@ class Viewport(QWidget):
                   "pitch": round(self._clamp("pitch", min(89.0, max(-89.0, start["pitch"] + dy * ORBIT_DEG_PER_PX))),
                                  3)}
         self.cameraEdited.emit(self.camera_node, values, key)
+
+    def set_environment(self, node_id: str | None, getter: Any) -> None:
+        """The node with a `rotation` [yaw, pitch, roll] param that a Shift-drag on the skybox edits."""
+        self.env_node, self._env_getter = node_id, getter
+
+    def environment_rotation(self) -> list[float]:
+        return list(self._env_getter()) if self._env_getter else [0.0, 0.0, 0.0]
+
+    def turn_environment(self, start: list[float], dx: float, dy: float, key: Any) -> None:
+        """Drag right: what is in front moves right (yaw -), drag down: it moves down (pitch -)."""
+        if not self.env_node or len(start) != 3:
+            return
+        yaw = (start[0] - dx * ORBIT_DEG_PER_PX + 180.0) % 360.0 - 180.0
+        pitch = min(90.0, max(-90.0, start[1] - dy * ORBIT_DEG_PER_PX))
+        self.cameraEdited.emit(self.env_node, {"rotation": [round(yaw, 3), round(pitch, 3), float(start[2])]}, key)
 
     def dolly(self, steps: float) -> None:
         if not self.camera_node:
