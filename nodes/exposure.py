@@ -40,7 +40,8 @@ class MergeExposures(NodeType):
                Output("response", "curve", "exposure X per code value z in [0, 1], per channel"))
     params = (
         String("exposure_times", "", "seconds per image in edge order, comma separated, fractions "
-               "allowed (1/60, 1/15, 0.25); empty: the images' EXIF ExposureTime"),
+               "allowed (1/60, 1/15, 0.25); empty: the images' EXIF ExposureTime (scaled by ISO / f-number^2 "
+               "relative to the first image when every image has both)"),
         Enum("response", "debevec", mg.RESPONSES,
              "debevec: least-squares recovery with smoothness; robertson: iterative recovery; "
              "srgb / linear: a known camera curve (no recovery)"),
@@ -92,4 +93,10 @@ class MergeExposures(NodeType):
                 name = im.meta.get("path", f"image {i}")
                 raise InputError(f"{where}: {name} has no EXIF ExposureTime; set exposure_times")
             times.append(float(t))
+        # brackets that also change aperture or ISO: the sensor's exposure goes as t * ISO / N^2
+        # (relative to the first image, so a pure time bracket keeps its seconds)
+        first = images[0].meta
+        if all(im.meta.get("f_number") and im.meta.get("iso") for im in images):
+            times = [t * (im.meta["iso"] / first["iso"]) * (first["f_number"] / im.meta["f_number"]) ** 2
+                     for t, im in zip(times, images, strict=True)]
         return times

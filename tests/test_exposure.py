@@ -250,3 +250,14 @@ def test_response_curve_is_written_as_json(tmp_path, brackets):
     assert curve(0.5, 1) == pytest.approx(float(np.interp(0.5, curve.x, curve.y[:, 1])))
     with pytest.raises(InputError, match=r"\.json"):
         write_value(curve, tmp_path / "response.png")
+
+
+def test_exif_aperture_and_iso_scale_the_exposure():
+    """Same time, one stop more light through the aperture and one stop more ISO = t x 4."""
+    e = np.full((2, 2, 3), 0.05, np.float32)
+    shots = [np.clip(e * k, 0, 1) for k in (1.0, 4.0)]
+    imgs = [Image(s, {"colorspace": "raw", "exposure_time": 0.5, "f_number": n, "iso": iso})
+            for s, n, iso in zip(shots, (8.0, 8.0 / math.sqrt(2)), (100, 200), strict=True)]
+    out, ctx = run_node("MergeExposures", {"images": imgs}, response="linear")
+    assert ctx.stats["exposure_times"] == pytest.approx([0.5, 2.0])
+    assert np.allclose(out["image"].pixels, 0.1, rtol=0.02)
