@@ -129,7 +129,7 @@ def test_known_curves_recover_exact_radiance():
 
 def test_debevec_beats_opencv_and_meets_the_goal(brackets):
     """The issue's goal: 8-bit brackets through a non-sRGB curve, 7 exposures 2 stops apart."""
-    cv2 = pytest.importorskip("cv2")  # opencv-python-headless is in the dev extra: the judge
+    import cv2  # opencv-python-headless (dev extra) is the judge
     radiance, shots, rec = brackets
     ours, _, _ = mg.merge_exposures([s / 255.0 for s in shots], TIMES, "debevec")
     bgr = [np.ascontiguousarray(s[:, :, ::-1]) for s in shots]
@@ -157,7 +157,7 @@ def test_recovered_curve_follows_the_true_response(brackets):
 def test_robertson_matches_opencv_and_the_curves_are_ordered(brackets):
     """Robertson recovers a usable curve (as good as OpenCV's); assuming sRGB for a non-sRGB camera is
     measurably worse than recovering the curve, and assuming linear worse still."""
-    cv2 = pytest.importorskip("cv2")
+    import cv2
     radiance, shots, rec = brackets
     codes = [s / 255.0 for s in shots]
     errs = {r: _log_rms(mg.merge_exposures(codes, TIMES, r)[0], radiance, rec) for r in mg.RESPONSES}
