@@ -10,9 +10,10 @@ from typing import Any
 
 import numpy as np
 
+from nodeibl.algo import interreflect, render_gl
 from nodeibl.algo import material as mat
-from nodeibl.algo import render_gl
 from nodeibl.algo.camera import OrbitCamera
+from nodeibl.algo.depth_gl import render_depth
 from nodeibl.datatypes import Image, Lights, Object
 from nodeibl.errors import InputError
 from nodeibl.params import Bool, Color, Enum, Float, Int, Vec3
@@ -105,6 +106,7 @@ def _scene_lights(ctx, objects: list[Object], lights: Lights | None) -> Lights |
 @register
 class RenderToFBO(NodeType):
     type_name = "RenderToFBO"
+    version = 2  # 2: the `depth` output (a cached v1 result lacks it); interreflection switch
     category = "Render"
     uses_gl = True
     doc = ("Render objects over the background cube (skybox) into a float framebuffer (MSAA resolved): "
@@ -115,7 +117,9 @@ class RenderToFBO(NodeType):
         Input("background", "cube", "environment drawn behind everything", optional=True),
         Input("lights", "lights", "median-cut lights: shadows and `lit` shading", optional=True),
     )
-    outputs = (Output("image", "image", "linear HDR RGBA, row 0 at the top"),)
+    outputs = (Output("image", "image", "linear HDR RGBA, row 0 at the top"),
+               Output("depth", "image", "linear view depth (distance along the view axis, scene units) at "
+                      "each pixel centre; +inf where only the background shows (for DepthOfField)"))
     params = (
         Int("width", 512, "image width in pixels", min=1, max=8192, soft_max=2048),
         Int("height", 512, "image height in pixels", min=1, max=8192, soft_max=2048),
@@ -132,6 +136,9 @@ class RenderToFBO(NodeType):
         Int("shadow_size", 512, "shadow map size per light (pixels of its atlas tile)", min=16, max=4096),
         Float("shadow_bias", 0.002, "depth bias against shadow acne (fraction of the scene depth)",
               min=0.0, max=0.1),
+        Bool("interreflection", False, "objects see each other (one bounce): each reflective object's "
+             "environment becomes a cube rendered from its centre with the other objects in it"),
+        Int("interreflection_size", 128, "face size of those cubes", min=8, max=1024, soft_max=512),
     )
 
     def check(self, params: dict[str, Any], connected: set[str]) -> list[str]:
@@ -144,6 +151,12 @@ class RenderToFBO(NodeType):
             raise InputError(f"samples: must be one of {', '.join(map(str, SAMPLES))}, got {params['samples']}")
         objects = [o for o in inputs["objects"] if o is not None]
         lights = _scene_lights(ctx, objects, inputs["lights"])
+        if params.get("interreflection"):
+            ctx.progress(0.0, "rendering interreflection cubes")
+            objects, captured = interreflect.with_interreflections(
+                objects, inputs["background"], lights, params["interreflection_size"], params["format"],
+                params["shadow_lights"])
+            ctx.stats["interreflection_cubes"] = captured
         if params["ground"] and lights is None:
             ctx.warn("ground: no lights connected, so nothing casts a shadow on it")
         camera = OrbitCamera(params["yaw"], params["pitch"], params["distance"], params["fov"],
@@ -164,6 +177,7 @@ class RenderToFBO(NodeType):
                          f"{renderer.dropped_lights} only reach it through the irradiance cube")
             ctx.progress(0.3, "rendering")
             pixels = renderer.render()
+            depth = render_depth(renderer, camera)
             ctx.stats["samples"] = renderer.samples
             ctx.stats["shadowed_lights"] = renderer.num_shadowed
             ctx.stats["lights"] = len(renderer.light_dirs)
@@ -174,4 +188,5 @@ class RenderToFBO(NodeType):
         meta = {"camera": {"yaw": camera.yaw, "pitch": camera.pitch, "distance": camera.distance,
                            "fov": camera.fov, "target": list(camera.target)},
                 "format": params["format"], "linear": True}
-        return {"image": Image(pixels, meta)}
+        depth_meta = {"camera": meta["camera"], "kind": "depth", "units": "scene"}
+        return {"image": Image(pixels, meta), "depth": Image(depth[:, :, None], depth_meta)}
