@@ -53,9 +53,11 @@ class ComputeContext:
         self.messages: list[str] = []
 
     def resolve_path(self, path: str) -> Path:
-        """Relative paths resolve against the graph file's folder."""
-        p = Path(path).expanduser()
-        return p if p.is_absolute() else (self.base_dir / p)
+        """`~` expanded, relative paths against the graph file's folder, symlinks resolved: the very
+        path the scheduler keys (nodeibl.io.paths.resolve_param_path)."""
+        from .io.paths import resolve_param_path
+
+        return resolve_param_path(self.base_dir, path)
 
     def check_cancelled(self) -> None:
         self.cancel.check()

@@ -36,6 +36,8 @@ class Param:
     soft_max: float | None = None
     choices: tuple[str, ...] = ()
     filters: tuple[str, ...] = ()
+    #: a path the node writes (not reads): not digested into the cache key, checked by the write policy
+    output: bool = False
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
@@ -161,8 +163,8 @@ def String(name: str, default: str, doc: str) -> Param:
     return Param(name, "string", default, doc)
 
 
-def Path(name: str, default: str, doc: str, filters: tuple[str, ...] = ()) -> Param:
-    return Param(name, "path", default, doc, filters=tuple(filters))
+def Path(name: str, default: str, doc: str, filters: tuple[str, ...] = (), output: bool = False) -> Param:
+    return Param(name, "path", default, doc, filters=tuple(filters), output=output)
 
 
 def Vec3(name: str, default: tuple[float, float, float] | list[float], doc: str,

@@ -1,8 +1,9 @@
 """Evaluate a graph: only the ancestors of the requested outputs, in topological order, with
 content-hash caching, per-node reports, error attribution and cooperative cancellation.
 
-A node's cache key hashes its type, implementation version, canonical params (paths resolved),
-mute flag, its upstream keys in port order and a digest of every file its path params name.
+A node's cache key hashes the code fingerprint (package version + digest of the installed sources),
+its type, implementation version, canonical params (paths resolved exactly as the node reads them),
+mute flag, its upstream keys in port order and a BLAKE3 digest of every file its path params name.
 Evaluation is pull-based: keys are computed for every ancestor, then values are fetched only where
 a node must actually run, so a fully cached graph costs one hash per node and one cache lookup.
 """
@@ -18,11 +19,12 @@ from typing import Any
 
 import networkx as nx
 
-from .cache import DiskCache, MemoryCache, Outputs, file_digest
+from .cache import DiskCache, MemoryCache, Outputs, code_fingerprint, file_digest
 from .context import DEFAULT_MEMORY_LIMIT, CancelToken, ComputeContext, ProgressCallback
 from .datatypes import ANY, type_of, value_nbytes
 from .errors import Cancelled, GraphError, NodeiblError, Problem
 from .graph import Graph, Node
+from .io.paths import resolve_param_path
 
 COMPUTED, CACHED, ERROR, BLOCKED = "computed", "cached", "error", "blocked"
 
@@ -85,6 +87,13 @@ class Evaluation:
                 "total_seconds": round(self.total_seconds, 6)}
 
 
+def _os_reason(exc: BaseException) -> str:
+    if isinstance(exc, OSError):
+        where = f" in {exc.filename}" if exc.filename else ""
+        return f"{exc.strerror or exc}{where}"
+    return str(exc)
+
+
 def _canonical(value: Any) -> str:
     return json.dumps(value, sort_keys=True, separators=(",", ":"))
 
@@ -106,15 +115,20 @@ class Engine:
         files = {}
         for spec in cls.params:
             if spec.kind == "path" and params.get(spec.name):
-                resolved = (graph.base_dir / params[spec.name]).resolve()
+                try:
+                    resolved = resolve_param_path(graph.base_dir, params[spec.name])
+                except NodeiblError:
+                    files[spec.name] = "invalid"
+                    continue
                 params[spec.name] = str(resolved)
-                files[spec.name] = file_digest(resolved)
+                if not getattr(spec, "output", False):
+                    files[spec.name] = file_digest(resolved)
         edges = graph.edges_into(node.id) if incoming is None else incoming
         inputs = []
         for port in cls.inputs:
             refs = [f"{upstream[e.src]}:{e.src_port}" for e in edges if e.dst_port == port.name]
             inputs.append([port.name, refs])
-        text = _canonical([cls.type_name, cls.version, params, node.mute, inputs, files])
+        text = _canonical([code_fingerprint(), cls.type_name, cls.version, params, node.mute, inputs, files])
         return hashlib.sha256(text.encode()).hexdigest()
 
     # ---------------------------------------------------------------------------------- evaluate
@@ -196,7 +210,8 @@ class Engine:
             return None
         hit = self.memory.get(key)
         if hit is None and self.disk is not None:
-            hit = self.disk.get(key)
+            ports = {p.name: p.type for p in node.cls.outputs}
+            hit = self.disk.get(key, ports)
             if hit is not None:
                 self.memory.put(key, hit)
         return hit
@@ -248,7 +263,10 @@ class Engine:
         if getattr(cls, "cacheable", True):
             self.memory.put(key, outs, nbytes)
             if self.disk is not None:
-                self.disk.put(key, outs)
+                try:
+                    self.disk.put(key, outs)
+                except (OSError, TypeError, ValueError) as exc:  # full/read-only cache: warn, go on
+                    ctx.warn(f"cache entry not written ({_os_reason(exc)}); the result is still used")
         return NodeReport(COMPUTED, seconds, nbytes, ctx.stats, ctx.messages, key=key)
 
     def _bypass(self, graph: Graph, node: Node, values: dict[str, Outputs]) -> Outputs:

@@ -141,8 +141,14 @@ def test_rerun_skips_finished_jobs(work: Path, scheduler: str) -> None:
     doc = _manifest(work / "out" / "manifest.json")
     assert [j["status"] for j in doc["jobs"]] == ["skipped"] * 3
     assert {p: (work / "out" / f"{Path(p).stem}.exr").stat().st_mtime_ns for p in PROBES} == outs
-    # a changed input changes the job's key: only that job runs again
-    os.utime(work / "probes" / "pisa.hdr", ns=(1_000_000_000, 1_000_000_000))
+    # a changed input changes the job's key: only that job runs again, even when it was replaced
+    # `cp -p` style, keeping size and mtime (the key digests content, not size + mtime)
+    pisa = work / "probes" / "pisa.hdr"
+    st = pisa.stat()
+    data = bytearray(pisa.read_bytes())
+    data[-1] ^= 0x01
+    pisa.write_bytes(bytes(data))
+    os.utime(pisa, ns=(st.st_atime_ns, st.st_mtime_ns))
     (work / "out" / "grace.exr").unlink()  # a missing output runs again too
     assert main(args) == 0
     doc = _manifest(work / "out" / "manifest.json")
