@@ -10,8 +10,8 @@ import numpy as np
 from nodeibl.context import ComputeContext
 from nodeibl.datatypes import Image
 from nodeibl.errors import InputError
-from nodeibl.io.images import READ_EXTS, write_image
-from nodeibl.params import Color, Float, Int, Path
+from nodeibl.io.images import PRECISIONS, READ_EXTS, write_image
+from nodeibl.params import Color, Enum, Float, Int, Path
 from nodeibl.registry import Input, NodeType, Output, register
 from nodeibl.stats import image_stats
 
@@ -48,8 +48,10 @@ class Save(NodeType):
     outputs = (Output("image", "image", "the input, unchanged"),)
     params = (
         Path("path", "render.png", "output file: .png/.jpg (8-bit sRGB) or .hdr/.exr (float)",
-             filters=(".png", ".jpg", ".hdr", ".exr")),
+             filters=(".png", ".jpg", ".hdr", ".exr"), output=True),
         Float("exposure", 0.0, "exposure in stops applied to the written file only", soft_min=-10, soft_max=10),
+        Enum("precision", "auto", PRECISIONS,
+             "EXR sample type: auto = half where every value survives it within 1e-3 relative, else float32"),
     )
     cacheable = False  # writing is its side effect: it must run whenever its output is requested
     bypass_input = "image"
@@ -59,7 +61,8 @@ class Save(NodeType):
             raise InputError("param 'path' is empty")
         target = ctx.resolve_path(params["path"])
         image = inputs["image"]
-        write_image(target, image.pixels, params["exposure"], image.meta.get("encoding") == "display")
+        write_image(target, image.pixels, params["exposure"], image.meta.get("encoding") == "display",
+                    params.get("precision", "auto"))
         ctx.stats["written"] = str(target)
         return {"image": image}
 

@@ -112,11 +112,20 @@ def _read_ldr(path: Path, memory_limit: int) -> tuple[np.ndarray, dict]:
                                                          "srgb": True}
 
 
-def write_image(path: str | Path, pixels: np.ndarray, exposure: float = 0.0, display_referred: bool = False) -> Path:
+PRECISIONS = ("auto", "half", "float")
+HALF_MAX = 65504.0
+#: the largest relative error `auto` accepts from half floats (half keeps ~4.9e-4 on normal values)
+HALF_TOLERANCE = 1e-3
+
+
+def write_image(path: str | Path, pixels: np.ndarray, exposure: float = 0.0, display_referred: bool = False,
+                precision: str = "auto") -> Path:
     """Write (H, W, C) float pixels atomically; the format follows the extension.
 
     8-bit files get the sRGB curve unless the pixels are already display-referred (the output of a
-    tone mapper or display transform: meta["encoding"] == "display"), which are written as is."""
+    tone mapper or display transform: meta["encoding"] == "display"), which are written as is.
+    EXR `precision`: `auto` writes half floats only when every value survives them within 1e-3
+    relative (else float32, so a 1e5 sun pixel never becomes +Inf); `half` / `float` force one."""
     path = Path(path)
     ext = path.suffix.lower()
     px = np.asarray(pixels, np.float32)
@@ -125,8 +134,10 @@ def write_image(path: str | Path, pixels: np.ndarray, exposure: float = 0.0, dis
     if exposure:
         px = px.copy()
         px[:, :, :3] *= np.float32(2.0**exposure)
+    if precision not in PRECISIONS:
+        raise InputError(f"{path}: precision must be one of {', '.join(PRECISIONS)}, got {precision!r}")
     if ext in FLOAT_EXTS:
-        _write_float(path, px)
+        _write_float(path, px, precision)
     elif ext in (".png", ".jpg", ".jpeg", ".bmp", ".tga", ".tif", ".tiff"):
         _write_ldr(path, px, display_referred)
     else:
@@ -134,14 +145,33 @@ def write_image(path: str | Path, pixels: np.ndarray, exposure: float = 0.0, dis
     return path
 
 
-def _write_float(path: Path, px: np.ndarray) -> None:
+def half_is_exact_enough(px: np.ndarray, tolerance: float = HALF_TOLERANCE) -> bool:
+    """True when every value of `px` round-trips through float16 within `tolerance` relative."""
+    flat = np.abs(px.ravel())
+    if flat.size == 0:
+        return True
+    if float(flat.max()) > HALF_MAX:
+        return False
+    nz = flat[flat > 0]
+    if nz.size == 0:
+        return True
+    back = nz.astype(np.float16).astype(np.float32)
+    return bool(np.all(np.abs(back - nz) <= tolerance * nz))
+
+
+def _write_float(path: Path, px: np.ndarray, precision: str = "auto") -> None:
     import OpenImageIO as oiio
 
-    if path.suffix.lower() == ".hdr":
+    exr = path.suffix.lower() == ".exr"
+    if not exr:
         px = px[:, :, :3] if px.shape[2] >= 3 else np.repeat(px[:, :, :1], 3, axis=2)
-    px = np.ascontiguousarray(np.nan_to_num(px, nan=0.0, posinf=65504.0, neginf=0.0), np.float32)
+    big = float(np.finfo(np.float32).max)
+    px = np.ascontiguousarray(np.nan_to_num(px, nan=0.0, posinf=big, neginf=0.0), np.float32)
+    half = exr and (precision == "half" or (precision == "auto" and half_is_exact_enough(px)))
+    if half:
+        px = np.clip(px, -HALF_MAX, HALF_MAX)  # forced half: the largest half, never +Inf
     h, w, c = px.shape
-    fmt = oiio.HALF if path.suffix.lower() == ".exr" else oiio.FLOAT
+    fmt = oiio.HALF if half else oiio.FLOAT
     spec = oiio.ImageSpec(w, h, c, fmt)
     if path.suffix.lower() == ".exr":
         spec.attribute("compression", "zip")
