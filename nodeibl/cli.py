@@ -171,8 +171,9 @@ def cmd_run(args: argparse.Namespace) -> int:
         bar.close()
     if args.report:
         from .io.atomic import atomic_write_text
+        from .io.jsonio import report_dumps
 
-        atomic_write_text(args.report, json.dumps(result.report_json(), indent=2) + "\n")
+        atomic_write_text(args.report, report_dumps(result.report_json()) + "\n")
     if args.timings:
         print_timings(graph, result)
     for nid, rep in result.reports.items():
@@ -324,7 +325,9 @@ def cmd_info(args: argparse.Namespace) -> int:
     st = image_stats(pixels)
     st["format"] = meta.get("format", "")
     if args.json:
-        print(json.dumps(st, indent=2))
+        from .io.jsonio import report_dumps
+
+        print(report_dumps(st))
         return EXIT_OK
     print(f"{args.image}: {st['width']}x{st['height']}, {st['channels']} channels, {st['format']}")
     print(f"  luminance min {st['min_luminance']:.6g}  max {st['max_luminance']:.6g}  mean {st['mean_luminance']:.6g}")

@@ -22,12 +22,13 @@ import networkx as nx
 from . import registry
 from .datatypes import compatible
 from .errors import GraphError, Problem
+from .io.paths import _show, input_file_problem
 from .params import ParamValueError
 from .registry import NodeType
 
 FORMAT = "nodeibl-graph"
 VERSION = 1
-_ID = re.compile(r"^[A-Za-z_][A-Za-z0-9_\-]*$")
+_ID = re.compile(r"^[A-Za-z_][A-Za-z0-9_\-]*\Z")  # \Z: "$" would accept a trailing "\n"
 _NODE_KEYS = {"id", "type", "params", "ui", "version", "mute"}
 _EDGE_KEYS = {"from", "to"}
 _GRAPH_KEYS = {"format", "version", "nodes", "edges", "output"}
@@ -77,6 +78,53 @@ class Edge:
         d: dict[str, Any] = {"from": f"{self.src}.{self.src_port}", "to": f"{self.dst}.{self.dst_port}"}
         d.update({k: json.loads(v) for k, v in self.extra})
         return d
+
+
+MAX_DEPTH = 64  # a graph document nests ~6 levels; deeper is not a graph (and would recurse)
+
+
+def _refuse_constant(name: str) -> Any:
+    raise ValueError(f"{name} is not allowed in strict JSON")
+
+
+def _finite_float(text: str) -> float:
+    v = float(text)
+    if v in (float("inf"), float("-inf")):
+        raise ValueError(f"number {text[:20]} is out of range")
+    return v
+
+
+def _depth_ok(doc: Any, limit: int = MAX_DEPTH) -> bool:
+    stack = [(doc, 1)]
+    while stack:
+        v, d = stack.pop()
+        if isinstance(v, (dict, list)):
+            if d > limit:
+                return False
+            stack.extend((x, d + 1) for x in (v.values() if isinstance(v, dict) else v))
+    return True
+
+
+def parse_json_text(data: bytes, where: str) -> Any:
+    """Strict JSON from UTF-8 bytes: no NaN/Infinity, no out-of-range numbers, bounded nesting.
+    Raises GraphError naming `where` (with line:column for syntax errors)."""
+    if data.startswith((b"\xff\xfe", b"\xfe\xff")) or (len(data) > 1 and (data[0] == 0 or data[1] == 0)):
+        raise GraphError(Problem(where, "the file is UTF-16; save it as UTF-8"))
+    try:
+        text = data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise GraphError(Problem(where, f"not UTF-8 text (bad byte at offset {exc.start})")) from None
+    try:
+        doc = json.loads(text, parse_constant=_refuse_constant, parse_float=_finite_float)
+    except json.JSONDecodeError as exc:
+        raise GraphError(Problem(f"{where}:{exc.lineno}:{exc.colno}", f"invalid JSON: {exc.msg}")) from None
+    except RecursionError:
+        raise GraphError(Problem(where, f"invalid JSON: nested more than {MAX_DEPTH} levels deep")) from None
+    except ValueError as exc:  # NaN/Infinity, 1e400, integers over 4300 digits
+        raise GraphError(Problem(where, f"invalid JSON: {exc}")) from None
+    if not _depth_ok(doc):
+        raise GraphError(Problem(where, f"invalid JSON: nested more than {MAX_DEPTH} levels deep"))
+    return doc
 
 
 def _split_ref(ref: Any) -> tuple[str, str] | None:
@@ -143,7 +191,7 @@ class Graph:
         if cls is None:
             raise GraphError(Problem(f"node '{node_id or type_name}'", f"unknown node type '{type_name}'"))
         node_id = node_id or self.unique_id(type_name.lower())
-        if not _ID.match(node_id):
+        if not _ID.fullmatch(node_id):
             raise GraphError(Problem(f"node '{node_id}'", "id must be letters, digits, '_' or '-' "
                                                           "and start with a letter or '_'"))
         if node_id in self.nodes:
@@ -278,7 +326,7 @@ class Graph:
         return doc
 
     def dumps(self) -> str:
-        return json.dumps(self.to_json(), indent=2) + "\n"
+        return json.dumps(self.to_json(), indent=2, allow_nan=False) + "\n"
 
     def save(self, path: str | Path) -> None:
         """Write atomically; relative path params are rebased when the graph moves to a new folder."""
@@ -361,7 +409,7 @@ class Graph:
         if not isinstance(nd, dict):
             return [Problem(where, "must be an object")]
         nid, tname = nd.get("id"), nd.get("type")
-        if not isinstance(nid, str) or not _ID.match(nid):
+        if not isinstance(nid, str) or not _ID.fullmatch(nid):
             return [Problem(where, f"invalid node id {nid!r} (letters, digits, '_', '-'; no '.')")]
         where = f"node '{nid}'"
         if nid in self.nodes:
@@ -372,7 +420,7 @@ class Graph:
             return [Problem(where, f"unknown node type {tname!r} (known: {known})")]
         where = f"node '{nid}' ({tname})"
         saved_version = nd.get("version", 1)
-        if not isinstance(saved_version, int) or saved_version < 1:
+        if not isinstance(saved_version, int) or isinstance(saved_version, bool) or saved_version < 1:
             return [Problem(where, f"invalid version {saved_version!r}")]
         if saved_version > cls.version:
             return [Problem(where, f"saved by implementation version {saved_version}, this nodeibl has "
@@ -429,16 +477,18 @@ class Graph:
 
     @classmethod
     def load(cls, path: str | Path) -> Graph:
+        """Read and validate a graph file; every failure is a GraphError naming the file."""
         path = Path(path)
+        where = _show(path)
+        why = input_file_problem(path)
+        if why is not None:
+            raise GraphError(Problem(where, why))
         try:
-            text = path.read_text(encoding="utf-8")
+            data = path.read_bytes()
         except OSError as exc:
-            raise GraphError(Problem(str(path), f"cannot read: {exc.strerror or exc}")) from None
-        try:
-            doc = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise GraphError(Problem(f"{path}:{exc.lineno}:{exc.colno}", f"invalid JSON: {exc.msg}")) from None
-        g = cls.from_json(doc, path.resolve().parent, source=str(path))
+            raise GraphError(Problem(where, f"cannot read: {exc.strerror or exc}")) from None
+        doc = parse_json_text(data, where)
+        g = cls.from_json(doc, path.resolve().parent, source=where)
         g.path = path.resolve()
         return g
 

@@ -12,6 +12,26 @@ from dataclasses import dataclass
 from typing import Any
 
 KINDS = ("float", "int", "bool", "enum", "string", "path", "vec3", "color")
+MAX_INT = 2**53  # larger integers are no image size or count; they would overflow numpy later
+
+
+def _short(value: object) -> str:
+    """repr of a value, cut to one short line (a 310-digit integer is not echoed whole)."""
+    if isinstance(value, int) and not isinstance(value, bool) and abs(value) >= 10**30:
+        return f"an integer of {value.bit_length()} bits"
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _finite(x: float) -> bool:
+    try:
+        return math.isfinite(float(x))
+    except OverflowError:
+        return False
+
+
+def _refuse_constant(name: str) -> float:
+    raise ValueError(f"{name} is not a number")
 
 
 class ParamValueError(ValueError):
@@ -59,37 +79,46 @@ class Param:
         k = self.kind
         if k == "float":
             if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise ParamValueError(f"expected a number, got {value!r}")
-            v = float(value)
+                raise ParamValueError(f"expected a number, got {_short(value)}")
+            try:
+                v = float(value)
+            except OverflowError:
+                raise ParamValueError(f"expected a finite number, got {_short(value)}") from None
             if not math.isfinite(v):
-                raise ParamValueError(f"expected a finite number, got {value!r}")
+                raise ParamValueError(f"expected a finite number, got {_short(value)}")
             self._check_range(v)
             return v
         if k == "int":
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or float(value) != int(value):
-                raise ParamValueError(f"expected an integer, got {value!r}")
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ParamValueError(f"expected an integer, got {_short(value)}")
+            if isinstance(value, float) and not (math.isfinite(value) and value.is_integer()):
+                raise ParamValueError(f"expected an integer, got {_short(value)}")
             v = int(value)
+            if abs(v) > MAX_INT:
+                raise ParamValueError(f"{_short(v)} is out of range (|n| <= 2^53)")
             self._check_range(v)
             return v
         if k == "bool":
             if not isinstance(value, bool):
-                raise ParamValueError(f"expected true or false, got {value!r}")
+                raise ParamValueError(f"expected true or false, got {_short(value)}")
             return value
         if k == "enum":
             if value not in self.choices:
-                raise ParamValueError(f"expected one of {', '.join(self.choices)}; got {value!r}")
+                raise ParamValueError(f"expected one of {', '.join(self.choices)}; got {_short(value)}")
             return value
         if k in ("string", "path"):
             if not isinstance(value, str):
-                raise ParamValueError(f"expected a string, got {value!r}")
+                raise ParamValueError(f"expected a string, got {_short(value)}")
+            if "\0" in value:
+                raise ParamValueError("a NUL byte is not allowed")
             return value
         # vec3 / color
         if not isinstance(value, (list, tuple)) or len(value) != 3:
-            raise ParamValueError(f"expected a list of 3 numbers, got {value!r}")
+            raise ParamValueError(f"expected a list of 3 numbers, got {_short(value)}")
         out = []
         for x in value:
-            if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(float(x)):
-                raise ParamValueError(f"expected a list of 3 finite numbers, got {value!r}")
+            if isinstance(x, bool) or not isinstance(x, (int, float)) or not _finite(x):
+                raise ParamValueError(f"expected a list of 3 finite numbers, got {_short(value)}")
             self._check_range(float(x))
             out.append(float(x))
         return out
@@ -105,17 +134,17 @@ class Param:
                 return True
             if low in ("0", "false", "no", "off"):
                 return False
-            raise ParamValueError(f"expected true or false, got {text!r}")
+            raise ParamValueError(f"expected true or false, got {_short(text)}")
         if k in ("vec3", "color"):
             parts = text.strip().strip("[]()").replace(",", " ").split()
             try:
                 return self.coerce([float(p) for p in parts])
-            except ValueError as exc:
-                raise ParamValueError(f"expected 3 numbers like 1,0.5,0; got {text!r}") from exc
+            except (ValueError, OverflowError) as exc:
+                raise ParamValueError(f"expected 3 numbers like 1,0.5,0; got {_short(text)}") from exc
         try:
-            number = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise ParamValueError(f"expected a number, got {text!r}") from exc
+            number = json.loads(text.strip(), parse_constant=_refuse_constant)
+        except (ValueError, RecursionError):  # JSONDecodeError, NaN/Infinity, > 4300 digits, deep nesting
+            raise ParamValueError(f"expected a number, got {_short(text)}") from None
         return self.coerce(number)
 
     def _check_range(self, v: float) -> None:

@@ -6,7 +6,6 @@ images -> .png/.jpg (8-bit sRGB) or .hdr/.exr (float); cubes -> .hdr/.exr as a v
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
 
@@ -14,6 +13,7 @@ from .datatypes import SH, Cube, Image, Lights, type_of
 from .errors import InputError
 from .io.atomic import atomic_write_text
 from .io.images import write_image
+from .io.jsonio import data_dumps
 
 
 def write_value(value: Any, path: str | Path, exposure: float = 0.0) -> Path:
@@ -29,11 +29,11 @@ def write_value(value: Any, path: str | Path, exposure: float = 0.0) -> Path:
         _need_json(path, "SH coefficients")
         from .algo.sh import sh_to_json
 
-        atomic_write_text(path, json.dumps(sh_to_json(value), indent=2) + "\n")
+        atomic_write_text(path, data_dumps(sh_to_json(value), str(path)) + "\n")
         return path
     if isinstance(value, Lights):
         _need_json(path, "lights")
-        atomic_write_text(path, json.dumps(value.to_json(), indent=2) + "\n")
+        atomic_write_text(path, data_dumps(value.to_json(), str(path)) + "\n")
         return path
     raise InputError(f"{path}: no file writer for '{type_of(value)}' values (ext '{ext}'); "
                      "pick another output with --node ID.PORT")

@@ -16,14 +16,21 @@ from nodeibl.registry import Input, NodeType, Output, register
 from nodeibl.stats import image_stats
 
 
+NONFINITE = ("repair", "error", "keep")
+
+
 @register
 class HDRLoad(NodeType):
     type_name = "HDRLoad"
     category = "Input"
     doc = "Read a Radiance .hdr, OpenEXR or LDR (PNG/JPEG, linearised from sRGB) image as float32 linear."
+    version = 2  # 2: non-finite pixels repaired by default (`nonfinite`)
     outputs = (Output("image", "image", "linear RGB(A) radiance"),)
     params = (Path("path", "", "image file; relative paths resolve against the graph file's folder",
-                   filters=tuple(sorted(READ_EXTS))),)
+                   filters=tuple(sorted(READ_EXTS))),
+              Enum("nonfinite", "repair", NONFINITE,
+                   "NaN/±Inf pixels: repair (NaN and -Inf -> 0, +Inf -> the largest finite value of "
+                   "its channel), error (refuse the file) or keep; counted and warned either way"))
 
     def check(self, params: dict[str, Any], connected: set[str]) -> list[str]:
         return [] if params["path"] else ["param 'path' is empty: choose an image file"]
@@ -33,10 +40,47 @@ class HDRLoad(NodeType):
 
         if not params["path"]:
             raise InputError("param 'path' is empty: choose an image file")
-        pixels, meta = read_image(ctx.resolve_path(params["path"]), ctx.memory_limit)
+        path = ctx.resolve_path(params["path"])
+        pixels, meta = read_image(path, ctx.memory_limit)
+        counts = handle_nonfinite(pixels, params.get("nonfinite", "repair"), str(path))
+        if counts:
+            ctx.stats["nonfinite"] = counts
+            verb = {"repair": "repaired", "keep": "kept"}[params.get("nonfinite", "repair")]
+            ctx.warn(f"{path}: {_count_text(counts)} non-finite samples ({verb})")
         meta["path"] = params["path"]
         ctx.stats.update(image_stats(pixels, dynamic_range=False))
         return {"image": Image(pixels, meta)}
+
+
+def handle_nonfinite(pixels: np.ndarray, policy: str, where: str) -> dict[str, int]:
+    """Count NaN/+Inf/-Inf samples; repair them in place, refuse them, or keep them (per `policy`).
+
+    Repair: NaN and -Inf become 0; +Inf becomes the largest finite value of its channel (a clipped
+    sun, not a black hole). Returns the counts (empty when every sample is finite)."""
+    if np.isfinite(pixels.sum(dtype=np.float64)):  # one pass, no mask: NaN/Inf always propagate
+        return {}
+    finite = np.isfinite(pixels)
+    if finite.all():
+        return {}
+    nan = int(np.isnan(pixels).sum())
+    pos = int(np.isposinf(pixels).sum())
+    neg = int(pixels.size - finite.sum()) - nan - pos
+    counts = {k: v for k, v in (("nan", nan), ("posinf", pos), ("neginf", neg)) if v}
+    if policy == "error":
+        raise InputError(f"{where}: {_count_text(counts)} non-finite samples (set nonfinite to repair or keep)")
+    if policy == "repair":
+        for c in range(pixels.shape[2]):
+            chan = pixels[:, :, c]
+            ok = finite[:, :, c]
+            top = float(chan[ok].max()) if ok.any() else 0.0
+            chan[np.isposinf(chan)] = max(top, 0.0)
+            chan[~np.isfinite(chan)] = 0.0
+    return counts
+
+
+def _count_text(counts: dict[str, int]) -> str:
+    names = {"nan": "NaN", "posinf": "+Inf", "neginf": "-Inf"}
+    return ", ".join(f"{n} {names[k]}" for k, n in counts.items())
 
 
 @register

@@ -8,6 +8,7 @@ decoder covers what OpenImageIO refuses (e.g. the `#?RGBE` magic) and serves as 
 
 from __future__ import annotations
 
+import math
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -60,8 +61,8 @@ def read_header(path: Path, data: bytes | None = None) -> HdrHeader:
                 raise InputError(f"{path}: bad EXPOSURE line {line[:40]!r}") from None
     if fmt not in ("32-bit_rle_rgbe", "32-bit_rle_xyze"):
         raise InputError(f"{path}: unsupported FORMAT '{fmt}' (expected 32-bit_rle_rgbe or 32-bit_rle_xyze)")
-    if not exposure > 0:
-        raise InputError(f"{path}: EXPOSURE must be positive, got {exposure}")
+    if not (exposure > 0 and math.isfinite(exposure)):
+        raise InputError(f"{path}: EXPOSURE must be a positive finite number, got {exposure}")
     nl = data.find(b"\n", end + 2)
     if nl < 0:
         raise InputError(f"{path}: truncated header (no resolution line)")
@@ -183,9 +184,23 @@ def read_hdr(path: str | Path, memory_limit: int) -> tuple[np.ndarray, dict]:
     if header.fmt == "32-bit_rle_xyze":
         img = _xyz_to_rgb(img)
     if header.exposure != 1.0:
-        img = img / np.float32(header.exposure)
+        img = _unexpose(path, img, header.exposure)
     meta = {"format": "hdr", "exposure": header.exposure, "orientation": header.orientation.decode()}
     return np.ascontiguousarray(img, dtype=np.float32), meta
+
+
+def _unexpose(path: Path, img: np.ndarray, exposure: float) -> np.ndarray:
+    """Divide EXPOSURE out in float64, refusing a factor that overflows float32 or zeroes the image
+    (EXPOSURE=1e-40 would load as all +Inf, EXPOSURE=1e300 as black)."""
+    top = float(img.max()) if img.size else 0.0
+    if top / exposure > float(np.finfo(np.float32).max):
+        raise InputError(f"{path}: EXPOSURE={exposure:g} scales pixels beyond the float32 range")
+    out = np.empty(img.shape, np.float32)
+    for r in range(0, img.shape[0], 256):  # float64 in row blocks: the temporary stays small
+        out[r:r + 256] = img[r:r + 256].astype(np.float64) / exposure
+    if top > 0 and float(out.max()) == 0.0:
+        raise InputError(f"{path}: EXPOSURE={exposure:g} scales every pixel to zero")
+    return out
 
 
 def _decode_with_oiio(path: Path) -> np.ndarray | None:

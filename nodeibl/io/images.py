@@ -13,6 +13,7 @@ import numpy as np
 from ..errors import InputError
 from .atomic import atomic_path
 from .hdr import check_size, read_hdr
+from .paths import check_input_file
 
 FLOAT_EXTS = {".hdr", ".exr"}
 LDR_EXTS = {".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".tga"}
@@ -31,11 +32,7 @@ def linear_to_srgb(v: np.ndarray) -> np.ndarray:
 
 def read_image(path: str | Path, memory_limit: int) -> tuple[np.ndarray, dict]:
     """Read any supported image into (H, W, C) float32 linear, C = 3 or 4. Errors name the file."""
-    path = Path(path)
-    if not path.exists():
-        raise InputError(f"{path}: no such file")
-    if path.is_dir():
-        raise InputError(f"{path}: is a folder, not an image")
+    path = check_input_file(path)  # stat first: a FIFO or device is refused, never opened
     ext = path.suffix.lower()
     if ext == ".hdr" or _starts_with(path, (b"#?RADIANCE", b"#?RGBE")):
         return read_hdr(path, memory_limit)
@@ -102,10 +99,14 @@ def _read_ldr(path: Path, memory_limit: int) -> tuple[np.ndarray, dict]:
         data = data[:, :, None]
     if data.ndim != 3:
         raise InputError(f"{path}: unsupported image layout {data.shape}")
+    floating = np.issubdtype(data.dtype, np.floating)  # float TIFFs hold linear values already
     maxv = 65535.0 if data.dtype == np.uint16 else 255.0 if data.dtype == np.uint8 else 1.0
     v = data.astype(np.float32) / np.float32(maxv)
     if v.shape[2] in (1, 2):
         v = np.concatenate([np.repeat(v[:, :, :1], 3, axis=2), v[:, :, 1:]], axis=2)
+    if floating:
+        return np.ascontiguousarray(v[:, :, :4], dtype=np.float32), {"format": path.suffix.lower().lstrip("."),
+                                                                     "srgb": False}
     rgb = srgb_to_linear(v[:, :, :3])
     out = np.concatenate([rgb, v[:, :, 3:4]], axis=2) if v.shape[2] >= 4 else rgb
     return np.ascontiguousarray(out, dtype=np.float32), {"format": path.suffix.lower().lstrip("."),
