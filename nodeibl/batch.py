@@ -71,6 +71,11 @@ def add_batch_parser(sub: Any) -> None:
                    help="import MODULE here and on every local worker (custom node types); repeatable")
     p.add_argument("--force", action="store_true", help="re-run jobs even if an earlier run finished them")
     p.add_argument("--dry-run", action="store_true", help="list the jobs and their outputs, run nothing")
+    p.add_argument("--job-timeout", type=float, default=3600.0, metavar="SECONDS",
+                   help="a job running longer is cancelled and fails alone (default 3600)")
+    p.add_argument("--allow-write", action="append", default=[], metavar="DIR",
+                   help="let the graph's Save nodes write under DIR too (repeatable); by default only under "
+                        "the graph's folder and the current folder")
     p.add_argument("--debug", action="store_true", help=argparse.SUPPRESS)
 
 
@@ -82,10 +87,15 @@ def cmd_batch(args: argparse.Namespace) -> int:
         raise UsageError("--workers must be at least 1")
     if args.retries < 0:
         raise UsageError("--retries must be 0 or more")
+    from .cli import MAX_EXPOSURE, check_number
+
+    check_number("--exposure", args.exposure, -MAX_EXPOSURE, MAX_EXPOSURE)
+    check_number("--job-timeout", args.job_timeout, positive=True)
     for name in args.preload:
         import_preload(name)
     plan = plan_batch(args.graph, args.over, args.output, node=args.node, sets=args.set,
-                      cache_dir=args.cache_dir, manifest=args.manifest, exposure=args.exposure)
+                      cache_dir=args.cache_dir, manifest=args.manifest, exposure=args.exposure,
+                      allow_write=[str(Path.cwd()), *args.allow_write], job_timeout=args.job_timeout)
     if args.dry_run:
         for job in plan.jobs:
             print(f"{job.index}: {_describe(job)} -> {job.output}")
@@ -222,9 +232,13 @@ def parse_over(graph: Graph, items: list[str]) -> list[Axis]:
 
 def plan_batch(graph_path: str, overs: list[str], template: str, node: str | None = None,
                sets: list[str] | None = None, cache_dir: str | None = None, manifest: str | None = None,
-               exposure: float = 0.0) -> Plan:
-    """Every job of the batch, with its output path and key, in the order they should run."""
-    from .cli import UsageError, _target, apply_sets
+               exposure: float = 0.0, allow_write: list[str] | None = None,
+               job_timeout: float | None = None) -> Plan:
+    """Every job of the batch, with its output path and key, in the order they should run.
+
+    `allow_write` (a list) applies the write policy to the graph's Save nodes: a job whose Save would
+    write outside the graph's folder and these folders fails before it runs."""
+    from .cli import UsageError, _target, apply_sets, write_report
     from .scheduler import Engine
 
     base = Graph.load(graph_path)
@@ -249,9 +263,12 @@ def plan_batch(graph_path: str, overs: list[str], template: str, node: str | Non
         key = _digest([_KEY_VERSION, keys[target], port, exposure])
         spec = {"index": index, "graph": graph.to_json(), "base_dir": str(graph.base_dir),
                 "graph_path": str(graph_path), "target": target, "port": port,
-                "output": str(Path(output).resolve()), "exposure": exposure, "cache_dir": cache}
+                "output": str(Path(output).resolve()), "exposure": exposure, "cache_dir": cache,
+                "timeout": job_timeout, "allow_write": allow_write}
         job = Job(index, params, output, spec, key, set(keys.values()))
         job.problems = [str(p) for p in graph.problems()]
+        if allow_write is not None:
+            job.problems += [str(p) for p in write_report(graph, allow_write)[0]]
         jobs.append(job)
     seen: dict[str, int] = {}
     for job in jobs:

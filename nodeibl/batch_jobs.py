@@ -105,12 +105,37 @@ def _run(spec: dict[str, Any], result: dict[str, Any]) -> None:
     if problems:
         result["error"] = "; ".join(str(p) for p in problems)
         return
+    from .context import CancelToken
+    from .errors import Cancelled, NodeiblError
+    from .io.paths import WritePolicy
+
     target, port = spec["target"], spec["port"]
     engine = _engine(spec.get("cache_dir"))
     if engine.disk is not None:
         engine.disk.share(spec.get("disk_keys"))
+    if spec.get("allow_write") is not None:  # the client checked the Save paths; the worker holds them
+        policy = WritePolicy(graph.base_dir, spec["allow_write"])
+        for node in graph.nodes.values():
+            params = node.effective_params()
+            for p in node.cls.params:
+                if p.kind == "path" and p.output and params.get(p.name) and not node.mute:
+                    policy.check(params[p.name], f"node '{node.id}' ({node.type}) path")
+    token = CancelToken()
+    timeout = spec.get("timeout")
+    timer = threading.Timer(timeout, token.cancel) if timeout else None
+    if timer is not None:
+        timer.daemon = True
+        timer.start()
     t = time.perf_counter()
-    evaluation = engine.evaluate(graph, target)
+    try:
+        evaluation = engine.evaluate(graph, target, cancel=token)
+    except Cancelled:
+        if token.cancelled and timeout:
+            raise NodeiblError(f"timed out after {timeout:g} s (--job-timeout)") from None
+        raise
+    finally:
+        if timer is not None:
+            timer.cancel()
     result["timings"]["evaluate"] = round(time.perf_counter() - t, 6)
     result["timings"]["nodes"] = {nid: {"status": rep.status, "seconds": round(rep.seconds, 6)}
                                   for nid, rep in evaluation.reports.items()}

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import time
 from pathlib import Path
@@ -43,10 +44,15 @@ def _parser() -> argparse.ArgumentParser:
                      help="refuse input images whose pixels would need more than this (default 2 GiB)")
     run.add_argument("--cache-memory", type=float, default=2.0, metavar="GIB",
                      help="bound of the in-memory result cache (default 2 GiB)")
+    run.add_argument("--allow-write", action="append", default=[], metavar="DIR",
+                     help="let Save nodes write under DIR too (repeatable); by default they may write "
+                          "only under the graph's folder and the current folder")
     run.add_argument("--debug", action="store_true", help=argparse.SUPPRESS)
 
     val = sub.add_parser("validate", help="check a graph and list every problem")
     val.add_argument("graph")
+    val.add_argument("--allow-write", action="append", default=[], metavar="DIR",
+                     help="a folder `run --allow-write DIR` would be given (repeatable)")
     nodes = sub.add_parser("nodes", help="list node types with their ports and params")
     nodes.add_argument("--json", action="store_true", help="machine-readable catalogue")
     nodes.add_argument("--markdown", action="store_true", help="the node reference (docs/nodes.md)")
@@ -64,11 +70,16 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    for stream in (sys.stdout, sys.stderr):  # non-UTF-8 file names must not crash a message
+        try:
+            stream.reconfigure(errors="backslashreplace")  # type: ignore[union-attr]
+        except (AttributeError, ValueError):
+            pass
     parser = _parser()
     try:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # argparse: 0 for --help, 2 for usage errors
-        return int(exc.code or 0)
+        return exc.code if isinstance(exc.code, int) else EXIT_USAGE
     if not args.command:
         parser.print_help(sys.stderr)
         return EXIT_USAGE
@@ -93,6 +104,35 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
+    except Exception as exc:  # noqa: BLE001 - disk full, a folder named as a file...: one line, no traceback
+        if args.debug:
+            raise
+        print(f"error: {describe_exception(exc)}", file=sys.stderr)
+        return EXIT_ERROR
+
+
+def describe_exception(exc: BaseException) -> str:
+    """One line for an unexpected exception: an OSError names its file and reason."""
+    if isinstance(exc, OSError):
+        name = f"{exc.filename}: " if exc.filename else ""
+        return f"{name}{exc.strerror or exc}"
+    if isinstance(exc, RecursionError):
+        return "input nested too deeply"
+    text = str(exc).splitlines()[0] if str(exc) else ""
+    return f"{type(exc).__name__}: {text} (run with --debug for a traceback)"
+
+
+def check_number(name: str, value: float, lo: float | None = None, hi: float | None = None,
+                 positive: bool = False) -> None:
+    """Usage error unless `value` is a finite number within [lo, hi] (and > 0 if `positive`)."""
+    if not math.isfinite(value) or (positive and value <= 0) or (lo is not None and value < lo) or \
+            (hi is not None and value > hi):
+        rng = f" between {lo:g} and {hi:g}" if lo is not None and hi is not None else ""
+        kind = "a positive" if positive else "a finite"
+        raise UsageError(f"{name} must be {kind} number{rng}, got {value}")
+
+
+MAX_EXPOSURE = 64.0  # stops; 2^64 already turns any real radiance into white
 
 
 # ------------------------------------------------------------------------------------------- run
@@ -151,6 +191,7 @@ class _ProgressBar:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
+    from .io.paths import check_output_target
     from .scheduler import Engine
     from .writers import write_value
 
@@ -160,10 +201,21 @@ def cmd_run(args: argparse.Namespace) -> int:
     if problems:
         raise GraphError(problems, args.graph)
     target, port = _target(graph, args.node)
-    if args.memory_limit <= 0 or args.cache_memory < 0:
-        raise UsageError("--memory-limit must be positive and --cache-memory not negative")
+    if args.output:
+        check_output_target(args.output, "-o")
+    if args.report:
+        check_output_target(args.report, "--report")
+    refused, _ = write_report(graph, [str(Path.cwd()), *args.allow_write])
+    if refused:
+        raise GraphError(refused, args.graph)
+    check_number("--memory-limit", args.memory_limit, positive=True)
+    check_number("--cache-memory", args.cache_memory, lo=0.0, hi=2.0**20)
+    check_number("--exposure", args.exposure, -MAX_EXPOSURE, MAX_EXPOSURE)
+    if args.memory_limit > 2.0**20:
+        raise UsageError(f"--memory-limit is in GiB; {args.memory_limit:g} is more than any machine has")
     engine = Engine(memory_bytes=int(args.cache_memory * 2**30), cache_dir=args.cache_dir,
-                    memory_limit=int(args.memory_limit * 2**30))
+                    memory_limit=int(args.memory_limit * 2**30),
+                    allow_write=[str(Path.cwd()), *args.allow_write])
     bar = _ProgressBar()
     try:
         result = engine.evaluate(graph, target, progress=bar)
@@ -245,13 +297,61 @@ def cmd_validate(args: argparse.Namespace) -> int:
         for line in str(exc).splitlines():
             print(line)
         return EXIT_ERROR
-    problems = graph.problems(require_inputs=True)
-    for p in problems:
+    problems = graph.problems(require_inputs=True) + path_problems(graph)
+    refused, writes = write_report(graph, [str(Path.cwd()), *args.allow_write])
+    for p in problems + refused:
         print(f"{args.graph}: {p}")
-    if problems:
+    for p in writes:
+        print(f"{args.graph}: note: {p}")
+    if problems or refused:
         return EXIT_ERROR
     print(f"{args.graph}: ok ({len(graph.nodes)} nodes, {len(graph.edges)} edges)")
     return EXIT_OK
+
+
+def _path_params(graph: Graph):
+    """(node, spec, value) for every non-empty path param of the graph."""
+    for node in graph.nodes.values():
+        params = node.effective_params()
+        for spec in node.cls.params:
+            if spec.kind == "path" and params.get(spec.name):
+                yield node, spec, params[spec.name]
+
+
+def path_problems(graph: Graph) -> list[Problem]:
+    """Input path params that do not name a regular file (checked by stat: a FIFO is never opened)."""
+    from .io.paths import input_file_problem, resolve_param_path
+
+    out = []
+    for node, spec, value in _path_params(graph):
+        if spec.output or node.mute:
+            continue
+        try:
+            why = input_file_problem(resolve_param_path(graph.base_dir, value))
+        except NodeiblError as exc:
+            why = str(exc)
+        if why is not None:
+            out.append(Problem(f"node '{node.id}' ({node.type}) param '{spec.name}'", f"{value}: {why}"))
+    return out
+
+
+def write_report(graph: Graph, allowed: list[str]) -> tuple[list[Problem], list[Problem]]:
+    """(writes the policy refuses, writes outside the graph's folder it allows) of the Save paths."""
+    from .io.paths import WritePolicy, is_under, resolve_param_path
+
+    policy = WritePolicy(graph.base_dir, allowed)
+    refused, outside = [], []
+    for node, spec, value in _path_params(graph):
+        if not spec.output:
+            continue
+        where = f"node '{node.id}' ({node.type}) param '{spec.name}'"
+        target = resolve_param_path(graph.base_dir, value)
+        if not policy.allows(target):
+            refused.append(Problem(where, f"writes {target}, outside the graph's folder: refused unless "
+                                          f"run with --allow-write {target.parent}"))
+        elif not is_under(target, policy.graph_dir):
+            outside.append(Problem(where, f"writes {target}, outside the graph's folder (allowed here)"))
+    return refused, outside
 
 
 def cmd_nodes(args: argparse.Namespace) -> int:

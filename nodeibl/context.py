@@ -51,6 +51,10 @@ class ComputeContext:
         self.memory_limit = memory_limit
         self.stats: dict[str, Any] = {}
         self.messages: list[str] = []
+        #: False in the editor: Save passes its image through without writing (explicit Write only)
+        self.write_outputs = True
+        #: where writes may go (nodeibl.io.paths.WritePolicy); None = anywhere (library use)
+        self.write_policy: Any = None
 
     def resolve_path(self, path: str) -> Path:
         """`~` expanded, relative paths against the graph file's folder, symlinks resolved: the very

@@ -24,7 +24,7 @@ from .context import DEFAULT_MEMORY_LIMIT, CancelToken, ComputeContext, Progress
 from .datatypes import ANY, type_of, value_nbytes
 from .errors import Cancelled, GraphError, NodeiblError, Problem
 from .graph import Graph, Node
-from .io.paths import resolve_param_path
+from .io.paths import WritePolicy, resolve_param_path
 
 COMPUTED, CACHED, ERROR, BLOCKED = "computed", "cached", "error", "blocked"
 
@@ -102,10 +102,16 @@ class Engine:
     """Evaluates graphs; owns the caches, so repeated evaluations reuse unchanged sub-graphs."""
 
     def __init__(self, memory_bytes: int | None = None, cache_dir: str | None = None,
-                 memory_limit: int = DEFAULT_MEMORY_LIMIT) -> None:
+                 memory_limit: int = DEFAULT_MEMORY_LIMIT, write_outputs: bool = True,
+                 allow_write: list[str] | None = None) -> None:
+        """`write_outputs=False` (the editor) makes Save nodes pass through without writing;
+        `allow_write` (a list, possibly empty) turns on the write policy: Save may write under the
+        graph's folder and these folders only. None (library use) writes anywhere."""
         self.memory = MemoryCache() if memory_bytes is None else MemoryCache(memory_bytes)
         self.disk = DiskCache(cache_dir) if cache_dir else None
         self.memory_limit = memory_limit
+        self.write_outputs = write_outputs
+        self.allow_write = allow_write
 
     # ---------------------------------------------------------------------------------- keys
     def node_key(self, graph: Graph, node: Node, upstream: dict[str, str],
@@ -241,6 +247,9 @@ class Engine:
              node_progress: Any) -> NodeReport:
         cls = node.cls
         ctx = ComputeContext(node.id, node.type, graph.base_dir, cancel, node_progress, self.memory_limit)
+        ctx.write_outputs = self.write_outputs
+        if self.allow_write is not None:
+            ctx.write_policy = WritePolicy(graph.base_dir, self.allow_write)
         t = time.perf_counter()
         try:
             if node.mute:

@@ -15,7 +15,6 @@ from nodeibl.params import Color, Enum, Float, Int, Path
 from nodeibl.registry import Input, NodeType, Output, register
 from nodeibl.stats import image_stats
 
-
 NONFINITE = ("repair", "error", "keep")
 
 
@@ -105,6 +104,12 @@ class Save(NodeType):
             raise InputError("param 'path' is empty")
         target = ctx.resolve_path(params["path"])
         image = inputs["image"]
+        if not getattr(ctx, "write_outputs", True):  # the editor: written on an explicit Write only
+            ctx.stats["not_written"] = str(target)
+            return {"image": image}
+        policy = getattr(ctx, "write_policy", None)
+        if policy is not None:
+            policy.check(target, "Save path")
         write_image(target, image.pixels, params["exposure"], image.meta.get("encoding") == "display",
                     params.get("precision", "auto"))
         ctx.stats["written"] = str(target)

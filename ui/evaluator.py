@@ -54,7 +54,7 @@ class Evaluator(QObject):
 
     def __init__(self, engine: Engine | None = None, parent: QObject | None = None) -> None:
         super().__init__(parent)
-        self.engine = engine or Engine()
+        self.engine = engine or Engine(write_outputs=False)  # Save writes on an explicit Write only
         self._cond = threading.Condition()
         self._pending: Job | None = None
         self._token: CancelToken | None = None

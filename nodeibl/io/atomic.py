@@ -21,6 +21,8 @@ def atomic_path(target: str | Path, suffix: str | None = None, durable: bool = T
     on success it replaces the target, on error it is removed. `durable=False` skips the fsync: for
     cache entries, which are re-computed if a crash leaves them unreadable."""
     target = Path(target)
+    if target.is_dir():  # the rename would fail with the temp file's name in the message
+        raise IsADirectoryError(21, "is a folder, not a file", str(target))
     target.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{target.stem}.", suffix=suffix or target.suffix, dir=target.parent)
     os.close(fd)

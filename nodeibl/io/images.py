@@ -6,6 +6,7 @@ Float formats keep values above 1; 8-bit formats get the sRGB transfer curve aft
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
@@ -132,6 +133,8 @@ def write_image(path: str | Path, pixels: np.ndarray, exposure: float = 0.0, dis
     px = np.asarray(pixels, np.float32)
     if px.ndim == 2:
         px = px[:, :, None]
+    if not (math.isfinite(exposure) and abs(exposure) <= 64):
+        raise InputError(f"{path}: exposure must be between -64 and 64 stops, got {exposure}")
     if exposure:
         px = px.copy()
         px[:, :, :3] *= np.float32(2.0**exposure)

@@ -73,3 +73,39 @@ def is_under(path: Path, folder: Path) -> bool:
     except ValueError:
         return False
     return True
+
+
+class WritePolicy:
+    """Where a graph may write: its own folder, the folders it is given (the current folder in
+    `run`/`batch`, each `--allow-write DIR`), nothing else. A graph file received from someone else
+    thus cannot overwrite `../victim/holiday.jpg` or an absolute path."""
+
+    def __init__(self, graph_dir: str | Path, allowed: list[str | Path] | tuple = ()) -> None:
+        self.graph_dir = Path(graph_dir).resolve()
+        self.allowed = [self.graph_dir] + [resolve_param_path(".", os.fspath(a)) for a in allowed]
+
+    def allows(self, target: str | Path) -> bool:
+        t = resolve_param_path(self.graph_dir, os.fspath(target))
+        return any(is_under(t, a) for a in self.allowed)
+
+    def check(self, target: str | Path, what: str = "output") -> Path:
+        """The resolved target, or InputError naming it and the way to allow it."""
+        t = resolve_param_path(self.graph_dir, os.fspath(target))
+        if not any(is_under(t, a) for a in self.allowed):
+            raise InputError(f"{what} {_show(t)} is outside the graph's folder ({_show(self.graph_dir)}); "
+                             f"pass --allow-write {_show(t.parent)} to allow it")
+        return t
+
+
+def check_output_target(path: str | Path, what: str) -> None:
+    """Refuse, before any work, an output path that names a folder (or an existing non-file)."""
+    try:
+        st = os.stat(path)
+    except ValueError:
+        raise InputError(f"{what} {_show(path)}: a path cannot contain a NUL byte") from None
+    except OSError:
+        return  # not there yet: it will be created (the write itself reports a bad folder)
+    if stat.S_ISDIR(st.st_mode):
+        raise InputError(f"{what} {_show(path)}: is a folder; name a file")
+    if not stat.S_ISREG(st.st_mode):
+        raise InputError(f"{what} {_show(path)}: is not a regular file")
