@@ -84,3 +84,90 @@ def _strict_loads(text: str):
         raise ValueError(f"non-strict JSON constant {name}")
 
     return json.loads(text, parse_constant=bad)
+
+
+def _raw_exr(path, px: np.ndarray) -> None:
+    """An EXR holding exactly `px` (float32, NaN/Inf included), bypassing our writer's clean-up."""
+    import OpenImageIO as oiio
+
+    out = oiio.ImageOutput.create(str(path))
+    out.open(str(path), oiio.ImageSpec(px.shape[1], px.shape[0], px.shape[2], oiio.FLOAT))
+    out.write_image(np.ascontiguousarray(px, np.float32))
+    out.close()
+
+
+@pytest.fixture
+def bad_probe(tmp_path):
+    px = np.full((16, 32, 3), 0.5, np.float32)
+    px[2, 3] = [np.inf, 1.0, 2.0]
+    px[4, 5, 1] = np.nan
+    px[6, 7, 2] = -np.inf
+    px[8, 9] = [10.0, 20.0, 30.0]
+    _raw_exr(tmp_path / "bad.exr", px)
+    return tmp_path / "bad.exr"
+
+
+def _load(path, policy):
+    g = Graph(path.parent)
+    params = {"path": path.name} if policy is None else {"path": path.name, "nonfinite": policy}
+    g.add_node("HDRLoad", "load", params)
+    g.add_node("DiffuseConvolve", "diff", {"size": 4})
+    g.connect("load", "image", "diff", "image")
+    return g
+
+
+def test_hdrload_repairs_nonfinite_by_default_and_warns(bad_probe):
+    ev = Engine().evaluate(_load(bad_probe, None), ["load", "diff"])
+    assert ev.ok
+    px = ev.output("load").pixels
+    assert np.all(np.isfinite(px))
+    assert px[2, 3].tolist() == [10.0, 1.0, 2.0]  # +Inf -> the largest finite value of its channel
+    assert px[4, 5, 1] == 0.0 and px[6, 7, 2] == 0.0
+    rep = ev.reports["load"]
+    assert rep.stats["nonfinite"] == {"nan": 1, "posinf": 1, "neginf": 1}
+    assert any("repaired" in m for m in rep.messages)
+    coeffs = ev.output("diff", "sh").coefficients
+    irr = ev.output("diff", "irradiance").faces
+    assert np.all(np.isfinite(coeffs)) and np.all(np.isfinite(irr)) and irr.min() > 0  # nothing black
+
+
+def test_hdrload_nonfinite_error_and_keep(bad_probe):
+    ev = Engine().evaluate(_load(bad_probe, "error"), "load")
+    assert not ev.ok and "1 NaN, 1 +Inf, 1 -Inf non-finite samples" in ev.reports["load"].error
+    ev = Engine().evaluate(_load(bad_probe, "keep"), "load")
+    px = ev.output("load").pixels
+    assert np.isposinf(px[2, 3, 0]) and np.isnan(px[4, 5, 1])
+    assert any("kept" in m for m in ev.reports["load"].messages)
+
+
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")  # `keep` lets NaN through on purpose
+def test_sh_lights_and_report_json_are_strict(tmp_path, bad_probe):
+    from nodeibl.cli import main
+    from nodeibl.datatypes import SH
+    from nodeibl.errors import InputError
+    from nodeibl.writers import write_value
+
+    g = _load(bad_probe, "keep")
+    g.add_node("MedianCut", "mc", {"count": 4})
+    g.connect("load", "image", "mc", "image")
+    g.output = "diff.sh"
+    g.save(tmp_path / "g.json")
+    rc = main(["run", str(tmp_path / "g.json"), "-o", str(tmp_path / "sh.json"), "--report", str(tmp_path / "r.json")])
+    assert rc == 1 and not (tmp_path / "sh.json").exists()  # refused: never `NaN` in a .json
+    _strict_loads((tmp_path / "r.json").read_text())
+    with pytest.raises(InputError, match="non-finite"):
+        write_value(SH(np.full((9, 3), np.nan, np.float32)), tmp_path / "x.json")
+    g2 = _load(bad_probe, None)
+    g2.output = "diff.sh"
+    g2.save(tmp_path / "g2.json")
+    assert main(["run", str(tmp_path / "g2.json"), "-o", str(tmp_path / "sh.json"),
+                 "--report", str(tmp_path / "r.json")]) == 0
+    _strict_loads((tmp_path / "sh.json").read_text())
+    _strict_loads((tmp_path / "r.json").read_text())
+
+
+def test_report_with_nonfinite_stats_is_strict_json():
+    from nodeibl.io.jsonio import report_dumps
+
+    text = report_dumps({"a": float("nan"), "b": [1.0, float("inf")], "c": {"d": -float("inf")}})
+    assert _strict_loads(text) == {"a": None, "b": [1.0, None], "c": {"d": None}}
