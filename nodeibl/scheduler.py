@@ -22,7 +22,7 @@ import networkx as nx
 from .cache import DiskCache, MemoryCache, Outputs, code_fingerprint, file_digest
 from .context import DEFAULT_MEMORY_LIMIT, CancelToken, ComputeContext, ProgressCallback
 from .datatypes import ANY, type_of, value_nbytes
-from .errors import Cancelled, GraphError, NodeiblError, Problem
+from .errors import Cancelled, GraphError, InputError, NodeiblError, Problem
 from .graph import Graph, Node
 from .io.paths import WritePolicy, resolve_param_path
 
@@ -256,7 +256,9 @@ class Engine:
                 outs = self._bypass(graph, node, values)
             else:
                 inputs = self._gather_inputs(graph, node, values)
-                outs = cls().compute(ctx, inputs, node.effective_params())
+                params = node.effective_params()
+                self._check_peak(cls, inputs, params)
+                outs = cls().compute(ctx, inputs, params)
                 self._check_outputs(node, outs)
         except Cancelled:
             raise
@@ -277,6 +279,17 @@ class Engine:
                 except (OSError, TypeError, ValueError) as exc:  # full/read-only cache: warn, go on
                     ctx.warn(f"cache entry not written ({_os_reason(exc)}); the result is still used")
         return NodeReport(COMPUTED, seconds, nbytes, ctx.stats, ctx.messages, key=key)
+
+    def _check_peak(self, cls: Any, inputs: dict[str, Any], params: dict[str, Any]) -> None:
+        """Refuse, before it allocates, a node whose own estimate of its peak (a `peak_bytes(params,
+        inputs)` static method: outputs + temporaries, real channel counts) exceeds the memory limit."""
+        estimate = getattr(cls, "peak_bytes", None)
+        if estimate is None:
+            return
+        need = int(estimate(params, inputs))
+        if need > self.memory_limit:
+            raise InputError(f"would need about {need / 2**30:.2f} GiB at its peak (estimate), more than "
+                             f"the {self.memory_limit / 2**30:.2f} GiB memory limit (--memory-limit)")
 
     def _bypass(self, graph: Graph, node: Node, values: dict[str, Outputs]) -> Outputs:
         """A muted node passes one input through to its first output of the same type."""

@@ -30,6 +30,21 @@ class CrossToCube(NodeType):
         Enum("filter", "auto", ("auto", "bilinear", "area"), _FILTER_DOC),
     )
 
+    @staticmethod
+    def peak_bytes(params: dict[str, Any], inputs: dict[str, Any]) -> int:
+        """Faces + a direction per texel + a sampling temporary, plus copies of the source for the
+        angular splat and the cross/strip cells (measured; the scheduler checks it first)."""
+        image = inputs["image"]
+        try:
+            layout = params["layout"]
+            layout = layouts.detect_layout(image.width, image.height) if layout == "auto" else layout
+            n = params["size"] or layouts.native_face_size(layout, image.width, image.height)
+        except ValueError:
+            return 0  # compute() reports the bad layout
+        source = image.width * image.height * image.channels * 4
+        extra = {"latlong": 0, "angular": 6 * source}.get(layout, 2 * source)
+        return 6 * n * n * 4 * (2 * image.channels + 3) + extra
+
     def compute(self, ctx: Any, inputs: dict[str, Any], params: dict[str, Any]) -> dict[str, Any]:
         image: Image = inputs["image"]
         layout = params["layout"]
@@ -57,6 +72,18 @@ class CubeToImage(NodeType):
             "resolution", min=0, max=16384, soft_max=4096),
         Enum("filter", "auto", ("auto", "bilinear", "area"), _FILTER_DOC),
     )
+
+    @staticmethod
+    def peak_bytes(params: dict[str, Any], inputs: dict[str, Any]) -> int:
+        """The image + directions + sampling temporaries per pixel (measured: lat-long and angular
+        keep ~8-12 floats per channel per pixel alive; the scheduler checks it first)."""
+        cube = inputs["cube"]
+        layout = params["layout"]
+        w = params["width"] or default_width(layout, cube.size)
+        h = {"latlong": w // 2, "vertical_cross": w * 4 // 3, "horizontal_cross": w * 3 // 4}.get(layout, w)
+        c = cube.faces.shape[-1]
+        per_pixel = 2 * c + 3 if "cross" in layout else 12 * c + 4
+        return w * h * 4 * per_pixel
 
     def compute(self, ctx: Any, inputs: dict[str, Any], params: dict[str, Any]) -> dict[str, Any]:
         cube: Cube = inputs["cube"]

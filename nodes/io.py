@@ -129,6 +129,10 @@ class Constant(NodeType):
         Int("height", 32, "height in pixels", min=1, max=16384),
     )
 
+    @staticmethod
+    def peak_bytes(params: dict[str, Any], inputs: dict[str, Any]) -> int:
+        return params["width"] * params["height"] * 3 * 4
+
     def compute(self, ctx: ComputeContext, inputs: dict[str, Any], params: dict[str, Any]) -> dict[str, Any]:
         rgb = np.asarray(params["color"], np.float32) * np.float32(params["intensity"])
         pixels = np.broadcast_to(rgb, (params["height"], params["width"], 3)).copy()

@@ -106,7 +106,9 @@ def latlong_source(image: np.ndarray, src_height: int = 64) -> tuple[np.ndarray,
     t = max(1, min(int(src_height), h))
     k = max(d for d in range(1, h // t + 1) if h % d == 0 and w % d == 0)
     if h // k > 2 * t:
-        k = math.ceil(h / t)
+        # bounded working size: never more rows than the source has, nor more than half its width
+        # (a 4x8192 strip would otherwise be up-sampled to 16384x8192)
+        k = max(1, math.ceil(min(h, max(1, w // 2)) / t))
         h, w = k * t, 2 * k * t
         img = cubemap.sample_latlong(img, cubemap.latlong_directions(w, h, np.float32))
     return _reduce_latlong(img, k)

@@ -124,7 +124,11 @@ def decode_pixels(path: Path, data: bytes, header: HdrHeader) -> np.ndarray:
         if pos + 4 > size:
             raise InputError(f"{path}: truncated at scanline {y} of {n_lines}")
         b0, b1, b2, b3 = buf[pos:pos + 4]
-        if 8 <= length < 32768 and b0 == 2 and b1 == 2 and (int(b2) << 8 | int(b3)) == length and not b2 & 0x80:
+        rle = 8 <= length < 32768 and b0 == 2 and b1 == 2 and not b2 & 0x80
+        if rle and (int(b2) << 8 | int(b3)) != length:  # as Radiance's own reader: not flat data
+            raise InputError(f"{path}: run-length scanline {y} declares width {int(b2) << 8 | int(b3)}, "
+                             f"the header says {length}")
+        if rle:
             pos += 4
             for c in range(4):
                 x = 0
@@ -171,8 +175,18 @@ def read_hdr(path: str | Path, memory_limit: int) -> tuple[np.ndarray, dict]:
     if header.fmt == "32-bit_rle_rgbe":
         rows = _decode_with_oiio(path)
     if rows is None:
+        n_lines = header.width if header.transposed else header.height
+        length = header.height if header.transposed else header.width
+        # the most pixel data can take: per scanline a 4-byte marker and, per channel, one count
+        # byte per literal value (RLE) -- trailing bytes past that are never read
+        bound = header.data_offset + n_lines * (4 + 8 * length)
+        check_size(path, header.width, header.height, 3 + 1, memory_limit)  # float rows + RGBE bytes
+        if bound - header.data_offset > memory_limit:
+            raise InputError(f"{path}: its pixel data may take {bound / 2**30:.1f} GiB, more than the "
+                             f"{memory_limit / 2**30:.1f} GiB limit")
         try:
-            data = path.read_bytes()
+            with open(path, "rb") as fh:
+                data = fh.read(bound)
         except OSError as exc:
             raise InputError(f"{path}: cannot read: {exc.strerror or exc}") from None
         rows = rgbe_to_float(decode_pixels(path, data, header))

@@ -61,7 +61,8 @@ def _read_exr(path: Path, memory_limit: int) -> tuple[np.ndarray, dict]:
         raise InputError(f"{path}: cannot open as OpenEXR ({oiio.geterror() or 'corrupt header'})")
     try:
         spec = inp.spec()
-        check_size(path, spec.width, spec.height, 4, memory_limit)
+        # the peak holds every channel as float32 (read_image decodes them all) plus the RGB(A) result
+        check_size(path, spec.width, spec.height, spec.nchannels + min(4, max(3, spec.nchannels)), memory_limit)
         names = list(spec.channelnames)
         pixels = inp.read_image(0, 0, 0, spec.nchannels, oiio.FLOAT)
         if pixels is None or not hasattr(pixels, "shape"):
@@ -89,7 +90,8 @@ def _read_ldr(path: Path, memory_limit: int) -> tuple[np.ndarray, dict]:
     if inp is not None:
         spec = inp.spec()
         inp.close()
-        check_size(path, spec.width, spec.height, max(3, spec.nchannels), memory_limit)
+        # decoded as its own dtype, converted to float32, then linearised: about three float copies
+        check_size(path, spec.width, spec.height, 3 * max(3, spec.nchannels), memory_limit)
     else:
         oiio.geterror()
     try:

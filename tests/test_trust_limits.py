@@ -1,0 +1,151 @@
+"""Issue 12, point 4: resource limits that hold (estimates before allocating, bounded reads and
+working sizes)."""
+
+from __future__ import annotations
+
+import math
+import tracemalloc
+
+import numpy as np
+import pytest
+
+from nodeibl.datatypes import Cube, Image
+from nodeibl.errors import InputError
+from nodeibl.graph import Graph
+from nodeibl.io.hdr import read_hdr
+from nodeibl.io.images import read_image, write_image
+from nodeibl.scheduler import Engine
+
+
+def _refused(ev, nid):
+    assert not ev.ok
+    err = ev.reports[nid].error
+    assert "GiB at its peak" in err and "memory limit" in err, err
+    return err
+
+
+def test_constant_beyond_the_limit_is_refused_before_allocating():
+    g = Graph()
+    g.add_node("Constant", "c", {"width": 16384, "height": 16384})
+    tracemalloc.start()
+    ev = Engine(memory_limit=2**30).evaluate(g, "c")
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert "3.00 GiB" in _refused(ev, "c") and peak < 50 * 2**20
+
+
+def test_cube_conversions_beyond_the_limit_are_refused():
+    g = Graph()
+    g.add_node("Constant", "c", {"width": 16, "height": 8})
+    g.add_node("CrossToCube", "x", {"size": 8192})
+    g.add_node("CubeToImage", "i", {"width": 16384})
+    g.add_node("CrossToCube", "small", {"size": 8})
+    g.connect("c", "image", "x", "image")
+    g.connect("c", "image", "small", "image")
+    g.connect("small", "cube", "i", "cube")
+    eng = Engine(memory_limit=2**30)
+    _refused(eng.evaluate(g, "x"), "x")
+    _refused(eng.evaluate(g, "i"), "i")
+    assert eng.evaluate(g, "small").ok  # small ones still run
+
+
+def _exr_channels(path, n: int, w: int = 64, h: int = 32):
+    import OpenImageIO as oiio
+
+    spec = oiio.ImageSpec(w, h, n, oiio.FLOAT)
+    out = oiio.ImageOutput.create(str(path))
+    out.open(str(path), spec)
+    out.write_image(np.ones((h, w, n), np.float32))
+    out.close()
+
+
+def test_many_channel_exr_is_estimated_with_its_real_channel_count(tmp_path):
+    _exr_channels(tmp_path / "deep.exr", 64)
+    limit = 64 * 32 * 4 * 16  # plenty for 4 channels, not for 64
+    with pytest.raises(InputError, match="more than the"):
+        read_image(tmp_path / "deep.exr", limit)
+    _exr_channels(tmp_path / "rgba.exr", 4)
+    assert read_image(tmp_path / "rgba.exr", limit)[0].shape == (32, 64, 4)
+
+
+def _rgbe_file(path, px):
+    """A '#?RGBE' file (OpenImageIO refuses the magic, so the numpy fallback decoder reads it)."""
+    write_image(path, px)
+    data = path.read_bytes()
+    path.write_bytes(b"#?RGBE" + data[len(b"#?RADIANCE"):])
+
+
+def test_fallback_decoder_does_not_read_trailing_bytes(tmp_path):
+    px = np.full((4, 16, 3), 0.5, np.float32)
+    p = tmp_path / "t.hdr"
+    _rgbe_file(p, px)
+    with open(p, "r+b") as fh:
+        fh.truncate(p.stat().st_size + 256 * 2**20)  # 256 MiB of trailing (sparse) zero bytes
+    tracemalloc.start()
+    img, _ = read_hdr(p, 2**30)
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    np.testing.assert_allclose(img, px, rtol=1e-2)
+    assert peak < 16 * 2**20
+
+
+def test_rle_width_marker_mismatch_is_an_error_not_flat_data(tmp_path):
+    from nodeibl.io.hdr import decode_pixels, read_header
+
+    px = np.full((2, 16, 3), 0.5, np.float32)
+    p = tmp_path / "m.hdr"
+    _rgbe_file(p, px)
+    data = bytearray(p.read_bytes())
+    hdr = read_header(p)
+    assert data[hdr.data_offset:hdr.data_offset + 4] == bytes([2, 2, 0, 16])
+    data[hdr.data_offset + 3] = 17  # the marker claims 17 pixels, the header 16
+    with pytest.raises(InputError, match="declares width 17"):
+        decode_pixels(p, bytes(data), hdr)
+
+
+def test_tall_thin_probe_has_a_bounded_working_size():
+    from nodeibl.algo import irradiance
+
+    img = np.full((8192, 4, 3), 2.0, np.float32)
+    tracemalloc.start()
+    dirs, power = irradiance.latlong_source(img, 64)
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert peak < 64 * 2**20  # was a 16384x8192 up-sample (1.5 GiB)
+    np.testing.assert_allclose(power.sum(axis=0), 4 * math.pi * 2.0, rtol=1e-3)
+
+
+def test_tall_thin_probe_through_diffuse_convolve_is_bounded():
+    g = Graph()
+    g.add_node("Constant", "c", {"width": 4, "height": 8192, "color": [1.0, 1.0, 1.0]})
+    g.add_node("DiffuseConvolve", "d", {"method": "exact", "size": 4})
+    g.connect("c", "image", "d", "image")
+    ev = Engine(memory_limit=2**29).evaluate(g, "d")
+    assert ev.ok
+    np.testing.assert_allclose(ev.output("d", "irradiance").faces, 1.0, rtol=2e-2)
+
+
+@pytest.mark.parametrize("node, layout, shape", [
+    ("CrossToCube", "latlong", (128, 256, 3)), ("CrossToCube", "angular", (128, 128, 3)),
+    ("CrossToCube", "vertical_cross", (256, 192, 3)), ("CubeToImage", "latlong", (6, 64, 64, 3)),
+    ("CubeToImage", "vertical_cross", (6, 64, 64, 3)), ("CubeToImage", "angular", (6, 64, 64, 3)),
+])
+def test_peak_estimates_are_not_below_what_the_nodes_allocate(node, layout, shape):
+    """Measured with tracemalloc (numpy reports its buffers): the estimate must cover the real peak
+    (else the limit does not hold) and not be absurdly above it (else it refuses real work)."""
+    from pathlib import Path
+
+    from nodeibl import registry
+    from nodeibl.context import CancelToken, ComputeContext
+
+    rng = np.random.default_rng(1)
+    data = rng.random(shape, dtype=np.float32)
+    inputs = {"image": Image(data)} if node == "CrossToCube" else {"cube": Cube(data)}
+    params = {"layout": layout, "filter": "auto", **({"size": 0} if node == "CrossToCube" else {"width": 0})}
+    cls = registry.get(node)
+    estimate = cls.peak_bytes(params, inputs)
+    tracemalloc.start()
+    cls().compute(ComputeContext("n", node, Path("."), CancelToken()), inputs, params)
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert peak <= 1.1 * estimate <= 8 * peak, (peak, estimate)
