@@ -149,3 +149,69 @@ def test_peak_estimates_are_not_below_what_the_nodes_allocate(node, layout, shap
     peak = tracemalloc.get_traced_memory()[1]
     tracemalloc.stop()
     assert peak <= 1.1 * estimate <= 8 * peak, (peak, estimate)
+
+
+# ------------------------------------------------------------------------------ OBJ (point 8)
+
+
+def _obj(tmp_path, text):
+    p = tmp_path / "m.obj"
+    p.write_text(text)
+    return p
+
+
+def test_obj_23_digit_index_names_its_line(tmp_path):
+    from nodeibl.algo.obj import load_obj
+
+    p = _obj(tmp_path, "v 0 0 0\nv 1 0 0\nv 0 1 0\n\nf 1 2 12345678901234567890123\n")
+    with pytest.raises(InputError, match=r"m.obj:5: face index 12345678901234567890123?.*out of range"):
+        load_obj(p)
+
+
+def test_obj_fifo_is_refused(tmp_path):
+    import os
+
+    from nodeibl.algo.obj import load_obj
+
+    os.mkfifo(tmp_path / "pipe.obj")
+    with pytest.raises(InputError, match="FIFO"):
+        load_obj(tmp_path / "pipe.obj")
+
+
+def test_large_non_convex_polygon_triangulates_exactly(tmp_path):
+    """A 2000-point star: n-2 triangles, every one wound like the polygon, areas summing to its area."""
+    from nodeibl.algo.obj import ear_clip
+
+    n = 2000
+    t = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    r = np.where(np.arange(n) % 2 == 0, 1.0, 0.4)
+    pts = np.stack([r * np.cos(t), r * np.sin(t), np.zeros(n)], -1)
+    tris = np.array(ear_clip(pts))
+    assert tris.shape == (n - 2, 3)
+    a, b, c = pts[tris[:, 0]], pts[tris[:, 1]], pts[tris[:, 2]]
+    signed = np.cross(b - a, c - a)[:, 2] / 2
+    assert np.all(signed > 0)  # the polygon is counter-clockwise; so is every triangle
+    x, y = pts[:, 0], pts[:, 1]
+    area = 0.5 * np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y)
+    assert abs(signed.sum() - area) < 1e-9 * n
+
+
+def test_temp_file_of_a_killed_writer_is_removed_by_the_next_write(tmp_path):
+    import signal
+    import subprocess
+    import sys
+
+    code = ("import time, sys; from nodeibl.io.atomic import atomic_path\n"
+            "with atomic_path(sys.argv[1]) as tmp:\n"
+            "    tmp.write_bytes(b'partial'); print(tmp, flush=True); time.sleep(60)\n")
+    proc = subprocess.Popen([sys.executable, "-c", code, str(tmp_path / "out.png")], stdout=subprocess.PIPE, text=True)
+    left = proc.stdout.readline().strip()
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    from pathlib import Path
+
+    assert Path(left).exists() and Path(left).parent == tmp_path
+    from nodeibl.io.atomic import atomic_write_bytes
+
+    atomic_write_bytes(tmp_path / "out.png", b"done")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out.png"]

@@ -99,6 +99,11 @@ def load_obj(path: str | Path, name: str | None = None) -> Mesh:
     """Read an OBJ file into a triangle `Mesh` (see the module docstring); InputError on bad input."""
     path = Path(path)
     where = _Where(name or path.name)
+    from ..io.paths import input_file_problem
+
+    why = input_file_problem(path)
+    if why is not None:  # stat first: a FIFO would block read_text forever
+        raise InputError(f"{where.name}: cannot read OBJ file: {why}")
     try:
         text = path.read_text(encoding="utf-8", errors="replace")
     except OSError as e:
@@ -163,7 +168,7 @@ def load_obj(path: str | Path, name: str | None = None) -> Mesh:
         flat = " ".join(tokens).replace("//", " ").replace("/", " ").split()
         try:
             raw = np.array(flat, dtype=np.int64).reshape(len(lines), n, len(fields))
-        except ValueError:
+        except (ValueError, OverflowError):  # OverflowError: an index beyond int64 (23 digits)
             raise _bad_face(tokens, lines, n, where) from None
         full = np.full((len(lines), n, 3), -1, dtype=np.int64)
         seen_arr = np.array(seen, dtype=np.int64)                  # (F, 3): elements defined so far
@@ -209,9 +214,11 @@ def _bad_face(tokens: list[str], lines: list[int], n: int, where: _Where) -> Inp
         for tok in tokens[f * n:(f + 1) * n]:
             for part in tok.split("/"):
                 try:
-                    int(part)
+                    value = int(part)
                 except ValueError:
-                    return where.error(lineno, f"non-integer face index {tok!r}")
+                    return where.error(lineno, f"non-integer face index {tok[:40]!r}")
+                if abs(value) >= 2**63:
+                    return where.error(lineno, f"face index {part[:24]}... is out of range ({len(part)} digits)")
     return where.error(lines[0], "malformed face indices")
 
 
@@ -250,15 +257,19 @@ def _newell(p: np.ndarray) -> np.ndarray:
 
 
 def ear_clip(points: np.ndarray) -> list[tuple[int, int, int]]:
-    """Triangulate a simple polygon (n, 3) by ear clipping, keeping its winding; O(n²) per polygon.
+    """Triangulate a simple polygon (n, 3) in the plane of its Newell normal, keeping its winding.
 
-    Falls back to a fan when no ear is found (self-intersecting or degenerate input).
-    """
+    mapbox-earcut (C++, z-order hashed ear clipping: an 8000-gon in milliseconds where the former
+    pure-Python O(n²) clipper took a minute). Falls back to a fan when it finds no triangulation
+    (self-intersecting or degenerate input)."""
+    import mapbox_earcut
+
     n = len(points)
+    fan = [(0, i, i + 1) for i in range(1, n - 1)]
     normal = _newell(points)
     length = np.linalg.norm(normal)
-    if length < 1e-30:
-        return [(0, i, i + 1) for i in range(1, n - 1)]
+    if not length > 1e-30:
+        return fan
     normal = normal / length
     t = points[1] - points[0]
     t = t - normal * (t @ normal)
@@ -266,38 +277,11 @@ def ear_clip(points: np.ndarray) -> list[tuple[int, int, int]]:
         t = np.cross(normal, [1.0, 0.0, 0.0]) if abs(normal[0]) < 0.9 else np.cross(normal, [0.0, 1.0, 0.0])
     t = t / np.linalg.norm(t)
     b = np.cross(normal, t)
-    xy = np.stack([points @ t, points @ b], -1)                   # CCW in this 2D frame
-
-    def cross2(o, a, c) -> float:
-        return float((a[0] - o[0]) * (c[1] - o[1]) - (a[1] - o[1]) * (c[0] - o[0]))
-
-    ring = list(range(n))
-    tris: list[tuple[int, int, int]] = []
-    guard = 0
-    while len(ring) > 3 and guard < n * n:
-        guard += 1
-        m = len(ring)
-        for k in range(m):
-            i0, i1, i2 = ring[k - 1], ring[k], ring[(k + 1) % m]
-            a, bb, c = xy[i0], xy[i1], xy[i2]
-            if cross2(a, bb, c) <= 0:
-                continue                                           # reflex or flat corner
-            inside = False
-            for j in ring:
-                if j in (i0, i1, i2):
-                    continue
-                p = xy[j]
-                if cross2(a, bb, p) >= 0 and cross2(bb, c, p) >= 0 and cross2(c, a, p) >= 0:
-                    inside = True
-                    break
-            if not inside:
-                tris.append((i0, i1, i2))
-                ring.pop(k)
-                break
-        else:
-            break
-    if len(ring) > 3:
-        tris.extend((ring[0], ring[i], ring[i + 1]) for i in range(1, len(ring) - 1))
-    elif len(ring) == 3:
-        tris.append((ring[0], ring[1], ring[2]))
-    return tris
+    xy = np.ascontiguousarray(np.stack([points @ t, points @ b], -1), dtype=np.float64)  # CCW here
+    idx = mapbox_earcut.triangulate_float64(xy, np.array([n], dtype=np.uint32)).reshape(-1, 3)
+    if len(idx) != n - 2:
+        return fan
+    a, c, d = xy[idx[:, 0]], xy[idx[:, 1]], xy[idx[:, 2]]
+    flip = ((c[:, 0] - a[:, 0]) * (d[:, 1] - a[:, 1]) - (c[:, 1] - a[:, 1]) * (d[:, 0] - a[:, 0])) < 0
+    idx[flip] = idx[flip][:, [0, 2, 1]]  # the polygon's winding (CCW in this frame) for every triangle
+    return [tuple(int(i) for i in tri) for tri in idx]

@@ -15,6 +15,37 @@ _UMASK = os.umask(0)
 os.umask(_UMASK)  # read once: mkstemp makes 0600 files, the result should get the usual permissions
 
 
+_TAG = "tmp"
+
+
+def _remove_orphans(target: Path, suffix: str) -> None:
+    """Remove temp files an earlier writer of `target` left when it was SIGKILLed: their name holds
+    the writer's pid, and a pid that is no longer running on this machine cannot finish its write."""
+    prefix = f".{target.stem}.{_TAG}"
+    try:
+        names = [n for n in os.listdir(target.parent) if n.startswith(prefix) and n.endswith(suffix)]
+    except OSError:
+        return
+    for name in names:
+        pid_text = name[len(prefix):].split(".", 1)[0]
+        if not pid_text.isdigit() or int(pid_text) == os.getpid() or _alive(int(pid_text)):
+            continue
+        try:
+            os.unlink(target.parent / name)
+        except OSError:
+            pass
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except (PermissionError, OverflowError):
+        return True
+    return True
+
+
 @contextmanager
 def atomic_path(target: str | Path, suffix: str | None = None, durable: bool = True) -> Iterator[Path]:
     """Yield a temp path in the target's folder (same extension, for encoders that need it);
@@ -24,7 +55,9 @@ def atomic_path(target: str | Path, suffix: str | None = None, durable: bool = T
     if target.is_dir():  # the rename would fail with the temp file's name in the message
         raise IsADirectoryError(21, "is a folder, not a file", str(target))
     target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.stem}.", suffix=suffix or target.suffix, dir=target.parent)
+    suffix = suffix or target.suffix
+    _remove_orphans(target, suffix)
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.stem}.{_TAG}{os.getpid()}.", suffix=suffix, dir=target.parent)
     os.close(fd)
     tmp_path = Path(tmp)
     try:
