@@ -75,6 +75,9 @@ def _floats(rows: list[list[str]], lines: list[int], lo: int, hi: int, what: str
     bad = np.nonzero(~np.isfinite(arr).all(axis=1))[0]
     if len(bad):
         raise where.error(lines[int(bad[0])], f"{what} has a NaN or infinite value")
+    bad = np.nonzero((np.abs(arr) > np.finfo(np.float32).max).any(axis=1))[0]
+    if len(bad):  # the mesh is float32: such a value would become infinite
+        raise where.error(lines[int(bad[0])], f"{what} has a value beyond the float32 range")
     return arr
 
 

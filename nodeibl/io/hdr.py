@@ -163,7 +163,8 @@ def _xyz_to_rgb(xyz: np.ndarray) -> np.ndarray:
     m = np.array([[3.2404542, -1.5371385, -0.4985314],
                   [-0.9692660, 1.8760108, 0.0415560],
                   [0.0556434, -0.2040259, 1.0572252]], np.float32)
-    return np.ascontiguousarray(xyz @ m.T, dtype=np.float32)
+    big = float(np.finfo(np.float32).max)  # huge XYZ must not become +-Inf RGB
+    return np.ascontiguousarray(np.clip(xyz.astype(np.float64) @ m.T.astype(np.float64), -big, big), dtype=np.float32)
 
 
 def read_hdr(path: str | Path, memory_limit: int) -> tuple[np.ndarray, dict]:
