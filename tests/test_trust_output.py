@@ -171,3 +171,41 @@ def test_report_with_nonfinite_stats_is_strict_json():
 
     text = report_dumps({"a": float("nan"), "b": [1.0, float("inf")], "c": {"d": -float("inf")}})
     assert _strict_loads(text) == {"a": None, "b": [1.0, None], "c": {"d": None}}
+
+
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")
+def test_every_node_output_is_finite_for_finite_extreme_inputs(tmp_path):
+    """A probe holding 1e30 and 3e38 (finite) pixels: no node may answer with Inf or NaN."""
+    import dataclasses
+
+    px = np.full((64, 128, 3), 0.5, np.float32)
+    px[20, 30] = [3e38, 1e30, 1e30]
+    px[50, 10] = [1e30, 0.0, 0.0]
+    _raw_exr(tmp_path / "x.exr", px)
+    odd = np.full((101, 67, 3), 0.5, np.float32)  # the reported bloom case: 67x101 holding 1e30
+    odd[40, 30] = 1e30
+    _raw_exr(tmp_path / "odd.exr", odd)
+    g = Graph(tmp_path)
+    g.add_node("HDRLoad", "l", {"path": "x.exr"})
+    g.add_node("HDRLoad", "odd", {"path": "odd.exr"})
+    g.add_node("Bloom", "bloom_odd", {})
+    g.connect("odd", "image", "bloom_odd", "image")
+    g.add_node("CrossToCube", "cube", {"layout": "latlong", "size": 16})
+    g.connect("l", "image", "cube", "image")
+    ids = []
+    for t in ("Bloom", "SCurve", "Retinex", "Exposure", "DiffuseConvolve", "MedianCut"):
+        g.add_node(t, t.lower(), {})
+        g.connect("l", "image", t.lower(), "image")
+        ids.append(t.lower())
+    g.add_node("Bloom", "bloom_seed", {"method": "seed", "backend": "numpy"})
+    g.connect("l", "image", "bloom_seed", "image")
+    g.add_node("SpecularConvolve", "spec", {"size": 8, "levels": 2, "samples": 8})
+    g.connect("cube", "cube", "spec", "cube")
+    ev = Engine().evaluate(g, [*ids, "bloom_seed", "bloom_odd", "spec", "cube"])
+    assert ev.ok, [r.error for r in ev.reports.values() if r.error]
+    for nid, outs in ev.values.items():
+        for port, value in outs.items():
+            for f in dataclasses.fields(value):
+                arr = getattr(value, f.name)
+                if isinstance(arr, np.ndarray):
+                    assert np.isfinite(arr).all(), f"{nid}.{port}.{f.name}"
