@@ -56,7 +56,7 @@ def handle_nonfinite(pixels: np.ndarray, policy: str, where: str) -> dict[str, i
 
     Repair: NaN and -Inf become 0; +Inf becomes the largest finite value of its channel (a clipped
     sun, not a black hole). Returns the counts (empty when every sample is finite)."""
-    if np.isfinite(pixels.sum(dtype=np.float64)):  # one pass, no mask: NaN/Inf always propagate
+    if np.isfinite(pixels.sum()):  # one SIMD pass, no mask: NaN/Inf propagate (an overflow only costs the scan)
         return {}
     finite = np.isfinite(pixels)
     if finite.all():

@@ -16,7 +16,8 @@ from nodeibl.errors import GraphError
 from nodeibl.graph import Graph
 from tests.conftest import PROBES
 
-SETTINGS = settings(max_examples=int(os.environ.get("NODEIBL_PROPERTY_EXAMPLES", "100")), deadline=None, suppress_health_check=list(HealthCheck))
+SETTINGS = settings(max_examples=int(os.environ.get("NODEIBL_PROPERTY_EXAMPLES", "100")), deadline=None,
+                    suppress_health_check=list(HealthCheck))
 
 numbers = st.one_of(st.integers(min_value=-(10**320), max_value=10**320), st.floats(allow_nan=True),
                     st.sampled_from([0, 1, -1, 2**53, 2**63, 1e400, 0.5]))

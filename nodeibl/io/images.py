@@ -151,18 +151,26 @@ def write_image(path: str | Path, pixels: np.ndarray, exposure: float = 0.0, dis
     return path
 
 
-def half_is_exact_enough(px: np.ndarray, tolerance: float = HALF_TOLERANCE) -> bool:
-    """True when every value of `px` round-trips through float16 within `tolerance` relative."""
-    flat = np.abs(px.ravel())
-    if flat.size == 0:
-        return True
-    if float(flat.max()) > HALF_MAX:
-        return False
-    nz = flat[flat > 0]
-    if nz.size == 0:
-        return True
-    back = nz.astype(np.float16).astype(np.float32)
-    return bool(np.all(np.abs(back - nz) <= tolerance * nz))
+#: below this magnitude a half (subnormal, spacing 2^-24) is off by more than 1e-3 relative
+HALF_SMALLEST = 2.0**-25 / HALF_TOLERANCE
+
+
+def half_is_exact_enough(px: np.ndarray) -> bool:
+    """True when every value of `px` round-trips through float16 within 1e-3 relative (conservative).
+
+    A range test, not a conversion: normal halves (2^-14 .. 65504) keep 2^-11 relative, subnormal
+    ones |x| * 1e-3 >= 2^-25 (half their spacing); done in row blocks so no full-size temporary."""
+    rows = px.reshape(px.shape[0], -1) if px.ndim > 1 else px.reshape(1, -1)
+    step = max(1, (1 << 20) // max(1, rows.shape[1]))
+    for r in range(0, rows.shape[0], step):
+        a = np.abs(rows[r:r + step])
+        if a.size == 0:
+            continue
+        if float(a.max()) > HALF_MAX:
+            return False
+        if float(a.min()) < HALF_SMALLEST and np.count_nonzero((a < HALF_SMALLEST) & (a > 0)):
+            return False
+    return True
 
 
 def _write_float(path: Path, px: np.ndarray, precision: str = "auto") -> None:
