@@ -312,3 +312,38 @@ def test_float_tiff_is_read_as_linear(tmp_path):
     iio.imwrite(tmp_path / "f.tif", px)
     back, meta = read_image(tmp_path / "f.tif", 2**30)
     np.testing.assert_allclose(back[0, 0, :3], [0.5, 0.25, 2.0], rtol=1e-6)
+
+
+# ------------------------------------------------------------------------------ batch per-job timeout
+
+
+def test_stuck_batch_job_times_out_alone(tmp_path):
+    import time
+
+    from nodeibl.batch_jobs import run_job
+    from nodeibl.registry import Input, NodeType, Output, register
+
+    @register
+    class TrustStuck(NodeType):
+        type_name = "TrustStuck"
+        doc = "loops until cancelled (at most 30 s)"
+        inputs = (Input("image", "image"),)
+        outputs = (Output("image", "image"),)
+
+        def compute(self, ctx, inputs, params):
+            end = time.monotonic() + 30
+            while time.monotonic() < end:
+                ctx.progress(0.5, "stuck")
+                time.sleep(0.01)
+            return {"image": inputs["image"]}
+
+    d = doc([{"id": "c", "type": "Constant", "params": {"width": 2, "height": 1}},
+             {"id": "s", "type": "TrustStuck"}], [{"from": "c.image", "to": "s.image"}], output="s")
+    spec = {"index": 0, "graph": d, "base_dir": str(tmp_path), "target": "s", "port": None,
+            "output": str(tmp_path / "o.exr"), "timeout": 0.3}
+    t = time.monotonic()
+    result = run_job(spec)
+    assert time.monotonic() - t < 10
+    assert result["status"] == "error" and "timed out after 0.3 s" in result["error"]
+    ok = run_job({**spec, "graph": doc([d["nodes"][0]], output="c"), "target": "c"})
+    assert ok["status"] == "ok"  # the next job on the same worker runs normally
