@@ -238,8 +238,9 @@ def plan_batch(graph_path: str, overs: list[str], template: str, node: str | Non
 
     `allow_write` (a list) applies the write policy to the graph's Save nodes: a job whose Save would
     write outside the graph's folder and these folders fails before it runs."""
-    from .cli import UsageError, _target, apply_sets, write_report
+    from .cli import UsageError, _target, apply_sets
     from .scheduler import Engine
+    from .writers import write_report
 
     base = Graph.load(graph_path)
     apply_sets(base, sets or [])

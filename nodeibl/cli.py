@@ -17,6 +17,7 @@ from . import registry
 from .errors import GraphError, NodeiblError, Problem
 from .graph import Graph
 from .params import ParamValueError
+from .writers import write_report
 
 EXIT_OK, EXIT_ERROR, EXIT_USAGE = 0, 1, 2
 
@@ -333,25 +334,6 @@ def path_problems(graph: Graph) -> list[Problem]:
         if why is not None:
             out.append(Problem(f"node '{node.id}' ({node.type}) param '{spec.name}'", f"{value}: {why}"))
     return out
-
-
-def write_report(graph: Graph, allowed: list[str]) -> tuple[list[Problem], list[Problem]]:
-    """(writes the policy refuses, writes outside the graph's folder it allows) of the Save paths."""
-    from .io.paths import WritePolicy, is_under, resolve_param_path
-
-    policy = WritePolicy(graph.base_dir, allowed)
-    refused, outside = [], []
-    for node, spec, value in _path_params(graph):
-        if not spec.output:
-            continue
-        where = f"node '{node.id}' ({node.type}) param '{spec.name}'"
-        target = resolve_param_path(graph.base_dir, value)
-        if not policy.allows(target):
-            refused.append(Problem(where, f"writes {target}, outside the graph's folder: refused unless "
-                                          f"run with --allow-write {target.parent}"))
-        elif not is_under(target, policy.graph_dir):
-            outside.append(Problem(where, f"writes {target}, outside the graph's folder (allowed here)"))
-    return refused, outside
 
 
 def cmd_nodes(args: argparse.Namespace) -> int:

@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from .datatypes import SH, Cube, Image, Lights, type_of
-from .errors import InputError
+from .errors import InputError, Problem
 from .io.atomic import atomic_write_text
 from .io.images import write_image
 from .io.jsonio import data_dumps
@@ -47,3 +47,35 @@ def is_display_referred(image: Image) -> bool:
 def _need_json(path: Path, what: str) -> None:
     if path.suffix.lower() != ".json":
         raise InputError(f"{path}: {what} are written as .json")
+
+
+def save_paths(graph: Any) -> list[tuple[str, str, Path]]:
+    """(node id, param, resolved target) of every output path param (Save's `path`) of unmuted nodes."""
+    from .io.paths import resolve_param_path
+
+    out = []
+    for node in graph.nodes.values():
+        if node.mute:
+            continue
+        params = node.effective_params()
+        for spec in node.cls.params:
+            if spec.kind == "path" and spec.output and params.get(spec.name):
+                out.append((node.id, spec.name, resolve_param_path(graph.base_dir, params[spec.name])))
+    return out
+
+
+def write_report(graph: Any, allowed: list[str]) -> tuple[list[Problem], list[Problem]]:
+    """(writes the policy refuses, writes outside the graph's folder it allows) of the graph's Save
+    paths, given the extra `allowed` folders. The editor can use it to ask before an explicit Write."""
+    from .io.paths import WritePolicy, is_under
+
+    policy = WritePolicy(graph.base_dir, allowed)
+    refused, outside = [], []
+    for nid, pname, target in save_paths(graph):
+        where = f"node '{nid}' ({graph.nodes[nid].type}) param '{pname}'"
+        if not policy.allows(target):
+            refused.append(Problem(where, f"writes {target}, outside the graph's folder: refused unless "
+                                          f"run with --allow-write {target.parent}"))
+        elif not is_under(target, policy.graph_dir):
+            outside.append(Problem(where, f"writes {target}, outside the graph's folder (allowed here)"))
+    return refused, outside
