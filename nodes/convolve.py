@@ -138,6 +138,17 @@ class SpecularConvolve(NodeType):
         Int("samples", 128, "GGX samples per texel", min=1, max=4096, soft_max=1024),
     )
 
+    @staticmethod
+    def peak_bytes(params: dict[str, Any], inputs: dict[str, Any]) -> int:
+        """Measured (tracemalloc): ~8x the source for its mip chain and the level-0 resample, the
+        output chain, and ~320 bytes per texel of level 1 (frames, directions, accumulator)."""
+        cube: Cube = inputs["cube"]
+        size = params["size"]
+        src = cube.faces.nbytes
+        out = 6 * size * size * cube.faces.shape[-1] * 4 * 4 // 3
+        level1 = 6 * (size // 2) ** 2 if params["levels"] > 1 else 0
+        return 8 * src + out + 320 * level1
+
     def compute(self, ctx: Any, inputs: dict[str, Any], params: dict[str, Any]) -> dict[str, Any]:
         cube: Cube = inputs["cube"]
         size, samples = params["size"], params["samples"]

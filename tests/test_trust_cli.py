@@ -303,6 +303,7 @@ def test_moderate_exposure_still_divides_out(tmp_path):
     assert meta["exposure"] == 0.5 and np.allclose(px, 2.0)
 
 
+@pytest.mark.filterwarnings("ignore::DeprecationWarning")  # imageio's vendored tifffile
 def test_float_tiff_is_read_as_linear(tmp_path):
     import imageio.v3 as iio
 

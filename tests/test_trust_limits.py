@@ -131,6 +131,25 @@ def test_tall_thin_probe_through_diffuse_convolve_is_bounded():
     ("CubeToImage", "vertical_cross", (6, 64, 64, 3)), ("CubeToImage", "angular", (6, 64, 64, 3)),
 ])
 def test_peak_estimates_are_not_below_what_the_nodes_allocate(node, layout, shape):
+    _measure(node, layout, shape)
+
+
+@pytest.mark.parametrize("src, size, levels", [(128, 256, 2), (256, 128, 2), (128, 128, 1)])
+def test_specular_peak_estimate_covers_its_allocations(src, size, levels):
+    _measure("SpecularConvolve", None, (6, src, src, 3), {"size": size, "levels": levels, "samples": 2})
+
+
+def test_specular_at_its_documented_maximum_is_refused_up_front():
+    g = Graph()
+    g.add_node("Constant", "c", {"width": 64, "height": 32})
+    g.add_node("CrossToCube", "x", {"size": 16})
+    g.add_node("SpecularConvolve", "s", {"size": 2048, "levels": 12, "samples": 4096})
+    g.connect("c", "image", "x", "image")
+    g.connect("x", "cube", "s", "cube")
+    _refused(Engine(memory_limit=2 * 2**30).evaluate(g, "s"), "s")
+
+
+def _measure(node, layout, shape, extra=None):
     """Measured with tracemalloc (numpy reports its buffers): the estimate must cover the real peak
     (else the limit does not hold) and not be absurdly above it (else it refuses real work)."""
     from pathlib import Path
@@ -141,7 +160,10 @@ def test_peak_estimates_are_not_below_what_the_nodes_allocate(node, layout, shap
     rng = np.random.default_rng(1)
     data = rng.random(shape, dtype=np.float32)
     inputs = {"image": Image(data)} if node == "CrossToCube" else {"cube": Cube(data)}
-    params = {"layout": layout, "filter": "auto", **({"size": 0} if node == "CrossToCube" else {"width": 0})}
+    if extra is None:
+        params = {"layout": layout, "filter": "auto", **({"size": 0} if node == "CrossToCube" else {"width": 0})}
+    else:
+        params = {**registry.get(node).defaults(), **extra}
     cls = registry.get(node)
     estimate = cls.peak_bytes(params, inputs)
     tracemalloc.start()
