@@ -68,24 +68,28 @@ def test_many_channel_exr_is_estimated_with_its_real_channel_count(tmp_path):
     assert read_image(tmp_path / "rgba.exr", limit)[0].shape == (32, 64, 4)
 
 
-def _rgbe_file(path, px):
-    """A '#?RGBE' file (OpenImageIO refuses the magic, so the numpy fallback decoder reads it)."""
+def _rgbe_file(path, px, xyze: bool = False):
+    """A Radiance file; as `32-bit_rle_xyze` only the numpy fallback decoder reads it."""
     write_image(path, px)
     data = path.read_bytes()
-    path.write_bytes(b"#?RGBE" + data[len(b"#?RADIANCE"):])
+    if xyze:
+        data = data.replace(b"32-bit_rle_rgbe", b"32-bit_rle_xyze", 1)
+    path.write_bytes(data)
 
 
 def test_fallback_decoder_does_not_read_trailing_bytes(tmp_path):
     px = np.full((4, 16, 3), 0.5, np.float32)
     p = tmp_path / "t.hdr"
-    _rgbe_file(p, px)
+    _rgbe_file(p, px, xyze=True)
     with open(p, "r+b") as fh:
         fh.truncate(p.stat().st_size + 256 * 2**20)  # 256 MiB of trailing (sparse) zero bytes
     tracemalloc.start()
     img, _ = read_hdr(p, 2**30)
     peak = tracemalloc.get_traced_memory()[1]
     tracemalloc.stop()
-    np.testing.assert_allclose(img, px, rtol=1e-2)
+    from nodeibl.io.hdr import _xyz_to_rgb
+
+    np.testing.assert_allclose(img, _xyz_to_rgb(px), rtol=1e-2)
     assert peak < 16 * 2**20
 
 

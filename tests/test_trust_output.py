@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from nodeibl.graph import Graph
-from nodeibl.io.images import half_is_exact_enough, read_image, write_image
+from nodeibl.io.images import read_image, write_image
 from nodeibl.scheduler import Engine
 
 LIMIT = 2**30
@@ -42,6 +42,8 @@ def test_exr_round_trips_within_1e3_relative_at_any_magnitude(tmp_path, value):
 
 
 def test_exr_stays_half_when_half_is_exact_enough(tmp_path):
+    from nodeibl.io.images import half_is_exact_enough
+
     px = np.linspace(0.5, 60000.0, 2 * 4 * 3, dtype=np.float32).reshape(2, 4, 3)
     write_image(tmp_path / "h.exr", px)
     assert _exr_type(tmp_path / "h.exr") == "half"
