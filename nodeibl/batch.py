@@ -93,6 +93,10 @@ def cmd_batch(args: argparse.Namespace) -> int:
     check_number("--job-timeout", args.job_timeout, positive=True)
     for name in args.preload:
         import_preload(name)
+    if args.cache_dir:
+        from .cache import DiskCache
+
+        DiskCache(args.cache_dir)  # a file or an unwritable place fails here, not in every job
     plan = plan_batch(args.graph, args.over, args.output, node=args.node, sets=args.set,
                       cache_dir=args.cache_dir, manifest=args.manifest, exposure=args.exposure,
                       allow_write=[str(Path.cwd()), *args.allow_write], job_timeout=args.job_timeout)
