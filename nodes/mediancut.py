@@ -8,6 +8,7 @@ import numpy as np
 
 from nodeibl.algo import cubemap, irradiance, mediancut
 from nodeibl.datatypes import Image, Lights
+from nodeibl.errors import InputError
 from nodeibl.params import Enum, Int
 from nodeibl.registry import Input, NodeType, Output, register
 
@@ -62,6 +63,9 @@ class MedianCut(NodeType):
             ctx.stats["resampled_to"] = [width, width // 2]
         else:
             img = latlong_pixels(value, ctx, self.type_name)
+        if not np.isfinite(img.sum()) and not np.isfinite(img).all():  # `keep`-ed NaN/Inf cannot be cut
+            raise InputError(f"{self.type_name}: the probe holds non-finite pixels; load it with "
+                             "HDRLoad nonfinite=repair")
         count = params["count"]
         res = mediancut.median_cut(img, count, params["method"])
         ctx.progress(0.7, "lights")
