@@ -51,6 +51,7 @@ def _sh_meta(coeffs: np.ndarray) -> dict:
 @register
 class DiffuseConvolve(NodeType):
     type_name = "DiffuseConvolve"
+    version = 2  # 2: `exact` on awkward (non-2:1, tall) sources works at a bounded size (issue 12)
     category = "IBL"
     doc = ("Diffuse irradiance of a probe, stored as E/pi (radiance units: usable directly as a diffuse "
            "colour), plus its nine SH coefficients (Ramamoorthi & Hanrahan 2001).")
