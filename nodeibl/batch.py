@@ -114,7 +114,7 @@ def cmd_batch(args: argparse.Namespace) -> int:
         if todo:
             with connect(args.scheduler, args.workers, len(todo), args.retries, args.preload) as client:
                 workers = len(client.nthreads())
-                run_jobs(client, plan, args.retries)
+                run_jobs(client, plan, args.retries, job_timeout=args.job_timeout)
     finally:  # also on Ctrl-C: unfinished jobs are recorded as pending, and a re-run picks them up
         seconds = time.perf_counter() - started
         write_manifest(plan, seconds)
@@ -498,7 +498,14 @@ class _Progress:
             sys.stderr.flush()
 
 
-def run_jobs(client: Any, plan: Plan, retries: int, manifest_every: float = 2.0) -> None:
+#: seconds past 2 x --job-timeout after which the client gives a job up even if its worker never
+#: answers (a node stuck in C code cannot be cancelled cooperatively); the 2 x covers the one job
+#: queued ahead of it on the same worker thread
+HARD_TIMEOUT_GRACE = 60.0
+
+
+def run_jobs(client: Any, plan: Plan, retries: int, manifest_every: float = 2.0,
+             job_timeout: float | None = None) -> None:
     """Run the plan's pending jobs on the cluster, recording each result on its Job.
 
     Jobs are submitted just in time, two per worker thread, picking (in plan order) the job that
@@ -533,6 +540,11 @@ def run_jobs(client: Any, plan: Plan, retries: int, manifest_every: float = 2.0)
                     break
         return pending.pop(best)
 
+    futures: dict[str, Any] = {}
+    deadlines: dict[str, float] = {}
+    expired: set[str] = set()
+    hard_limit = 2 * job_timeout + HARD_TIMEOUT_GRACE if job_timeout else None
+
     def fill() -> None:
         # two per worker thread: each worker has its next job queued, so it never waits on the client
         slots = 2 * max(1, sum(client.nthreads().values()))
@@ -541,14 +553,34 @@ def run_jobs(client: Any, plan: Plan, retries: int, manifest_every: float = 2.0)
             fut = client.submit(run_job, job.spec, key=f"nodeibl-job-{job.index}-{batch_id}", pure=False,
                                 retries=retries)
             in_flight[fut.key] = job
+            futures[fut.key] = fut
+            if hard_limit is not None:
+                deadlines[fut.key] = time.monotonic() + hard_limit
             completed.add(fut)
+
+    def finished() -> Iterator[Any]:
+        """Futures as they finish; a job past its hard deadline is cancelled (and so finishes)."""
+        while not completed.is_empty():
+            if completed.has_ready():
+                yield from completed.next_batch(block=False)
+                continue
+            now = time.monotonic()
+            for key in [k for k, d in deadlines.items() if d < now and k not in expired]:
+                expired.add(key)
+                futures[key].cancel()
+            time.sleep(0.02)
 
     try:
         fill()
         progress.update(plan.jobs, len(in_flight))
-        for fut in completed:
+        for fut in finished():
             job = in_flight.pop(fut.key)
+            futures.pop(fut.key, None)
+            deadlines.pop(fut.key, None)
             _record(job, fut)
+            if fut.key in expired and job.status != "ok":
+                job.status, job.error = "error", (f"timed out: no result {hard_limit:g} s after it was queued "
+                                                  f"(--job-timeout {job_timeout:g}); its worker may be stuck")
             if job.status == "ok":
                 done_keys |= shared[job.index]
             fut.release()

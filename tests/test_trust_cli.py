@@ -348,3 +348,28 @@ def test_stuck_batch_job_times_out_alone(tmp_path):
     assert result["status"] == "error" and "timed out after 0.3 s" in result["error"]
     ok = run_job({**spec, "graph": doc([d["nodes"][0]], output="c"), "target": "c"})
     assert ok["status"] == "ok"  # the next job on the same worker runs normally
+
+
+def test_batch_job_stuck_without_cancellation_points_fails_alone(tmp_path, monkeypatch):
+    """The worker cannot cancel it; the client gives it up after 2 x --job-timeout + grace and the
+    other jobs finish."""
+    import time
+    from pathlib import Path
+
+    from nodeibl import batch
+
+    monkeypatch.syspath_prepend(str(Path(__file__).parent))  # workers inherit sys.path: they find the node
+    monkeypatch.setattr(batch, "HARD_TIMEOUT_GRACE", 1.0)
+    monkeypatch.chdir(tmp_path)
+    g = write(tmp_path, doc([{"id": "c", "type": "Constant", "params": {"width": 2, "height": 1}},
+                             {"id": "s", "type": "TestStuckInC", "params": {"seconds": 0.0}}],
+                            [{"from": "c.image", "to": "s.image"}], output="s"))
+    t = time.monotonic()
+    rc = main(["batch", str(g), "--over", "s.seconds=0,0,5", "-o", "out/{index}.exr", "--scheduler", "local",
+               "--workers", "2", "--preload", "batch_stuck_node", "--job-timeout", "0.5"])
+    assert time.monotonic() - t < 25
+    assert rc == 1
+    jobs = json.loads((tmp_path / "out" / "manifest.json").read_text())["jobs"]
+    status = {j["params"]["s.seconds"]: (j["status"], j["error"]) for j in jobs}
+    assert status["5"][0] == "error" and "timed out" in status["5"][1]
+    assert [j["status"] for j in jobs if j["params"]["s.seconds"] == "0"] == ["ok", "ok"]
