@@ -256,8 +256,13 @@ def test_editor_engine_does_not_write_save_outputs(tmp_path):
 
 
 def test_ui_evaluator_engine_does_not_write():
-    src = (PROBES.parent.parent / "ui" / "evaluator.py").read_text()
-    assert "Engine(write_outputs=False)" in src
+    from nodeibl.ui.evaluator import Evaluator
+
+    ev = Evaluator()
+    try:
+        assert ev.engine.write_outputs is False
+    finally:
+        ev.shutdown()
 
 
 # ------------------------------------------------------------------------------ 8: smaller defects
