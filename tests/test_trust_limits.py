@@ -119,14 +119,20 @@ def test_tall_thin_probe_has_a_bounded_working_size():
     np.testing.assert_allclose(power.sum(axis=0), 4 * math.pi * 2.0, rtol=1e-3)
 
 
-def test_tall_thin_probe_through_diffuse_convolve_is_bounded():
+def test_tall_thin_probe_through_diffuse_convolve_and_median_cut_is_bounded():
     g = Graph()
     g.add_node("Constant", "c", {"width": 4, "height": 8192, "color": [1.0, 1.0, 1.0]})
     g.add_node("DiffuseConvolve", "d", {"method": "exact", "size": 4})
+    g.add_node("MedianCut", "m", {"count": 8})
     g.connect("c", "image", "d", "image")
-    ev = Engine(memory_limit=2**29).evaluate(g, "d")
-    assert ev.ok
+    g.connect("c", "image", "m", "image")
+    tracemalloc.start()
+    ev = Engine(memory_limit=2**29).evaluate(g, ["d", "m"])
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert ev.ok and peak < 256 * 2**20  # was a 16384x8192 working copy (11.9 GB RSS in the report)
     np.testing.assert_allclose(ev.output("d", "irradiance").faces, 1.0, rtol=2e-2)
+    np.testing.assert_allclose(ev.output("m", "lights").colors.sum(axis=0), 4 * math.pi, rtol=1e-3)
 
 
 @pytest.mark.parametrize("node, layout, shape", [
