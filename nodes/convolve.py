@@ -73,6 +73,13 @@ class DiffuseConvolve(NodeType):
     def check(self, params: dict[str, Any], connected: set[str]) -> list[str]:
         return check_one_source(connected)
 
+    @staticmethod
+    def peak_bytes(params: dict[str, Any], inputs: dict[str, Any]) -> int:
+        """Measured (tracemalloc): ~205 bytes per output texel (directions, basis, the check grid),
+        plus the exact method's fixed-size blocks (~100 MiB)."""
+        size = params["size"]
+        return 6 * size * size * 224 + (128 * 2**20 if params["method"] == "exact" else 0)
+
     def compute(self, ctx: Any, inputs: dict[str, Any], params: dict[str, Any]) -> dict[str, Any]:
         kind, value = one_source(self.type_name, inputs)
         size = params["size"]

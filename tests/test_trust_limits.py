@@ -149,6 +149,11 @@ def test_specular_peak_estimate_covers_its_allocations(src, size, levels):
     _measure("SpecularConvolve", None, (6, src, src, 3), {"size": size, "levels": levels, "samples": 2})
 
 
+@pytest.mark.parametrize("method, size", [("sh9", 96), ("exact", 16)])
+def test_diffuse_peak_estimate_covers_its_allocations(method, size):
+    _measure("DiffuseConvolve", None, (128, 256, 3), {"method": method, "size": size}, "image")
+
+
 def test_specular_at_its_documented_maximum_is_refused_up_front():
     g = Graph()
     g.add_node("Constant", "c", {"width": 64, "height": 32})
@@ -159,7 +164,7 @@ def test_specular_at_its_documented_maximum_is_refused_up_front():
     _refused(Engine(memory_limit=2 * 2**30).evaluate(g, "s"), "s")
 
 
-def _measure(node, layout, shape, extra=None):
+def _measure(node, layout, shape, extra=None, port=None):
     """Measured with tracemalloc (numpy reports its buffers): the estimate must cover the real peak
     (else the limit does not hold) and not be absurdly above it (else it refuses real work)."""
     from pathlib import Path
@@ -169,7 +174,10 @@ def _measure(node, layout, shape, extra=None):
 
     rng = np.random.default_rng(1)
     data = rng.random(shape, dtype=np.float32)
-    inputs = {"image": Image(data)} if node == "CrossToCube" else {"cube": Cube(data)}
+    if port == "image":
+        inputs = {"image": Image(data), "cube": None}
+    else:
+        inputs = {"image": Image(data)} if node == "CrossToCube" else {"cube": Cube(data)}
     if extra is None:
         params = {"layout": layout, "filter": "auto", **({"size": 0} if node == "CrossToCube" else {"width": 0})}
     else:
