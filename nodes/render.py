@@ -139,6 +139,21 @@ class RenderToFBO(NodeType):
             return [f"samples: must be one of {', '.join(map(str, SAMPLES))}"]
         return []
 
+    @staticmethod
+    def peak_bytes(params: dict[str, Any], inputs: dict[str, Any]) -> int:
+        """Framebuffers (multisampled colour + depth, the resolve target), the float32 read-back and
+        its flipped copy, and the shadow atlas (GL memory is host memory with llvmpipe)."""
+        import math
+
+        w, h, n = params["width"], params["height"], max(1, params["samples"])
+        texel = 16 if params["format"] == "rgba32f" else 8
+        frame = w * h * (n * (texel + 4) + texel + 2 * 16)
+        objects = [o for o in inputs.get("objects") or [] if o is not None]
+        lights = inputs.get("lights") or next((o.lights for o in objects if o.lights is not None), None)
+        k = min(params["shadow_lights"], len(lights.directions), 256) if lights is not None and objects else 0
+        atlas = (math.ceil(math.sqrt(k)) * params["shadow_size"]) ** 2 * 4 if k else 0
+        return frame + atlas
+
     def compute(self, ctx, inputs, params):
         if params["samples"] not in SAMPLES:
             raise InputError(f"samples: must be one of {', '.join(map(str, SAMPLES))}, got {params['samples']}")

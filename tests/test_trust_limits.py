@@ -255,3 +255,27 @@ def test_temp_file_of_a_killed_writer_is_removed_by_the_next_write(tmp_path):
 
     atomic_write_bytes(tmp_path / "out.png", b"done")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out.png"]
+
+
+def test_render_beyond_the_limit_is_refused_before_gl_allocates():
+    g = Graph()
+    g.add_node("RenderToFBO", "r", {"width": 8192, "height": 8192, "samples": 8, "format": "rgba32f"})
+    err = _refused(Engine(memory_limit=2**30).evaluate(g, "r"), "r")
+    assert "GiB" in err
+    g2 = Graph()
+    g2.add_node("RenderToFBO", "r", {"width": 8, "height": 8, "samples": 0})
+    assert Engine(memory_limit=2**30).evaluate(g2, "r").ok
+
+
+def test_render_estimate_counts_the_shadow_atlas():
+    from nodeibl import registry
+    from nodeibl.datatypes import Lights, Mesh, Object
+
+    cls = registry.get("RenderToFBO")
+    params = {**cls.defaults(), "width": 8, "height": 8, "shadow_lights": 256, "shadow_size": 4096}
+    mesh = Mesh(np.zeros((3, 3)), np.tile([0.0, 0.0, 1.0], (3, 1)), np.zeros((3, 2)), np.array([[0, 1, 2]]))
+    lights = Lights(np.tile([0.0, 1.0, 0.0], (300, 1)), np.ones((300, 3)))
+    obj = Object(mesh, "pbr")
+    with_atlas = cls.peak_bytes(params, {"objects": [obj], "lights": lights, "background": None})
+    without = cls.peak_bytes(params, {"objects": [], "lights": lights, "background": None})
+    assert with_atlas - without == (16 * 4096) ** 2 * 4  # 256 tiles of 4096^2 depth32f
