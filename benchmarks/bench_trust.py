@@ -4,7 +4,8 @@ in one run (the machine's speed drifts), printed as ratios.
 1. Cached re-evaluation of a probe graph (HDRLoad -> Exposure, 20 loads): node keys now digest file
    content (BLAKE3, memoised by dev/inode/size/mtime/ctime) and include the code fingerprint;
    baseline: the old size+mtime key (monkeypatched back in).
-2. HDRLoad of a 2048x1024 probe: the non-finite scan (one float64 sum) vs none.
+2. HDRLoad of a 2048x1024 probe vs its old compute body (read + stats): the non-finite check rides
+   on the stats' luminance pass, so it should cost nothing.
 3. Writing a 2048x1024 EXR: `auto` precision (half-exactness check, float32 when needed) vs the old
    forced half.
 4. A first (unmemoised) digest of a 64 MiB file: BLAKE3 throughput.
@@ -83,24 +84,21 @@ def main() -> None:
     t_ours, t_base = interleave(ours, base)
     rows.append(("cached re-eval, 40 nodes", t_ours, t_base))
 
-    # 2. HDRLoad with / without the non-finite scan
-    from nodeibl.nodes import io as io_nodes
-
-    lg = Graph(tmp)
-    lg.add_node("HDRLoad", "l", {"path": "p.hdr"})
+    # 2. HDRLoad (stat check, non-finite detection from the stats' luminance pass) vs the old
+    #    compute body: read_image + image_stats
+    from nodeibl.datatypes import Image
+    from nodeibl.io.images import read_image
+    from nodeibl.stats import image_stats
+    from nodeibl.testing import run_node
 
     def load_ours() -> None:
-        Engine().evaluate(lg, "l")
+        run_node("HDRLoad", path=str(tmp / "p.hdr"))
 
     def load_base() -> None:
-        saved = io_nodes.handle_nonfinite
-        io_nodes.handle_nonfinite = lambda *a: {}
-        try:
-            Engine().evaluate(lg, "l")
-        finally:
-            io_nodes.handle_nonfinite = saved
+        px, meta = read_image(tmp / "p.hdr", 2**31)
+        Image(px, {**meta, "stats": image_stats(px, dynamic_range=False)})
 
-    t_ours, t_base = interleave(load_ours, load_base, 5)
+    t_ours, t_base = interleave(load_ours, load_base, 9)
     rows.append(("HDRLoad 2048x1024", t_ours, t_base))
 
     # 3. EXR write, auto vs forced half: on values half keeps (the check's cost) and on values it does

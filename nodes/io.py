@@ -41,13 +41,19 @@ class HDRLoad(NodeType):
             raise InputError("param 'path' is empty: choose an image file")
         path = ctx.resolve_path(params["path"])
         pixels, meta = read_image(path, ctx.memory_limit)
-        counts = handle_nonfinite(pixels, params.get("nonfinite", "repair"), str(path))
-        if counts:
-            ctx.stats["nonfinite"] = counts
-            verb = {"repair": "repaired", "keep": "kept"}[params.get("nonfinite", "repair")]
-            ctx.warn(f"{path}: {_count_text(counts)} non-finite samples ({verb})")
+        policy = params.get("nonfinite", "repair")
+        stats = image_stats(pixels, dynamic_range=False)
+        # the luminance pass of the stats sees any non-finite RGB sample for free; alpha is summed
+        if stats["non_finite_pixels"] or (pixels.shape[2] == 4 and not np.isfinite(pixels[:, :, 3].sum())):
+            counts = handle_nonfinite(pixels, policy, str(path))
+            if counts:
+                ctx.stats["nonfinite"] = counts
+                ctx.warn(f"{path}: {_count_text(counts)} non-finite samples "
+                         f"({'repaired' if policy == 'repair' else 'kept'})")
+                if policy == "repair":
+                    stats = image_stats(pixels, dynamic_range=False)
         meta["path"] = params["path"]
-        ctx.stats.update(image_stats(pixels, dynamic_range=False))
+        ctx.stats.update(stats)
         return {"image": Image(pixels, meta)}
 
 

@@ -211,3 +211,15 @@ def test_every_node_output_is_finite_for_finite_extreme_inputs(tmp_path):
                 arr = getattr(value, f.name)
                 if isinstance(arr, np.ndarray):
                     assert np.isfinite(arr).all(), f"{nid}.{port}.{f.name}"
+
+
+def test_nan_in_alpha_only_is_found_and_repaired(tmp_path):
+    px = np.ones((4, 8, 4), np.float32)
+    px[1, 2, 3] = np.nan
+    _raw_exr(tmp_path / "a.exr", px)
+    g = Graph(tmp_path)
+    g.add_node("HDRLoad", "load", {"path": "a.exr"})
+    ev = Engine().evaluate(g, "load")
+    out = ev.output("load").pixels
+    assert out.shape[2] == 4 and np.all(np.isfinite(out)) and out[1, 2, 3] == 0.0
+    assert ev.reports["load"].stats["nonfinite"] == {"nan": 1}
