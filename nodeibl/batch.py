@@ -71,6 +71,11 @@ def add_batch_parser(sub: Any) -> None:
                    help="import MODULE here and on every local worker (custom node types); repeatable")
     p.add_argument("--force", action="store_true", help="re-run jobs even if an earlier run finished them")
     p.add_argument("--dry-run", action="store_true", help="list the jobs and their outputs, run nothing")
+    p.add_argument("--job-timeout", type=float, default=3600.0, metavar="SECONDS",
+                   help="a job running longer is cancelled and fails alone (default 3600)")
+    p.add_argument("--allow-write", action="append", default=[], metavar="DIR",
+                   help="let the graph's Save nodes write under DIR too (repeatable); by default only under "
+                        "the graph's folder and the current folder")
     p.add_argument("--debug", action="store_true", help=argparse.SUPPRESS)
 
 
@@ -82,10 +87,19 @@ def cmd_batch(args: argparse.Namespace) -> int:
         raise UsageError("--workers must be at least 1")
     if args.retries < 0:
         raise UsageError("--retries must be 0 or more")
+    from .cli import MAX_EXPOSURE, check_number
+
+    check_number("--exposure", args.exposure, -MAX_EXPOSURE, MAX_EXPOSURE)
+    check_number("--job-timeout", args.job_timeout, positive=True)
     for name in args.preload:
         import_preload(name)
+    if args.cache_dir:
+        from .cache import DiskCache
+
+        DiskCache(args.cache_dir)  # a file or an unwritable place fails here, not in every job
     plan = plan_batch(args.graph, args.over, args.output, node=args.node, sets=args.set,
-                      cache_dir=args.cache_dir, manifest=args.manifest, exposure=args.exposure)
+                      cache_dir=args.cache_dir, manifest=args.manifest, exposure=args.exposure,
+                      allow_write=[str(Path.cwd()), *args.allow_write], job_timeout=args.job_timeout)
     if args.dry_run:
         for job in plan.jobs:
             print(f"{job.index}: {_describe(job)} -> {job.output}")
@@ -100,7 +114,7 @@ def cmd_batch(args: argparse.Namespace) -> int:
         if todo:
             with connect(args.scheduler, args.workers, len(todo), args.retries, args.preload) as client:
                 workers = len(client.nthreads())
-                run_jobs(client, plan, args.retries)
+                run_jobs(client, plan, args.retries, job_timeout=args.job_timeout)
     finally:  # also on Ctrl-C: unfinished jobs are recorded as pending, and a re-run picks them up
         seconds = time.perf_counter() - started
         write_manifest(plan, seconds)
@@ -222,10 +236,15 @@ def parse_over(graph: Graph, items: list[str]) -> list[Axis]:
 
 def plan_batch(graph_path: str, overs: list[str], template: str, node: str | None = None,
                sets: list[str] | None = None, cache_dir: str | None = None, manifest: str | None = None,
-               exposure: float = 0.0) -> Plan:
-    """Every job of the batch, with its output path and key, in the order they should run."""
+               exposure: float = 0.0, allow_write: list[str] | None = None,
+               job_timeout: float | None = None) -> Plan:
+    """Every job of the batch, with its output path and key, in the order they should run.
+
+    `allow_write` (a list) applies the write policy to the graph's Save nodes: a job whose Save would
+    write outside the graph's folder and these folders fails before it runs."""
     from .cli import UsageError, _target, apply_sets
     from .scheduler import Engine
+    from .writers import write_report
 
     base = Graph.load(graph_path)
     apply_sets(base, sets or [])
@@ -249,9 +268,12 @@ def plan_batch(graph_path: str, overs: list[str], template: str, node: str | Non
         key = _digest([_KEY_VERSION, keys[target], port, exposure])
         spec = {"index": index, "graph": graph.to_json(), "base_dir": str(graph.base_dir),
                 "graph_path": str(graph_path), "target": target, "port": port,
-                "output": str(Path(output).resolve()), "exposure": exposure, "cache_dir": cache}
+                "output": str(Path(output).resolve()), "exposure": exposure, "cache_dir": cache,
+                "timeout": job_timeout, "allow_write": allow_write}
         job = Job(index, params, output, spec, key, set(keys.values()))
         job.problems = [str(p) for p in graph.problems()]
+        if allow_write is not None:
+            job.problems += [str(p) for p in write_report(graph, allow_write)[0]]
         jobs.append(job)
     seen: dict[str, int] = {}
     for job in jobs:
@@ -476,7 +498,14 @@ class _Progress:
             sys.stderr.flush()
 
 
-def run_jobs(client: Any, plan: Plan, retries: int, manifest_every: float = 2.0) -> None:
+#: seconds past 2 x --job-timeout after which the client gives a job up even if its worker never
+#: answers (a node stuck in C code cannot be cancelled cooperatively); the 2 x covers the one job
+#: queued ahead of it on the same worker thread
+HARD_TIMEOUT_GRACE = 60.0
+
+
+def run_jobs(client: Any, plan: Plan, retries: int, manifest_every: float = 2.0,
+             job_timeout: float | None = None) -> None:
     """Run the plan's pending jobs on the cluster, recording each result on its Job.
 
     Jobs are submitted just in time, two per worker thread, picking (in plan order) the job that
@@ -511,6 +540,11 @@ def run_jobs(client: Any, plan: Plan, retries: int, manifest_every: float = 2.0)
                     break
         return pending.pop(best)
 
+    futures: dict[str, Any] = {}
+    deadlines: dict[str, float] = {}
+    expired: set[str] = set()
+    hard_limit = 2 * job_timeout + HARD_TIMEOUT_GRACE if job_timeout else None
+
     def fill() -> None:
         # two per worker thread: each worker has its next job queued, so it never waits on the client
         slots = 2 * max(1, sum(client.nthreads().values()))
@@ -519,14 +553,34 @@ def run_jobs(client: Any, plan: Plan, retries: int, manifest_every: float = 2.0)
             fut = client.submit(run_job, job.spec, key=f"nodeibl-job-{job.index}-{batch_id}", pure=False,
                                 retries=retries)
             in_flight[fut.key] = job
+            futures[fut.key] = fut
+            if hard_limit is not None:
+                deadlines[fut.key] = time.monotonic() + hard_limit
             completed.add(fut)
+
+    def finished() -> Iterator[Any]:
+        """Futures as they finish; a job past its hard deadline is cancelled (and so finishes)."""
+        while not completed.is_empty():
+            if completed.has_ready():
+                yield from completed.next_batch(block=False)
+                continue
+            now = time.monotonic()
+            for key in [k for k, d in deadlines.items() if d < now and k not in expired]:
+                expired.add(key)
+                futures[key].cancel()
+            time.sleep(0.02)
 
     try:
         fill()
         progress.update(plan.jobs, len(in_flight))
-        for fut in completed:
+        for fut in finished():
             job = in_flight.pop(fut.key)
+            futures.pop(fut.key, None)
+            deadlines.pop(fut.key, None)
             _record(job, fut)
+            if fut.key in expired and job.status != "ok":
+                job.status, job.error = "error", (f"timed out: no result {hard_limit:g} s after it was queued "
+                                                  f"(--job-timeout {job_timeout:g}); its worker may be stuck")
             if job.status == "ok":
                 done_keys |= shared[job.index]
             fut.release()

@@ -1,8 +1,9 @@
 """Evaluate a graph: only the ancestors of the requested outputs, in topological order, with
 content-hash caching, per-node reports, error attribution and cooperative cancellation.
 
-A node's cache key hashes its type, implementation version, canonical params (paths resolved),
-mute flag, its upstream keys in port order and a digest of every file its path params name.
+A node's cache key hashes the code fingerprint (package version + digest of the installed sources),
+its type, implementation version, canonical params (paths resolved exactly as the node reads them),
+mute flag, its upstream keys in port order and a BLAKE3 digest of every file its path params name.
 Evaluation is pull-based: keys are computed for every ancestor, then values are fetched only where
 a node must actually run, so a fully cached graph costs one hash per node and one cache lookup.
 """
@@ -18,11 +19,12 @@ from typing import Any
 
 import networkx as nx
 
-from .cache import DiskCache, MemoryCache, Outputs, file_digest
+from .cache import DiskCache, MemoryCache, Outputs, code_fingerprint, file_digest
 from .context import DEFAULT_MEMORY_LIMIT, CancelToken, ComputeContext, ProgressCallback
 from .datatypes import ANY, type_of, value_nbytes
-from .errors import Cancelled, GraphError, NodeiblError, Problem
+from .errors import Cancelled, GraphError, InputError, NodeiblError, Problem
 from .graph import Graph, Node
+from .io.paths import WritePolicy, resolve_param_path
 
 COMPUTED, CACHED, ERROR, BLOCKED = "computed", "cached", "error", "blocked"
 
@@ -85,6 +87,13 @@ class Evaluation:
                 "total_seconds": round(self.total_seconds, 6)}
 
 
+def _os_reason(exc: BaseException) -> str:
+    if isinstance(exc, OSError):
+        where = f" in {exc.filename}" if exc.filename else ""
+        return f"{exc.strerror or exc}{where}"
+    return str(exc)
+
+
 def _canonical(value: Any) -> str:
     return json.dumps(value, sort_keys=True, separators=(",", ":"))
 
@@ -93,10 +102,16 @@ class Engine:
     """Evaluates graphs; owns the caches, so repeated evaluations reuse unchanged sub-graphs."""
 
     def __init__(self, memory_bytes: int | None = None, cache_dir: str | None = None,
-                 memory_limit: int = DEFAULT_MEMORY_LIMIT) -> None:
+                 memory_limit: int = DEFAULT_MEMORY_LIMIT, write_outputs: bool = True,
+                 allow_write: list[str] | None = None) -> None:
+        """`write_outputs=False` (the editor) makes Save nodes pass through without writing;
+        `allow_write` (a list, possibly empty) turns on the write policy: Save may write under the
+        graph's folder and these folders only. None (library use) writes anywhere."""
         self.memory = MemoryCache() if memory_bytes is None else MemoryCache(memory_bytes)
         self.disk = DiskCache(cache_dir) if cache_dir else None
         self.memory_limit = memory_limit
+        self.write_outputs = write_outputs
+        self.allow_write = allow_write
 
     # ---------------------------------------------------------------------------------- keys
     def node_key(self, graph: Graph, node: Node, upstream: dict[str, str],
@@ -106,15 +121,20 @@ class Engine:
         files = {}
         for spec in cls.params:
             if spec.kind == "path" and params.get(spec.name):
-                resolved = (graph.base_dir / params[spec.name]).resolve()
+                try:
+                    resolved = resolve_param_path(graph.base_dir, params[spec.name])
+                except NodeiblError:
+                    files[spec.name] = "invalid"
+                    continue
                 params[spec.name] = str(resolved)
-                files[spec.name] = file_digest(resolved)
+                if not getattr(spec, "output", False):
+                    files[spec.name] = file_digest(resolved)
         edges = graph.edges_into(node.id) if incoming is None else incoming
         inputs = []
         for port in cls.inputs:
             refs = [f"{upstream[e.src]}:{e.src_port}" for e in edges if e.dst_port == port.name]
             inputs.append([port.name, refs])
-        text = _canonical([cls.type_name, cls.version, params, node.mute, inputs, files])
+        text = _canonical([code_fingerprint(), cls.type_name, cls.version, params, node.mute, inputs, files])
         return hashlib.sha256(text.encode()).hexdigest()
 
     # ---------------------------------------------------------------------------------- evaluate
@@ -196,7 +216,8 @@ class Engine:
             return None
         hit = self.memory.get(key)
         if hit is None and self.disk is not None:
-            hit = self.disk.get(key)
+            ports = {p.name: p.type for p in node.cls.outputs}
+            hit = self.disk.get(key, ports)
             if hit is not None:
                 self.memory.put(key, hit)
         return hit
@@ -226,13 +247,18 @@ class Engine:
              node_progress: Any) -> NodeReport:
         cls = node.cls
         ctx = ComputeContext(node.id, node.type, graph.base_dir, cancel, node_progress, self.memory_limit)
+        ctx.write_outputs = self.write_outputs
+        if self.allow_write is not None:
+            ctx.write_policy = WritePolicy(graph.base_dir, self.allow_write)
         t = time.perf_counter()
         try:
             if node.mute:
                 outs = self._bypass(graph, node, values)
             else:
                 inputs = self._gather_inputs(graph, node, values)
-                outs = cls().compute(ctx, inputs, node.effective_params())
+                params = node.effective_params()
+                self._check_peak(cls, inputs, params)
+                outs = cls().compute(ctx, inputs, params)
                 self._check_outputs(node, outs)
         except Cancelled:
             raise
@@ -248,8 +274,22 @@ class Engine:
         if getattr(cls, "cacheable", True):
             self.memory.put(key, outs, nbytes)
             if self.disk is not None:
-                self.disk.put(key, outs)
+                try:
+                    self.disk.put(key, outs)
+                except (OSError, TypeError, ValueError) as exc:  # full/read-only cache: warn, go on
+                    ctx.warn(f"cache entry not written ({_os_reason(exc)}); the result is still used")
         return NodeReport(COMPUTED, seconds, nbytes, ctx.stats, ctx.messages, key=key)
+
+    def _check_peak(self, cls: Any, inputs: dict[str, Any], params: dict[str, Any]) -> None:
+        """Refuse, before it allocates, a node whose own estimate of its peak (a `peak_bytes(params,
+        inputs)` static method: outputs + temporaries, real channel counts) exceeds the memory limit."""
+        estimate = getattr(cls, "peak_bytes", None)
+        if estimate is None:
+            return
+        need = int(estimate(params, inputs))
+        if need > self.memory_limit:
+            raise InputError(f"would need about {need / 2**30:.2f} GiB at its peak (estimate), more than "
+                             f"the {self.memory_limit / 2**30:.2f} GiB memory limit (--memory-limit)")
 
     def _bypass(self, graph: Graph, node: Node, values: dict[str, Outputs]) -> Outputs:
         """A muted node passes one input through to its first output of the same type."""

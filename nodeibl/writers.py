@@ -7,14 +7,14 @@ images -> .png/.jpg (8-bit sRGB) or .hdr/.exr (float); cubes -> .hdr/.exr as a v
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
 
 from .datatypes import SH, Cube, Curve, Image, Lights, type_of
-from .errors import InputError
+from .errors import InputError, Problem
 from .io.atomic import atomic_write_text
 from .io.images import write_image
+from .io.jsonio import data_dumps
 
 
 def write_value(value: Any, path: str | Path, exposure: float = 0.0) -> Path:
@@ -35,17 +35,17 @@ def write_value(value: Any, path: str | Path, exposure: float = 0.0) -> Path:
         _need_json(path, "SH coefficients")
         from .algo.sh import sh_to_json
 
-        atomic_write_text(path, json.dumps(sh_to_json(value), indent=2) + "\n")
+        atomic_write_text(path, data_dumps(sh_to_json(value), str(path)) + "\n")
         return path
     if isinstance(value, Lights):
         _need_json(path, "lights")
-        atomic_write_text(path, json.dumps(value.to_json(), indent=2) + "\n")
+        atomic_write_text(path, data_dumps(value.to_json(), str(path)) + "\n")
         return path
     if isinstance(value, Curve):
         _need_json(path, "curves")
         doc = {"x": value.x.tolist(), "y": value.y.tolist(), **{k: v for k, v in value.meta.items()
                                                                  if isinstance(v, (str, int, float))}}
-        atomic_write_text(path, json.dumps(doc) + "\n")
+        atomic_write_text(path, data_dumps(doc, str(path), indent=None) + "\n")
         return path
     raise InputError(f"{path}: no file writer for '{type_of(value)}' values (ext '{ext}'); "
                      "pick another output with --node ID.PORT")
@@ -59,3 +59,35 @@ def is_display_referred(image: Image) -> bool:
 def _need_json(path: Path, what: str) -> None:
     if path.suffix.lower() != ".json":
         raise InputError(f"{path}: {what} are written as .json")
+
+
+def save_paths(graph: Any) -> list[tuple[str, str, Path]]:
+    """(node id, param, resolved target) of every output path param (Save's `path`) of unmuted nodes."""
+    from .io.paths import resolve_param_path
+
+    out = []
+    for node in graph.nodes.values():
+        if node.mute:
+            continue
+        params = node.effective_params()
+        for spec in node.cls.params:
+            if spec.kind == "path" and spec.output and params.get(spec.name):
+                out.append((node.id, spec.name, resolve_param_path(graph.base_dir, params[spec.name])))
+    return out
+
+
+def write_report(graph: Any, allowed: list[str]) -> tuple[list[Problem], list[Problem]]:
+    """(writes the policy refuses, writes outside the graph's folder it allows) of the graph's Save
+    paths, given the extra `allowed` folders. The editor can use it to ask before an explicit Write."""
+    from .io.paths import WritePolicy, is_under
+
+    policy = WritePolicy(graph.base_dir, allowed)
+    refused, outside = [], []
+    for nid, pname, target in save_paths(graph):
+        where = f"node '{nid}' ({graph.nodes[nid].type}) param '{pname}'"
+        if not policy.allows(target):
+            refused.append(Problem(where, f"writes {target}, outside the graph's folder: refused unless "
+                                          f"run with --allow-write {target.parent}"))
+        elif not is_under(target, policy.graph_dir):
+            outside.append(Problem(where, f"writes {target}, outside the graph's folder (allowed here)"))
+    return refused, outside

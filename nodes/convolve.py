@@ -52,6 +52,7 @@ def _sh_meta(coeffs: np.ndarray) -> dict:
 @register
 class DiffuseConvolve(NodeType):
     type_name = "DiffuseConvolve"
+    version = 2  # 2: `exact` on awkward (non-2:1, tall) sources works at a bounded size (issue 12)
     category = "IBL"
     doc = ("Diffuse irradiance of a probe, stored as E/pi (radiance units: usable directly as a diffuse "
            "colour), plus its nine SH coefficients (Ramamoorthi & Hanrahan 2001).")
@@ -72,6 +73,13 @@ class DiffuseConvolve(NodeType):
 
     def check(self, params: dict[str, Any], connected: set[str]) -> list[str]:
         return check_one_source(connected)
+
+    @staticmethod
+    def peak_bytes(params: dict[str, Any], inputs: dict[str, Any]) -> int:
+        """Measured (tracemalloc): ~205 bytes per output texel (directions, basis, the check grid),
+        plus the exact method's fixed-size blocks (~100 MiB)."""
+        size = params["size"]
+        return 6 * size * size * 224 + (128 * 2**20 if params["method"] == "exact" else 0)
 
     def compute(self, ctx: Any, inputs: dict[str, Any], params: dict[str, Any]) -> dict[str, Any]:
         kind, value = one_source(self.type_name, inputs)
@@ -138,6 +146,17 @@ class SpecularConvolve(NodeType):
         Int("levels", 6, "number of mip levels (at most log2(size) + 1)", min=1, max=12),
         Int("samples", 128, "GGX samples per texel", min=1, max=4096, soft_max=1024),
     )
+
+    @staticmethod
+    def peak_bytes(params: dict[str, Any], inputs: dict[str, Any]) -> int:
+        """Measured (tracemalloc): ~8x the source for its mip chain and the level-0 resample, the
+        output chain, and ~320 bytes per texel of level 1 (frames, directions, accumulator)."""
+        cube: Cube = inputs["cube"]
+        size = params["size"]
+        src = cube.faces.nbytes
+        out = 6 * size * size * cube.faces.shape[-1] * 4 * 4 // 3
+        level1 = 6 * (size // 2) ** 2 if params["levels"] > 1 else 0
+        return 8 * src + out + 320 * level1
 
     def compute(self, ctx: Any, inputs: dict[str, Any], params: dict[str, Any]) -> dict[str, Any]:
         cube: Cube = inputs["cube"]

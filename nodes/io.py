@@ -10,17 +10,19 @@ import numpy as np
 from nodeibl.context import ComputeContext
 from nodeibl.datatypes import Image
 from nodeibl.errors import InputError
-from nodeibl.io.images import COLORSPACES, READ_EXTS, write_image
+from nodeibl.io.images import COLORSPACES, PRECISIONS, READ_EXTS, write_image
 from nodeibl.params import Color, Enum, Float, Int, Path
 from nodeibl.registry import Input, NodeType, Output, register
 from nodeibl.stats import image_stats
+
+NONFINITE = ("repair", "error", "keep")
 
 
 @register
 class HDRLoad(NodeType):
     type_name = "HDRLoad"
     category = "Input"
-    version = 2  # 2: colorspace param; float TIFFs stay linear; EXIF camera settings in meta/stats
+    version = 3  # 2: colorspace param, float TIFFs linear, EXIF in meta/stats; non-finite pixels repaired (`nonfinite`)
     doc = ("Read a Radiance .hdr, OpenEXR or LDR (PNG/JPEG/TIFF) image as float32; LDR brackets keep "
            "their EXIF exposure time, f-number and ISO (stats and meta) for MergeExposures.")
     outputs = (Output("image", "image", "linear RGB(A) radiance"),)
@@ -29,7 +31,10 @@ class HDRLoad(NodeType):
               Enum("colorspace", "auto", COLORSPACES,
                    "auto: 8/16-bit files are sRGB, float files linear; srgb: decode the sRGB curve; "
                    "linear: scale code values to [0, 1]; raw: the same, marked as camera code values "
-                   "for response recovery (MergeExposures)"))
+                   "for response recovery (MergeExposures)"),
+              Enum("nonfinite", "repair", NONFINITE,
+                   "NaN/±Inf pixels: repair (NaN and -Inf -> 0, +Inf -> the largest finite value of "
+                   "its channel), error (refuse the file) or keep; counted and warned either way"))
 
     def check(self, params: dict[str, Any], connected: set[str]) -> list[str]:
         return [] if params["path"] else ["param 'path' is empty: choose an image file"]
@@ -39,12 +44,54 @@ class HDRLoad(NodeType):
 
         if not params["path"]:
             raise InputError("param 'path' is empty: choose an image file")
-        pixels, meta = read_image(ctx.resolve_path(params["path"]), ctx.memory_limit,
-                                  params.get("colorspace", "auto"))
+        path = ctx.resolve_path(params["path"])
+        pixels, meta = read_image(path, ctx.memory_limit, params.get("colorspace", "auto"))
+        policy = params.get("nonfinite", "repair")
+        stats = image_stats(pixels, dynamic_range=False)
+        # the luminance pass of the stats sees any non-finite RGB sample for free; alpha is summed
+        if stats["non_finite_pixels"] or (pixels.shape[2] == 4 and not np.isfinite(pixels[:, :, 3].sum())):
+            counts = handle_nonfinite(pixels, policy, str(path))
+            if counts:
+                ctx.stats["nonfinite"] = counts
+                ctx.warn(f"{path}: {_count_text(counts)} non-finite samples "
+                         f"({'repaired' if policy == 'repair' else 'kept'})")
+                if policy == "repair":
+                    stats = image_stats(pixels, dynamic_range=False)
         meta["path"] = params["path"]
-        ctx.stats.update(image_stats(pixels, dynamic_range=False))
+        ctx.stats.update(stats)
         ctx.stats.update({k: meta[k] for k in ("colorspace", "exposure_time", "f_number", "iso") if k in meta})
         return {"image": Image(pixels, meta)}
+
+
+def handle_nonfinite(pixels: np.ndarray, policy: str, where: str) -> dict[str, int]:
+    """Count NaN/+Inf/-Inf samples; repair them in place, refuse them, or keep them (per `policy`).
+
+    Repair: NaN and -Inf become 0; +Inf becomes the largest finite value of its channel (a clipped
+    sun, not a black hole). Returns the counts (empty when every sample is finite)."""
+    if np.isfinite(pixels.sum()):  # one SIMD pass, no mask: NaN/Inf propagate (an overflow only costs the scan)
+        return {}
+    finite = np.isfinite(pixels)
+    if finite.all():
+        return {}
+    nan = int(np.isnan(pixels).sum())
+    pos = int(np.isposinf(pixels).sum())
+    neg = int(pixels.size - finite.sum()) - nan - pos
+    counts = {k: v for k, v in (("nan", nan), ("posinf", pos), ("neginf", neg)) if v}
+    if policy == "error":
+        raise InputError(f"{where}: {_count_text(counts)} non-finite samples (set nonfinite to repair or keep)")
+    if policy == "repair":
+        for c in range(pixels.shape[2]):
+            chan = pixels[:, :, c]
+            ok = finite[:, :, c]
+            top = float(chan[ok].max()) if ok.any() else 0.0
+            chan[np.isposinf(chan)] = max(top, 0.0)
+            chan[~np.isfinite(chan)] = 0.0
+    return counts
+
+
+def _count_text(counts: dict[str, int]) -> str:
+    names = {"nan": "NaN", "posinf": "+Inf", "neginf": "-Inf"}
+    return ", ".join(f"{n} {names[k]}" for k, n in counts.items())
 
 
 @register
@@ -56,8 +103,10 @@ class Save(NodeType):
     outputs = (Output("image", "image", "the input, unchanged"),)
     params = (
         Path("path", "render.png", "output file: .png/.jpg (8-bit sRGB), .hdr/.exr (float) or .ktx2 (a 2D "
-             "RGBA16F/32F texture)", filters=(".png", ".jpg", ".hdr", ".exr", ".ktx2")),
+             "RGBA16F/32F texture)", filters=(".png", ".jpg", ".hdr", ".exr", ".ktx2"), output=True),
         Float("exposure", 0.0, "exposure in stops applied to the written file only", soft_min=-10, soft_max=10),
+        Enum("precision", "auto", PRECISIONS,
+             "EXR sample type: auto = half where every value survives it within 1e-3 relative, else float32"),
     )
     cacheable = False  # writing is its side effect: it must run whenever its output is requested
     bypass_input = "image"
@@ -67,7 +116,14 @@ class Save(NodeType):
             raise InputError("param 'path' is empty")
         target = ctx.resolve_path(params["path"])
         image = inputs["image"]
-        write_image(target, image.pixels, params["exposure"], image.meta.get("encoding") == "display")
+        if not getattr(ctx, "write_outputs", True):  # the editor: written on an explicit Write only
+            ctx.stats["not_written"] = str(target)
+            return {"image": image}
+        policy = getattr(ctx, "write_policy", None)
+        if policy is not None:
+            policy.check(target, "Save path")
+        write_image(target, image.pixels, params["exposure"], image.meta.get("encoding") == "display",
+                    params.get("precision", "auto"))
         ctx.stats["written"] = str(target)
         return {"image": image}
 
@@ -84,6 +140,10 @@ class Constant(NodeType):
         Int("width", 64, "width in pixels", min=1, max=16384),
         Int("height", 32, "height in pixels", min=1, max=16384),
     )
+
+    @staticmethod
+    def peak_bytes(params: dict[str, Any], inputs: dict[str, Any]) -> int:
+        return params["width"] * params["height"] * 3 * 4
 
     def compute(self, ctx: ComputeContext, inputs: dict[str, Any], params: dict[str, Any]) -> dict[str, Any]:
         rgb = np.asarray(params["color"], np.float32) * np.float32(params["intensity"])

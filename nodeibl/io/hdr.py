@@ -8,6 +8,7 @@ decoder covers what OpenImageIO refuses (e.g. the `#?RGBE` magic) and serves as 
 
 from __future__ import annotations
 
+import math
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -60,8 +61,8 @@ def read_header(path: Path, data: bytes | None = None) -> HdrHeader:
                 raise InputError(f"{path}: bad EXPOSURE line {line[:40]!r}") from None
     if fmt not in ("32-bit_rle_rgbe", "32-bit_rle_xyze"):
         raise InputError(f"{path}: unsupported FORMAT '{fmt}' (expected 32-bit_rle_rgbe or 32-bit_rle_xyze)")
-    if not exposure > 0:
-        raise InputError(f"{path}: EXPOSURE must be positive, got {exposure}")
+    if not (exposure > 0 and math.isfinite(exposure)):
+        raise InputError(f"{path}: EXPOSURE must be a positive finite number, got {exposure}")
     nl = data.find(b"\n", end + 2)
     if nl < 0:
         raise InputError(f"{path}: truncated header (no resolution line)")
@@ -123,7 +124,11 @@ def decode_pixels(path: Path, data: bytes, header: HdrHeader) -> np.ndarray:
         if pos + 4 > size:
             raise InputError(f"{path}: truncated at scanline {y} of {n_lines}")
         b0, b1, b2, b3 = buf[pos:pos + 4]
-        if 8 <= length < 32768 and b0 == 2 and b1 == 2 and (int(b2) << 8 | int(b3)) == length and not b2 & 0x80:
+        rle = 8 <= length < 32768 and b0 == 2 and b1 == 2 and not b2 & 0x80
+        if rle and (int(b2) << 8 | int(b3)) != length:  # as Radiance's own reader: not flat data
+            raise InputError(f"{path}: run-length scanline {y} declares width {int(b2) << 8 | int(b3)}, "
+                             f"the header says {length}")
+        if rle:
             pos += 4
             for c in range(4):
                 x = 0
@@ -158,7 +163,8 @@ def _xyz_to_rgb(xyz: np.ndarray) -> np.ndarray:
     m = np.array([[3.2404542, -1.5371385, -0.4985314],
                   [-0.9692660, 1.8760108, 0.0415560],
                   [0.0556434, -0.2040259, 1.0572252]], np.float32)
-    return np.ascontiguousarray(xyz @ m.T, dtype=np.float32)
+    big = float(np.finfo(np.float32).max)  # huge XYZ must not become +-Inf RGB
+    return np.ascontiguousarray(np.clip(xyz.astype(np.float64) @ m.T.astype(np.float64), -big, big), dtype=np.float32)
 
 
 def read_hdr(path: str | Path, memory_limit: int) -> tuple[np.ndarray, dict]:
@@ -170,8 +176,18 @@ def read_hdr(path: str | Path, memory_limit: int) -> tuple[np.ndarray, dict]:
     if header.fmt == "32-bit_rle_rgbe":
         rows = _decode_with_oiio(path)
     if rows is None:
+        n_lines = header.width if header.transposed else header.height
+        length = header.height if header.transposed else header.width
+        # the most pixel data can take: per scanline a 4-byte marker and, per channel, one count
+        # byte per literal value (RLE) -- trailing bytes past that are never read
+        bound = header.data_offset + n_lines * (4 + 8 * length)
+        check_size(path, header.width, header.height, 3 + 1, memory_limit)  # float rows + RGBE bytes
+        if bound - header.data_offset > memory_limit:
+            raise InputError(f"{path}: its pixel data may take {bound / 2**30:.1f} GiB, more than the "
+                             f"{memory_limit / 2**30:.1f} GiB limit")
         try:
-            data = path.read_bytes()
+            with open(path, "rb") as fh:
+                data = fh.read(bound)
         except OSError as exc:
             raise InputError(f"{path}: cannot read: {exc.strerror or exc}") from None
         rows = rgbe_to_float(decode_pixels(path, data, header))
@@ -183,9 +199,23 @@ def read_hdr(path: str | Path, memory_limit: int) -> tuple[np.ndarray, dict]:
     if header.fmt == "32-bit_rle_xyze":
         img = _xyz_to_rgb(img)
     if header.exposure != 1.0:
-        img = img / np.float32(header.exposure)
+        img = _unexpose(path, img, header.exposure)
     meta = {"format": "hdr", "exposure": header.exposure, "orientation": header.orientation.decode()}
     return np.ascontiguousarray(img, dtype=np.float32), meta
+
+
+def _unexpose(path: Path, img: np.ndarray, exposure: float) -> np.ndarray:
+    """Divide EXPOSURE out in float64, refusing a factor that overflows float32 or zeroes the image
+    (EXPOSURE=1e-40 would load as all +Inf, EXPOSURE=1e300 as black)."""
+    top = float(img.max()) if img.size else 0.0
+    if top / exposure > float(np.finfo(np.float32).max):
+        raise InputError(f"{path}: EXPOSURE={exposure:g} scales pixels beyond the float32 range")
+    out = np.empty(img.shape, np.float32)
+    for r in range(0, img.shape[0], 256):  # float64 in row blocks: the temporary stays small
+        out[r:r + 256] = img[r:r + 256].astype(np.float64) / exposure
+    if top > 0 and float(out.max()) == 0.0:
+        raise InputError(f"{path}: EXPOSURE={exposure:g} scales every pixel to zero")
+    return out
 
 
 def _decode_with_oiio(path: Path) -> np.ndarray | None:

@@ -6,6 +6,7 @@ Float formats keep values above 1; 8-bit formats get the sRGB transfer curve aft
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
@@ -13,6 +14,7 @@ import numpy as np
 from ..errors import InputError
 from .atomic import atomic_path
 from .hdr import check_size, read_hdr
+from .paths import check_input_file
 
 FLOAT_EXTS = {".hdr", ".exr"}
 LDR_EXTS = {".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".tga"}
@@ -40,11 +42,7 @@ def read_image(path: str | Path, memory_limit: int, colorspace: str = "auto") ->
     response recovery). Float files are linear already; `srgb` on them decodes the curve anyway."""
     if colorspace not in COLORSPACES:
         raise InputError(f"{path}: unknown colorspace {colorspace!r}; expected one of {', '.join(COLORSPACES)}")
-    path = Path(path)
-    if not path.exists():
-        raise InputError(f"{path}: no such file")
-    if path.is_dir():
-        raise InputError(f"{path}: is a folder, not an image")
+    path = check_input_file(path)  # stat first: a FIFO or device is refused, never opened
     ext = path.suffix.lower()
     if ext == ".hdr" or _starts_with(path, (b"#?RADIANCE", b"#?RGBE")):
         return _float_colorspace(*read_hdr(path, memory_limit), colorspace)
@@ -76,7 +74,8 @@ def _read_exr(path: Path, memory_limit: int) -> tuple[np.ndarray, dict]:
         raise InputError(f"{path}: cannot open as OpenEXR ({oiio.geterror() or 'corrupt header'})")
     try:
         spec = inp.spec()
-        check_size(path, spec.width, spec.height, 4, memory_limit)
+        # the peak holds every channel as float32 (read_image decodes them all) plus the RGB(A) result
+        check_size(path, spec.width, spec.height, spec.nchannels + min(4, max(3, spec.nchannels)), memory_limit)
         names = list(spec.channelnames)
         pixels = inp.read_image(0, 0, 0, spec.nchannels, oiio.FLOAT)
         if pixels is None or not hasattr(pixels, "shape"):
@@ -114,7 +113,8 @@ def _read_ldr(path: Path, memory_limit: int, colorspace: str = "auto") -> tuple[
     if inp is not None:
         spec = inp.spec()
         inp.close()
-        check_size(path, spec.width, spec.height, max(3, spec.nchannels), memory_limit)
+        # decoded as its own dtype, converted to float32, then linearised: about three float copies
+        check_size(path, spec.width, spec.height, 3 * max(3, spec.nchannels), memory_limit)
         exif = camera_settings(spec)
     else:
         oiio.geterror()
@@ -155,21 +155,34 @@ def _read_uint16(path: Path) -> np.ndarray:
     return np.asarray(data, np.uint16).reshape(spec.height, spec.width, spec.nchannels)
 
 
-def write_image(path: str | Path, pixels: np.ndarray, exposure: float = 0.0, display_referred: bool = False) -> Path:
+PRECISIONS = ("auto", "half", "float")
+HALF_MAX = 65504.0
+#: the largest relative error `auto` accepts from half floats (half keeps ~4.9e-4 on normal values)
+HALF_TOLERANCE = 1e-3
+
+
+def write_image(path: str | Path, pixels: np.ndarray, exposure: float = 0.0, display_referred: bool = False,
+                precision: str = "auto") -> Path:
     """Write (H, W, C) float pixels atomically; the format follows the extension.
 
     8-bit files get the sRGB curve unless the pixels are already display-referred (the output of a
-    tone mapper or display transform: meta["encoding"] == "display"), which are written as is."""
+    tone mapper or display transform: meta["encoding"] == "display"), which are written as is.
+    EXR `precision`: `auto` writes half floats only when every value survives them within 1e-3
+    relative (else float32, so a 1e5 sun pixel never becomes +Inf); `half` / `float` force one."""
     path = Path(path)
     ext = path.suffix.lower()
     px = np.asarray(pixels, np.float32)
     if px.ndim == 2:
         px = px[:, :, None]
+    if not (math.isfinite(exposure) and abs(exposure) <= 64):
+        raise InputError(f"{path}: exposure must be between -64 and 64 stops, got {exposure}")
     if exposure:
         px = px.copy()
         px[:, :, :3] *= np.float32(2.0**exposure)
+    if precision not in PRECISIONS:
+        raise InputError(f"{path}: precision must be one of {', '.join(PRECISIONS)}, got {precision!r}")
     if ext in FLOAT_EXTS:
-        _write_float(path, px)
+        _write_float(path, px, precision)
     elif ext in (".png", ".jpg", ".jpeg", ".bmp", ".tga", ".tif", ".tiff"):
         _write_ldr(path, px, display_referred)
     elif ext == ".ktx2":
@@ -181,14 +194,41 @@ def write_image(path: str | Path, pixels: np.ndarray, exposure: float = 0.0, dis
     return path
 
 
-def _write_float(path: Path, px: np.ndarray) -> None:
+#: below this magnitude a half (subnormal, spacing 2^-24) is off by more than 1e-3 relative
+HALF_SMALLEST = 2.0**-25 / HALF_TOLERANCE
+
+
+def half_is_exact_enough(px: np.ndarray) -> bool:
+    """True when every value of `px` round-trips through float16 within 1e-3 relative (conservative).
+
+    A range test, not a conversion: normal halves (2^-14 .. 65504) keep 2^-11 relative, subnormal
+    ones |x| * 1e-3 >= 2^-25 (half their spacing); done in row blocks so no full-size temporary."""
+    rows = px.reshape(px.shape[0], -1) if px.ndim > 1 else px.reshape(1, -1)
+    step = max(1, (1 << 20) // max(1, rows.shape[1]))
+    for r in range(0, rows.shape[0], step):
+        a = np.abs(rows[r:r + step])
+        if a.size == 0:
+            continue
+        if float(a.max()) > HALF_MAX:
+            return False
+        if float(a.min()) < HALF_SMALLEST and np.count_nonzero((a < HALF_SMALLEST) & (a > 0)):
+            return False
+    return True
+
+
+def _write_float(path: Path, px: np.ndarray, precision: str = "auto") -> None:
     import OpenImageIO as oiio
 
-    if path.suffix.lower() == ".hdr":
+    exr = path.suffix.lower() == ".exr"
+    if not exr:
         px = px[:, :, :3] if px.shape[2] >= 3 else np.repeat(px[:, :, :1], 3, axis=2)
-    px = np.ascontiguousarray(np.nan_to_num(px, nan=0.0, posinf=65504.0, neginf=0.0), np.float32)
+    big = float(np.finfo(np.float32).max)
+    px = np.ascontiguousarray(np.nan_to_num(px, nan=0.0, posinf=big, neginf=0.0), np.float32)
+    half = exr and (precision == "half" or (precision == "auto" and half_is_exact_enough(px)))
+    if half:
+        px = np.clip(px, -HALF_MAX, HALF_MAX)  # forced half: the largest half, never +Inf
     h, w, c = px.shape
-    fmt = oiio.HALF if path.suffix.lower() == ".exr" else oiio.FLOAT
+    fmt = oiio.HALF if half else oiio.FLOAT
     spec = oiio.ImageSpec(w, h, c, fmt)
     if path.suffix.lower() == ".exr":
         spec.attribute("compression", "zip")
