@@ -674,18 +674,29 @@ def latlong_to_cube(image: np.ndarray, size: int, filter: str = "bilinear") -> n
     """Resample a lat-long image (H, W, C) to cube faces (6, size, size, C).
 
     `bilinear` samples each texel centre; `area` averages every source pixel whose centre falls in a
-    texel, weighted by its solid angle (an exact box filter when minifying a lot); `auto` picks `area`
-    when each texel covers at least ~3x3 source pixels, else `bilinear`.
+    texel, weighted by its solid angle (an exact box filter when minifying a lot; computed by
+    `pyramid.splat_latlong` in one banded pass, the same numbers as `latlong_to_cube_exact`);
+    `auto` picks `area` when each texel covers at least ~3x3 source pixels, else `bilinear`.
     """
     image = _as_hwc(image)
     h, w, _ = image.shape
     mode = resolve_filter(filter, latlong_minification(w, size))
     if mode == "area":
-        dirs = latlong_directions(w, h, np.float32)
-        weights = latlong_solid_angles(w, h).astype(np.float32)
-        return splat_to_cube(image.reshape(-1, image.shape[2]), dirs.reshape(-1, 3), weights.ravel(), size,
-                           fallback=lambda d: sample_latlong(image, d))
+        from . import pyramid
+
+        return pyramid.area_to_cube(image, int(size))
     return _latlong_to_cube_bilinear(image, int(size))
+
+
+def latlong_to_cube_exact(image: np.ndarray, size: int) -> np.ndarray:
+    """The exact `area` filter, the reference of the fast one: every source pixel splatted into the
+    texel containing its centre, weighted by its solid angle (O(input), ~0.3 us a pixel)."""
+    image = _as_hwc(image)
+    h, w, _ = image.shape
+    dirs = latlong_directions(w, h, np.float32)
+    weights = latlong_solid_angles(w, h).astype(np.float32)
+    return splat_to_cube(image.reshape(-1, image.shape[2]), dirs.reshape(-1, 3), weights.ravel(), size,
+                         fallback=lambda d: sample_latlong(image, d))
 
 
 def cube_to_latlong(faces: np.ndarray, width: int, filter: str = "bilinear") -> np.ndarray:

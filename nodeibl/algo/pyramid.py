@@ -1,0 +1,221 @@
+"""Energy-preserving lat-long pyramid: how every node that reads a big probe minifies it.
+
+A lat-long pixel's solid angle depends on its row only, so a k x k block's mean radiance weighted by
+solid angle is a per-row weighted mean of rows followed by a plain mean of columns; its solid angle
+is the block's sum. The reduced image is again a lat-long map (rows uniform in polar angle), so
+every lat-long routine accepts it, and sum L dw over the map is unchanged (to float32 rounding).
+
+One pass over the input (row bands on a few threads, each band a batched BLAS product) makes a
+level that MedianCut's overlay, its irradiance check and the statistics read instead of the
+full-size image, so their cost follows their output, not the probe.
+
+CrossToCube's `area` filter is `splat_latlong`: the exact solid-angle box average (each source
+pixel into the texel containing its centre), computed in one banded O(input) pass from separable
+tables and per-row runs instead of a direction per pixel. A block-reduced level is not used there:
+splatting or bilinear-sampling a reduced level differs from the exact average by 2-13 % relative
+RMS on the real probes (their small bright lights land in the neighbouring texel or between the
+samples), while the exact pass costs about one reduction more.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import cubemap
+
+_BAND_BYTES = 8 << 20  # rows of input per task: ~8 MiB, so a band's product stays in cache
+
+
+def row_solid_angles(height: int, width: int) -> np.ndarray:
+    """(height,) exact solid angle of one pixel of each lat-long row."""
+    edges = np.cos(np.linspace(0.0, np.pi, height + 1))
+    return (edges[:-1] - edges[1:]) * (2.0 * np.pi / width)
+
+
+def block_factor(width: int, height: int, want: int) -> int:
+    """The largest k <= want dividing both sides (so every block is k x k pixels)."""
+    for k in range(max(1, int(want)), 0, -1):
+        if width % k == 0 and height % k == 0:
+            return k
+    return 1
+
+
+def reduce_latlong(image: np.ndarray, k: int) -> np.ndarray:
+    """(H/k, W/k, C) float32 solid-angle-weighted k x k block means of a lat-long image (H, W, C).
+
+    k must divide H and W. Row weights are the exact per-row solid angles, normalised per block,
+    so a constant map stays constant and sum L dw is preserved.
+    """
+    image = np.asarray(image)
+    if image.ndim == 2:
+        image = image[:, :, None]
+    h, w, c = image.shape
+    if k < 1 or h % k or w % k:
+        raise ValueError(f"block size {k} must divide the image size {w}x{h}")
+    if k == 1:
+        return np.ascontiguousarray(image, dtype=np.float32)
+    ho, wo = h // k, w // k
+    rw = row_solid_angles(h, w).reshape(ho, k)
+    rw = (rw / rw.sum(axis=1, keepdims=True) / k).astype(np.float32)  # also the 1/k column mean
+    src = image.reshape(ho, k, w * c)
+    out = np.empty((ho, wo, c), np.float32)
+    band = max(1, _BAND_BYTES // max(1, k * w * c * 4))
+    starts = list(range(0, ho, band))
+
+    def work(r0: int) -> None:
+        r1 = min(r0 + band, ho)
+        rows = np.matmul(rw[r0:r1, None, :], src[r0:r1].astype(np.float32, copy=False))  # (B, 1, W*C)
+        np.sum(rows.reshape(r1 - r0, wo, k, c), axis=2, out=out[r0:r1])
+
+    if len(starts) == 1:
+        work(0)
+    else:
+        list(cubemap._pool().map(work, starts))
+    return out
+
+
+class _IndexTables:
+    """Per-column and per-row tables of `_texel_index` for one (width, height, face size)."""
+
+    def __init__(self, w: int, h: int, n: int) -> None:
+        phi = (2.0 * (np.arange(w) + 0.5) / w - 1.0) * np.pi
+        theta = (np.arange(h) + 0.5) / h * np.pi
+        a, b = np.sin(phi), -np.cos(phi)  # x and z over sin(theta)
+        use_x = np.abs(a) >= np.abs(b)
+        m = np.where(use_x, np.abs(a), np.abs(b))
+        face = np.where(use_x, np.where(a >= 0, 0, 1), np.where(b >= 0, 4, 5))
+        sc = np.select([face == 0, face == 1, face == 4], [-b, b, a], default=-a) / m
+        col = np.clip(np.floor((0.5 + 0.5 * sc) * n), 0, n - 1)
+        self.n = n
+        self.side_base = ((face * n) * n + col).astype(np.int32)
+        self.m = m
+        self.g = (0.5 * n / m).astype(np.float32)  # t*n = n/2 - cot * g
+        self.na, self.nb = (0.5 * n * a).astype(np.float32), (0.5 * n * b).astype(np.float32)
+        self.cot = np.cos(theta) / np.sin(theta)
+        self.tan = np.sin(theta) / np.maximum(np.abs(np.cos(theta)), 1e-300)
+        self.m_min, self.m_max = float(m.min()), float(m.max())
+
+
+def _texel_index(tab: _IndexTables, r0: int, r1: int) -> np.ndarray:
+    """(r1 - r0, w) int32 flat texel index (face*n + row)*n + col of lat-long pixel centres.
+
+    Separable: x = sin(theta) sin(phi), y = cos(theta), z = -sin(theta) cos(phi). On the four side
+    faces the face and the column depend on phi only and t = 1/2 - cot(theta) / (2 max(|sin phi|,
+    |cos phi|)); a pixel is on a cap where |cot theta| exceeds that max. So a row costs a few
+    float32 vector operations instead of a general direction -> face lookup. Agrees with
+    `cubemap.direction_to_face_st` except on exact ties and texel edges within float32 rounding.
+    """
+    n = tab.n
+    w = len(tab.side_base)
+    out = np.empty((r1 - r0, w), np.int32)
+    tn = np.empty(w, np.float32)
+    for k, i in enumerate(range(r0, r1)):
+        cot = tab.cot[i]
+        row = out[k]
+        if abs(cot) < tab.m_max:  # some side-face pixels
+            np.multiply(tab.g, np.float32(-cot), out=tn)
+            tn += np.float32(n / 2)
+            np.maximum(tn, 0, out=tn)
+            np.copyto(row, tn, casting="unsafe")
+            np.minimum(row, n - 1, out=row)
+            row *= n
+            row += tab.side_base
+        if abs(cot) > tab.m_min:  # some cap pixels
+            cap = slice(None) if abs(cot) >= tab.m_max else np.abs(cot) > tab.m
+            up = cot > 0
+            tan = np.float32(tab.tan[i])
+            cs = np.floor(tab.na[cap] * tan + np.float32(n / 2))
+            rs = np.floor(tab.nb[cap] * (tan if up else -tan) + np.float32(n / 2))
+            cs = np.clip(cs, 0, n - 1).astype(np.int32)
+            rs = np.clip(rs, 0, n - 1).astype(np.int32)
+            row[cap] = ((2 if up else 3) * n + rs) * n + cs
+    return out
+
+
+_SPLAT_BAND = 1 << 18  # pixels per task
+
+
+def splat_latlong(image: np.ndarray, size: int) -> np.ndarray:
+    """Exact `area` splat of a lat-long (H, W, C) into faces (6, size, size, C): each pixel, weighted
+    by its solid angle, into the texel containing its centre; texels that got none are bilinear.
+
+    The same result as `cubemap.latlong_to_cube_exact` (to float rounding) in one banded pass:
+    per band of rows the texel index comes from separable tables (`_texel_index`), runs of a row's
+    consecutive pixels in one texel are summed with one reduceat over all channels, and only the
+    runs (about W / r per row) go through the final bincounts.
+    """
+    image = np.asarray(image)
+    if image.ndim == 2:
+        image = image[:, :, None]
+    h, w, c = image.shape
+    n = int(size)
+    tab = _IndexTables(w, h, n)
+    rows = row_solid_angles(h, w)
+    count = 6 * n * n
+    band = max(1, _SPLAT_BAND // w)
+
+    def work(r0: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        r1 = min(r0 + band, h)
+        index = _texel_index(tab, r0, r1).ravel()
+        change = np.empty(index.size, bool)
+        change[0] = True
+        np.not_equal(index[1:], index[:-1], out=change[1:])
+        change[::w] = True  # runs stay within a row (one solid angle per row)
+        starts = np.flatnonzero(change)
+        px = image[r0:r1].reshape(-1, c)
+        if px.dtype != np.float32:
+            px = px.astype(np.float32)
+        sums = np.add.reduceat(px, starts, axis=0)
+        run_w = rows[r0 + starts // w]
+        sums *= run_w.astype(np.float32)[:, None]
+        wsum = np.diff(np.append(starts, index.size)) * run_w
+        return index[starts], sums, wsum
+
+    starts = range(0, h, band)
+    parts = [work(r) for r in starts] if len(starts) == 1 else list(cubemap._pool().map(work, starts))
+    tex = np.concatenate([p[0] for p in parts])
+    sums = np.concatenate([p[1] for p in parts])
+    wsum = np.concatenate([p[2] for p in parts])
+    del parts
+    den = np.bincount(tex, weights=wsum, minlength=count)
+    out = np.empty((count, c), np.float32)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        for ch in range(c):
+            out[:, ch] = np.bincount(tex, weights=sums[:, ch], minlength=count) / den
+    empty = den <= 0
+    if empty.any():
+        dirs = cubemap.face_directions(n, np.float32).reshape(-1, 3)[empty]
+        out[empty] = sample_few(np.asarray(image, np.float32), dirs)
+    return out.reshape(6, n, n, c)
+
+
+def sample_few(image: np.ndarray, dirs: np.ndarray) -> np.ndarray:
+    """Bilinear lat-long lookup (wraps in u, clamps at the poles) for a few directions (K, 3): no
+    padded copy of the whole image, unlike `cubemap.sample_latlong`."""
+    h, w, _ = image.shape
+    u, v = cubemap.direction_to_latlong_uv(dirs)
+    x = np.asarray(u) * w - 0.5
+    y = np.asarray(v) * h - 0.5
+    x0, y0 = np.floor(x), np.floor(y)
+    fx, fy = (x - x0)[:, None], (y - y0)[:, None]
+    c0, c1 = x0.astype(np.int64) % w, (x0.astype(np.int64) + 1) % w
+    r0, r1 = np.clip(y0.astype(np.int64), 0, h - 1), np.clip(y0.astype(np.int64) + 1, 0, h - 1)
+    top = image[r0, c0] * (1 - fx) + image[r0, c1] * fx
+    bottom = image[r1, c0] * (1 - fx) + image[r1, c1] * fx
+    return (top * (1 - fy) + bottom * fy).astype(np.float32)
+
+
+def area_to_cube(image: np.ndarray, size: int) -> np.ndarray:
+    """CrossToCube's `area` filter: the exact solid-angle splat (`splat_latlong`)."""
+    return splat_latlong(image, size)
+
+
+def reduce_to_width(image: np.ndarray, max_width: int) -> tuple[np.ndarray, int]:
+    """The coarsest-needed pyramid level at most `max_width` wide and its block factor k: the
+    smallest k >= W / max_width dividing both sides (k = W, one pixel, always does)."""
+    image = np.asarray(image)
+    h, w = image.shape[:2]
+    if w <= max_width:
+        return image, 1
+    k = next(k for k in range(-(-w // max_width), w + 1) if w % k == 0 and h % k == 0) if h else 1
+    return reduce_latlong(image, k), k
