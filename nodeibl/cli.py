@@ -6,6 +6,7 @@ Exit codes: 0 ok, 1 graph or input error (one line per problem), 2 usage error.
 from __future__ import annotations
 
 import argparse
+import re
 import json
 import sys
 import time
@@ -41,8 +42,9 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--exposure", type=float, default=0.0, help="exposure (stops) applied when writing -o")
     run.add_argument("--memory-limit", type=float, default=2.0, metavar="GIB",
                      help="refuse input images whose pixels would need more than this (default 2 GiB)")
-    run.add_argument("--cache-memory", type=float, default=2.0, metavar="GIB",
-                     help="bound of the in-memory result cache (default 2 GiB)")
+    run.add_argument("--cache-memory", type=memory_size, default=0, metavar="SIZE",
+                     help="bound of the in-memory result cache: bytes with a unit (512M, 2G, 1048576B) "
+                          "or a plain number of GiB; default 0: a one-shot run reads no result twice")
     run.add_argument("--debug", action="store_true", help=argparse.SUPPRESS)
 
     val = sub.add_parser("validate", help="check a graph and list every problem")
@@ -150,6 +152,19 @@ class _ProgressBar:
             sys.stderr.flush()
 
 
+_SIZE = re.compile(r"^\s*(\d+(?:\.\d*)?|\.\d+)\s*(?:([KMGT]?)(?:I?B)?)?\s*$", re.IGNORECASE)
+_UNITS = {"": 1, "K": 2**10, "M": 2**20, "G": 2**30, "T": 2**40}
+
+
+def memory_size(text: str) -> int:
+    """Bytes from '512M', '2G', '1.5GiB', '1048576B' (binary units); a plain number is GiB."""
+    m = _SIZE.match(text)
+    if not m:
+        raise argparse.ArgumentTypeError(f"bad size {text!r}: use e.g. 512M, 2G, 1048576B, or a number of GiB")
+    has_unit = text.strip()[-1:].isalpha()
+    return int(float(m.group(1)) * (_UNITS[(m.group(2) or "").upper()] if has_unit else 2**30))
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     from .scheduler import Engine
     from .writers import write_value
@@ -162,8 +177,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     target, port = _target(graph, args.node)
     if args.memory_limit <= 0 or args.cache_memory < 0:
         raise UsageError("--memory-limit must be positive and --cache-memory not negative")
-    engine = Engine(memory_bytes=int(args.cache_memory * 2**30), cache_dir=args.cache_dir,
-                    memory_limit=int(args.memory_limit * 2**30))
+    engine = Engine(memory_bytes=args.cache_memory, cache_dir=args.cache_dir,
+                    memory_limit=int(args.memory_limit * 2**30), diagnostics=bool(args.report))
     bar = _ProgressBar()
     try:
         result = engine.evaluate(graph, target, progress=bar)

@@ -42,13 +42,16 @@ class ComputeContext:
 
     def __init__(self, node_id: str, node_type: str, base_dir: Path, cancel: CancelToken,
                  progress: Callable[[float, str], None] | None = None,
-                 memory_limit: int = DEFAULT_MEMORY_LIMIT) -> None:
+                 memory_limit: int = DEFAULT_MEMORY_LIMIT, diagnostics: bool = True) -> None:
         self.node_id = node_id
         self.node_type = node_type
         self.base_dir = base_dir
         self.cancel = cancel
         self._progress = progress
         self.memory_limit = memory_limit
+        #: compute the optional accuracy checks in `stats` (they cost extra passes): on in the editor
+        #: and with `nodeibl run --report`, off for a plain `run`, where nobody reads them
+        self.diagnostics = diagnostics
         self.stats: dict[str, Any] = {}
         self.messages: list[str] = []
 

@@ -93,8 +93,9 @@ class Engine:
     """Evaluates graphs; owns the caches, so repeated evaluations reuse unchanged sub-graphs."""
 
     def __init__(self, memory_bytes: int | None = None, cache_dir: str | None = None,
-                 memory_limit: int = DEFAULT_MEMORY_LIMIT) -> None:
+                 memory_limit: int = DEFAULT_MEMORY_LIMIT, diagnostics: bool = True) -> None:
         self.memory = MemoryCache() if memory_bytes is None else MemoryCache(memory_bytes)
+        self.diagnostics = diagnostics
         self.disk = DiskCache(cache_dir) if cache_dir else None
         self.memory_limit = memory_limit
 
@@ -170,6 +171,14 @@ class Engine:
                 reports[nid] = NodeReport(CACHED, key=keys[nid])  # represented by a cached descendant
 
         run_order = [n for n in order if n in must_run]
+        # how many nodes still to run read each value: a value nobody reads any more is dropped
+        # from `values` at once (the memory cache may still hold it), so a chain over a big probe
+        # keeps only what is live, not every intermediate until the end
+        readers: dict[str, int] = {}
+        for nid in run_order:
+            for src in {e.src for e in incoming[nid]}:
+                readers[src] = readers.get(src, 0) + 1
+        keep = set(targets)
         for i, nid in enumerate(run_order):
             cancel.check()
             node = graph.nodes[nid]
@@ -186,6 +195,10 @@ class Engine:
                     progress(_nid, (_i + frac) / len(run_order), msg)
 
             reports[nid] = self._run(graph, node, keys[nid], values, cancel, node_progress)
+            for src in {e.src for e in incoming[nid]}:
+                readers[src] -= 1
+                if readers[src] == 0 and src not in keep:
+                    values.pop(src, None)
         if progress is not None:
             progress("", 1.0, "done")
         out_values = {t: values[t] for t in targets if t in values}
@@ -225,7 +238,8 @@ class Engine:
     def _run(self, graph: Graph, node: Node, key: str, values: dict[str, Outputs], cancel: CancelToken,
              node_progress: Any) -> NodeReport:
         cls = node.cls
-        ctx = ComputeContext(node.id, node.type, graph.base_dir, cancel, node_progress, self.memory_limit)
+        ctx = ComputeContext(node.id, node.type, graph.base_dir, cancel, node_progress, self.memory_limit,
+                             self.diagnostics)
         t = time.perf_counter()
         try:
             if node.mute:

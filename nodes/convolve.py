@@ -7,16 +7,18 @@ from typing import Any
 
 import numpy as np
 
-from nodeibl.algo import cubemap, irradiance, sh, specular
+from nodeibl.algo import cubemap, irradiance, pyramid, sh, specular
 from nodeibl.datatypes import SH, Cube, Image
 from nodeibl.errors import InputError
 from nodeibl.params import Enum, Int
 from nodeibl.registry import Input, NodeType, Output, register
 
-#: resolutions of the cheap accuracy check put in DiffuseConvolve's stats
+#: resolutions of the cheap accuracy check put in DiffuseConvolve's stats: the source is first
+#: reduced (one float32 pass) to a 16^2 cube or a lat-long at most 256 wide
 CHECK_SIZE = 8
 CHECK_SRC_CUBE = 16
 CHECK_SRC_ROWS = 32
+CHECK_SRC_WIDTH = 256
 
 
 def one_source(node: str, inputs: dict[str, Any]) -> tuple[str, Any]:
@@ -86,7 +88,8 @@ class DiffuseConvolve(NodeType):
         ctx.progress(0.3, "SH projection")
         if params["method"] == "sh9":
             faces = sh.irradiance_cube(coeffs, size)
-            ctx.stats["sh9_rel_rms_vs_exact"] = self._sh_error(kind, src, coeffs)
+            if ctx.diagnostics:
+                ctx.stats["sh9_rel_rms_vs_exact"] = self._sh_error(kind, src, coeffs)
             fine = sh.irradiance(coeffs, cubemap.face_directions(max(size, 32)))
             low = float(min(fine.min(), faces.min() * math.pi))
             ctx.stats["sh_negative"] = bool(low < 0.0)
@@ -112,9 +115,10 @@ class DiffuseConvolve(NodeType):
     def _sh_error(kind: str, src: np.ndarray, coeffs: np.ndarray) -> float:
         """Relative RMS (solid-angle weighted) of SH9 vs exact irradiance on 8^2 faces: a cheap check."""
         if kind == "cube":
-            dirs, power = irradiance.cube_source(src, CHECK_SRC_CUBE)
+            dirs, power = irradiance.cube_source(pyramid.reduce_cube(src, CHECK_SRC_CUBE), CHECK_SRC_CUBE)
         else:
-            dirs, power = irradiance.latlong_source(src, CHECK_SRC_ROWS)
+            dirs, power = irradiance.latlong_source(pyramid.reduce_to_width(src, CHECK_SRC_WIDTH)[0],
+                                                    CHECK_SRC_ROWS)
         out = cubemap.face_directions(CHECK_SIZE)
         ref = irradiance.irradiance(dirs, power, out)
         return irradiance.relative_rms(sh.irradiance(coeffs, out), ref, cubemap.texel_solid_angles(CHECK_SIZE))
@@ -155,7 +159,7 @@ class SpecularConvolve(NodeType):
         ctx.stats["roughness"] = [round(r, 6) for r in rough]
         ctx.stats["sizes"] = [int(c.shape[1]) for c in chain]
         ctx.stats["lut"] = "64x64 GGX + Smith height-correlated, (scale, bias)"
-        if levels > 1:
+        if levels > 1 and ctx.diagnostics:
             ctx.stats.update(self._accuracy(src, rough, samples))
         meta = {**cube.meta, "roughness": "perceptual r per level, alpha = r^2, lod = r * (levels - 1)"}
         lut_meta = {"axes": "column: n.v (texel centres), row: perceptual roughness (row 0 = 0)",
@@ -169,7 +173,7 @@ class SpecularConvolve(NodeType):
         """The estimator's relative RMS against the brute-force GGX integral at the level nearest
         roughness 0.5, on 4^2 faces from a 16^2 copy of the source (milliseconds)."""
         r = min(rough[1:], key=lambda x: abs(x - 0.5))
-        small = cubemap.resample_cube(src, min(16, src.shape[1]), "auto")
+        small = pyramid.reduce_cube(src, min(16, src.shape[1]))
         chain = specular.source_chain(small)
         est = specular.prefilter_level(chain, 4, r, samples)
         ref = specular.prefilter_reference(small, cubemap.face_directions(4), r).reshape(est.shape)

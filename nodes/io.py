@@ -35,7 +35,11 @@ class HDRLoad(NodeType):
             raise InputError("param 'path' is empty: choose an image file")
         pixels, meta = read_image(ctx.resolve_path(params["path"]), ctx.memory_limit)
         meta["path"] = params["path"]
-        ctx.stats.update(image_stats(pixels, dynamic_range=False))
+        if ctx.diagnostics:  # luminance range and mean: a few passes over the image, when asked
+            ctx.stats.update(image_stats(pixels, dynamic_range=False))
+        else:
+            ctx.stats.update({"width": int(pixels.shape[1]), "height": int(pixels.shape[0]),
+                              "channels": int(pixels.shape[2])})
         return {"image": Image(pixels, meta)}
 
 

@@ -6,25 +6,30 @@ from typing import Any
 
 import numpy as np
 
-from nodeibl.algo import cubemap, irradiance, mediancut
+from nodeibl.algo import cubemap, irradiance, mediancut, pyramid
 from nodeibl.datatypes import Image, Lights
 from nodeibl.params import Enum, Int
 from nodeibl.registry import Input, NodeType, Output, register
 
 from .convolve import check_one_source, latlong_pixels, one_source, rgb
 
-#: face size of the irradiance check in the stats (E from the lights vs exact)
-CHECK_SIZE = 16
-CHECK_SRC_ROWS = 64
+#: face size of the irradiance check in the stats (E from the lights vs exact), and the source it
+#: integrates: the pyramid level at most CHECK_SRC_WIDTH wide, merged into CHECK_SRC_ROWS rows of
+#: luminance-centroid blocks (point lights need those centroids: 8^2 x 32 rows match 16^2 x 64 to 1e-4)
+CHECK_SIZE = 8
+CHECK_SRC_ROWS = 32
+CHECK_SRC_WIDTH = 128
 #: a cube input is resampled to a lat-long this many times its face size wide (at most MAX_WIDTH)
 CUBE_WIDTH_FACTOR = 4
 MAX_WIDTH = 4096
 
 
 def lights_error(image: np.ndarray, directions: np.ndarray, colors: np.ndarray) -> float:
-    """Relative RMS (solid-angle weighted) of sum color max(0, n.d) vs the exact irradiance, 16^2 faces."""
+    """Relative RMS (solid-angle weighted) of sum color max(0, n.d) vs the exact irradiance on 8^2
+    faces, from a small pyramid level of the probe: its cost does not grow with the probe."""
     out = cubemap.face_directions(CHECK_SIZE)
-    ref = irradiance.irradiance(*irradiance.latlong_source(image, CHECK_SRC_ROWS), out)
+    small, _ = pyramid.reduce_to_width(image, CHECK_SRC_WIDTH)
+    ref = irradiance.irradiance(*irradiance.latlong_source(small, CHECK_SRC_ROWS), out)
     est = irradiance.irradiance(directions, colors, out)
     return irradiance.relative_rms(est, ref, cubemap.texel_solid_angles(CHECK_SIZE))
 
@@ -41,7 +46,8 @@ class MedianCut(NodeType):
     )
     outputs = (
         Output("lights", "lights", "direction (energy centroid), colour sum L dw, pixel, region"),
-        Output("overlay", "image", "the probe with region borders (green) and lights (red)"),
+        Output("overlay", "image", "the probe with region borders (green) and lights (red), at most "
+               "overlay_width wide"),
     )
     params = (
         Int("count", 64, "number of lights (a power of two gives exactly Debevec's partition)",
@@ -49,7 +55,11 @@ class MedianCut(NodeType):
         Enum("method", "median", mediancut.METHODS,
              "median: cut where the energy halves (Debevec 2005); variance: cut to minimise the larger "
              "half's spatial energy variance (Viriyothai & Debevec 2009)"),
+        Int("overlay_width", 2048, "the overlay is the probe reduced (solid-angle-weighted blocks) to at most "
+            "this width: a display copy, never a full-size one of a big probe", min=16, max=16384,
+            soft_max=4096),
     )
+    version = 2  # overlay at display size; cheaper, smaller irradiance check
 
     def check(self, params: dict[str, Any], connected: set[str]) -> list[str]:
         return check_one_source(connected)
@@ -68,13 +78,18 @@ class MedianCut(NodeType):
         if len(res.regions) < count:
             ctx.warn(f"{self.type_name}: only {len(res.regions)} regions fit a {img.shape[1]}x{img.shape[0]} map")
         h, w = img.shape[:2]
-        total = (img.astype(np.float64) * cubemap.latlong_solid_angles(w, h)[..., None]).sum(axis=(0, 1))
         ctx.stats["lights"] = len(res.regions)
         ctx.stats["method"] = params["method"]
-        ctx.stats["energy_ratio"] = [float(v) for v in res.colors.sum(axis=0) / np.where(total != 0, total, 1)]
-        ctx.stats["irradiance_rel_rms_vs_exact"] = lights_error(img, res.directions, res.colors)
+        if ctx.diagnostics:
+            rows = pyramid.row_solid_angles(h, w)
+            total = rows @ img.sum(axis=1, dtype=np.float64)  # float64 row sums: no float64 copy
+            ctx.stats["energy_ratio"] = [float(v) for v in res.colors.sum(axis=0) / np.where(total != 0, total, 1)]
+            ctx.stats["irradiance_rel_rms_vs_exact"] = lights_error(img, res.directions, res.colors)
         meta = {"method": params["method"], "probe_size": [w, h],
                 "pixel": "continuous lat-long pixel coordinates (u W, v H) of the direction"}
         lights = Lights(res.directions, res.colors, res.pixels, res.regions, meta)
-        over = mediancut.overlay(img, res.regions, res.pixels)
+        small, k = pyramid.reduce_to_width(img, params["overlay_width"])
+        over = mediancut.overlay(small, res.regions // k, res.pixels / k)
+        if k > 1:
+            ctx.stats["overlay_size"] = [int(small.shape[1]), int(small.shape[0])]
         return {"lights": lights, "overlay": Image(over, {"source": "median cut overlay"})}

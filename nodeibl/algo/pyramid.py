@@ -57,14 +57,15 @@ def reduce_latlong(image: np.ndarray, k: int) -> np.ndarray:
     ho, wo = h // k, w // k
     rw = row_solid_angles(h, w).reshape(ho, k)
     rw = (rw / rw.sum(axis=1, keepdims=True) / k).astype(np.float32)  # also the 1/k column mean
-    src = image.reshape(ho, k, w * c)
     out = np.empty((ho, wo, c), np.float32)
     band = max(1, _BAND_BYTES // max(1, k * w * c * 4))
     starts = list(range(0, ho, band))
 
     def work(r0: int) -> None:
         r1 = min(r0 + band, ho)
-        rows = np.matmul(rw[r0:r1, None, :], src[r0:r1].astype(np.float32, copy=False))  # (B, 1, W*C)
+        # a band at a time: a strided view (RGB of RGBA) or float16 is copied one band, not whole
+        src = np.ascontiguousarray(image[r0 * k:r1 * k], dtype=np.float32).reshape(r1 - r0, k, w * c)
+        rows = np.matmul(rw[r0:r1, None, :], src)  # (B, 1, W*C)
         np.sum(rows.reshape(r1 - r0, wo, k, c), axis=2, out=out[r0:r1])
 
     if len(starts) == 1:
@@ -219,3 +220,20 @@ def reduce_to_width(image: np.ndarray, max_width: int) -> tuple[np.ndarray, int]
         return image, 1
     k = next(k for k in range(-(-w // max_width), w + 1) if w % k == 0 and h % k == 0) if h else 1
     return reduce_latlong(image, k), k
+
+
+def reduce_cube(faces: np.ndarray, size: int) -> np.ndarray:
+    """Cube (6, n, n, C) -> (6, size, size, C) float32 solid-angle-weighted block means when size
+    divides n (one float32 pass: what the statistics read), else `cubemap.resample_cube` `area`."""
+    faces = np.asarray(faces)
+    n = faces.shape[1]
+    if size >= n:
+        return np.asarray(faces, np.float32)
+    if n % size:
+        return cubemap.resample_cube(faces, size, "area").astype(np.float32)
+    k = n // size
+    wts = cubemap._texel_solid_angles(n)[0].astype(np.float32)
+    c = faces.shape[3]
+    num = (faces * wts[None, :, :, None]).reshape(6, size, k, size, k, c).sum(axis=(2, 4))
+    den = wts.reshape(size, k, size, k).sum(axis=(1, 3))
+    return (num / den[None, :, :, None]).astype(np.float32)

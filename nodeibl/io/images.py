@@ -75,7 +75,8 @@ def _read_exr(path: Path, memory_limit: int) -> tuple[np.ndarray, dict]:
     if len(pick) == 3:
         if "A" in names:
             pick.append(names.index("A"))
-        pixels = pixels[:, :, pick]
+        if pick != list(range(pixels.shape[2])):  # already R, G, B(, A) in order: no copy
+            pixels = pixels[:, :, pick]
     elif pixels.shape[2] == 1 or pixels.shape[2] == 2:
         pixels = np.repeat(pixels[:, :, :1], 3, axis=2)
     else:
