@@ -10,6 +10,7 @@ import numpy as np
 from nodeibl.algo import cubemap, irradiance, pyramid, sh, specular
 from nodeibl.datatypes import SH, Cube, Image
 from nodeibl.errors import InputError
+from nodeibl.gl import GLUnavailable
 from nodeibl.params import Enum, Int
 from nodeibl.registry import Input, NodeType, Output, register
 
@@ -19,6 +20,8 @@ CHECK_SIZE = 8
 CHECK_SRC_CUBE = 16
 CHECK_SRC_ROWS = 32
 CHECK_SRC_WIDTH = 256
+#: DiffuseConvolve projects a bigger cube's box mip of this size (when it divides the face size)
+SH_SOURCE_SIZE = 128
 
 
 def one_source(node: str, inputs: dict[str, Any]) -> tuple[str, Any]:
@@ -70,6 +73,7 @@ class DiffuseConvolve(NodeType):
              "clamped-cosine integral over a down-sampled source (reference quality)"),
         Int("size", 32, "irradiance face size in texels", min=1, max=1024, soft_max=128),
     )
+    version = 2  # SH9 of a cube bigger than 128^2 from its 128^2 box mip
 
     def check(self, params: dict[str, Any], connected: set[str]) -> list[str]:
         return check_one_source(connected)
@@ -79,7 +83,10 @@ class DiffuseConvolve(NodeType):
         size = params["size"]
         if kind == "cube":
             src = rgb(value.faces)
-            coeffs = sh.project_cube(src)
+            # SH9 of the cube's solid-angle box mip at SH_SOURCE_SIZE: the nine smooth harmonics barely
+            # vary inside a block (coefficients within 1e-4 of the full cube's), at 1/16 of the cost
+            coeffs = sh.project_cube(pyramid.reduce_cube(src, SH_SOURCE_SIZE) if src.shape[1] > SH_SOURCE_SIZE
+                                     and src.shape[1] % SH_SOURCE_SIZE == 0 else src)
             meta = dict(value.meta)
         else:
             src = latlong_pixels(value, ctx, self.type_name)
@@ -140,7 +147,10 @@ class SpecularConvolve(NodeType):
             soft_max=512),
         Int("levels", 6, "number of mip levels (at most log2(size) + 1)", min=1, max=12),
         Int("samples", 128, "GGX samples per texel", min=1, max=4096, soft_max=1024),
+        Enum("backend", "gpu", ("gpu", "numpy"), "gpu: one compute pass per level (specular_prefilter.comp, "
+             "the same samples and mips as numpy); numpy: the reference implementation"),
     )
+    version = 2  # float32 source mips; GPU pass
 
     def compute(self, ctx: Any, inputs: dict[str, Any], params: dict[str, Any]) -> dict[str, Any]:
         cube: Cube = inputs["cube"]
@@ -151,8 +161,19 @@ class SpecularConvolve(NodeType):
             ctx.warn(f"{self.type_name}: {levels} levels do not fit a {size}^2 cube; using {most}")
             levels = most
         src = rgb(cube.faces)
-        chain, rough = specular.prefilter(src, size, levels, samples,
-                                          progress=lambda f: ctx.progress(0.9 * f, "GGX prefilter"))
+        step = lambda f: ctx.progress(0.9 * f, "GGX prefilter")  # noqa: E731
+        backend = params["backend"]
+        if backend == "gpu":
+            try:
+                from nodeibl.algo import specular_gl
+
+                chain, rough = specular_gl.prefilter_gl(src, size, levels, samples, progress=step)
+            except GLUnavailable as exc:
+                ctx.warn(f"OpenGL unavailable, using the numpy reference: {exc}")
+                backend = "numpy"
+        if backend == "numpy":
+            chain, rough = specular.prefilter(src, size, levels, samples, progress=step)
+        ctx.stats["backend"] = backend
         lut = specular.dfg_lut(64)
         ctx.progress(0.95, "DFG table")
         ctx.stats["levels"] = levels

@@ -86,12 +86,24 @@ def tangent_frames(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def source_chain(faces: np.ndarray) -> list[np.ndarray]:
-    """Box-filtered mips of a cube (N, N/2, ..., 1; solid-angle weighted, exact when N halves evenly)."""
+    """Box-filtered mips of a cube (N, N/2, ..., 1; solid-angle weighted, exact when N halves evenly;
+    float32 passes: `pyramid.reduce_cube`)."""
+    from .pyramid import reduce_cube
+
     chain = [np.asarray(faces, dtype=np.float32)]
     while chain[-1].shape[1] > 1:
         n = chain[-1].shape[1]
-        chain.append(cubemap.resample_cube(chain[-1], max(1, n // 2), "area").astype(np.float32))
+        chain.append(reduce_cube(chain[-1], max(1, n // 2)))
     return chain
+
+
+def level_zero(chain: list[np.ndarray], size: int) -> np.ndarray:
+    """Level 0 (roughness 0): the source at `size`; a mip of the chain when one has that size (the
+    same solid-angle box average `resample_cube` computes), else resampled."""
+    for faces in chain:
+        if faces.shape[1] == size:
+            return faces.copy() if faces is chain[0] else faces
+    return cubemap.resample_cube(chain[0], size, "auto").astype(np.float32)
 
 
 def sample_chain(chain: list[np.ndarray], dirs: np.ndarray, lod: float) -> np.ndarray:
@@ -142,7 +154,7 @@ def prefilter(faces: np.ndarray, size: int = 128, levels: int = 6, samples: int 
         raise ValueError(f"levels must be in 1..{max_levels} for size {size}, got {levels}")
     chain = source_chain(faces)
     rough = level_roughness(levels)
-    out = [cubemap.resample_cube(chain[0], size, "auto").astype(np.float32)]
+    out = [level_zero(chain, size)]
     for i in range(1, levels):
         sub = None if progress is None else (lambda f, i=i: progress((i - 1 + f) / (levels - 1)))
         out.append(prefilter_level(chain, max(1, size >> i), rough[i], samples, sub))

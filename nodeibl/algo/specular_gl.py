@@ -1,0 +1,141 @@
+"""SpecularConvolve's GPU pass: the GGX prefilter of `specular.prefilter_level` as a compute shader.
+
+The source chain is numpy's (`specular.source_chain`: solid-angle box mips), written into the
+levels of one float cube texture (`cube_store.comp`), sampled trilinearly and seamlessly like
+`specular.sample_chain`. The sample set (Hammersley half vectors with n.l > 0, their PDF lods) and
+the per-texel frames are computed by the same numpy code as the reference, so the GL result
+differs from `prefilter_level` only by the sampler's filtering precision (tests hold it to that).
+"""
+
+from __future__ import annotations
+
+import math
+
+import moderngl
+import numpy as np
+
+from . import cubemap, specular
+
+_SEAMLESS = 0x884F  # GL_TEXTURE_CUBE_MAP_SEAMLESS
+
+
+def sample_table(samples: int, roughness: float, source_size: int) -> tuple[np.ndarray, float]:
+    """(K, 4) float32 (hx, hy, hz, lod) of the samples with n.l > 0, and sum of their n.l:
+    the same terms, in the same order, as `specular.prefilter_level`."""
+    alpha = roughness * roughness
+    h = specular.ggx_half_vectors(specular.hammersley(samples), alpha)
+    nol = 2.0 * h[:, 2] ** 2 - 1.0
+    pdf = specular.ggx_d(h[:, 2], alpha) / 4.0
+    omega_p = 4.0 * math.pi / (6.0 * source_size ** 2)
+    lods = 0.5 * np.log2(1.0 / (samples * pdf) / omega_p) + specular.LOD_BIAS
+    keep = nol > 0.0
+    table = np.concatenate([h[keep], lods[keep, None]], axis=1).astype(np.float32)
+    return table, float(nol[keep].sum())
+
+
+def frames(size: int) -> np.ndarray:
+    """(6 size^2 * 3, 4) float32: n, t, b of every texel centre (numpy's tangent frames)."""
+    n = cubemap.face_directions(size).reshape(-1, 3)
+    t, b = specular.tangent_frames(n)
+    out = np.zeros((len(n), 3, 4), np.float32)
+    out[:, 0, :3], out[:, 1, :3], out[:, 2, :3] = n, t, b
+    return out.reshape(-1, 4)
+
+
+class ChainTexture:
+    """A source mip chain (N, N/2, ..., 1; N a power of two) as one mipmapped float cube texture."""
+
+    def __init__(self, ctx: moderngl.Context, chain: list[np.ndarray]) -> None:
+        from nodeibl.gl import compute_shader
+
+        n = chain[0].shape[1]
+        self.ctx = ctx
+        self.tex = ctx.texture_cube((n, n), 4, dtype="f4")
+        self.tex.build_mipmaps(0, len(chain) - 1)  # allocates every level; overwritten below
+        store = compute_shader("cube_store.comp")
+        for level, faces in enumerate(chain):
+            m = faces.shape[1]
+            rgba = np.zeros((6, m, m, 4), np.float32)
+            c = min(3, faces.shape[3])
+            rgba[..., :c] = faces[..., :c]
+            if c == 1:
+                rgba[..., 1:3] = faces[..., :1]
+            buf = ctx.buffer(rgba.tobytes())
+            try:
+                buf.bind_to_storage_buffer(0)
+                self.tex.bind_to_image(0, read=False, write=True, level=level)
+                store["size"] = m
+                store.run(group_x=(6 * m * m + 63) // 64)
+                ctx.memory_barrier()
+            finally:
+                buf.release()
+        self.tex.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
+        self.size = n
+
+    def release(self) -> None:
+        self.tex.release()
+
+
+def prefilter_level_gl(env: ChainTexture, size: int, roughness: float, samples: int) -> np.ndarray:
+    """One prefiltered level (6, size, size, 3) float32 on the GPU (reference: prefilter_level);
+    `env` holds the whole source chain."""
+    table, total = sample_table(samples, roughness, env.size)
+    return _run_level(env, size, table, total)
+
+
+def _run_level(env: ChainTexture, size: int, table: np.ndarray, total: float) -> np.ndarray:
+    from nodeibl.gl import compute_shader
+
+    ctx = env.ctx
+    count = 6 * size * size
+    if not len(table):
+        return np.zeros((6, size, size, 3), np.float32)
+    fr = frames(size)
+    prog = compute_shader("specular_prefilter.comp")
+    bufs = [ctx.buffer(fr.tobytes()), ctx.buffer(table.tobytes()), ctx.buffer(reserve=count * 16)]
+    try:
+        for i, b in enumerate(bufs):
+            b.bind_to_storage_buffer(i)
+        ctx.enable_direct(_SEAMLESS)
+        env.tex.use(0)
+        prog["env"] = 0
+        prog["count"] = count
+        prog["nsamples"] = len(table)
+        prog["inv_total"] = 1.0 / total
+        prog.run(group_x=(count + 63) // 64)
+        out = np.frombuffer(bufs[2].read(), np.float32).reshape(6, size, size, 4)
+        return np.ascontiguousarray(out[..., :3])
+    finally:
+        for b in bufs:
+            b.release()
+
+
+def prefilter_gl(faces: np.ndarray, size: int, levels: int, samples: int,
+                 progress=None) -> tuple[list[np.ndarray], list[float]]:
+    """`specular.prefilter` with every level > 0 computed on the engine's GL context.
+
+    Only the source mips that some sample reads are uploaded: every lod is at least the smallest
+    over all levels' samples, so the texture starts at that mip (lods shifted to match; GL clamps
+    at the end of the chain as `sample_chain` does). A 512^2 source read for 256^2 output needs
+    its 128^2 mip and below, 1/16 of the upload.
+    """
+    from nodeibl.gl import gl_context
+
+    chain = specular.source_chain(faces)
+    rough = specular.level_roughness(levels)
+    tables = [sample_table(samples, rough[i], chain[0].shape[1]) for i in range(1, levels)]
+    lods = [float(t[:, 3].min()) for t, _ in tables if len(t)]
+    base = int(min(max(0.0, math.floor(min(lods))) if lods else 0, len(chain) - 1))
+    out = [specular.level_zero(chain, size)]
+    env = ChainTexture(gl_context(), chain[base:])
+    try:
+        for i in range(1, levels):
+            table, total = tables[i - 1]
+            table = table.copy()
+            table[:, 3] -= base
+            out.append(_run_level(env, max(1, size >> i), table, total))
+            if progress is not None:
+                progress(i / max(1, levels - 1))
+    finally:
+        env.release()
+    return out, rough
