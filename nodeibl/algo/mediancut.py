@@ -200,7 +200,9 @@ def median_cut(image: np.ndarray, count: int = 64, method: str = "median") -> Me
         raise ValueError(f"median cut needs an RGB lat-long image (H, W, 3), got shape {img.shape}")
     h, w = img.shape[:2]
     dw, sin_t, cos_t, cols = _row_geometry(w, h)
-    energy = np.maximum(luminance(img), 0.0) * dw[:, None].astype(np.float32)
+    energy = luminance(img)  # in place from here: a 16K probe's map is 512 MiB
+    np.maximum(energy, 0.0, out=energy)
+    energy *= dw[:, None].astype(np.float32)
     regions = cut_regions(energy, count, method)
 
     k = len(regions)

@@ -22,6 +22,7 @@ both at texel centres; row 0 is roughness ~0.
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 
 import numpy as np
 
@@ -180,7 +181,13 @@ def dfg_lut(size: int = 64, samples: int = LUT_SAMPLES) -> np.ndarray:
     """(size, size, 2) float32 split-sum table: [row roughness, col n.v] -> (scale, bias).
 
     scale + bias is the lobe's directional albedo with F = 1, at most 1; where the sampled estimate
-    overshoots it (grazing n.v, by up to 0.5 %) both are scaled back, so a white furnace never gains energy."""
+    overshoots it (grazing n.v, by up to 0.5 %) both are scaled back, so a white furnace never gains energy.
+    A pure function of its arguments (~0.8 s to build), so it is computed once per process."""
+    return _dfg_lut(int(size), int(samples)).copy()
+
+
+@lru_cache(maxsize=4)
+def _dfg_lut(size: int, samples: int) -> np.ndarray:
     nov = (np.arange(size) + 0.5) / size
     rough = (np.arange(size) + 0.5) / size
     u = hammersley(samples)
@@ -188,7 +195,9 @@ def dfg_lut(size: int = 64, samples: int = LUT_SAMPLES) -> np.ndarray:
     for r, pr in enumerate(rough):
         out[r] = _dfg_row(nov, float(pr), u)
     out /= np.maximum(out.sum(axis=-1, keepdims=True), 1.0)
-    return out.astype(np.float32)
+    out = out.astype(np.float32)
+    out.setflags(write=False)
+    return out
 
 
 def _dfg_row(nov: np.ndarray, roughness: float, u: np.ndarray) -> np.ndarray:

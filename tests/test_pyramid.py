@@ -1,0 +1,127 @@
+"""The lat-long pyramid and the banded exact area splat (nodeibl.algo.pyramid), CI-small sizes."""
+
+from __future__ import annotations
+
+import numpy as np
+import OpenImageIO as oiio
+import pytest
+
+from nodeibl.algo import cubemap as cm
+from nodeibl.algo import pyramid as pm
+from tests.conftest import LATLONG_PROBES, PROBES
+
+
+def _probe(name: str, width: int | None = None, noise: float = 0.0) -> np.ndarray:
+    buf = oiio.ImageBuf(str(PROBES / f"{name}.hdr"))
+    if width is not None:
+        buf = oiio.ImageBufAlgo.resize(buf, roi=oiio.ROI(0, width, 0, width // 2, 0, 1, 0, 3))
+    px = buf.get_pixels(oiio.FLOAT)[:, :, :3]
+    if noise:
+        px = px * (1 + noise * np.random.default_rng(1).standard_normal(px.shape)).astype(np.float32)
+    return np.ascontiguousarray(px, np.float32)
+
+
+def _rel_rms(a: np.ndarray, b: np.ndarray, n: int) -> float:
+    w = cm.texel_solid_angles(n)[..., None]
+    return float(np.sqrt(np.sum(w * (a - b) ** 2) / np.sum(w * b ** 2)))
+
+
+# ---------------------------------------------------------------------------------- block reduction
+
+
+def _reduce_loop(img: np.ndarray, k: int) -> np.ndarray:
+    """Reference: every block's sum L dw / sum dw, pixel by pixel."""
+    h, w, c = img.shape
+    dw = cm.latlong_solid_angles(w, h)
+    out = np.zeros((h // k, w // k, c))
+    for r in range(h // k):
+        for q in range(w // k):
+            blk = (slice(r * k, r * k + k), slice(q * k, q * k + k))
+            out[r, q] = (img[blk] * dw[blk][..., None]).sum(axis=(0, 1)) / dw[blk].sum()
+    return out
+
+
+@pytest.mark.parametrize("k", [2, 4])
+def test_reduce_latlong_is_the_solid_angle_block_mean(k: int) -> None:
+    rng = np.random.default_rng(k)
+    img = rng.random((16, 32, 3)).astype(np.float32) * 10
+    got = pm.reduce_latlong(img, k)
+    assert got.shape == (16 // k, 32 // k, 3)
+    np.testing.assert_allclose(got, _reduce_loop(img, k), rtol=1e-5)
+    # energy sum L dw is kept, and a constant map stays constant
+    e0 = np.sum(img * cm.latlong_solid_angles(32, 16)[..., None])
+    e1 = np.sum(got * cm.latlong_solid_angles(32 // k, 16 // k)[..., None])
+    assert e1 == pytest.approx(e0, rel=1e-6)
+    np.testing.assert_allclose(pm.reduce_latlong(np.full((16, 32, 1), 3.0, np.float32), k), 3.0, rtol=1e-6)
+
+
+def test_reduce_latlong_strided_input_and_bad_factor() -> None:
+    rgba = np.random.default_rng(0).random((8, 16, 4)).astype(np.float32)
+    np.testing.assert_allclose(pm.reduce_latlong(rgba[..., :3], 2), _reduce_loop(rgba[..., :3], 2), rtol=1e-5)
+    with pytest.raises(ValueError, match="must divide"):
+        pm.reduce_latlong(rgba, 3)
+
+
+def test_reduce_to_width_and_block_factor() -> None:
+    img = np.ones((96, 192, 3), np.float32)
+    small, k = pm.reduce_to_width(img, 64)
+    assert k == 3 and small.shape == (32, 64, 3)
+    same, k1 = pm.reduce_to_width(img, 192)
+    assert k1 == 1 and same is img
+    assert pm.block_factor(8192, 4096, 5) == 4
+    assert pm.block_factor(100, 50, 7) == 5
+
+
+def test_reduce_cube_matches_resample_cube_area() -> None:
+    faces = np.random.default_rng(2).random((6, 32, 32, 3)).astype(np.float32)
+    np.testing.assert_allclose(pm.reduce_cube(faces, 8), cm.resample_cube(faces, 8, "area"), rtol=1e-5)
+    assert pm.reduce_cube(faces, 32).shape == faces.shape
+    assert pm.reduce_cube(faces, 12).shape == (6, 12, 12, 3)  # not a divisor: the general area path
+
+
+# ---------------------------------------------------------------------------------- exact area splat
+
+
+@pytest.mark.parametrize("w,h,n", [(64, 32, 4), (200, 100, 7), (256, 128, 16), (96, 48, 33)])
+def test_texel_index_agrees_with_gl_face_selection(w: int, h: int, n: int) -> None:
+    tab = pm._IndexTables(w, h, n)
+    got = pm._texel_index(tab, 0, h).ravel()
+    f, s, t = cm.direction_to_face_st(cm.latlong_directions(w, h).reshape(-1, 3))
+    col = np.clip(np.floor(s * n), 0, n - 1).astype(np.int64)
+    row = np.clip(np.floor(t * n), 0, n - 1).astype(np.int64)
+    want = (f * n + row) * n + col
+    assert np.mean(got == want) > 0.999  # only texel edges within float32 rounding may differ
+
+
+@pytest.mark.parametrize("name", LATLONG_PROBES)
+def test_banded_splat_equals_the_exact_area_average(name: str) -> None:
+    img = _probe(name)
+    for n in (16, 48):
+        ref = cm.latlong_to_cube_exact(img, n)
+        got = pm.splat_latlong(img, n)
+        assert _rel_rms(got, ref, n) < 1e-4
+        assert np.max(np.abs(got - ref) / np.maximum(np.abs(ref), 1e-3 * ref.max())) < 1e-3
+
+
+def test_area_filter_on_a_1k_noisy_probe_is_the_exact_average() -> None:
+    # a CI-sized "big" probe: uffizi resized to 1024x512 with 5 % noise; the `area` path of
+    # latlong_to_cube (what CrossToCube auto runs here) against the per-pixel reference
+    img = _probe("uffizi", 1024, noise=0.05)
+    for n in (64, 32):
+        got = cm.latlong_to_cube(img, n, "area")
+        ref = cm.latlong_to_cube_exact(img, n)
+        assert _rel_rms(got, ref, n) < 1e-4  # the goal is 1 %: this is the same sum, banded
+        e_ll = np.sum(img * cm.latlong_solid_angles(1024, 512)[..., None])
+        e_cube = np.sum(got * cm.texel_solid_angles(n)[..., None])
+        assert e_cube == pytest.approx(e_ll, rel=5e-3)
+
+
+def test_splat_fills_texels_no_pixel_centre_reached() -> None:
+    # a 16x8 map into 32^2 faces: most texels get no pixel centre and are sampled bilinearly
+    img = (1 + cm.latlong_directions(16, 8) @ np.array([0.3, 0.2, -0.1]))[..., None].astype(np.float32)
+    got = pm.splat_latlong(img, 32)
+    assert np.isfinite(got).all()
+    want = 1 + cm.face_directions(32) @ np.array([0.3, 0.2, -0.1])
+    assert np.abs(got[..., 0] - want).max() < 0.1
+    d = cm.face_directions(5, np.float32).reshape(-1, 3)
+    np.testing.assert_allclose(pm.sample_few(img, d), cm.sample_latlong(img, d), atol=1e-5)
