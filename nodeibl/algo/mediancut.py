@@ -1,5 +1,5 @@
 """Median-cut light-probe sampling (Debevec 2005) and its variance-minimising variant
-(Viriyothai & Debevec 2009), on lat-long maps, with summed-area tables.
+(Viriyothai & Debevec 2009), on lat-long maps, from per-region profiles.
 
 Energy of a pixel is its luminance Y = 0.2125 R + 0.7154 G + 0.0721 B times its solid angle. The
 exact per-row solid angle (2 pi / W)(cos t0 - cos t1) equals 2 sin(pi/(2H)) (2 pi / W) cos(latitude),
@@ -13,8 +13,13 @@ Regions are half-open pixel rectangles (x0, y0, x1, y1).
 - `variance`: every cut in both directions is tried and the one minimising the larger of the two
   halves' energy-weighted spatial variances sum E |p - centroid|^2 wins (the variance is the one
   colour-hdri implements; x distances are scaled by cos of the parent's central latitude, so
-  distances are in angle, not in stretched pixels). Five SATs (E, Ex, Ex^2, Ey, Ey^2) make every
-  candidate O(1), all candidates of a region in one vector expression.
+  distances are in angle, not in stretched pixels). The region's profiles of E, E b, E b^2 along
+  the cut axis (b the other coordinate) give every candidate by cumulative sums, all candidates
+  of a region in one vector expression.
+
+Each cut reads only its region's profile (`_Tables`): one pass of the cut reads the map about
+once, with no summed-area tables (five float64 SATs were 1.3 GiB and 1.4 s to build at 8K; the
+regions are identical, the 8K cut is 2-2.5x faster and its memory is the float32 energy map).
 
 Counts: each pass splits every region, as Debevec does, so 2^k gives exactly 2^k regions. For other
 counts the last pass splits only the `count - current` regions with the most energy (ties: the
@@ -56,47 +61,59 @@ def luminance(rgb: np.ndarray) -> np.ndarray:
     return np.asarray(rgb[..., :3], dtype=np.float32) @ LUMA.astype(np.float32)
 
 
-def _sat(a: np.ndarray) -> np.ndarray:
-    """Summed-area table (H+1, W+1) float64, zero first row and column.
-
-    Rows are prefix-summed along their contiguous axis, then accumulated row by row: about twice
-    as fast as numpy's strided cumsum over axis 0 on a 2048x1024 map.
-    """
-    h, w = a.shape
-    s = np.empty((h + 1, w + 1), dtype=np.float64)
-    s[0] = 0.0
-    s[:, 0] = 0.0
-    np.cumsum(a, axis=1, dtype=np.float64, out=s[1:, 1:])
-    for r in range(2, h + 1):
-        np.add(s[r], s[r - 1], out=s[r])
-    return s
+_BAND = 512  # rows per float64 block when profiles are weighted (moments)
 
 
 class _Tables:
-    """SATs over the energy map and, for `variance`, its first and second spatial moments."""
+    """Region sums read straight from the energy map: each cut needs one region's profile along an
+    axis (its per-column or per-row sums, with first and second moments for `variance`), which is a
+    pass over that region only. Regions of one pass partition the map, so a pass of the cut reads
+    the map about once, in float64 accumulations, where five (H+1) x (W+1) float64 summed-area
+    tables cost 40 bytes a pixel and two passes to build (1.3 GiB at 8K); the cuts are the same.
+    Moments use coordinates local to the region (variance does not depend on the origin), which
+    keeps the float64 sums well conditioned on a 16K map."""
 
     def __init__(self, energy: np.ndarray, moments: bool) -> None:
-        h, w = energy.shape
-        self.h, self.w = h, w
-        self.e = _sat(energy)
-        if moments:
-            xs = np.arange(w) + 0.5
-            ys = (np.arange(h) + 0.5)[:, None]
-            self.ex = _sat(energy * xs)
-            self.exx = _sat(energy * (xs * xs))
-            self.ey = _sat(energy * ys)
-            self.eyy = _sat(energy * (ys * ys))
-
-    @staticmethod
-    def box(s: np.ndarray, x0, y0, x1, y1):
-        return s[y1, x1] - s[y0, x1] - s[y1, x0] + s[y0, x0]
+        self.map = np.asarray(energy)
+        self.h, self.w = self.map.shape
+        self.moments = moments
+        self._energy: dict[tuple[int, int, int, int], float] = {}
 
     def energy(self, r: tuple[int, int, int, int]) -> float:
-        return float(self.box(self.e, *r))
+        v = self._energy.get(r)
+        if v is None:
+            x0, y0, x1, y1 = r
+            v = float(self.map[y0:y1, x0:x1].sum(dtype=np.float64))
+            self._energy[r] = v
+        return v
 
     def cos_lat(self, r: tuple[int, int, int, int]) -> float:
         """cos(latitude) = sin(polar angle) at the region's vertical centre."""
         return math.sin(math.pi * 0.5 * (r[1] + r[3]) / self.h)
+
+    def profile(self, r: tuple[int, int, int, int], axis: int) -> np.ndarray:
+        """Energy per column (axis 0: a cut at a column) or per row (axis 1) of the region, float64."""
+        x0, y0, x1, y1 = r
+        return self.map[y0:y1, x0:x1].sum(axis=axis, dtype=np.float64)
+
+    def moment_profile(self, r: tuple[int, int, int, int], axis: int) -> np.ndarray:
+        """(3, n) per column (axis 0) sums of E, E y, E y^2, or per row (axis 1) of E, E x, E x^2, with
+        x, y the pixel centres relative to the region's corner."""
+        x0, y0, x1, y1 = r
+        sub = self.map[y0:y1, x0:x1]
+        if axis == 0:
+            out = np.zeros((3, x1 - x0))
+            for b in range(0, y1 - y0, _BAND):
+                blk = sub[b:b + _BAND].astype(np.float64)
+                y = np.arange(b, b + len(blk)) + 0.5
+                out += np.stack([np.ones_like(y), y, y * y]) @ blk
+            return out
+        x = np.arange(x1 - x0) + 0.5
+        cols = np.stack([np.ones_like(x), x, x * x], axis=1)
+        out = np.empty((3, y1 - y0))
+        for b in range(0, y1 - y0, _BAND):
+            out[:, b:b + _BAND] = (sub[b:b + _BAND].astype(np.float64) @ cols).T
+        return out
 
 
 def _cuttable(r: tuple[int, int, int, int]) -> bool:
@@ -108,43 +125,41 @@ def _median_cut(t: _Tables, r: tuple[int, int, int, int]) -> tuple[int, int]:
     x0, y0, x1, y1 = r
     wide = (x1 - x0) * t.cos_lat(r) >= (y1 - y0)
     axis = 0 if (wide and x1 - x0 >= 2) or y1 - y0 < 2 else 1
-    total = t.energy(r)
-    if axis == 0:
-        pos = np.arange(x0 + 1, x1)
-        part = t.box(t.e, x0, y0, pos, y1)
-    else:
-        pos = np.arange(y0 + 1, y1)
-        part = t.box(t.e, x0, y0, x1, pos)
+    prof = t.profile(r, axis)
+    start = x0 if axis == 0 else y0
+    pos = np.arange(start + 1, start + len(prof))
+    part = np.cumsum(prof)[:-1]  # energy before each candidate position
+    total = float(prof.sum())
     if total <= 0.0:
         return axis, int(pos[len(pos) // 2])
     return axis, int(pos[int(np.argmin(np.abs(part - 0.5 * total)))])
 
 
-def _variance(t: _Tables, x0, y0, x1, y1, scale2: float) -> np.ndarray:
-    """Energy-weighted spatial variance of boxes (broadcasts over array corners)."""
-    e = t.box(t.e, x0, y0, x1, y1)
-    sx, sxx = t.box(t.ex, x0, y0, x1, y1), t.box(t.exx, x0, y0, x1, y1)
-    sy, syy = t.box(t.ey, x0, y0, x1, y1), t.box(t.eyy, x0, y0, x1, y1)
+def _variance(e, sa, saa, sb, sbb, scale_a2: float, scale_b2: float) -> np.ndarray:
+    """Energy-weighted spatial variance from the sums of E, E a, E a^2, E b, E b^2 (arrays)."""
     safe = np.where(e > 0.0, e, 1.0)
-    v = scale2 * (sxx - sx * sx / safe) + (syy - sy * sy / safe)
+    v = scale_a2 * (saa - sa * sa / safe) + scale_b2 * (sbb - sb * sb / safe)
     return np.where(e > 0.0, np.maximum(v, 0.0), 0.0)
 
 
 def _variance_cut(t: _Tables, r: tuple[int, int, int, int]) -> tuple[int, int]:
+    """Cut minimising the larger half's variance sum E |p - centroid|^2 (x scaled by cos latitude)."""
     x0, y0, x1, y1 = r
     s2 = t.cos_lat(r) ** 2
     best = (math.inf, 0, 0)
-    if x1 - x0 >= 2:
-        pos = np.arange(x0 + 1, x1)
-        cost = np.maximum(_variance(t, x0, y0, pos, y1, s2), _variance(t, pos, y0, x1, y1, s2))
-        i = int(np.argmin(cost))
-        best = min(best, (float(cost[i]), 0, int(pos[i])))
-    if y1 - y0 >= 2:
-        pos = np.arange(y0 + 1, y1)
-        cost = np.maximum(_variance(t, x0, y0, x1, pos, s2), _variance(t, x0, pos, x1, y1, s2))
+    for axis, lo, hi in ((0, x0, x1), (1, y0, y1)):
+        if hi - lo < 2:
+            continue
+        e, eb, ebb = t.moment_profile(r, axis)  # along the cut axis a: per a, sums over b
+        a = np.arange(hi - lo) + 0.5
+        sums = [e, e * a, e * a * a, eb, ebb]
+        left = [np.cumsum(v)[:-1] for v in sums]
+        right = [float(v.sum()) - lv for v, lv in zip(sums, left, strict=True)]
+        sa2, sb2 = (s2, 1.0) if axis == 0 else (1.0, s2)
+        cost = np.maximum(_variance(*left, sa2, sb2), _variance(*right, sa2, sb2))
         i = int(np.argmin(cost))
         if float(cost[i]) < best[0]:
-            best = (float(cost[i]), 1, int(pos[i]))
+            best = (float(cost[i]), axis, lo + 1 + i)
     return best[1], best[2]
 
 
