@@ -1,7 +1,8 @@
 """Engine benchmarks (issue 2), one run, ratios printed.
 
 1. Scheduler overhead: a 1,000-node chain of trivial nodes, full cached re-evaluation (goal < 20 ms).
-2. HDRLoad of a 2048x1024 RLE .hdr vs a bare OpenImageIO read of the same file (goal <= 1.1x).
+2. HDRLoad of a 2048x1024 RLE .hdr vs a bare OpenImageIO read of the same file (goal <= 1.1x), as
+   `nodeibl run` computes it (luminance stats only with --report: also timed, for reference).
 
     python benchmarks/bench_engine.py
 """
@@ -66,7 +67,7 @@ def bench_scheduler(n: int = 1000) -> tuple[float, float, float]:
     return first, cached, last_changed
 
 
-def bench_hdr() -> tuple[float, float]:
+def bench_hdr() -> tuple[float, float, float]:
     import OpenImageIO as oiio
 
     src, _ = run_node("HDRLoad", path=str(ROOT / "graphs" / "probes" / "uffizi.hdr"))
@@ -82,20 +83,29 @@ def bench_hdr() -> tuple[float, float]:
             inp.read_image(0, 0, 0, 3, oiio.FLOAT)
             inp.close()
 
-        def ours() -> None:
-            run_node("HDRLoad", path=str(path))
+        from nodeibl import registry
+        from nodeibl.context import CancelToken, ComputeContext
+        from nodeibl.testing import coerce_params
+
+        cls = registry.get("HDRLoad")
+        params = coerce_params("HDRLoad", {"path": str(path)})
+
+        def ours(diagnostics: bool = False) -> None:  # as `nodeibl run` computes it (no --report)
+            ctx = ComputeContext("bench", "HDRLoad", ROOT, CancelToken(), diagnostics=diagnostics)
+            cls().compute(ctx, {}, params)
 
         ours(), bare()
-        t_ours, t_bare = [], []
+        t_ours, t_bare, t_diag = [], [], []
         for _ in range(15):  # interleaved, so load from other processes hits both alike
             t_ours.append(best(ours, 1))
             t_bare.append(best(bare, 1))
-        return min(t_ours), min(t_bare)
+            t_diag.append(best(lambda: ours(True), 1))
+        return min(t_ours), min(t_bare), min(t_diag)
 
 
 def main() -> None:
     first, cached, last = bench_scheduler()
-    ours, bare = bench_hdr()
+    ours, bare, diag = bench_hdr()
     rows = [
         ("1,000-node chain, first evaluation", f"{first * 1000:.1f} ms", "", ""),
         ("1,000-node chain, fully cached re-evaluation", f"{cached * 1000:.1f} ms", "goal < 20 ms",
@@ -104,6 +114,7 @@ def main() -> None:
         ("HDRLoad 2048x1024 RLE .hdr", f"{ours * 1000:.1f} ms", "", ""),
         ("bare OpenImageIO read, same file", f"{bare * 1000:.1f} ms", "", ""),
         ("HDRLoad / OpenImageIO", f"{ours / bare:.2f}x", "goal <= 1.1x", "ok" if ours / bare <= 1.1 else "MISSED"),
+        ("HDRLoad with diagnostics (--report) / OIIO", f"{diag / bare:.2f}x", "", ""),
     ]
     w = max(len(r[0]) for r in rows)
     print(f"{'benchmark'.ljust(w)}  {'result':>10}  {'goal':<14} status")

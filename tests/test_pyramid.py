@@ -125,3 +125,74 @@ def test_splat_fills_texels_no_pixel_centre_reached() -> None:
     assert np.abs(got[..., 0] - want).max() < 0.1
     d = cm.face_directions(5, np.float32).reshape(-1, 3)
     np.testing.assert_allclose(pm.sample_few(img, d), cm.sample_latlong(img, d), atol=1e-5)
+
+
+# ---------------------------------------------------------------------------------- median cut
+
+
+def _sat_cut(energy: np.ndarray, count: int, method: str) -> list[tuple[int, int, int, int]]:
+    """Reference cut from float64 summed-area tables (the implementation before the profiles)."""
+    import math
+
+    h, w = energy.shape
+    xs, ys = np.arange(w) + 0.5, (np.arange(h) + 0.5)[:, None]
+
+    def sat(a):
+        s = np.zeros((h + 1, w + 1))
+        s[1:, 1:] = np.cumsum(np.cumsum(a, axis=0), axis=1)
+        return s
+
+    e, ex, exx, ey, eyy = (sat(a) for a in (energy, energy * xs, energy * xs * xs, energy * ys, energy * ys * ys))
+    box = lambda s, x0, y0, x1, y1: s[y1, x1] - s[y0, x1] - s[y1, x0] + s[y0, x0]  # noqa: E731
+
+    def var(x0, y0, x1, y1, s2):
+        m = box(e, x0, y0, x1, y1)
+        safe = np.where(m > 0, m, 1.0)
+        v = s2 * (box(exx, x0, y0, x1, y1) - box(ex, x0, y0, x1, y1) ** 2 / safe) + \
+            (box(eyy, x0, y0, x1, y1) - box(ey, x0, y0, x1, y1) ** 2 / safe)
+        return np.where(m > 0, np.maximum(v, 0), 0)
+
+    def cut(r):
+        x0, y0, x1, y1 = r
+        cl = math.sin(math.pi * 0.5 * (y0 + y1) / h)
+        if method == "median":
+            axis = 0 if ((x1 - x0) * cl >= (y1 - y0) and x1 - x0 >= 2) or y1 - y0 < 2 else 1
+            pos = np.arange(x0 + 1, x1) if axis == 0 else np.arange(y0 + 1, y1)
+            part = box(e, x0, y0, pos, y1) if axis == 0 else box(e, x0, y0, x1, pos)
+            return axis, int(pos[int(np.argmin(np.abs(part - 0.5 * box(e, x0, y0, x1, y1))))])
+        best = (np.inf, 0, 0)
+        if x1 - x0 >= 2:
+            pos = np.arange(x0 + 1, x1)
+            c = np.maximum(var(x0, y0, pos, y1, cl * cl), var(pos, y0, x1, y1, cl * cl))
+            best = min(best, (float(c.min()), 0, int(pos[np.argmin(c)])))
+        if y1 - y0 >= 2:
+            pos = np.arange(y0 + 1, y1)
+            c = np.maximum(var(x0, y0, x1, pos, cl * cl), var(x0, pos, x1, y1, cl * cl))
+            if float(c.min()) < best[0]:
+                best = (float(c.min()), 1, int(pos[np.argmin(c)]))
+        return best[1], best[2]
+
+    regions = [(0, 0, w, h)]
+    while len(regions) < count:
+        nxt = []
+        for x0, y0, x1, y1 in regions:
+            if x1 - x0 < 2 and y1 - y0 < 2:
+                nxt.append((x0, y0, x1, y1))
+                continue
+            axis, p = cut((x0, y0, x1, y1))
+            nxt += [(x0, y0, p, y1), (p, y0, x1, y1)] if axis == 0 else [(x0, y0, x1, p), (x0, p, x1, y1)]
+        regions = nxt
+    return regions
+
+
+@pytest.mark.parametrize("method,count", [("median", 64), ("variance", 16)])
+def test_profile_cut_equals_the_summed_area_table_cut(method: str, count: int) -> None:
+    from nodeibl.algo import mediancut
+
+    img = _probe("pisa", 512, noise=0.05)
+    res = mediancut.median_cut(img, count, method)
+    h, w = img.shape[:2]
+    dw = mediancut._row_geometry(w, h)[0]
+    energy = np.maximum(mediancut.luminance(img), 0) * dw[:, None].astype(np.float32)
+    ref = _sat_cut(energy.astype(np.float64), count, method)
+    assert [tuple(r) for r in res.regions.tolist()] == ref
