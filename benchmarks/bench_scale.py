@@ -101,7 +101,8 @@ def run_measured(cmd: list[str]) -> tuple[float, int, str]:
                "out, err = p.stdout.read(), p.stderr.read()\n"
                "_, st, ru = os.wait4(p.pid, 0)\n"
                "wall = time.perf_counter() - t\n"
-               "print(json.dumps({'wall': wall, 'rss': ru.ru_maxrss * 1024, 'rc': st, 'out': out, 'err': err[-3000:]}))\n")
+               "print(json.dumps({'wall': wall, 'rss': ru.ru_maxrss * 1024, 'rc': st, 'out': out,\n"
+               "                  'err': err[-3000:]}))\n")
     res = subprocess.run([sys.executable, "-c", wrapper, *cmd], capture_output=True, text=True, check=True)
     d = json.loads(res.stdout)
     if d["rc"]:

@@ -6,8 +6,8 @@ Exit codes: 0 ok, 1 graph or input error (one line per problem), 2 usage error.
 from __future__ import annotations
 
 import argparse
-import re
 import json
+import re
 import sys
 import time
 from pathlib import Path
@@ -59,6 +59,8 @@ def _parser() -> argparse.ArgumentParser:
     gui = sub.add_parser("gui", help="open the node editor")
     gui.add_argument("graph", nargs="?")
     gui.add_argument("--screenshot", metavar="PNG", help="open, evaluate, save a screenshot, exit")
+    gui.add_argument("--cache-memory", type=memory_size, default=2**31, metavar="SIZE",
+                     help="bound of the editor's in-memory result cache (512M, 2G, bytes with B; default 2G)")
     from .batch import add_batch_parser  # Dask itself is imported only when a batch runs
 
     add_batch_parser(sub)
@@ -363,4 +365,4 @@ def cmd_gui(args: argparse.Namespace) -> int:
         from .ui.app import run_gui
     except ImportError as exc:
         raise NodeiblError(f"the editor cannot start: {exc}") from None
-    return run_gui(args.graph, args.screenshot)
+    return run_gui(args.graph, args.screenshot, args.cache_memory)

@@ -146,10 +146,18 @@ def test_memory_size_parsing() -> None:
 
 def test_cli_run_report_has_diagnostics_and_plain_run_skips_them(tmp_path, capsys) -> None:
     g = tmp_path / "g.json"
-    g.write_text(json.dumps({"format": "nodeibl-graph", "version": 1, "output": "load", "edges": [],
-                             "nodes": [{"id": "load", "type": "HDRLoad", "params": {"path": str(PROBES / "pisa.hdr")}}]}))
+    load = {"id": "load", "type": "HDRLoad", "params": {"path": str(PROBES / "pisa.hdr")}}
+    g.write_text(json.dumps({"format": "nodeibl-graph", "version": 1, "output": "load", "edges": [], "nodes": [load]}))
     rep = tmp_path / "r.json"
     assert main(["run", str(g), "--report", str(rep), "--cache-memory", "64M"]) == 0
     assert "mean_luminance" in json.loads(rep.read_text())["nodes"]["load"]["stats"]
     assert main(["run", str(g), "--cache-memory", "lots"]) == 2
     assert "bad size" in capsys.readouterr().err
+
+
+def test_gui_takes_a_cache_bound() -> None:
+    from nodeibl.cli import _parser
+
+    assert _parser().parse_args(["gui", "--cache-memory", "64M"]).cache_memory == 64 * 2**20
+    assert _parser().parse_args(["gui"]).cache_memory == 2**31
+    assert _parser().parse_args(["run", "g.json"]).cache_memory == 0

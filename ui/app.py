@@ -53,15 +53,18 @@ def _dark_palette(app: object) -> None:
     app.setPalette(pal)
 
 
-def run_gui(graph_path: str | None, screenshot: str | None) -> int:
-    """Entry point of `nodeibl gui`; returns the process exit code."""
+def run_gui(graph_path: str | None, screenshot: str | None, cache_memory: int | None = None) -> int:
+    """Entry point of `nodeibl gui`; returns the process exit code. `cache_memory` bounds the
+    engine's in-memory result cache in bytes (None: the engine's default)."""
     app = application()
     from PySide6.QtCore import QTimer
+
+    from nodeibl.scheduler import Engine
 
     from .mainwindow import MainWindow
 
     interactive = screenshot is None
-    win = MainWindow(interactive=interactive)
+    win = MainWindow(engine=Engine(memory_bytes=cache_memory), interactive=interactive)
     if graph_path:
         if not win.open_path(graph_path, offer_recovery=interactive) and not interactive:
             for _nid, text in win.log.entries():
