@@ -1,5 +1,7 @@
 """DiffuseConvolve timings: sh9 on a 2048x1024 probe and `exact` at 32^2 faces, against the seed
-report's HDRShop diffuse convolution (1536 s for a 252x127 map, section 4.1). One run prints a table.
+report's HDRShop diffuse convolution (1536 s for a 252x127 map, section 4.1); SpecularConvolve at
+256^2 (default levels and samples) on its GPU pass and on the numpy reference, interleaved (goal:
+the GPU pass <= 1 s on llvmpipe). One run prints a table.
 
     /work/venv/bin/python benchmarks/bench_convolve.py
 """
@@ -52,11 +54,32 @@ def main() -> None:
     def spec() -> None:
         specular.prefilter(cube128, 128, 6, 128)
 
+    from nodeibl import registry
+    from nodeibl.context import CancelToken, ComputeContext
+    from nodeibl.datatypes import Cube
+    from nodeibl.testing import coerce_params
+
+    registry.catalogue()
+    cube512 = Cube(cubemap.latlong_to_cube(img, 512, "bilinear"))
+
+    def spec_node(backend: str) -> None:  # as `nodeibl run` computes it: default levels and samples
+        ctx = ComputeContext("bench", "SpecularConvolve", Path("."), CancelToken(), diagnostics=False)
+        registry.get("SpecularConvolve")().compute(
+            ctx, {"cube": cube512}, coerce_params("SpecularConvolve", {"size": 256, "backend": backend}))
+
+    gpu, cpu = [], []
+    spec_node("gpu")
+    for _ in range(3):  # interleaved
+        gpu.append(best_of(lambda: spec_node("gpu"), 1))
+        cpu.append(best_of(lambda: spec_node("numpy"), 1))
+
     rows = [
         ("sh9, 2048x1024 lat-long -> 32^2 faces", best_of(sh9, 9), 0.050, True),
         ("exact, 2048x1024 lat-long -> 32^2 faces", best_of(exact_ll, 3), 1.0, True),
         ("exact, 128^2 cube -> 32^2 faces", best_of(exact_cube, 3), 1.0, True),
         ("GGX prefilter 128^2, 6 levels, 128 samples", best_of(spec, 1), None, False),
+        ("SpecularConvolve 256^2 from 512^2, GPU pass", min(gpu), 1.0, False),
+        ("SpecularConvolve 256^2 from 512^2, numpy", min(cpu), None, False),
     ]
     print(f"{'case':46s} {'ours':>10s} {'goal':>8s} {'vs seed 1536 s':>16s}")
     for name, t, goal, diffuse in rows:
@@ -67,6 +90,7 @@ def main() -> None:
     err = irradiance.relative_rms(sh.irradiance_cube(sh.project_latlong(img), 32),
                                   irradiance.exact_latlong(img, 32), cubemap.texel_solid_angles(32))
     print(f"sh9 vs exact relative RMS on this probe: {err:.4f}")
+    print(f"SpecularConvolve GPU vs numpy, same run: {min(cpu) / min(gpu):.1f}x faster")
 
 
 if __name__ == "__main__":
