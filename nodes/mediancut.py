@@ -88,8 +88,10 @@ class MedianCut(NodeType):
         meta = {"method": params["method"], "probe_size": [w, h],
                 "pixel": "continuous lat-long pixel coordinates (u W, v H) of the direction"}
         lights = Lights(res.directions, res.colors, res.pixels, res.regions, meta)
-        small, k = pyramid.reduce_to_width(img, params["overlay_width"])
-        over = mediancut.overlay(small, res.regions // k, res.pixels / k)
-        if k > 1:
+        small, scale = pyramid.reduce_to_width(img, params["overlay_width"])
+        regions = res.regions
+        if scale != 1.0:
+            regions = np.floor(res.regions * np.array([scale, small.shape[0] / h] * 2) + 1e-9).astype(np.int64)
             ctx.stats["overlay_size"] = [int(small.shape[1]), int(small.shape[0])]
+        over = mediancut.overlay(small, regions, res.pixels * np.array([scale, small.shape[0] / h]))
         return {"lights": lights, "overlay": Image(over, {"source": "median cut overlay"})}

@@ -64,10 +64,15 @@ def test_reduce_latlong_strided_input_and_bad_factor() -> None:
 
 def test_reduce_to_width_and_block_factor() -> None:
     img = np.ones((96, 192, 3), np.float32)
-    small, k = pm.reduce_to_width(img, 64)
-    assert k == 3 and small.shape == (32, 64, 3)
-    same, k1 = pm.reduce_to_width(img, 192)
-    assert k1 == 1 and same is img
+    small, scale = pm.reduce_to_width(img, 64)
+    assert scale == pytest.approx(1 / 3) and small.shape == (32, 64, 3)
+    same, one = pm.reduce_to_width(img, 192)
+    assert one == 1.0 and same is img
+    # a prime height has no block factor near 262 / 64: resampled to the display width instead
+    odd = np.random.default_rng(5).random((131, 262, 3)).astype(np.float32)
+    small, scale = pm.reduce_to_width(odd, 64)
+    assert small.shape == (32, 64, 3) and scale == pytest.approx(64 / 262)
+    assert small.mean() == pytest.approx(odd.mean(), rel=0.05)
     assert pm.block_factor(8192, 4096, 5) == 4
     assert pm.block_factor(100, 50, 7) == 5
 

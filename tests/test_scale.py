@@ -91,6 +91,14 @@ def test_mediancut_overlay_at_display_size_and_same_lights() -> None:
     assert green[:, 0].all()  # the first region's left border is drawn at the reduced scale
 
 
+def test_mediancut_overlay_of_an_awkward_size() -> None:
+    img = np.random.default_rng(3).random((131, 262, 3)).astype(np.float32)  # prime height
+    out, ctx = run_node("MedianCut", {"image": Image(img)}, count=4, overlay_width=64)
+    over = out["overlay"].pixels
+    assert over.shape == (32, 64, 3) and ctx.stats["overlay_size"] == [64, 32]
+    assert np.isfinite(over).all()
+
+
 def test_diagnostics_only_when_asked() -> None:
     img = Image(_probe("pisa"))
     out_on, on = _compute("MedianCut", {"image": img}, True, count=8, method="variance")

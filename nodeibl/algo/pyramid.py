@@ -12,8 +12,8 @@ full-size image, so their cost follows their output, not the probe.
 CrossToCube's `area` filter is `splat_latlong`: the exact solid-angle box average (each source
 pixel into the texel containing its centre), computed in one banded O(input) pass from separable
 tables and per-row runs instead of a direction per pixel. A block-reduced level is not used there:
-splatting or bilinear-sampling a reduced level differs from the exact average by 2-13 % relative
-RMS on the real probes (their small bright lights land in the neighbouring texel or between the
+splatting or bilinear-sampling a reduced level differs from the exact average by 2 % to over 10 %
+relative RMS on the real probes (their small bright lights land in the neighbouring texel or between the
 samples), while the exact pass costs about one reduction more.
 """
 
@@ -211,15 +211,24 @@ def area_to_cube(image: np.ndarray, size: int) -> np.ndarray:
     return splat_latlong(image, size)
 
 
-def reduce_to_width(image: np.ndarray, max_width: int) -> tuple[np.ndarray, int]:
-    """The coarsest-needed pyramid level at most `max_width` wide and its block factor k: the
-    smallest k >= W / max_width dividing both sides (k = W, one pixel, always does)."""
+def reduce_to_width(image: np.ndarray, max_width: int) -> tuple[np.ndarray, float]:
+    """A copy of a lat-long at most `max_width` wide, and its scale (its width over the image's).
+
+    Normally a pyramid level: the smallest block factor k >= W / max_width that divides both sides
+    (scale 1/k). When no such k is within 2x of W / max_width (awkward sizes, e.g. a prime height),
+    the image is bilinearly resampled to max_width x max_width/2 instead (display use only).
+    """
     image = np.asarray(image)
     h, w = image.shape[:2]
     if w <= max_width:
-        return image, 1
-    k = next(k for k in range(-(-w // max_width), w + 1) if w % k == 0 and h % k == 0) if h else 1
-    return reduce_latlong(image, k), k
+        return image, 1.0
+    want = -(-w // max_width)
+    k = next((k for k in range(want, 2 * want + 1) if w % k == 0 and h % k == 0), None)
+    if k is not None:
+        return reduce_latlong(image, k), 1.0 / k
+    width = max(2, int(max_width) - int(max_width) % 2)
+    dirs = cubemap.latlong_directions(width, width // 2, np.float32)
+    return cubemap.sample_latlong(image, dirs).astype(np.float32), width / w
 
 
 def reduce_cube(faces: np.ndarray, size: int) -> np.ndarray:
