@@ -36,7 +36,8 @@ class CrossToCube(NodeType):
         if layout == "auto":
             layout = layouts.detect_layout(image.width, image.height)
             ctx.warn(f"layout auto: {image.width}x{image.height} read as {layout}")
-        faces, info = layouts.image_to_cube(image.pixels, layout, params["size"], params["filter"])
+        faces, info = layouts.image_to_cube(image.pixels, layout, params["size"], params["filter"],
+                                            progress=lambda f: ctx.progress(0.95 * f, "area average"))
         ctx.stats.update(info)
         if params["layout"] == "auto":
             ctx.stats["layout_detected"] = True

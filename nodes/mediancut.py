@@ -73,7 +73,8 @@ class MedianCut(NodeType):
         else:
             img = latlong_pixels(value, ctx, self.type_name)
         count = params["count"]
-        res = mediancut.median_cut(img, count, params["method"])
+        res = mediancut.median_cut(img, count, params["method"],
+                                   progress=lambda f: ctx.progress(0.6 * f, f"{params['method']} cut"))
         ctx.progress(0.7, "lights")
         if len(res.regions) < count:
             ctx.warn(f"{self.type_name}: only {len(res.regions)} regions fit a {img.shape[1]}x{img.shape[0]} map")

@@ -169,3 +169,22 @@ def test_gui_takes_a_cache_bound() -> None:
     assert _parser().parse_args(["gui", "--cache-memory", "64M"]).cache_memory == 64 * 2**20
     assert _parser().parse_args(["gui"]).cache_memory == 2**31
     assert _parser().parse_args(["run", "g.json"]).cache_memory == 0
+
+
+@pytest.mark.parametrize("node,params", [("CrossToCube", {"layout": "latlong", "size": 16, "filter": "area"}),
+                                         ("MedianCut", {"count": 64})])
+def test_long_passes_report_progress_and_cancel(node: str, params: dict, monkeypatch) -> None:
+    from nodeibl.errors import Cancelled
+
+    monkeypatch.setattr(pyramid, "_SPLAT_BAND", 256 * 8)  # 8 rows a band: many progress calls
+    img = Image(_probe("ennis"))
+    seen: list[float] = []
+    ctx = ComputeContext("t", node, PROBES, CancelToken(), lambda f, m: seen.append(f))
+    full = {p.name: None for p in get(node).inputs}
+    full["image"] = img
+    get(node)().compute(ctx, full, coerce_params(node, params))
+    assert len(seen) >= 6 and seen == sorted(seen) and 0 < seen[-1] <= 1
+    token = CancelToken()
+    ctx = ComputeContext("t", node, PROBES, token, lambda f, m: token.cancel())
+    with pytest.raises(Cancelled):
+        get(node)().compute(ctx, full, coerce_params(node, params))

@@ -670,13 +670,14 @@ def clear_caches() -> None:
 # --------------------------------------------------------------------------------------- conversions
 
 
-def latlong_to_cube(image: np.ndarray, size: int, filter: str = "bilinear") -> np.ndarray:
+def latlong_to_cube(image: np.ndarray, size: int, filter: str = "bilinear", progress=None) -> np.ndarray:
     """Resample a lat-long image (H, W, C) to cube faces (6, size, size, C).
 
     `bilinear` samples each texel centre; `area` averages every source pixel whose centre falls in a
     texel, weighted by its solid angle (an exact box filter when minifying a lot; computed by
     `pyramid.splat_latlong` in one banded pass, the same numbers as `latlong_to_cube_exact`);
     `auto` picks `area` when each texel covers at least ~3x3 source pixels, else `bilinear`.
+    `progress(fraction)` is called between the bands of the `area` pass (it may raise to cancel).
     """
     image = _as_hwc(image)
     h, w, _ = image.shape
@@ -684,7 +685,7 @@ def latlong_to_cube(image: np.ndarray, size: int, filter: str = "bilinear") -> n
     if mode == "area":
         from . import pyramid
 
-        return pyramid.area_to_cube(image, int(size))
+        return pyramid.area_to_cube(image, int(size), progress)
     return _latlong_to_cube_bilinear(image, int(size))
 
 

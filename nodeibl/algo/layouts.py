@@ -209,10 +209,11 @@ def sample_angular(image: np.ndarray, dirs: np.ndarray) -> np.ndarray:
 # ------------------------------------------------------------------------------ whole conversions
 
 
-def image_to_cube(image: np.ndarray, layout: str, size: int, filter: str = "auto") -> tuple[np.ndarray, dict]:
+def image_to_cube(image: np.ndarray, layout: str, size: int, filter: str = "auto",
+                  progress=None) -> tuple[np.ndarray, dict]:
     """Any layout (H, W, C) -> faces (6, size, size, C); also returns what it did (for node stats).
 
-    `size` 0 keeps the source's own resolution. Filters as in `cubemap.latlong_to_cube`.
+    `size` 0 keeps the source's own resolution. Filters (and `progress`) as in `cubemap.latlong_to_cube`.
     """
     image = np.asarray(image, dtype=np.float32)
     h, w = image.shape[:2]
@@ -225,7 +226,7 @@ def image_to_cube(image: np.ndarray, layout: str, size: int, filter: str = "auto
         ratio = native / size
     mode = cm.resolve_filter(filter, ratio)
     if layout == "latlong":
-        faces = cm.latlong_to_cube(image, size, mode)
+        faces = cm.latlong_to_cube(image, size, mode, progress)
     elif layout == "angular":
         if mode == "area":
             dirs, inside = angular_directions(w)

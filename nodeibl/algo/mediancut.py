@@ -170,9 +170,10 @@ def _split(r: tuple[int, int, int, int], axis: int, pos: int) -> list[tuple[int,
     return [(x0, y0, x1, pos), (x0, pos, x1, y1)]
 
 
-def cut_regions(energy: np.ndarray, count: int, method: str = "median") -> list[tuple[int, int, int, int]]:
+def cut_regions(energy: np.ndarray, count: int, method: str = "median",
+                progress=None) -> list[tuple[int, int, int, int]]:
     """Partition an (H, W) non-negative energy map into `count` regions (fewer only if the map has
-    fewer pixels than that)."""
+    fewer pixels than that). `progress(fraction)` is called after each pass (it may raise to cancel)."""
     if method not in METHODS:
         raise ValueError(f"median cut method must be one of {', '.join(METHODS)}; got {method!r}")
     if not 1 <= count <= MAX_COUNT:
@@ -196,6 +197,8 @@ def cut_regions(energy: np.ndarray, count: int, method: str = "median") -> list[
         for i, r in enumerate(regions):
             nxt.extend(_split(r, *cut(t, r)) if i in chosen else [r])
         regions = nxt
+        if progress is not None:
+            progress(math.log2(len(regions)) / max(1.0, math.log2(count)))
     return regions
 
 
@@ -208,8 +211,9 @@ def _row_geometry(width: int, height: int) -> tuple[np.ndarray, np.ndarray, np.n
     return dw, np.sin(theta), np.cos(theta), cols
 
 
-def median_cut(image: np.ndarray, count: int = 64, method: str = "median") -> MedianCutResult:
-    """Sample a lat-long probe (H, W, C>=3) into `count` directional lights (see module doc)."""
+def median_cut(image: np.ndarray, count: int = 64, method: str = "median", progress=None) -> MedianCutResult:
+    """Sample a lat-long probe (H, W, C>=3) into `count` directional lights (see module doc);
+    `progress` as in `cut_regions`."""
     img = np.asarray(image)
     if img.ndim != 3 or img.shape[2] < 3:
         raise ValueError(f"median cut needs an RGB lat-long image (H, W, 3), got shape {img.shape}")
@@ -218,7 +222,7 @@ def median_cut(image: np.ndarray, count: int = 64, method: str = "median") -> Me
     energy = luminance(img)  # in place from here: a 16K probe's map is 512 MiB
     np.maximum(energy, 0.0, out=energy)
     energy *= dw[:, None].astype(np.float32)
-    regions = cut_regions(energy, count, method)
+    regions = cut_regions(energy, count, method, progress)
 
     k = len(regions)
     c = img.shape[2]

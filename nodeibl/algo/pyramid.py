@@ -19,6 +19,8 @@ samples), while the exact pass costs about one reduction more.
 
 from __future__ import annotations
 
+import threading
+
 import numpy as np
 
 from . import cubemap
@@ -136,14 +138,15 @@ def _texel_index(tab: _IndexTables, r0: int, r1: int) -> np.ndarray:
 _SPLAT_BAND = 1 << 18  # pixels per task
 
 
-def splat_latlong(image: np.ndarray, size: int) -> np.ndarray:
+def splat_latlong(image: np.ndarray, size: int, progress=None) -> np.ndarray:
     """Exact `area` splat of a lat-long (H, W, C) into faces (6, size, size, C): each pixel, weighted
     by its solid angle, into the texel containing its centre; texels that got none are bilinear.
 
     The same result as `cubemap.latlong_to_cube_exact` (to float rounding) in one banded pass:
     per band of rows the texel index comes from separable tables (`_texel_index`), runs of a row's
     consecutive pixels in one texel are summed with one reduceat over all channels, and only the
-    runs (about W / r per row) go through the final bincounts.
+    runs (about W / r per row) go through the final bincounts. `progress(fraction)` is called in
+    this thread as bands complete; an exception it raises (a cancel) stops the pass.
     """
     image = np.asarray(image)
     if image.ndim == 2:
@@ -155,7 +158,11 @@ def splat_latlong(image: np.ndarray, size: int) -> np.ndarray:
     count = 6 * n * n
     band = max(1, _SPLAT_BAND // w)
 
-    def work(r0: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    stop = threading.Event()  # set when progress raises: queued bands then return at once
+
+    def work(r0: int) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        if stop.is_set():
+            return None
         r1 = min(r0 + band, h)
         index = _texel_index(tab, r0, r1).ravel()
         change = np.empty(index.size, bool)
@@ -173,7 +180,15 @@ def splat_latlong(image: np.ndarray, size: int) -> np.ndarray:
         return index[starts], sums, wsum
 
     starts = range(0, h, band)
-    parts = [work(r) for r in starts] if len(starts) == 1 else list(cubemap._pool().map(work, starts))
+    parts = []
+    try:
+        for i, part in enumerate(map(work, starts) if len(starts) == 1 else cubemap._pool().map(work, starts)):
+            parts.append(part)
+            if progress is not None:
+                progress((i + 1) / len(starts))
+    except BaseException:
+        stop.set()
+        raise
     tex = np.concatenate([p[0] for p in parts])
     sums = np.concatenate([p[1] for p in parts])
     wsum = np.concatenate([p[2] for p in parts])
@@ -206,9 +221,9 @@ def sample_few(image: np.ndarray, dirs: np.ndarray) -> np.ndarray:
     return (top * (1 - fy) + bottom * fy).astype(np.float32)
 
 
-def area_to_cube(image: np.ndarray, size: int) -> np.ndarray:
+def area_to_cube(image: np.ndarray, size: int, progress=None) -> np.ndarray:
     """CrossToCube's `area` filter: the exact solid-angle splat (`splat_latlong`)."""
-    return splat_latlong(image, size)
+    return splat_latlong(image, size, progress)
 
 
 def reduce_to_width(image: np.ndarray, max_width: int) -> tuple[np.ndarray, float]:
