@@ -15,9 +15,10 @@ from nodeibl.params import Enum, Int
 from nodeibl.registry import Input, NodeType, Output, register
 
 #: resolutions of the cheap accuracy check put in DiffuseConvolve's stats: the source is first
-#: reduced (one float32 pass) to a 16^2 cube or a lat-long at most 256 wide
+#: reduced (one float32 pass) to a 64^2 cube or a lat-long at most 256 wide
 CHECK_SIZE = 8
 CHECK_SRC_CUBE = 16
+CHECK_SRC_MIP = 64
 CHECK_SRC_ROWS = 32
 CHECK_SRC_WIDTH = 256
 #: DiffuseConvolve projects a bigger cube's box mip of this size (when it divides the face size)
@@ -122,7 +123,11 @@ class DiffuseConvolve(NodeType):
     def _sh_error(kind: str, src: np.ndarray, coeffs: np.ndarray) -> float:
         """Relative RMS (solid-angle weighted) of SH9 vs exact irradiance on 8^2 faces: a cheap check."""
         if kind == "cube":
-            dirs, power = irradiance.cube_source(pyramid.reduce_cube(src, CHECK_SRC_CUBE), CHECK_SRC_CUBE)
+            # a 64^2 box mip first (one float32 pass), then 4x4 blocks with their energy centroids
+            # (which keep a small bright light's position: what makes a coarse reference accurate)
+            n = src.shape[1]
+            mid = pyramid.reduce_cube(src, CHECK_SRC_MIP) if n > CHECK_SRC_MIP and n % CHECK_SRC_MIP == 0 else src
+            dirs, power = irradiance.cube_source(mid, CHECK_SRC_CUBE)
         else:
             dirs, power = irradiance.latlong_source(pyramid.reduce_to_width(src, CHECK_SRC_WIDTH)[0],
                                                     CHECK_SRC_ROWS)
