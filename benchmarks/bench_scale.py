@@ -13,7 +13,7 @@ end unless --keep). For each size, interleaved round by round:
 Then, in this process, on the same arrays: CrossToCube `auto` to 512 (as a user gets it: geometry
 caches cleared) against py360convert.e2c (warm: its sampler cached by two earlier calls), at every
 size; and MedianCut variance with 16 lights on a 256x128 probe at the node level against colour-hdri.
-Baselines (benchmark only): pip install py360convert colour-hdri matplotlib.
+Baselines (benchmark only): pip install -e ".[bench]"  (py360convert, colour-hdri, matplotlib).
 
 Prints tables; writes the plot (per-node seconds against megapixels, log-log) to --plot.
 Usage: python benchmarks/bench_scale.py [--sizes 1024,2048,4096,8192,16384] [--rounds 2]
