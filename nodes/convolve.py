@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from nodeibl.algo import cubemap, irradiance, pyramid, sh, specular
+from nodeibl.algo import cubemap, irradiance, pyramid, sh, specular, specular_gl
 from nodeibl.datatypes import SH, Cube, Image
 from nodeibl.errors import InputError
 from nodeibl.gl import GLUnavailable
@@ -170,8 +170,6 @@ class SpecularConvolve(NodeType):
         backend = params["backend"]
         if backend == "gpu":
             try:
-                from nodeibl.algo import specular_gl
-
                 chain, rough = specular_gl.prefilter_gl(src, size, levels, samples, progress=step)
             except GLUnavailable as exc:
                 ctx.warn(f"OpenGL unavailable, using the numpy reference: {exc}")
@@ -179,7 +177,7 @@ class SpecularConvolve(NodeType):
         if backend == "numpy":
             chain, rough = specular.prefilter(src, size, levels, samples, progress=step)
         ctx.stats["backend"] = backend
-        lut = specular.dfg_lut(64)
+        lut = specular_gl.dfg_lut_gl(64) if backend == "gpu" else specular.dfg_lut(64)
         ctx.progress(0.95, "DFG table")
         ctx.stats["levels"] = levels
         ctx.stats["roughness"] = [round(r, 6) for r in rough]

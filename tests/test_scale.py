@@ -188,3 +188,11 @@ def test_long_passes_report_progress_and_cancel(node: str, params: dict, monkeyp
     ctx = ComputeContext("t", node, PROBES, token, lambda f, m: token.cancel())
     with pytest.raises(Cancelled):
         get(node)().compute(ctx, full, coerce_params(node, params))
+
+
+def test_gpu_dfg_table_matches_numpy() -> None:
+    got = specular_gl.dfg_lut_gl(16, 256)
+    ref = specular.dfg_lut(16, 256)
+    assert got.shape == ref.shape == (16, 16, 2)
+    np.testing.assert_allclose(got, ref, atol=1e-4)
+    assert (got.sum(axis=-1) <= 1 + 1e-6).all()

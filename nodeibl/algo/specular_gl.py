@@ -139,3 +139,24 @@ def prefilter_gl(faces: np.ndarray, size: int, levels: int, samples: int,
     finally:
         env.release()
     return out, rough
+
+
+def dfg_lut_gl(size: int = 64, samples: int = specular.LUT_SAMPLES) -> np.ndarray:
+    """`specular.dfg_lut` on the GPU (`dfg_lut.comp`, float32; equal to the numpy table to ~1e-6):
+    milliseconds instead of the numpy table's ~0.3-0.8 s, which a one-shot run pays every time."""
+    from nodeibl.gl import compute_shader, gl_context
+
+    ctx = gl_context()
+    prog = compute_shader("dfg_lut.comp")
+    pts = ctx.buffer(specular.hammersley(samples).astype(np.float32).tobytes())
+    out = ctx.buffer(reserve=size * size * 8)
+    try:
+        pts.bind_to_storage_buffer(0)
+        out.bind_to_storage_buffer(1)
+        prog["size"] = size
+        prog["nsamples"] = samples
+        prog.run(group_x=(size * size + 63) // 64)
+        return np.frombuffer(out.read(), np.float32).reshape(size, size, 2).copy()
+    finally:
+        pts.release()
+        out.release()
