@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import re
 import sys
 import time
 from pathlib import Path
@@ -43,8 +44,9 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--exposure", type=float, default=0.0, help="exposure (stops) applied when writing -o")
     run.add_argument("--memory-limit", type=float, default=2.0, metavar="GIB",
                      help="refuse input images whose pixels would need more than this (default 2 GiB)")
-    run.add_argument("--cache-memory", type=float, default=2.0, metavar="GIB",
-                     help="bound of the in-memory result cache (default 2 GiB)")
+    run.add_argument("--cache-memory", default="0", metavar="SIZE",
+                     help="bound of the in-memory result cache: bytes with a unit (512M, 2G, 1048576B) "
+                          "or a plain number of GiB; default 0: a one-shot run reads no result twice")
     run.add_argument("--allow-write", action="append", default=[], metavar="DIR",
                      help="let Save nodes write under DIR too (repeatable); by default they may write "
                           "only under the graph's folder and the current folder")
@@ -64,6 +66,8 @@ def _parser() -> argparse.ArgumentParser:
     gui = sub.add_parser("gui", help="open the node editor")
     gui.add_argument("graph", nargs="?")
     gui.add_argument("--screenshot", metavar="PNG", help="open, evaluate, save a screenshot, exit")
+    gui.add_argument("--cache-memory", default="2G", metavar="SIZE",
+                     help="bound of the editor's in-memory result cache (512M, 2G, bytes with B; default 2G)")
     from .batch import add_batch_parser  # Dask itself is imported only when a batch runs
 
     add_batch_parser(sub)
@@ -195,6 +199,23 @@ class _ProgressBar:
             sys.stderr.flush()
 
 
+_SIZE = re.compile(r"^\s*(\d+(?:\.\d*)?|\.\d+)\s*(?:([KMGT]?)(?:I?B)?)?\s*$", re.IGNORECASE)
+_UNITS = {"": 1, "K": 2**10, "M": 2**20, "G": 2**30, "T": 2**40}
+
+
+def memory_size(text: str, option: str = "size") -> int:
+    """Bytes from '512M', '2G', '1.5GiB', '1048576B' (binary units); a plain number is GiB.
+    A bad size is a one-line UsageError naming `option`."""
+    m = _SIZE.match(str(text))
+    if not m:
+        raise UsageError(f"{option}: bad size {text!r}: use e.g. 512M, 2G, 1048576B, or a number of GiB")
+    has_unit = str(text).strip()[-1:].isalpha()
+    value = float(m.group(1)) * (_UNITS[(m.group(2) or "").upper()] if has_unit else 2**30)
+    if not value <= 2.0**60:  # also catches inf from a 400-digit number
+        raise UsageError(f"{option}: {text!r} is more than any machine has")
+    return int(value)
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     from .io.paths import check_output_target
     from .scheduler import Engine
@@ -214,13 +235,12 @@ def cmd_run(args: argparse.Namespace) -> int:
     if refused:
         raise GraphError(refused, args.graph)
     check_number("--memory-limit", args.memory_limit, positive=True)
-    check_number("--cache-memory", args.cache_memory, lo=0.0, hi=2.0**20)
     check_number("--exposure", args.exposure, -MAX_EXPOSURE, MAX_EXPOSURE)
     if args.memory_limit > 2.0**20:
         raise UsageError(f"--memory-limit is in GiB; {args.memory_limit:g} is more than any machine has")
-    engine = Engine(memory_bytes=int(args.cache_memory * 2**30), cache_dir=args.cache_dir,
+    engine = Engine(memory_bytes=memory_size(args.cache_memory, "--cache-memory"), cache_dir=args.cache_dir,
                     memory_limit=int(args.memory_limit * 2**30),
-                    allow_write=[str(Path.cwd()), *args.allow_write])
+                    allow_write=[str(Path.cwd()), *args.allow_write], diagnostics=bool(args.report))
     bar = _ProgressBar()
     try:
         result = engine.evaluate(graph, target, progress=bar)
@@ -437,4 +457,4 @@ def cmd_gui(args: argparse.Namespace) -> int:
         from .ui.app import run_gui
     except ImportError as exc:
         raise NodeiblError(f"the editor cannot start: {exc}") from None
-    return run_gui(args.graph, args.screenshot)
+    return run_gui(args.graph, args.screenshot, memory_size(args.cache_memory, "--cache-memory"))

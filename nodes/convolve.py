@@ -7,17 +7,23 @@ from typing import Any
 
 import numpy as np
 
-from nodeibl.algo import cubemap, irradiance, sh, specular
+from nodeibl.algo import cubemap, irradiance, pyramid, sh, specular, specular_gl
 from nodeibl.color import as_rgb
 from nodeibl.datatypes import SH, Cube, Image
 from nodeibl.errors import InputError
+from nodeibl.gl import GLUnavailable
 from nodeibl.params import Enum, Int
 from nodeibl.registry import Input, NodeType, Output, register
 
-#: resolutions of the cheap accuracy check put in DiffuseConvolve's stats
+#: resolutions of the cheap accuracy check put in DiffuseConvolve's stats: the source is first
+#: reduced (one float32 pass) to a 64^2 cube or a lat-long at most 256 wide
 CHECK_SIZE = 8
 CHECK_SRC_CUBE = 16
+CHECK_SRC_MIP = 64
 CHECK_SRC_ROWS = 32
+CHECK_SRC_WIDTH = 256
+#: DiffuseConvolve projects a bigger cube's box mip of this size (when it divides the face size)
+SH_SOURCE_SIZE = 128
 
 
 def one_source(node: str, inputs: dict[str, Any]) -> tuple[str, Any]:
@@ -70,6 +76,7 @@ class DiffuseConvolve(NodeType):
              "clamped-cosine integral over a down-sampled source (reference quality)"),
         Int("size", 32, "irradiance face size in texels", min=1, max=1024, soft_max=128),
     )
+    version = 2  # SH9 of a cube bigger than 128^2 from its 128^2 box mip
 
     def check(self, params: dict[str, Any], connected: set[str]) -> list[str]:
         return check_one_source(connected)
@@ -86,7 +93,10 @@ class DiffuseConvolve(NodeType):
         size = params["size"]
         if kind == "cube":
             src = rgb(value.faces)
-            coeffs = sh.project_cube(src)
+            # SH9 of the cube's solid-angle box mip at SH_SOURCE_SIZE: the nine smooth harmonics barely
+            # vary inside a block (coefficients within 1e-4 of the full cube's), at 1/16 of the cost
+            coeffs = sh.project_cube(pyramid.reduce_cube(src, SH_SOURCE_SIZE) if src.shape[1] > SH_SOURCE_SIZE
+                                     and src.shape[1] % SH_SOURCE_SIZE == 0 else src)
             meta = dict(value.meta)
         else:
             src = latlong_pixels(value, ctx, self.type_name)
@@ -95,7 +105,8 @@ class DiffuseConvolve(NodeType):
         ctx.progress(0.3, "SH projection")
         if params["method"] == "sh9":
             faces = sh.irradiance_cube(coeffs, size)
-            ctx.stats["sh9_rel_rms_vs_exact"] = self._sh_error(kind, src, coeffs)
+            if ctx.diagnostics:
+                ctx.stats["sh9_rel_rms_vs_exact"] = self._sh_error(kind, src, coeffs)
             fine = sh.irradiance(coeffs, cubemap.face_directions(max(size, 32)))
             low = float(min(fine.min(), faces.min() * math.pi))
             ctx.stats["sh_negative"] = bool(low < 0.0)
@@ -121,9 +132,14 @@ class DiffuseConvolve(NodeType):
     def _sh_error(kind: str, src: np.ndarray, coeffs: np.ndarray) -> float:
         """Relative RMS (solid-angle weighted) of SH9 vs exact irradiance on 8^2 faces: a cheap check."""
         if kind == "cube":
-            dirs, power = irradiance.cube_source(src, CHECK_SRC_CUBE)
+            # a 64^2 box mip first (one float32 pass), then 4x4 blocks with their energy centroids
+            # (which keep a small bright light's position: what makes a coarse reference accurate)
+            n = src.shape[1]
+            mid = pyramid.reduce_cube(src, CHECK_SRC_MIP) if n > CHECK_SRC_MIP and n % CHECK_SRC_MIP == 0 else src
+            dirs, power = irradiance.cube_source(mid, CHECK_SRC_CUBE)
         else:
-            dirs, power = irradiance.latlong_source(src, CHECK_SRC_ROWS)
+            dirs, power = irradiance.latlong_source(pyramid.reduce_to_width(src, CHECK_SRC_WIDTH)[0],
+                                                    CHECK_SRC_ROWS)
         out = cubemap.face_directions(CHECK_SIZE)
         ref = irradiance.irradiance(dirs, power, out)
         return irradiance.relative_rms(sh.irradiance(coeffs, out), ref, cubemap.texel_solid_angles(CHECK_SIZE))
@@ -145,7 +161,10 @@ class SpecularConvolve(NodeType):
             soft_max=512),
         Int("levels", 6, "number of mip levels (at most log2(size) + 1)", min=1, max=12),
         Int("samples", 128, "GGX samples per texel", min=1, max=4096, soft_max=1024),
+        Enum("backend", "gpu", ("gpu", "numpy"), "gpu: one compute pass per level (specular_prefilter.comp, "
+             "the same samples and mips as numpy); numpy: the reference implementation"),
     )
+    version = 2  # float32 source mips; GPU pass
 
     @staticmethod
     def peak_bytes(params: dict[str, Any], inputs: dict[str, Any]) -> int:
@@ -167,15 +186,24 @@ class SpecularConvolve(NodeType):
             ctx.warn(f"{self.type_name}: {levels} levels do not fit a {size}^2 cube; using {most}")
             levels = most
         src = rgb(cube.faces)
-        chain, rough = specular.prefilter(src, size, levels, samples,
-                                          progress=lambda f: ctx.progress(0.9 * f, "GGX prefilter"))
-        lut = specular.dfg_lut(64)
+        step = lambda f: ctx.progress(0.9 * f, "GGX prefilter")  # noqa: E731
+        backend = params["backend"]
+        if backend == "gpu":
+            try:
+                chain, rough = specular_gl.prefilter_gl(src, size, levels, samples, progress=step)
+            except GLUnavailable as exc:
+                ctx.warn(f"OpenGL unavailable, using the numpy reference: {exc}")
+                backend = "numpy"
+        if backend == "numpy":
+            chain, rough = specular.prefilter(src, size, levels, samples, progress=step)
+        ctx.stats["backend"] = backend
+        lut = specular_gl.dfg_lut_gl(64) if backend == "gpu" else specular.dfg_lut(64)
         ctx.progress(0.95, "DFG table")
         ctx.stats["levels"] = levels
         ctx.stats["roughness"] = [round(r, 6) for r in rough]
         ctx.stats["sizes"] = [int(c.shape[1]) for c in chain]
         ctx.stats["lut"] = "64x64 GGX + Smith height-correlated, (scale, bias)"
-        if levels > 1:
+        if levels > 1 and ctx.diagnostics:
             ctx.stats.update(self._accuracy(src, rough, samples))
         meta = {**cube.meta, "roughness": "perceptual r per level, alpha = r^2, lod = r * (levels - 1)"}
         lut_meta = {"axes": "column: n.v (texel centres), row: perceptual roughness (row 0 = 0)",
@@ -189,7 +217,7 @@ class SpecularConvolve(NodeType):
         """The estimator's relative RMS against the brute-force GGX integral at the level nearest
         roughness 0.5, on 4^2 faces from a 16^2 copy of the source (milliseconds)."""
         r = min(rough[1:], key=lambda x: abs(x - 0.5))
-        small = cubemap.resample_cube(src, min(16, src.shape[1]), "auto")
+        small = pyramid.reduce_cube(src, min(16, src.shape[1]))
         chain = specular.source_chain(small)
         est = specular.prefilter_level(chain, 4, r, samples)
         ref = specular.prefilter_reference(small, cubemap.face_directions(4), r).reshape(est.shape)

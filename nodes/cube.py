@@ -58,7 +58,8 @@ class CrossToCube(NodeType):
             ctx.warn(f"layout auto: {image.width}x{image.height} read as {layout}")
         rotation = params.get("rotation", [0.0, 0.0, 0.0])
         faces, info = layouts.image_to_cube(image.pixels, layout, params["size"], params["filter"],
-                                            layouts.rotation_matrix(*rotation) if any(rotation) else None)
+                                            layouts.rotation_matrix(*rotation) if any(rotation) else None,
+                                            progress=lambda f: ctx.progress(0.95 * f, "area average"))
         ctx.stats.update(info)
         if any(rotation):
             ctx.stats["rotation"] = [float(v) for v in rotation]

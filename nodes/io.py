@@ -47,18 +47,20 @@ class HDRLoad(NodeType):
         path = ctx.resolve_path(params["path"])
         pixels, meta = read_image(path, ctx.memory_limit, params.get("colorspace", "auto"))
         policy = params.get("nonfinite", "repair")
-        stats = image_stats(pixels, dynamic_range=False)
-        # the luminance pass of the stats sees any non-finite RGB sample for free; alpha is summed
-        if stats["non_finite_pixels"] or (pixels.shape[2] == 4 and not np.isfinite(pixels[:, :, 3].sum())):
+        # One float32 sum sees any NaN/Inf sample (a finite image can only overflow it above ~1e31 per
+        # pixel, and then the exact count below finds nothing): no extra pass for clean probes.
+        if not np.isfinite(pixels.sum(dtype=np.float32)):
             counts = handle_nonfinite(pixels, policy, str(path))
             if counts:
                 ctx.stats["nonfinite"] = counts
                 ctx.warn(f"{path}: {_count_text(counts)} non-finite samples "
                          f"({'repaired' if policy == 'repair' else 'kept'})")
-                if policy == "repair":
-                    stats = image_stats(pixels, dynamic_range=False)
         meta["path"] = params["path"]
-        ctx.stats.update(stats)
+        if ctx.diagnostics:  # luminance range and mean: a few passes over the image, when asked
+            ctx.stats.update(image_stats(pixels, dynamic_range=False))
+        else:
+            ctx.stats.update({"width": int(pixels.shape[1]), "height": int(pixels.shape[0]),
+                              "channels": int(pixels.shape[2])})
         ctx.stats.update({k: meta[k] for k in ("colorspace", "exposure_time", "f_number", "iso") if k in meta})
         return {"image": Image(pixels, meta)}
 

@@ -265,12 +265,12 @@ def _disc_gather(image: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
 
 
 def image_to_cube(image: np.ndarray, layout: str, size: int, filter: str = "auto",
-                  rotation: np.ndarray | None = None) -> tuple[np.ndarray, dict]:
+                  rotation: np.ndarray | None = None, progress=None) -> tuple[np.ndarray, dict]:
     """Any layout (H, W, C) -> faces (6, size, size, C); also returns what it did (for node stats).
 
-    `size` 0 keeps the source's own resolution. Filters as in `cubemap.latlong_to_cube`. `rotation`
-    (3x3, see `rotation_matrix`) turns the environment: a source direction d lands at rotation @ d.
-    It rotates the lookup directions of the one resampling, so it costs no extra filtering."""
+    `size` 0 keeps the source's own resolution. Filters (and `progress`) as in `cubemap.latlong_to_cube`.
+    `rotation` (3x3, see `rotation_matrix`) turns the environment: a source direction d lands at
+    rotation @ d. It rotates the lookup directions of the one resampling, so it costs no extra filtering."""
     image = np.asarray(image, dtype=np.float32)
     h, w = image.shape[:2]
     check_layout(layout, w, h)
@@ -285,7 +285,7 @@ def image_to_cube(image: np.ndarray, layout: str, size: int, filter: str = "auto
     if rot is not None:
         faces = _rotated_to_cube(image, layout, size, mode, rot)
     elif layout == "latlong":
-        faces = cm.latlong_to_cube(image, size, mode)
+        faces = cm.latlong_to_cube(image, size, mode, progress)
     elif layout in DISCS:
         if mode == "area":
             dirs, inside = disc_directions(layout, w)

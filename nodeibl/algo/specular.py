@@ -22,6 +22,7 @@ both at texel centres; row 0 is roughness ~0.
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 
 import numpy as np
 
@@ -86,12 +87,24 @@ def tangent_frames(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def source_chain(faces: np.ndarray) -> list[np.ndarray]:
-    """Box-filtered mips of a cube (N, N/2, ..., 1; solid-angle weighted, exact when N halves evenly)."""
+    """Box-filtered mips of a cube (N, N/2, ..., 1; solid-angle weighted, exact when N halves evenly;
+    float32 passes: `pyramid.reduce_cube`)."""
+    from .pyramid import reduce_cube
+
     chain = [np.asarray(faces, dtype=np.float32)]
     while chain[-1].shape[1] > 1:
         n = chain[-1].shape[1]
-        chain.append(cubemap.resample_cube(chain[-1], max(1, n // 2), "area").astype(np.float32))
+        chain.append(reduce_cube(chain[-1], max(1, n // 2)))
     return chain
+
+
+def level_zero(chain: list[np.ndarray], size: int) -> np.ndarray:
+    """Level 0 (roughness 0): the source at `size`; a mip of the chain when one has that size (the
+    same solid-angle box average `resample_cube` computes), else resampled."""
+    for faces in chain:
+        if faces.shape[1] == size:
+            return faces.copy() if faces is chain[0] else faces
+    return cubemap.resample_cube(chain[0], size, "auto").astype(np.float32)
 
 
 def sample_chain(chain: list[np.ndarray], dirs: np.ndarray, lod: float) -> np.ndarray:
@@ -142,7 +155,7 @@ def prefilter(faces: np.ndarray, size: int = 128, levels: int = 6, samples: int 
         raise ValueError(f"levels must be in 1..{max_levels} for size {size}, got {levels}")
     chain = source_chain(faces)
     rough = level_roughness(levels)
-    out = [cubemap.resample_cube(chain[0], size, "auto").astype(np.float32)]
+    out = [level_zero(chain, size)]
     for i in range(1, levels):
         sub = None if progress is None else (lambda f, i=i: progress((i - 1 + f) / (levels - 1)))
         out.append(prefilter_level(chain, max(1, size >> i), rough[i], samples, sub))
@@ -168,7 +181,13 @@ def dfg_lut(size: int = 64, samples: int = LUT_SAMPLES) -> np.ndarray:
     """(size, size, 2) float32 split-sum table: [row roughness, col n.v] -> (scale, bias).
 
     scale + bias is the lobe's directional albedo with F = 1, at most 1; where the sampled estimate
-    overshoots it (grazing n.v, by up to 0.5 %) both are scaled back, so a white furnace never gains energy."""
+    overshoots it (grazing n.v, by up to 0.5 %) both are scaled back, so a white furnace never gains energy.
+    A pure function of its arguments (~0.8 s to build), so it is computed once per process."""
+    return _dfg_lut(int(size), int(samples)).copy()
+
+
+@lru_cache(maxsize=4)
+def _dfg_lut(size: int, samples: int) -> np.ndarray:
     nov = (np.arange(size) + 0.5) / size
     rough = (np.arange(size) + 0.5) / size
     u = hammersley(samples)
@@ -176,7 +195,9 @@ def dfg_lut(size: int = 64, samples: int = LUT_SAMPLES) -> np.ndarray:
     for r, pr in enumerate(rough):
         out[r] = _dfg_row(nov, float(pr), u)
     out /= np.maximum(out.sum(axis=-1, keepdims=True), 1.0)
-    return out.astype(np.float32)
+    out = out.astype(np.float32)
+    out.setflags(write=False)
+    return out
 
 
 def _dfg_row(nov: np.ndarray, roughness: float, u: np.ndarray) -> np.ndarray:
