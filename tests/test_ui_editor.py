@@ -199,8 +199,8 @@ def test_mute_move_output_and_auto_layout_are_undoable(win):
     assert win.doc.graph.output == "s"
     win.scene.clearSelection()
     win.auto_layout()
-    assert win.doc.graph.nodes["s"].ui["pos"] == [240.0, 0.0]
-    assert win.scene.nodes["s"].pos() == QPointF(240.0, 0.0)
+    assert win.doc.graph.nodes["s"].ui["pos"] == [250.0, 0.0]
+    assert win.scene.nodes["s"].pos() == QPointF(250.0, 0.0)
     win.doc.undo.undo()
     assert win.doc.graph.nodes["s"].ui["pos"] == [10.0, 10.0] and win.scene.nodes["s"].pos() == QPointF(10, 10)
     win.doc.undo.undo()

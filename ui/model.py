@@ -10,13 +10,13 @@ import os
 from pathlib import Path
 from typing import Any
 
-import networkx as nx
-
 from nodeibl import registry
 from nodeibl.graph import Graph
 
+from . import layout
+
 CLIPBOARD_MIME = "application/x-nodeibl-graph"
-LAYOUT_DX, LAYOUT_DY = 240.0, 150.0
+LAYOUT_DX = layout.LAYER_DX
 PASTE_OFFSET = 40.0
 RECENT_MAX = 10
 
@@ -25,30 +25,8 @@ RECENT_MAX = 10
 
 
 def auto_layout(graph: Graph, ids: list[str] | None = None) -> dict[str, tuple[float, float]]:
-    """Columns by topological generation (sources left), rows ordered to follow the parents.
-
-    Returns new positions for `ids` (all nodes by default); the graph is not changed, so the caller
-    can apply them through an undoable move."""
-    dg = nx.DiGraph()
-    dg.add_nodes_from(graph.nodes)
-    dg.add_edges_from((e.src, e.dst) for e in graph.edges)
-    if ids is not None:
-        dg = dg.subgraph(ids).copy()
-    rows: dict[str, float] = {}
-    out: dict[str, tuple[float, float]] = {}
-    for col, gen in enumerate(nx.topological_generations(dg)):
-        def parent_row(n: str) -> tuple[float, str]:
-            parents = [rows[p] for p in dg.predecessors(n) if p in rows]
-            return (sum(parents) / len(parents) if parents else float("inf"), n)
-
-        for row, nid in enumerate(sorted(gen, key=parent_row)):
-            rows[nid] = float(row)
-            out[nid] = (col * LAYOUT_DX, row * LAYOUT_DY)
-    if ids is not None and out:  # keep a partial layout where the selection was
-        x0 = min(_pos(graph, i)[0] for i in out)
-        y0 = min(_pos(graph, i)[1] for i in out)
-        out = {k: (x + x0, y + y0) for k, (x, y) in out.items()}
-    return out
+    """Layered auto-layout (see `layout.auto_layout`): new positions for `ids` (all by default)."""
+    return layout.auto_layout(graph, ids)
 
 
 def _pos(graph: Graph, nid: str) -> tuple[float, float]:

@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 from PySide6.QtCore import QPointF, QRectF, Qt, QTimer, Signal
-from PySide6.QtGui import QBrush, QColor, QFont, QImage, QPainter, QPainterPath, QPen, QPixmap
+from PySide6.QtGui import QBrush, QColor, QFont, QFontMetricsF, QImage, QPainter, QPainterPath, QPen, QPixmap
 from PySide6.QtWidgets import (
     QGraphicsItem,
     QGraphicsPathItem,
@@ -27,14 +27,9 @@ from nodeibl.registry import Port
 
 from . import commands
 from .document import Document
+from .layout import FOOTER_H, HEADER_H, NODE_W, PORT_R, ROW_H, THUMB_H, THUMB_PAD, Segment, route
 from .model import node_pos
 
-NODE_W = 170.0
-HEADER_H = 22.0
-ROW_H = 18.0
-FOOTER_H = 16.0
-PORT_R = 5.5
-THUMB_H = 56.0
 STATUS_COLORS = {"computed": "#4caf50", "cached": "#2e86c1", "error": "#e74c3c", "blocked": "#e67e22",
                  "pending": "#777777"}
 
@@ -45,6 +40,30 @@ def array_to_pixmap(rgb8: np.ndarray) -> QPixmap:
     h, w = a.shape[:2]
     img = QImage(a.data, w, h, 3 * w, QImage.Format.Format_RGB888)
     return QPixmap.fromImage(img.copy())
+
+
+HEADER_SPACE = 10.0  # between the id and the type name
+
+
+def header_fonts() -> tuple[QFont, QFont]:
+    title = QFont()
+    title.setPointSizeF(8.5)
+    title.setBold(True)
+    kind = QFont()
+    kind.setPointSizeF(7.5)
+    return title, kind
+
+
+def elided_header(title: str, type_name: str, width: float = NODE_W - 22) -> tuple[str, str]:
+    """The id and type name shortened with an ellipsis so they never overlap: the type name gets at
+    most 45 % of the header when space is short, the id the rest."""
+    tf, kf = header_fonts()
+    tm, km = QFontMetricsF(tf), QFontMetricsF(kf)
+    title_w = tm.horizontalAdvance(title)
+    kind_w = min(km.horizontalAdvance(type_name), max(width * 0.45, width - title_w - HEADER_SPACE))
+    kind = km.elidedText(type_name, Qt.TextElideMode.ElideRight, kind_w + 0.5)
+    room = width - km.horizontalAdvance(kind) - HEADER_SPACE
+    return tm.elidedText(title, Qt.TextElideMode.ElideRight, max(room, 10.0)), kind
 
 
 class PortItem(QGraphicsItem):
@@ -112,7 +131,7 @@ class NodeItem(QGraphicsItem):
 
     # ------------------------------------------------------------------------------ geometry
     def height(self) -> float:
-        return HEADER_H + ROW_H * self.rows + (THUMB_H + 6 if self.thumb is not None else 0) + FOOTER_H
+        return HEADER_H + ROW_H * self.rows + (THUMB_H + THUMB_PAD if self.thumb is not None else 0) + FOOTER_H
 
     def boundingRect(self) -> QRectF:
         return QRectF(-PORT_R - 2, -2, NODE_W + 2 * PORT_R + 4, self.height() + 4)
@@ -163,20 +182,16 @@ class NodeItem(QGraphicsItem):
         header.addRoundedRect(QRectF(0, 0, NODE_W, HEADER_H), 6, 6)
         p.fillPath(header, QColor("#505a66") if not self.muted else QColor("#444444"))
         p.setPen(QColor("#f0f0f0") if not self.muted else QColor("#999999"))
-        f = QFont()
-        f.setPointSizeF(8.5)
-        f.setBold(True)
-        p.setFont(f)
+        title_font, type_font = header_fonts()
         is_output = self.node_scene.doc.graph.output in (self.node_id,) or str(
             self.node_scene.doc.graph.output or "").startswith(self.node_id + ".")
-        title = self.node_id + ("  \u25c9" if is_output else "")
+        title, type_text = elided_header(self.node_id + ("  \u25c9" if is_output else ""), self.cls.type_name)
+        p.setFont(title_font)
         p.drawText(QRectF(8, 0, NODE_W - 16, HEADER_H), Qt.AlignmentFlag.AlignVCenter, title)
-        f.setBold(False)
-        f.setPointSizeF(7.5)
-        p.setFont(f)
+        p.setFont(type_font)
         p.setPen(QColor("#b8c4d0"))
         p.drawText(QRectF(8, 0, NODE_W - 14, HEADER_H), Qt.AlignmentFlag.AlignVCenter | Qt.AlignmentFlag.AlignRight,
-                   self.cls.type_name)
+                   type_text)
         # port labels
         p.setPen(QColor("#d0d0d0"))
         for item in self.inputs:
@@ -191,7 +206,7 @@ class NodeItem(QGraphicsItem):
             scale = min((NODE_W - 12) / tw, THUMB_H / th)
             rect = QRectF((NODE_W - tw * scale) / 2, y + 2, tw * scale, th * scale)
             p.drawPixmap(rect, self.thumb, QRectF(0, 0, tw, th))
-            y += THUMB_H + 6
+            y += THUMB_H + THUMB_PAD
         # footer: status light, status and time
         color = QColor(STATUS_COLORS.get(self.status, "#777777"))
         p.setPen(Qt.PenStyle.NoPen)
@@ -231,7 +246,9 @@ class EdgeItem(QGraphicsPathItem):
     def update_path(self) -> None:
         a = self.node_scene.port_pos(self.edge.src, self.edge.src_port, True)
         b = self.node_scene.port_pos(self.edge.dst, self.edge.dst_port, False)
-        self.setPath(curve(a, b))
+        obstacles = self.node_scene.node_rects(exclude=(self.edge.src, self.edge.dst))
+        self.segments = route((a.x(), a.y()), (b.x(), b.y()), obstacles)
+        self.setPath(segments_path(self.segments))
 
     def paint(self, p: QPainter, option: QStyleOptionGraphicsItem, widget: QWidget | None = None) -> None:
         p.setRenderHint(QPainter.RenderHint.Antialiasing)
@@ -255,6 +272,14 @@ def curve(a: QPointF, b: QPointF) -> QPainterPath:
     return path
 
 
+def segments_path(segments: list[Segment]) -> QPainterPath:
+    """The routed wire (layout.route) as a painter path."""
+    path = QPainterPath(QPointF(*segments[0].p0))
+    for s in segments:
+        path.cubicTo(QPointF(*s.c1), QPointF(*s.c2), QPointF(*s.p1))
+    return path
+
+
 class NodeScene(QGraphicsScene):
     """Keeps items in step with the Document and turns mouse gestures into undo commands."""
 
@@ -271,6 +296,9 @@ class NodeScene(QGraphicsScene):
         self._drag_port: PortItem | None = None
         self._drag_path: QGraphicsPathItem | None = None
         self._press_positions: dict[str, tuple[float, float]] = {}
+        self._reroute_timer = QTimer(self)  # one full re-route per event-loop turn, not per moved node
+        self._reroute_timer.setSingleShot(True)
+        self._reroute_timer.timeout.connect(self.reroute_all)
         self._refusal = QGraphicsSimpleTextItem()
         self._refusal.setBrush(QColor("#ff6e6e"))
         self._refusal.setZValue(10)
@@ -307,11 +335,13 @@ class NodeScene(QGraphicsScene):
         item = NodeItem(self, nid)
         self.nodes[nid] = item
         self.addItem(item)
+        self._reroute_timer.start(0)
 
     def _on_node_removed(self, nid: str) -> None:
         item = self.nodes.pop(nid, None)
         if item is not None:
             self.removeItem(item)
+        self._reroute_timer.start(0)
 
     def _on_edge_added(self, e: Edge) -> None:
         if e.src in self.nodes and e.dst in self.nodes:
@@ -340,9 +370,23 @@ class NodeScene(QGraphicsScene):
             item.update()
 
     def update_edges_of(self, nid: str) -> None:
+        """Re-route after a node moved or resized: its own wires and any wire that may now pass it."""
         for e, item in self.edges.items():
             if nid in (e.src, e.dst):
                 item.update_path()
+        self._reroute_timer.start(0)
+
+    def reroute_all(self) -> None:
+        for item in self.edges.values():
+            item.update_path()
+
+    def node_rects(self, exclude: tuple[str, ...] = ()) -> list[tuple[float, float, float, float]]:
+        out = []
+        for nid, item in self.nodes.items():
+            if nid not in exclude:
+                p = item.pos()
+                out.append((p.x(), p.y(), p.x() + NODE_W, p.y() + item.height()))
+        return out
 
     def port_pos(self, nid: str, port: str, output: bool) -> QPointF:
         node = self.nodes[nid]

@@ -6,7 +6,7 @@ from __future__ import annotations
 from typing import Any
 
 from PySide6.QtCore import QPoint, QPointF, QRectF, Qt, Signal
-from PySide6.QtGui import QKeyEvent, QMouseEvent, QPainter, QWheelEvent
+from PySide6.QtGui import QColor, QKeyEvent, QMouseEvent, QPainter, QPen, QWheelEvent
 from PySide6.QtWidgets import QFrame, QGraphicsView, QLineEdit, QListWidget, QVBoxLayout, QWidget
 
 from nodeibl import registry
@@ -15,6 +15,55 @@ from .model import search_types
 from .scene import NodeScene
 
 ZOOM_MIN, ZOOM_MAX = 0.1, 4.0
+READABLE_ZOOM = 0.8  # node text (7.5 pt, 10 px at 1:1) stays >= 8 px on screen
+MINIMAP_W, MINIMAP_H = 220, 140
+
+
+class MiniMap(QGraphicsView):
+    """The whole graph in the node editor's corner with the visible area outlined; click or drag to
+    move there. Shown whenever the graph does not fit at a readable zoom."""
+
+    def __init__(self, main: NodeView) -> None:
+        super().__init__(main.node_scene, main)
+        self.main = main
+        self.setInteractive(False)
+        self.setHorizontalScrollBarPolicy(Qt.ScrollBarPolicy.ScrollBarAlwaysOff)
+        self.setVerticalScrollBarPolicy(Qt.ScrollBarPolicy.ScrollBarAlwaysOff)
+        self.setRenderHints(QPainter.RenderHint.Antialiasing)
+        self.setFixedSize(MINIMAP_W, MINIMAP_H)
+        self.setFrameShape(QFrame.Shape.Box)
+        self.setStyleSheet("background: #1c1c1c; border: 1px solid #606060;")
+        self.setFocusPolicy(Qt.FocusPolicy.NoFocus)
+        self.setToolTip("minimap: click or drag to move the view")
+        self.hide()
+
+    def refit(self) -> None:
+        rect = self.main.graph_rect()
+        if rect.isNull():
+            return
+        self.resetTransform()
+        self.fitInView(rect.adjusted(-20, -20, 20, 20), Qt.AspectRatioMode.KeepAspectRatio)
+        self.viewport().update()
+
+    def visible_rect(self) -> QRectF:
+        return self.main.mapToScene(self.main.viewport().rect()).boundingRect()
+
+    def drawForeground(self, painter: QPainter, rect: QRectF) -> None:
+        painter.setPen(QPen(QColor("#f0c040"), 0))
+        painter.setBrush(QColor(240, 192, 64, 40))
+        painter.drawRect(self.visible_rect())
+
+    def mousePressEvent(self, event: QMouseEvent) -> None:
+        self.main.centerOn(self.mapToScene(event.position().toPoint()))
+        event.accept()
+
+    def mouseMoveEvent(self, event: QMouseEvent) -> None:
+        if event.buttons() & Qt.MouseButton.LeftButton:
+            self.main.centerOn(self.mapToScene(event.position().toPoint()))
+        event.accept()
+
+    def wheelEvent(self, event: QWheelEvent) -> None:
+        event.ignore()
 
 
 class TabSearch(QFrame):
@@ -98,6 +147,33 @@ class NodeView(QGraphicsView):
         self._pan_from: QPoint | None = None
         self.search = TabSearch(self)
         self.search.chosen.connect(self.addRequested)
+        self.minimap = MiniMap(self)
+        scene.changed.connect(lambda _r: self.update_minimap())
+        self.horizontalScrollBar().valueChanged.connect(lambda _v: self.update_minimap())
+        self.verticalScrollBar().valueChanged.connect(lambda _v: self.update_minimap())
+
+    def graph_rect(self) -> QRectF:
+        rect = QRectF()
+        for item in self.node_scene.nodes.values():
+            rect = rect.united(item.sceneBoundingRect())
+        return rect
+
+    def update_minimap(self) -> None:
+        """Show the minimap while part of the graph lies outside the view."""
+        rect = self.graph_rect()
+        visible = self.mapToScene(self.viewport().rect()).boundingRect()
+        need = not rect.isNull() and not visible.contains(rect)
+        if need:
+            self.minimap.move(self.viewport().width() - MINIMAP_W - 8, self.viewport().height() - MINIMAP_H - 8)
+            self.minimap.refit()
+            self.minimap.show()
+            self.minimap.raise_()
+        elif self.minimap.isVisible():
+            self.minimap.hide()
+
+    def resizeEvent(self, event: Any) -> None:
+        super().resizeEvent(event)
+        self.update_minimap()
 
     # ------------------------------------------------------------------------------ zoom / pan / frame
     def zoom(self) -> float:
@@ -108,6 +184,7 @@ class NodeView(QGraphicsView):
         target = max(ZOOM_MIN, min(ZOOM_MAX, self.zoom() * factor))
         factor = target / self.zoom()
         self.scale(factor, factor)
+        self.update_minimap()
         event.accept()
 
     def mousePressEvent(self, event: QMouseEvent) -> None:
@@ -138,7 +215,9 @@ class NodeView(QGraphicsView):
         super().mouseReleaseEvent(event)
 
     def frame(self, selected_only: bool = True) -> None:
-        """Fit the selected nodes (or all when nothing is selected) in the view."""
+        """Fit the selected nodes (or all when nothing is selected) in the view, but never below a
+        readable zoom: a graph too big for that is centred on its output (or selection) and the
+        minimap shows the rest."""
         items = [i for i in self.node_scene.nodes.values() if i.isSelected()] if selected_only else []
         items = items or list(self.node_scene.nodes.values())
         if not items:
@@ -153,9 +232,18 @@ class NodeView(QGraphicsView):
             self.resetTransform()
             self.scale(1.5, 1.5)
             self.centerOn(rect.center())
-        elif self.zoom() < ZOOM_MIN:
-            f = ZOOM_MIN / self.zoom()
-            self.scale(f, f)
+        elif self.zoom() < READABLE_ZOOM:
+            self.resetTransform()
+            self.scale(READABLE_ZOOM, READABLE_ZOOM)
+            self.centerOn(self._focus_point(items, rect))
+        self.update_minimap()
+
+    def _focus_point(self, items: list, rect: QRectF) -> QPointF:
+        """Where a too-big framing centres: the viewed node, else the graph output, else the middle."""
+        for item in items:
+            if getattr(item, "viewed", False):
+                return item.sceneBoundingRect().center()
+        return rect.center()
 
     # ------------------------------------------------------------------------------ keys
     def focusNextPrevChild(self, next: bool) -> bool:
