@@ -17,6 +17,11 @@ from .document import Document
 _SET_PARAMS_ID = 1001
 
 
+def _count(verb: str, n: int, noun: str) -> str:
+    """'Delete 1 node', 'Move 3 nodes': the undo step's name in the Edit menu and the history."""
+    return f"{verb} {n} {noun}{'' if n == 1 else 's'}"
+
+
 def _validate(type_name: str, node_id: str, params: dict[str, Any]) -> None:
     cls = registry.get(type_name)
     if cls is None:
@@ -34,7 +39,7 @@ def _validate(type_name: str, node_id: str, params: dict[str, Any]) -> None:
 class AddNode(QUndoCommand):
     def __init__(self, doc: Document, type_name: str, node_id: str | None = None,
                  params: dict[str, Any] | None = None, pos: tuple[float, float] = (0.0, 0.0)) -> None:
-        super().__init__(f"add {type_name}")
+        super().__init__(f"Add {type_name}")
         self.doc, self.type_name, self.params = doc, type_name, dict(params or {})
         self.node_id = node_id or doc.graph.unique_id(type_name.lower())
         self.pos = [float(pos[0]), float(pos[1])]
@@ -51,7 +56,7 @@ class DeleteItems(QUndoCommand):
     """Delete nodes (with their edges) and individually selected edges."""
 
     def __init__(self, doc: Document, node_ids: list[str], edges: list[Edge] = ()) -> None:
-        super().__init__(f"delete {len(node_ids)} node(s)" if node_ids else "delete edge(s)")
+        super().__init__(_count("Delete", len(node_ids), "node") if node_ids else _count("Delete", len(edges), "wire"))
         self.doc = doc
         self.node_ids = [n for n in node_ids if n in doc.graph.nodes]
         self.edges = [e for e in edges if e.src not in node_ids and e.dst not in node_ids]
@@ -82,7 +87,7 @@ class DeleteItems(QUndoCommand):
 
 class Connect(QUndoCommand):
     def __init__(self, doc: Document, src: str, src_port: str, dst: str, dst_port: str) -> None:
-        super().__init__(f"connect {src}.{src_port} -> {dst}.{dst_port}")
+        super().__init__(f"Connect {src}.{src_port} → {dst}.{dst_port}")
         self.doc, self.args = doc, (src, src_port, dst, dst_port)
         self._edge: Edge | None = None
         self._replaced: list[tuple[int, Edge]] = []
@@ -100,9 +105,9 @@ class SetParams(QUndoCommand):
     """Set one or more params of a node. Commands with the same node and `merge_key` merge, so one
     slider drag (or one orbit drag) is one undo step. A value of None resets to the default."""
 
-    def __init__(self, doc: Document, node_id: str, values: dict[str, Any], merge_key: Any = None) -> None:
-        names = ", ".join(values)
-        super().__init__(f"set {node_id}.{names}")
+    def __init__(self, doc: Document, node_id: str, values: dict[str, Any], merge_key: Any = None,
+                 text: str | None = None) -> None:
+        super().__init__(text or f"Set {', '.join(values)}")
         self.doc, self.node_id, self.merge_key = doc, node_id, merge_key
         node = doc.graph.node(node_id)
         _validate(node.type, node_id, {k: v for k, v in values.items() if v is not None})
@@ -133,7 +138,8 @@ class SetParams(QUndoCommand):
 
 class MoveNodes(QUndoCommand):
     def __init__(self, doc: Document, moves: dict[str, tuple[tuple[float, float], tuple[float, float]]],
-                 text: str = "move") -> None:
+                 text: str | None = None) -> None:
+        text = text or _count("Move", len(moves), "node")
         super().__init__(text)
         self.doc, self.moves = doc, moves
 
@@ -148,7 +154,7 @@ class MoveNodes(QUndoCommand):
 
 class SetMute(QUndoCommand):
     def __init__(self, doc: Document, node_ids: list[str], mute: bool) -> None:
-        super().__init__("mute" if mute else "unmute")
+        super().__init__(_count("Mute" if mute else "Unmute", len(node_ids), "node"))
         self.doc, self.mute = doc, mute
         self.old = {n: doc.graph.node(n).mute for n in node_ids}
 
@@ -163,7 +169,7 @@ class SetMute(QUndoCommand):
 
 class SetOutput(QUndoCommand):
     def __init__(self, doc: Document, ref: str | None) -> None:
-        super().__init__(f"set output {ref}")
+        super().__init__(f"Set output {ref}" if ref else "Clear output")
         self.doc, self.new, self.old = doc, ref, doc.graph.output
 
     def redo(self) -> None:
@@ -177,8 +183,8 @@ class Paste(QUndoCommand):
     """Add remapped nodes and the edges among them (paste, duplicate, drops of several files)."""
 
     def __init__(self, doc: Document, nodes: list[dict], edges: list[tuple[str, str, str, str]],
-                 text: str = "paste") -> None:
-        super().__init__(text)
+                 text: str = "Paste") -> None:
+        super().__init__(_count(text, len(nodes), "node"))
         self.doc, self.nodes = doc, nodes
         ids = {n["id"] for n in nodes}
         self.edges = [e for e in edges if e[0] in ids and e[2] in ids]

@@ -372,7 +372,7 @@ class MainWindow(QMainWindow):
         if not ids:
             return []
         nodes, edges = model.remap_for_paste(self.doc.graph, self.doc.graph.subgraph_json(ids))
-        cmd = commands.Paste(self.doc, nodes, edges, "duplicate")
+        cmd = commands.Paste(self.doc, nodes, edges, "Duplicate")
         self.doc.undo.push(cmd)
         self.scene.select_nodes(cmd.node_ids)
         return cmd.node_ids
@@ -395,7 +395,7 @@ class MainWindow(QMainWindow):
         moves = {nid: (model.node_pos(self.doc.graph, nid), pos) for nid, pos in new.items()
                  if model.node_pos(self.doc.graph, nid) != pos}
         if moves:
-            self.doc.undo.push(commands.MoveNodes(self.doc, moves, "auto-layout"))
+            self.doc.undo.push(commands.MoveNodes(self.doc, moves, "Auto-layout"))
         self.view.frame(False)
 
     def drop_files(self, paths: list[str], scene_pos: QPointF) -> list[str]:
@@ -414,7 +414,7 @@ class MainWindow(QMainWindow):
                 self.statusBar().showMessage(f"no node loads {Path(p).name}", 5000)
         if not usable:
             return []
-        self.doc.undo.beginMacro(f"drop {len(usable)} file(s)")
+        self.doc.undo.beginMacro(f"Drop {len(usable)} file" + ("" if len(usable) == 1 else "s"))
         try:
             for i, (_p, (type_name, params)) in enumerate(usable):
                 nid = self.add_node_at(type_name, scene_pos + QPointF(0, 140 * i), params)

@@ -1,6 +1,9 @@
 """The parameter panel, generated from the node type's param specs: sliders over the declared range
 with exact entry, enum combos, file pickers, colour pickers and vec3 fields. Every change is an undo
-command; one slider drag is one undo step (commands with the same merge key merge)."""
+command named after the param ("Set sigma"); one slider drag is one undo step (commands with the same
+merge key merge). Each param is a row: name and reset button, then the editor at the panel's full
+width (so it fits a narrow dock and sliders are wide), then an inline message when a value is refused.
+The mouse wheel scrolls the panel; it changes a value only in the field that has keyboard focus."""
 
 from __future__ import annotations
 
@@ -9,15 +12,16 @@ import json
 from pathlib import Path
 from typing import Any
 
-from PySide6.QtCore import Qt, Signal
+from PySide6.QtCore import QCoreApplication, QEvent, QObject, QSize, Qt, Signal
 from PySide6.QtGui import QColor
 from PySide6.QtWidgets import (
+    QAbstractSlider,
+    QAbstractSpinBox,
     QCheckBox,
     QColorDialog,
     QComboBox,
     QDoubleSpinBox,
     QFileDialog,
-    QFormLayout,
     QHBoxLayout,
     QLabel,
     QLineEdit,
@@ -38,6 +42,8 @@ from .model import relative_path
 
 SLIDER_STEPS = 1000
 BIG = 1e9
+SPIN_W = 78  # a spin box's width, whatever its range (a ±1e9 range would otherwise ask for 150 px)
+ERROR_STYLE = "color: #ff8a80;"
 _drag_ids = itertools.count(1)
 
 
@@ -68,7 +74,48 @@ class ParamEditor(QWidget):
 
 
 def _spin_range(spec: Param) -> tuple[float, float]:
-    return (spec.min if spec.min is not None else -BIG, spec.max if spec.max is not None else BIG)
+    """What a spin box accepts: anything finite. Out-of-range entries reach the spec's validation,
+    which refuses them with a message, instead of being silently clamped by the widget."""
+    return (-BIG, BIG)
+
+
+class _Compact:
+    """Mix-in: a spin box whose size hint does not grow with its range or decimals."""
+
+    def sizeHint(self) -> QSize:  # noqa: N802 - Qt API
+        h = super().sizeHint()
+        return QSize(SPIN_W, h.height())
+
+    def minimumSizeHint(self) -> QSize:  # noqa: N802 - Qt API
+        h = super().minimumSizeHint()
+        return QSize(min(h.width(), 56), h.height())
+
+
+class CompactSpin(_Compact, QSpinBox):
+    pass
+
+
+class CompactDoubleSpin(_Compact, QDoubleSpinBox):
+    def textFromValue(self, value: float) -> str:  # noqa: N802 - Qt API
+        return f"{value:.6g}"  # 0.5, not 0.5000; 12345.6, not 1.23456e+04 until that matters
+
+    def valueFromText(self, text: str) -> float:  # noqa: N802 - Qt API
+        try:
+            return float(text.replace(",", "."))
+        except ValueError:
+            return self.value()
+
+    def validate(self, text: str, pos: int) -> object:
+        from PySide6.QtGui import QValidator
+
+        t = text.strip().replace(",", ".")
+        if t in ("", "-", "+", ".", "-.", "+.") or t.lower().endswith(("e", "e-", "e+")):
+            return QValidator.State.Intermediate, text, pos
+        try:
+            float(t)
+        except ValueError:
+            return QValidator.State.Invalid, text, pos
+        return QValidator.State.Acceptable, text, pos
 
 
 class NumberEditor(ParamEditor):
@@ -79,21 +126,21 @@ class NumberEditor(ParamEditor):
         lay = QHBoxLayout(self)
         lay.setContentsMargins(0, 0, 0, 0)
         self.is_int = spec.kind == "int"
-        self.spin = QSpinBox() if self.is_int else QDoubleSpinBox()
+        self.spin = CompactSpin() if self.is_int else CompactDoubleSpin()
         lo, hi = _spin_range(spec)
         if self.is_int:
-            self.spin.setRange(int(max(lo, -2**31 + 1)), int(min(hi, 2**31 - 1)))
+            self.spin.setRange(-2**31 + 1, 2**31 - 1)
         else:
-            self.spin.setDecimals(4)
+            self.spin.setDecimals(6)
             self.spin.setRange(lo, hi)
             self.spin.setSingleStep(_step(spec))
         self.spin.setKeyboardTracking(False)
-        self.spin.setMinimumWidth(80)
         self.range = spec.slider_range
         self.slider: QSlider | None = None
         self._drag_key: Any = None
         if self.range is not None and self.range[1] > self.range[0]:
             self.slider = QSlider(Qt.Orientation.Horizontal)
+            self.slider.setMinimumWidth(60)
             steps = int(self.range[1] - self.range[0]) if self.is_int else SLIDER_STEPS
             self.slider.setRange(0, max(1, steps))
             self.slider.sliderPressed.connect(self._drag_start)
@@ -184,6 +231,8 @@ class TextEditor(ParamEditor):
         super().__init__(spec, parent)
         self.base_dir, self.save_dialog = base_dir, save_dialog
         self.edit = QLineEdit(self)
+        self.edit.setMinimumWidth(60)
+        self._shown = ""
         lay = QHBoxLayout(self)
         lay.setContentsMargins(0, 0, 0, 0)
         lay.addWidget(self.edit, 1)
@@ -196,9 +245,13 @@ class TextEditor(ParamEditor):
             lay.addWidget(self.browse)
 
     def _commit(self) -> None:
-        self._emit(self.edit.text())
+        # editingFinished fires on Return and again when focus leaves: only a change is an edit
+        if self.edit.text() != self._shown:
+            self._shown = self.edit.text()
+            self._emit(self.edit.text())
 
     def _show(self, value: Any) -> None:
+        self._shown = str(value)
         self.edit.setText(str(value))
 
     def pick(self) -> None:
@@ -212,6 +265,7 @@ class TextEditor(ParamEditor):
         if path:
             rel = relative_path(path, self.base_dir)
             self.edit.setText(rel)
+            self._shown = rel
             self._emit(rel)
 
 
@@ -226,18 +280,18 @@ class Vec3Editor(ParamEditor):
         lo, hi = _spin_range(spec)
         self.spins = []
         for _ in range(3):
-            s = QDoubleSpinBox(self)
-            s.setDecimals(4)
+            s = CompactDoubleSpin(self)
+            s.setDecimals(6)
             s.setRange(lo, hi)
             s.setSingleStep(0.05)
             s.setKeyboardTracking(False)
             s.valueChanged.connect(self._spun)
-            lay.addWidget(s)
+            lay.addWidget(s, 1)
             self.spins.append(s)
         self.swatch: QPushButton | None = None
         if spec.kind == "color":
             self.swatch = QPushButton(self)
-            self.swatch.setFixedWidth(28)
+            self.swatch.setFixedWidth(24)
             self.swatch.setToolTip("pick a colour")
             self.swatch.clicked.connect(self.pick)
             lay.addWidget(self.swatch)
@@ -246,6 +300,8 @@ class Vec3Editor(ParamEditor):
         return [float(s.value()) for s in self.spins]
 
     def _spun(self, _v: float) -> None:
+        if self._updating:
+            return
         self._paint_swatch()
         self._emit(self.value())
 
@@ -287,6 +343,67 @@ def make_editor(spec: Param, base_dir: Path, save_dialog: bool) -> ParamEditor:
     return Vec3Editor(spec)
 
 
+class WheelGuard(QObject):
+    """Wheel over a value widget without keyboard focus scrolls the panel instead (Qt's default
+    turns the value, so scrolling a long panel edited whatever passed under the cursor)."""
+
+    def __init__(self, panel: QScrollArea) -> None:
+        super().__init__(panel)
+        self.panel = panel
+
+    def eventFilter(self, obj: QObject, event: QEvent) -> bool:  # noqa: N802 - Qt API
+        if event.type() == QEvent.Type.Wheel and isinstance(obj, (QAbstractSpinBox, QComboBox, QAbstractSlider)):
+            if not obj.hasFocus():
+                QCoreApplication.sendEvent(self.panel.verticalScrollBar(), event)
+                return True
+        return False
+
+
+def guard_wheel(widget: QWidget, guard: WheelGuard) -> None:
+    for child in [widget, *widget.findChildren(QWidget)]:
+        if isinstance(child, (QAbstractSpinBox, QComboBox, QAbstractSlider)):
+            child.setFocusPolicy(Qt.FocusPolicy.StrongFocus)  # the wheel never takes focus
+            child.installEventFilter(guard)
+
+
+class ParamRow(QWidget):
+    """One param: its name and a reset button, the editor at full width, an inline message."""
+
+    def __init__(self, spec: Param, editor: ParamEditor, parent: QWidget | None = None) -> None:
+        super().__init__(parent)
+        self.spec, self.editor = spec, editor
+        lay = QVBoxLayout(self)
+        lay.setContentsMargins(0, 2, 0, 2)
+        lay.setSpacing(2)
+        head = QHBoxLayout()
+        head.setContentsMargins(0, 0, 0, 0)
+        self.label = QLabel(spec.name)
+        self.label.setToolTip(spec.doc)
+        head.addWidget(self.label, 1)
+        self.reset = QToolButton()
+        self.reset.setText("↺")
+        self.reset.setAutoRaise(True)
+        self.reset.setToolTip(f"reset {spec.name} to its default {json.dumps(spec.default)}")
+        head.addWidget(self.reset)
+        lay.addLayout(head)
+        lay.addWidget(editor)
+        self.message = QLabel("")
+        self.message.setWordWrap(True)
+        self.message.setStyleSheet(ERROR_STYLE)
+        self.message.hide()
+        lay.addWidget(self.message)
+
+    def set_default_state(self, is_default: bool) -> None:
+        self.reset.setEnabled(not is_default)
+        f = self.label.font()
+        f.setBold(not is_default)  # changed params stand out, as in Nuke
+        self.label.setFont(f)
+
+    def show_message(self, text: str | None) -> None:
+        self.message.setText(text or "")
+        self.message.setVisible(bool(text))
+
+
 class ParamPanel(QScrollArea):
     """Shows the current node's params; follows undo/redo through the document's signals."""
 
@@ -297,52 +414,52 @@ class ParamPanel(QScrollArea):
         self.doc = doc
         self.node_id: str | None = None
         self.editors: dict[str, ParamEditor] = {}
+        self.rows: dict[str, ParamRow] = {}
+        self.wheel_guard = WheelGuard(self)
         self.setWidgetResizable(True)
-        self.setMinimumWidth(320)
+        self.setMinimumWidth(240)
         doc.paramChanged.connect(self._on_param_changed)
         doc.nodeRemoved.connect(lambda nid: self.set_node(None) if nid == self.node_id else None)
         doc.reset.connect(lambda: self.set_node(None))
         self.set_node(None)
 
+    def sizeHint(self) -> QSize:  # noqa: N802 - Qt API
+        return QSize(320, 480)
+
     def set_node(self, node_id: str | None) -> None:
         self.node_id = node_id if node_id in self.doc.graph.nodes else None
-        self.editors = {}
+        self.editors, self.rows = {}, {}
         body = QWidget()
         outer = QVBoxLayout(body)
         if self.node_id is None:
-            outer.addWidget(QLabel("Select a node to edit its parameters.\n\nTab: add node · V: view\n"
-                                   "F: frame · M: mute · L: auto-layout"))
+            hint = QLabel("Select a node to edit its parameters.\n\nTab: add node · V: view\n"
+                          "F: frame · M: mute · L: auto-layout · F1: all shortcuts")
+            hint.setWordWrap(True)
+            outer.addWidget(hint)
             outer.addStretch(1)
             self.setWidget(body)
             return
         node = self.doc.graph.node(self.node_id)
         cls = node.cls
         title = QLabel(f"<b>{self.node_id}</b> &nbsp; <i>{cls.type_name}</i> [{cls.category}]")
+        title.setWordWrap(True)
         outer.addWidget(title)
         doc_label = QLabel(cls.doc)
         doc_label.setWordWrap(True)
         outer.addWidget(doc_label)
-        form = QFormLayout()
         save_dialog = cls.category == "Output"
         values = node.effective_params()
         for spec in cls.params:
             editor = make_editor(spec, self.doc.graph.base_dir, save_dialog)
             editor.set_value(values[spec.name])
             editor.edited.connect(lambda v, key, name=spec.name: self._edited(name, v, key))
-            label = QLabel(spec.name)
-            label.setToolTip(spec.doc)
-            row = QWidget()
-            rl = QHBoxLayout(row)
-            rl.setContentsMargins(0, 0, 0, 0)
-            rl.addWidget(editor, 1)
-            reset = QToolButton()
-            reset.setText("↺")
-            reset.setToolTip(f"reset to default {json.dumps(spec.default)}")
-            reset.clicked.connect(lambda _c=False, name=spec.name: self._reset(name))
-            rl.addWidget(reset)
-            form.addRow(label, row)
+            row = ParamRow(spec, editor)
+            row.reset.clicked.connect(lambda _c=False, name=spec.name: self._reset(name))
+            row.set_default_state(spec.name not in node.params)
+            guard_wheel(row, self.wheel_guard)
+            outer.addWidget(row)
             self.editors[spec.name] = editor
-        outer.addLayout(form)
+            self.rows[spec.name] = row
         self.stats = QLabel("")
         self.stats.setWordWrap(True)
         self.stats.setTextInteractionFlags(Qt.TextInteractionFlag.TextSelectableByMouse)
@@ -354,7 +471,8 @@ class ParamPanel(QScrollArea):
         """Status, time and the node's stats under the params."""
         if self.node_id is None or not hasattr(self, "stats"):
             return
-        lines = [f"status: {report.status}" + (f" · {report.seconds * 1000:.1f} ms" if report.seconds else "")]
+        lines = [f"status: {report.status}" + (f" · {report.seconds * 1000:.1f} ms"
+                                               if report.seconds and report.status == "computed" else "")]
         if report.error:
             lines.append(report.error)
         for k, v in list(report.stats.items())[:16]:
@@ -365,20 +483,38 @@ class ParamPanel(QScrollArea):
     def _edited(self, name: str, value: Any, key: Any) -> None:
         if self.node_id is None:
             return
+        row = self.rows.get(name)
+        node = self.doc.graph.node(self.node_id)
         try:
             cmd = commands.SetParams(self.doc, self.node_id, {name: value}, key)
-        except Exception as exc:  # noqa: BLE001 - an invalid entry: show why and restore the model value
-            self.setToolTip(str(exc))
-            self._on_param_changed(self.node_id, name)
+        except Exception as exc:  # noqa: BLE001 - an invalid entry: say why inline, keep the model value
+            if row is not None:
+                row.show_message(_short(str(exc), name))
+            value_now = node.effective_params()[name]
+            self.editors[name].set_value(value_now)
             return
+        if row is not None:
+            row.show_message(None)
+        if key is None and node.effective_params()[name] == value:
+            return  # nothing changes: no undo step
         self.doc.undo.push(cmd)
 
     def _reset(self, name: str) -> None:
         if self.node_id is not None and name in self.doc.graph.node(self.node_id).params:
-            self.doc.undo.push(commands.SetParams(self.doc, self.node_id, {name: None}))
+            self.doc.undo.push(commands.SetParams(self.doc, self.node_id, {name: None}, text=f"Reset {name}"))
+        row = self.rows.get(name)
+        if row is not None:
+            row.show_message(None)
 
     def _on_param_changed(self, node_id: str, name: str) -> None:
         if node_id != self.node_id or name not in self.editors:
             return
-        value = self.doc.graph.node(node_id).effective_params()[name]
-        self.editors[name].set_value(value)
+        node = self.doc.graph.node(node_id)
+        self.editors[name].set_value(node.effective_params()[name])
+        self.rows[name].set_default_state(name not in node.params)
+
+
+def _short(message: str, name: str) -> str:
+    """'node 'x' (T) param 'sigma': must be >= 0' -> 'must be >= 0' (the row already names it)."""
+    tail = message.split(f"param '{name}':", 1)
+    return tail[1].strip() if len(tail) == 2 else message
