@@ -210,6 +210,11 @@ class Engine:
             for e in edges:
                 outs = values[e.src]
                 if e.src_port not in outs:
+                    if graph.nodes[e.src].mute:  # a muted node with nothing to pass through
+                        if port.multi or port.optional:
+                            continue  # it contributes nothing, e.g. one picture fewer on a contact sheet
+                        raise NodeiblError(f"input '{port.name}': upstream node '{e.src}' is muted and "
+                                           f"passes nothing (it has no {e.src_port} input to pass through)")
                     raise NodeiblError(f"upstream node '{e.src}' produced no output '{e.src_port}'")
                 vals.append(outs[e.src_port])
             if port.multi:
@@ -252,7 +257,9 @@ class Engine:
         return NodeReport(COMPUTED, seconds, nbytes, ctx.stats, ctx.messages, key=key)
 
     def _bypass(self, graph: Graph, node: Node, values: dict[str, Outputs]) -> Outputs:
-        """A muted node passes one input through to its first output of the same type."""
+        """A muted node passes one input through to its first output of the same type; one with no
+        such input connected (a render, a loader) passes nothing, and `_gather_inputs` tells its
+        dependents so (multi and optional inputs just go without it)."""
         cls = node.cls
         if not cls.outputs:
             return {}
@@ -262,8 +269,10 @@ class Engine:
         for port in candidates:
             edges = graph.edges_into(node.id, port.name)
             if edges:
-                return {first.name: values[edges[0].src][edges[0].src_port]}
-        raise NodeiblError(f"muted, but no connected {first.type} input to pass through")
+                upstream = values[edges[0].src]
+                if edges[0].src_port in upstream:
+                    return {first.name: upstream[edges[0].src_port]}
+        return {}
 
     @staticmethod
     def _check_outputs(node: Node, outs: Any) -> None:

@@ -363,7 +363,8 @@ def test_autosave_and_recovery(win, tmp_path, qtbot):
     assert win.autosave() is None  # nothing unsaved
     win.doc.undo.push(commands.SetParams(win.doc, "c", {"intensity": 9.0}))
     auto = win.autosave()
-    assert auto == tmp_path / ".scene.autosave.json" and auto.is_file()
+    assert auto.is_file() and auto.is_relative_to(tmp_path / "appdata")  # the per-user folder
+    assert list(tmp_path.glob("*autosave*")) == [] and list(tmp_path.glob(".*")) == []
     # "crash": a new window finds the autosave; the non-interactive window declines, a real user is asked
     other = MainWindow(interactive=False, use_gl=False)
     qtbot.addWidget(other)

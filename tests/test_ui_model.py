@@ -124,7 +124,9 @@ def test_recent_files_most_recent_first_deduplicated_and_bounded(tmp_path):
 def test_autosave_paths_and_recovery(tmp_path):
     app_dir = tmp_path / "app"
     graph_file = tmp_path / "scene.json"
-    assert model.autosave_path(graph_file, app_dir) == tmp_path / ".scene.autosave.json"
+    auto = model.autosave_path(graph_file, app_dir)
+    assert auto.parent == app_dir / "autosave" and auto.name.startswith("scene-")  # not in the project
+    assert model.autosave_path(tmp_path / "sub" / "scene.json", app_dir) != auto  # same name elsewhere
     assert model.autosave_path(None, app_dir) == app_dir / "untitled.autosave.json"
     g = chain_graph(tmp_path)
     g.save(graph_file)

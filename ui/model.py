@@ -5,6 +5,7 @@ file drop rules, recent files and autosave paths. Kept apart so tests can check 
 from __future__ import annotations
 
 import copy
+import hashlib
 import json
 import os
 from pathlib import Path
@@ -208,11 +209,13 @@ class RecentFiles:
 
 
 def autosave_path(graph_path: str | Path | None, app_dir: str | Path) -> Path:
-    """Where the recovery copy of a graph goes: `.name.autosave.json` beside a saved graph,
-    `untitled.autosave.json` in the app data folder for a new one."""
+    """Where the recovery copy of a graph goes: always in the per-user app data folder (never in the
+    user's project folder), `autosave/NAME-HASH.autosave.json` where HASH tells apart graphs of the
+    same name in different folders; `untitled.autosave.json` for a graph never saved."""
     if graph_path:
         p = Path(graph_path).resolve()
-        return p.with_name(f".{p.stem}.autosave.json")
+        digest = hashlib.sha1(str(p).encode("utf-8")).hexdigest()[:12]
+        return Path(app_dir) / "autosave" / f"{p.stem}-{digest}.autosave.json"
     return Path(app_dir) / "untitled.autosave.json"
 
 
