@@ -96,6 +96,7 @@ class Engine:
                  memory_limit: int = DEFAULT_MEMORY_LIMIT) -> None:
         self.memory = MemoryCache() if memory_bytes is None else MemoryCache(memory_bytes)
         self.disk = DiskCache(cache_dir) if cache_dir else None
+        self.run_count = 0  # nodes the current (or last) evaluate() runs
         self.memory_limit = memory_limit
 
     # ---------------------------------------------------------------------------------- keys
@@ -170,6 +171,7 @@ class Engine:
                 reports[nid] = NodeReport(CACHED, key=keys[nid])  # represented by a cached descendant
 
         run_order = [n for n in order if n in must_run]
+        self.run_count = len(run_order)  # lets a progress callback turn fractions into per-node ones
         for i, nid in enumerate(run_order):
             cancel.check()
             node = graph.nodes[nid]

@@ -183,9 +183,22 @@ def test_copy_paste_and_duplicate(win):
     win.doc.undo.undo()
     assert set(win.doc.graph.nodes) == {"c", "s"} and len(win.scene.edges) == 1
     win.scene.select_nodes(["c"])
+    win.paste_anchor = lambda: None  # the mouse is not over the node editor
     assert win.duplicate() == ["c1"]
-    assert win.doc.graph.nodes["c1"].ui["pos"][0] == win.doc.graph.nodes["c"].ui["pos"][0] + 40
+    # beside the original, not on top of it
+    assert win.doc.graph.nodes["c1"].ui["pos"] == [win.doc.graph.nodes["c"].ui["pos"][0] + 250.0, 0.0]
     assert win.paste("not a graph") == []
+    # with the mouse over the editor, paste and duplicate land at the cursor
+    win.paste_anchor = lambda: QPointF(600.0, 320.0)
+    win.scene.select_nodes(["c", "s"])
+    win.copy()
+    new = win.paste()
+    assert win.doc.graph.nodes[new[0]].ui["pos"] == [600.0, 320.0]
+    assert win.doc.graph.nodes[new[1]].ui["pos"] == [850.0, 320.0]  # the group keeps its shape
+    assert win.doc.undo.undoText() == "Paste 2 nodes"
+    win.scene.select_nodes(["s"])
+    win.duplicate(at=QPointF(-100.0, 40.0))
+    assert win.doc.graph.nodes["s2"].ui["pos"] == [-100.0, 40.0]
 
 
 def test_mute_move_output_and_auto_layout_are_undoable(win):

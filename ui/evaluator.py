@@ -8,6 +8,7 @@ nodes finished before the cancel stay in the engine's cache, so no work is waste
 
 from __future__ import annotations
 
+import math
 import threading
 import time
 from dataclasses import dataclass, field
@@ -50,7 +51,9 @@ class Evaluator(QObject):
 
     resultReady = Signal(object)  # Result, delivered in the UI thread (queued connection)
     busyChanged = Signal(bool)
-    progress = Signal(str, float, str)
+    progress = Signal(str, float, str)  # node id, fraction of the current engine call, message
+    nodeProgress = Signal(str, float)  # node id, fraction of that node's own work (0 when it starts)
+    cancelled = Signal(int)  # the generation a user cancel stopped
 
     def __init__(self, engine: Engine | None = None, parent: QObject | None = None) -> None:
         super().__init__(parent)
@@ -60,7 +63,9 @@ class Evaluator(QObject):
         self._token: CancelToken | None = None
         self._stop = False
         self._busy = False
-        self._thumb_keys: dict[str, str] = {}
+        self._thumbs: dict[str, tuple[str, Any]] = {}  # node id -> (cache key, thumbnail) last made
+        self._running: Job | None = None
+        self._user_cancel = False
         self._thread = threading.Thread(target=self._loop, name="nodeibl-eval", daemon=True)
         self._thread.start()
 
@@ -70,6 +75,17 @@ class Evaluator(QObject):
             if self._token is not None:
                 self._token.cancel()
             self._cond.notify()
+
+    def cancel(self) -> bool:
+        """Stop the running and the pending evaluation (the Cancel button); finished nodes stay cached.
+        Returns whether there was anything to stop."""
+        with self._cond:
+            busy = self._busy or self._pending is not None
+            self._pending = None
+            if self._token is not None:
+                self._user_cancel = True
+                self._token.cancel()
+            return busy
 
     def idle(self) -> bool:
         with self._cond:
@@ -99,7 +115,10 @@ class Evaluator(QObject):
             try:
                 self._run(job, token)
             except Cancelled:
-                pass
+                with self._cond:
+                    user, self._user_cancel = self._user_cancel, False
+                if user:
+                    self.cancelled.emit(job.generation)
             except Exception as exc:  # noqa: BLE001 - never let the worker die; show the problem
                 self.resultReady.emit(Result(job.generation, "all", {}, error=f"{type(exc).__name__}: {exc}"))
             with self._cond:
@@ -110,6 +129,10 @@ class Evaluator(QObject):
 
     def _progress(self, node_id: str, fraction: float, message: str) -> None:
         self.progress.emit(node_id, fraction, message)
+        if node_id:
+            n = max(self.engine.run_count, 1)
+            index = self._node_index.setdefault(node_id, math.floor(fraction * n + 1e-6))
+            self.nodeProgress.emit(node_id, min(max(fraction * n - index, 0.0), 1.0))
 
     def _run(self, job: Job, token: CancelToken) -> None:
         g = job.graph
@@ -146,6 +169,7 @@ class Evaluator(QObject):
 
     def _evaluate(self, job: Job, targets: list[str], token: CancelToken) -> Any:
         """One engine call; a graph-level error (cycle...) is reported as a result and gives None."""
+        self._node_index: dict[str, int] = {}
         try:
             return self.engine.evaluate(job.graph, targets, cancel=token, progress=self._progress)
         except Cancelled:
@@ -156,19 +180,22 @@ class Evaluator(QObject):
 
     def _thumbnails(self, reports: dict[str, NodeReport], values: dict[str, Any],
                     token: CancelToken) -> dict[str, Any]:
-        """Thumbnails of nodes whose cache key changed since their last thumbnail (None = clear)."""
+        """A thumbnail for every node with a result (None = clear it), each made once per cache key:
+        the scene shows them whether its items are new (a graph opened on cached results, a node
+        restored by undo) or not."""
         out: dict[str, Any] = {}
         for nid, rep in reports.items():
             outs = values.get(nid)
             if rep.status not in ("computed", "cached") or not outs:
-                if nid in self._thumb_keys and rep.status in ("error", "blocked"):
-                    self._thumb_keys.pop(nid)
+                if rep.status in ("error", "blocked"):
+                    self._thumbs.pop(nid, None)
                     out[nid] = None
+                elif nid in self._thumbs and self._thumbs[nid][0] == rep.key:
+                    out[nid] = self._thumbs[nid][1]  # cached, represented by a descendant
                 continue
-            if self._thumb_keys.get(nid) == rep.key:
-                continue
-            token.check()
-            thumb = preview.thumbnail(next(iter(outs.values())))
-            self._thumb_keys[nid] = rep.key
-            out[nid] = thumb
+            old = self._thumbs.get(nid)
+            if old is None or old[0] != rep.key:
+                token.check()
+                self._thumbs[nid] = (rep.key, preview.thumbnail(next(iter(outs.values()))))
+            out[nid] = self._thumbs[nid][1]
         return out

@@ -3,50 +3,44 @@ autosave and recovery, and the glue that sends edits to the evaluator and result
 
 from __future__ import annotations
 
-import os
 import time
 from collections import deque
 from pathlib import Path
 from typing import Any
 
-from PySide6.QtCore import QPointF, QStandardPaths, Qt, QTimer, Signal
-from PySide6.QtGui import QAction, QCloseEvent, QGuiApplication, QKeySequence
+from PySide6.QtCore import QPointF, Qt, QTimer, Signal
+from PySide6.QtGui import QAction, QCursor, QGuiApplication, QKeySequence
 from PySide6.QtWidgets import (
+    QDialog,
     QDockWidget,
-    QFileDialog,
     QMainWindow,
-    QMessageBox,
+    QProgressBar,
+    QPushButton,
     QSplitter,
+    QUndoView,
 )
 
-from nodeibl.errors import GraphError, NodeiblError
+from nodeibl.errors import GraphError
 from nodeibl.graph import Graph
 from nodeibl.scheduler import Engine
 
 from . import commands, model
 from .document import Document
 from .evaluator import Evaluator, Job, Result
+from .files import FileActions, app_data_dir
 from .logpanel import LogPanel
 from .params import ParamPanel
 from .scene import NodeScene
+from .shortcuts import ShortcutsDialog
 from .view import NodeView
 from .viewport import Viewport
 
 AUTOSAVE_MS = 20_000
-GRAPH_FILTER = "nodeibl graph (*.json);;all files (*)"
+PANEL_W = 320
 CAMERA_PARAMS = ("yaw", "pitch", "distance")
 
 
-def app_data_dir() -> Path:
-    """Per-user folder for recent files and untitled autosaves (NODEIBL_APP_DIR overrides it)."""
-    env = os.environ.get("NODEIBL_APP_DIR")
-    if env:
-        return Path(env)
-    loc = QStandardPaths.writableLocation(QStandardPaths.StandardLocation.AppDataLocation)
-    return Path(loc or Path.home() / ".nodeibl")
-
-
-class MainWindow(QMainWindow):
+class MainWindow(FileActions, QMainWindow):
     evaluated = Signal(object)  # every Result, after the views were updated
 
     def __init__(self, engine: Engine | None = None, interactive: bool = True, use_gl: bool | None = None) -> None:
@@ -86,14 +80,30 @@ class MainWindow(QMainWindow):
         split.addWidget(self.view)
         split.setSizes([520, 380])
         self.setCentralWidget(split)
-        right = QDockWidget("Parameters", self)
-        right.setObjectName("params")
-        right.setWidget(self.params)
-        self.addDockWidget(Qt.DockWidgetArea.RightDockWidgetArea, right)
-        bottom = QDockWidget("Log", self)
-        bottom.setObjectName("log")
-        bottom.setWidget(self.log)
-        self.addDockWidget(Qt.DockWidgetArea.RightDockWidgetArea, bottom)
+        self.docks: dict[str, QDockWidget] = {}
+        self.history = QUndoView(self.doc.undo)
+        self.history.setEmptyLabel("<opened>")
+        for name, title, widget in (("params", "Parameters", self.params), ("log", "Log", self.log),
+                                    ("history", "History", self.history)):
+            dock = QDockWidget(title, self)
+            dock.setObjectName(name)
+            dock.setWidget(widget)
+            self.addDockWidget(Qt.DockWidgetArea.RightDockWidgetArea, dock)
+            self.docks[name] = dock
+        self.tabifyDockWidget(self.docks["log"], self.docks["history"])
+        self.docks["log"].raise_()
+        self.resizeDocks([self.docks["params"]], [PANEL_W], Qt.Orientation.Horizontal)
+        self.progress_bar = QProgressBar()
+        self.progress_bar.setRange(0, 1000)
+        self.progress_bar.setMaximumWidth(220)
+        self.progress_bar.setTextVisible(True)
+        self.progress_bar.setFormat("%p%")
+        self.cancel_button = QPushButton("Cancel")
+        self.cancel_button.setToolTip("stop the evaluation (Esc in the node editor); finished nodes stay cached")
+        self.cancel_button.clicked.connect(self.cancel_evaluation)
+        self.statusBar().addPermanentWidget(self.progress_bar)
+        self.statusBar().addPermanentWidget(self.cancel_button)
+        self._set_busy(False)
         self.statusBar().showMessage("ready")
 
     def _action(self, menu: Any, text: str, slot: Any, shortcut: Any = None, local: bool = False) -> QAction:
@@ -118,9 +128,9 @@ class MainWindow(QMainWindow):
         f.addSeparator()
         self._action(f, "&Quit", self.close, QKeySequence.StandardKey.Quit)
         e = mb.addMenu("&Edit")
-        undo = self.doc.undo.createUndoAction(self, "&Undo")
+        self.undo_action = undo = self.doc.undo.createUndoAction(self, "Undo")  # "Undo Set sigma"
         undo.setShortcut(QKeySequence.StandardKey.Undo)
-        redo = self.doc.undo.createRedoAction(self, "&Redo")
+        self.redo_action = redo = self.doc.undo.createRedoAction(self, "Redo")
         redo.setShortcuts([QKeySequence.StandardKey.Redo, QKeySequence("Ctrl+Y")])
         e.addAction(undo)
         e.addAction(redo)
@@ -145,6 +155,19 @@ class MainWindow(QMainWindow):
         self._action(n, "&Frame selected / all (F)", lambda: self.view.frame(True))
         self._action(n, "Frame all", lambda: self.view.frame(False), QKeySequence("Home"), local=True)
         self._action(n, "Re-&evaluate", self.request_evaluation, QKeySequence("F5"))
+        self._action(n, "&Cancel evaluation", self.cancel_evaluation, QKeySequence("Esc"), local=True)
+        v = mb.addMenu("&View")
+        for dock in self.docks.values():
+            act = dock.toggleViewAction()
+            v.addAction(act)
+        self.minimap_action = QAction("&Minimap", self, checkable=True, checked=True)
+        self.minimap_action.toggled.connect(self.view.set_minimap_enabled)
+        v.addAction(self.minimap_action)
+        v.addSeparator()
+        self._action(v, "Reset &layout", self.reset_docks)
+        h = mb.addMenu("&Help")
+        self._action(h, "&Keyboard shortcuts", self.show_shortcuts, QKeySequence("F1"))
+        self.help_dialog: QDialog | None = None
         self._refresh_recent_menu()
 
     def _connect(self) -> None:
@@ -160,174 +183,49 @@ class MainWindow(QMainWindow):
         self.view.filesDropped.connect(self.drop_files)
         self.evaluator.resultReady.connect(self._on_result)
         self.evaluator.progress.connect(self._on_progress)
+        self.evaluator.nodeProgress.connect(self.scene.apply_progress)
+        self.evaluator.busyChanged.connect(self._set_busy)
+        self.evaluator.cancelled.connect(self._on_cancelled)
         self.log.nodeClicked.connect(self.focus_node)
         self.viewport.cameraEdited.connect(self._on_camera_edit)
         self.setAcceptDrops(True)
 
-    # ------------------------------------------------------------------------------ graph files
-    def load_graph(self, graph: Graph, path: Path | None = None) -> None:
-        if model.needs_layout(graph):
-            for nid, pos in model.auto_layout(graph).items():
-                graph.nodes[nid].ui["pos"] = [pos[0], pos[1]]
-        graph.path = path or graph.path
-        self.view_id = None
-        self.doc.replace(graph)
-        self._autosaved_index = -1
-        self._on_output_changed()
-        self.view.frame(False)
-        self._update_title()
+    def show_shortcuts(self) -> QDialog:
+        if self.help_dialog is None:
+            self.help_dialog = ShortcutsDialog(self.menuBar(), self)
+        self.help_dialog.show()
+        self.help_dialog.raise_()
+        return self.help_dialog
 
-    def open_path(self, path: str | Path, offer_recovery: bool = True) -> bool:
-        path = Path(path)
-        recovery = model.recovery_for(path, app_data_dir()) if offer_recovery else None
-        try:
-            if recovery is not None and self._ask_recover(recovery):
-                graph = model.load_autosave(recovery)
-                self.load_graph(graph, path.resolve())
-                self.doc.undo.resetClean()  # recovered edits are not in the file: unsaved
-            else:
-                graph = Graph.load(path)
-                self.load_graph(graph, path.resolve())
-        except GraphError as exc:
-            self._error("cannot open graph", str(exc))
-            self.log.clear()
-            for p in exc.problems:
-                self.log._add(model_node(p.where), f"open {path.name}: {p}", "#ff8a80")
-            return False
-        self._refresh_recent_menu(self.recent.add(path))
-        self.statusBar().showMessage(f"opened {path}", 5000)
-        return True
+    def reset_docks(self) -> None:
+        """Every dock back, in its place (the View menu's way out of a lost panel)."""
+        for name, dock in self.docks.items():
+            dock.setFloating(False)
+            self.addDockWidget(Qt.DockWidgetArea.RightDockWidgetArea, dock)
+            dock.show()
+            if name == "history":
+                self.tabifyDockWidget(self.docks["log"], dock)
+        self.docks["log"].raise_()
+        self.resizeDocks([self.docks["params"]], [PANEL_W], Qt.Orientation.Horizontal)
 
-    def _ask_recover(self, recovery: Path) -> bool:
-        if not self.interactive:
-            return False
-        answer = QMessageBox.question(
-            self, "Recover unsaved changes?",
-            f"An autosave from a session that did not close cleanly was found:\n{recovery}\n\nRecover it?",
-            QMessageBox.StandardButton.Yes | QMessageBox.StandardButton.No)
-        if answer == QMessageBox.StandardButton.No:
-            recovery.unlink(missing_ok=True)
-        return answer == QMessageBox.StandardButton.Yes
+    def paste_anchor(self) -> QPointF | None:
+        """The scene point under the mouse when it is over the node editor, else None."""
+        local = self.view.mapFromGlobal(QCursor.pos())
+        if self.view.viewport().rect().contains(local):
+            return self.view.mapToScene(local)
+        return None
 
-    def offer_untitled_recovery(self) -> None:
-        rec = model.recovery_for(None, app_data_dir())
-        if rec is not None and self._ask_recover(rec):
-            try:
-                self.load_graph(model.load_autosave(rec))
-                self.doc.undo.resetClean()
-            except (GraphError, ValueError, OSError) as exc:
-                self._error("cannot recover", str(exc))
-
-    def new_graph(self) -> None:
-        if not self.maybe_save():
-            return
-        self._drop_autosave()
-        self.load_graph(Graph(Path.cwd()))
-
-    def open_dialog(self) -> None:
-        if not self.maybe_save():
-            return
-        start = str(self.doc.graph.path.parent) if self.doc.graph.path else str(Path.cwd())
-        path, _ = QFileDialog.getOpenFileName(self, "Open graph", start, GRAPH_FILTER)
-        if path:
-            self._drop_autosave()
-            self.open_path(path)
-
-    def save(self) -> bool:
-        if self.doc.graph.path is None:
-            return self.save_as()
-        return self.save_to(self.doc.graph.path)
-
-    def save_as(self) -> bool:
-        start = str(self.doc.graph.path or Path.cwd() / "untitled.json")
-        path, _ = QFileDialog.getSaveFileName(self, "Save graph as", start, GRAPH_FILTER)
-        if not path:
-            return False
-        if not path.endswith(".json"):
-            path += ".json"
-        return self.save_to(Path(path))
-
-    def save_to(self, path: Path) -> bool:
-        old_auto = model.autosave_path(self.doc.graph.path, app_data_dir())
-        try:
-            self.doc.graph.save(path)
-        except (OSError, NodeiblError) as exc:
-            self._error("cannot save", str(exc))
-            return False
-        old_auto.unlink(missing_ok=True)
-        self._drop_autosave()
-        self.doc.undo.setClean()
-        self._refresh_recent_menu(self.recent.add(path))
-        self.params.set_node(self.params.node_id)  # path params may have been rebased
-        self._update_title()
-        self.statusBar().showMessage(f"saved {path}", 5000)
-        return True
-
-    def maybe_save(self) -> bool:
-        """Unsaved-changes prompt; False means the user cancelled."""
-        if not self.doc.dirty or not self.interactive:
-            return True
-        answer = QMessageBox.question(
-            self, "Unsaved changes", "Save changes to the graph first?",
-            QMessageBox.StandardButton.Save | QMessageBox.StandardButton.Discard | QMessageBox.StandardButton.Cancel)
-        if answer == QMessageBox.StandardButton.Save:
-            return self.save()
-        return answer == QMessageBox.StandardButton.Discard
-
-    def autosave(self) -> Path | None:
-        """Write the recovery copy when there are unsaved edits since the last autosave."""
-        if not self.doc.dirty or self._autosaved_index == self.doc.undo.index():
-            return None
-        target = model.autosave_path(self.doc.graph.path, app_data_dir())
-        try:
-            model.write_autosave(self.doc.graph, target)
-        except OSError as exc:
-            self.statusBar().showMessage(f"autosave failed: {exc}", 5000)
-            return None
-        self._autosaved_index = self.doc.undo.index()
-        return target
-
-    def _drop_autosave(self) -> None:
-        model.autosave_path(self.doc.graph.path, app_data_dir()).unlink(missing_ok=True)
-        self._autosaved_index = -1
-
-    def _refresh_recent_menu(self, items: list[str] | None = None) -> None:
-        self.recent_menu.clear()
-        for p in items if items is not None else self.recent.load():
-            act = self.recent_menu.addAction(p)
-            act.triggered.connect(lambda _c=False, p=p: self._open_recent(p))
-        self.recent_menu.setEnabled(not self.recent_menu.isEmpty())
-
-    def _open_recent(self, path: str) -> None:
-        if not Path(path).is_file():
-            self._refresh_recent_menu(self.recent.remove(path))
-            self._error("cannot open", f"{path} no longer exists")
-            return
-        if self.maybe_save():
-            self._drop_autosave()
-            self.open_path(path)
-
-    def closeEvent(self, event: QCloseEvent) -> None:
-        if not self.maybe_save():
-            event.ignore()
-            return
-        if not self.doc.dirty or not self.interactive:
-            self._drop_autosave()
-        self.evaluator.shutdown(2.0)
-        event.accept()
-
-    def _update_title(self, *_args: Any) -> None:
-        try:
-            dirty = self.doc.dirty
-        except RuntimeError:  # the undo stack is being destroyed with the window
-            return
-        name = self.doc.graph.path.name if self.doc.graph.path else "untitled"
-        self.setWindowTitle(f"{name}{' *' if dirty else ''} — nodeibl")
-
-    def _error(self, title: str, text: str) -> None:
-        self.statusBar().showMessage(f"{title}: {text.splitlines()[0] if text else ''}", 8000)
-        if self.interactive:
-            QMessageBox.warning(self, title, text)
+    def _placement(self, doc: dict, at: QPointF | None) -> tuple[float, float]:
+        """The offset that puts pasted nodes' top-left at `at` (or the cursor), else beside the
+        originals (to the right of their bounding box), never on top of them."""
+        xs = [float(n.get("ui", {}).get("pos", [0, 0])[0]) for n in doc.get("nodes", []) if isinstance(n, dict)]
+        ys = [float(n.get("ui", {}).get("pos", [0, 0])[1]) for n in doc.get("nodes", []) if isinstance(n, dict)]
+        if not xs:
+            return (0.0, 0.0)
+        at = at if at is not None else self.paste_anchor()
+        if at is not None:
+            return (at.x() - min(xs), at.y() - min(ys))
+        return (max(xs) - min(xs) + model.LAYOUT_DX, 0.0)
 
     # ------------------------------------------------------------------------------ editing
     def add_node_at(self, type_name: str, scene_pos: QPointF, params: dict | None = None) -> str | None:
@@ -351,11 +249,11 @@ class MainWindow(QMainWindow):
             QGuiApplication.clipboard().setText(model.clipboard_text(self.doc.graph, ids))
             self.statusBar().showMessage(f"copied {len(ids)} node(s)", 3000)
 
-    def paste(self, text: str | None = None) -> list[str]:
+    def paste(self, text: str | None = None, at: QPointF | None = None) -> list[str]:
         doc = model.parse_clipboard(text if text is not None else QGuiApplication.clipboard().text())
         if doc is None:
             return []
-        nodes, edges = model.remap_for_paste(self.doc.graph, doc)
+        nodes, edges = model.remap_for_paste(self.doc.graph, doc, self._placement(doc, at))
         if not nodes:
             return []
         try:
@@ -367,11 +265,12 @@ class MainWindow(QMainWindow):
         self.scene.select_nodes(cmd.node_ids)
         return cmd.node_ids
 
-    def duplicate(self) -> list[str]:
+    def duplicate(self, at: QPointF | None = None) -> list[str]:
         ids = self.scene.selected_node_ids()
         if not ids:
             return []
-        nodes, edges = model.remap_for_paste(self.doc.graph, self.doc.graph.subgraph_json(ids))
+        doc = self.doc.graph.subgraph_json(ids)
+        nodes, edges = model.remap_for_paste(self.doc.graph, doc, self._placement(doc, at))
         cmd = commands.Paste(self.doc, nodes, edges, "Duplicate")
         self.doc.undo.push(cmd)
         self.scene.select_nodes(cmd.node_ids)
@@ -531,11 +430,31 @@ class MainWindow(QMainWindow):
         return self.generation
 
     def _on_progress(self, nid: str, fraction: float, message: str) -> None:
+        self.progress_bar.setValue(round(fraction * 1000))
         if nid:
-            self.statusBar().showMessage(f"evaluating {message} ({fraction * 100:.0f}%)")
+            self.progress_bar.setFormat(f"{nid} %p%")
+            self.statusBar().showMessage(f"evaluating {message}")
+
+    def _set_busy(self, busy: bool) -> None:
+        self.progress_bar.setVisible(busy)
+        self.cancel_button.setVisible(busy)
+        if busy:
+            self.progress_bar.setValue(0)
+
+    def cancel_evaluation(self) -> None:
+        """Stop the running evaluation; nodes already finished stay cached, the rest show pending."""
+        if self.evaluator.cancel():
+            self.statusBar().showMessage("cancelling…")
+
+    def _on_cancelled(self, generation: int) -> None:
+        self.scene.clear_progress()
+        self._set_busy(False)
+        self.statusBar().showMessage("evaluation cancelled: F5 re-evaluates", 8000)
 
     def _on_result(self, result: Result) -> None:
         self.last_result = result
+        if result.phase == "all":
+            self.scene.clear_progress()
         live = {k: v for k, v in result.reports.items() if k in self.doc.graph.nodes}
         self.last_reports.update(live)
         self.scene.apply_reports(live)

@@ -31,7 +31,7 @@ from .layout import FOOTER_H, HEADER_H, NODE_W, PORT_R, ROW_H, THUMB_H, THUMB_PA
 from .model import node_pos
 
 STATUS_COLORS = {"computed": "#4caf50", "cached": "#2e86c1", "error": "#e74c3c", "blocked": "#e67e22",
-                 "pending": "#777777"}
+                 "pending": "#777777", "unconnected": "#8a8a8a", "running": "#8fd3ff"}
 
 
 def array_to_pixmap(rgb8: np.ndarray) -> QPixmap:
@@ -90,9 +90,15 @@ class PortItem(QGraphicsItem):
 
     def paint(self, p: QPainter, option: QStyleOptionGraphicsItem, widget: QWidget | None = None) -> None:
         p.setRenderHint(QPainter.RenderHint.Antialiasing)
+        r = PORT_R + (1.5 if self.hover else 0)
+        waiting = self.node.status == "unconnected" and self.port.name in self.node.unconnected_inputs()
+        if not self.is_output and waiting:
+            p.setPen(QPen(self.color, 2.0))  # waiting for a wire: a hollow socket, no red alarm
+            p.setBrush(QColor("#2a2a2a"))
+            p.drawEllipse(QPointF(0, 0), r - 1, r - 1)
+            return
         p.setPen(QPen(QColor("#ffffff") if self.hover else QColor("#202020"), 1.5))
         p.setBrush(QBrush(self.color if not self.port.optional or self.hover else self.color.darker(130)))
-        r = PORT_R + (1.5 if self.hover else 0)
         p.drawEllipse(QPointF(0, 0), r, r)
 
     def hoverEnterEvent(self, event: Any) -> None:
@@ -124,6 +130,8 @@ class NodeItem(QGraphicsItem):
         self.error: str | None = None
         self.messages: list[str] = []
         self.thumb: QPixmap | None = None
+        self.thumb_src: Any = None  # the array the thumbnail came from (skip re-making the same one)
+        self.progress: float | None = None  # this node's own progress while it runs
         self.viewed = False
         self._syncing = False
         self.setPos(*node_pos(scene.doc.graph, node_id))
@@ -145,15 +153,38 @@ class NodeItem(QGraphicsItem):
         node = self.node_scene.doc.graph.nodes.get(self.node_id)
         return bool(node and node.mute)
 
+    def unconnected_inputs(self) -> list[str]:
+        """Required inputs without a wire: the node waits for them (a neutral state, not an error)."""
+        g = self.node_scene.doc.graph
+        wired = {e.dst_port for e in g.edges if e.dst == self.node_id}
+        return [p.name for p in self.cls.inputs if not p.optional and not p.multi and p.name not in wired]
+
     def set_report(self, status: str, seconds: float | None, error: str | None, messages: list[str]) -> None:
+        self.progress = None
+        missing = self.unconnected_inputs()
+        if status == "error" and missing and not self.muted:
+            status, error = "unconnected", f"connect {', '.join(missing)} to compute"
         self.status, self.error, self.messages = status, error, list(messages)
         if status == "computed" and seconds is not None:
             self.ms = seconds * 1000.0
+        elif status not in ("cached",):
+            self.ms = None  # an error or a blocked node shows no stale time
         self._update_tooltip()
+        self.update()
+        for port in self.inputs:
+            port.update()
+
+    def set_progress(self, fraction: float | None) -> None:
+        self.progress = fraction
+        if fraction is not None:
+            self.status = "running"
         self.update()
 
     def set_thumbnail(self, rgb8: np.ndarray | None) -> None:
+        if rgb8 is self.thumb_src and (rgb8 is None) == (self.thumb is None):
+            return
         self.prepareGeometryChange()
+        self.thumb_src = rgb8
         self.thumb = array_to_pixmap(rgb8) if rgb8 is not None else None
         self.update()
 
@@ -212,8 +243,15 @@ class NodeItem(QGraphicsItem):
         p.setPen(Qt.PenStyle.NoPen)
         p.setBrush(color)
         p.drawEllipse(QPointF(10, y + FOOTER_H / 2), 4, 4)
-        p.setPen(QColor("#e0e0e0") if self.status != "error" else QColor("#ff8a80"))
-        text = ("muted · " if self.muted else "") + self.status
+        if self.progress is not None:  # per-node progress while it runs
+            p.setBrush(QColor("#2a4a60"))
+            p.drawRoundedRect(QRectF(18, y + 4, NODE_W - 26, FOOTER_H - 8), 3, 3)
+            p.setBrush(QColor("#8fd3ff"))
+            p.drawRoundedRect(QRectF(18, y + 4, (NODE_W - 26) * self.progress, FOOTER_H - 8), 3, 3)
+            return
+        neutral = self.status in ("unconnected", "pending")
+        p.setPen(QColor("#ff8a80") if self.status == "error" else QColor("#9a9a9a") if neutral else QColor("#e0e0e0"))
+        text = ("muted · " if self.muted else "") + ("needs input" if self.status == "unconnected" else self.status)
         if self.ms is not None:
             text += f" · {self.ms:.1f} ms"
         p.drawText(QRectF(18, y, NODE_W - 22, FOOTER_H), Qt.AlignmentFlag.AlignVCenter, text)
@@ -399,6 +437,18 @@ class NodeScene(QGraphicsScene):
             item = self.nodes.get(nid)
             if item is not None:
                 item.set_report(rep.status, rep.seconds, rep.error, rep.messages)
+
+    def apply_progress(self, nid: str, fraction: float) -> None:
+        item = self.nodes.get(nid)
+        if item is not None:
+            item.set_progress(fraction)
+
+    def clear_progress(self) -> None:
+        for item in self.nodes.values():
+            if item.progress is not None or item.status == "running":
+                item.progress = None
+                item.status = "pending"
+                item.update()
 
     def apply_thumbnails(self, thumbs: dict[str, Any]) -> None:
         for nid, rgb8 in thumbs.items():

@@ -158,8 +158,15 @@ class NodeView(QGraphicsView):
             rect = rect.united(item.sceneBoundingRect())
         return rect
 
+    def set_minimap_enabled(self, on: bool) -> None:
+        self.minimap_enabled = on
+        self.update_minimap()
+
     def update_minimap(self) -> None:
         """Show the minimap while part of the graph lies outside the view."""
+        if not getattr(self, "minimap_enabled", True):
+            self.minimap.hide()
+            return
         rect = self.graph_rect()
         visible = self.mapToScene(self.viewport().rect()).boundingRect()
         need = not rect.isNull() and not visible.contains(rect)
