@@ -1,5 +1,6 @@
 """The viewport's GL drawing, independent of Qt: images with pan/zoom, cubes as a skybox or a
-lat-long, all through the display transform (exposure, sRGB) of `preview.to_srgb8`.
+lat-long, an A/B wipe between two images, all through the display transform of `preview.display`
+(exposure, gamma, channel isolation or false colour, sRGB).
 
 It draws into whatever framebuffer is bound, so the QOpenGLWidget uses it on Qt's framebuffer and
 the tests use it on an offscreen one to compare against the numpy reference.
@@ -14,6 +15,8 @@ import moderngl
 import numpy as np
 
 from nodeibl.algo.camera import OrbitCamera
+
+from .preview import CHANNELS
 
 VERT = """
 #version 330 core
@@ -33,14 +36,40 @@ uniform vec2 img_size;         // displayed image size in image pixels
 uniform vec2 offset;           // framebuffer pixel where image pixel (0, 0)'s corner lands (top-left origin)
 uniform float scale;           // framebuffer pixels per image pixel
 uniform float exposure;        // stops
+uniform float gamma;           // viewer gamma (1: none), after exposure
+uniform int channel;           // 0 rgb, 1 r, 2 g, 3 b, 4 alpha, 5 luminance
+uniform int false_colour;      // 1: luminance in stops around middle grey as a colour ramp
+uniform int wipe;              // 1: image B right of wipe_x
+uniform float wipe_x;          // in image pixels
+uniform sampler2D img_b;
 uniform mat3 cam_to_world;
 uniform float tan_half_fov;
 out vec4 frag;
 
 const float PI = 3.14159265358979;
+const vec3 LUMA = vec3(0.2126, 0.7152, 0.0722);
 
-vec3 display(vec3 x) {
-    x = clamp(x * exp2(exposure), 0.0, 1.0);
+vec3 ramp(float t) {           // the false-colour keys of preview.FALSE_COLOUR, evenly spaced
+    const vec3 k[6] = vec3[6](vec3(0.0, 0.0, 0.5), vec3(0.0, 0.5, 1.0), vec3(0.0, 0.8, 0.2),
+                              vec3(1.0, 1.0, 0.0), vec3(1.0, 0.4, 0.0), vec3(1.0, 1.0, 1.0));
+    float u = clamp(t, 0.0, 1.0) * 5.0;
+    int i = min(int(floor(u)), 4);
+    return mix(k[i], k[i + 1], u - float(i));
+}
+
+vec3 display(vec4 c) {
+    vec3 x = c.rgb * exp2(exposure);
+    if (false_colour == 1) {
+        float ev = log2(max(dot(max(x, vec3(0.0)), LUMA), 1e-10) / 0.18);
+        return ramp((ev + 6.0) / 12.0);
+    }
+    if (channel == 1) x = vec3(x.r);
+    else if (channel == 2) x = vec3(x.g);
+    else if (channel == 3) x = vec3(x.b);
+    else if (channel == 4) x = vec3(c.a);
+    else if (channel == 5) x = vec3(dot(x, LUMA));
+    x = pow(max(x, vec3(0.0)), vec3(1.0 / gamma));
+    x = clamp(x, 0.0, 1.0);
     vec3 lo = 12.92 * x;
     vec3 hi = 1.055 * pow(x, vec3(1.0 / 2.4)) - 0.055;
     return mix(hi, lo, vec3(lessThanEqual(x, vec3(0.0031308))));
@@ -57,7 +86,7 @@ void main() {
         vec2 ndc = p / view_size * 2.0 - 1.0;
         float aspect = view_size.x / view_size.y;
         vec3 d = cam_to_world * vec3(ndc.x * tan_half_fov * aspect, -ndc.y * tan_half_fov, -1.0);
-        frag = vec4(display(texture(cube, normalize(d)).rgb), 1.0);
+        frag = vec4(display(vec4(texture(cube, normalize(d)).rgb, 1.0)), 1.0);
         return;
     }
     vec2 ip = (p - offset) / scale;
@@ -66,14 +95,20 @@ void main() {
         return;
     }
     vec2 uv = ip / img_size;
-    vec3 c;
+    vec4 c;
     if (mode == 2) {
         float phi = (2.0 * uv.x - 1.0) * PI;
         float theta = uv.y * PI;
         vec3 d = vec3(sin(theta) * sin(phi), cos(theta), -sin(theta) * cos(phi));
-        c = texture(cube, d).rgb;
+        c = vec4(texture(cube, d).rgb, 1.0);
+    } else if (wipe == 1 && ip.x >= wipe_x) {
+        c = texture(img_b, uv);
     } else {
-        c = texture(img, uv).rgb;
+        c = texture(img, uv);
+    }
+    if (wipe == 1 && mode == 0 && abs(ip.x - wipe_x) * scale < 1.0) {
+        frag = vec4(1.0, 0.8, 0.2, 1.0);  // the wipe line
+        return;
     }
     frag = vec4(display(c), 1.0);
 }
@@ -85,6 +120,10 @@ class ViewParams:
     """What to draw and how: shared by the GL and raster viewports."""
 
     exposure: float = 0.0
+    gamma: float = 1.0
+    channel: str = "rgb"  # one of preview.CHANNELS
+    false_colour: bool = False
+    wipe: float | None = None  # image x (pixels) where B starts, None: no wipe
     scale: float = 1.0
     offset: tuple[float, float] = (0.0, 0.0)
     look_yaw: float = 0.0
@@ -106,20 +145,36 @@ class DisplayRenderer:
         self.prog = ctx.program(vertex_shader=VERT, fragment_shader=FRAG)
         self.vao = ctx.vertex_array(self.prog, [])
         self.tex: moderngl.Texture | None = None
+        self.tex_b: moderngl.Texture | None = None
         self.cube: moderngl.TextureCube | None = None
         self.mode = -1
         self.size = (1, 1)
 
-    def set_image(self, rgb: np.ndarray) -> None:
+    def _upload(self, tex: moderngl.Texture | None, rgb: np.ndarray, alpha: np.ndarray | None) -> moderngl.Texture:
         h, w = rgb.shape[:2]
-        data = np.ascontiguousarray(rgb[:, :, :3], np.float32)
-        if self.tex is None or self.tex.size != (w, h):
-            if self.tex is not None:
-                self.tex.release()
-            self.tex = self.ctx.texture((w, h), 3, dtype="f4")
-            self.tex.repeat_x = self.tex.repeat_y = False
-        self.tex.write(data.tobytes())
-        self.mode, self.size = 0, (w, h)
+        data = np.empty((h, w, 4), np.float32)
+        data[..., :3] = rgb[:, :, :3]
+        data[..., 3] = 1.0 if alpha is None else alpha
+        if tex is None or tex.size != (w, h):
+            if tex is not None:
+                tex.release()
+            tex = self.ctx.texture((w, h), 4, dtype="f4")
+            tex.repeat_x = tex.repeat_y = False
+        tex.write(data.tobytes())
+        return tex
+
+    def set_image(self, rgb: np.ndarray, alpha: np.ndarray | None = None) -> None:
+        self.tex = self._upload(self.tex, rgb, alpha)
+        self.mode, self.size = 0, (rgb.shape[1], rgb.shape[0])
+
+    def set_image_b(self, rgb: np.ndarray | None, alpha: np.ndarray | None = None) -> None:
+        """The wipe's B image (drawn over A's rectangle, whatever its own size); None: no B."""
+        if rgb is None:
+            if self.tex_b is not None:
+                self.tex_b.release()
+            self.tex_b = None
+            return
+        self.tex_b = self._upload(self.tex_b, rgb, alpha)
 
     def set_cube(self, faces: np.ndarray, latlong: bool) -> None:
         n = faces.shape[1]
@@ -151,14 +206,22 @@ class DisplayRenderer:
             self.ctx.clear(0.16, 0.16, 0.16, 1.0)
             return
         smooth = params.scale < 3.0
-        if self.tex is not None:
-            self.tex.filter = (moderngl.LINEAR, moderngl.LINEAR) if smooth else (moderngl.NEAREST, moderngl.NEAREST)
-            self.tex.use(0)
+        for i, tex in ((0, self.tex), (2, self.tex_b)):
+            if tex is not None:
+                tex.filter = (moderngl.LINEAR, moderngl.LINEAR) if smooth else (moderngl.NEAREST, moderngl.NEAREST)
+                tex.use(i)
         if self.cube is not None:
             self.cube.use(1)
         u = self.prog
         u["img"].value = 0
         u["cube"].value = 1
+        u["img_b"].value = 2
+        u["gamma"].value = float(max(params.gamma, 1e-3))
+        u["channel"].value = CHANNELS.index(params.channel)
+        u["false_colour"].value = int(params.false_colour)
+        wipe = params.wipe is not None and self.tex_b is not None and self.mode == 0
+        u["wipe"].value = int(wipe)
+        u["wipe_x"].value = float(params.wipe or 0.0)
         u["mode"].value = self.mode
         u["view_size"].value = (float(view_size[0]), float(view_size[1]))
         u["img_size"].value = virtual_size or (float(self.size[0]), float(self.size[1]))
@@ -170,6 +233,6 @@ class DisplayRenderer:
         self.vao.render(moderngl.TRIANGLES, vertices=3)
 
     def release(self) -> None:
-        for obj in (self.tex, self.cube, self.vao, self.prog):
+        for obj in (self.tex, self.tex_b, self.cube, self.vao, self.prog):
             if obj is not None:
                 obj.release()

@@ -13,6 +13,11 @@ import numpy as np
 from nodeibl.datatypes import Cube, Image, Lights, Mesh
 
 THUMB_W, THUMB_H = 112, 56
+CHANNELS = ("rgb", "r", "g", "b", "a", "luminance")
+LUMA = np.array([0.2126, 0.7152, 0.0722], np.float32)
+# false colour: luminance in stops around middle grey (0.18), -6 .. +6 EV, evenly spaced keys
+FALSE_COLOUR = np.array([[0.0, 0.0, 0.5], [0.0, 0.5, 1.0], [0.0, 0.8, 0.2], [1.0, 1.0, 0.0], [1.0, 0.4, 0.0],
+                         [1.0, 1.0, 1.0]], np.float32)
 
 
 def display_kind(value: Any) -> str | None:
@@ -30,6 +35,38 @@ def to_srgb8(rgb: np.ndarray, exposure: float = 0.0) -> np.ndarray:
     x = np.nan_to_num(x, nan=0.0)
     s = np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1 / 2.4) - 0.055)
     return (s * 255.0 + 0.5).astype(np.uint8)
+
+
+def display(rgb: np.ndarray, exposure: float = 0.0, gamma: float = 1.0, channel: str = "rgb",
+            false_colour: bool = False, alpha: np.ndarray | None = None) -> np.ndarray:
+    """The viewer's display transform, the reference for its shader: exposure (stops), then false
+    colour (luminance in stops around middle grey on a ramp), or a channel (r, g, b, a, luminance
+    as grey) with the viewer gamma and the sRGB curve. (H, W, 3) linear -> uint8."""
+    x = np.nan_to_num(np.asarray(rgb, np.float32)[..., :3]) * np.float32(2.0 ** exposure)
+    if false_colour:
+        lum = np.maximum(x, 0.0) @ LUMA
+        ev = np.log2(np.maximum(lum, 1e-10) / 0.18)
+        u = np.clip((ev + 6.0) / 12.0, 0.0, 1.0) * 5.0
+        i = np.minimum(np.floor(u).astype(int), 4)
+        f = (u - i)[..., None]
+        out = FALSE_COLOUR[i] * (1 - f) + FALSE_COLOUR[i + 1] * f
+        return (out * 255.0 + 0.5).astype(np.uint8)
+    if channel in ("r", "g", "b"):
+        x = np.repeat(x[..., "rgb".index(channel)][..., None], 3, axis=-1)
+    elif channel == "a":
+        a = np.ones(x.shape[:-1], np.float32) if alpha is None else np.asarray(alpha, np.float32)
+        x = np.repeat(a[..., None], 3, axis=-1)
+    elif channel == "luminance":
+        x = np.repeat((x @ LUMA)[..., None], 3, axis=-1)
+    elif channel != "rgb":
+        raise ValueError(f"unknown channel {channel!r}; expected one of {', '.join(CHANNELS)}")
+    x = np.power(np.maximum(x, 0.0), np.float32(1.0 / max(gamma, 1e-3)))
+    return to_srgb8(x, 0.0)
+
+
+def image_alpha(value: Image) -> np.ndarray | None:
+    """The alpha channel of a 4-channel image, else None (shown as opaque)."""
+    return np.ascontiguousarray(value.pixels[..., 3], np.float32) if value.channels == 4 else None
 
 
 def image_rgb(value: Image) -> np.ndarray:

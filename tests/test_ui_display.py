@@ -1,0 +1,82 @@
+"""The viewer's display transform: the numpy reference (exposure, gamma, channel isolation, false
+colour) and the GL shader compared against it, A/B wipe included; cube pixel readout."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from nodeibl.ui import preview
+
+
+@pytest.fixture(scope="module")
+def gl():
+    from nodeibl.gl import gl_context
+
+    return gl_context()
+
+
+def _render(gl, draw, w, h):
+    fbo = gl.simple_framebuffer((w, h), components=4)
+    fbo.use()
+    draw()
+    out = np.frombuffer(fbo.read(components=3), np.uint8).reshape(h, w, 3)[::-1]
+    fbo.release()
+    return out.astype(int)
+
+
+def test_display_reference_numbers():
+    px = np.array([[[0.18, 0.5, 2.0]]], np.float32)
+    assert preview.display(px).tolist() == preview.to_srgb8(px).tolist()
+    # gamma 2 on 0.25 -> 0.5 before the sRGB curve
+    assert preview.display(np.full((1, 1, 3), 0.25, np.float32), gamma=2.0)[0, 0, 0] == preview.to_srgb8(
+        np.full((1, 1, 3), 0.5, np.float32))[0, 0, 0]
+    # channels: r, g, b as grey; luminance with Rec. 709 weights; alpha from the alpha plane
+    assert preview.display(px, channel="g")[0, 0].tolist() == [preview.to_srgb8(np.float32(0.5))] * 3
+    lum = 0.2126 * 0.18 + 0.7152 * 0.5 + 0.0722 * 2.0
+    assert preview.display(px, channel="luminance")[0, 0, 0] == preview.to_srgb8(np.float32(lum))
+    assert preview.display(px, channel="a", alpha=np.array([[0.5]], np.float32))[0, 0, 0] == 188
+    assert preview.display(px, channel="a")[0, 0, 0] == 255  # no alpha plane: opaque
+    # false colour: middle grey sits mid-ramp (green-yellow boundary), +6 EV is white, -6 EV dark blue
+    grey = np.full((1, 1, 3), 0.18, np.float32)
+    assert preview.display(grey, false_colour=True)[0, 0].tolist() == [128, 230, 26]  # half of key 2 -> 3
+    assert preview.display(grey * 64, false_colour=True)[0, 0].tolist() == [255, 255, 255]
+    assert preview.display(grey / 64, false_colour=True)[0, 0].tolist() == [0, 0, 128]
+    assert preview.display(grey / 64, exposure=6.0, false_colour=True)[0, 0].tolist() == [128, 230, 26]
+    with pytest.raises(ValueError, match="unknown channel"):
+        preview.display(px, channel="z")
+
+
+@pytest.mark.parametrize("kw", [dict(exposure=-0.5, gamma=1.8), dict(channel="r"), dict(channel="b"),
+                                dict(channel="luminance", exposure=1.0), dict(channel="a"),
+                                dict(false_colour=True, exposure=0.5)])
+def test_display_shader_matches_the_reference(gl, kw):
+    from nodeibl.ui.display_gl import DisplayRenderer, ViewParams
+
+    rng = np.random.default_rng(3)
+    img = (rng.random((16, 24, 3)) ** 3 * 4).astype(np.float32)
+    alpha = rng.random((16, 24)).astype(np.float32)
+    r = DisplayRenderer(gl)
+    r.set_image(img, alpha)
+    out = _render(gl, lambda: r.draw((24, 16), ViewParams(**kw)), 24, 16)
+    ref = preview.display(img, alpha=alpha, **kw)
+    assert np.abs(out - ref).max() <= 2
+    r.release()
+
+
+def test_wipe_shows_b_right_of_the_line(gl):
+    from nodeibl.ui.display_gl import DisplayRenderer, ViewParams
+
+    a = np.full((8, 32, 3), 0.2, np.float32)
+    b = np.full((4, 16, 3), 0.8, np.float32)  # a different size: drawn over A's rectangle
+    r = DisplayRenderer(gl)
+    r.set_image(a)
+    r.set_image_b(b)
+    out = _render(gl, lambda: r.draw((32, 8), ViewParams(wipe=12.0)), 32, 8)
+    ref_a, ref_b = preview.display(a)[0, 0], preview.display(b)[0, 0]
+    assert (out[:, :11] == ref_a).all() and (out[:, 13:] == ref_b).all()
+    assert out[0, 12].tolist() == [255, 204, 51]  # the wipe line
+    r.set_image_b(None)  # no B: no wipe
+    out = _render(gl, lambda: r.draw((32, 8), ViewParams(wipe=12.0)), 32, 8)
+    assert (out == ref_a).all()
+    r.release()
