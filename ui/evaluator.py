@@ -30,6 +30,7 @@ class Job:
     view: str | None  # node id to show, or None
     view_port: str | None = None
     generation: int = 0
+    compare: str | None = None  # the A/B wipe's B node, evaluated with the viewed one
     requested_at: float = field(default_factory=time.perf_counter)
 
 
@@ -41,6 +42,8 @@ class Result:
     view: str | None = None
     view_value: Any = None
     thumbnails: dict[str, Any] = field(default_factory=dict)
+    compare: str | None = None
+    compare_value: Any = None
     error: str | None = None  # a graph-level problem (cycle, no output)
     seconds: float = 0.0
     requested_at: float = 0.0
@@ -140,7 +143,8 @@ class Evaluator(QObject):
         reports: dict[str, NodeReport] = {}
         values: dict[str, Any] = {}
         if job.view is not None and job.view in g.nodes:
-            ev = self._evaluate(job, [job.view], token)
+            compare = job.compare if job.compare in g.nodes and job.compare != job.view else None
+            ev = self._evaluate(job, [job.view] + ([compare] if compare else []), token)
             if ev is None:
                 return
             reports.update(ev.reports)
@@ -149,12 +153,14 @@ class Evaluator(QObject):
             outs = ev.values.get(job.view)
             if outs:
                 value = outs.get(job.view_port) if job.view_port in outs else next(iter(outs.values()))
+            b = ev.values.get(compare) if compare else None
             self.resultReady.emit(Result(job.generation, "view", dict(ev.reports), job.view, value,
-                                         seconds=time.perf_counter() - t0, requested_at=job.requested_at))
+                                         seconds=time.perf_counter() - t0, requested_at=job.requested_at,
+                                         compare=compare, compare_value=next(iter(b.values())) if b else None))
         token.check()
         # Non-cacheable nodes (e.g. Save, which writes a file) run only when they are viewed.
         rest = [n for n, node in g.nodes.items()
-                if n != job.view and getattr(node.cls, "cacheable", True)]
+                if n not in (job.view, job.compare) and getattr(node.cls, "cacheable", True)]
         if rest:
             ev = self._evaluate(job, rest, token)
             if ev is None:

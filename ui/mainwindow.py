@@ -54,6 +54,8 @@ class MainWindow(FileActions, QMainWindow):
         self.log = LogPanel()
         self.evaluator = Evaluator(engine, self)
         self.view_id: str | None = None
+        self.compare_id: str | None = None  # the wipe's B: the node viewed before the current one
+        self.slots: dict[int, str] = {}  # viewer slots 1-9
         self.generation = 0
         self.shown_generation = -1
         self.latencies: deque[float] = deque(maxlen=50)
@@ -156,6 +158,9 @@ class MainWindow(FileActions, QMainWindow):
         self._action(n, "Frame all", lambda: self.view.frame(False), QKeySequence("Home"), local=True)
         self._action(n, "Re-&evaluate", self.request_evaluation, QKeySequence("F5"))
         self._action(n, "&Cancel evaluation", self.cancel_evaluation, QKeySequence("Esc"), local=True)
+        slots = n.addMenu("Viewer &slots")
+        for k in range(1, 10):
+            self._action(slots, f"Slot {k}", lambda k=k: self.viewer_slot(k), QKeySequence(str(k)), local=True)
         v = mb.addMenu("&View")
         for dock in self.docks.values():
             act = dock.toggleViewAction()
@@ -188,6 +193,7 @@ class MainWindow(FileActions, QMainWindow):
         self.evaluator.cancelled.connect(self._on_cancelled)
         self.log.nodeClicked.connect(self.focus_node)
         self.viewport.cameraEdited.connect(self._on_camera_edit)
+        self.viewport.wipeToggled.connect(lambda _on: self.request_evaluation())
         self.setAcceptDrops(True)
 
     def show_shortcuts(self) -> QDialog:
@@ -351,7 +357,22 @@ class MainWindow(FileActions, QMainWindow):
         if ids:
             self.set_view(ids[0])
 
+    def viewer_slot(self, k: int) -> str | None:
+        """Nuke's numbered viewer inputs: with one node selected, key k keeps it in slot k and views
+        it; with none, key k views what slot k holds."""
+        sel = self.scene.selected_node_ids()
+        if len(sel) == 1:
+            self.slots[k] = sel[0]
+        nid = self.slots.get(k)
+        self.viewport.set_slots(self.slots)
+        if nid in self.doc.graph.nodes:
+            self.set_view(nid)
+        return nid
+
     def set_view(self, nid: str | None) -> None:
+        old = self.viewed_node()
+        if old is not None and old != nid:
+            self.compare_id = old  # the wipe compares with what was viewed before
         self.view_id = nid if nid in self.doc.graph.nodes else None
         self.scene.set_viewed(self.viewed_node())
         self._update_camera()
@@ -373,6 +394,10 @@ class MainWindow(FileActions, QMainWindow):
     def _on_node_removed(self, nid: str) -> None:
         if nid == self.view_id:
             self.view_id = None
+        if nid == self.compare_id:
+            self.compare_id = None
+        self.slots = {k: v for k, v in self.slots.items() if v != nid}
+        self.viewport.set_slots(self.slots)
         self.last_reports.pop(nid, None)
 
     def _on_output_changed(self) -> None:
@@ -424,7 +449,8 @@ class MainWindow(FileActions, QMainWindow):
     def request_evaluation(self) -> int:
         self.generation += 1
         self.scene.set_viewed(self.viewed_node())
-        job = Job(self.doc.graph.copy(), self.viewed_node(), self._view_port(), self.generation)
+        compare = self.compare_id if self.viewport.wipe.isChecked() else None
+        job = Job(self.doc.graph.copy(), self.viewed_node(), self._view_port(), self.generation, compare=compare)
         self.evaluator.request(job)
         self.statusBar().showMessage("evaluating…")
         return self.generation
@@ -459,7 +485,8 @@ class MainWindow(FileActions, QMainWindow):
         self.last_reports.update(live)
         self.scene.apply_reports(live)
         if result.phase == "view":
-            self.viewport.show_value(result.view, result.view_value)
+            self.viewport.show_value(result.view, result.view_value, node_b=result.compare,
+                                     value_b=result.compare_value)
             self.shown_generation = result.generation
             self.latencies.append(time.perf_counter() - result.requested_at)
         else:

@@ -146,10 +146,39 @@ def summary(value: Any) -> str:
 
 
 def pixel_under(value: Any, x: float, y: float) -> tuple[float, ...] | None:
-    """The linear value of image pixel (x, y), for the viewport's readout."""
+    """The linear value under the viewer's image point (x, y), for the readout: an image's pixel,
+    or for a cube the texel seen at lat-long pixel (x, y) of its (2N x N) lat-long view."""
+    if isinstance(value, Cube):
+        w, h = 2 * value.size, value.size
+        if not (0 <= x < w and 0 <= y < h):
+            return None
+        phi = (2.0 * x / w - 1.0) * np.pi
+        theta = y / h * np.pi
+        d = np.array([np.sin(theta) * np.sin(phi), np.cos(theta), -np.sin(theta) * np.cos(phi)])
+        return cube_texel(value, d)
     if not isinstance(value, Image):
         return None
     ix, iy = int(x), int(y)
     if 0 <= ix < value.width and 0 <= iy < value.height:
         return tuple(float(v) for v in value.pixels[iy, ix])
     return None
+
+
+def cube_texel(value: Cube, direction: np.ndarray) -> tuple[float, ...]:
+    """The cube's texel in `direction` (nearest: the value stored, not a filtered one)."""
+    from nodeibl.algo.cubemap import sample_cube
+
+    return tuple(float(v) for v in sample_cube(value.faces, np.asarray(direction, np.float64)[None], "nearest")[0])
+
+
+def skybox_direction(params: Any, x: float, y: float, w: float, h: float) -> np.ndarray:
+    """The world direction the skybox view shows at widget point (x, y) of a w x h view (the
+    shader's mapping, so the readout names the texel under the cursor)."""
+    import math
+
+    from .display_gl import cam_to_world
+
+    ndc_x, ndc_y = x / w * 2.0 - 1.0, y / h * 2.0 - 1.0
+    t = math.tan(math.radians(params.fov) / 2)
+    d = cam_to_world(params.look_yaw, params.look_pitch) @ np.array([ndc_x * t * w / h, -ndc_y * t, -1.0])
+    return d / np.linalg.norm(d)

@@ -14,7 +14,7 @@ import os
 from typing import Any
 
 import numpy as np
-from PySide6.QtCore import QPointF, Qt, Signal
+from PySide6.QtCore import QEvent, QPointF, Qt, Signal
 from PySide6.QtGui import QGuiApplication, QImage, QMouseEvent, QOffscreenSurface, QOpenGLContext, QPainter, QWheelEvent
 from PySide6.QtWidgets import (
     QComboBox,
@@ -22,10 +22,13 @@ from PySide6.QtWidgets import (
     QHBoxLayout,
     QLabel,
     QPushButton,
+    QSizePolicy,
     QSlider,
     QVBoxLayout,
     QWidget,
 )
+
+from nodeibl.datatypes import Cube, Image
 
 from . import preview
 from .display_gl import ViewParams
@@ -63,7 +66,9 @@ class CanvasMixin:
         self.size_px: tuple[int, int] = (0, 0)  # displayed image size (lat-long for cubes)
         self._drag: tuple[Qt.MouseButton, QPointF, Any] | None = None
         self._fit_pending = True
+        self.last_pos: QPointF | None = None  # where the mouse last was: the readout follows the image there
         self.setMouseTracking(True)
+        self.setFocusPolicy(Qt.FocusPolicy.ClickFocus)
         self.setMinimumSize(200, 150)
 
     # ------------------------------------------------------------------------------ view state
@@ -105,15 +110,29 @@ class CanvasMixin:
 
     def mousePressEvent(self, event: QMouseEvent) -> None:
         start = None
+        if (event.button() == Qt.MouseButton.LeftButton and self.params.wipe is not None
+                and event.modifiers() & Qt.KeyboardModifier.ControlModifier):
+            self._drag = (event.button(), event.position(), "wipe")
+            self._move_wipe(event.position())
+            event.accept()
+            return
         if event.button() == Qt.MouseButton.LeftButton and self.vp.camera_node and not self._skybox():
             start = (self.vp.camera_values(), ("orbit", next(_orbit_ids)))
         self._drag = (event.button(), event.position(), start)
         event.accept()
 
+    def _move_wipe(self, pos: QPointF) -> None:
+        x, _y = self.image_pos(pos)
+        self.params.wipe = min(max(x, 0.0), float(self.size_px[0]))
+        self.refresh()
+
     def mouseMoveEvent(self, event: QMouseEvent) -> None:
+        self.last_pos = event.position()
         if self._drag is None:
-            x, y = self.image_pos(event.position())
-            self.vp.show_pixel(x, y)
+            self.vp.update_readout()
+            return
+        if self._drag[2] == "wipe":
+            self._move_wipe(event.position())
             return
         button, last, start = self._drag
         pos = event.position()
@@ -160,16 +179,20 @@ class RasterCanvas(CanvasMixin, QWidget):
         QWidget.__init__(self, viewport)
         self._init_canvas(viewport)
         self.rgb: np.ndarray | None = None
+        self.alpha: np.ndarray | None = None
+        self.rgb_b: np.ndarray | None = None
+        self.alpha_b: np.ndarray | None = None
         self.qimage: QImage | None = None
 
-    def show_array(self, kind: str | None, rgb: np.ndarray | None, faces: np.ndarray | None) -> None:
+    def show_array(self, kind: str | None, rgb: np.ndarray | None, faces: np.ndarray | None,
+                   alpha: np.ndarray | None = None) -> None:
         self.kind = kind
         if kind == "cube" and faces is not None:
             from nodeibl.algo.cubemap import cube_to_latlong
 
             f = faces[..., :3] if faces.shape[3] >= 3 else np.repeat(faces[..., :1], 3, 3)
-            rgb = cube_to_latlong(f, min(4 * faces.shape[1], 1024)).astype(np.float32)
-        self.rgb = rgb
+            rgb = cube_to_latlong(f, 2 * faces.shape[1]).astype(np.float32)  # the readout's 2N x N
+        self.rgb, self.alpha = rgb, alpha
         new_size = (0, 0) if rgb is None else (rgb.shape[1], rgb.shape[0])
         if new_size != self.size_px:
             self._fit_pending = True
@@ -181,11 +204,34 @@ class RasterCanvas(CanvasMixin, QWidget):
     def set_cube_mode(self, latlong: bool) -> None:
         self.cube_latlong = latlong
 
+    def show_b(self, rgb: np.ndarray | None, alpha: np.ndarray | None = None) -> None:
+        self.rgb_b, self.alpha_b = rgb, alpha
+        self.refresh()
+
+    def display_array(self) -> np.ndarray:
+        """What this canvas shows, in image pixels: the display transform of A, and B right of the
+        wipe line (B resampled onto A's pixels, as the shader does)."""
+        v = self.params
+        out = preview.display(self.rgb, v.exposure, v.gamma, v.channel, v.false_colour, self.alpha)
+        if v.wipe is not None and self.rgb_b is not None and self.kind == "image":
+            h, w = out.shape[:2]
+            hb, wb = self.rgb_b.shape[:2]
+            ys = np.minimum(((np.arange(h) + 0.5) * hb / h).astype(int), hb - 1)
+            xs = np.minimum(((np.arange(w) + 0.5) * wb / w).astype(int), wb - 1)
+            alpha_b = self.alpha_b[ys][:, xs] if self.alpha_b is not None else None
+            b = preview.display(self.rgb_b[ys][:, xs], v.exposure, v.gamma, v.channel, v.false_colour, alpha_b)
+            cut = int(np.clip(np.ceil(v.wipe - 0.5), 0, w))
+            out = out.copy()
+            out[:, cut:] = b[:, cut:]
+            if 0 <= cut < w:
+                out[:, cut] = (255, 204, 51)
+        return out
+
     def refresh(self) -> None:
         if self.rgb is None:
             self.qimage = None
         else:
-            a = np.ascontiguousarray(preview.to_srgb8(self.rgb, self.params.exposure))
+            a = np.ascontiguousarray(self.display_array())
             h, w = a.shape[:2]
             self.qimage = QImage(a.data, w, h, 3 * w, QImage.Format.Format_RGB888).copy()
         self.update()
@@ -215,13 +261,15 @@ def _make_gl_canvas(viewport: Viewport) -> QWidget:
             QOpenGLWidget.__init__(self, vp)
             self._init_canvas(vp)
             self.renderer: DisplayRenderer | None = None
-            self._pending: tuple[str | None, Any, Any] | None = None
+            self._pending: tuple[str | None, Any, Any, Any] | None = None
+            self._pending_b: tuple[Any, Any] | None = None
             self.frames = 0
             self.gl_error: str | None = None
 
-        def show_array(self, kind: str | None, rgb: np.ndarray | None, faces: np.ndarray | None) -> None:
+        def show_array(self, kind: str | None, rgb: np.ndarray | None, faces: np.ndarray | None,
+                       alpha: np.ndarray | None = None) -> None:
             self.kind = kind
-            self._pending = (kind, rgb, faces)
+            self._pending = (kind, rgb, faces, alpha)
             if kind == "image" and rgb is not None:
                 new_size = (rgb.shape[1], rgb.shape[0])
             elif kind == "cube" and faces is not None:
@@ -239,6 +287,10 @@ def _make_gl_canvas(viewport: Viewport) -> QWidget:
             self.cube_latlong = latlong
             if self.renderer is not None:
                 self.renderer.set_cube_mode(latlong)
+            self.update()
+
+        def show_b(self, rgb: np.ndarray | None, alpha: np.ndarray | None = None) -> None:
+            self._pending_b = (rgb, alpha)
             self.update()
 
         def refresh(self) -> None:
@@ -259,11 +311,14 @@ def _make_gl_canvas(viewport: Viewport) -> QWidget:
                 return
             fbo = self.mgl.detect_framebuffer(self.defaultFramebufferObject())
             fbo.use()
+            if self._pending_b is not None:
+                self.renderer.set_image_b(*self._pending_b)
+                self._pending_b = None
             if self._pending is not None:
-                kind, rgb, faces = self._pending
+                kind, rgb, faces, alpha = self._pending
                 self._pending = None
                 if kind == "image" and rgb is not None:
-                    self.renderer.set_image(rgb)
+                    self.renderer.set_image(rgb, alpha)
                 elif kind == "cube" and faces is not None:
                     self.renderer.set_cube(faces, self.cube_latlong)
                 else:
@@ -277,54 +332,94 @@ def _make_gl_canvas(viewport: Viewport) -> QWidget:
 
 
 class Viewport(QWidget):
-    """Viewer panel: a toolbar (exposure, cube mode, fit) over the canvas and an info line."""
+    """Viewer panel, as a compositor's: a toolbar (exposure, gamma, channel, false colour, A/B wipe,
+    a slot for display/view menus, cube mode, fit) over the canvas, and a readout line that follows
+    the image under the mouse. Keys on the canvas: R G B A L isolate a channel (again: all), W wipe."""
 
     cameraEdited = Signal(str, dict, object)  # node id, {param: value}, merge key
     framePainted = Signal()
     shown = Signal()  # a new value is on screen (or in the pending GL upload)
+    wipeToggled = Signal(bool)
 
     def __init__(self, parent: QWidget | None = None, use_gl: bool | None = None) -> None:
         super().__init__(parent)
         self.gl = gl_available() if use_gl is None else use_gl
         self.value: Any = None
         self.node_id: str | None = None
+        self.value_b: Any = None
+        self.node_b: str | None = None
         self.camera_node: str | None = None
         self.camera_specs: dict[str, Any] = {}
         self._camera_getter: Any = None
         bar = QHBoxLayout()
         bar.setContentsMargins(4, 2, 4, 2)
         self.title = QLabel("no node viewed")
+        self.title.setSizePolicy(QSizePolicy.Policy.Ignored, QSizePolicy.Policy.Preferred)
         bar.addWidget(self.title, 1)
         bar.addWidget(QLabel("exposure"))
         self.exposure_slider = QSlider(Qt.Orientation.Horizontal)
         self.exposure_slider.setRange(-100, 100)
-        self.exposure_slider.setFixedWidth(140)
+        self.exposure_slider.setFixedWidth(110)
         self.exposure = QDoubleSpinBox()
         self.exposure.setRange(-10.0, 10.0)
         self.exposure.setSingleStep(0.1)
         self.exposure.setDecimals(1)
+        self.exposure.setToolTip("display exposure in stops (the graph is not changed)")
         self.exposure_slider.valueChanged.connect(lambda v: self.exposure.setValue(v / 10.0))
         self.exposure.valueChanged.connect(self._exposure_changed)
         bar.addWidget(self.exposure_slider)
         bar.addWidget(self.exposure)
+        bar.addWidget(QLabel("gamma"))
+        self.gamma = QDoubleSpinBox()
+        self.gamma.setRange(0.2, 5.0)
+        self.gamma.setSingleStep(0.1)
+        self.gamma.setValue(1.0)
+        self.gamma.setToolTip("viewer gamma, applied after exposure (display only)")
+        self.gamma.valueChanged.connect(lambda v: self._set_view(gamma=float(v)))
+        bar.addWidget(self.gamma)
+        self.channel = QComboBox()
+        self.channel.addItems(list(preview.CHANNELS))
+        self.channel.setToolTip("channel isolation (keys R G B A L on the viewer)")
+        self.channel.currentTextChanged.connect(lambda t: self._set_view(channel=t))
+        bar.addWidget(self.channel)
+        self.false_colour = QPushButton("false colour")
+        self.false_colour.setCheckable(True)
+        self.false_colour.setToolTip("luminance in stops around middle grey: dark blue -6 EV … white +6 EV")
+        self.false_colour.toggled.connect(lambda on: self._set_view(false_colour=bool(on)))
+        bar.addWidget(self.false_colour)
+        self.wipe = QPushButton("A/B wipe")
+        self.wipe.setCheckable(True)
+        self.wipe.setToolTip("compare with viewer slot B (the node viewed before, W); Ctrl+drag moves the line")
+        self.wipe.toggled.connect(self._wipe_toggled)
+        bar.addWidget(self.wipe)
+        self.display_slot = QHBoxLayout()  # hook: display/view menus (e.g. OCIO) go here
+        self.display_slot.setContentsMargins(0, 0, 0, 0)
+        bar.addLayout(self.display_slot)
         self.cube_mode = QComboBox()
         self.cube_mode.addItems(["skybox", "lat-long"] if self.gl else ["lat-long"])
         self.cube_mode.setToolTip("how a cubemap is shown")
-        self.cube_mode.currentTextChanged.connect(lambda t: self.canvas.set_cube_mode(t == "lat-long"))
+        self.cube_mode.currentTextChanged.connect(self._cube_mode_changed)
         bar.addWidget(self.cube_mode)
         fit = QPushButton("fit")
         fit.clicked.connect(lambda: self.canvas.fit())
         bar.addWidget(fit)
         self.canvas = _make_gl_canvas(self) if self.gl else RasterCanvas(self)
         self.canvas.set_cube_mode(not self.gl)
+        self.canvas.installEventFilter(self)
         self.info = QLabel("")
         self.info.setTextInteractionFlags(Qt.TextInteractionFlag.TextSelectableByMouse)
+        self.slots_label = QLabel("")
+        self.slots_label.setToolTip("viewer slots: 1–9 in the node editor keeps/shows a node")
+        foot = QHBoxLayout()
+        foot.setContentsMargins(4, 0, 4, 0)
+        foot.addWidget(self.info, 1)
+        foot.addWidget(self.slots_label)
         lay = QVBoxLayout(self)
         lay.setContentsMargins(0, 0, 0, 0)
         lay.setSpacing(0)
         lay.addLayout(bar)
         lay.addWidget(self.canvas, 1)
-        lay.addWidget(self.info)
+        lay.addLayout(foot)
 
     def describe(self) -> str:
         """'OpenGL <renderer>, N frames' or 'raster fallback' (printed by screenshot mode)."""
@@ -341,19 +436,49 @@ class Viewport(QWidget):
     def camera_values(self) -> dict[str, float]:
         return dict(self._camera_getter()) if self._camera_getter else {}
 
-    def show_value(self, node_id: str | None, value: Any, note: str = "") -> None:
+    def show_value(self, node_id: str | None, value: Any, note: str = "", node_b: str | None = None,
+                   value_b: Any = None) -> None:
+        """Show `value` (A) and keep `value_b` (B) for the wipe; the readout re-reads the new pixels."""
         self.node_id, self.value = node_id, value
+        self.node_b, self.value_b = node_b, value_b
         kind = preview.display_kind(value)
         if kind == "image":
-            self.canvas.show_array("image", preview.image_rgb(value), None)
+            self.canvas.show_array("image", preview.image_rgb(value), None, preview.image_alpha(value))
         elif kind == "cube":
             self.canvas.show_array("cube", None, value.faces)
         else:
             self.canvas.show_array(None, None, None)
+        if preview.display_kind(value_b) == "image":
+            self.canvas.show_b(preview.image_rgb(value_b), preview.image_alpha(value_b))
+        else:
+            self.canvas.show_b(None)
         what = preview.summary(value) if value is not None else (note or "nothing to show")
         cam = f" · drag: orbit '{self.camera_node}', wheel: distance" if self.camera_node else ""
-        self.title.setText(f"{node_id}: {what}{cam}" if node_id else what)
+        wipe = f" · B: {node_b}" if self.wipe.isChecked() and node_b else ""
+        self.title.setText((f"{node_id}: {what}" if node_id else what) + wipe + cam)
+        self.update_readout()
         self.shown.emit()
+
+    def set_slots(self, slots: dict[int, str]) -> None:
+        self.slots_label.setText("  ".join(f"{k}:{v}" for k, v in sorted(slots.items())))
+
+    def _set_view(self, **changes: Any) -> None:
+        for k, v in changes.items():
+            setattr(self.canvas.params, k, v)
+        self.canvas.refresh()
+
+    def set_channel(self, channel: str) -> None:
+        """Isolate a channel; asking for the one already shown goes back to all (Nuke's toggle)."""
+        self.channel.setCurrentText("rgb" if self.channel.currentText() == channel else channel)
+
+    def _wipe_toggled(self, on: bool) -> None:
+        self.canvas.params.wipe = (self.canvas.size_px[0] / 2.0) if on else None
+        self.canvas.refresh()
+        self.wipeToggled.emit(on)
+
+    def _cube_mode_changed(self, text: str) -> None:
+        self.canvas.set_cube_mode(text == "lat-long")
+        self.update_readout()
 
     def _exposure_changed(self, v: float) -> None:
         self.exposure_slider.blockSignals(True)
@@ -362,7 +487,46 @@ class Viewport(QWidget):
         self.canvas.params.exposure = float(v)
         self.canvas.refresh()
 
+    def eventFilter(self, obj: Any, event: Any) -> bool:
+        if obj is self.canvas and event.type() == QEvent.Type.KeyPress and not event.modifiers():
+            keys = {Qt.Key.Key_R: "r", Qt.Key.Key_G: "g", Qt.Key.Key_B: "b", Qt.Key.Key_A: "a",
+                    Qt.Key.Key_L: "luminance"}
+            if event.key() in keys:
+                self.set_channel(keys[event.key()])
+                return True
+            if event.key() == Qt.Key.Key_W:
+                self.wipe.toggle()
+                return True
+        return super().eventFilter(obj, event)
+
+    # ------------------------------------------------------------------------------ readout
+    def readout(self) -> str:
+        """What is under the mouse: position and linear values of A, or of B right of the wipe line;
+        for a cube in the skybox, the direction and the texel seen there."""
+        pos = self.canvas.last_pos
+        if pos is None or self.value is None:
+            return ""
+        if isinstance(self.value, Cube) and self.canvas._skybox():
+            d = preview.skybox_direction(self.canvas.params, pos.x(), pos.y(), max(self.canvas.width(), 1),
+                                         max(self.canvas.height(), 1))
+            px = preview.cube_texel(self.value, d)
+            return f"dir ({d[0]:+.3f}, {d[1]:+.3f}, {d[2]:+.3f})  " + "  ".join(f"{v:.4g}" for v in px)
+        x, y = self.canvas.image_pos(pos)
+        value, tag = self.value, ""
+        wipe = self.canvas.params.wipe
+        if wipe is not None and x >= wipe and isinstance(self.value_b, Image) and isinstance(self.value, Image):
+            value, tag = self.value_b, "B "
+            x, y = x * self.value_b.width / self.value.width, y * self.value_b.height / self.value.height
+        px = preview.pixel_under(value, x, y)
+        if px is None:
+            return ""
+        return f"{tag}({int(x)}, {int(y)})  " + "  ".join(f"{v:.4g}" for v in px)
+
+    def update_readout(self) -> None:
+        self.info.setText(self.readout())
+
     def show_pixel(self, x: float, y: float) -> None:
+        """Readout at image point (x, y) (kept for callers that know image coordinates)."""
         px = preview.pixel_under(self.value, x, y)
         if px is not None:
             self.info.setText(f"({int(x)}, {int(y)})  " + "  ".join(f"{v:.4g}" for v in px))
