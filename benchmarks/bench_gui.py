@@ -1,5 +1,6 @@
-"""Editor responsiveness: time to open a 200-node graph, and the latency from a parameter change to
-the viewport showing the new result (goal: < 1 s and < 100 ms on this machine).
+"""Editor responsiveness: time to open a 200-node graph, and the latency from a parameter slider
+drag to the viewport showing the new result (goals: < 1 s; SCurve slider over a 1024x1024 render
+<= 100 ms at p90 on llvmpipe).
 
 Baseline for the latency: the engine alone re-evaluating the same change headless (what the GUI
 cannot beat); the ratio is the editor's overhead (copy, thread hop, upload, paint). Runs under Xvfb
@@ -7,8 +8,10 @@ with the GL viewport when Xvfb is installed, else offscreen with the raster view
 
     python benchmarks/bench_gui.py [--graph G.json --param NODE.PARAM --values 0.5,1.5]
 
-By default the drag is SCurve `sigma` if a graph in graphs/ has an SCurve, else Constant `intensity`
-on a 512x512 image.
+By default the drag moves the parameter panel's SCurve `sigma` slider (the real widget, so the
+panel, the undo merge and the evaluator are all in the path) in the first graph in graphs/ with an
+SCurve, its RenderToFBO nodes set to `--render-size` (1024) squared; else Constant `intensity` on a
+512x512 image.
 """
 
 from __future__ import annotations
@@ -91,6 +94,7 @@ def main() -> int:
     ap.add_argument("--graph")
     ap.add_argument("--param", default="")
     ap.add_argument("--values", default="")
+    ap.add_argument("--render-size", type=int, default=1024)
     args = ap.parse_args()
     xvfb = start_display()
     try:
@@ -135,18 +139,32 @@ def run(args: argparse.Namespace) -> int:
     graph_path, nid, param, values = drag_target(tmp, args)
     win = MainWindow(interactive=False)
     win.show()
-    win.open_path(graph_path, offer_recovery=False)
+    graph = Graph.load(graph_path)
+    sized = [n for n, node in graph.nodes.items() if node.type == "RenderToFBO"]
+    for n in sized:
+        graph.set_param(n, "width", args.render_size)
+        graph.set_param(n, "height", args.render_size)
+    win.load_graph(graph, graph_path)
     win.set_view(nid if nid in win.doc.graph.nodes and args.graph else None)
     wait_until_shown(app, win, 300)
+    win.scene.select_nodes([nid])
+    app.processEvents()
+    editor = win.params.editors.get(param)
+    slider = getattr(editor, "slider", None)
     painted = []
     win.viewport.framePainted.connect(lambda: painted.append(time.perf_counter()))
     shown = []
     win.viewport.shown.connect(lambda: shown.append(time.perf_counter()))
     latencies = []
+    if slider is not None:
+        slider.setSliderDown(True)  # one drag: every move merges into one undo step
     for v in values:
         n_shown, n_painted = len(shown), len(painted)
         t0 = time.perf_counter()
-        win.doc.undo.push(commands.SetParams(win.doc, nid, {param: v}, ("bench", 1)))
+        if slider is not None:
+            slider.setValue(editor._to_slider(v))
+        else:
+            win.doc.undo.push(commands.SetParams(win.doc, nid, {param: v}, ("bench", 1)))
         while len(shown) == n_shown or (win.viewport.gl and len(painted) == n_painted):
             app.processEvents()
             if time.perf_counter() - t0 > 30:
@@ -154,8 +172,11 @@ def run(args: argparse.Namespace) -> int:
         end = painted[-1] if win.viewport.gl else shown[-1]
         latencies.append(end - t0)
         wait_until_shown(app, win, 60)
+    if slider is not None:
+        slider.setSliderDown(False)
+    steps = win.doc.undo.count()
     # baseline: the engine alone re-evaluating the viewed node after the same change
-    g = Graph.load(graph_path)
+    g = win.doc.graph.copy()
     engine = Engine()
     view = win.viewed_node()
     engine.evaluate(g, [view])
@@ -165,9 +186,12 @@ def run(args: argparse.Namespace) -> int:
         base.append(_timed(lambda: engine.evaluate(g, [view])))
     med, base_med = statistics.median(latencies), statistics.median(base)
     p90 = sorted(latencies)[int(0.9 * (len(latencies) - 1))]
-    rows.append((f"{nid}.{param} change -> viewport ({win.viewport.describe().split(',')[0]})",
+    size = f", {args.render_size}² render" if sized else ""
+    how = "slider drag" if slider is not None else "change"
+    rows.append((f"{nid}.{param} {how} -> viewport ({win.viewport.describe().split(',')[0]}{size})",
                  f"{med * 1000:.1f} ms (p90 {p90 * 1000:.1f})", f"{base_med * 1000:.1f} ms (engine)",
-                 f"{med / base_med:.1f}x", "< 100 ms", "ok" if med < 0.1 else "MISS"))
+                 f"{med / base_med:.1f}x", "p90 <= 100 ms", "ok" if p90 <= 0.1 else "MISS"))
+    print(f"{len(values)} slider moves made {steps} undo step(s)")
     win.evaluator.shutdown()
     win.close()
     _table(["measure", "ours", "baseline", "ratio", "goal", ""], rows)

@@ -80,3 +80,18 @@ def test_wipe_shows_b_right_of_the_line(gl):
     out = _render(gl, lambda: r.draw((32, 8), ViewParams(wipe=12.0)), 32, 8)
     assert (out == ref_a).all()
     r.release()
+
+
+def test_display_referred_images_are_decoded_by_the_shader(gl):
+    from nodeibl.ui.display_gl import DisplayRenderer, ViewParams
+
+    rng = np.random.default_rng(5)
+    enc = rng.random((8, 16, 3)).astype(np.float32)  # sRGB-encoded values, as a tone mapper writes
+    r = DisplayRenderer(gl)
+    r.set_image(enc, encoded=True)
+    out = _render(gl, lambda: r.draw((16, 8), ViewParams()), 16, 8)
+    assert np.abs(out - np.round(enc * 255)).max() <= 1  # shown as stored
+    assert np.abs(out - preview.display(enc, encoded=True)).max() <= 1
+    out = _render(gl, lambda: r.draw((16, 8), ViewParams(exposure=-1.0, channel="luminance")), 16, 8)
+    assert np.abs(out - preview.display(enc, -1.0, channel="luminance", encoded=True)).max() <= 2
+    r.release()

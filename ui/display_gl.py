@@ -42,6 +42,8 @@ uniform int false_colour;      // 1: luminance in stops around middle grey as a 
 uniform int wipe;              // 1: image B right of wipe_x
 uniform float wipe_x;          // in image pixels
 uniform sampler2D img_b;
+uniform int encoded;           // 1: A holds display-referred sRGB values (decoded here)
+uniform int encoded_b;         // the same for B
 uniform mat3 cam_to_world;
 uniform float tan_half_fov;
 out vec4 frag;
@@ -55,6 +57,11 @@ vec3 ramp(float t) {           // the false-colour keys of preview.FALSE_COLOUR,
     float u = clamp(t, 0.0, 1.0) * 5.0;
     int i = min(int(floor(u)), 4);
     return mix(k[i], k[i + 1], u - float(i));
+}
+
+vec3 decode(vec3 v) {          // sRGB -> linear (io.images.srgb_to_linear)
+    v = clamp(v, 0.0, 1.0);
+    return mix(pow((v + 0.055) / 1.055, vec3(2.4)), v / 12.92, vec3(lessThanEqual(v, vec3(0.04045))));
 }
 
 vec3 display(vec4 c) {
@@ -103,8 +110,10 @@ void main() {
         c = vec4(texture(cube, d).rgb, 1.0);
     } else if (wipe == 1 && ip.x >= wipe_x) {
         c = texture(img_b, uv);
+        if (encoded_b == 1) c.rgb = decode(c.rgb);
     } else {
         c = texture(img, uv);
+        if (encoded == 1) c.rgb = decode(c.rgb);
     }
     if (wipe == 1 && mode == 0 && abs(ip.x - wipe_x) * scale < 1.0) {
         frag = vec4(1.0, 0.8, 0.2, 1.0);  // the wipe line
@@ -149,6 +158,7 @@ class DisplayRenderer:
         self.cube: moderngl.TextureCube | None = None
         self.mode = -1
         self.size = (1, 1)
+        self.encoded = self.encoded_b = False
 
     def _upload(self, tex: moderngl.Texture | None, rgb: np.ndarray, alpha: np.ndarray | None) -> moderngl.Texture:
         h, w = rgb.shape[:2]
@@ -163,12 +173,13 @@ class DisplayRenderer:
         tex.write(data.tobytes())
         return tex
 
-    def set_image(self, rgb: np.ndarray, alpha: np.ndarray | None = None) -> None:
+    def set_image(self, rgb: np.ndarray, alpha: np.ndarray | None = None, encoded: bool = False) -> None:
         self.tex = self._upload(self.tex, rgb, alpha)
-        self.mode, self.size = 0, (rgb.shape[1], rgb.shape[0])
+        self.mode, self.size, self.encoded = 0, (rgb.shape[1], rgb.shape[0]), encoded
 
-    def set_image_b(self, rgb: np.ndarray | None, alpha: np.ndarray | None = None) -> None:
+    def set_image_b(self, rgb: np.ndarray | None, alpha: np.ndarray | None = None, encoded: bool = False) -> None:
         """The wipe's B image (drawn over A's rectangle, whatever its own size); None: no B."""
+        self.encoded_b = encoded
         if rgb is None:
             if self.tex_b is not None:
                 self.tex_b.release()
@@ -216,6 +227,8 @@ class DisplayRenderer:
         u["img"].value = 0
         u["cube"].value = 1
         u["img_b"].value = 2
+        u["encoded"].value = int(self.encoded and self.mode == 0)
+        u["encoded_b"].value = int(self.encoded_b)
         u["gamma"].value = float(max(params.gamma, 1e-3))
         u["channel"].value = CHANNELS.index(params.channel)
         u["false_colour"].value = int(params.false_colour)

@@ -38,11 +38,18 @@ def to_srgb8(rgb: np.ndarray, exposure: float = 0.0) -> np.ndarray:
 
 
 def display(rgb: np.ndarray, exposure: float = 0.0, gamma: float = 1.0, channel: str = "rgb",
-            false_colour: bool = False, alpha: np.ndarray | None = None) -> np.ndarray:
+            false_colour: bool = False, alpha: np.ndarray | None = None, encoded: bool = False) -> np.ndarray:
     """The viewer's display transform, the reference for its shader: exposure (stops), then false
     colour (luminance in stops around middle grey on a ramp), or a channel (r, g, b, a, luminance
-    as grey) with the viewer gamma and the sRGB curve. (H, W, 3) linear -> uint8."""
-    x = np.nan_to_num(np.asarray(rgb, np.float32)[..., :3]) * np.float32(2.0 ** exposure)
+    as grey) with the viewer gamma and the sRGB curve. (H, W, 3) linear -> uint8. `encoded`: the
+    values are display-referred sRGB (a tone mapper's output), decoded first (on the GPU in the
+    shader, so a 1024² tone-mapped image costs the UI thread no decode)."""
+    x = np.nan_to_num(np.asarray(rgb, np.float32)[..., :3])
+    if encoded:
+        from nodeibl.io.images import srgb_to_linear
+
+        x = srgb_to_linear(np.clip(x, 0.0, 1.0))
+    x = x * np.float32(2.0 ** exposure)
     if false_colour:
         lum = np.maximum(x, 0.0) @ LUMA
         ev = np.log2(np.maximum(lum, 1e-10) / 0.18)
@@ -67,6 +74,13 @@ def display(rgb: np.ndarray, exposure: float = 0.0, gamma: float = 1.0, channel:
 def image_alpha(value: Image) -> np.ndarray | None:
     """The alpha channel of a 4-channel image, else None (shown as opaque)."""
     return np.ascontiguousarray(value.pixels[..., 3], np.float32) if value.channels == 4 else None
+
+
+def image_display(value: Image) -> tuple[np.ndarray, bool]:
+    """(RGB as stored, whether it is display-encoded): what the viewer uploads, untouched."""
+    from nodeibl.writers import is_display_referred
+
+    return value.rgb, is_display_referred(value)
 
 
 def image_rgb(value: Image) -> np.ndarray:

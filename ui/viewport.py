@@ -182,11 +182,12 @@ class RasterCanvas(CanvasMixin, QWidget):
         self.alpha: np.ndarray | None = None
         self.rgb_b: np.ndarray | None = None
         self.alpha_b: np.ndarray | None = None
+        self.encoded = self.encoded_b = False
         self.qimage: QImage | None = None
 
     def show_array(self, kind: str | None, rgb: np.ndarray | None, faces: np.ndarray | None,
-                   alpha: np.ndarray | None = None) -> None:
-        self.kind = kind
+                   alpha: np.ndarray | None = None, encoded: bool = False) -> None:
+        self.kind, self.encoded = kind, encoded
         if kind == "cube" and faces is not None:
             from nodeibl.algo.cubemap import cube_to_latlong
 
@@ -204,22 +205,23 @@ class RasterCanvas(CanvasMixin, QWidget):
     def set_cube_mode(self, latlong: bool) -> None:
         self.cube_latlong = latlong
 
-    def show_b(self, rgb: np.ndarray | None, alpha: np.ndarray | None = None) -> None:
-        self.rgb_b, self.alpha_b = rgb, alpha
+    def show_b(self, rgb: np.ndarray | None, alpha: np.ndarray | None = None, encoded: bool = False) -> None:
+        self.rgb_b, self.alpha_b, self.encoded_b = rgb, alpha, encoded
         self.refresh()
 
     def display_array(self) -> np.ndarray:
         """What this canvas shows, in image pixels: the display transform of A, and B right of the
         wipe line (B resampled onto A's pixels, as the shader does)."""
         v = self.params
-        out = preview.display(self.rgb, v.exposure, v.gamma, v.channel, v.false_colour, self.alpha)
+        out = preview.display(self.rgb, v.exposure, v.gamma, v.channel, v.false_colour, self.alpha, self.encoded)
         if v.wipe is not None and self.rgb_b is not None and self.kind == "image":
             h, w = out.shape[:2]
             hb, wb = self.rgb_b.shape[:2]
             ys = np.minimum(((np.arange(h) + 0.5) * hb / h).astype(int), hb - 1)
             xs = np.minimum(((np.arange(w) + 0.5) * wb / w).astype(int), wb - 1)
             alpha_b = self.alpha_b[ys][:, xs] if self.alpha_b is not None else None
-            b = preview.display(self.rgb_b[ys][:, xs], v.exposure, v.gamma, v.channel, v.false_colour, alpha_b)
+            b = preview.display(self.rgb_b[ys][:, xs], v.exposure, v.gamma, v.channel, v.false_colour, alpha_b,
+                                self.encoded_b)
             cut = int(np.clip(np.ceil(v.wipe - 0.5), 0, w))
             out = out.copy()
             out[:, cut:] = b[:, cut:]
@@ -261,15 +263,15 @@ def _make_gl_canvas(viewport: Viewport) -> QWidget:
             QOpenGLWidget.__init__(self, vp)
             self._init_canvas(vp)
             self.renderer: DisplayRenderer | None = None
-            self._pending: tuple[str | None, Any, Any, Any] | None = None
-            self._pending_b: tuple[Any, Any] | None = None
+            self._pending: tuple[str | None, Any, Any, Any, bool] | None = None
+            self._pending_b: tuple[Any, Any, bool] | None = None
             self.frames = 0
             self.gl_error: str | None = None
 
         def show_array(self, kind: str | None, rgb: np.ndarray | None, faces: np.ndarray | None,
-                       alpha: np.ndarray | None = None) -> None:
+                       alpha: np.ndarray | None = None, encoded: bool = False) -> None:
             self.kind = kind
-            self._pending = (kind, rgb, faces, alpha)
+            self._pending = (kind, rgb, faces, alpha, encoded)
             if kind == "image" and rgb is not None:
                 new_size = (rgb.shape[1], rgb.shape[0])
             elif kind == "cube" and faces is not None:
@@ -289,8 +291,8 @@ def _make_gl_canvas(viewport: Viewport) -> QWidget:
                 self.renderer.set_cube_mode(latlong)
             self.update()
 
-        def show_b(self, rgb: np.ndarray | None, alpha: np.ndarray | None = None) -> None:
-            self._pending_b = (rgb, alpha)
+        def show_b(self, rgb: np.ndarray | None, alpha: np.ndarray | None = None, encoded: bool = False) -> None:
+            self._pending_b = (rgb, alpha, encoded)
             self.update()
 
         def refresh(self) -> None:
@@ -315,10 +317,10 @@ def _make_gl_canvas(viewport: Viewport) -> QWidget:
                 self.renderer.set_image_b(*self._pending_b)
                 self._pending_b = None
             if self._pending is not None:
-                kind, rgb, faces, alpha = self._pending
+                kind, rgb, faces, alpha, encoded = self._pending
                 self._pending = None
                 if kind == "image" and rgb is not None:
-                    self.renderer.set_image(rgb, alpha)
+                    self.renderer.set_image(rgb, alpha, encoded)
                 elif kind == "cube" and faces is not None:
                     self.renderer.set_cube(faces, self.cube_latlong)
                 else:
@@ -443,13 +445,15 @@ class Viewport(QWidget):
         self.node_b, self.value_b = node_b, value_b
         kind = preview.display_kind(value)
         if kind == "image":
-            self.canvas.show_array("image", preview.image_rgb(value), None, preview.image_alpha(value))
+            rgb, encoded = preview.image_display(value)
+            self.canvas.show_array("image", rgb, None, preview.image_alpha(value), encoded)
         elif kind == "cube":
             self.canvas.show_array("cube", None, value.faces)
         else:
             self.canvas.show_array(None, None, None)
         if preview.display_kind(value_b) == "image":
-            self.canvas.show_b(preview.image_rgb(value_b), preview.image_alpha(value_b))
+            rgb_b, enc_b = preview.image_display(value_b)
+            self.canvas.show_b(rgb_b, preview.image_alpha(value_b), enc_b)
         else:
             self.canvas.show_b(None)
         what = preview.summary(value) if value is not None else (note or "nothing to show")
