@@ -55,8 +55,9 @@ class AddNode(QUndoCommand):
 class DeleteItems(QUndoCommand):
     """Delete nodes (with their edges) and individually selected edges."""
 
-    def __init__(self, doc: Document, node_ids: list[str], edges: list[Edge] = ()) -> None:
-        super().__init__(_count("Delete", len(node_ids), "node") if node_ids else _count("Delete", len(edges), "wire"))
+    def __init__(self, doc: Document, node_ids: list[str], edges: list[Edge] = (), text: str | None = None) -> None:
+        super().__init__(text or (_count("Delete", len(node_ids), "node") if node_ids
+                                  else _count("Delete", len(edges), "wire")))
         self.doc = doc
         self.node_ids = [n for n in node_ids if n in doc.graph.nodes]
         self.edges = [e for e in edges if e.src not in node_ids and e.dst not in node_ids]

@@ -23,6 +23,8 @@ from nodeibl.scheduler import Engine, NodeReport
 
 from . import preview
 
+ALL_PHASE_DELAY_S = 0.12  # phase two (statuses, thumbnails) waits this long for a newer request
+
 
 @dataclass
 class Job:
@@ -130,6 +132,13 @@ class Evaluator(QObject):
             if done:
                 self.busyChanged.emit(False)
 
+    def _newer_request_within(self, seconds: float) -> bool:
+        """Wait up to `seconds` for a newer request (a slider drag sends one every few ms)."""
+        with self._cond:
+            if self._pending is None and not self._stop:
+                self._cond.wait(seconds)
+            return self._pending is not None or self._stop
+
     def _progress(self, node_id: str, fraction: float, message: str) -> None:
         self.progress.emit(node_id, fraction, message)
         if node_id:
@@ -158,6 +167,8 @@ class Evaluator(QObject):
                                          seconds=time.perf_counter() - t0, requested_at=job.requested_at,
                                          compare=compare, compare_value=next(iter(b.values())) if b else None))
         token.check()
+        if self._newer_request_within(ALL_PHASE_DELAY_S):
+            return  # still dragging: the next value is already waiting, skip the rest of this one
         # Non-cacheable nodes (e.g. Save, which writes a file) run only when they are viewed.
         rest = [n for n, node in g.nodes.items()
                 if n not in (job.view, job.compare) and getattr(node.cls, "cacheable", True)]

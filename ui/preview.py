@@ -133,9 +133,10 @@ def thumbnail(value: Any, w: int = THUMB_W, h: int = THUMB_H) -> np.ndarray | No
     """(h', w', 3) uint8 sRGB preview of an image or cube, auto-exposed; None for other values."""
     kind = display_kind(value)
     if kind == "image":
+        if value.meta.get("encoding") == "display":  # shown as stored: shrink the encoded values
+            enc = np.clip(np.nan_to_num(_shrink(value.rgb, w, h)), 0.0, 1.0)
+            return np.ascontiguousarray((enc * 255.0 + 0.5).astype(np.uint8))
         rgb = _shrink(image_rgb(value), w, h)
-        if value.meta.get("encoding") == "display":
-            return np.ascontiguousarray(to_srgb8(rgb, 0.0))
     elif kind == "cube":
         rgb = cube_latlong(value, max(8, min(2 * value.size, w)))
         rgb = _shrink(rgb, w, h)

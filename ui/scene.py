@@ -25,8 +25,8 @@ from nodeibl.datatypes import type_color
 from nodeibl.graph import Edge
 from nodeibl.registry import Port
 
-from . import commands
 from .document import Document
+from .gestures import SceneGestures
 from .layout import FOOTER_H, HEADER_H, NODE_W, PORT_R, ROW_H, THUMB_H, THUMB_PAD, Segment, route
 from .model import node_pos
 
@@ -274,6 +274,7 @@ class EdgeItem(QGraphicsPathItem):
         super().__init__()
         self.edge = edge
         self.node_scene = scene
+        self.insert_hint = False
         self.setZValue(-1)
         self.setFlag(QGraphicsItem.GraphicsItemFlag.ItemIsSelectable)
         out = scene.nodes[edge.src].port(edge.src_port, True)
@@ -290,7 +291,9 @@ class EdgeItem(QGraphicsPathItem):
 
     def paint(self, p: QPainter, option: QStyleOptionGraphicsItem, widget: QWidget | None = None) -> None:
         p.setRenderHint(QPainter.RenderHint.Antialiasing)
-        pen = QPen(QColor("#f0c040") if self.isSelected() else self.color, 3.0 if self.isSelected() else 2.0)
+        hot = self.isSelected() or self.insert_hint  # insert_hint: a node dropped here goes into this wire
+        pen = QPen(QColor("#ffffff") if self.insert_hint else QColor("#f0c040") if self.isSelected() else self.color,
+                   3.5 if hot else 2.0)
         p.setPen(pen)
         p.setBrush(Qt.BrushStyle.NoBrush)
         p.drawPath(self.path())
@@ -318,7 +321,7 @@ def segments_path(segments: list[Segment]) -> QPainterPath:
     return path
 
 
-class NodeScene(QGraphicsScene):
+class NodeScene(SceneGestures, QGraphicsScene):
     """Keeps items in step with the Document and turns mouse gestures into undo commands."""
 
     viewRequested = Signal(str)
@@ -332,6 +335,7 @@ class NodeScene(QGraphicsScene):
         self.setBackgroundBrush(QColor("#262626"))
         self.setItemIndexMethod(QGraphicsScene.ItemIndexMethod.NoIndex)
         self._drag_port: PortItem | None = None
+        self._detached: Edge | None = None
         self._drag_path: QGraphicsPathItem | None = None
         self._press_positions: dict[str, tuple[float, float]] = {}
         self._reroute_timer = QTimer(self)  # one full re-route per event-loop turn, not per moved node
@@ -474,95 +478,3 @@ class NodeScene(QGraphicsScene):
         for nid in ids:
             if nid in self.nodes:
                 self.nodes[nid].setSelected(True)
-
-    # ------------------------------------------------------------------------------ connecting
-    def connection_reason(self, a: PortItem, b: PortItem) -> tuple[str | None, tuple[str, str, str, str] | None]:
-        """(why refused or None, the edge as src, src_port, dst, dst_port) for a drag from a to b."""
-        if a.is_output == b.is_output:
-            kind = "outputs" if a.is_output else "inputs"
-            return f"cannot connect two {kind} ({a.ref[0]}.{a.ref[1]}, {b.ref[0]}.{b.ref[1]})", None
-        src, dst = (a, b) if a.is_output else (b, a)
-        edge = (*src.ref, *dst.ref)
-        return self.doc.graph.can_connect(*edge), edge
-
-    def try_connect(self, a: PortItem, b: PortItem) -> bool:
-        why, edge = self.connection_reason(a, b)
-        if why or edge is None:
-            self.show_refusal(why or "refused", b.scenePos())
-            return False
-        self.doc.undo.push(commands.Connect(self.doc, *edge))
-        self.message.emit(f"connected {edge[0]}.{edge[1]} -> {edge[2]}.{edge[3]}")
-        return True
-
-    def show_refusal(self, why: str, at: QPointF) -> None:
-        self.last_refusal = why
-        self._refusal.setText(why)
-        self._refusal.setPos(at + QPointF(12, -24))
-        self._refusal.show()
-        self._refusal_timer.start(3000)
-        self.message.emit(why)
-
-    def _port_at(self, pos: QPointF) -> PortItem | None:
-        for item in self.items(pos):
-            if isinstance(item, PortItem):
-                return item
-        # a little slack around the socket
-        for item in self.items(QRectF(pos.x() - 6, pos.y() - 6, 12, 12)):
-            if isinstance(item, PortItem):
-                return item
-        return None
-
-    def mousePressEvent(self, event: QGraphicsSceneMouseEvent) -> None:
-        if event.button() == Qt.MouseButton.LeftButton:
-            port = self._port_at(event.scenePos())
-            if port is not None:
-                self._drag_port = port
-                self._drag_path = QGraphicsPathItem()
-                self._drag_path.setPen(QPen(port.color, 2.0, Qt.PenStyle.DashLine))
-                self._drag_path.setZValue(5)
-                self.addItem(self._drag_path)
-                event.accept()
-                return
-        super().mousePressEvent(event)
-        self._press_positions = {nid: (item.pos().x(), item.pos().y()) for nid, item in self.nodes.items()
-                                 if item.isSelected()}
-
-    def mouseMoveEvent(self, event: QGraphicsSceneMouseEvent) -> None:
-        if self._drag_port is not None and self._drag_path is not None:
-            a, b = self._drag_port.scenePos(), event.scenePos()
-            self._drag_path.setPath(curve(a, b) if self._drag_port.is_output else curve(b, a))
-            target = self._port_at(b)
-            if target is not None and target is not self._drag_port:
-                why, _edge = self.connection_reason(self._drag_port, target)
-                color = QColor("#ff5050") if why else QColor("#60ff60")
-                self._drag_path.setPen(QPen(color, 2.0, Qt.PenStyle.DashLine))
-                if why:
-                    self.show_refusal(why, b)
-                else:
-                    self._refusal.hide()
-            else:
-                self._drag_path.setPen(QPen(self._drag_port.color, 2.0, Qt.PenStyle.DashLine))
-            event.accept()
-            return
-        super().mouseMoveEvent(event)
-
-    def mouseReleaseEvent(self, event: QGraphicsSceneMouseEvent) -> None:
-        if self._drag_port is not None:
-            start, self._drag_port = self._drag_port, None
-            if self._drag_path is not None:
-                self.removeItem(self._drag_path)
-                self._drag_path = None
-            target = self._port_at(event.scenePos())
-            if target is not None and target is not start:
-                self.try_connect(start, target)
-            event.accept()
-            return
-        super().mouseReleaseEvent(event)
-        moves = {}
-        for nid, old in self._press_positions.items():
-            item = self.nodes.get(nid)
-            if item is not None and (item.pos().x(), item.pos().y()) != old:
-                moves[nid] = (old, (item.pos().x(), item.pos().y()))
-        self._press_positions = {}
-        if moves:
-            self.doc.undo.push(commands.MoveNodes(self.doc, moves))
