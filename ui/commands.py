@@ -204,3 +204,20 @@ class Paste(QUndoCommand):
     def undo(self) -> None:
         for n in reversed(self.nodes):
             self.doc.remove_node(n["id"])
+
+
+class SetBackdrops(QUndoCommand):
+    """Replace the graph's backdrop list (add, edit, move, resize or delete backdrops)."""
+
+    def __init__(self, doc: Document, items: list[dict], text: str) -> None:
+        from .backdrop import backdrops
+
+        super().__init__(text)
+        self.doc, self.new = doc, copy.deepcopy(items)
+        self.old = backdrops(doc.graph)
+
+    def redo(self) -> None:
+        self.doc.set_backdrops(self.new)
+
+    def undo(self) -> None:
+        self.doc.set_backdrops(self.old)

@@ -25,6 +25,7 @@ class Document(QObject):
     nodeMoved = Signal(str)
     muteChanged = Signal(str)
     outputChanged = Signal()
+    backdropsChanged = Signal()
     reset = Signal()
     changed = Signal()
 
@@ -138,3 +139,10 @@ class Document(QObject):
         self.graph.output = ref
         self.outputChanged.emit()
         self.changed.emit()
+
+    def set_backdrops(self, items: list[dict]) -> None:
+        """Backdrops are editor-only (graph "ui"): no re-evaluation."""
+        from .backdrop import set_backdrops
+
+        set_backdrops(self.graph, items)
+        self.backdropsChanged.emit()

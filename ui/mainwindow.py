@@ -24,7 +24,7 @@ from nodeibl.errors import GraphError
 from nodeibl.graph import Graph
 from nodeibl.scheduler import Engine
 
-from . import commands, model
+from . import backdrop, commands, model
 from .document import Document
 from .evaluator import Evaluator, Job, Result
 from .files import FileActions, app_data_dir
@@ -154,6 +154,7 @@ class MainWindow(FileActions, QMainWindow):
         self._action(n, "&Mute / unmute", self.toggle_mute, QKeySequence("M"), local=True)
         self._action(n, "Set as graph &output", self.set_output_selected, QKeySequence("O"), local=True)
         self._action(n, "Auto-&layout", self.auto_layout, QKeySequence("L"), local=True)
+        self._action(n, "Add &backdrop (around the selection)", self.add_backdrop, QKeySequence("B"), local=True)
         self._action(n, "&Frame selected / all (F)", lambda: self.view.frame(True))
         self._action(n, "Frame all", lambda: self.view.frame(False), QKeySequence("Home"), local=True)
         self._action(n, "Re-&evaluate", self.request_evaluation, QKeySequence("F5"))
@@ -185,6 +186,8 @@ class MainWindow(FileActions, QMainWindow):
         self.scene.viewRequested.connect(self.set_view)
         self.scene.message.connect(lambda m: self.statusBar().showMessage(m, 5000))
         self.view.addRequested.connect(self.add_node_at)
+        self.scene.backdropEdited.connect(self.edit_backdrop)
+        self.scene.backdropEditRequested.connect(self.edit_backdrop_text)
         self.view.filesDropped.connect(self.drop_files)
         self.evaluator.resultReady.connect(self._on_result)
         self.evaluator.progress.connect(self._on_progress)
@@ -246,8 +249,57 @@ class MainWindow(FileActions, QMainWindow):
 
     def delete_selected(self) -> None:
         ids, edges = self.scene.selected_node_ids(), self.scene.selected_edges()
-        if ids or edges:
+        gone = {bid for bid, item in self.scene.backdrops.items() if item.isSelected()}
+        if gone and not ids and not edges:
+            keep = [b for b in backdrop.backdrops(self.doc.graph) if b["id"] not in gone]
+            self.doc.undo.push(commands.SetBackdrops(self.doc, keep, "Delete backdrop"))
+        elif ids or edges:
             self.doc.undo.push(commands.DeleteItems(self.doc, ids, edges))
+
+    # ------------------------------------------------------------------------------ backdrops
+    def add_backdrop(self, title: str = "Notes", note: str = "") -> str:
+        """A backdrop around the selected nodes (or in the middle of the view), one undo step."""
+        items = backdrop.backdrops(self.doc.graph)
+        rects = [(r.left(), r.top(), r.right(), r.bottom()) for r in
+                 (self.scene.nodes[n].sceneBoundingRect() for n in self.scene.selected_node_ids())]
+        if rects:
+            rect = backdrop.around(rects)
+        else:
+            c = self.view.mapToScene(self.view.viewport().rect().center())
+            rect = [round(c.x() - 200, 1), round(c.y() - 120, 1), 400.0, 240.0]
+        bid = backdrop.fresh_id(items)
+        color = backdrop.COLORS[len(items) % len(backdrop.COLORS)]
+        items.append({"id": bid, "title": title, "note": note, "rect": rect, "color": color})
+        self.doc.undo.push(commands.SetBackdrops(self.doc, items, "Add backdrop"))
+        return bid
+
+    def edit_backdrop(self, bid: str, changes: dict, moves: dict, text: str) -> None:
+        items = backdrop.backdrops(self.doc.graph)
+        for b in items:
+            if b["id"] == bid:
+                b.update(changes)
+        self.doc.undo.beginMacro(text)
+        try:
+            self.doc.undo.push(commands.SetBackdrops(self.doc, items, text))
+            if moves:
+                self.doc.undo.push(commands.MoveNodes(self.doc, moves))
+        finally:
+            self.doc.undo.endMacro()
+
+    def edit_backdrop_text(self, bid: str) -> None:
+        if not self.interactive:
+            return
+        from PySide6.QtWidgets import QInputDialog
+
+        data = next((b for b in backdrop.backdrops(self.doc.graph) if b["id"] == bid), None)
+        if data is None:
+            return
+        title, ok = QInputDialog.getText(self, "Backdrop", "title:", text=data.get("title", ""))
+        if not ok:
+            return
+        note, ok = QInputDialog.getMultiLineText(self, "Backdrop", "note:", data.get("note", ""))
+        if ok:
+            self.edit_backdrop(bid, {"title": title, "note": note}, {}, "Edit backdrop")
 
     def copy(self) -> None:
         ids = self.scene.selected_node_ids()

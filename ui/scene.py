@@ -25,6 +25,7 @@ from nodeibl.datatypes import type_color
 from nodeibl.graph import Edge
 from nodeibl.registry import Port
 
+from .backdrop import BackdropItem, backdrops
 from .document import Document
 from .gestures import SceneGestures
 from .layout import FOOTER_H, HEADER_H, NODE_W, PORT_R, ROW_H, THUMB_H, THUMB_PAD, Segment, route
@@ -326,6 +327,8 @@ class NodeScene(SceneGestures, QGraphicsScene):
 
     viewRequested = Signal(str)
     message = Signal(str)  # status-bar text (e.g. why a connection was refused)
+    backdropEdited = Signal(str, dict, dict, str)  # id, changed fields, node moves, undo text
+    backdropEditRequested = Signal(str)  # double-click: edit title and note
 
     def __init__(self, doc: Document, parent: Any = None) -> None:
         super().__init__(parent)
@@ -358,6 +361,8 @@ class NodeScene(SceneGestures, QGraphicsScene):
         doc.muteChanged.connect(self._on_node_changed)
         doc.outputChanged.connect(self._on_output_changed)
         doc.reset.connect(self.rebuild)
+        self.backdrops: dict[str, BackdropItem] = {}
+        doc.backdropsChanged.connect(self.rebuild_backdrops)
         self.rebuild()
 
     # ------------------------------------------------------------------------------ sync with the model
@@ -372,6 +377,21 @@ class NodeScene(SceneGestures, QGraphicsScene):
             self._on_node_added(nid)
         for e in self.doc.graph.edges:
             self._on_edge_added(e)
+        self.rebuild_backdrops()
+
+    def rebuild_backdrops(self) -> None:
+        """Update backdrop items in place (one may be handling the mouse event that changed it)."""
+        want = {b["id"]: b for b in backdrops(self.doc.graph)}
+        for bid in [b for b in self.backdrops if b not in want]:
+            self.removeItem(self.backdrops.pop(bid))
+        for bid, data in want.items():
+            item = self.backdrops.get(bid)
+            if item is None:
+                item = self.backdrops[bid] = BackdropItem(self, data)
+                self.addItem(item)
+            else:
+                item.data_ = dict(data)
+                item._apply_rect()
 
     def _on_node_added(self, nid: str) -> None:
         item = NodeItem(self, nid)
