@@ -353,7 +353,7 @@ def test_rapid_edits_coalesce_and_stale_evaluations_are_cancelled(win, qtbot):
 def test_tab_search_adds_a_node_at_the_cursor(win):
     win.view.search.open_at(win.view.rect().center(), QPointF(100, 50))
     win.view.search.edit.setText("consta")
-    assert win.view.search.list.currentItem().text() == "Constant"
+    assert win.view.search.list.currentItem().data(Qt.ItemDataRole.UserRole) == "Constant"
     win.view.search.edit.returnPressed.emit()
     assert list(win.doc.graph.nodes) == ["constant"]
     assert win.doc.graph.nodes["constant"].ui["pos"] == [100.0, 50.0]

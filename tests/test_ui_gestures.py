@@ -91,3 +91,21 @@ def test_drop_a_node_onto_a_wire_inserts_it(win):
     win.doc.undo.undo()
     assert [str(e) for e in win.doc.graph.edges] == ["c.image -> t1.image"]
     assert win.doc.graph.nodes["t2"].ui["pos"] == [300.0, 200.0]
+
+
+def test_tab_search_has_category_headings_and_a_no_match_hint(win, qtbot):
+    s = win.view.search
+    s.open_at(win.view.rect().center(), QPointF(0, 0))
+    s.edit.setText("")
+    headings = [s.list.item(i).text() for i in range(s.list.count())
+                if not s.list.item(i).data(Qt.ItemDataRole.UserRole)]
+    assert "INPUT" in headings and "TONE" in headings
+    assert s.list.currentItem().data(Qt.ItemDataRole.UserRole)  # a type is selected, not a heading
+    first = s.list.currentRow()
+    qtbot.keyClick(s.edit, Qt.Key.Key_Up)  # nothing selectable above: stays
+    assert s.list.currentRow() == first
+    s.edit.setText("zzzq")
+    assert s.choices() == []
+    assert s.list.count() == 1 and "no node type matches" in s.list.item(0).text()
+    s.accept()  # Enter on no match adds nothing
+    assert win.doc.graph.nodes == {}

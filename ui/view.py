@@ -7,7 +7,7 @@ from typing import Any
 
 from PySide6.QtCore import QPoint, QPointF, QRectF, Qt, Signal
 from PySide6.QtGui import QColor, QKeyEvent, QMouseEvent, QPainter, QPen, QWheelEvent
-from PySide6.QtWidgets import QFrame, QGraphicsView, QLineEdit, QListWidget, QVBoxLayout, QWidget
+from PySide6.QtWidgets import QFrame, QGraphicsView, QLineEdit, QListWidget, QListWidgetItem, QVBoxLayout, QWidget
 
 from nodeibl import registry
 
@@ -100,19 +100,51 @@ class TabSearch(QFrame):
         self.edit.setFocus()
 
     def refill(self, text: str) -> None:
+        """Matches grouped under their category headings (in rank order of each group's best match);
+        no match says so instead of an empty list."""
         self.list.clear()
         cat = registry.catalogue()
-        for name in search_types(text):
-            self.list.addItem(name)
-            self.list.item(self.list.count() - 1).setToolTip(f"[{cat[name].category}] {cat[name].doc}")
-        if self.list.count():
-            self.list.setCurrentRow(0)
+        names = search_types(text)
+        groups: dict[str, list[str]] = {}
+        for name in names:
+            groups.setdefault(cat[name].category, []).append(name)
+        for category, members in groups.items():
+            head = QListWidgetItem(category.upper())
+            head.setFlags(Qt.ItemFlag.NoItemFlags)
+            f = head.font()
+            f.setBold(True)
+            head.setFont(f)
+            head.setForeground(QColor("#9ab"))
+            self.list.addItem(head)
+            for name in members:
+                item = QListWidgetItem("   " + name)
+                item.setData(Qt.ItemDataRole.UserRole, name)
+                item.setToolTip(f"[{cat[name].category}] {cat[name].doc}")
+                self.list.addItem(item)
+        if not names:
+            hint = QListWidgetItem(f"no node type matches “{text.strip()}”")
+            hint.setFlags(Qt.ItemFlag.NoItemFlags)
+            self.list.addItem(hint)
+        self._step(0, 1)
+
+    def _step(self, row: int, direction: int) -> None:
+        """Select the type at `row`, or the next one in `direction` (headings are skipped)."""
+        while 0 <= row < self.list.count():
+            if self.list.item(row).data(Qt.ItemDataRole.UserRole):
+                self.list.setCurrentRow(row)
+                return
+            row += direction
+
+    def choices(self) -> list[str]:
+        return [self.list.item(i).data(Qt.ItemDataRole.UserRole) for i in range(self.list.count())
+                if self.list.item(i).data(Qt.ItemDataRole.UserRole)]
 
     def accept(self) -> None:
         item = self.list.currentItem()
+        name = item.data(Qt.ItemDataRole.UserRole) if item is not None else None
         self.hide()
-        if item is not None:
-            self.chosen.emit(item.text(), self.scene_pos)
+        if name:
+            self.chosen.emit(name, self.scene_pos)
         if self.parentWidget() is not None:
             self.parentWidget().setFocus()
 
@@ -124,8 +156,8 @@ class TabSearch(QFrame):
                 self.parentWidget().setFocus()
                 return True
             if key in (Qt.Key.Key_Down, Qt.Key.Key_Up):
-                row = self.list.currentRow() + (1 if key == Qt.Key.Key_Down else -1)
-                self.list.setCurrentRow(max(0, min(self.list.count() - 1, row)))
+                step = 1 if key == Qt.Key.Key_Down else -1
+                self._step(self.list.currentRow() + step, step)
                 return True
         return super().eventFilter(obj, event)
 
