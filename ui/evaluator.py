@@ -21,7 +21,7 @@ from nodeibl.errors import Cancelled, NodeiblError
 from nodeibl.graph import Graph
 from nodeibl.scheduler import Engine, NodeReport
 
-from . import preview
+from . import preview, proxy
 
 ALL_PHASE_DELAY_S = 0.12  # phase two (statuses, thumbnails) waits this long for a newer request
 
@@ -33,6 +33,7 @@ class Job:
     view_port: str | None = None
     generation: int = 0
     compare: str | None = None  # the A/B wipe's B node, evaluated with the viewed one
+    interactive: bool = False  # a slider drag: show a proxy-resolution result first (ui.proxy)
     requested_at: float = field(default_factory=time.perf_counter)
 
 
@@ -46,6 +47,7 @@ class Result:
     thumbnails: dict[str, Any] = field(default_factory=dict)
     compare: str | None = None
     compare_value: Any = None
+    proxy: int = 1  # > 1: the view value was computed at 1/proxy resolution
     error: str | None = None  # a graph-level problem (cycle, no output)
     seconds: float = 0.0
     requested_at: float = 0.0
@@ -132,6 +134,20 @@ class Evaluator(QObject):
             if done:
                 self.busyChanged.emit(False)
 
+    def _proxy_view(self, job: Job, token: CancelToken, t0: float) -> bool:
+        try:
+            got = proxy.evaluate_proxy(self.engine, job.graph, job.view, token)
+        except Cancelled:
+            raise
+        except Exception:  # noqa: BLE001 - no proxy for this node: fall back to the full evaluation
+            return False
+        if got is None:
+            return False
+        value, factor = got
+        self.resultReady.emit(Result(job.generation, "view", {}, job.view, value, proxy=factor,
+                                     seconds=time.perf_counter() - t0, requested_at=job.requested_at))
+        return True
+
     def _newer_request_within(self, seconds: float) -> bool:
         """Wait up to `seconds` for a newer request (a slider drag sends one every few ms)."""
         with self._cond:
@@ -151,6 +167,8 @@ class Evaluator(QObject):
         t0 = time.perf_counter()
         reports: dict[str, NodeReport] = {}
         values: dict[str, Any] = {}
+        if job.interactive and job.view in g.nodes and self._proxy_view(job, token, t0):
+            return  # the full-resolution result comes with the request the end of the drag sends
         if job.view is not None and job.view in g.nodes:
             compare = job.compare if job.compare in g.nodes and job.compare != job.view else None
             ev = self._evaluate(job, [job.view] + ([compare] if compare else []), token)

@@ -56,6 +56,8 @@ class MainWindow(FileActions, QMainWindow):
         self.view_id: str | None = None
         self.compare_id: str | None = None  # the wipe's B: the node viewed before the current one
         self.slots: dict[int, str] = {}  # viewer slots 1-9
+        self.dragging = False  # a parameter slider is being dragged
+        self.use_proxy = True  # show drag-time results at proxy resolution (ui.proxy)
         self.generation = 0
         self.shown_generation = -1
         self.latencies: deque[float] = deque(maxlen=50)
@@ -197,6 +199,7 @@ class MainWindow(FileActions, QMainWindow):
         self.log.nodeClicked.connect(self.focus_node)
         self.viewport.cameraEdited.connect(self._on_camera_edit)
         self.viewport.wipeToggled.connect(lambda _on: self.request_evaluation())
+        self.params.dragging.connect(self._on_dragging)
         self.setAcceptDrops(True)
 
     def show_shortcuts(self) -> QDialog:
@@ -502,7 +505,8 @@ class MainWindow(FileActions, QMainWindow):
         self.generation += 1
         self.scene.set_viewed(self.viewed_node())
         compare = self.compare_id if self.viewport.wipe.isChecked() else None
-        job = Job(self.doc.graph.copy(), self.viewed_node(), self._view_port(), self.generation, compare=compare)
+        job = Job(self.doc.graph.copy(), self.viewed_node(), self._view_port(), self.generation, compare=compare,
+                  interactive=self.dragging and self.use_proxy)
         self.evaluator.request(job)
         self.statusBar().showMessage("evaluating…")
         return self.generation
@@ -512,6 +516,11 @@ class MainWindow(FileActions, QMainWindow):
         if nid:
             self.progress_bar.setFormat(f"{nid} %p%")
             self.statusBar().showMessage(f"evaluating {message}")
+
+    def _on_dragging(self, on: bool) -> None:
+        self.dragging = on
+        if not on and self.use_proxy:
+            self.request_evaluation()  # the drag ended: the full-resolution result replaces the proxy
 
     def _set_busy(self, busy: bool) -> None:
         self.progress_bar.setVisible(busy)
@@ -538,7 +547,7 @@ class MainWindow(FileActions, QMainWindow):
         self.scene.apply_reports(live)
         if result.phase == "view":
             self.viewport.show_value(result.view, result.view_value, node_b=result.compare,
-                                     value_b=result.compare_value)
+                                     value_b=result.compare_value, proxy=result.proxy)
             self.shown_generation = result.generation
             self.latencies.append(time.perf_counter() - result.requested_at)
         else:

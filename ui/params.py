@@ -408,6 +408,7 @@ class ParamPanel(QScrollArea):
     """Shows the current node's params; follows undo/redo through the document's signals."""
 
     viewRequested = Signal(str)
+    dragging = Signal(bool)  # a slider drag started / ended (the viewer shows a proxy meanwhile)
 
     def __init__(self, doc: Document, parent: QWidget | None = None) -> None:
         super().__init__(parent)
@@ -453,6 +454,9 @@ class ParamPanel(QScrollArea):
             editor = make_editor(spec, self.doc.graph.base_dir, save_dialog)
             editor.set_value(values[spec.name])
             editor.edited.connect(lambda v, key, name=spec.name: self._edited(name, v, key))
+            if isinstance(editor, NumberEditor) and editor.slider is not None:
+                editor.slider.sliderPressed.connect(lambda: self.dragging.emit(True))
+                editor.slider.sliderReleased.connect(lambda: self.dragging.emit(False))
             row = ParamRow(spec, editor)
             row.reset.clicked.connect(lambda _c=False, name=spec.name: self._reset(name))
             row.set_default_state(spec.name not in node.params)

@@ -183,18 +183,19 @@ class RasterCanvas(CanvasMixin, QWidget):
         self.rgb_b: np.ndarray | None = None
         self.alpha_b: np.ndarray | None = None
         self.encoded = self.encoded_b = False
+        self.proxy = 1
         self.qimage: QImage | None = None
 
     def show_array(self, kind: str | None, rgb: np.ndarray | None, faces: np.ndarray | None,
-                   alpha: np.ndarray | None = None, encoded: bool = False) -> None:
-        self.kind, self.encoded = kind, encoded
+                   alpha: np.ndarray | None = None, encoded: bool = False, proxy: int = 1) -> None:
+        self.kind, self.encoded, self.proxy = kind, encoded, proxy
         if kind == "cube" and faces is not None:
             from nodeibl.algo.cubemap import cube_to_latlong
 
             f = faces[..., :3] if faces.shape[3] >= 3 else np.repeat(faces[..., :1], 3, 3)
             rgb = cube_to_latlong(f, 2 * faces.shape[1]).astype(np.float32)  # the readout's 2N x N
         self.rgb, self.alpha = rgb, alpha
-        new_size = (0, 0) if rgb is None else (rgb.shape[1], rgb.shape[0])
+        new_size = (0, 0) if rgb is None else (rgb.shape[1] * proxy, rgb.shape[0] * proxy)
         if new_size != self.size_px:
             self._fit_pending = True
         self.size_px = new_size
@@ -214,7 +215,7 @@ class RasterCanvas(CanvasMixin, QWidget):
         wipe line (B resampled onto A's pixels, as the shader does)."""
         v = self.params
         out = preview.display(self.rgb, v.exposure, v.gamma, v.channel, v.false_colour, self.alpha, self.encoded)
-        if v.wipe is not None and self.rgb_b is not None and self.kind == "image":
+        if v.wipe is not None and self.rgb_b is not None and self.kind == "image" and self.proxy == 1:
             h, w = out.shape[:2]
             hb, wb = self.rgb_b.shape[:2]
             ys = np.minimum(((np.arange(h) + 0.5) * hb / h).astype(int), hb - 1)
@@ -243,7 +244,7 @@ class RasterCanvas(CanvasMixin, QWidget):
         p.fillRect(self.rect(), Qt.GlobalColor.darkGray)
         if self.qimage is not None:
             dpr = self.devicePixelRatioF()
-            s = self.params.scale / dpr
+            s = self.params.scale * self.proxy / dpr
             p.setRenderHint(QPainter.RenderHint.SmoothPixmapTransform, self.params.scale < 3)
             p.translate(self.params.offset[0] / dpr, self.params.offset[1] / dpr)
             p.scale(s, s)
@@ -265,15 +266,16 @@ def _make_gl_canvas(viewport: Viewport) -> QWidget:
             self.renderer: DisplayRenderer | None = None
             self._pending: tuple[str | None, Any, Any, Any, bool] | None = None
             self._pending_b: tuple[Any, Any, bool] | None = None
+            self.proxy = 1
             self.frames = 0
             self.gl_error: str | None = None
 
         def show_array(self, kind: str | None, rgb: np.ndarray | None, faces: np.ndarray | None,
-                       alpha: np.ndarray | None = None, encoded: bool = False) -> None:
-            self.kind = kind
+                       alpha: np.ndarray | None = None, encoded: bool = False, proxy: int = 1) -> None:
+            self.kind, self.proxy = kind, proxy
             self._pending = (kind, rgb, faces, alpha, encoded)
             if kind == "image" and rgb is not None:
-                new_size = (rgb.shape[1], rgb.shape[0])
+                new_size = (rgb.shape[1] * proxy, rgb.shape[0] * proxy)  # a proxy fills the full frame
             elif kind == "cube" and faces is not None:
                 new_size = (2 * faces.shape[1], faces.shape[1])
             else:
@@ -326,7 +328,8 @@ def _make_gl_canvas(viewport: Viewport) -> QWidget:
                 else:
                     self.renderer.clear()
             dpr = self.devicePixelRatioF()
-            self.renderer.draw((int(self.width() * dpr), int(self.height() * dpr)), self.params)
+            virtual = (float(self.size_px[0]), float(self.size_px[1])) if self.kind == "image" else None
+            self.renderer.draw((int(self.width() * dpr), int(self.height() * dpr)), self.params, virtual)
             self.frames += 1
             self.vp.framePainted.emit()
 
@@ -350,6 +353,7 @@ class Viewport(QWidget):
         self.node_id: str | None = None
         self.value_b: Any = None
         self.node_b: str | None = None
+        self.proxy = 1
         self.camera_node: str | None = None
         self.camera_specs: dict[str, Any] = {}
         self._camera_getter: Any = None
@@ -439,14 +443,15 @@ class Viewport(QWidget):
         return dict(self._camera_getter()) if self._camera_getter else {}
 
     def show_value(self, node_id: str | None, value: Any, note: str = "", node_b: str | None = None,
-                   value_b: Any = None) -> None:
-        """Show `value` (A) and keep `value_b` (B) for the wipe; the readout re-reads the new pixels."""
-        self.node_id, self.value = node_id, value
+                   value_b: Any = None, proxy: int = 1) -> None:
+        """Show `value` (A) and keep `value_b` (B) for the wipe; the readout re-reads the new pixels.
+        `proxy` > 1: `value` is a drag-time result at 1/proxy resolution, drawn over the full frame."""
+        self.node_id, self.value, self.proxy = node_id, value, proxy
         self.node_b, self.value_b = node_b, value_b
         kind = preview.display_kind(value)
         if kind == "image":
             rgb, encoded = preview.image_display(value)
-            self.canvas.show_array("image", rgb, None, preview.image_alpha(value), encoded)
+            self.canvas.show_array("image", rgb, None, preview.image_alpha(value), encoded, proxy)
         elif kind == "cube":
             self.canvas.show_array("cube", None, value.faces)
         else:
@@ -459,7 +464,8 @@ class Viewport(QWidget):
         what = preview.summary(value) if value is not None else (note or "nothing to show")
         cam = f" · drag: orbit '{self.camera_node}', wheel: distance" if self.camera_node else ""
         wipe = f" · B: {node_b}" if self.wipe.isChecked() and node_b else ""
-        self.title.setText((f"{node_id}: {what}" if node_id else what) + wipe + cam)
+        px = f" · proxy 1/{proxy} while dragging" if proxy > 1 else ""
+        self.title.setText((f"{node_id}: {what}" if node_id else what) + px + wipe + cam)
         self.update_readout()
         self.shown.emit()
 
@@ -517,6 +523,8 @@ class Viewport(QWidget):
             return f"dir ({d[0]:+.3f}, {d[1]:+.3f}, {d[2]:+.3f})  " + "  ".join(f"{v:.4g}" for v in px)
         x, y = self.canvas.image_pos(pos)
         value, tag = self.value, ""
+        if self.proxy > 1:
+            x, y, tag = x / self.proxy, y / self.proxy, f"proxy 1/{self.proxy} "
         wipe = self.canvas.params.wipe
         if wipe is not None and x >= wipe and isinstance(self.value_b, Image) and isinstance(self.value, Image):
             value, tag = self.value_b, "B "

@@ -1,0 +1,84 @@
+"""Interactive proxy: while a slider is dragged, the viewed node is recomputed on its image inputs
+box-filtered down to at most PROXY_PX on the long side (the upstream results come from the engine's
+cache, untouched), and the viewer stretches that result over the full-size frame. When the drag ends
+the editor asks for the full-resolution result, which replaces it. Proxy results are never cached.
+
+Like Nuke's proxy mode or Blender's viewport resolution divider, this keeps a drag fluid on a large
+render; nodes whose parameters are in pixels (blur radii) look slightly different at the proxy size
+until the full result lands, which is why the viewer labels it.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from nodeibl.context import CancelToken, ComputeContext
+from nodeibl.datatypes import Image
+from nodeibl.graph import Graph
+from nodeibl.scheduler import Engine
+
+PROXY_PX = 512
+
+
+def shrink_factor(image: Image, limit: int = PROXY_PX) -> int:
+    return max(1, -(-max(image.width, image.height) // limit))
+
+
+def box_down(image: Image, factor: int) -> Image:
+    """Mean of factor x factor blocks (edges cropped to whole blocks); metadata kept."""
+    p = image.pixels
+    h, w = (p.shape[0] // factor) * factor, (p.shape[1] // factor) * factor
+    small = p[:h, :w].reshape(h // factor, factor, w // factor, factor, p.shape[2]).mean(axis=(1, 3))
+    return Image(np.ascontiguousarray(small, np.float32), dict(image.meta))
+
+
+def can_proxy(graph: Graph, nid: str) -> bool:
+    node = graph.nodes.get(nid)
+    return (node is not None and not node.mute and getattr(node.cls, "cacheable", True)
+            and any(p.type == "image" for p in node.cls.inputs))
+
+
+def evaluate_proxy(engine: Engine, graph: Graph, nid: str, token: CancelToken) -> tuple[Any, int] | None:
+    """(the viewed node's first output computed on shrunk image inputs, the factor), or None when
+    there is nothing to shrink or an input is missing (the caller then evaluates normally)."""
+    if not can_proxy(graph, nid):
+        return None
+    node = graph.nodes[nid]
+    sources = sorted({e.src for e in graph.edges_into(nid)})
+    if not sources:
+        return None
+    ev = engine.evaluate(graph, sources, cancel=token)
+    inputs: dict[str, Any] = {}
+    factor = 1
+    for port in node.cls.inputs:
+        vals = []
+        for e in graph.edges_into(nid, port.name):
+            outs = ev.values.get(e.src)
+            if not outs or e.src_port not in outs:
+                return None
+            vals.append(outs[e.src_port])
+        if port.multi:
+            inputs[port.name] = vals
+        elif vals:
+            inputs[port.name] = vals[0]
+        elif port.optional:
+            inputs[port.name] = None
+        else:
+            return None
+    images = [v for vs in inputs.values() for v in (vs if isinstance(vs, list) else [vs]) if isinstance(v, Image)]
+    if images:
+        factor = max(shrink_factor(im) for im in images)
+    if factor == 1:
+        return None
+
+    def shrink(v: Any) -> Any:
+        return box_down(v, factor) if isinstance(v, Image) else v
+
+    small = {k: ([shrink(x) for x in v] if isinstance(v, list) else shrink(v)) for k, v in inputs.items()}
+    ctx = ComputeContext(nid, node.type, graph.base_dir, token, None, engine.memory_limit)
+    outs = node.cls().compute(ctx, small, node.effective_params())
+    if not isinstance(outs, dict) or not outs:
+        return None
+    return next(iter(outs.values())), factor
