@@ -38,7 +38,8 @@ def test_proxy_of_a_tone_mapper_matches_it_on_the_shrunk_input(tmp_path):
     full = e.evaluate(g, ["t"]).output("t")
     got = proxy.evaluate_proxy(e, g, "t", CancelToken())
     assert got is not None
-    small, factor = got
+    small, factor, full_size = got
+    assert full_size == (1200, 600)
     assert factor == 3 and small.pixels.shape[:2] == (200, 400)
     assert np.allclose(small.pixels[0, 0], full.pixels[0, 0], atol=1e-6)  # a flat image: the same values
     g.set_param("c", "width", 300)
@@ -71,7 +72,7 @@ def test_slider_drag_shows_a_proxy_then_the_full_result(win, qtbot):
     win.evaluator.resultReady.connect(lambda r: seen.append((r.phase, r.proxy)))
     ed.slider.setSliderDown(True)
     ed.slider.setValue(ed.slider.value() + 40)
-    qtbot.waitUntil(lambda: ("view", 3) in seen, timeout=10000)
+    qtbot.waitUntil(lambda: ("view", (1100, 600)) in seen, timeout=10000)
     qtbot.waitUntil(lambda: win.viewport.proxy == 3, timeout=5000)
     assert win.viewport.canvas.size_px == size  # stretched over the full frame: no re-fit
     assert "proxy 1/3" in win.viewport.title.text()

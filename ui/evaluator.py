@@ -47,7 +47,7 @@ class Result:
     thumbnails: dict[str, Any] = field(default_factory=dict)
     compare: str | None = None
     compare_value: Any = None
-    proxy: int = 1  # > 1: the view value was computed at 1/proxy resolution
+    proxy: tuple[int, int] | None = None  # the full size (w, h) a drag-time proxy view value stands for
     error: str | None = None  # a graph-level problem (cycle, no output)
     seconds: float = 0.0
     requested_at: float = 0.0
@@ -143,8 +143,8 @@ class Evaluator(QObject):
             return False
         if got is None:
             return False
-        value, factor = got
-        self.resultReady.emit(Result(job.generation, "view", {}, job.view, value, proxy=factor,
+        value, _factor, full = got
+        self.resultReady.emit(Result(job.generation, "view", {}, job.view, value, proxy=full,
                                      seconds=time.perf_counter() - t0, requested_at=job.requested_at))
         return True
 

@@ -40,9 +40,11 @@ def can_proxy(graph: Graph, nid: str) -> bool:
             and any(p.type == "image" for p in node.cls.inputs))
 
 
-def evaluate_proxy(engine: Engine, graph: Graph, nid: str, token: CancelToken) -> tuple[Any, int] | None:
-    """(the viewed node's first output computed on shrunk image inputs, the factor), or None when
-    there is nothing to shrink or an input is missing (the caller then evaluates normally)."""
+def evaluate_proxy(engine: Engine, graph: Graph, nid: str, token: CancelToken
+                   ) -> tuple[Any, int, tuple[int, int]] | None:
+    """(the viewed node's first output computed on shrunk image inputs, the factor, the full size
+    (w, h) it stands for), or None when there is nothing to shrink or an input is missing (the
+    caller then evaluates normally)."""
     if not can_proxy(graph, nid):
         return None
     node = graph.nodes[nid]
@@ -72,6 +74,7 @@ def evaluate_proxy(engine: Engine, graph: Graph, nid: str, token: CancelToken) -
         factor = max(shrink_factor(im) for im in images)
     if factor == 1:
         return None
+    full = (images[0].width, images[0].height)
 
     def shrink(v: Any) -> Any:
         return box_down(v, factor) if isinstance(v, Image) else v
@@ -81,4 +84,4 @@ def evaluate_proxy(engine: Engine, graph: Graph, nid: str, token: CancelToken) -
     outs = node.cls().compute(ctx, small, node.effective_params())
     if not isinstance(outs, dict) or not outs:
         return None
-    return next(iter(outs.values())), factor
+    return next(iter(outs.values())), factor, full

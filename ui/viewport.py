@@ -183,19 +183,21 @@ class RasterCanvas(CanvasMixin, QWidget):
         self.rgb_b: np.ndarray | None = None
         self.alpha_b: np.ndarray | None = None
         self.encoded = self.encoded_b = False
-        self.proxy = 1
+        self.proxy = 1.0  # full-frame pixels per shown pixel (> 1 for a drag-time proxy)
         self.qimage: QImage | None = None
 
     def show_array(self, kind: str | None, rgb: np.ndarray | None, faces: np.ndarray | None,
-                   alpha: np.ndarray | None = None, encoded: bool = False, proxy: int = 1) -> None:
-        self.kind, self.encoded, self.proxy = kind, encoded, proxy
+                   alpha: np.ndarray | None = None, encoded: bool = False,
+                   proxy: tuple[int, int] | None = None) -> None:
+        self.kind, self.encoded = kind, encoded
+        self.proxy = proxy[0] / rgb.shape[1] if proxy and rgb is not None else 1.0
         if kind == "cube" and faces is not None:
             from nodeibl.algo.cubemap import cube_to_latlong
 
             f = faces[..., :3] if faces.shape[3] >= 3 else np.repeat(faces[..., :1], 3, 3)
             rgb = cube_to_latlong(f, 2 * faces.shape[1]).astype(np.float32)  # the readout's 2N x N
         self.rgb, self.alpha = rgb, alpha
-        new_size = (0, 0) if rgb is None else (rgb.shape[1] * proxy, rgb.shape[0] * proxy)
+        new_size = (0, 0) if rgb is None else (proxy or (rgb.shape[1], rgb.shape[0]))
         if new_size != self.size_px:
             self._fit_pending = True
         self.size_px = new_size
@@ -266,16 +268,16 @@ def _make_gl_canvas(viewport: Viewport) -> QWidget:
             self.renderer: DisplayRenderer | None = None
             self._pending: tuple[str | None, Any, Any, Any, bool] | None = None
             self._pending_b: tuple[Any, Any, bool] | None = None
-            self.proxy = 1
             self.frames = 0
             self.gl_error: str | None = None
 
         def show_array(self, kind: str | None, rgb: np.ndarray | None, faces: np.ndarray | None,
-                       alpha: np.ndarray | None = None, encoded: bool = False, proxy: int = 1) -> None:
-            self.kind, self.proxy = kind, proxy
+                       alpha: np.ndarray | None = None, encoded: bool = False,
+                       proxy: tuple[int, int] | None = None) -> None:
+            self.kind = kind
             self._pending = (kind, rgb, faces, alpha, encoded)
             if kind == "image" and rgb is not None:
-                new_size = (rgb.shape[1] * proxy, rgb.shape[0] * proxy)  # a proxy fills the full frame
+                new_size = proxy or (rgb.shape[1], rgb.shape[0])  # a proxy fills the full frame
             elif kind == "cube" and faces is not None:
                 new_size = (2 * faces.shape[1], faces.shape[1])
             else:
@@ -443,10 +445,11 @@ class Viewport(QWidget):
         return dict(self._camera_getter()) if self._camera_getter else {}
 
     def show_value(self, node_id: str | None, value: Any, note: str = "", node_b: str | None = None,
-                   value_b: Any = None, proxy: int = 1) -> None:
+                   value_b: Any = None, proxy: tuple[int, int] | None = None) -> None:
         """Show `value` (A) and keep `value_b` (B) for the wipe; the readout re-reads the new pixels.
-        `proxy` > 1: `value` is a drag-time result at 1/proxy resolution, drawn over the full frame."""
-        self.node_id, self.value, self.proxy = node_id, value, proxy
+        `proxy`: `value` is a drag-time result standing for an image of that full size (w, h)."""
+        self.node_id, self.value = node_id, value
+        self.proxy = round(proxy[0] / value.width) if proxy and isinstance(value, Image) else 1
         self.node_b, self.value_b = node_b, value_b
         kind = preview.display_kind(value)
         if kind == "image":
@@ -464,7 +467,7 @@ class Viewport(QWidget):
         what = preview.summary(value) if value is not None else (note or "nothing to show")
         cam = f" · drag: orbit '{self.camera_node}', wheel: distance" if self.camera_node else ""
         wipe = f" · B: {node_b}" if self.wipe.isChecked() and node_b else ""
-        px = f" · proxy 1/{proxy} while dragging" if proxy > 1 else ""
+        px = f" · proxy 1/{self.proxy} while dragging" if self.proxy > 1 else ""
         self.title.setText((f"{node_id}: {what}" if node_id else what) + px + wipe + cam)
         self.update_readout()
         self.shown.emit()
@@ -524,7 +527,9 @@ class Viewport(QWidget):
         x, y = self.canvas.image_pos(pos)
         value, tag = self.value, ""
         if self.proxy > 1:
-            x, y, tag = x / self.proxy, y / self.proxy, f"proxy 1/{self.proxy} "
+            sx, sy = self.canvas.size_px
+            x, y = x * self.value.width / max(sx, 1), y * self.value.height / max(sy, 1)
+            tag = f"proxy 1/{self.proxy} "
         wipe = self.canvas.params.wipe
         if wipe is not None and x >= wipe and isinstance(self.value_b, Image) and isinstance(self.value, Image):
             value, tag = self.value_b, "B "
