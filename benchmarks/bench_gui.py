@@ -151,29 +151,44 @@ def run(args: argparse.Namespace) -> int:
     app.processEvents()
     editor = win.params.editors.get(param)
     slider = getattr(editor, "slider", None)
-    painted = []
+    painted: list[float] = []
     win.viewport.framePainted.connect(lambda: painted.append(time.perf_counter()))
-    shown = []
+    shown: list[float] = []
     win.viewport.shown.connect(lambda: shown.append(time.perf_counter()))
-    latencies = []
-    if slider is not None:
-        slider.setSliderDown(True)  # one drag: every move merges into one undo step
-    for v in values:
-        n_shown, n_painted = len(shown), len(painted)
-        t0 = time.perf_counter()
+
+    def drag(proxy: bool) -> list[float]:
+        """One slider drag over `values`: each move's time until the viewport painted its result."""
+        win.use_proxy = proxy
+        out = []
         if slider is not None:
-            slider.setValue(editor._to_slider(v))
-        else:
-            win.doc.undo.push(commands.SetParams(win.doc, nid, {param: v}, ("bench", 1)))
-        while len(shown) == n_shown or (win.viewport.gl and len(painted) == n_painted):
-            app.processEvents()
-            if time.perf_counter() - t0 > 30:
-                raise SystemExit("no viewport update within 30 s")
-        end = painted[-1] if win.viewport.gl else shown[-1]
-        latencies.append(end - t0)
-        wait_until_shown(app, win, 60)
-    if slider is not None:
-        slider.setSliderDown(False)
+            slider.setSliderDown(True)  # one drag: every move merges into one undo step
+        for v in values:
+            if slider is not None and slider.value() == editor._to_slider(v):
+                continue  # no move, no update
+            n_shown, n_painted = len(shown), len(painted)
+            t0 = time.perf_counter()
+            if slider is not None:
+                slider.setValue(editor._to_slider(v))
+            else:
+                win.doc.undo.push(commands.SetParams(win.doc, nid, {param: v}, ("bench", 1)))
+            while len(shown) == n_shown or (win.viewport.gl and len(painted) == n_painted):
+                app.processEvents()
+                if time.perf_counter() - t0 > 30:
+                    raise SystemExit("no viewport update within 30 s")
+            out.append((painted[-1] if win.viewport.gl else shown[-1]) - t0)
+            t1 = time.perf_counter()
+            while time.perf_counter() - t1 < 0.03:  # the mouse moves on ~30 ms later
+                app.processEvents()
+        if slider is not None:
+            slider.setSliderDown(False)
+        wait_until_shown(app, win, 120)
+        return out
+
+    full = drag(False)
+    latencies = drag(True)
+    values = list(reversed(values))
+    full += drag(False)
+    latencies += drag(True)
     steps = win.doc.undo.count()
     # baseline: the engine alone re-evaluating the viewed node after the same change
     g = win.doc.graph.copy()
@@ -184,14 +199,17 @@ def run(args: argparse.Namespace) -> int:
     for v in values:
         g.set_param(nid, param, v)
         base.append(_timed(lambda: engine.evaluate(g, [view])))
-    med, base_med = statistics.median(latencies), statistics.median(base)
-    p90 = sorted(latencies)[int(0.9 * (len(latencies) - 1))]
+    base_med = statistics.median(base)
     size = f", {args.render_size}² render" if sized else ""
     how = "slider drag" if slider is not None else "change"
-    rows.append((f"{nid}.{param} {how} -> viewport ({win.viewport.describe().split(',')[0]}{size})",
-                 f"{med * 1000:.1f} ms (p90 {p90 * 1000:.1f})", f"{base_med * 1000:.1f} ms (engine)",
-                 f"{med / base_med:.1f}x", "p90 <= 100 ms", "ok" if p90 <= 0.1 else "MISS"))
-    print(f"{len(values)} slider moves made {steps} undo step(s)")
+    where = win.viewport.describe().split(",")[0]
+    for label, lat in (("drag-time proxy", latencies), ("full resolution", full)):
+        med = statistics.median(lat)
+        p90 = sorted(lat)[int(0.9 * (len(lat) - 1))]
+        rows.append((f"{nid}.{param} {how} -> viewport, {label} ({where}{size})",
+                     f"{med * 1000:.1f} ms (p90 {p90 * 1000:.1f})", f"{base_med * 1000:.1f} ms (engine, full)",
+                     f"{med / base_med:.2f}x", "p90 <= 100 ms", "ok" if p90 <= 0.1 else "MISS"))
+    print(f"4 drags of {len(values)} slider moves made {steps} undo step(s)")
     win.evaluator.shutdown()
     win.close()
     _table(["measure", "ours", "baseline", "ratio", "goal", ""], rows)

@@ -24,14 +24,15 @@ def test_box_down_is_the_block_mean():
     small = proxy.box_down(Image(px, {"encoding": "display"}), 2)
     assert small.pixels.shape == (3, 4, 3) and small.meta == {"encoding": "display"}
     assert np.allclose(small.pixels[1, 2], px[2:4, 4:6].mean(axis=(0, 1)))
-    assert proxy.shrink_factor(Image(np.zeros((1024, 1024, 3), np.float32))) == 2
-    assert proxy.shrink_factor(Image(np.zeros((300, 1100, 3), np.float32))) == 3
-    assert proxy.shrink_factor(Image(np.zeros((512, 512, 3), np.float32))) == 1
+    lim = proxy.PROXY_PX
+    assert proxy.shrink_factor(Image(np.zeros((lim, lim, 3), np.float32))) == 1
+    assert proxy.shrink_factor(Image(np.zeros((lim + 1, 10, 3), np.float32))) == 2
+    assert proxy.shrink_factor(Image(np.zeros((10, 3 * lim - 5, 3), np.float32))) == 3
 
 
 def test_proxy_of_a_tone_mapper_matches_it_on_the_shrunk_input(tmp_path):
     g = Graph(tmp_path)
-    g.add_node("Constant", "c", {"width": 1200, "height": 600, "color": [0.2, 0.5, 1.5]})
+    g.add_node("Constant", "c", {"width": 3 * proxy.PROXY_PX, "height": 600, "color": [0.2, 0.5, 1.5]})
     g.add_node("SCurve", "t", {"sigma": 0.7, "backend": "numpy"})
     g.connect("c", "image", "t", "image")
     e = Engine()
@@ -39,10 +40,10 @@ def test_proxy_of_a_tone_mapper_matches_it_on_the_shrunk_input(tmp_path):
     got = proxy.evaluate_proxy(e, g, "t", CancelToken())
     assert got is not None
     small, factor, full_size = got
-    assert full_size == (1200, 600)
-    assert factor == 3 and small.pixels.shape[:2] == (200, 400)
+    assert full_size == (3 * proxy.PROXY_PX, 600)
+    assert factor == 3 and small.pixels.shape[:2] == (200, proxy.PROXY_PX)
     assert np.allclose(small.pixels[0, 0], full.pixels[0, 0], atol=1e-6)  # a flat image: the same values
-    g.set_param("c", "width", 300)
+    g.set_param("c", "width", proxy.PROXY_PX)
     g.set_param("c", "height", 200)
     assert proxy.evaluate_proxy(e, g, "t", CancelToken()) is None  # small enough: no proxy
 
@@ -59,7 +60,7 @@ def win(qtbot, tmp_path, monkeypatch):
 
 
 def test_slider_drag_shows_a_proxy_then_the_full_result(win, qtbot):
-    add(win, "Constant", "c", {"width": 1100, "height": 600})
+    add(win, "Constant", "c", {"width": 1100, "height": 600})  # 1100 / PROXY_PX (384): 1/3
     add(win, "SCurve", "t", {"backend": "numpy"}, (250, 0))
     win.scene.try_connect(port(win, "c", "image", True), port(win, "t", "image", False))
     win.set_view("t")
