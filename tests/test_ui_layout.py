@@ -5,12 +5,15 @@ positions are that layout."""
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
-import pytest
+os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
 
-from nodeibl.graph import Graph
-from nodeibl.ui import layout
+import pytest  # noqa: E402
+
+from nodeibl.graph import Graph  # noqa: E402
+from nodeibl.ui import layout  # noqa: E402
 
 GRAPHS = sorted((Path(__file__).resolve().parents[1] / "graphs").glob("*.json"))
 
@@ -89,3 +92,36 @@ def test_pack_keeps_order_and_gaps_and_stays_near_wishes():
     assert tops[1] - tops[0] == pytest.approx(100 + layout.NODE_GAP)
     assert tops[0] == pytest.approx(5 - (100 + layout.NODE_GAP) / 2)  # the pair centres on its wishes
     assert tops[2] == 500
+
+
+def test_headers_elide_long_ids_and_type_names(qapp):
+    from PySide6.QtGui import QFontMetricsF
+
+    from nodeibl.ui.scene import NODE_W, elided_header, header_fonts
+
+    title, kind = elided_header("a_really_long_node_identifier_from_a_script", "RenderToFBO")
+    tf, kf = header_fonts()
+    used = QFontMetricsF(tf).horizontalAdvance(title) + QFontMetricsF(kf).horizontalAdvance(kind)
+    assert title.endswith("…") and used <= NODE_W - 22
+    assert elided_header("load", "HDRLoad") == ("load", "HDRLoad")  # short: untouched
+
+
+def test_framing_keeps_text_readable_and_shows_a_minimap(qtbot, tmp_path, monkeypatch):
+    from nodeibl.ui.mainwindow import MainWindow
+    from nodeibl.ui.view import READABLE_ZOOM
+
+    monkeypatch.setenv("NODEIBL_APP_DIR", str(tmp_path / "app"))
+    w = MainWindow(interactive=False, use_gl=False)
+    qtbot.addWidget(w)
+    w.resize(1400, 900)
+    w.show()
+    try:
+        w.open_path(GRAPHS[0].parent / "fig22_four_probes.json", offer_recovery=False)
+        w.view.frame(False)
+        assert w.view.zoom() >= READABLE_ZOOM - 1e-6  # 29 nodes do not fit at 8 px text: no smaller
+        assert w.view.minimap.isVisible()
+        w.open_path(GRAPHS[0].parent / "median_cut.json", offer_recovery=False)
+        w.view.frame(False)
+        assert w.view.zoom() >= READABLE_ZOOM and not w.view.minimap.isVisible()  # two nodes fit
+    finally:
+        w.evaluator.shutdown(5.0)
