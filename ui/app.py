@@ -98,6 +98,10 @@ def wait_until_shown(app: object, win: object, timeout: float = SCREENSHOT_TIMEO
 
 def _screenshot(app: object, win: object, target: Path) -> int:
     ok = wait_until_shown(app, win)
+    viewed = win.viewed_node()
+    if viewed is not None:  # the parameter panel shows the viewed node, as after a click on it
+        win.scene.select_nodes([viewed])
+        app.processEvents()
     win.view.frame(False)  # again: thumbnails made the nodes taller since the first framing
     win.viewport.canvas.repaint()
     app.processEvents()
