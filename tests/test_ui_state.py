@@ -88,6 +88,10 @@ def test_a_fresh_node_is_neutral_not_an_error_and_errors_show_no_stale_time(win,
     item = win.scene.nodes["tone"]
     assert item.status == "unconnected" and "connect image" in item.error
     assert item.ms is None
+    assert [t for _n, t in win.log.entries() if "tone" in t][0].endswith("'tone' needs input: connect image")
+    assert "error" not in win.statusBar().currentMessage()
+    win.scene.select_nodes(["tone"])
+    assert win.params.stats.text() == "status: needs input — connect image"
     add(win, "HDRLoad", "load", {"path": "missing.hdr"}, (0, 200))
     win.scene.nodes["load"].ms = 12.0  # as if it had computed before
     win.request_evaluation()

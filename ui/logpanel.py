@@ -28,8 +28,11 @@ class LogPanel(QListWidget):
         """(node id or None, text) of every entry, for tests and the status bar."""
         return [(self.item(i).data(NODE_ROLE), self.item(i).text()) for i in range(self.count())]
 
-    def show_evaluation(self, reports: dict[str, Any], problems: list[Problem], graph_error: str | None) -> None:
-        """Replace the entries with the current state: graph problems, node errors, node notes."""
+    def show_evaluation(self, reports: dict[str, Any], problems: list[Problem], graph_error: str | None,
+                        waiting: dict[str, list[str]] | None = None) -> None:
+        """Replace the entries with the current state: graph problems, node errors, node notes.
+        `waiting`: nodes whose only trouble is an unconnected input, listed as neutral notes."""
+        waiting = waiting or {}
         self.clear()
         stamp = time.strftime("%H:%M:%S")
         if graph_error:
@@ -38,7 +41,9 @@ class LogPanel(QListWidget):
             nid = _node_of(p.where)
             self._add(nid, f"{stamp}  problem: {p}", "#ffcc80")
         for nid, rep in reports.items():
-            if rep.status == "error":
+            if rep.status == "error" and nid in waiting:
+                self._add(nid, f"{stamp}  '{nid}' needs input: connect {', '.join(waiting[nid])}", "#bdbdbd")
+            elif rep.status == "error":
                 self._add(nid, f"{stamp}  error in '{nid}': {rep.error}", "#ff8a80")
         for nid, rep in reports.items():
             if rep.status == "blocked":

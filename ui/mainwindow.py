@@ -397,7 +397,7 @@ class MainWindow(FileActions, QMainWindow):
             self.params.set_node(nid)
             rep = self.last_reports.get(nid) if nid else None
             if rep is not None:
-                self.params.show_report(rep)
+                self.params.show_report(rep, model.waiting_for_input(self.doc.graph, nid, rep))
 
     def _on_camera_edit(self, nid: str, values: dict, key: Any) -> None:
         if nid in self.doc.graph.nodes:
@@ -556,12 +556,14 @@ class MainWindow(FileActions, QMainWindow):
                 self.viewport.show_value(self.viewed_node(), None,
                                          result.error or "no output node: select a node and press V")
                 self.shown_generation = result.generation
-            self.log.show_evaluation(live, self.doc.graph.problems(), result.error)
-            errors = sum(1 for r in live.values() if r.status == "error")
+            waiting = {n: m for n, r in live.items() if (m := model.waiting_for_input(self.doc.graph, n, r))}
+            self.log.show_evaluation(live, self.doc.graph.problems(), result.error, waiting)
+            errors = sum(1 for n, r in live.items() if r.status == "error" and n not in waiting)
             self.statusBar().showMessage(
                 f"evaluated in {result.seconds * 1000:.0f} ms" + (f" · {errors} error(s)" if errors else ""), 5000)
         if self.params.node_id in live:
-            self.params.show_report(live[self.params.node_id])
+            rep = live[self.params.node_id]
+            self.params.show_report(rep, model.waiting_for_input(self.doc.graph, self.params.node_id, rep))
         self.evaluated.emit(result)
 
 

@@ -43,6 +43,23 @@ def node_pos(graph: Graph, nid: str) -> tuple[float, float]:
     return _pos(graph, nid)
 
 
+def unconnected_inputs(graph: Graph, nid: str) -> list[str]:
+    """Required single inputs of `nid` without a wire: the node waits for them (a neutral state)."""
+    node = graph.nodes.get(nid)
+    if node is None:
+        return []
+    wired = {e.dst_port for e in graph.edges if e.dst == nid}
+    return [p.name for p in node.cls.inputs if not p.optional and not p.multi and p.name not in wired]
+
+
+def waiting_for_input(graph: Graph, nid: str, report: Any) -> list[str]:
+    """The missing inputs when `report` is the error of a node that is only waiting for a wire."""
+    node = graph.nodes.get(nid)
+    if report is None or report.status != "error" or node is None or node.mute:
+        return []
+    return unconnected_inputs(graph, nid)
+
+
 def needs_layout(graph: Graph) -> bool:
     """True when no node has a position, e.g. a hand-written or generated graph."""
     return bool(graph.nodes) and not any("pos" in n.ui for n in graph.nodes.values())

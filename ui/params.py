@@ -471,9 +471,13 @@ class ParamPanel(QScrollArea):
         outer.addStretch(1)
         self.setWidget(body)
 
-    def show_report(self, report: Any) -> None:
-        """Status, time and the node's stats under the params."""
+    def show_report(self, report: Any, waiting: list[str] | None = None) -> None:
+        """Status, time and the node's stats under the params (`waiting`: unconnected inputs, shown
+        as a neutral "needs input" rather than an error)."""
         if self.node_id is None or not hasattr(self, "stats"):
+            return
+        if waiting:
+            self.stats.setText(f"status: needs input — connect {', '.join(waiting)}")
             return
         lines = [f"status: {report.status}" + (f" · {report.seconds * 1000:.1f} ms"
                                                if report.seconds and report.status == "computed" else "")]

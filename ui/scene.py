@@ -29,7 +29,7 @@ from .backdrop import BackdropItem, backdrops
 from .document import Document
 from .gestures import SceneGestures
 from .layout import FOOTER_H, HEADER_H, NODE_W, PORT_R, ROW_H, THUMB_H, THUMB_PAD, Segment, route
-from .model import node_pos
+from .model import node_pos, unconnected_inputs
 
 STATUS_COLORS = {"computed": "#4caf50", "cached": "#2e86c1", "error": "#e74c3c", "blocked": "#e67e22",
                  "pending": "#777777", "unconnected": "#8a8a8a", "running": "#8fd3ff"}
@@ -156,9 +156,7 @@ class NodeItem(QGraphicsItem):
 
     def unconnected_inputs(self) -> list[str]:
         """Required inputs without a wire: the node waits for them (a neutral state, not an error)."""
-        g = self.node_scene.doc.graph
-        wired = {e.dst_port for e in g.edges if e.dst == self.node_id}
-        return [p.name for p in self.cls.inputs if not p.optional and not p.multi and p.name not in wired]
+        return unconnected_inputs(self.node_scene.doc.graph, self.node_id)
 
     def set_report(self, status: str, seconds: float | None, error: str | None, messages: list[str]) -> None:
         self.progress = None
