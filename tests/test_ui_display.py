@@ -95,3 +95,21 @@ def test_display_referred_images_are_decoded_by_the_shader(gl):
     out = _render(gl, lambda: r.draw((16, 8), ViewParams(exposure=-1.0, channel="luminance")), 16, 8)
     assert np.abs(out - preview.display(enc, -1.0, channel="luminance", encoded=True)).max() <= 2
     r.release()
+
+
+def test_cube_wipe_in_lat_long_and_skybox(gl):
+    from nodeibl.ui.display_gl import DisplayRenderer, ViewParams
+
+    a = np.full((6, 8, 8, 3), 0.2, np.float32)
+    b = np.full((6, 4, 4, 3), 0.7, np.float32)
+    r = DisplayRenderer(gl)
+    r.set_cube(a, latlong=True)
+    r.set_cube_b(b)
+    out = _render(gl, lambda: r.draw((16, 8), ViewParams(wipe=8.0)), 16, 8)
+    ref_a = preview.display(a[0, :1, :1])[0, 0]
+    ref_b = preview.display(b[0, :1, :1])[0, 0]
+    assert (np.abs(out[:, :7] - ref_a) <= 1).all() and (np.abs(out[:, 9:] - ref_b) <= 1).all()
+    r.set_cube_mode(latlong=False)  # the skybox splits at the same screen column
+    out = _render(gl, lambda: r.draw((16, 8), ViewParams(wipe=8.0)), 16, 8)
+    assert (np.abs(out[:, :7] - ref_a) <= 1).all() and (np.abs(out[:, 9:] - ref_b) <= 1).all()
+    r.release()

@@ -136,3 +136,25 @@ def test_ab_wipe_between_two_nodes_and_viewer_slots(win, qtbot):
     win.delete_selected()
     assert win.slots == {1: "a"}
     _ = port  # (imported helpers keep the node types registered)
+
+
+def test_wipe_between_two_cubes(vp):
+    from nodeibl.algo.cubemap import face_directions
+
+    a = Cube((0.2 + 0.0 * face_directions(8)).astype(np.float32))
+    b = Cube((0.7 + 0.0 * face_directions(4)).astype(np.float32))  # another size: resampled
+    vp.wipe.setChecked(True)
+    vp.show_value("sh9", a, node_b="exact", value_b=b)
+    shown = vp.canvas.display_array()
+    cut = int(np.ceil(vp.canvas.params.wipe - 0.5))
+    assert shown.shape[:2] == (8, 16) and cut == 8
+    assert (shown[:, :cut] == preview.display(np.full((1, 1, 3), 0.2, np.float32))[0, 0]).all()
+    assert (shown[:, cut + 1:] == preview.display(np.full((1, 1, 3), 0.7, np.float32))[0, 0]).all()
+    assert "B: exact" in vp.title.text()
+    vp.canvas.fit()
+    p = vp.canvas.params
+    vp.canvas.last_pos = QPointF(p.offset[0] + 12.5 * p.scale, p.offset[1] + 2.5 * p.scale)
+    vp.update_readout()
+    assert vp.info.text().startswith("B (6, 1)") and "0.7" in vp.info.text()
+    vp.show_value("sh9", a, node_b="img", value_b=ramp_image())
+    assert "B: img is not a cube" in vp.title.text()

@@ -31,6 +31,7 @@ FRAG = """
 uniform int mode;              // 0 image, 1 cube as skybox, 2 cube as lat-long
 uniform sampler2D img;
 uniform samplerCube cube;
+uniform samplerCube cube_b;    // the wipe's B when both are cubes
 uniform vec2 view_size;        // framebuffer pixels
 uniform vec2 img_size;         // displayed image size in image pixels
 uniform vec2 offset;           // framebuffer pixel where image pixel (0, 0)'s corner lands (top-left origin)
@@ -89,14 +90,20 @@ vec3 background(vec2 p) {
 
 void main() {
     vec2 p = vec2(gl_FragCoord.x, view_size.y - gl_FragCoord.y);
+    vec2 ip = (p - offset) / scale;
+    bool right = wipe == 1 && ip.x >= wipe_x;
+    if (wipe == 1 && abs(ip.x - wipe_x) * scale < 1.0) {
+        frag = vec4(1.0, 0.8, 0.2, 1.0);  // the wipe line
+        return;
+    }
     if (mode == 1) {
         vec2 ndc = p / view_size * 2.0 - 1.0;
         float aspect = view_size.x / view_size.y;
-        vec3 d = cam_to_world * vec3(ndc.x * tan_half_fov * aspect, -ndc.y * tan_half_fov, -1.0);
-        frag = vec4(display(vec4(texture(cube, normalize(d)).rgb, 1.0)), 1.0);
+        vec3 d = normalize(cam_to_world * vec3(ndc.x * tan_half_fov * aspect, -ndc.y * tan_half_fov, -1.0));
+        vec3 rgb = right ? texture(cube_b, d).rgb : texture(cube, d).rgb;
+        frag = vec4(display(vec4(rgb, 1.0)), 1.0);
         return;
     }
-    vec2 ip = (p - offset) / scale;
     if (ip.x < 0.0 || ip.y < 0.0 || ip.x >= img_size.x || ip.y >= img_size.y) {
         frag = vec4(background(p), 1.0);
         return;
@@ -107,17 +114,13 @@ void main() {
         float phi = (2.0 * uv.x - 1.0) * PI;
         float theta = uv.y * PI;
         vec3 d = vec3(sin(theta) * sin(phi), cos(theta), -sin(theta) * cos(phi));
-        c = vec4(texture(cube, d).rgb, 1.0);
-    } else if (wipe == 1 && ip.x >= wipe_x) {
+        c = vec4(right ? texture(cube_b, d).rgb : texture(cube, d).rgb, 1.0);
+    } else if (right) {
         c = texture(img_b, uv);
         if (encoded_b == 1) c.rgb = decode(c.rgb);
     } else {
         c = texture(img, uv);
         if (encoded == 1) c.rgb = decode(c.rgb);
-    }
-    if (wipe == 1 && mode == 0 && abs(ip.x - wipe_x) * scale < 1.0) {
-        frag = vec4(1.0, 0.8, 0.2, 1.0);  // the wipe line
-        return;
     }
     frag = vec4(display(c), 1.0);
 }
@@ -155,6 +158,7 @@ class DisplayRenderer:
         self.vao = ctx.vertex_array(self.prog, [])
         self.tex: moderngl.Texture | None = None
         self.tex_b: moderngl.Texture | None = None
+        self.cube_b: moderngl.TextureCube | None = None
         self.cube: moderngl.TextureCube | None = None
         self.mode = -1
         self.size = (1, 1)
@@ -187,19 +191,33 @@ class DisplayRenderer:
             return
         self.tex_b = self._upload(self.tex_b, rgb, alpha)
 
-    def set_cube(self, faces: np.ndarray, latlong: bool) -> None:
+    def _upload_cube(self, tex: moderngl.TextureCube | None, faces: np.ndarray) -> moderngl.TextureCube:
         n = faces.shape[1]
         data = np.ascontiguousarray(faces[..., :3] if faces.shape[3] >= 3 else np.repeat(faces[..., :1], 3, 3),
                                     np.float32)
-        if self.cube is None or self.cube.size != (n, n):
-            if self.cube is not None:
-                self.cube.release()
-            self.cube = self.ctx.texture_cube((n, n), 3, dtype="f4")
-            self.cube.filter = (moderngl.LINEAR, moderngl.LINEAR)
+        if tex is None or tex.size != (n, n):
+            if tex is not None:
+                tex.release()
+            tex = self.ctx.texture_cube((n, n), 3, dtype="f4")
+            tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
         for f in range(6):
-            self.cube.write(f, data[f].tobytes())
+            tex.write(f, data[f].tobytes())
         self.ctx.enable_direct(0x884F)  # GL_TEXTURE_CUBE_MAP_SEAMLESS
+        return tex
+
+    def set_cube(self, faces: np.ndarray, latlong: bool) -> None:
+        self.cube = self._upload_cube(self.cube, faces)
+        n = faces.shape[1]
         self.mode, self.size = (2 if latlong else 1), (2 * n, n)
+
+    def set_cube_b(self, faces: np.ndarray | None) -> None:
+        """The wipe's B cube (A/B of two cubes, e.g. sh9 vs exact irradiance); None: no B."""
+        if faces is None:
+            if self.cube_b is not None:
+                self.cube_b.release()
+            self.cube_b = None
+            return
+        self.cube_b = self._upload_cube(self.cube_b, faces)
 
     def set_cube_mode(self, latlong: bool) -> None:
         if self.mode in (1, 2):
@@ -223,16 +241,20 @@ class DisplayRenderer:
                 tex.use(i)
         if self.cube is not None:
             self.cube.use(1)
+        if self.cube_b is not None:
+            self.cube_b.use(3)
         u = self.prog
         u["img"].value = 0
         u["cube"].value = 1
         u["img_b"].value = 2
+        u["cube_b"].value = 3
         u["encoded"].value = int(self.encoded and self.mode == 0)
         u["encoded_b"].value = int(self.encoded_b)
         u["gamma"].value = float(max(params.gamma, 1e-3))
         u["channel"].value = CHANNELS.index(params.channel)
         u["false_colour"].value = int(params.false_colour)
-        wipe = params.wipe is not None and self.tex_b is not None and self.mode == 0
+        wipe = params.wipe is not None and ((self.tex_b is not None and self.mode == 0)
+                                            or (self.cube_b is not None and self.mode in (1, 2)))
         u["wipe"].value = int(wipe)
         u["wipe_x"].value = float(params.wipe or 0.0)
         u["mode"].value = self.mode
@@ -246,6 +268,6 @@ class DisplayRenderer:
         self.vao.render(moderngl.TRIANGLES, vertices=3)
 
     def release(self) -> None:
-        for obj in (self.tex, self.tex_b, self.cube, self.vao, self.prog):
+        for obj in (self.tex, self.tex_b, self.cube, self.cube_b, self.vao, self.prog):
             if obj is not None:
                 obj.release()

@@ -208,7 +208,13 @@ class RasterCanvas(CanvasMixin, QWidget):
     def set_cube_mode(self, latlong: bool) -> None:
         self.cube_latlong = latlong
 
-    def show_b(self, rgb: np.ndarray | None, alpha: np.ndarray | None = None, encoded: bool = False) -> None:
+    def show_b(self, rgb: np.ndarray | None, alpha: np.ndarray | None = None, encoded: bool = False,
+               faces: np.ndarray | None = None) -> None:
+        if faces is not None:  # a cube B is wiped in its lat-long view, like A
+            from nodeibl.algo.cubemap import cube_to_latlong
+
+            f = faces[..., :3] if faces.shape[3] >= 3 else np.repeat(faces[..., :1], 3, 3)
+            rgb = cube_to_latlong(f, 2 * faces.shape[1]).astype(np.float32)
         self.rgb_b, self.alpha_b, self.encoded_b = rgb, alpha, encoded
         self.refresh()
 
@@ -217,7 +223,7 @@ class RasterCanvas(CanvasMixin, QWidget):
         wipe line (B resampled onto A's pixels, as the shader does)."""
         v = self.params
         out = preview.display(self.rgb, v.exposure, v.gamma, v.channel, v.false_colour, self.alpha, self.encoded)
-        if v.wipe is not None and self.rgb_b is not None and self.kind == "image" and self.proxy == 1:
+        if v.wipe is not None and self.rgb_b is not None and self.kind in ("image", "cube") and self.proxy == 1:
             h, w = out.shape[:2]
             hb, wb = self.rgb_b.shape[:2]
             ys = np.minimum(((np.arange(h) + 0.5) * hb / h).astype(int), hb - 1)
@@ -267,7 +273,7 @@ def _make_gl_canvas(viewport: Viewport) -> QWidget:
             self._init_canvas(vp)
             self.renderer: DisplayRenderer | None = None
             self._pending: tuple[str | None, Any, Any, Any, bool] | None = None
-            self._pending_b: tuple[Any, Any, bool] | None = None
+            self._pending_b: tuple[Any, Any, bool, Any] | None = None
             self.frames = 0
             self.gl_error: str | None = None
 
@@ -295,8 +301,9 @@ def _make_gl_canvas(viewport: Viewport) -> QWidget:
                 self.renderer.set_cube_mode(latlong)
             self.update()
 
-        def show_b(self, rgb: np.ndarray | None, alpha: np.ndarray | None = None, encoded: bool = False) -> None:
-            self._pending_b = (rgb, alpha, encoded)
+        def show_b(self, rgb: np.ndarray | None, alpha: np.ndarray | None = None, encoded: bool = False,
+                   faces: np.ndarray | None = None) -> None:
+            self._pending_b = (rgb, alpha, encoded, faces)
             self.update()
 
         def refresh(self) -> None:
@@ -318,7 +325,9 @@ def _make_gl_canvas(viewport: Viewport) -> QWidget:
             fbo = self.mgl.detect_framebuffer(self.defaultFramebufferObject())
             fbo.use()
             if self._pending_b is not None:
-                self.renderer.set_image_b(*self._pending_b)
+                rgb_b, alpha_b, enc_b, faces_b = self._pending_b
+                self.renderer.set_image_b(rgb_b, alpha_b, enc_b)
+                self.renderer.set_cube_b(faces_b)
                 self._pending_b = None
             if self._pending is not None:
                 kind, rgb, faces, alpha, encoded = self._pending
@@ -336,6 +345,11 @@ def _make_gl_canvas(viewport: Viewport) -> QWidget:
             self.vp.framePainted.emit()
 
     return GLCanvas(viewport)
+
+
+def _extent(value: Any) -> tuple[int, int]:
+    """The viewer's image size of a value: an image's, or a cube's 2N x N lat-long."""
+    return (value.width, value.height) if isinstance(value, Image) else (2 * value.size, value.size)
 
 
 class Viewport(QWidget):
@@ -364,6 +378,7 @@ class Viewport(QWidget):
         self.title = QLabel("no node viewed")
         self.title.setSizePolicy(QSizePolicy.Policy.Ignored, QSizePolicy.Policy.Preferred)
         bar.addWidget(self.title, 1)
+        bar.addSpacing(10)
         bar.addWidget(QLabel("exposure"))
         self.exposure_slider = QSlider(Qt.Orientation.Horizontal)
         self.exposure_slider.setRange(-100, 100)
@@ -411,6 +426,8 @@ class Viewport(QWidget):
         fit = QPushButton("fit")
         fit.clicked.connect(lambda: self.canvas.fit())
         bar.addWidget(fit)
+        for toggle in (self.false_colour, self.wipe):  # on must look on
+            toggle.setStyleSheet("QPushButton:checked { background-color: #3d6a8a; color: white; }")
         self.canvas = _make_gl_canvas(self) if self.gl else RasterCanvas(self)
         self.canvas.set_cube_mode(not self.gl)
         self.canvas.installEventFilter(self)
@@ -459,14 +476,22 @@ class Viewport(QWidget):
             self.canvas.show_array("cube", None, value.faces)
         else:
             self.canvas.show_array(None, None, None)
-        if preview.display_kind(value_b) == "image":
+        if preview.display_kind(value_b) == "image" and kind == "image":
             rgb_b, enc_b = preview.image_display(value_b)
             self.canvas.show_b(rgb_b, preview.image_alpha(value_b), enc_b)
+        elif preview.display_kind(value_b) == "cube" and kind == "cube":
+            self.canvas.show_b(None, faces=value_b.faces)
         else:
             self.canvas.show_b(None)
+        w = self.canvas.size_px[0]
+        if self.wipe.isChecked() and not 0 < (self.canvas.params.wipe or 0) < w:
+            self.canvas.params.wipe = w / 2.0  # a new image: the line starts in its middle
+            self.canvas.refresh()
         what = preview.summary(value) if value is not None else (note or "nothing to show")
         cam = f" · drag: orbit '{self.camera_node}', wheel: distance" if self.camera_node else ""
-        wipe = f" · B: {node_b}" if self.wipe.isChecked() and node_b else ""
+        same = node_b is not None and preview.display_kind(value_b) == kind
+        wipe = (f" · B: {node_b}" if same else f" · B: {node_b} is not {'an' if kind == 'image' else 'a'} {kind}"
+                ) if self.wipe.isChecked() and node_b else ""
         px = f" · proxy 1/{self.proxy} while dragging" if self.proxy > 1 else ""
         self.title.setText((f"{node_id}: {what}" if node_id else what) + px + wipe + cam)
         self.update_readout()
@@ -531,9 +556,9 @@ class Viewport(QWidget):
             x, y = x * self.value.width / max(sx, 1), y * self.value.height / max(sy, 1)
             tag = f"proxy 1/{self.proxy} "
         wipe = self.canvas.params.wipe
-        if wipe is not None and x >= wipe and isinstance(self.value_b, Image) and isinstance(self.value, Image):
-            value, tag = self.value_b, "B "
-            x, y = x * self.value_b.width / self.value.width, y * self.value_b.height / self.value.height
+        if wipe is not None and x >= wipe and type(self.value_b) is type(self.value):
+            (wa, ha), (wb, hb) = _extent(self.value), _extent(self.value_b)
+            value, tag, x, y = self.value_b, "B ", x * wb / wa, y * hb / ha
         px = preview.pixel_under(value, x, y)
         if px is None:
             return ""
@@ -541,12 +566,6 @@ class Viewport(QWidget):
 
     def update_readout(self) -> None:
         self.info.setText(self.readout())
-
-    def show_pixel(self, x: float, y: float) -> None:
-        """Readout at image point (x, y) (kept for callers that know image coordinates)."""
-        px = preview.pixel_under(self.value, x, y)
-        if px is not None:
-            self.info.setText(f"({int(x)}, {int(y)})  " + "  ".join(f"{v:.4g}" for v in px))
 
     # ------------------------------------------------------------------------------ camera
     def _clamp(self, name: str, v: float) -> float:
