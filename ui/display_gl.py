@@ -92,7 +92,8 @@ void main() {
     vec2 p = vec2(gl_FragCoord.x, view_size.y - gl_FragCoord.y);
     vec2 ip = (p - offset) / scale;
     bool right = wipe == 1 && ip.x >= wipe_x;
-    if (wipe == 1 && abs(ip.x - wipe_x) * scale < 1.0) {
+    bool inside = ip.x >= 0.0 && ip.y >= 0.0 && ip.x < img_size.x && ip.y < img_size.y;
+    if (wipe == 1 && abs(ip.x - wipe_x) * scale < 1.0 && (inside || mode == 1)) {
         frag = vec4(1.0, 0.8, 0.2, 1.0);  // the wipe line
         return;
     }
@@ -104,7 +105,7 @@ void main() {
         frag = vec4(display(vec4(rgb, 1.0)), 1.0);
         return;
     }
-    if (ip.x < 0.0 || ip.y < 0.0 || ip.x >= img_size.x || ip.y >= img_size.y) {
+    if (!inside) {
         frag = vec4(background(p), 1.0);
         return;
     }
