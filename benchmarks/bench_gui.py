@@ -156,6 +156,17 @@ def run(args: argparse.Namespace) -> int:
     shown: list[float] = []
     win.viewport.shown.connect(lambda: shown.append(time.perf_counter()))
 
+    from PySide6.QtCore import QEventLoop, QTimer
+
+    def idle(seconds: float) -> None:
+        loop = QEventLoop()
+        QTimer.singleShot(max(1, round(seconds * 1000)), loop.quit)
+        win.viewport.framePainted.connect(loop.quit)
+        win.viewport.shown.connect(loop.quit)
+        loop.exec()
+        win.viewport.framePainted.disconnect(loop.quit)
+        win.viewport.shown.disconnect(loop.quit)
+
     def drag(proxy: bool) -> list[float]:
         """One slider drag over `values`: each move's time until the viewport painted its result."""
         win.use_proxy = proxy
@@ -172,13 +183,11 @@ def run(args: argparse.Namespace) -> int:
             else:
                 win.doc.undo.push(commands.SetParams(win.doc, nid, {param: v}, ("bench", 1)))
             while len(shown) == n_shown or (win.viewport.gl and len(painted) == n_painted):
-                app.processEvents()
-                if time.perf_counter() - t0 > 30:
+                idle(0.002)  # sleep in the event loop as the app does (a busy processEvents loop
+                if time.perf_counter() - t0 > 30:  # would starve the worker thread of the GIL)
                     raise SystemExit("no viewport update within 30 s")
             out.append((painted[-1] if win.viewport.gl else shown[-1]) - t0)
-            t1 = time.perf_counter()
-            while time.perf_counter() - t1 < 0.03:  # the mouse moves on ~30 ms later
-                app.processEvents()
+            idle(0.03)  # the mouse moves on ~30 ms later
         if slider is not None:
             slider.setSliderDown(False)
         wait_until_shown(app, win, 120)
