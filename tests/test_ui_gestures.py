@@ -10,6 +10,7 @@ os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
 import pytest  # noqa: E402
 from PySide6.QtCore import QPoint, QPointF, Qt  # noqa: E402
 from PySide6.QtTest import QTest  # noqa: E402
+from PySide6.QtWidgets import QApplication  # noqa: E402
 
 from nodeibl.ui import commands  # noqa: E402
 from nodeibl.ui.mainwindow import MainWindow  # noqa: E402
@@ -39,6 +40,7 @@ def drag(win: MainWindow, a: QPointF, b: QPointF, steps: int = 6) -> None:
     QTest.mousePress(vp, Qt.MouseButton.LeftButton, Qt.KeyboardModifier.NoModifier, pa)
     for i in range(1, steps + 1):
         QTest.mouseMove(vp, pa + (pb - pa) * i / steps)
+        QApplication.processEvents()  # as between real mouse moves (timers, re-routing)
     QTest.mouseRelease(vp, Qt.MouseButton.LeftButton, Qt.KeyboardModifier.NoModifier, pb)
 
 

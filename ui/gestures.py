@@ -137,6 +137,8 @@ class SceneGestures:
             if item is not None and (item.pos().x(), item.pos().y()) != old:
                 moves[nid] = (old, (item.pos().x(), item.pos().y()))
         self._press_positions = {}
+        for nid in moves:  # dropped: wires route around it again
+            self.update_edges_of(nid)
         if insert is not None and moves:
             nid, edge = insert
             self.insert_on_edge(nid, edge, moves)

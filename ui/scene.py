@@ -431,10 +431,13 @@ class NodeScene(SceneGestures, QGraphicsScene):
 
     def update_edges_of(self, nid: str) -> None:
         """Re-route after a node moved or resized: its own wires and any wire that may now pass it."""
+        node = self.nodes.get(nid)
+        zone = node.sceneBoundingRect().adjusted(-20, -20, 20, 20) if node is not None else None
         for e, item in self.edges.items():
-            if nid in (e.src, e.dst):
+            # its own wires; wires it now covers; wires routed around something (it may have moved away)
+            if nid in (e.src, e.dst) or len(getattr(item, "segments", ())) > 1 or (
+                    zone is not None and item.sceneBoundingRect().intersects(zone)):
                 item.update_path()
-        self._reroute_timer.start(0)
 
     def reroute_all(self) -> None:
         for item in self.edges.values():
@@ -442,8 +445,9 @@ class NodeScene(SceneGestures, QGraphicsScene):
 
     def node_rects(self, exclude: tuple[str, ...] = ()) -> list[tuple[float, float, float, float]]:
         out = []
+        dragged = self._press_positions if self.mouseGrabberItem() is not None else {}
         for nid, item in self.nodes.items():
-            if nid not in exclude:
+            if nid not in exclude and nid not in dragged:  # wires do not dodge a node being dragged
                 p = item.pos()
                 out.append((p.x(), p.y(), p.x() + NODE_W, p.y() + item.height()))
         return out
