@@ -11,7 +11,7 @@ from PySide6.QtWidgets import QDialog, QMenuBar, QTextBrowser, QVBoxLayout, QWid
 GESTURES = (
     ("Node editor", "Tab", "search node types and add one at the cursor"),
     ("Node editor", "drag from a socket", "connect (an incompatible socket says why)"),
-    ("Node editor", "drag off a connected input", "pull the wire away to reconnect or drop it"),
+    ("Node editor", "drag off a connected input", "pull the wire away to reconnect or drop it (Shift: add a wire)"),
     ("Node editor", "drop a node on a wire", "insert it into that wire"),
     ("Node editor", "wheel / middle drag", "zoom under the cursor / pan"),
     ("Node editor", "double-click a node", "view it"),
@@ -19,7 +19,8 @@ GESTURES = (
     ("Node editor", "minimap click or drag", "move the view there"),
     ("Viewer", "1 … 9 (Shift: store)", "show the node kept in viewer slot N; Shift+N keeps the viewed node there"),
     ("Viewer", "R G B A L", "isolate red, green, blue, alpha or luminance (again: all channels)"),
-    ("Viewer", "W", "A/B wipe between the two last viewed nodes"),
+    ("Viewer", "W, Ctrl+drag", "A/B wipe with the node viewed before; Ctrl+drag moves the line"),
+    ("Backdrop", "drag title / corner, double-click", "move with its nodes / resize / edit title and note"),
     ("Viewer", "drag / wheel", "orbit / dolly a render's camera, else pan / zoom the image"),
     ("Parameters", "wheel", "scrolls the panel; it changes a value only in the focused field"),
     ("Parameters", "↺", "reset a parameter to its default"),
