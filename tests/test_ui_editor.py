@@ -183,9 +183,22 @@ def test_copy_paste_and_duplicate(win):
     win.doc.undo.undo()
     assert set(win.doc.graph.nodes) == {"c", "s"} and len(win.scene.edges) == 1
     win.scene.select_nodes(["c"])
+    win.paste_anchor = lambda: None  # the mouse is not over the node editor
     assert win.duplicate() == ["c1"]
-    assert win.doc.graph.nodes["c1"].ui["pos"][0] == win.doc.graph.nodes["c"].ui["pos"][0] + 40
+    # beside the original, not on top of it
+    assert win.doc.graph.nodes["c1"].ui["pos"] == [win.doc.graph.nodes["c"].ui["pos"][0] + 250.0, 0.0]
     assert win.paste("not a graph") == []
+    # with the mouse over the editor, paste and duplicate land at the cursor
+    win.paste_anchor = lambda: QPointF(600.0, 320.0)
+    win.scene.select_nodes(["c", "s"])
+    win.copy()
+    new = win.paste()
+    assert win.doc.graph.nodes[new[0]].ui["pos"] == [600.0, 320.0]
+    assert win.doc.graph.nodes[new[1]].ui["pos"] == [850.0, 320.0]  # the group keeps its shape
+    assert win.doc.undo.undoText() == "Paste 2 nodes"
+    win.scene.select_nodes(["s"])
+    win.duplicate(at=QPointF(-100.0, 40.0))
+    assert win.doc.graph.nodes["s2"].ui["pos"] == [-100.0, 40.0]
 
 
 def test_mute_move_output_and_auto_layout_are_undoable(win):
@@ -199,8 +212,8 @@ def test_mute_move_output_and_auto_layout_are_undoable(win):
     assert win.doc.graph.output == "s"
     win.scene.clearSelection()
     win.auto_layout()
-    assert win.doc.graph.nodes["s"].ui["pos"] == [240.0, 0.0]
-    assert win.scene.nodes["s"].pos() == QPointF(240.0, 0.0)
+    assert win.doc.graph.nodes["s"].ui["pos"] == [250.0, 0.0]
+    assert win.scene.nodes["s"].pos() == QPointF(250.0, 0.0)
     win.doc.undo.undo()
     assert win.doc.graph.nodes["s"].ui["pos"] == [10.0, 10.0] and win.scene.nodes["s"].pos() == QPointF(10, 10)
     win.doc.undo.undo()
@@ -340,7 +353,7 @@ def test_rapid_edits_coalesce_and_stale_evaluations_are_cancelled(win, qtbot):
 def test_tab_search_adds_a_node_at_the_cursor(win):
     win.view.search.open_at(win.view.rect().center(), QPointF(100, 50))
     win.view.search.edit.setText("consta")
-    assert win.view.search.list.currentItem().text() == "Constant"
+    assert win.view.search.list.currentItem().data(Qt.ItemDataRole.UserRole) == "Constant"
     win.view.search.edit.returnPressed.emit()
     assert list(win.doc.graph.nodes) == ["constant"]
     assert win.doc.graph.nodes["constant"].ui["pos"] == [100.0, 50.0]
@@ -363,7 +376,8 @@ def test_autosave_and_recovery(win, tmp_path, qtbot):
     assert win.autosave() is None  # nothing unsaved
     win.doc.undo.push(commands.SetParams(win.doc, "c", {"intensity": 9.0}))
     auto = win.autosave()
-    assert auto == tmp_path / ".scene.autosave.json" and auto.is_file()
+    assert auto.is_file() and auto.is_relative_to(tmp_path / "appdata")  # the per-user folder
+    assert list(tmp_path.glob("*autosave*")) == [] and list(tmp_path.glob(".*")) == []
     # "crash": a new window finds the autosave; the non-interactive window declines, a real user is asked
     other = MainWindow(interactive=False, use_gl=False)
     qtbot.addWidget(other)

@@ -8,6 +8,7 @@ nodes finished before the cancel stay in the engine's cache, so no work is waste
 
 from __future__ import annotations
 
+import math
 import threading
 import time
 from dataclasses import dataclass, field
@@ -20,7 +21,9 @@ from nodeibl.errors import Cancelled, NodeiblError
 from nodeibl.graph import Graph
 from nodeibl.scheduler import Engine, NodeReport
 
-from . import preview
+from . import preview, proxy
+
+ALL_PHASE_DELAY_S = 0.12  # phase two (statuses, thumbnails) waits this long for a newer request
 
 
 @dataclass
@@ -29,6 +32,8 @@ class Job:
     view: str | None  # node id to show, or None
     view_port: str | None = None
     generation: int = 0
+    compare: str | None = None  # the A/B wipe's B node, evaluated with the viewed one
+    interactive: bool = False  # a slider drag: show a proxy-resolution result first (ui.proxy)
     requested_at: float = field(default_factory=time.perf_counter)
 
 
@@ -40,6 +45,9 @@ class Result:
     view: str | None = None
     view_value: Any = None
     thumbnails: dict[str, Any] = field(default_factory=dict)
+    compare: str | None = None
+    compare_value: Any = None
+    proxy: tuple[int, int] | None = None  # the full size (w, h) a drag-time proxy view value stands for
     error: str | None = None  # a graph-level problem (cycle, no output)
     seconds: float = 0.0
     requested_at: float = 0.0
@@ -50,7 +58,9 @@ class Evaluator(QObject):
 
     resultReady = Signal(object)  # Result, delivered in the UI thread (queued connection)
     busyChanged = Signal(bool)
-    progress = Signal(str, float, str)
+    progress = Signal(str, float, str)  # node id, fraction of the current engine call, message
+    nodeProgress = Signal(str, float)  # node id, fraction of that node's own work (0 when it starts)
+    cancelled = Signal(int)  # the generation a user cancel stopped
 
     def __init__(self, engine: Engine | None = None, parent: QObject | None = None) -> None:
         super().__init__(parent)
@@ -60,7 +70,9 @@ class Evaluator(QObject):
         self._token: CancelToken | None = None
         self._stop = False
         self._busy = False
-        self._thumb_keys: dict[str, str] = {}
+        self._thumbs: dict[str, tuple[str, Any]] = {}  # node id -> (cache key, thumbnail) last made
+        self._running: Job | None = None
+        self._user_cancel = False
         self._thread = threading.Thread(target=self._loop, name="nodeibl-eval", daemon=True)
         self._thread.start()
 
@@ -70,6 +82,17 @@ class Evaluator(QObject):
             if self._token is not None:
                 self._token.cancel()
             self._cond.notify()
+
+    def cancel(self) -> bool:
+        """Stop the running and the pending evaluation (the Cancel button); finished nodes stay cached.
+        Returns whether there was anything to stop."""
+        with self._cond:
+            busy = self._busy or self._pending is not None
+            self._pending = None
+            if self._token is not None:
+                self._user_cancel = True
+                self._token.cancel()
+            return busy
 
     def idle(self) -> bool:
         with self._cond:
@@ -99,7 +122,10 @@ class Evaluator(QObject):
             try:
                 self._run(job, token)
             except Cancelled:
-                pass
+                with self._cond:
+                    user, self._user_cancel = self._user_cancel, False
+                if user:
+                    self.cancelled.emit(job.generation)
             except Exception as exc:  # noqa: BLE001 - never let the worker die; show the problem
                 self.resultReady.emit(Result(job.generation, "all", {}, error=f"{type(exc).__name__}: {exc}"))
             with self._cond:
@@ -108,16 +134,44 @@ class Evaluator(QObject):
             if done:
                 self.busyChanged.emit(False)
 
+    def _proxy_view(self, job: Job, token: CancelToken, t0: float) -> bool:
+        try:
+            got = proxy.evaluate_proxy(self.engine, job.graph, job.view, token)
+        except Cancelled:
+            raise
+        except Exception:  # noqa: BLE001 - no proxy for this node: fall back to the full evaluation
+            return False
+        if got is None:
+            return False
+        value, _factor, full = got
+        self.resultReady.emit(Result(job.generation, "view", {}, job.view, value, proxy=full,
+                                     seconds=time.perf_counter() - t0, requested_at=job.requested_at))
+        return True
+
+    def _newer_request_within(self, seconds: float) -> bool:
+        """Wait up to `seconds` for a newer request (a slider drag sends one every few ms)."""
+        with self._cond:
+            if self._pending is None and not self._stop:
+                self._cond.wait(seconds)
+            return self._pending is not None or self._stop
+
     def _progress(self, node_id: str, fraction: float, message: str) -> None:
         self.progress.emit(node_id, fraction, message)
+        if node_id:
+            n = max(self.engine.run_count, 1)
+            index = self._node_index.setdefault(node_id, math.floor(fraction * n + 1e-6))
+            self.nodeProgress.emit(node_id, min(max(fraction * n - index, 0.0), 1.0))
 
     def _run(self, job: Job, token: CancelToken) -> None:
         g = job.graph
         t0 = time.perf_counter()
         reports: dict[str, NodeReport] = {}
         values: dict[str, Any] = {}
+        if job.interactive and job.view in g.nodes and self._proxy_view(job, token, t0):
+            return  # the full-resolution result comes with the request the end of the drag sends
         if job.view is not None and job.view in g.nodes:
-            ev = self._evaluate(job, [job.view], token)
+            compare = job.compare if job.compare in g.nodes and job.compare != job.view else None
+            ev = self._evaluate(job, [job.view] + ([compare] if compare else []), token)
             if ev is None:
                 return
             reports.update(ev.reports)
@@ -126,12 +180,16 @@ class Evaluator(QObject):
             outs = ev.values.get(job.view)
             if outs:
                 value = outs.get(job.view_port) if job.view_port in outs else next(iter(outs.values()))
+            b = ev.values.get(compare) if compare else None
             self.resultReady.emit(Result(job.generation, "view", dict(ev.reports), job.view, value,
-                                         seconds=time.perf_counter() - t0, requested_at=job.requested_at))
+                                         seconds=time.perf_counter() - t0, requested_at=job.requested_at,
+                                         compare=compare, compare_value=next(iter(b.values())) if b else None))
         token.check()
+        if self._newer_request_within(ALL_PHASE_DELAY_S):
+            return  # still dragging: the next value is already waiting, skip the rest of this one
         # Non-cacheable nodes (e.g. Save, which writes a file) run only when they are viewed.
         rest = [n for n, node in g.nodes.items()
-                if n != job.view and getattr(node.cls, "cacheable", True)]
+                if n not in (job.view, job.compare) and getattr(node.cls, "cacheable", True)]
         if rest:
             ev = self._evaluate(job, rest, token)
             if ev is None:
@@ -146,6 +204,7 @@ class Evaluator(QObject):
 
     def _evaluate(self, job: Job, targets: list[str], token: CancelToken) -> Any:
         """One engine call; a graph-level error (cycle...) is reported as a result and gives None."""
+        self._node_index: dict[str, int] = {}
         try:
             return self.engine.evaluate(job.graph, targets, cancel=token, progress=self._progress)
         except Cancelled:
@@ -156,19 +215,22 @@ class Evaluator(QObject):
 
     def _thumbnails(self, reports: dict[str, NodeReport], values: dict[str, Any],
                     token: CancelToken) -> dict[str, Any]:
-        """Thumbnails of nodes whose cache key changed since their last thumbnail (None = clear)."""
+        """A thumbnail for every node with a result (None = clear it), each made once per cache key:
+        the scene shows them whether its items are new (a graph opened on cached results, a node
+        restored by undo) or not."""
         out: dict[str, Any] = {}
         for nid, rep in reports.items():
             outs = values.get(nid)
             if rep.status not in ("computed", "cached") or not outs:
-                if nid in self._thumb_keys and rep.status in ("error", "blocked"):
-                    self._thumb_keys.pop(nid)
+                if rep.status in ("error", "blocked"):
+                    self._thumbs.pop(nid, None)
                     out[nid] = None
+                elif nid in self._thumbs and self._thumbs[nid][0] == rep.key:
+                    out[nid] = self._thumbs[nid][1]  # cached, represented by a descendant
                 continue
-            if self._thumb_keys.get(nid) == rep.key:
-                continue
-            token.check()
-            thumb = preview.thumbnail(next(iter(outs.values())))
-            self._thumb_keys[nid] = rep.key
-            out[nid] = thumb
+            old = self._thumbs.get(nid)
+            if old is None or old[0] != rep.key:
+                token.check()
+                self._thumbs[nid] = (rep.key, preview.thumbnail(next(iter(outs.values()))))
+            out[nid] = self._thumbs[nid][1]
         return out

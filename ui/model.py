@@ -5,18 +5,19 @@ file drop rules, recent files and autosave paths. Kept apart so tests can check 
 from __future__ import annotations
 
 import copy
+import hashlib
 import json
 import os
 from pathlib import Path
 from typing import Any
 
-import networkx as nx
-
 from nodeibl import registry
 from nodeibl.graph import Graph
 
+from . import layout
+
 CLIPBOARD_MIME = "application/x-nodeibl-graph"
-LAYOUT_DX, LAYOUT_DY = 240.0, 150.0
+LAYOUT_DX = layout.LAYER_DX
 PASTE_OFFSET = 40.0
 RECENT_MAX = 10
 
@@ -25,30 +26,8 @@ RECENT_MAX = 10
 
 
 def auto_layout(graph: Graph, ids: list[str] | None = None) -> dict[str, tuple[float, float]]:
-    """Columns by topological generation (sources left), rows ordered to follow the parents.
-
-    Returns new positions for `ids` (all nodes by default); the graph is not changed, so the caller
-    can apply them through an undoable move."""
-    dg = nx.DiGraph()
-    dg.add_nodes_from(graph.nodes)
-    dg.add_edges_from((e.src, e.dst) for e in graph.edges)
-    if ids is not None:
-        dg = dg.subgraph(ids).copy()
-    rows: dict[str, float] = {}
-    out: dict[str, tuple[float, float]] = {}
-    for col, gen in enumerate(nx.topological_generations(dg)):
-        def parent_row(n: str) -> tuple[float, str]:
-            parents = [rows[p] for p in dg.predecessors(n) if p in rows]
-            return (sum(parents) / len(parents) if parents else float("inf"), n)
-
-        for row, nid in enumerate(sorted(gen, key=parent_row)):
-            rows[nid] = float(row)
-            out[nid] = (col * LAYOUT_DX, row * LAYOUT_DY)
-    if ids is not None and out:  # keep a partial layout where the selection was
-        x0 = min(_pos(graph, i)[0] for i in out)
-        y0 = min(_pos(graph, i)[1] for i in out)
-        out = {k: (x + x0, y + y0) for k, (x, y) in out.items()}
-    return out
+    """Layered auto-layout (see `layout.auto_layout`): new positions for `ids` (all by default)."""
+    return layout.auto_layout(graph, ids)
 
 
 def _pos(graph: Graph, nid: str) -> tuple[float, float]:
@@ -62,6 +41,23 @@ def _pos(graph: Graph, nid: str) -> tuple[float, float]:
 def node_pos(graph: Graph, nid: str) -> tuple[float, float]:
     """A node's editor position (ui.pos), (0, 0) when absent or malformed."""
     return _pos(graph, nid)
+
+
+def unconnected_inputs(graph: Graph, nid: str) -> list[str]:
+    """Required single inputs of `nid` without a wire: the node waits for them (a neutral state)."""
+    node = graph.nodes.get(nid)
+    if node is None:
+        return []
+    wired = {e.dst_port for e in graph.edges if e.dst == nid}
+    return [p.name for p in node.cls.inputs if not p.optional and not p.multi and p.name not in wired]
+
+
+def waiting_for_input(graph: Graph, nid: str, report: Any) -> list[str]:
+    """The missing inputs when `report` is the error of a node that is only waiting for a wire."""
+    node = graph.nodes.get(nid)
+    if report is None or report.status != "error" or node is None or node.mute:
+        return []
+    return unconnected_inputs(graph, nid)
 
 
 def needs_layout(graph: Graph) -> bool:
@@ -230,11 +226,13 @@ class RecentFiles:
 
 
 def autosave_path(graph_path: str | Path | None, app_dir: str | Path) -> Path:
-    """Where the recovery copy of a graph goes: `.name.autosave.json` beside a saved graph,
-    `untitled.autosave.json` in the app data folder for a new one."""
+    """Where the recovery copy of a graph goes: always in the per-user app data folder (never in the
+    user's project folder), `autosave/NAME-HASH.autosave.json` where HASH tells apart graphs of the
+    same name in different folders; `untitled.autosave.json` for a graph never saved."""
     if graph_path:
         p = Path(graph_path).resolve()
-        return p.with_name(f".{p.stem}.autosave.json")
+        digest = hashlib.sha1(str(p).encode("utf-8")).hexdigest()[:12]
+        return Path(app_dir) / "autosave" / f"{p.stem}-{digest}.autosave.json"
     return Path(app_dir) / "untitled.autosave.json"
 
 

@@ -13,6 +13,11 @@ import numpy as np
 from nodeibl.datatypes import Cube, Curve, Image, Lights, Mesh
 
 THUMB_W, THUMB_H = 112, 56
+CHANNELS = ("rgb", "r", "g", "b", "a", "luminance")
+LUMA = np.array([0.2126, 0.7152, 0.0722], np.float32)
+# false colour: luminance in stops around middle grey (0.18), -6 .. +6 EV, evenly spaced keys
+FALSE_COLOUR = np.array([[0.0, 0.0, 0.5], [0.0, 0.5, 1.0], [0.0, 0.8, 0.2], [1.0, 1.0, 0.0], [1.0, 0.4, 0.0],
+                         [1.0, 1.0, 1.0]], np.float32)
 
 
 def display_kind(value: Any) -> str | None:
@@ -30,6 +35,52 @@ def to_srgb8(rgb: np.ndarray, exposure: float = 0.0) -> np.ndarray:
     x = np.nan_to_num(x, nan=0.0)
     s = np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1 / 2.4) - 0.055)
     return (s * 255.0 + 0.5).astype(np.uint8)
+
+
+def display(rgb: np.ndarray, exposure: float = 0.0, gamma: float = 1.0, channel: str = "rgb",
+            false_colour: bool = False, alpha: np.ndarray | None = None, encoded: bool = False) -> np.ndarray:
+    """The viewer's display transform, the reference for its shader: exposure (stops), then false
+    colour (luminance in stops around middle grey on a ramp), or a channel (r, g, b, a, luminance
+    as grey) with the viewer gamma and the sRGB curve. (H, W, 3) linear -> uint8. `encoded`: the
+    values are display-referred sRGB (a tone mapper's output), decoded first (on the GPU in the
+    shader, so a 1024² tone-mapped image costs the UI thread no decode)."""
+    x = np.nan_to_num(np.asarray(rgb, np.float32)[..., :3])
+    if encoded:
+        from nodeibl.io.images import srgb_to_linear
+
+        x = srgb_to_linear(np.clip(x, 0.0, 1.0))
+    x = x * np.float32(2.0 ** exposure)
+    if false_colour:
+        lum = np.maximum(x, 0.0) @ LUMA
+        ev = np.log2(np.maximum(lum, 1e-10) / 0.18)
+        u = np.clip((ev + 6.0) / 12.0, 0.0, 1.0) * 5.0
+        i = np.minimum(np.floor(u).astype(int), 4)
+        f = (u - i)[..., None]
+        out = FALSE_COLOUR[i] * (1 - f) + FALSE_COLOUR[i + 1] * f
+        return (out * 255.0 + 0.5).astype(np.uint8)
+    if channel in ("r", "g", "b"):
+        x = np.repeat(x[..., "rgb".index(channel)][..., None], 3, axis=-1)
+    elif channel == "a":
+        a = np.ones(x.shape[:-1], np.float32) if alpha is None else np.asarray(alpha, np.float32)
+        x = np.repeat(a[..., None], 3, axis=-1)
+    elif channel == "luminance":
+        x = np.repeat((x @ LUMA)[..., None], 3, axis=-1)
+    elif channel != "rgb":
+        raise ValueError(f"unknown channel {channel!r}; expected one of {', '.join(CHANNELS)}")
+    x = np.power(np.maximum(x, 0.0), np.float32(1.0 / max(gamma, 1e-3)))
+    return to_srgb8(x, 0.0)
+
+
+def image_alpha(value: Image) -> np.ndarray | None:
+    """The alpha channel of a 4-channel image, else None (shown as opaque)."""
+    return np.ascontiguousarray(value.pixels[..., 3], np.float32) if value.channels == 4 else None
+
+
+def image_display(value: Image) -> tuple[np.ndarray, bool]:
+    """(RGB as stored, whether it is display-encoded): what the viewer uploads, untouched."""
+    from nodeibl.writers import is_display_referred
+
+    return value.rgb, is_display_referred(value)
 
 
 def image_rgb(value: Image) -> np.ndarray:
@@ -82,9 +133,10 @@ def thumbnail(value: Any, w: int = THUMB_W, h: int = THUMB_H) -> np.ndarray | No
     """(h', w', 3) uint8 sRGB preview of an image or cube, auto-exposed; None for other values."""
     kind = display_kind(value)
     if kind == "image":
+        if value.meta.get("encoding") == "display":  # shown as stored: shrink the encoded values
+            enc = np.clip(np.nan_to_num(_shrink(value.rgb, w, h)), 0.0, 1.0)
+            return np.ascontiguousarray((enc * 255.0 + 0.5).astype(np.uint8))
         rgb = _shrink(image_rgb(value), w, h)
-        if value.meta.get("encoding") == "display":
-            return np.ascontiguousarray(to_srgb8(rgb, 0.0))
     elif kind == "cube":
         rgb = cube_latlong(value, max(8, min(2 * value.size, w)))
         rgb = _shrink(rgb, w, h)
@@ -111,10 +163,39 @@ def summary(value: Any) -> str:
 
 
 def pixel_under(value: Any, x: float, y: float) -> tuple[float, ...] | None:
-    """The linear value of image pixel (x, y), for the viewport's readout."""
+    """The linear value under the viewer's image point (x, y), for the readout: an image's pixel,
+    or for a cube the texel seen at lat-long pixel (x, y) of its (2N x N) lat-long view."""
+    if isinstance(value, Cube):
+        w, h = 2 * value.size, value.size
+        if not (0 <= x < w and 0 <= y < h):
+            return None
+        phi = (2.0 * x / w - 1.0) * np.pi
+        theta = y / h * np.pi
+        d = np.array([np.sin(theta) * np.sin(phi), np.cos(theta), -np.sin(theta) * np.cos(phi)])
+        return cube_texel(value, d)
     if not isinstance(value, Image):
         return None
     ix, iy = int(x), int(y)
     if 0 <= ix < value.width and 0 <= iy < value.height:
         return tuple(float(v) for v in value.pixels[iy, ix])
     return None
+
+
+def cube_texel(value: Cube, direction: np.ndarray) -> tuple[float, ...]:
+    """The cube's texel in `direction` (nearest: the value stored, not a filtered one)."""
+    from nodeibl.algo.cubemap import sample_cube
+
+    return tuple(float(v) for v in sample_cube(value.faces, np.asarray(direction, np.float64)[None], "nearest")[0])
+
+
+def skybox_direction(params: Any, x: float, y: float, w: float, h: float) -> np.ndarray:
+    """The world direction the skybox view shows at widget point (x, y) of a w x h view (the
+    shader's mapping, so the readout names the texel under the cursor)."""
+    import math
+
+    from .display_gl import cam_to_world
+
+    ndc_x, ndc_y = x / w * 2.0 - 1.0, y / h * 2.0 - 1.0
+    t = math.tan(math.radians(params.fov) / 2)
+    d = cam_to_world(params.look_yaw, params.look_pitch) @ np.array([ndc_x * t * w / h, -ndc_y * t, -1.0])
+    return d / np.linalg.norm(d)

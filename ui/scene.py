@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 from PySide6.QtCore import QPointF, QRectF, Qt, QTimer, Signal
-from PySide6.QtGui import QBrush, QColor, QFont, QImage, QPainter, QPainterPath, QPen, QPixmap
+from PySide6.QtGui import QBrush, QColor, QFont, QFontMetricsF, QImage, QPainter, QPainterPath, QPen, QPixmap
 from PySide6.QtWidgets import (
     QGraphicsItem,
     QGraphicsPathItem,
@@ -25,18 +25,14 @@ from nodeibl.datatypes import type_color
 from nodeibl.graph import Edge
 from nodeibl.registry import Port
 
-from . import commands
+from .backdrop import BackdropItem, backdrops
 from .document import Document
-from .model import node_pos
+from .gestures import SceneGestures
+from .layout import FOOTER_H, HEADER_H, NODE_W, PORT_R, ROW_H, THUMB_H, THUMB_PAD, Segment, route
+from .model import node_pos, unconnected_inputs
 
-NODE_W = 170.0
-HEADER_H = 22.0
-ROW_H = 18.0
-FOOTER_H = 16.0
-PORT_R = 5.5
-THUMB_H = 56.0
 STATUS_COLORS = {"computed": "#4caf50", "cached": "#2e86c1", "error": "#e74c3c", "blocked": "#e67e22",
-                 "pending": "#777777"}
+                 "pending": "#777777", "unconnected": "#8a8a8a", "running": "#8fd3ff"}
 
 
 def array_to_pixmap(rgb8: np.ndarray) -> QPixmap:
@@ -45,6 +41,30 @@ def array_to_pixmap(rgb8: np.ndarray) -> QPixmap:
     h, w = a.shape[:2]
     img = QImage(a.data, w, h, 3 * w, QImage.Format.Format_RGB888)
     return QPixmap.fromImage(img.copy())
+
+
+HEADER_SPACE = 10.0  # between the id and the type name
+
+
+def header_fonts() -> tuple[QFont, QFont]:
+    title = QFont()
+    title.setPointSizeF(8.5)
+    title.setBold(True)
+    kind = QFont()
+    kind.setPointSizeF(7.5)
+    return title, kind
+
+
+def elided_header(title: str, type_name: str, width: float = NODE_W - 22) -> tuple[str, str]:
+    """The id and type name shortened with an ellipsis so they never overlap: the type name gets at
+    most 45 % of the header when space is short, the id the rest."""
+    tf, kf = header_fonts()
+    tm, km = QFontMetricsF(tf), QFontMetricsF(kf)
+    title_w = tm.horizontalAdvance(title)
+    kind_w = min(km.horizontalAdvance(type_name), max(width * 0.45, width - title_w - HEADER_SPACE))
+    kind = km.elidedText(type_name, Qt.TextElideMode.ElideRight, kind_w + 0.5)
+    room = width - km.horizontalAdvance(kind) - HEADER_SPACE
+    return tm.elidedText(title, Qt.TextElideMode.ElideRight, max(room, 10.0)), kind
 
 
 class PortItem(QGraphicsItem):
@@ -71,9 +91,15 @@ class PortItem(QGraphicsItem):
 
     def paint(self, p: QPainter, option: QStyleOptionGraphicsItem, widget: QWidget | None = None) -> None:
         p.setRenderHint(QPainter.RenderHint.Antialiasing)
+        r = PORT_R + (1.5 if self.hover else 0)
+        waiting = self.node.status == "unconnected" and self.port.name in self.node.unconnected_inputs()
+        if not self.is_output and waiting:
+            p.setPen(QPen(self.color, 2.0))  # waiting for a wire: a hollow socket, no red alarm
+            p.setBrush(QColor("#2a2a2a"))
+            p.drawEllipse(QPointF(0, 0), r - 1, r - 1)
+            return
         p.setPen(QPen(QColor("#ffffff") if self.hover else QColor("#202020"), 1.5))
         p.setBrush(QBrush(self.color if not self.port.optional or self.hover else self.color.darker(130)))
-        r = PORT_R + (1.5 if self.hover else 0)
         p.drawEllipse(QPointF(0, 0), r, r)
 
     def hoverEnterEvent(self, event: Any) -> None:
@@ -105,6 +131,8 @@ class NodeItem(QGraphicsItem):
         self.error: str | None = None
         self.messages: list[str] = []
         self.thumb: QPixmap | None = None
+        self.thumb_src: Any = None  # the array the thumbnail came from (skip re-making the same one)
+        self.progress: float | None = None  # this node's own progress while it runs
         self.viewed = False
         self._syncing = False
         self.setPos(*node_pos(scene.doc.graph, node_id))
@@ -112,7 +140,7 @@ class NodeItem(QGraphicsItem):
 
     # ------------------------------------------------------------------------------ geometry
     def height(self) -> float:
-        return HEADER_H + ROW_H * self.rows + (THUMB_H + 6 if self.thumb is not None else 0) + FOOTER_H
+        return HEADER_H + ROW_H * self.rows + (THUMB_H + THUMB_PAD if self.thumb is not None else 0) + FOOTER_H
 
     def boundingRect(self) -> QRectF:
         return QRectF(-PORT_R - 2, -2, NODE_W + 2 * PORT_R + 4, self.height() + 4)
@@ -126,15 +154,36 @@ class NodeItem(QGraphicsItem):
         node = self.node_scene.doc.graph.nodes.get(self.node_id)
         return bool(node and node.mute)
 
+    def unconnected_inputs(self) -> list[str]:
+        """Required inputs without a wire: the node waits for them (a neutral state, not an error)."""
+        return unconnected_inputs(self.node_scene.doc.graph, self.node_id)
+
     def set_report(self, status: str, seconds: float | None, error: str | None, messages: list[str]) -> None:
+        self.progress = None
+        missing = self.unconnected_inputs()
+        if status == "error" and missing and not self.muted:
+            status, error = "unconnected", f"connect {', '.join(missing)} to compute"
         self.status, self.error, self.messages = status, error, list(messages)
         if status == "computed" and seconds is not None:
             self.ms = seconds * 1000.0
+        elif status not in ("cached",):
+            self.ms = None  # an error or a blocked node shows no stale time
         self._update_tooltip()
+        self.update()
+        for port in self.inputs:
+            port.update()
+
+    def set_progress(self, fraction: float | None) -> None:
+        self.progress = fraction
+        if fraction is not None:
+            self.status = "running"
         self.update()
 
     def set_thumbnail(self, rgb8: np.ndarray | None) -> None:
+        if rgb8 is self.thumb_src and (rgb8 is None) == (self.thumb is None):
+            return
         self.prepareGeometryChange()
+        self.thumb_src = rgb8
         self.thumb = array_to_pixmap(rgb8) if rgb8 is not None else None
         self.update()
 
@@ -163,20 +212,16 @@ class NodeItem(QGraphicsItem):
         header.addRoundedRect(QRectF(0, 0, NODE_W, HEADER_H), 6, 6)
         p.fillPath(header, QColor("#505a66") if not self.muted else QColor("#444444"))
         p.setPen(QColor("#f0f0f0") if not self.muted else QColor("#999999"))
-        f = QFont()
-        f.setPointSizeF(8.5)
-        f.setBold(True)
-        p.setFont(f)
+        title_font, type_font = header_fonts()
         is_output = self.node_scene.doc.graph.output in (self.node_id,) or str(
             self.node_scene.doc.graph.output or "").startswith(self.node_id + ".")
-        title = self.node_id + ("  \u25c9" if is_output else "")
+        title, type_text = elided_header(self.node_id + ("  \u25c9" if is_output else ""), self.cls.type_name)
+        p.setFont(title_font)
         p.drawText(QRectF(8, 0, NODE_W - 16, HEADER_H), Qt.AlignmentFlag.AlignVCenter, title)
-        f.setBold(False)
-        f.setPointSizeF(7.5)
-        p.setFont(f)
+        p.setFont(type_font)
         p.setPen(QColor("#b8c4d0"))
         p.drawText(QRectF(8, 0, NODE_W - 14, HEADER_H), Qt.AlignmentFlag.AlignVCenter | Qt.AlignmentFlag.AlignRight,
-                   self.cls.type_name)
+                   type_text)
         # port labels
         p.setPen(QColor("#d0d0d0"))
         for item in self.inputs:
@@ -191,14 +236,21 @@ class NodeItem(QGraphicsItem):
             scale = min((NODE_W - 12) / tw, THUMB_H / th)
             rect = QRectF((NODE_W - tw * scale) / 2, y + 2, tw * scale, th * scale)
             p.drawPixmap(rect, self.thumb, QRectF(0, 0, tw, th))
-            y += THUMB_H + 6
+            y += THUMB_H + THUMB_PAD
         # footer: status light, status and time
         color = QColor(STATUS_COLORS.get(self.status, "#777777"))
         p.setPen(Qt.PenStyle.NoPen)
         p.setBrush(color)
         p.drawEllipse(QPointF(10, y + FOOTER_H / 2), 4, 4)
-        p.setPen(QColor("#e0e0e0") if self.status != "error" else QColor("#ff8a80"))
-        text = ("muted · " if self.muted else "") + self.status
+        if self.progress is not None:  # per-node progress while it runs
+            p.setBrush(QColor("#2a4a60"))
+            p.drawRoundedRect(QRectF(18, y + 4, NODE_W - 26, FOOTER_H - 8), 3, 3)
+            p.setBrush(QColor("#8fd3ff"))
+            p.drawRoundedRect(QRectF(18, y + 4, (NODE_W - 26) * self.progress, FOOTER_H - 8), 3, 3)
+            return
+        neutral = self.status in ("unconnected", "pending")
+        p.setPen(QColor("#ff8a80") if self.status == "error" else QColor("#9a9a9a") if neutral else QColor("#e0e0e0"))
+        text = ("muted · " if self.muted else "") + ("needs input" if self.status == "unconnected" else self.status)
         if self.ms is not None:
             text += f" · {self.ms:.1f} ms"
         p.drawText(QRectF(18, y, NODE_W - 22, FOOTER_H), Qt.AlignmentFlag.AlignVCenter, text)
@@ -221,6 +273,7 @@ class EdgeItem(QGraphicsPathItem):
         super().__init__()
         self.edge = edge
         self.node_scene = scene
+        self.insert_hint = False
         self.setZValue(-1)
         self.setFlag(QGraphicsItem.GraphicsItemFlag.ItemIsSelectable)
         out = scene.nodes[edge.src].port(edge.src_port, True)
@@ -231,11 +284,15 @@ class EdgeItem(QGraphicsPathItem):
     def update_path(self) -> None:
         a = self.node_scene.port_pos(self.edge.src, self.edge.src_port, True)
         b = self.node_scene.port_pos(self.edge.dst, self.edge.dst_port, False)
-        self.setPath(curve(a, b))
+        obstacles = self.node_scene.node_rects(exclude=(self.edge.src, self.edge.dst))
+        self.segments = route((a.x(), a.y()), (b.x(), b.y()), obstacles)
+        self.setPath(segments_path(self.segments))
 
     def paint(self, p: QPainter, option: QStyleOptionGraphicsItem, widget: QWidget | None = None) -> None:
         p.setRenderHint(QPainter.RenderHint.Antialiasing)
-        pen = QPen(QColor("#f0c040") if self.isSelected() else self.color, 3.0 if self.isSelected() else 2.0)
+        hot = self.isSelected() or self.insert_hint  # insert_hint: a node dropped here goes into this wire
+        pen = QPen(QColor("#ffffff") if self.insert_hint else QColor("#f0c040") if self.isSelected() else self.color,
+                   3.5 if hot else 2.0)
         p.setPen(pen)
         p.setBrush(Qt.BrushStyle.NoBrush)
         p.drawPath(self.path())
@@ -255,11 +312,21 @@ def curve(a: QPointF, b: QPointF) -> QPainterPath:
     return path
 
 
-class NodeScene(QGraphicsScene):
+def segments_path(segments: list[Segment]) -> QPainterPath:
+    """The routed wire (layout.route) as a painter path."""
+    path = QPainterPath(QPointF(*segments[0].p0))
+    for s in segments:
+        path.cubicTo(QPointF(*s.c1), QPointF(*s.c2), QPointF(*s.p1))
+    return path
+
+
+class NodeScene(SceneGestures, QGraphicsScene):
     """Keeps items in step with the Document and turns mouse gestures into undo commands."""
 
     viewRequested = Signal(str)
     message = Signal(str)  # status-bar text (e.g. why a connection was refused)
+    backdropEdited = Signal(str, dict, dict, str)  # id, changed fields, node moves, undo text
+    backdropEditRequested = Signal(str)  # double-click: edit title and note
 
     def __init__(self, doc: Document, parent: Any = None) -> None:
         super().__init__(parent)
@@ -269,8 +336,12 @@ class NodeScene(QGraphicsScene):
         self.setBackgroundBrush(QColor("#262626"))
         self.setItemIndexMethod(QGraphicsScene.ItemIndexMethod.NoIndex)
         self._drag_port: PortItem | None = None
+        self._detached: Edge | None = None
         self._drag_path: QGraphicsPathItem | None = None
         self._press_positions: dict[str, tuple[float, float]] = {}
+        self._reroute_timer = QTimer(self)  # one full re-route per event-loop turn, not per moved node
+        self._reroute_timer.setSingleShot(True)
+        self._reroute_timer.timeout.connect(self.reroute_all)
         self._refusal = QGraphicsSimpleTextItem()
         self._refusal.setBrush(QColor("#ff6e6e"))
         self._refusal.setZValue(10)
@@ -288,6 +359,8 @@ class NodeScene(QGraphicsScene):
         doc.muteChanged.connect(self._on_node_changed)
         doc.outputChanged.connect(self._on_output_changed)
         doc.reset.connect(self.rebuild)
+        self.backdrops: dict[str, BackdropItem] = {}
+        doc.backdropsChanged.connect(self.rebuild_backdrops)
         self.rebuild()
 
     # ------------------------------------------------------------------------------ sync with the model
@@ -302,16 +375,33 @@ class NodeScene(QGraphicsScene):
             self._on_node_added(nid)
         for e in self.doc.graph.edges:
             self._on_edge_added(e)
+        self.rebuild_backdrops()
+
+    def rebuild_backdrops(self) -> None:
+        """Update backdrop items in place (one may be handling the mouse event that changed it)."""
+        want = {b["id"]: b for b in backdrops(self.doc.graph)}
+        for bid in [b for b in self.backdrops if b not in want]:
+            self.removeItem(self.backdrops.pop(bid))
+        for bid, data in want.items():
+            item = self.backdrops.get(bid)
+            if item is None:
+                item = self.backdrops[bid] = BackdropItem(self, data)
+                self.addItem(item)
+            else:
+                item.data_ = dict(data)
+                item._apply_rect()
 
     def _on_node_added(self, nid: str) -> None:
         item = NodeItem(self, nid)
         self.nodes[nid] = item
         self.addItem(item)
+        self._reroute_timer.start(0)
 
     def _on_node_removed(self, nid: str) -> None:
         item = self.nodes.pop(nid, None)
         if item is not None:
             self.removeItem(item)
+        self._reroute_timer.start(0)
 
     def _on_edge_added(self, e: Edge) -> None:
         if e.src in self.nodes and e.dst in self.nodes:
@@ -340,9 +430,27 @@ class NodeScene(QGraphicsScene):
             item.update()
 
     def update_edges_of(self, nid: str) -> None:
+        """Re-route after a node moved or resized: its own wires and any wire that may now pass it."""
+        node = self.nodes.get(nid)
+        zone = node.sceneBoundingRect().adjusted(-20, -20, 20, 20) if node is not None else None
         for e, item in self.edges.items():
-            if nid in (e.src, e.dst):
+            # its own wires; wires it now covers; wires routed around something (it may have moved away)
+            if nid in (e.src, e.dst) or len(getattr(item, "segments", ())) > 1 or (
+                    zone is not None and item.sceneBoundingRect().intersects(zone)):
                 item.update_path()
+
+    def reroute_all(self) -> None:
+        for item in self.edges.values():
+            item.update_path()
+
+    def node_rects(self, exclude: tuple[str, ...] = ()) -> list[tuple[float, float, float, float]]:
+        out = []
+        dragged = self._press_positions if self.mouseGrabberItem() is not None else {}
+        for nid, item in self.nodes.items():
+            if nid not in exclude and nid not in dragged:  # wires do not dodge a node being dragged
+                p = item.pos()
+                out.append((p.x(), p.y(), p.x() + NODE_W, p.y() + item.height()))
+        return out
 
     def port_pos(self, nid: str, port: str, output: bool) -> QPointF:
         node = self.nodes[nid]
@@ -355,6 +463,18 @@ class NodeScene(QGraphicsScene):
             item = self.nodes.get(nid)
             if item is not None:
                 item.set_report(rep.status, rep.seconds, rep.error, rep.messages)
+
+    def apply_progress(self, nid: str, fraction: float) -> None:
+        item = self.nodes.get(nid)
+        if item is not None:
+            item.set_progress(fraction)
+
+    def clear_progress(self) -> None:
+        for item in self.nodes.values():
+            if item.progress is not None or item.status == "running":
+                item.progress = None
+                item.status = "pending"
+                item.update()
 
     def apply_thumbnails(self, thumbs: dict[str, Any]) -> None:
         for nid, rgb8 in thumbs.items():
@@ -380,95 +500,3 @@ class NodeScene(QGraphicsScene):
         for nid in ids:
             if nid in self.nodes:
                 self.nodes[nid].setSelected(True)
-
-    # ------------------------------------------------------------------------------ connecting
-    def connection_reason(self, a: PortItem, b: PortItem) -> tuple[str | None, tuple[str, str, str, str] | None]:
-        """(why refused or None, the edge as src, src_port, dst, dst_port) for a drag from a to b."""
-        if a.is_output == b.is_output:
-            kind = "outputs" if a.is_output else "inputs"
-            return f"cannot connect two {kind} ({a.ref[0]}.{a.ref[1]}, {b.ref[0]}.{b.ref[1]})", None
-        src, dst = (a, b) if a.is_output else (b, a)
-        edge = (*src.ref, *dst.ref)
-        return self.doc.graph.can_connect(*edge), edge
-
-    def try_connect(self, a: PortItem, b: PortItem) -> bool:
-        why, edge = self.connection_reason(a, b)
-        if why or edge is None:
-            self.show_refusal(why or "refused", b.scenePos())
-            return False
-        self.doc.undo.push(commands.Connect(self.doc, *edge))
-        self.message.emit(f"connected {edge[0]}.{edge[1]} -> {edge[2]}.{edge[3]}")
-        return True
-
-    def show_refusal(self, why: str, at: QPointF) -> None:
-        self.last_refusal = why
-        self._refusal.setText(why)
-        self._refusal.setPos(at + QPointF(12, -24))
-        self._refusal.show()
-        self._refusal_timer.start(3000)
-        self.message.emit(why)
-
-    def _port_at(self, pos: QPointF) -> PortItem | None:
-        for item in self.items(pos):
-            if isinstance(item, PortItem):
-                return item
-        # a little slack around the socket
-        for item in self.items(QRectF(pos.x() - 6, pos.y() - 6, 12, 12)):
-            if isinstance(item, PortItem):
-                return item
-        return None
-
-    def mousePressEvent(self, event: QGraphicsSceneMouseEvent) -> None:
-        if event.button() == Qt.MouseButton.LeftButton:
-            port = self._port_at(event.scenePos())
-            if port is not None:
-                self._drag_port = port
-                self._drag_path = QGraphicsPathItem()
-                self._drag_path.setPen(QPen(port.color, 2.0, Qt.PenStyle.DashLine))
-                self._drag_path.setZValue(5)
-                self.addItem(self._drag_path)
-                event.accept()
-                return
-        super().mousePressEvent(event)
-        self._press_positions = {nid: (item.pos().x(), item.pos().y()) for nid, item in self.nodes.items()
-                                 if item.isSelected()}
-
-    def mouseMoveEvent(self, event: QGraphicsSceneMouseEvent) -> None:
-        if self._drag_port is not None and self._drag_path is not None:
-            a, b = self._drag_port.scenePos(), event.scenePos()
-            self._drag_path.setPath(curve(a, b) if self._drag_port.is_output else curve(b, a))
-            target = self._port_at(b)
-            if target is not None and target is not self._drag_port:
-                why, _edge = self.connection_reason(self._drag_port, target)
-                color = QColor("#ff5050") if why else QColor("#60ff60")
-                self._drag_path.setPen(QPen(color, 2.0, Qt.PenStyle.DashLine))
-                if why:
-                    self.show_refusal(why, b)
-                else:
-                    self._refusal.hide()
-            else:
-                self._drag_path.setPen(QPen(self._drag_port.color, 2.0, Qt.PenStyle.DashLine))
-            event.accept()
-            return
-        super().mouseMoveEvent(event)
-
-    def mouseReleaseEvent(self, event: QGraphicsSceneMouseEvent) -> None:
-        if self._drag_port is not None:
-            start, self._drag_port = self._drag_port, None
-            if self._drag_path is not None:
-                self.removeItem(self._drag_path)
-                self._drag_path = None
-            target = self._port_at(event.scenePos())
-            if target is not None and target is not start:
-                self.try_connect(start, target)
-            event.accept()
-            return
-        super().mouseReleaseEvent(event)
-        moves = {}
-        for nid, old in self._press_positions.items():
-            item = self.nodes.get(nid)
-            if item is not None and (item.pos().x(), item.pos().y()) != old:
-                moves[nid] = (old, (item.pos().x(), item.pos().y()))
-        self._press_positions = {}
-        if moves:
-            self.doc.undo.push(commands.MoveNodes(self.doc, moves))

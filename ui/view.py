@@ -6,8 +6,8 @@ from __future__ import annotations
 from typing import Any
 
 from PySide6.QtCore import QPoint, QPointF, QRectF, Qt, Signal
-from PySide6.QtGui import QKeyEvent, QMouseEvent, QPainter, QWheelEvent
-from PySide6.QtWidgets import QFrame, QGraphicsView, QLineEdit, QListWidget, QVBoxLayout, QWidget
+from PySide6.QtGui import QColor, QKeyEvent, QMouseEvent, QPainter, QPen, QWheelEvent
+from PySide6.QtWidgets import QFrame, QGraphicsView, QLineEdit, QListWidget, QListWidgetItem, QVBoxLayout, QWidget
 
 from nodeibl import registry
 
@@ -15,6 +15,55 @@ from .model import search_types
 from .scene import NodeScene
 
 ZOOM_MIN, ZOOM_MAX = 0.1, 4.0
+READABLE_ZOOM = 0.8  # node text (7.5 pt, 10 px at 1:1) stays >= 8 px on screen
+MINIMAP_W, MINIMAP_H = 220, 140
+
+
+class MiniMap(QGraphicsView):
+    """The whole graph in the node editor's corner with the visible area outlined; click or drag to
+    move there. Shown whenever the graph does not fit at a readable zoom."""
+
+    def __init__(self, main: NodeView) -> None:
+        super().__init__(main.node_scene, main)
+        self.main = main
+        self.setInteractive(False)
+        self.setHorizontalScrollBarPolicy(Qt.ScrollBarPolicy.ScrollBarAlwaysOff)
+        self.setVerticalScrollBarPolicy(Qt.ScrollBarPolicy.ScrollBarAlwaysOff)
+        self.setRenderHints(QPainter.RenderHint.Antialiasing)
+        self.setFixedSize(MINIMAP_W, MINIMAP_H)
+        self.setFrameShape(QFrame.Shape.Box)
+        self.setStyleSheet("background: #1c1c1c; border: 1px solid #606060;")
+        self.setFocusPolicy(Qt.FocusPolicy.NoFocus)
+        self.setToolTip("minimap: click or drag to move the view")
+        self.hide()
+
+    def refit(self) -> None:
+        rect = self.main.graph_rect()
+        if rect.isNull():
+            return
+        self.resetTransform()
+        self.fitInView(rect.adjusted(-20, -20, 20, 20), Qt.AspectRatioMode.KeepAspectRatio)
+        self.viewport().update()
+
+    def visible_rect(self) -> QRectF:
+        return self.main.mapToScene(self.main.viewport().rect()).boundingRect()
+
+    def drawForeground(self, painter: QPainter, rect: QRectF) -> None:
+        painter.setPen(QPen(QColor("#f0c040"), 0))
+        painter.setBrush(QColor(240, 192, 64, 40))
+        painter.drawRect(self.visible_rect())
+
+    def mousePressEvent(self, event: QMouseEvent) -> None:
+        self.main.centerOn(self.mapToScene(event.position().toPoint()))
+        event.accept()
+
+    def mouseMoveEvent(self, event: QMouseEvent) -> None:
+        if event.buttons() & Qt.MouseButton.LeftButton:
+            self.main.centerOn(self.mapToScene(event.position().toPoint()))
+        event.accept()
+
+    def wheelEvent(self, event: QWheelEvent) -> None:
+        event.ignore()
 
 
 class TabSearch(QFrame):
@@ -51,19 +100,51 @@ class TabSearch(QFrame):
         self.edit.setFocus()
 
     def refill(self, text: str) -> None:
+        """Matches grouped under their category headings (in rank order of each group's best match);
+        no match says so instead of an empty list."""
         self.list.clear()
         cat = registry.catalogue()
-        for name in search_types(text):
-            self.list.addItem(name)
-            self.list.item(self.list.count() - 1).setToolTip(f"[{cat[name].category}] {cat[name].doc}")
-        if self.list.count():
-            self.list.setCurrentRow(0)
+        names = search_types(text)
+        groups: dict[str, list[str]] = {}
+        for name in names:
+            groups.setdefault(cat[name].category, []).append(name)
+        for category, members in groups.items():
+            head = QListWidgetItem(category.upper())
+            head.setFlags(Qt.ItemFlag.NoItemFlags)
+            f = head.font()
+            f.setBold(True)
+            head.setFont(f)
+            head.setForeground(QColor("#9ab"))
+            self.list.addItem(head)
+            for name in members:
+                item = QListWidgetItem("   " + name)
+                item.setData(Qt.ItemDataRole.UserRole, name)
+                item.setToolTip(f"[{cat[name].category}] {cat[name].doc}")
+                self.list.addItem(item)
+        if not names:
+            hint = QListWidgetItem(f"no node type matches “{text.strip()}”")
+            hint.setFlags(Qt.ItemFlag.NoItemFlags)
+            self.list.addItem(hint)
+        self._step(0, 1)
+
+    def _step(self, row: int, direction: int) -> None:
+        """Select the type at `row`, or the next one in `direction` (headings are skipped)."""
+        while 0 <= row < self.list.count():
+            if self.list.item(row).data(Qt.ItemDataRole.UserRole):
+                self.list.setCurrentRow(row)
+                return
+            row += direction
+
+    def choices(self) -> list[str]:
+        return [self.list.item(i).data(Qt.ItemDataRole.UserRole) for i in range(self.list.count())
+                if self.list.item(i).data(Qt.ItemDataRole.UserRole)]
 
     def accept(self) -> None:
         item = self.list.currentItem()
+        name = item.data(Qt.ItemDataRole.UserRole) if item is not None else None
         self.hide()
-        if item is not None:
-            self.chosen.emit(item.text(), self.scene_pos)
+        if name:
+            self.chosen.emit(name, self.scene_pos)
         if self.parentWidget() is not None:
             self.parentWidget().setFocus()
 
@@ -75,8 +156,8 @@ class TabSearch(QFrame):
                 self.parentWidget().setFocus()
                 return True
             if key in (Qt.Key.Key_Down, Qt.Key.Key_Up):
-                row = self.list.currentRow() + (1 if key == Qt.Key.Key_Down else -1)
-                self.list.setCurrentRow(max(0, min(self.list.count() - 1, row)))
+                step = 1 if key == Qt.Key.Key_Down else -1
+                self._step(self.list.currentRow() + step, step)
                 return True
         return super().eventFilter(obj, event)
 
@@ -98,6 +179,40 @@ class NodeView(QGraphicsView):
         self._pan_from: QPoint | None = None
         self.search = TabSearch(self)
         self.search.chosen.connect(self.addRequested)
+        self.minimap = MiniMap(self)
+        scene.changed.connect(lambda _r: self.update_minimap())
+        self.horizontalScrollBar().valueChanged.connect(lambda _v: self.update_minimap())
+        self.verticalScrollBar().valueChanged.connect(lambda _v: self.update_minimap())
+
+    def graph_rect(self) -> QRectF:
+        rect = QRectF()
+        for item in self.node_scene.nodes.values():
+            rect = rect.united(item.sceneBoundingRect())
+        return rect
+
+    def set_minimap_enabled(self, on: bool) -> None:
+        self.minimap_enabled = on
+        self.update_minimap()
+
+    def update_minimap(self) -> None:
+        """Show the minimap while part of the graph lies outside the view."""
+        if not getattr(self, "minimap_enabled", True):
+            self.minimap.hide()
+            return
+        rect = self.graph_rect()
+        visible = self.mapToScene(self.viewport().rect()).boundingRect()
+        need = not rect.isNull() and not visible.contains(rect)
+        if need:
+            self.minimap.move(self.viewport().width() - MINIMAP_W - 8, self.viewport().height() - MINIMAP_H - 8)
+            self.minimap.refit()
+            self.minimap.show()
+            self.minimap.raise_()
+        elif self.minimap.isVisible():
+            self.minimap.hide()
+
+    def resizeEvent(self, event: Any) -> None:
+        super().resizeEvent(event)
+        self.update_minimap()
 
     # ------------------------------------------------------------------------------ zoom / pan / frame
     def zoom(self) -> float:
@@ -108,6 +223,7 @@ class NodeView(QGraphicsView):
         target = max(ZOOM_MIN, min(ZOOM_MAX, self.zoom() * factor))
         factor = target / self.zoom()
         self.scale(factor, factor)
+        self.update_minimap()
         event.accept()
 
     def mousePressEvent(self, event: QMouseEvent) -> None:
@@ -138,7 +254,9 @@ class NodeView(QGraphicsView):
         super().mouseReleaseEvent(event)
 
     def frame(self, selected_only: bool = True) -> None:
-        """Fit the selected nodes (or all when nothing is selected) in the view."""
+        """Fit the selected nodes (or all when nothing is selected) in the view, but never below a
+        readable zoom: a graph too big for that is centred on its output (or selection) and the
+        minimap shows the rest."""
         items = [i for i in self.node_scene.nodes.values() if i.isSelected()] if selected_only else []
         items = items or list(self.node_scene.nodes.values())
         if not items:
@@ -153,9 +271,18 @@ class NodeView(QGraphicsView):
             self.resetTransform()
             self.scale(1.5, 1.5)
             self.centerOn(rect.center())
-        elif self.zoom() < ZOOM_MIN:
-            f = ZOOM_MIN / self.zoom()
-            self.scale(f, f)
+        elif self.zoom() < READABLE_ZOOM:
+            self.resetTransform()
+            self.scale(READABLE_ZOOM, READABLE_ZOOM)
+            self.centerOn(self._focus_point(items, rect))
+        self.update_minimap()
+
+    def _focus_point(self, items: list, rect: QRectF) -> QPointF:
+        """Where a too-big framing centres: the viewed node, else the graph output, else the middle."""
+        for item in items:
+            if getattr(item, "viewed", False):
+                return item.sceneBoundingRect().center()
+        return rect.center()
 
     # ------------------------------------------------------------------------------ keys
     def focusNextPrevChild(self, next: bool) -> bool:
