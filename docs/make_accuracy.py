@@ -1,0 +1,204 @@
+"""Regenerate docs/accuracy.md: the real-time shaders (RenderToFBO) against the path tracer (PathTrace).
+
+    python docs/make_accuracy.py                 # all five lat-long probes, 96 px, 2048 spp (a few minutes)
+    python docs/make_accuracy.py --quick         # two probes, 48 px, 256 spp (a smoke run, noisier)
+    python docs/make_accuracy.py --probes uffizi --size 128 --spp 4096
+
+Each scene is a unit sphere (Mesh, 64 rings) lit by a probe, camera yaw 0, pitch 15, distance 3,
+fov 45. RenderToFBO renders 4x the size without MSAA and is box-filtered (pixel-area averages, as the
+path tracer's box filter gives). Numbers are Compare's, over the fully covered sphere pixels:
+per-pixel relative luminance error RMS and mean, the luminance ratio (sum test / sum truth) and the
+path tracer's own noise (two half-spp renders with distinct seeds: RMS of their relative difference / 2).
+The shadow row is the integrated darkening of the ground (sum of background - catcher luminance
+over the ground pixels next to no sphere pixel) of RenderToFBO's defaults over the path tracer's.
+Pictures (real-time | path traced | error map, +-10 % saturated) are written for the first probe.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from nodeibl.algo import compare as cmp  # noqa: E402
+from nodeibl.algo import material as mat  # noqa: E402
+from nodeibl.algo import pathtrace as pt  # noqa: E402
+from nodeibl.algo import render_ref as rr  # noqa: E402
+from nodeibl.algo.camera import OrbitCamera  # noqa: E402
+from nodeibl.datatypes import Image  # noqa: E402
+from nodeibl.io.images import linear_to_srgb  # noqa: E402
+from nodeibl.nodes.compose import grid  # noqa: E402
+from nodeibl.testing import run_node  # noqa: E402
+from nodeibl.writers import write_value  # noqa: E402
+
+PROBES = ["ennis", "grace", "pisa", "uffizi", "wells"]
+CAMERA = {"yaw": 0.0, "pitch": 15.0, "distance": 3.0, "fov": 45.0}
+# (row name, MaterialShader params, diffuse method, issue-13 goal as text, goal check on (rms, ratio))
+SCENES = [
+    ("mirror (reflection)", {"shader": "reflection"}, "exact", "RMS <= 3.5 %",
+     lambda r, q: r <= 0.035),
+    ("diffuse exact", {"shader": "diffuse"}, "exact", "RMS <= 2.5 %, luminance within 1 %",
+     lambda r, q: r <= 0.025 and abs(q - 1) <= 0.01),
+    ("diffuse sh9", {"shader": "diffuse"}, "sh9", "(no goal; windowing not done)", None),
+    ("glass (refraction, eta 1/1.5, dielectric)", {"shader": "refraction", "eta": 1 / 1.5, "fresnel": "dielectric"},
+     "exact", "RMS <= 30 %, luminance within 15 %", lambda r, q: r <= 0.30 and abs(q - 1) <= 0.15),
+    ("pbr metal r 0.3 (realtime)", {"shader": "pbr", "metallic": 1.0, "roughness": 0.3}, "exact", "RMS <= 15 %",
+     lambda r, q: r <= 0.15),
+    ("pbr metal r 0.6 (realtime)", {"shader": "pbr", "metallic": 1.0, "roughness": 0.6}, "exact", "RMS <= 15 %",
+     lambda r, q: r <= 0.15),
+]
+
+
+def box_down(img: np.ndarray, k: int) -> np.ndarray:
+    h, w, c = img.shape
+    return img.reshape(h // k, k, w // k, k, c).mean(axis=(1, 3))
+
+
+def realtime(objects, background, size, lights=None, ground=False) -> np.ndarray:
+    inputs = {"objects": objects, "background": background}
+    if lights is not None:
+        inputs["lights"] = lights
+    out, _ = run_node("RenderToFBO", inputs, width=4 * size, height=4 * size, samples=0, format="rgba32f",
+                      ground=ground, **CAMERA)
+    return box_down(out["image"].pixels.astype(np.float64), 4)
+
+
+def traced(objects, background, size, spp, variant, ground=False) -> tuple[np.ndarray, float]:
+    """(mean of two half-spp renders, their noise estimate at the full spp)."""
+    halves = []
+    for seed in (1, 2):
+        out, _ = run_node("PathTrace", {"objects": objects, "background": background}, width=size, height=size,
+                          spp=max(1, spp // 2), seed=seed, max_depth=16, variant=variant, ground=ground, **CAMERA)
+        halves.append(out["image"].pixels.astype(np.float64))
+    a, b = halves
+    err, _ = cmp.compare(a, b)
+    noise = float(np.sqrt(np.nanmean(err**2)) / 2) if np.isfinite(err).any() else float("nan")
+    return (a + b) / 2, noise
+
+
+def display(rgb: np.ndarray, exposure: float) -> np.ndarray:
+    return linear_to_srgb(np.clip(rgb[..., :3] * 2.0**exposure, 0.0, 1.0)).astype(np.float32)
+
+
+def _exposure(img: np.ndarray) -> float:
+    """Stops that put the 95th-percentile luminance of a frame at 0.8."""
+    return float(np.log2(0.8 / max(float(np.percentile(img[..., :3] @ mat.LUMINANCE, 95)), 1e-6)))
+
+
+def darkening(img: np.ndarray, sky: np.ndarray, keep: np.ndarray) -> float:
+    return float(((sky - img[..., :3]) @ mat.LUMINANCE)[keep].sum())
+
+
+def main(argv: list[str]) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--probes", nargs="*", default=PROBES)
+    ap.add_argument("--size", type=int, default=128)
+    ap.add_argument("--spp", type=int, default=2048)
+    ap.add_argument("--variant", default="llvm_ad_rgb" if pt.find_libllvm() else "scalar_rgb")
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--out", default=str(ROOT / "docs" / "accuracy.md"))
+    args = ap.parse_args(argv)
+    if args.quick:
+        args.probes, args.size, args.spp = args.probes[:2] if args.probes != PROBES else ["uffizi", "grace"], 48, 256
+    t0 = time.perf_counter()
+    fig_dir = ROOT / "docs" / "figures" / "accuracy"
+    sphere = run_node("Mesh", shape="sphere", subdivisions=64)[0]["mesh"]
+    rows: dict[str, list[dict]] = {name: [] for name, *_ in SCENES}
+    rows["shadows (RenderToFBO defaults)"] = []
+    tiles: list[tuple[str, np.ndarray]] = []
+    for pi, probe in enumerate(args.probes):
+        image = run_node("HDRLoad", path=str(ROOT / "graphs" / "probes" / f"{probe}.hdr"))[0]["image"]
+        cube = run_node("CrossToCube", {"image": image}, layout="latlong", size=128)[0]["cube"]
+        irr = {m: run_node("DiffuseConvolve", {"cube": cube}, method=m, size=32)[0]["irradiance"]
+               for m in ("exact", "sh9")}
+        pre = run_node("SpecularConvolve", {"cube": cube})[0]["prefiltered"]
+        for name, params, method, _, _ in SCENES:
+            obj = run_node("MaterialShader", {"mesh": sphere, "specular": cube, "diffuse": irr[method],
+                                              "prefiltered": pre}, **params)[0]["object"]
+            rt = realtime([obj], cube, args.size)
+            truth, noise = traced([obj], cube, args.size, args.spp, args.variant)
+            err, s = cmp.compare(rt, truth)
+            rows[name].append({"probe": probe, "rms": s["rms"], "mean": s["mean"],
+                               "ratio": s["luminance_ratio"], "noise": noise})
+            print(f"{probe:7s} {name:42s} rms {100 * s['rms']:6.2f} %  mean {100 * s['mean']:+6.2f} %  "
+                  f"lum ratio {s['luminance_ratio']:.3f}  noise {100 * noise:.2f} %", flush=True)
+            if pi == 0:
+                exposure = _exposure(truth)
+                short = name.split(" (")[0]
+                tiles += [(f"{short}: real-time", display(rt, exposure)), ("path traced", display(truth, exposure)),
+                          (f"error (RMS {100 * s['rms']:.0f} %)", linear_to_srgb(cmp.heat_map(err, 0.1)))]
+        # shadows: a diffuse sphere on the catcher, 64 median-cut lights, RenderToFBO's shadow defaults
+        obj = run_node("MaterialShader", {"mesh": sphere, "diffuse": irr["exact"]}, shader="diffuse")[0]["object"]
+        lights = run_node("MedianCut", {"image": image}, count=64)[0]["lights"]
+        rt = realtime([obj], cube, args.size, lights, ground=True)
+        truth, noise = traced([obj], cube, args.size, args.spp, args.variant, ground=True)
+        cam = OrbitCamera(**CAMERA)
+        sky = pt.sky(cube, cam, args.size, args.size)
+        cov = rr.render_reference([rr.Sphere((0, 0, 0), 1.0, obj)], cam, args.size, args.size, supersample=4)[..., 3]
+        near = cov > 0
+        for ax in (0, 1):
+            near |= np.roll(near, 1, ax) | np.roll(near, -1, ax)
+        keep = ~near & (pt.ground_coverage(cam, args.size, args.size, *sphere.bounds.astype(np.float64)) > 0.999)
+        d_rt, d_pt = darkening(rt, sky, keep), darkening(truth, sky, keep)
+        q = d_rt / d_pt if d_pt > 0 else float("nan")
+        rows["shadows (RenderToFBO defaults)"].append({"probe": probe, "ratio": q, "noise": noise})
+        print(f"{probe:7s} shadows: darkening real-time / path traced {q:.3f}", flush=True)
+        if pi == 0:
+            exposure = _exposure(truth)
+            tiles += [("shadows: real-time", display(rt, exposure)), ("path traced", display(truth, exposure)),
+                      ("difference", linear_to_srgb(cmp.heat_map(
+                          np.where(keep, ((rt - truth)[..., :3] @ mat.LUMINANCE) / np.maximum(sky @ mat.LUMINANCE,
+                                                                                               1e-8), np.nan), 0.1)))]
+    fig_dir.mkdir(parents=True, exist_ok=True)
+    sheet = grid(tiles, 3, 4, 11, [0.02, 0.02, 0.02])
+    write_value(Image(sheet, {"encoding": "display"}), fig_dir / "accuracy.png")
+    write_markdown(Path(args.out), rows, args, time.perf_counter() - t0)
+    print(f"wrote {args.out} and {fig_dir / 'accuracy.png'} in {time.perf_counter() - t0:.0f} s")
+    return 0
+
+
+def _pct(v: float) -> str:
+    return f"{100 * v:.1f} %"
+
+
+def write_markdown(path: Path, rows: dict, args, seconds: float) -> None:
+    goals = {name: (goal, check) for name, _, _, goal, check in SCENES}
+    lines = ["# Accuracy: real-time shaders against the path tracer", "",
+             "Generated by `python docs/make_accuracy.py` (do not edit by hand). Unit sphere (64 rings), "
+             f"probes {', '.join(args.probes)}, {args.size}x{args.size} pixels, PathTrace {args.spp} spp "
+             f"({args.variant}), RenderToFBO at 4x box-filtered. Per-pixel relative luminance error over the fully "
+             "covered sphere pixels; `noise` is the path tracer's own (the floor below which no number means "
+             f"anything). Run time {seconds:.0f} s on a shared 2-core machine.", "",
+             "| scene | probe | RMS | mean | luminance ratio | PT noise | goal | met |", "|---|---|---|---|---|---|---|---|"]
+    for name, entries in rows.items():
+        if name.startswith("shadows"):
+            continue
+        goal, check = goals[name]
+        for e in entries:
+            met = "" if check is None else ("yes" if check(e["rms"], e["ratio"]) else "**no**")
+            lines.append(f"| {name} | {e['probe']} | {_pct(e['rms'])} | {100 * e['mean']:+.1f} % | "
+                         f"{e['ratio']:.3f} | {_pct(e['noise'])} | {goal} | {met} |")
+    lines += ["", "Shadows: a diffuse unit sphere on the shadow catcher, 64 median-cut lights, RenderToFBO's "
+              "defaults (16 shadowed). Integrated darkening of the ground (background minus catcher luminance, "
+              "summed over ground pixels not next to the sphere), real-time over path traced; goal within +-10 %.",
+              "", "| probe | darkening ratio | met |", "|---|---|---|"]
+    for e in rows["shadows (RenderToFBO defaults)"]:
+        lines.append(f"| {e['probe']} | {e['ratio']:.3f} | {'yes' if abs(e['ratio'] - 1) <= 0.10 else '**no**'} |")
+    lines += ["", f"Pictures for {args.probes[0]} (real-time | path traced | error map, white = equal, "
+              "red = brighter, blue = darker, saturated at +-10 %):", "",
+              "![accuracy](figures/accuracy/accuracy.png)", "",
+              "How the path tracer maps each shader to a material, and which mappings are approximations, is in "
+              "the PathTrace node's doc ([nodes.md](nodes.md)).", ""]
+    from nodeibl.io.atomic import atomic_write_text
+
+    atomic_write_text(path, "\n".join(lines))
+
+
+if __name__ == "__main__":
+    raise SystemExit(main(sys.argv[1:]))
