@@ -28,6 +28,7 @@ def _required_maps(shader: str) -> list[str]:
 @register
 class MaterialShader(NodeType):
     type_name = "MaterialShader"
+    version = 2  # 2: `interfaces` (two-interface refraction on closed meshes by default)
     category = "Render"
     doc = ("A mesh with one of the seed's IBL shaders (reflection, diffuse, reflect_diffuse, refraction, "
            "fresnel_diffuse, chromatic_dispersion) or pbr (GGX split sum) / lit (Lambert + Blinn-Phong "
@@ -58,6 +59,10 @@ class MaterialShader(NodeType):
         Float("roughness", mat.DEFAULTS["roughness"], "pbr/lit: perceptual roughness (GGX alpha = r^2)",
               min=0.0, max=1.0),
         Float("metallic", mat.DEFAULTS["metallic"], "pbr/lit: 0 dielectric, 1 metal", min=0.0, max=1.0),
+        Enum("interfaces", mat.DEFAULTS["interfaces"], mat.INTERFACES,
+             "refraction/chromatic_dispersion on a closed mesh: two = the ray enters and leaves (back-face "
+             "position and normal per pixel, Fresnel at both); one = the seed's single refraction. Open "
+             "meshes always use one"),
     )
 
     def check(self, params: dict[str, Any], connected: set[str]) -> list[str]:
@@ -105,6 +110,7 @@ def _scene_lights(ctx, objects: list[Object], lights: Lights | None) -> Lights |
 @register
 class RenderToFBO(NodeType):
     type_name = "RenderToFBO"
+    version = 2  # 2: two-interface refraction for closed meshes
     category = "Render"
     uses_gl = True
     doc = ("Render objects over the background cube (skybox) into a float framebuffer (MSAA resolved): "

@@ -21,11 +21,16 @@ uniform vec3 etaRGB;
 uniform float roughness;
 uniform float metallic;
 uniform float blinnExponent;
+#ifdef TWO_INTERFACE
+uniform sampler2D backPos;   // the mesh's nearest back face per pixel: world position, w = coverage
+uniform sampler2D backNrm;   // its outward normal
+uniform mat4 viewProj;
+uniform float exitRange;     // the longest chord through the mesh (its bounding-box diagonal)
+#endif
 
 // FRESNEL_DIELECTRIC (a define, not a uniform: llvmpipe would run both branches of a uniform `if`)
 // selects the exact unpolarised reflectance; otherwise the seed's empirical term (equation 7).
-float fresnel(float cosIn, float e) {
-#ifdef FRESNEL_DIELECTRIC
+float dielectricFresnel(float cosIn, float e) {
     float ci = clamp(cosIn, 0.0, 1.0);
     float sin2t = e * e * (1.0 - ci * ci);
     if (sin2t > 1.0) return 1.0;
@@ -33,6 +38,11 @@ float fresnel(float cosIn, float e) {
     float rs = (e * ci - ct) / max(e * ci + ct, 1e-12);
     float rp = (ci - e * ct) / max(ci + e * ct, 1e-12);
     return 0.5 * (rs * rs + rp * rp);
+}
+
+float fresnel(float cosIn, float e) {
+#ifdef FRESNEL_DIELECTRIC
+    return dielectricFresnel(cosIn, e);
 #else
     float x = clamp(1.0 - cosIn, 0.0, 1.0);
     return clamp((1.0 - fresnelScale) + fresnelScale * pow(x, fresnelPower), 0.0, 1.0);
@@ -47,10 +57,66 @@ float blinn(vec3 N, vec3 L, vec3 I) {
 
 vec3 env(vec3 d) { return texture(specMap, d).rgb; }
 
+#ifdef TWO_INTERFACE
+// Exit of the ray P1 + d T1 travelling inside the mesh: the first d where the point lies behind the back
+// face the camera sees at its pixel, found by a 16-step march over the
+// chord length and 6 bisections. Exact for convex meshes up to the march; nearest exit otherwise.
+const int MARCH = 16;
+const int BISECT = 6;
+bool behindBack(vec3 P, out vec3 B, out vec3 N, out bool covered) {
+    vec4 c = viewProj * vec4(P, 1.0);
+    vec2 uv = c.xy / c.w * 0.5 + 0.5;
+    // bilinear over the covered texels (the targets are cleared to 0, so w is the covered share)
+    vec4 b = texture(backPos, uv);
+    N = texture(backNrm, uv).xyz;
+    covered = b.w > 0.25 && all(greaterThanEqual(uv, vec2(0.0))) && all(lessThanEqual(uv, vec2(1.0)));
+    B = b.xyz / max(b.w, 1e-6);
+    // a point inside projects inside the silhouette, but pixel centres near it can miss: keep marching
+    return covered && dot(P - eye, P - eye) >= dot(B - eye, B - eye);
+}
+
+// Radiance entering the eye through a refracting closed mesh (the part past the front interface):
+// out = (1 - F2) env(T2) + F2 env(R2) at the exit, R2 = the internal reflection taken as leaving
+// (one bounce kept; TIR gives F2 = 1). F2 is the exact dielectric term whatever `fresnel` says: the
+// empirical one would jump from its bias to 1 at the critical angle. Falls back to env(T1) where no
+// back face was recorded.
+vec3 throughMesh(vec3 P1, vec3 T1, float e, vec3 R) {
+    if (dot(T1, T1) == 0.0) return env(R);
+    vec3 B, N2;
+    bool covered;
+    float lo = 0.0, hi = -1.0;
+    for (int k = 1; k <= MARCH; ++k) {
+        float d = exitRange * float(k) / float(MARCH);
+        if (behindBack(P1 + T1 * d, B, N2, covered)) { hi = d; lo = exitRange * float(k - 1) / float(MARCH); break; }
+    }
+    if (hi < 0.0) return env(T1);
+    for (int k = 0; k < BISECT; ++k) {
+        float mid = 0.5 * (lo + hi);
+        if (behindBack(P1 + T1 * mid, B, N2, covered)) hi = mid; else lo = mid;
+    }
+    // the exit's normal: the back face at the exit, or just inside it where the exit is at the silhouette
+    behindBack(P1 + T1 * hi, B, N2, covered);
+    if (!covered) behindBack(P1 + T1 * lo, B, N2, covered);
+    if (!covered) return env(T1);
+    vec3 n = normalize(N2);
+    if (dot(n, T1) <= 0.0) n = -n;  // outward at the exit: the ray leaves through it
+    float cosOut = clamp(dot(T1, n), 0.0, 1.0);
+    vec3 T2 = refract(T1, -n, 1.0 / e);
+    vec3 R2 = reflect(T1, -n);
+    float F2 = dielectricFresnel(cosOut, 1.0 / e);  // exact at the exit: continuous into TIR
+
+    return mix(dot(T2, T2) == 0.0 ? vec3(0.0) : env(T2), env(R2), F2);
+}
+
+vec3 refractedEnv(vec3 I, vec3 N, float e, vec3 R) {
+    return throughMesh(vWorld, refract(I, N, e), e, R);
+}
+#else
 vec3 refractedEnv(vec3 I, vec3 N, float e, vec3 R) {
     vec3 T = refract(I, N, e);
     return env(dot(T, T) == 0.0 ? R : T);
 }
+#endif
 
 vec3 irradiance(vec3 N, vec3 P) {
     vec3 shadowed, full;

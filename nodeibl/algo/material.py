@@ -6,7 +6,8 @@ R = reflect(I, N), E(N) = diffuse irradiance in E/pi units, env = the `specular`
 - reflection:           env(R)
 - diffuse:              albedo * E(N)                                   (world-space N, not view space)
 - reflect_diffuse:      mix(albedo * E(N), env(R), weight)
-- refraction:           mix(env(T), env(R), F),  T = refract(I, N, eta)
+- refraction:           mix(env(T), env(R), F),  T = refract(I, N, eta); on a closed mesh (interfaces =
+                        two) env(T) becomes the light leaving its far side, `exit_radiance`
 - fresnel_diffuse:      mix(albedo * E(N), env(R), F)
 - chromatic_dispersion: per channel c: mix(env(T_c).c, env(R).c, F_c), T_c = refract(I, N, eta_rgb.c)
 - pbr:                  GGX split sum: kD * albedo * E(N) + pre(R, roughness) * (F0 * A + B)
@@ -63,7 +64,9 @@ DEFAULTS: dict[str, object] = {
     "eta_rgb": [0.65, 0.67, 0.69],  # red bends least
     "roughness": 0.3,
     "metallic": 0.0,
+    "interfaces": "two",  # refraction / dispersion on closed meshes: enter and leave (one: entry only)
 }
+INTERFACES = ("two", "one")
 
 
 def uses_diffuse(shader: str) -> bool:
@@ -97,6 +100,21 @@ def refract(i: np.ndarray, n: np.ndarray, eta: float) -> np.ndarray:
     k = 1.0 - eta * eta * (1.0 - d * d)
     t = eta * i - (eta * d + np.sqrt(np.maximum(k, 0.0))) * n
     return np.where(k < 0.0, 0.0, t)
+
+
+def exit_radiance(env, t1: np.ndarray, n2: np.ndarray, eta: float | np.ndarray) -> np.ndarray:
+    """Second interface of a closed refracting mesh: light arriving along the inside ray t1 at an exit with
+    outward normal n2, (1 - F2) env(T2) + F2 env(R2), T2 = refract(t1, -n2, 1/eta), R2 = reflect(t1, -n2)
+    (the internal reflection is taken as leaving: one bounce kept; total internal reflection: F2 = 1).
+    F2 is the exact dielectric term whatever the material's `fresnel` mode: the empirical one would jump
+    from its bias to 1 at the critical angle. `env(d)` looks directions up."""
+    n = np.where(np.sum(n2 * t1, axis=-1, keepdims=True) < 0, -n2, n2)
+    cos_out = np.clip(np.sum(t1 * n, axis=-1), 0.0, 1.0)
+    t2 = refract(t1, -n, 1.0 / eta)
+    r2 = reflect(t1, -n)
+    tir = np.sum(t2 * t2, axis=-1, keepdims=True) == 0
+    f2 = dielectric_fresnel(cos_out, 1.0 / eta)[..., None]
+    return np.where(tir, 0.0, env(np.where(tir, r2, t2))) * (1 - f2) + env(r2) * f2
 
 
 def shadow_order(lights_colors: np.ndarray) -> np.ndarray:

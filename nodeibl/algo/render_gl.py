@@ -109,6 +109,30 @@ def closed_outward(positions: np.ndarray, indices: np.ndarray) -> bool:
     return float(np.einsum("ij,ij->i", p[:, 0], np.cross(p[:, 1], p[:, 2])).sum()) > 0.0  # outward: volume > 0
 
 
+def watertight(positions: np.ndarray, indices: np.ndarray) -> bool:
+    """Whether a mesh encloses a volume, outward: every edge shared by exactly two triangles once vertices
+    closer than 1e-6 of its size are welded (a UV sphere's seam) and the triangles that welding collapses
+    (its poles) dropped. Two-interface refraction needs that."""
+    pos = np.asarray(positions, np.float64)
+    tris = np.asarray(indices, np.int64).reshape(-1, 3)
+    if len(pos) == 0 or len(tris) == 0:
+        return False
+    q = max(float(np.ptp(pos, axis=0).max()), 1e-30) * 1e-6
+    _, weld = np.unique(np.round(pos / q), axis=0, return_inverse=True)
+    t = weld.reshape(-1)[tris]
+    keep = (t[:, 0] != t[:, 1]) & (t[:, 1] != t[:, 2]) & (t[:, 0] != t[:, 2])
+    t, tris = t[keep], tris[keep]
+    if len(t) == 0:
+        return False
+    n = int(weld.max()) + 1
+    a, b = np.concatenate([t[:, 0], t[:, 1], t[:, 2]]), np.concatenate([t[:, 1], t[:, 2], t[:, 0]])
+    fwd, rev = np.sort(a * n + b), np.sort(b * n + a)
+    if np.any(fwd[1:] == fwd[:-1]) or not np.array_equal(fwd, rev):
+        return False
+    p = pos[tris]
+    return float(np.einsum("ij,ij->i", p[:, 0], np.cross(p[:, 1], p[:, 2])).sum()) > 0.0
+
+
 def opening_caps(positions: np.ndarray, indices: np.ndarray) -> list[np.ndarray] | None:
     """The openings of an open mesh, each as its boundary loop's points plus their centroid: the corners of
     a fan that caps it. Where the mesh and its caps make closed, consistently wound parts, each outward
@@ -229,6 +253,8 @@ class SceneRenderer:
             self.background = self._cube(background.faces) if background is not None else None
             self._dummy_cube = self._cube(np.zeros((6, 1, 1, 3), np.float32))
             self._lut = None
+            self._back = None
+            self._back_vaos: dict = {}
             self._setup_lights(objects, lights)
             self._setup_targets()
             self._closed = [closed_outward(o.mesh.positions, o.mesh.indices) for o in objects]
@@ -277,6 +303,53 @@ class SceneRenderer:
             self._lut = self._keep(self.ctx.texture(lut.shape[1::-1], 2, lut.tobytes(), dtype="f4"))
             self._lut.repeat_x = self._lut.repeat_y = False
         return self._lut
+
+    @staticmethod
+    def _two_interface(obj: Object) -> bool:
+        """Refraction through both interfaces: refracting shaders on closed meshes, unless `interfaces = one`."""
+        m = {**mat.DEFAULTS, **obj.material}
+        return (obj.shader in ("refraction", "chromatic_dispersion") and m.get("interfaces", "two") == "two"
+                and watertight(obj.mesh.positions, obj.mesh.indices))
+
+    def _back_targets(self) -> tuple[moderngl.Texture, moderngl.Texture]:
+        """Per-pixel nearest back face of one refracting mesh (position, normal): shared by all of them,
+        each redrawn just before its object (`_back_pass`)."""
+        if getattr(self, "_back", None) is None:
+            s = self.settings
+            size = (s.width, s.height)
+            pos = self._keep(self.ctx.texture(size, 4, dtype="f4"))
+            nrm = self._keep(self.ctx.texture(size, 4, dtype="f4"))
+            for t in (pos, nrm):
+                t.filter = (moderngl.LINEAR, moderngl.LINEAR)
+                t.repeat_x = t.repeat_y = False
+            depth = self._keep(self.ctx.depth_renderbuffer(size))
+            fbo = self._keep(self.ctx.framebuffer([pos, nrm], depth))
+            self._back = (pos, nrm, fbo)
+        return self._back[0], self._back[1]
+
+    def _back_pass(self, obj: Object, vp: np.ndarray, eye_inside: bool) -> None:
+        """Fill the back-face targets for one mesh (cleared only, so the shader falls back to one
+        interface, when the eye is inside it)."""
+        pos, nrm, fbo = self._back
+        s, ctx = self.settings, self.ctx
+        fbo.use()
+        fbo.viewport = (0, 0, s.width, s.height)
+        fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
+        if not eye_inside:
+            prog = gl.program("object.vert", "backface.frag")
+            vbo, ibo = self._mesh(obj)
+            key = ("back", id(obj.mesh))
+            if key not in self._back_vaos:
+                self._back_vaos[key] = self._keep(ctx.vertex_array(
+                    prog, [(vbo, "3f 3f", "in_position", "in_normal")], ibo))
+            prog["viewProj"].write(gl_bytes(vp))
+            ctx.enable(moderngl.CULL_FACE)
+            ctx.cull_face = "front"
+            self._back_vaos[key].render(moderngl.TRIANGLES)
+            ctx.cull_face = "back"
+            ctx.disable(moderngl.CULL_FACE)
+        self.fbo.use()
+        self.fbo.viewport = (0, 0, s.width, s.height)
 
     def _setup_lights(self, objects: list[Object], lights: Lights | None) -> None:
         """Shadow order, tiles and light matrices; the atlas is rendered once (it does not depend on the camera)."""
@@ -358,6 +431,9 @@ class SceneRenderer:
         defines = {_SHADER_DEFINE[obj.shader]: 1}
         if m["fresnel"] == "dielectric":
             defines["FRESNEL_DIELECTRIC"] = 1
+        two = self._two_interface(obj)
+        if two:
+            defines["TWO_INTERFACE"] = 1
         prog = gl.program("object.vert", "object.frag", defines)
         vbo, ibo = self._mesh(obj)
         vao = self._keep(self.ctx.vertex_array(prog, [(vbo, "3f 3f", "in_position", "in_normal")], ibo))
@@ -375,6 +451,10 @@ class SceneRenderer:
             "preLo": self._dummy_cube, "preHi": self._dummy_cube,
         }
         uniforms["preT"] = 0.0
+        if two:
+            lo, hi = obj.mesh.bounds.astype(np.float64)
+            uniforms["exitRange"] = float(np.linalg.norm(hi - lo)) * 1.001
+            textures["backPos"], textures["backNrm"] = self._back_targets()
         if obj.shader == "pbr":
             cube = obj.prefiltered if obj.prefiltered is not None else obj.specular
             levels = cube.levels
@@ -524,6 +604,9 @@ class SceneRenderer:
         for (prog, vao, uniforms, textures), closed, caps, obj in zip(self._draws, self._closed, self._caps,
                                                                        self.objects, strict=True):
             mesh = obj.mesh
+            outside = not inside(eye, mesh.bounds)
+            if "backPos" in textures:
+                self._back_pass(obj, vp, eye_inside=not outside)
             prog["viewProj"].write(gl_bytes(vp))
             for name, v in {**uniforms, "eye": eye}.items():
                 if name in prog:
@@ -535,7 +618,6 @@ class SceneRenderer:
                     prog[name].value = unit
                     unit += 1
             self._bind_lights(prog, unit)
-            outside = not inside(eye, mesh.bounds)
             self._draw_faces(vao, front_only=closed and outside,
                              back_rects=self._cap_rects(caps, vp) if caps is not None and outside else None)
 

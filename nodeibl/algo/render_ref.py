@@ -77,9 +77,11 @@ class LightSplit:
 
 
 def shade(obj: Object, p: np.ndarray, n: np.ndarray, i: np.ndarray, split: LightSplit,
-          visibility: Callable[[np.ndarray, np.ndarray], np.ndarray]) -> np.ndarray:
+          visibility: Callable[[np.ndarray, np.ndarray], np.ndarray],
+          exit_at: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None) -> np.ndarray:
     """Radiance (..., 3) leaving surface points p with unit normals n (facing the eye) toward the eye
-    along unit view rays i (eye -> surface)."""
+    along unit view rays i (eye -> surface). `exit_at(p, t)` gives the outward normal where the inside
+    ray p + s t leaves a closed mesh: then refraction goes through both interfaces."""
     m = {**mat.DEFAULTS, **obj.material}
     albedo = np.asarray(m["albedo"], np.float64)
     cos_in = np.clip(-np.sum(i * n, axis=-1), 0.0, 1.0)
@@ -89,6 +91,17 @@ def shade(obj: Object, p: np.ndarray, n: np.ndarray, i: np.ndarray, split: Light
         if m["fresnel"] == "dielectric":
             return mat.dielectric_fresnel(cos_in, eta)[..., None]
         return mat.empirical_fresnel(cos_in, m["fresnel_scale"], m["fresnel_power"])[..., None]
+
+    two = exit_at is not None and m.get("interfaces", "two") == "two"
+
+    def refracted(eta: float) -> np.ndarray:
+        t = mat.refract(i, n, eta)
+        if not two:
+            return spec_at(t, r)
+        tir = np.sum(t * t, axis=-1, keepdims=True) == 0
+        safe = np.where(tir, -n, t)  # TIR never happens entering a denser medium; keep the maths finite
+        through = mat.exit_radiance(lambda d: _env(obj.specular, d), safe, exit_at(p, safe), eta)
+        return np.where(tir, _env(obj.specular, r), through)
 
     def irradiance() -> np.ndarray:
         shadowed, full, rest = split.gather(n, p, visibility)
@@ -110,7 +123,7 @@ def shade(obj: Object, p: np.ndarray, n: np.ndarray, i: np.ndarray, split: Light
         return albedo * irradiance() * (1 - w) + _env(obj.specular, r) * w
     if s == "refraction":
         f = fresnel(m["eta"])
-        return spec_at(mat.refract(i, n, m["eta"]), r) * (1 - f) + _env(obj.specular, r) * f
+        return refracted(m["eta"]) * (1 - f) + _env(obj.specular, r) * f
     if s == "fresnel_diffuse":
         f = fresnel(m["eta"])
         return albedo * irradiance() * (1 - f) + _env(obj.specular, r) * f
@@ -119,7 +132,7 @@ def shade(obj: Object, p: np.ndarray, n: np.ndarray, i: np.ndarray, split: Light
         out = np.empty(refl.shape)
         for c, eta in enumerate(m["eta_rgb"]):
             f = fresnel(eta)[..., 0]
-            t = spec_at(mat.refract(i, n, eta), r)[..., c]
+            t = refracted(eta)[..., c]
             out[..., c] = t * (1 - f) + refl[..., c] * f
         return out
     if s == "pbr":
@@ -160,6 +173,17 @@ def _lit(m: dict, albedo: np.ndarray, n: np.ndarray, p: np.ndarray, i: np.ndarra
             term = term * visibility(p, d)[..., None]
         spec += term
     return albedo * (1 - metal) * irradiance() + ks * spec
+
+
+def _sphere_exit(sp: Sphere) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
+    """Outward normal where the ray p + s t (p on the sphere, t pointing inside) leaves it: s = -2 (p - c).t."""
+    c = np.asarray(sp.center, np.float64)
+
+    def exit_at(p: np.ndarray, t: np.ndarray) -> np.ndarray:
+        s = -2.0 * np.sum((p - c) * t, axis=-1, keepdims=True)
+        return (p + s * t - c) / sp.radius
+
+    return exit_at
 
 
 def _hit_spheres(origins: np.ndarray, d: np.ndarray, spheres: Sequence[Sphere]) -> tuple[np.ndarray, np.ndarray]:
@@ -224,7 +248,7 @@ def render_reference(spheres: Sequence[Sphere], camera: OrbitCamera, width: int,
                     continue
                 p = eye + d[sel] * t[sel][:, None]
                 n = (p - np.asarray(sp.center)) / sp.radius
-                rgb[sel] = shade(sp.obj, p, n, d[sel], split, visibility)
+                rgb[sel] = shade(sp.obj, p, n, d[sel], split, visibility, _sphere_exit(sp))
                 alpha[sel] = 1.0
             acc[..., :3] += rgb
             acc[..., 3] += alpha
