@@ -5,11 +5,11 @@
     python docs/make_accuracy.py --probes uffizi --size 128 --spp 4096
 
 Each scene is a unit sphere (Mesh, 64 rings) lit by a probe, camera yaw 0, pitch 15, distance 3,
-fov 45. RenderToFBO renders 4x the size without MSAA and is box-filtered (pixel-area averages, as the
+fov 45. RenderToFBO renders 8x the size without MSAA and is box-filtered (pixel-area averages, as the
 path tracer's box filter gives). Numbers are Compare's, over the fully covered sphere pixels:
 per-pixel relative luminance error RMS and mean, the luminance ratio (sum test / sum truth) and the
 path tracer's own noise (two half-spp renders with distinct seeds: RMS of their relative difference / 2).
-The shadow row is the integrated darkening of the ground (sum of background - catcher luminance
+The shadow row is the integrated darkening of the ground (the catcher's alpha = shadow opacity summed
 over the ground pixels next to no sphere pixel) of RenderToFBO's defaults over the path tracer's.
 Pictures (real-time | path traced | error map, +-10 % saturated) are written for the first probe.
 """
@@ -37,6 +37,7 @@ from nodeibl.nodes.compose import grid  # noqa: E402
 from nodeibl.testing import run_node  # noqa: E402
 from nodeibl.writers import write_value  # noqa: E402
 
+SUPER = 8  # RenderToFBO renders SUPER x the size, box-filtered: 64 samples a pixel (4x leaves ~1 % on a mirror)
 PROBES = ["ennis", "grace", "pisa", "uffizi", "wells"]
 CAMERA = {"yaw": 0.0, "pitch": 15.0, "distance": 3.0, "fov": 45.0}
 # (row name, MaterialShader params, diffuse method, issue-13 goal as text, goal check on (rms, ratio))
@@ -64,9 +65,9 @@ def realtime(objects, background, size, lights=None, ground=False) -> np.ndarray
     inputs = {"objects": objects, "background": background}
     if lights is not None:
         inputs["lights"] = lights
-    out, _ = run_node("RenderToFBO", inputs, width=4 * size, height=4 * size, samples=0, format="rgba32f",
-                      ground=ground, **CAMERA)
-    return box_down(out["image"].pixels.astype(np.float64), 4)
+    out, _ = run_node("RenderToFBO", inputs, width=SUPER * size, height=SUPER * size, samples=0,
+                      format="rgba32f", ground=ground, **CAMERA)
+    return box_down(out["image"].pixels.astype(np.float64), SUPER)
 
 
 def traced(objects, background, size, spp, variant, ground=False) -> tuple[np.ndarray, float]:
@@ -91,8 +92,10 @@ def _exposure(img: np.ndarray) -> float:
     return float(np.log2(0.8 / max(float(np.percentile(img[..., :3] @ mat.LUMINANCE, 95)), 1e-6)))
 
 
-def darkening(img: np.ndarray, sky: np.ndarray, keep: np.ndarray) -> float:
-    return float(((sky - img[..., :3]) @ mat.LUMINANCE)[keep].sum())
+def darkening(img: np.ndarray, keep: np.ndarray) -> float:
+    """Integrated shadow: the catcher's alpha (its shadow opacity 1 - shadowed/unshadowed irradiance, in
+    both renderers) summed over the ground pixels kept, whatever the background's brightness there."""
+    return float(img[..., 3][keep].sum())
 
 
 def main(argv: list[str]) -> int:
@@ -124,7 +127,7 @@ def main(argv: list[str]) -> int:
             rt = realtime([obj], cube, args.size)
             truth, noise = traced([obj], cube, args.size, args.spp, args.variant)
             err, s = cmp.compare(rt, truth)
-            rows[name].append({"probe": probe, "rms": s["rms"], "mean": s["mean"],
+            rows[name].append({"probe": probe, "rms": s["rms"], "mean": s["mean"], "nrms": s["rms_normalized"],
                                "ratio": s["luminance_ratio"], "noise": noise})
             print(f"{probe:7s} {name:42s} rms {100 * s['rms']:6.2f} %  mean {100 * s['mean']:+6.2f} %  "
                   f"lum ratio {s['luminance_ratio']:.3f}  noise {100 * noise:.2f} %", flush=True)
@@ -139,22 +142,20 @@ def main(argv: list[str]) -> int:
         rt = realtime([obj], cube, args.size, lights, ground=True)
         truth, noise = traced([obj], cube, args.size, args.spp, args.variant, ground=True)
         cam = OrbitCamera(**CAMERA)
-        sky = pt.sky(cube, cam, args.size, args.size)
         cov = rr.render_reference([rr.Sphere((0, 0, 0), 1.0, obj)], cam, args.size, args.size, supersample=4)[..., 3]
         near = cov > 0
         for ax in (0, 1):
             near |= np.roll(near, 1, ax) | np.roll(near, -1, ax)
         keep = ~near & (pt.ground_coverage(cam, args.size, args.size, *sphere.bounds.astype(np.float64)) > 0.999)
-        d_rt, d_pt = darkening(rt, sky, keep), darkening(truth, sky, keep)
+        d_rt, d_pt = darkening(rt, keep), darkening(truth, keep)
         q = d_rt / d_pt if d_pt > 0 else float("nan")
         rows["shadows (RenderToFBO defaults)"].append({"probe": probe, "ratio": q, "noise": noise})
-        print(f"{probe:7s} shadows: darkening real-time / path traced {q:.3f}", flush=True)
+        print(f"{probe:7s} shadows: darkening real-time {d_rt:.1f} / path traced {d_pt:.1f} = {q:.3f}", flush=True)
         if pi == 0:
             exposure = _exposure(truth)
             tiles += [("shadows: real-time", display(rt, exposure)), ("path traced", display(truth, exposure)),
-                      ("difference", linear_to_srgb(cmp.heat_map(
-                          np.where(keep, ((rt - truth)[..., :3] @ mat.LUMINANCE) / np.maximum(sky @ mat.LUMINANCE,
-                                                                                               1e-8), np.nan), 0.1)))]
+                      ("shadow opacity difference", linear_to_srgb(cmp.heat_map(
+                          np.where(keep, rt[..., 3] - truth[..., 3], np.nan), 0.1)))]
     fig_dir.mkdir(parents=True, exist_ok=True)
     sheet = grid(tiles, 3, 4, 11, [0.02, 0.02, 0.02])
     write_value(Image(sheet, {"encoding": "display"}), fig_dir / "accuracy.png")
@@ -172,10 +173,11 @@ def write_markdown(path: Path, rows: dict, args, seconds: float) -> None:
     lines = ["# Accuracy: real-time shaders against the path tracer", "",
              "Generated by `python docs/make_accuracy.py` (do not edit by hand). Unit sphere (64 rings), "
              f"probes {', '.join(args.probes)}, {args.size}x{args.size} pixels, PathTrace {args.spp} spp "
-             f"({args.variant}), RenderToFBO at 4x box-filtered. Per-pixel relative luminance error over the fully "
-             "covered sphere pixels; `noise` is the path tracer's own (the floor below which no number means "
+             f"({args.variant}), RenderToFBO at {SUPER}x box-filtered. Per-pixel relative luminance error over "
+             "the fully covered sphere pixels; `noise` is the path tracer's own (the floor below which no number means "
              f"anything). Run time {seconds:.0f} s on a shared 2-core machine.", "",
-             "| scene | probe | RMS | mean | luminance ratio | PT noise | goal | met |", "|---|---|---|---|---|---|---|---|"]
+             "| scene | probe | RMS | mean | luminance ratio | RGB RMS / mean | PT noise | goal | met |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for name, entries in rows.items():
         if name.startswith("shadows"):
             continue
@@ -183,13 +185,17 @@ def write_markdown(path: Path, rows: dict, args, seconds: float) -> None:
         for e in entries:
             met = "" if check is None else ("yes" if check(e["rms"], e["ratio"]) else "**no**")
             lines.append(f"| {name} | {e['probe']} | {_pct(e['rms'])} | {100 * e['mean']:+.1f} % | "
-                         f"{e['ratio']:.3f} | {_pct(e['noise'])} | {goal} | {met} |")
-    lines += ["", "Shadows: a diffuse unit sphere on the shadow catcher, 64 median-cut lights, RenderToFBO's "
-              "defaults (16 shadowed). Integrated darkening of the ground (background minus catcher luminance, "
-              "summed over ground pixels not next to the sphere), real-time over path traced; goal within +-10 %.",
-              "", "| probe | darkening ratio | met |", "|---|---|---|"]
+                         f"{e['ratio']:.3f} | {_pct(e['nrms'])} | {_pct(e['noise'])} | {goal} | {met} |")
+    lines += ["", "RMS is the per-pixel relative luminance error (Compare's `rms`, which dark pixels inflate); "
+              "RGB RMS / mean is Compare's `rms_normalized` (which bright, aliased pixels dominate). Goals are "
+              "judged on the first.", "",
+              "Shadows: a diffuse unit sphere on the shadow catcher, 64 median-cut lights, RenderToFBO's "
+              "defaults (16 shadowed). Integrated darkening = the catcher's shadow opacity (alpha, 1 - shadowed / "
+              "unshadowed irradiance) summed over the ground pixels not next to the sphere; real-time over path "
+              "traced, goal within +-10 %.", "", "| probe | darkening ratio | met |", "|---|---|---|"]
     for e in rows["shadows (RenderToFBO defaults)"]:
-        lines.append(f"| {e['probe']} | {e['ratio']:.3f} | {'yes' if abs(e['ratio'] - 1) <= 0.10 else '**no**'} |")
+        met = "yes" if abs(e["ratio"] - 1) <= 0.10 else "**no**"
+        lines.append(f"| {e['probe']} | {e['ratio']:.3f} | {met} |")
     lines += ["", f"Pictures for {args.probes[0]} (real-time | path traced | error map, white = equal, "
               "red = brighter, blue = darker, saturated at +-10 %):", "",
               "![accuracy](figures/accuracy/accuracy.png)", "",
