@@ -53,6 +53,10 @@ SCENES = [
      lambda r, q: r <= 0.15),
     ("pbr metal r 0.6 (realtime)", {"shader": "pbr", "metallic": 1.0, "roughness": 0.6}, "exact", "RMS <= 15 %",
      lambda r, q: r <= 0.15),
+    ("pbr metal r 0.3 (accurate)", {"shader": "pbr", "metallic": 1.0, "roughness": 0.3, "quality": "accurate"},
+     "exact", "RMS <= 6 %", lambda r, q: r <= 0.06),
+    ("pbr metal r 0.6 (accurate)", {"shader": "pbr", "metallic": 1.0, "roughness": 0.6, "quality": "accurate"},
+     "exact", "RMS <= 6 %", lambda r, q: r <= 0.06),
 ]
 
 

@@ -63,6 +63,10 @@ class MaterialShader(NodeType):
              "refraction/chromatic_dispersion on a closed mesh: two = the ray enters and leaves (back-face "
              "position and normal per pixel, Fresnel at both); one = the seed's single refraction. Open "
              "meshes always use one"),
+        Enum("quality", mat.DEFAULTS["quality"], mat.QUALITIES,
+             "pbr: realtime = split sum (prefiltered chain + DFG table); accurate = per-pixel filtered "
+             f"importance sampling of the environment's mips ({mat.FIS_SAMPLES} GGX samples, the Fresnel and "
+             "visibility of each; no N = V = R assumption)"),
     )
 
     def check(self, params: dict[str, Any], connected: set[str]) -> list[str]:

@@ -118,6 +118,51 @@ vec3 refractedEnv(vec3 I, vec3 N, float e, vec3 R) {
 }
 #endif
 
+#ifdef PBR_ACCURATE
+// pbr `quality = accurate`: material.py `fis_specular`, sample for sample (Hammersley GGX half vectors,
+// Duff et al. tangent frame, each light direction read from the environment's box mips at the level
+// whose texel covers the sample's solid angle: filtered importance sampling).
+uniform samplerCube envChain;
+uniform float envSize0;
+uniform float envLevels;
+const float PI = 3.14159265358979;
+
+vec3 fisSpecular(vec3 N, vec3 V, vec3 f0, float nov) {
+    float alpha = max(roughness * roughness, 1e-4);
+    float a2 = alpha * alpha;
+    float sgn = N.z >= 0.0 ? 1.0 : -1.0;
+    float a = -1.0 / (sgn + N.z);
+    float b = N.x * N.y * a;
+    vec3 T = vec3(1.0 + sgn * N.x * N.x * a, sgn * b, -sgn * N.x);
+    vec3 Bt = vec3(b, sgn + N.y * N.y * a, -N.y);
+    float omegaP = 4.0 * PI / (6.0 * envSize0 * envSize0);
+    vec3 acc = vec3(0.0);
+    for (int k = 0; k < FIS_SAMPLES; ++k) {
+        float ux = (float(k) + 0.5) / float(FIS_SAMPLES);
+        float uy = float(bitfieldReverse(uint(k))) * 2.3283064365386963e-10;
+        float cosT = sqrt((1.0 - ux) / (1.0 + (a2 - 1.0) * ux));
+        float sinT = sqrt(max(0.0, 1.0 - cosT * cosT));
+        float phi = 2.0 * PI * uy;
+        vec3 h = (sinT * cos(phi)) * T + (sinT * sin(phi)) * Bt + cosT * N;
+        float voh = dot(V, h);
+        vec3 l = 2.0 * voh * h - V;
+        float nol = dot(N, l);
+        if (nol > 0.0 && voh > 0.0) {
+            float d = cosT * cosT * (a2 - 1.0) + 1.0;
+            float pdf = a2 / (PI * d * d) * cosT / (4.0 * max(voh, 1e-8));
+            float lod = clamp(0.5 * log2(1.0 / (float(FIS_SAMPLES) * max(pdf, 1e-30)) / omegaP), 0.0,
+                              envLevels - 1.0);
+            float gv = nol * sqrt(nov * nov * (1.0 - a2) + a2);
+            float gl = nov * sqrt(nol * nol * (1.0 - a2) + a2);
+            float vis = 0.5 / max(gv + gl, 1e-30);
+            vec3 F = f0 + (1.0 - f0) * pow(1.0 - clamp(voh, 0.0, 1.0), 5.0);
+            acc += textureLod(envChain, l, lod).rgb * F * (vis * 4.0 * nol * voh / cosT);
+        }
+    }
+    return acc / float(FIS_SAMPLES);
+}
+#endif
+
 vec3 irradiance(vec3 N, vec3 P) {
     vec3 shadowed, full;
     gatherShadowed(N, P, shadowed, full);
@@ -152,9 +197,13 @@ void main() {
     vec3 f0 = mix(vec3(0.04), albedo, metallic);
     vec3 fr = f0 + (max(vec3(1.0 - roughness), f0) - f0) * pow(1.0 - ndv, 5.0);
     vec3 kd = (1.0 - fr) * (1.0 - metallic);
+#ifdef PBR_ACCURATE
+    c = kd * albedo * irradiance(N, vWorld) + fisSpecular(N, -I, f0, ndv);
+#else
     vec2 ab = texture(brdfLut, vec2(ndv, roughness)).rg;
     vec3 pre = mix(texture(preLo, R).rgb, texture(preHi, R).rgb, preT);
     c = kd * albedo * irradiance(N, vWorld) + pre * (f0 * ab.x + ab.y);
+#endif
 #elif defined(SHADER_LIT)
     vec3 ks = mix(vec3(0.04), albedo, metallic);
     float norm = (blinnExponent + 8.0) / (8.0 * 3.14159265358979);

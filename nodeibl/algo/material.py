@@ -10,7 +10,9 @@ R = reflect(I, N), E(N) = diffuse irradiance in E/pi units, env = the `specular`
                         two) env(T) becomes the light leaving its far side, `exit_radiance`
 - fresnel_diffuse:      mix(albedo * E(N), env(R), F)
 - chromatic_dispersion: per channel c: mix(env(T_c).c, env(R).c, F_c), T_c = refract(I, N, eta_rgb.c)
-- pbr:                  GGX split sum: kD * albedo * E(N) + pre(R, roughness) * (F0 * A + B)
+- pbr:                  GGX split sum: kD * albedo * E(N) + pre(R, roughness) * (F0 * A + B); with
+                        quality = accurate the specular term is `fis_specular` instead (per pixel,
+                        no N = V = R assumption, the Fresnel and visibility of every sample)
 - lit:                  Lambert + normalised Blinn-Phong from the lights (+ irradiance ambient)
 
 F is the seed's empirical term (equation 7) F = bias + scale * (1 + dot(I, N))^power with
@@ -65,7 +67,10 @@ DEFAULTS: dict[str, object] = {
     "roughness": 0.3,
     "metallic": 0.0,
     "interfaces": "two",  # refraction / dispersion on closed meshes: enter and leave (one: entry only)
+    "quality": "realtime",  # pbr: realtime = split sum; accurate = per-pixel filtered importance sampling
 }
+QUALITIES = ("realtime", "accurate")
+FIS_SAMPLES = 64  # pbr `accurate`: GGX samples a pixel
 INTERFACES = ("two", "one")
 
 
@@ -171,3 +176,79 @@ def sample_2d(tex: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
     top = tex[y0, x0] * (1 - fx) + tex[y0, x1] * fx
     bot = tex[y1, x0] * (1 - fx) + tex[y1, x1] * fx
     return top * (1 - fy) + bot * fy
+
+
+def fis_source(cube) -> np.ndarray:
+    """The faces `accurate` pbr samples: the cube resampled (bilinear) to a power-of-two size if needed,
+    so its box mips halve evenly on the GPU and here alike."""
+    from .cubemap import resample_cube
+
+    f = np.asarray(cube.faces[..., :3], np.float32)
+    n = f.shape[1]
+    p2 = 1 << max(0, (n - 1).bit_length())
+    return f if p2 == n else resample_cube(f, p2, "bilinear").astype(np.float32)
+
+
+def box_chain(faces: np.ndarray) -> list[np.ndarray]:
+    """Mips of a power-of-two cube by 2x2 box per face (what glGenerateMipmap makes), level 0 first."""
+    chain = [np.asarray(faces, np.float32)]
+    while chain[-1].shape[1] > 1:
+        f = chain[-1]
+        n = f.shape[1] // 2
+        chain.append(f.reshape(6, n, 2, n, 2, f.shape[3]).mean(axis=(2, 4), dtype=np.float64).astype(np.float32))
+    return chain
+
+
+def hammersley(n: int) -> np.ndarray:
+    """(n, 2) Hammersley points as object.frag makes them ((i + 0.5)/n, bit-reversed i / 2^32)."""
+    return specular.hammersley(n)
+
+
+def fis_lod(pdf: np.ndarray, samples: int, size0: int, levels: int) -> np.ndarray:
+    """Filtered importance sampling (GPU Gems 3 ch. 20): the mip whose texel covers the sample's solid
+    angle 1 / (samples pdf); no +1 bias (specular.py's measurement)."""
+    omega_p = 4.0 * np.pi / (6.0 * size0 * size0)
+    lod = 0.5 * np.log2(1.0 / (samples * np.maximum(pdf, 1e-30)) / omega_p)
+    return np.clip(lod, 0.0, levels - 1.0)
+
+
+def fis_specular(chain: list[np.ndarray], n: np.ndarray, v: np.ndarray, f0: np.ndarray, roughness: float,
+                 samples: int = FIS_SAMPLES) -> np.ndarray:
+    """GGX specular radiance (..., 3) at normals n toward unit views v (surface -> eye), by `samples` GGX
+    half vectors per point, each light direction read from the box chain at its `fis_lod`:
+    (1/S) sum L(l) F(v.h) Vis(n.v, n.l) 4 (n.l)(v.h)/(n.h), height-correlated Smith, Schlick F."""
+    from .cubemap import sample_cube
+
+    alpha = max(float(roughness) ** 2, 1e-4)
+    a2 = alpha * alpha
+    t, b = specular.tangent_frames(n)
+    nov = np.clip(np.sum(n * v, axis=-1), 1e-4, 1.0)
+    acc = np.zeros(n.shape[:-1] + (3,))
+    levels, size0 = len(chain), chain[0].shape[1]
+    for ux, uy in hammersley(samples):
+        cos_t = np.sqrt((1.0 - ux) / (1.0 + (a2 - 1.0) * ux))
+        sin_t = np.sqrt(max(0.0, 1.0 - cos_t * cos_t))
+        phi = 2.0 * np.pi * uy
+        h = (sin_t * np.cos(phi)) * t + (sin_t * np.sin(phi)) * b + cos_t * n
+        voh = np.sum(v * h, axis=-1)
+        l = 2.0 * voh[..., None] * h - v
+        nol = np.sum(n * l, axis=-1)
+        ok = (nol > 0.0) & (voh > 0.0)
+        d = cos_t * cos_t * (a2 - 1.0) + 1.0
+        pdf = a2 / (np.pi * d * d) * cos_t / (4.0 * np.maximum(voh, 1e-8))
+        lod = fis_lod(pdf, samples, size0, levels)
+        lo = np.floor(lod).astype(np.int64)
+        fr = (lod - lo)[..., None]
+        radiance = np.zeros(acc.shape)
+        for k in np.unique(lo[ok]):
+            sel = ok & (lo == k)
+            a = sample_cube(chain[k], l[sel])[..., :3].astype(np.float64)
+            nxt = sample_cube(chain[min(k + 1, levels - 1)], l[sel])[..., :3].astype(np.float64)
+            radiance[sel] = a * (1 - fr[sel]) + nxt * fr[sel]
+        nol_c = np.maximum(nol, 1e-8)
+        vis = specular.smith_ggx_correlated(nov, nol_c, alpha)
+        fc = (1.0 - np.clip(voh, 0.0, 1.0)) ** 5
+        f = f0 + (1.0 - f0) * fc[..., None]
+        w = np.where(ok, vis * 4.0 * nol_c * np.maximum(voh, 0.0) / cos_t, 0.0)
+        acc += radiance * f * w[..., None]
+    return acc / samples

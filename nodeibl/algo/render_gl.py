@@ -288,6 +288,20 @@ class SceneRenderer:
             self._cubes[key] = tex
         return self._cubes[key]
 
+    def _chain(self, cube: Cube) -> moderngl.TextureCube:
+        """The environment with box mips for `accurate` pbr (material.fis_source / box_chain)."""
+        key = ("chain", id(cube.faces))
+        if key not in self._cubes:
+            f = mat.fis_source(cube)
+            n = f.shape[1]
+            tex = self._keep(self.ctx.texture_cube((n, n), 3, dtype="f4"))
+            for i in range(6):
+                tex.write(i, np.ascontiguousarray(f[i]).tobytes())
+            tex.build_mipmaps()
+            tex.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
+            self._cubes[key] = tex
+        return self._cubes[key]
+
     def _mesh(self, obj: Object) -> tuple[moderngl.Buffer, moderngl.Buffer]:
         key = id(obj.mesh)
         if key not in self._meshes:
@@ -434,6 +448,9 @@ class SceneRenderer:
         two = self._two_interface(obj)
         if two:
             defines["TWO_INTERFACE"] = 1
+        if obj.shader == "pbr" and m.get("quality", "realtime") == "accurate":
+            defines["PBR_ACCURATE"] = 1
+            defines["FIS_SAMPLES"] = mat.FIS_SAMPLES
         prog = gl.program("object.vert", "object.frag", defines)
         vbo, ibo = self._mesh(obj)
         vao = self._keep(self.ctx.vertex_array(prog, [(vbo, "3f 3f", "in_position", "in_normal")], ibo))
@@ -455,6 +472,10 @@ class SceneRenderer:
             lo, hi = obj.mesh.bounds.astype(np.float64)
             uniforms["exitRange"] = float(np.linalg.norm(hi - lo)) * 1.001
             textures["backPos"], textures["backNrm"] = self._back_targets()
+        if obj.shader == "pbr" and m.get("quality", "realtime") == "accurate":
+            textures["envChain"] = self._chain(obj.specular if obj.specular is not None else obj.prefiltered)
+            uniforms["envSize0"] = float(textures["envChain"].size[0])
+            uniforms["envLevels"] = float(int(math.log2(textures["envChain"].size[0])) + 1)
         if obj.shader == "pbr":
             cube = obj.prefiltered if obj.prefiltered is not None else obj.specular
             levels = cube.levels

@@ -136,20 +136,24 @@ def shade(obj: Object, p: np.ndarray, n: np.ndarray, i: np.ndarray, split: Light
             out[..., c] = t * (1 - f) + refl[..., c] * f
         return out
     if s == "pbr":
-        return _pbr(obj, m, albedo, cos_in, r, irradiance)
+        return _pbr(obj, m, albedo, cos_in, r, irradiance, n, i)
     if s == "lit":
         return _lit(m, albedo, n, p, i, split, visibility, irradiance)
     raise ValueError(f"unknown shader '{s}'")
 
 
 def _pbr(obj: Object, m: dict, albedo: np.ndarray, cos_in: np.ndarray, r: np.ndarray,
-         irradiance: Callable[[], np.ndarray]) -> np.ndarray:
+         irradiance: Callable[[], np.ndarray], n: np.ndarray, i: np.ndarray) -> np.ndarray:
     rough, metal = float(m["roughness"]), float(m["metallic"])
     ndv = np.maximum(cos_in, 1e-4)[..., None]
     f0 = 0.04 * (1 - metal) + albedo * metal
     fr = f0 + (np.maximum(1 - rough, f0) - f0) * (1 - ndv) ** 5  # Schlick with roughness (Lagarde)
     kd = (1 - fr) * (1 - metal)
     ab = mat.sample_2d(mat.brdf_lut(), ndv[..., 0], np.full(ndv.shape[:-1], rough))
+    if m.get("quality", "realtime") == "accurate":
+        src = obj.specular if obj.specular is not None else obj.prefiltered
+        chain = mat.box_chain(mat.fis_source(src))
+        return kd * albedo * irradiance() + mat.fis_specular(chain, n, -i, f0, rough)
     cube = obj.prefiltered if obj.prefiltered is not None else obj.specular
     pre = _prefiltered(cube, r, rough) if cube is not None else np.zeros(r.shape)
     return kd * albedo * irradiance() + pre * (f0 * ab[..., :1] + ab[..., 1:])
