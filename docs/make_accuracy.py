@@ -1,6 +1,6 @@
 """Regenerate docs/accuracy.md: the real-time shaders (RenderToFBO) against the path tracer (PathTrace).
 
-    python docs/make_accuracy.py                 # all five lat-long probes, 96 px, 2048 spp (a few minutes)
+    python docs/make_accuracy.py                 # all five lat-long probes, 96 px, 4096 spp (~15 minutes)
     python docs/make_accuracy.py --quick         # two probes, 48 px, 256 spp (a smoke run, noisier)
     python docs/make_accuracy.py --probes uffizi --size 128 --spp 4096
 
@@ -105,8 +105,8 @@ def darkening(img: np.ndarray, keep: np.ndarray) -> float:
 def main(argv: list[str]) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--probes", nargs="*", default=PROBES)
-    ap.add_argument("--size", type=int, default=128)
-    ap.add_argument("--spp", type=int, default=2048)
+    ap.add_argument("--size", type=int, default=96)
+    ap.add_argument("--spp", type=int, default=4096)
     ap.add_argument("--variant", default="llvm_ad_rgb" if pt.find_libllvm() else "scalar_rgb")
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--out", default=str(ROOT / "docs" / "accuracy.md"))

@@ -121,11 +121,11 @@ vec3 refractedEnv(vec3 I, vec3 N, float e, vec3 R) {
 #ifdef PBR_ACCURATE
 // pbr `quality = accurate`: material.py `fis_specular`, sample for sample (Hammersley GGX half vectors,
 // Duff et al. tangent frame, each light direction read from the environment's box mips at the level
-// whose texel covers the sample's solid angle: filtered importance sampling).
+// whose texel covers the sample's solid angle: filtered importance sampling). What depends only on the
+// sample and the roughness comes from the CPU (`fisH`: tangent-space h and the lod's constant part).
 uniform samplerCube envChain;
-uniform float envSize0;
 uniform float envLevels;
-const float PI = 3.14159265358979;
+uniform vec4 fisH[FIS_SAMPLES];  // xyz: h in (t, b, n); w: 0.5 log2(4 / (S D(n.h) n.h Omega_p))
 
 vec3 fisSpecular(vec3 N, vec3 V, vec3 f0, float nov) {
     float alpha = max(roughness * roughness, 1e-4);
@@ -135,28 +135,21 @@ vec3 fisSpecular(vec3 N, vec3 V, vec3 f0, float nov) {
     float b = N.x * N.y * a;
     vec3 T = vec3(1.0 + sgn * N.x * N.x * a, sgn * b, -sgn * N.x);
     vec3 Bt = vec3(b, sgn + N.y * N.y * a, -N.y);
-    float omegaP = 4.0 * PI / (6.0 * envSize0 * envSize0);
+    float gvK = sqrt(nov * nov * (1.0 - a2) + a2);
     vec3 acc = vec3(0.0);
     for (int k = 0; k < FIS_SAMPLES; ++k) {
-        float ux = (float(k) + 0.5) / float(FIS_SAMPLES);
-        float uy = float(bitfieldReverse(uint(k))) * 2.3283064365386963e-10;
-        float cosT = sqrt((1.0 - ux) / (1.0 + (a2 - 1.0) * ux));
-        float sinT = sqrt(max(0.0, 1.0 - cosT * cosT));
-        float phi = 2.0 * PI * uy;
-        vec3 h = (sinT * cos(phi)) * T + (sinT * sin(phi)) * Bt + cosT * N;
+        vec4 s = fisH[k];
+        vec3 h = s.x * T + s.y * Bt + s.z * N;
         float voh = dot(V, h);
         vec3 l = 2.0 * voh * h - V;
         float nol = dot(N, l);
         if (nol > 0.0 && voh > 0.0) {
-            float d = cosT * cosT * (a2 - 1.0) + 1.0;
-            float pdf = a2 / (PI * d * d) * cosT / (4.0 * max(voh, 1e-8));
-            float lod = clamp(0.5 * log2(1.0 / (float(FIS_SAMPLES) * max(pdf, 1e-30)) / omegaP), 0.0,
-                              envLevels - 1.0);
-            float gv = nol * sqrt(nov * nov * (1.0 - a2) + a2);
-            float gl = nov * sqrt(nol * nol * (1.0 - a2) + a2);
-            float vis = 0.5 / max(gv + gl, 1e-30);
-            vec3 F = f0 + (1.0 - f0) * pow(1.0 - clamp(voh, 0.0, 1.0), 5.0);
-            acc += textureLod(envChain, l, lod).rgb * F * (vis * 4.0 * nol * voh / cosT);
+            float lod = clamp(s.w + 0.5 * log2(voh), 0.0, envLevels - 1.0);
+            float vis = 0.5 / max(nol * gvK + nov * sqrt(nol * nol * (1.0 - a2) + a2), 1e-30);
+            float x = 1.0 - min(voh, 1.0);
+            float x2 = x * x;
+            vec3 F = f0 + (1.0 - f0) * (x2 * x2 * x);
+            acc += textureLod(envChain, l, lod).rgb * F * (vis * 4.0 * nol * voh / s.z);
         }
     }
     return acc / float(FIS_SAMPLES);

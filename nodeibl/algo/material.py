@@ -212,6 +212,23 @@ def fis_lod(pdf: np.ndarray, samples: int, size0: int, levels: int) -> np.ndarra
     return np.clip(lod, 0.0, levels - 1.0)
 
 
+def fis_table(roughness: float, samples: int, size0: int) -> np.ndarray:
+    """(samples, 4) float32 per-sample constants of `fis_specular` for object.frag's `fisH`: tangent-space
+    half vector (x, y, z = n.h) and the lod's view-independent part 0.5 log2(4 / (S D(n.h) n.h Omega_p))
+    (the lod is that + 0.5 log2(v.h), clamped)."""
+    alpha = max(float(roughness) ** 2, 1e-4)
+    a2 = alpha * alpha
+    u = hammersley(samples)
+    cos_t = np.sqrt((1.0 - u[:, 0]) / (1.0 + (a2 - 1.0) * u[:, 0]))
+    sin_t = np.sqrt(np.maximum(0.0, 1.0 - cos_t * cos_t))
+    phi = 2.0 * np.pi * u[:, 1]
+    d = cos_t * cos_t * (a2 - 1.0) + 1.0
+    dcos = a2 / (np.pi * d * d) * cos_t
+    omega_p = 4.0 * np.pi / (6.0 * size0 * size0)
+    c = 0.5 * np.log2(4.0 / (samples * np.maximum(dcos, 1e-30) * omega_p))
+    return np.stack([sin_t * np.cos(phi), sin_t * np.sin(phi), cos_t, c], axis=1).astype(np.float32)
+
+
 def fis_specular(chain: list[np.ndarray], n: np.ndarray, v: np.ndarray, f0: np.ndarray, roughness: float,
                  samples: int = FIS_SAMPLES) -> np.ndarray:
     """GGX specular radiance (..., 3) at normals n toward unit views v (surface -> eye), by `samples` GGX

@@ -474,8 +474,9 @@ class SceneRenderer:
             textures["backPos"], textures["backNrm"] = self._back_targets()
         if obj.shader == "pbr" and m.get("quality", "realtime") == "accurate":
             textures["envChain"] = self._chain(obj.specular if obj.specular is not None else obj.prefiltered)
-            uniforms["envSize0"] = float(textures["envChain"].size[0])
-            uniforms["envLevels"] = float(int(math.log2(textures["envChain"].size[0])) + 1)
+            size0 = textures["envChain"].size[0]
+            uniforms["envLevels"] = float(int(math.log2(size0)) + 1)
+            uniforms["fisH"] = mat.fis_table(float(m["roughness"]), mat.FIS_SAMPLES, size0).tobytes()
         if obj.shader == "pbr":
             cube = obj.prefiltered if obj.prefiltered is not None else obj.specular
             levels = cube.levels
@@ -631,7 +632,10 @@ class SceneRenderer:
             prog["viewProj"].write(gl_bytes(vp))
             for name, v in {**uniforms, "eye": eye}.items():
                 if name in prog:
-                    prog[name].value = v
+                    if isinstance(v, bytes):
+                        prog[name].write(v)
+                    else:
+                        prog[name].value = v
             unit = 0
             for name, tex in textures.items():
                 if name in prog:
