@@ -9,8 +9,9 @@ fov 45. RenderToFBO renders 8x the size without MSAA and is box-filtered (pixel-
 path tracer's box filter gives). Numbers are Compare's, over the fully covered sphere pixels:
 per-pixel relative luminance error RMS and mean, the luminance ratio (sum test / sum truth) and the
 path tracer's own noise (two half-spp renders with distinct seeds: RMS of their relative difference / 2).
-The shadow row is the integrated darkening of the ground (the catcher's alpha = shadow opacity summed
-over the ground pixels next to no sphere pixel) of RenderToFBO's defaults over the path tracer's.
+The shadow row is the integrated darkening of the ground (background minus catcher luminance summed
+over the ground pixels next to no sphere pixel) of RenderToFBO's defaults over the path tracer's (whose
+catcher treats the objects as pure occluders, as RenderToFBO's does).
 Pictures (real-time | path traced | error map, +-10 % saturated) are written for the first probe.
 """
 
@@ -96,10 +97,10 @@ def _exposure(img: np.ndarray) -> float:
     return float(np.log2(0.8 / max(float(np.percentile(img[..., :3] @ mat.LUMINANCE, 95)), 1e-6)))
 
 
-def darkening(img: np.ndarray, keep: np.ndarray) -> float:
-    """Integrated shadow: the catcher's alpha (its shadow opacity 1 - shadowed/unshadowed irradiance, in
-    both renderers) summed over the ground pixels kept, whatever the background's brightness there."""
-    return float(img[..., 3][keep].sum())
+def darkening(img: np.ndarray, sky: np.ndarray, keep: np.ndarray) -> float:
+    """Integrated shadow: background minus catcher luminance summed over the ground pixels kept (the
+    path tracer's noise averages out here; its alpha, clipped at 0, would not)."""
+    return float(((sky - img[..., :3]) @ mat.LUMINANCE)[keep].sum())
 
 
 def main(argv: list[str]) -> int:
@@ -151,7 +152,8 @@ def main(argv: list[str]) -> int:
         for ax in (0, 1):
             near |= np.roll(near, 1, ax) | np.roll(near, -1, ax)
         keep = ~near & (pt.ground_coverage(cam, args.size, args.size, *sphere.bounds.astype(np.float64)) > 0.999)
-        d_rt, d_pt = darkening(rt, keep), darkening(truth, keep)
+        sky = pt.sky(cube, cam, args.size, args.size)
+        d_rt, d_pt = darkening(rt, sky, keep), darkening(truth, sky, keep)
         q = d_rt / d_pt if d_pt > 0 else float("nan")
         rows["shadows (RenderToFBO defaults)"].append({"probe": probe, "ratio": q, "noise": noise})
         print(f"{probe:7s} shadows: darkening real-time {d_rt:.1f} / path traced {d_pt:.1f} = {q:.3f}", flush=True)
@@ -194,9 +196,9 @@ def write_markdown(path: Path, rows: dict, args, seconds: float) -> None:
               "RGB RMS / mean is Compare's `rms_normalized` (which bright, aliased pixels dominate). Goals are "
               "judged on the first.", "",
               "Shadows: a diffuse unit sphere on the shadow catcher, 64 median-cut lights, RenderToFBO's "
-              "defaults (16 shadowed). Integrated darkening = the catcher's shadow opacity (alpha, 1 - shadowed / "
-              "unshadowed irradiance) summed over the ground pixels not next to the sphere; real-time over path "
-              "traced, goal within +-10 %.", "", "| probe | darkening ratio | met |", "|---|---|---|"]
+              "defaults (16 shadowed, `shadow_rest = nearest`). Integrated darkening = background minus catcher "
+              "luminance summed over the ground pixels not next to the sphere; real-time over path traced, goal "
+              "within +-10 %.", "", "| probe | darkening ratio | met |", "|---|---|---|"]
     for e in rows["shadows (RenderToFBO defaults)"]:
         met = "yes" if abs(e["ratio"] - 1) <= 0.10 else "**no**"
         lines.append(f"| {e['probe']} | {e['ratio']:.3f} | {met} |")

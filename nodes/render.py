@@ -114,7 +114,7 @@ def _scene_lights(ctx, objects: list[Object], lights: Lights | None) -> Lights |
 @register
 class RenderToFBO(NodeType):
     type_name = "RenderToFBO"
-    version = 2  # 2: two-interface refraction for closed meshes
+    version = 2  # 2: two-interface refraction for closed meshes, shadow_rest = nearest
     category = "Render"
     uses_gl = True
     doc = ("Render objects over the background cube (skybox) into a float framebuffer (MSAA resolved): "
@@ -137,11 +137,15 @@ class RenderToFBO(NodeType):
         Float("fov", 45.0, "vertical field of view, degrees", min=1.0, max=170.0),
         Vec3("target", (0.0, 0.0, 0.0), "point the camera orbits and looks at", soft_min=-5.0, soft_max=5.0),
         Bool("ground", False, "shadow-catching plane under the objects (shows the background, darkened)"),
-        Int("shadow_lights", 16, "the strongest K lights cast shadow maps; the rest light unshadowed",
+        Int("shadow_lights", 16, "the strongest K lights cast shadow maps (the rest: shadow_rest)",
             min=0, max=256, soft_max=64),
         Int("shadow_size", 512, "shadow map size per light (pixels of its atlas tile)", min=16, max=4096),
         Float("shadow_bias", 0.002, "depth bias against shadow acne (fraction of the scene depth)",
               min=0.0, max=0.1),
+        Enum("shadow_rest", "nearest", mat.SHADOW_REST,
+             "lights past shadow_lights: nearest = each takes the shadow of the nearest shadowed light (its "
+             "energy joins that light's; the darkening then matches a path tracer's); unshadowed = they "
+             "light the shadows too (before version 2)"),
     )
 
     def check(self, params: dict[str, Any], connected: set[str]) -> list[str]:
@@ -162,7 +166,7 @@ class RenderToFBO(NodeType):
             width=params["width"], height=params["height"], samples=params["samples"],
             format=params["format"], camera=camera, ground=params["ground"],
             shadow_lights=params["shadow_lights"], shadow_size=params["shadow_size"],
-            shadow_bias=params["shadow_bias"])
+            shadow_bias=params["shadow_bias"], shadow_rest=params["shadow_rest"])
         ctx.progress(0.0, "uploading scene")
         renderer = render_gl.SceneRenderer(objects, inputs["background"], lights, settings)
         try:

@@ -128,6 +128,26 @@ def shadow_order(lights_colors: np.ndarray) -> np.ndarray:
     return np.argsort(-lum, kind="stable")
 
 
+SHADOW_REST = ("nearest", "unshadowed")
+
+
+def fold_remainder(directions: np.ndarray, colors: np.ndarray, k: int) -> np.ndarray:
+    """Colours with every light past the first k (shadow order) added to the nearest of the first k by
+    angle, and zero itself: the K shadow maps then carry all the lights' energy, each unshadowed light
+    taking the visibility of its nearest shadowed neighbour (`shadow_rest = nearest`). Without it the
+    remainder lit the shadows (16 of 64 median-cut lights shadowed darkened the ground 30-81 % as much as
+    the path tracer)."""
+    colors = np.asarray(colors, np.float64).copy()
+    n = len(colors)
+    if k <= 0 or k >= n:
+        return colors
+    d = np.asarray(directions, np.float64)
+    nearest = np.argmax(d[k:] @ d[:k].T, axis=1)
+    np.add.at(colors, nearest, colors[k:])
+    colors[k:] = 0.0
+    return colors
+
+
 def prefilter_levels(roughnesses: tuple[float, ...] | list[float], n_levels: int,
                      roughness: float) -> tuple[int, int, float]:
     """(lower level, upper level, blend) of a prefiltered chain for a material roughness.

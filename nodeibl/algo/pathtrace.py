@@ -13,9 +13,10 @@ cube's size the second bilinear lookup blurs nothing visible.
 
 Emitters are hidden from camera rays, so alpha is coverage; the sky is composited behind from the
 background cube (4x4 rays a pixel), as RenderToFBO composites it. The shadow catcher is one extra
-render with a white Lambertian ground under the objects; its luminance over that of the same ground
-under the open sky (E(+Y)/pi of the environment, exact, no noise) is the ground's shadow ratio (what
-ground.frag approximates with shadow maps); interreflection from the objects is included.
+render with a white Lambertian ground under the objects (black there: pure occluders, as the real-time
+catcher, which shows shadows and no light bounced off the objects); its luminance over that of the same
+ground under the open sky (E(+Y)/pi of the environment, exact, no noise) is the ground's shadow ratio
+(what ground.frag approximates with shadow maps).
 """
 
 from __future__ import annotations
@@ -299,8 +300,9 @@ def path_trace(objects: list[Object], background: Cube | None, environment: Cube
         ground_alpha = np.zeros((s.height, s.width))
         if s.ground and objects:
             white = {"type": "diffuse", "reflectance": {"type": "rgb", "value": [1.0, 1.0, 1.0]}}
-            both = {f"obj{k}": mitsuba_mesh(mi, f"obj{k}", o.mesh, bsdf_for(o, 1 if dispersive else None))
-                    for k, o in enumerate(objects)}
+            # the objects as pure occluders (black): the catcher shows their shadow, not light bounced off
+            # them, as RenderToFBO's catcher does
+            both = {f"obj{k}": mitsuba_mesh(mi, f"obj{k}", o.mesh) for k, o in enumerate(objects)}
             both["ground"] = mitsuba_mesh(mi, "ground", ground_mesh(bmin, bmax), white)
             base = len(channels) / n_renders
             shadowed = _render(mi, _scene(mi, s, both, env), s, s.spp, prog, base, 1 / n_renders)
@@ -309,7 +311,7 @@ def path_trace(objects: list[Object], background: Cube | None, environment: Cube
             # the ground's share of each pixel: what the objects (pass 1) do not cover of it
             a_obj = np.clip(rgba[..., 3], 0.0, 1.0)
             seen = np.clip(ground_alpha - a_obj, 0.0, 1.0)
-            lum_s = (shadowed[..., :3] - rgba[..., :3]) @ mat.LUMINANCE
+            lum_s = shadowed[..., :3] @ mat.LUMINANCE  # the black objects add nothing
             lum_u = seen * unshadowed
             ok = (seen > 1e-3) & (lum_u > 1e-12)
             ratio = np.where(ok, np.clip(lum_s / np.where(ok, lum_u, 1.0), 0.0, 4.0), 1.0)

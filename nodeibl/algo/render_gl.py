@@ -52,6 +52,7 @@ class RenderSettings:
     shadow_lights: int = 16
     shadow_size: int = 256
     shadow_bias: float = 0.002  # light-space depth (fraction of the scene's diameter along the light)
+    shadow_rest: str = "nearest"  # lights past shadow_lights: material.fold_remainder, or "unshadowed"
 
 
 def scene_bounds(objects: list[Object]) -> tuple[np.ndarray, np.ndarray]:
@@ -236,6 +237,8 @@ class SceneRenderer:
                  settings: RenderSettings) -> None:
         for k, o in enumerate(objects):
             validate_object(o, f"objects[{k}]")
+        if settings.shadow_rest not in mat.SHADOW_REST:
+            raise InputError(f"shadow_rest must be one of {', '.join(mat.SHADOW_REST)}, got '{settings.shadow_rest}'")
         if settings.format not in FORMATS:
             raise InputError(f"format must be one of {', '.join(FORMATS)}, got '{settings.format}'")
         self.ctx = gl.gl_context()
@@ -377,6 +380,8 @@ class SceneRenderer:
             self.light_dirs = d / np.linalg.norm(d, axis=-1, keepdims=True)
             self.light_colors = lights.colors[order]
             self.num_shadowed = min(s.shadow_lights, len(order), MAX_SHADOWED) if objects else 0
+            if s.shadow_rest == "nearest":
+                self.light_colors = mat.fold_remainder(self.light_dirs, self.light_colors, self.num_shadowed)
         k = self.num_shadowed
         grid = max(1, math.ceil(math.sqrt(k)))
         atlas = grid * s.shadow_size if k else 1
