@@ -47,7 +47,8 @@ SCENES = [
      lambda r, q: r <= 0.035),
     ("diffuse exact", {"shader": "diffuse"}, "exact", "RMS <= 2.5 %, luminance within 1 %",
      lambda r, q: r <= 0.025 and abs(q - 1) <= 0.01),
-    ("diffuse sh9", {"shader": "diffuse"}, "sh9", "(no goal; windowing not done)", None),
+    ("diffuse sh9", {"shader": "diffuse"}, "sh9", "(no goal)", None),
+    ("diffuse sh9 windowed", {"shader": "diffuse"}, "sh9w", "(no goal: removes negative irradiance)", None),
     ("glass (refraction, eta 1/1.5, dielectric)", {"shader": "refraction", "eta": 1 / 1.5, "fresnel": "dielectric"},
      "exact", "RMS <= 30 %, luminance within 15 %", lambda r, q: r <= 0.30 and abs(q - 1) <= 0.15),
     ("pbr metal r 0.3 (realtime)", {"shader": "pbr", "metallic": 1.0, "roughness": 0.3}, "exact", "RMS <= 15 %",
@@ -123,8 +124,9 @@ def main(argv: list[str]) -> int:
     for pi, probe in enumerate(args.probes):
         image = run_node("HDRLoad", path=str(ROOT / "graphs" / "probes" / f"{probe}.hdr"))[0]["image"]
         cube = run_node("CrossToCube", {"image": image}, layout="latlong", size=128)[0]["cube"]
-        irr = {m: run_node("DiffuseConvolve", {"cube": cube}, method=m, size=32)[0]["irradiance"]
-               for m in ("exact", "sh9")}
+        irr = {m: run_node("DiffuseConvolve", {"cube": cube}, method=m[:3] if m != "exact" else m, size=32,
+                           window="auto" if m == "sh9w" else "off")[0]["irradiance"]
+               for m in ("exact", "sh9", "sh9w")}
         pre = run_node("SpecularConvolve", {"cube": cube})[0]["prefiltered"]
         for name, params, method, _, _ in SCENES:
             obj = run_node("MaterialShader", {"mesh": sphere, "specular": cube, "diffuse": irr[method],

@@ -67,6 +67,10 @@ class DiffuseConvolve(NodeType):
              "sh9: reconstruct from nine SH coefficients (fast, a few % error); exact: the full "
              "clamped-cosine integral over a down-sampled source (reference quality)"),
         Int("size", 32, "irradiance face size in texels", min=1, max=1024, soft_max=128),
+        Enum("window", "off", ("off", "auto"),
+             "sh9: auto = cmgen's windowing (a sinc^4 filter per band, its cutoff the mildest that keeps the "
+             "irradiance non-negative): less ringing, no negative irradiance, a little blur; the `sh` output "
+             "stays unwindowed"),
     )
 
     def check(self, params: dict[str, Any], connected: set[str]) -> list[str]:
@@ -85,9 +89,14 @@ class DiffuseConvolve(NodeType):
             meta = dict(value.meta)
         ctx.progress(0.3, "SH projection")
         if params["method"] == "sh9":
-            faces = sh.irradiance_cube(coeffs, size)
-            ctx.stats["sh9_rel_rms_vs_exact"] = self._sh_error(kind, src, coeffs)
-            fine = sh.irradiance(coeffs, cubemap.face_directions(max(size, 32)))
+            used = coeffs
+            if params["window"] == "auto":
+                ctx.stats["sh9_rel_rms_vs_exact_unwindowed"] = self._sh_error(kind, src, coeffs)
+                used, cutoff = sh.auto_window(coeffs)
+                ctx.stats["sh_window_cutoff"] = cutoff
+            faces = sh.irradiance_cube(used, size)
+            ctx.stats["sh9_rel_rms_vs_exact"] = self._sh_error(kind, src, used)
+            fine = sh.irradiance(used, cubemap.face_directions(max(size, 32)))
             low = float(min(fine.min(), faces.min() * math.pi))
             ctx.stats["sh_negative"] = bool(low < 0.0)
             ctx.stats["sh_min_irradiance_over_pi"] = low / math.pi

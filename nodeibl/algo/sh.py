@@ -183,3 +183,44 @@ def sh_to_json(sh: object) -> dict:
         "normalisation": NORMALISATION,
         "axes": AXES,
     }
+
+
+def sinc_window(band: int, cutoff: float) -> float:
+    """Filament cmgen's SH window for band l: (sin x / x)^4, x = pi l / cutoff (1 at l = 0, 0 past the
+    cutoff). A zonal filter, so it scales every coefficient of a band alike; smaller cutoff, more blur."""
+    if band == 0:
+        return 1.0
+    if band >= cutoff:
+        return 0.0
+    x = math.pi * band / cutoff
+    return float((math.sin(x) / x) ** 4)
+
+
+def windowed(coefficients: np.ndarray, cutoff: float) -> np.ndarray:
+    """Coefficients with every band scaled by `sinc_window`."""
+    w = np.array([sinc_window(int(b), cutoff) for b in BAND])
+    return np.asarray(coefficients, np.float64) * w[:, None]
+
+
+def auto_window(coefficients: np.ndarray, size: int = 16, steps: int = 24) -> tuple[np.ndarray, float]:
+    """(windowed coefficients, cutoff) as cmgen's automatic windowing: start at cutoff 4 * 3 + 1 = 13 (a
+    mild window) and, for every channel whose irradiance still goes negative somewhere on a size^2 cube,
+    bisect the largest cutoff (least blur) in [1, 13] that keeps it non-negative; the smallest over the
+    channels is used for all of them, so the colour's bands are scaled alike."""
+    dirs = cubemap.face_directions(size).reshape(-1, 3)
+    c = np.asarray(coefficients, np.float64)
+
+    def low(cut: float) -> np.ndarray:
+        return irradiance(windowed(c, cut), dirs).min(axis=0)
+
+    cut = 13.0
+    if np.any(low(cut) < 0.0):
+        lo, hi = 1.0, cut  # cutoff 1 keeps band 0 only: never negative for a non-negative mean
+        for _ in range(steps):
+            mid = 0.5 * (lo + hi)
+            if np.all(low(mid) >= 0.0):
+                lo = mid
+            else:
+                hi = mid
+        cut = lo
+    return windowed(c, cut), cut
