@@ -7,8 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from nodeibl.algo import cubemap
-from nodeibl.algo import sh
+from nodeibl.algo import cubemap, sh
 from nodeibl.testing import run_node
 
 
