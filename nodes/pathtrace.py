@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from nodeibl.algo import pathtrace as pt
+from nodeibl.algo import render_gl
 from nodeibl.algo.camera import OrbitCamera
 from nodeibl.datatypes import Image
 from nodeibl.errors import InputError
@@ -56,6 +57,8 @@ class PathTrace(NodeType):
         if not pt.available():
             raise InputError(pt.INSTALL_HINT)
         objects = [o for o in inputs["objects"] if o is not None]
+        for k, o in enumerate(objects):
+            render_gl.validate_object(o, f"objects[{k}]")
         env = inputs["environment"] if inputs["environment"] is not None else inputs["background"]
         if env is None:
             env = next((o.specular for o in objects if o.specular is not None), None)

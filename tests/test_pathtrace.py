@@ -152,6 +152,17 @@ def test_without_mitsuba_says_how_to_install(monkeypatch):
         run_node("PathTrace", {"objects": [make("diffuse")], "background": ENV}, width=4, height=4, spp=1)
 
 
+def test_bad_objects_are_named():
+    from nodeibl.datatypes import Mesh
+
+    bad = Mesh(np.array([[0, 0, 0], [1, 0, 0], [np.nan, 1, 0]]), np.tile([0, 0, 1.0], (3, 1)), np.zeros((3, 2)),
+               np.array([[0, 1, 2]]))
+    with pytest.raises(InputError, match=r"objects\[0\]: mesh has NaN"):
+        run_node("PathTrace", {"objects": [make("diffuse", mesh=bad)], "background": ENV}, width=4, height=4, spp=1)
+    with pytest.raises(InputError, match="variant"):
+        pt.mitsuba("cuda_ad_rgb")
+
+
 def test_every_shader_maps_to_a_bsdf():
     import mitsuba as mi
 
