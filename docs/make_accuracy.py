@@ -62,6 +62,12 @@ SCENES = [
 ]
 
 
+SHORT = {"mirror (reflection)": "mirror", "diffuse exact": "diffuse exact", "diffuse sh9": "diffuse sh9",
+         "diffuse sh9 windowed": "sh9 windowed", "glass (refraction, eta 1/1.5, dielectric)": "glass",
+         "pbr metal r 0.3 (realtime)": "metal 0.3", "pbr metal r 0.6 (realtime)": "metal 0.6",
+         "pbr metal r 0.3 (accurate)": "metal 0.3 acc.", "pbr metal r 0.6 (accurate)": "metal 0.6 acc."}
+
+
 def box_down(img: np.ndarray, k: int) -> np.ndarray:
     h, w, c = img.shape
     return img.reshape(h // k, k, w // k, k, c).mean(axis=(1, 3))
@@ -93,9 +99,11 @@ def display(rgb: np.ndarray, exposure: float) -> np.ndarray:
     return linear_to_srgb(np.clip(rgb[..., :3] * 2.0**exposure, 0.0, 1.0)).astype(np.float32)
 
 
-def _exposure(img: np.ndarray) -> float:
-    """Stops that put the 95th-percentile luminance of a frame at 0.8."""
-    return float(np.log2(0.8 / max(float(np.percentile(img[..., :3] @ mat.LUMINANCE, 95)), 1e-6)))
+def _exposure(img: np.ndarray, covered: bool = True) -> float:
+    """Stops that put the 95th-percentile luminance of the sphere's pixels (or the frame's) at 0.8."""
+    y = img[..., :3] @ mat.LUMINANCE
+    sel = img[..., 3] > 0.999 if covered and (img[..., 3] > 0.999).any() else np.ones(y.shape, bool)
+    return float(np.log2(0.8 / max(float(np.percentile(y[sel], 95)), 1e-6)))
 
 
 def darkening(img: np.ndarray, sky: np.ndarray, keep: np.ndarray) -> float:
@@ -111,17 +119,20 @@ def main(argv: list[str]) -> int:
     ap.add_argument("--spp", type=int, default=4096)
     ap.add_argument("--variant", default="llvm_ad_rgb" if pt.find_libllvm() else "scalar_rgb")
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--pictures", default="uffizi", help="the probe whose pictures go into the document")
     ap.add_argument("--out", default=str(ROOT / "docs" / "accuracy.md"))
     args = ap.parse_args(argv)
     if args.quick:
         args.probes, args.size, args.spp = args.probes[:2] if args.probes != PROBES else ["uffizi", "grace"], 48, 256
+    if args.pictures not in args.probes:
+        args.pictures = args.probes[0]
     t0 = time.perf_counter()
     fig_dir = ROOT / "docs" / "figures" / "accuracy"
     sphere = run_node("Mesh", shape="sphere", subdivisions=64)[0]["mesh"]
     rows: dict[str, list[dict]] = {name: [] for name, *_ in SCENES}
     rows["shadows (RenderToFBO defaults)"] = []
     tiles: list[tuple[str, np.ndarray]] = []
-    for pi, probe in enumerate(args.probes):
+    for probe in args.probes:
         image = run_node("HDRLoad", path=str(ROOT / "graphs" / "probes" / f"{probe}.hdr"))[0]["image"]
         cube = run_node("CrossToCube", {"image": image}, layout="latlong", size=128)[0]["cube"]
         irr = {m: run_node("DiffuseConvolve", {"cube": cube}, method=m[:3] if m != "exact" else m, size=32,
@@ -138,11 +149,10 @@ def main(argv: list[str]) -> int:
                                "ratio": s["luminance_ratio"], "noise": noise})
             print(f"{probe:7s} {name:42s} rms {100 * s['rms']:6.2f} %  mean {100 * s['mean']:+6.2f} %  "
                   f"lum ratio {s['luminance_ratio']:.3f}  noise {100 * noise:.2f} %", flush=True)
-            if pi == 0:
+            if probe == args.pictures:
                 exposure = _exposure(truth)
-                short = name.split(" (")[0]
-                tiles += [(f"{short}: real-time", display(rt, exposure)), ("path traced", display(truth, exposure)),
-                          (f"error (RMS {100 * s['rms']:.0f} %)", linear_to_srgb(cmp.heat_map(err, 0.1)))]
+                tiles += [(SHORT[name], display(rt, exposure)), ("path traced", display(truth, exposure)),
+                          (f"RMS {100 * s['rms']:.0f} %", linear_to_srgb(cmp.heat_map(err, 0.1)))]
         # shadows: a diffuse sphere on the catcher, 64 median-cut lights, RenderToFBO's shadow defaults
         obj = run_node("MaterialShader", {"mesh": sphere, "diffuse": irr["exact"]}, shader="diffuse")[0]["object"]
         lights = run_node("MedianCut", {"image": image}, count=64)[0]["lights"]
@@ -159,10 +169,10 @@ def main(argv: list[str]) -> int:
         q = d_rt / d_pt if d_pt > 0 else float("nan")
         rows["shadows (RenderToFBO defaults)"].append({"probe": probe, "ratio": q, "noise": noise})
         print(f"{probe:7s} shadows: darkening real-time {d_rt:.1f} / path traced {d_pt:.1f} = {q:.3f}", flush=True)
-        if pi == 0:
-            exposure = _exposure(truth)
-            tiles += [("shadows: real-time", display(rt, exposure)), ("path traced", display(truth, exposure)),
-                      ("shadow opacity difference", linear_to_srgb(cmp.heat_map(
+        if probe == args.pictures:
+            exposure = _exposure(truth, covered=False)
+            tiles += [("shadows", display(rt, exposure)), ("path traced", display(truth, exposure)),
+                      ("difference", linear_to_srgb(cmp.heat_map(
                           np.where(keep, rt[..., 3] - truth[..., 3], np.nan), 0.1)))]
     fig_dir.mkdir(parents=True, exist_ok=True)
     sheet = grid(tiles, 3, 4, 11, [0.02, 0.02, 0.02])
@@ -204,7 +214,7 @@ def write_markdown(path: Path, rows: dict, args, seconds: float) -> None:
     for e in rows["shadows (RenderToFBO defaults)"]:
         met = "yes" if abs(e["ratio"] - 1) <= 0.10 else "**no**"
         lines.append(f"| {e['probe']} | {e['ratio']:.3f} | {met} |")
-    lines += ["", f"Pictures for {args.probes[0]} (real-time | path traced | error map, white = equal, "
+    lines += ["", f"Pictures for {args.pictures} (real-time | path traced | error map, white = equal, "
               "red = brighter, blue = darker, saturated at +-10 %):", "",
               "![accuracy](figures/accuracy/accuracy.png)", "",
               "How the path tracer maps each shader to a material, and which mappings are approximations, is in "
