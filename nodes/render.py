@@ -29,6 +29,7 @@ def _required_maps(shader: str) -> list[str]:
 @register
 class MaterialShader(NodeType):
     type_name = "MaterialShader"
+    version = 2  # 2: `interfaces` (two-interface refraction on closed meshes by default)
     category = "Render"
     doc = ("A mesh with one of the seed's IBL shaders (reflection, diffuse, reflect_diffuse, refraction, "
            "fresnel_diffuse, chromatic_dispersion) or pbr (GGX split sum) / lit (Lambert + Blinn-Phong "
@@ -59,6 +60,14 @@ class MaterialShader(NodeType):
         Float("roughness", mat.DEFAULTS["roughness"], "pbr/lit: perceptual roughness (GGX alpha = r^2)",
               min=0.0, max=1.0),
         Float("metallic", mat.DEFAULTS["metallic"], "pbr/lit: 0 dielectric, 1 metal", min=0.0, max=1.0),
+        Enum("interfaces", mat.DEFAULTS["interfaces"], mat.INTERFACES,
+             "refraction/chromatic_dispersion on a closed mesh: two = the ray enters and leaves (back-face "
+             "position and normal per pixel, Fresnel at both); one = the seed's single refraction. Open "
+             "meshes always use one"),
+        Enum("quality", mat.DEFAULTS["quality"], mat.QUALITIES,
+             "pbr: realtime = split sum (prefiltered chain + DFG table); accurate = per-pixel filtered "
+             f"importance sampling of the environment's mips ({mat.FIS_SAMPLES} GGX samples, the Fresnel and "
+             "visibility of each; no N = V = R assumption)"),
     )
 
     def check(self, params: dict[str, Any], connected: set[str]) -> list[str]:
@@ -106,7 +115,7 @@ def _scene_lights(ctx, objects: list[Object], lights: Lights | None) -> Lights |
 @register
 class RenderToFBO(NodeType):
     type_name = "RenderToFBO"
-    version = 2  # 2: the `depth` output (a cached v1 result lacks it); interreflection switch
+    version = 3  # 2: `depth` output + interreflection switch; 3: two-interface refraction, shadow_rest = nearest
     category = "Render"
     uses_gl = True
     doc = ("Render objects over the background cube (skybox) into a float framebuffer (MSAA resolved): "
@@ -131,7 +140,7 @@ class RenderToFBO(NodeType):
         Float("fov", 45.0, "vertical field of view, degrees", min=1.0, max=170.0),
         Vec3("target", (0.0, 0.0, 0.0), "point the camera orbits and looks at", soft_min=-5.0, soft_max=5.0),
         Bool("ground", False, "shadow-catching plane under the objects (shows the background, darkened)"),
-        Int("shadow_lights", 16, "the strongest K lights cast shadow maps; the rest light unshadowed",
+        Int("shadow_lights", 16, "the strongest K lights cast shadow maps (the rest: shadow_rest)",
             min=0, max=256, soft_max=64),
         Int("shadow_size", 512, "shadow map size per light (pixels of its atlas tile)", min=16, max=4096),
         Float("shadow_bias", 0.002, "depth bias against shadow acne (fraction of the scene depth)",
@@ -139,6 +148,10 @@ class RenderToFBO(NodeType):
         Bool("interreflection", False, "objects see each other (one bounce): each reflective object's "
              "environment becomes a cube rendered from its centre with the other objects in it"),
         Int("interreflection_size", 128, "face size of those cubes", min=8, max=1024, soft_max=512),
+        Enum("shadow_rest", "nearest", mat.SHADOW_REST,
+             "lights past shadow_lights: nearest = each takes the shadow of the nearest shadowed light (its "
+             "energy joins that light's; the darkening then matches a path tracer's); unshadowed = they "
+             "light the shadows too (before version 2)"),
     )
 
     def check(self, params: dict[str, Any], connected: set[str]) -> list[str]:
@@ -180,7 +193,7 @@ class RenderToFBO(NodeType):
             width=params["width"], height=params["height"], samples=params["samples"],
             format=params["format"], camera=camera, ground=params["ground"],
             shadow_lights=params["shadow_lights"], shadow_size=params["shadow_size"],
-            shadow_bias=params["shadow_bias"])
+            shadow_bias=params["shadow_bias"], shadow_rest=params["shadow_rest"])
         ctx.progress(0.0, "uploading scene")
         renderer = render_gl.SceneRenderer(objects, inputs["background"], lights, settings)
         try:

@@ -21,11 +21,16 @@ uniform vec3 etaRGB;
 uniform float roughness;
 uniform float metallic;
 uniform float blinnExponent;
+#ifdef TWO_INTERFACE
+uniform sampler2D backPos;   // the mesh's nearest back face per pixel: world position, w = coverage
+uniform sampler2D backNrm;   // its outward normal
+uniform mat4 viewProj;
+uniform float exitRange;     // the longest chord through the mesh (its bounding-box diagonal)
+#endif
 
 // FRESNEL_DIELECTRIC (a define, not a uniform: llvmpipe would run both branches of a uniform `if`)
 // selects the exact unpolarised reflectance; otherwise the seed's empirical term (equation 7).
-float fresnel(float cosIn, float e) {
-#ifdef FRESNEL_DIELECTRIC
+float dielectricFresnel(float cosIn, float e) {
     float ci = clamp(cosIn, 0.0, 1.0);
     float sin2t = e * e * (1.0 - ci * ci);
     if (sin2t > 1.0) return 1.0;
@@ -33,6 +38,11 @@ float fresnel(float cosIn, float e) {
     float rs = (e * ci - ct) / max(e * ci + ct, 1e-12);
     float rp = (ci - e * ct) / max(ci + e * ct, 1e-12);
     return 0.5 * (rs * rs + rp * rp);
+}
+
+float fresnel(float cosIn, float e) {
+#ifdef FRESNEL_DIELECTRIC
+    return dielectricFresnel(cosIn, e);
 #else
     float x = clamp(1.0 - cosIn, 0.0, 1.0);
     return clamp((1.0 - fresnelScale) + fresnelScale * pow(x, fresnelPower), 0.0, 1.0);
@@ -47,10 +57,104 @@ float blinn(vec3 N, vec3 L, vec3 I) {
 
 vec3 env(vec3 d) { return texture(specMap, d).rgb; }
 
+#ifdef TWO_INTERFACE
+// Exit of the ray P1 + d T1 travelling inside the mesh: the first d where the point lies behind the back
+// face the camera sees at its pixel, found by a 16-step march over the
+// chord length and 6 bisections. Exact for convex meshes up to the march; nearest exit otherwise.
+const int MARCH = 16;
+const int BISECT = 6;
+bool behindBack(vec3 P, out vec3 B, out vec3 N, out bool covered) {
+    vec4 c = viewProj * vec4(P, 1.0);
+    vec2 uv = c.xy / c.w * 0.5 + 0.5;
+    // bilinear over the covered texels (the targets are cleared to 0, so w is the covered share)
+    vec4 b = texture(backPos, uv);
+    N = texture(backNrm, uv).xyz;
+    covered = b.w > 0.25 && all(greaterThanEqual(uv, vec2(0.0))) && all(lessThanEqual(uv, vec2(1.0)));
+    B = b.xyz / max(b.w, 1e-6);
+    // a point inside projects inside the silhouette, but pixel centres near it can miss: keep marching
+    return covered && dot(P - eye, P - eye) >= dot(B - eye, B - eye);
+}
+
+// Radiance entering the eye through a refracting closed mesh (the part past the front interface):
+// out = (1 - F2) env(T2) + F2 env(R2) at the exit, R2 = the internal reflection taken as leaving
+// (one bounce kept; TIR gives F2 = 1). F2 is the exact dielectric term whatever `fresnel` says: the
+// empirical one would jump from its bias to 1 at the critical angle. Falls back to env(T1) where no
+// back face was recorded.
+vec3 throughMesh(vec3 P1, vec3 T1, float e, vec3 R) {
+    if (dot(T1, T1) == 0.0) return env(R);
+    vec3 B, N2;
+    bool covered;
+    float lo = 0.0, hi = -1.0;
+    for (int k = 1; k <= MARCH; ++k) {
+        float d = exitRange * float(k) / float(MARCH);
+        if (behindBack(P1 + T1 * d, B, N2, covered)) { hi = d; lo = exitRange * float(k - 1) / float(MARCH); break; }
+    }
+    if (hi < 0.0) return env(T1);
+    for (int k = 0; k < BISECT; ++k) {
+        float mid = 0.5 * (lo + hi);
+        if (behindBack(P1 + T1 * mid, B, N2, covered)) hi = mid; else lo = mid;
+    }
+    // the exit's normal: the back face at the exit, or just inside it where the exit is at the silhouette
+    behindBack(P1 + T1 * hi, B, N2, covered);
+    if (!covered) behindBack(P1 + T1 * lo, B, N2, covered);
+    if (!covered) return env(T1);
+    vec3 n = normalize(N2);
+    if (dot(n, T1) <= 0.0) n = -n;  // outward at the exit: the ray leaves through it
+    float cosOut = clamp(dot(T1, n), 0.0, 1.0);
+    vec3 T2 = refract(T1, -n, 1.0 / e);
+    vec3 R2 = reflect(T1, -n);
+    float F2 = dielectricFresnel(cosOut, 1.0 / e);  // exact at the exit: continuous into TIR
+
+    return mix(dot(T2, T2) == 0.0 ? vec3(0.0) : env(T2), env(R2), F2);
+}
+
+vec3 refractedEnv(vec3 I, vec3 N, float e, vec3 R) {
+    return throughMesh(vWorld, refract(I, N, e), e, R);
+}
+#else
 vec3 refractedEnv(vec3 I, vec3 N, float e, vec3 R) {
     vec3 T = refract(I, N, e);
     return env(dot(T, T) == 0.0 ? R : T);
 }
+#endif
+
+#ifdef PBR_ACCURATE
+// pbr `quality = accurate`: material.py `fis_specular`, sample for sample (Hammersley GGX half vectors,
+// Duff et al. tangent frame, each light direction read from the environment's box mips at the level
+// whose texel covers the sample's solid angle: filtered importance sampling). What depends only on the
+// sample and the roughness comes from the CPU (`fisH`: tangent-space h and the lod's constant part).
+uniform samplerCube envChain;
+uniform float envLevels;
+uniform vec4 fisH[FIS_SAMPLES];  // xyz: h in (t, b, n); w: 0.5 log2(4 / (S D(n.h) n.h Omega_p))
+
+vec3 fisSpecular(vec3 N, vec3 V, vec3 f0, float nov) {
+    float alpha = max(roughness * roughness, 1e-4);
+    float a2 = alpha * alpha;
+    float sgn = N.z >= 0.0 ? 1.0 : -1.0;
+    float a = -1.0 / (sgn + N.z);
+    float b = N.x * N.y * a;
+    vec3 T = vec3(1.0 + sgn * N.x * N.x * a, sgn * b, -sgn * N.x);
+    vec3 Bt = vec3(b, sgn + N.y * N.y * a, -N.y);
+    float gvK = sqrt(nov * nov * (1.0 - a2) + a2);
+    vec3 acc = vec3(0.0);
+    for (int k = 0; k < FIS_SAMPLES; ++k) {
+        vec4 s = fisH[k];
+        vec3 h = s.x * T + s.y * Bt + s.z * N;
+        float voh = dot(V, h);
+        vec3 l = 2.0 * voh * h - V;
+        float nol = dot(N, l);
+        if (nol > 0.0 && voh > 0.0) {
+            float lod = clamp(s.w + 0.5 * log2(voh), 0.0, envLevels - 1.0);
+            float vis = 0.5 / max(nol * gvK + nov * sqrt(nol * nol * (1.0 - a2) + a2), 1e-30);
+            float x = 1.0 - min(voh, 1.0);
+            float x2 = x * x;
+            vec3 F = f0 + (1.0 - f0) * (x2 * x2 * x);
+            acc += textureLod(envChain, l, lod).rgb * F * (vis * 4.0 * nol * voh / s.z);
+        }
+    }
+    return acc / float(FIS_SAMPLES);
+}
+#endif
 
 vec3 irradiance(vec3 N, vec3 P) {
     vec3 shadowed, full;
@@ -86,9 +190,13 @@ void main() {
     vec3 f0 = mix(vec3(0.04), albedo, metallic);
     vec3 fr = f0 + (max(vec3(1.0 - roughness), f0) - f0) * pow(1.0 - ndv, 5.0);
     vec3 kd = (1.0 - fr) * (1.0 - metallic);
+#ifdef PBR_ACCURATE
+    c = kd * albedo * irradiance(N, vWorld) + fisSpecular(N, -I, f0, ndv);
+#else
     vec2 ab = texture(brdfLut, vec2(ndv, roughness)).rg;
     vec3 pre = mix(texture(preLo, R).rgb, texture(preHi, R).rgb, preT);
     c = kd * albedo * irradiance(N, vWorld) + pre * (f0 * ab.x + ab.y);
+#endif
 #elif defined(SHADER_LIT)
     vec3 ks = mix(vec3(0.04), albedo, metallic);
     float norm = (blinnExponent + 8.0) / (8.0 * 3.14159265358979);

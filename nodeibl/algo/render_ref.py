@@ -52,13 +52,18 @@ class LightSplit:
     k: int
 
     @staticmethod
-    def make(lights: Lights | None, shadow_lights: int) -> LightSplit:
+    def make(lights: Lights | None, shadow_lights: int, shadow_rest: str = "nearest",
+             has_objects: bool = True) -> LightSplit:
         if lights is None or len(lights) == 0:
             return LightSplit(np.zeros((0, 3)), np.zeros((0, 3)), 0)
         order = mat.shadow_order(lights.colors)
         d = lights.directions[order]
         d = d / np.linalg.norm(d, axis=-1, keepdims=True)
-        return LightSplit(d, lights.colors[order], min(shadow_lights, len(order)))
+        k = min(shadow_lights, len(order)) if has_objects else 0
+        c = lights.colors[order]
+        if shadow_rest == "nearest":
+            c = mat.fold_remainder(d, c, k)
+        return LightSplit(d, c, k)
 
     def gather(self, n: np.ndarray, p: np.ndarray, visibility: Callable[[np.ndarray, np.ndarray], np.ndarray]
                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -77,9 +82,11 @@ class LightSplit:
 
 
 def shade(obj: Object, p: np.ndarray, n: np.ndarray, i: np.ndarray, split: LightSplit,
-          visibility: Callable[[np.ndarray, np.ndarray], np.ndarray]) -> np.ndarray:
+          visibility: Callable[[np.ndarray, np.ndarray], np.ndarray],
+          exit_at: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None) -> np.ndarray:
     """Radiance (..., 3) leaving surface points p with unit normals n (facing the eye) toward the eye
-    along unit view rays i (eye -> surface)."""
+    along unit view rays i (eye -> surface). `exit_at(p, t)` gives the outward normal where the inside
+    ray p + s t leaves a closed mesh: then refraction goes through both interfaces."""
     m = {**mat.DEFAULTS, **obj.material}
     albedo = np.asarray(m["albedo"], np.float64)
     cos_in = np.clip(-np.sum(i * n, axis=-1), 0.0, 1.0)
@@ -89,6 +96,17 @@ def shade(obj: Object, p: np.ndarray, n: np.ndarray, i: np.ndarray, split: Light
         if m["fresnel"] == "dielectric":
             return mat.dielectric_fresnel(cos_in, eta)[..., None]
         return mat.empirical_fresnel(cos_in, m["fresnel_scale"], m["fresnel_power"])[..., None]
+
+    two = exit_at is not None and m.get("interfaces", "two") == "two"
+
+    def refracted(eta: float) -> np.ndarray:
+        t = mat.refract(i, n, eta)
+        if not two:
+            return spec_at(t, r)
+        tir = np.sum(t * t, axis=-1, keepdims=True) == 0
+        safe = np.where(tir, -n, t)  # TIR never happens entering a denser medium; keep the maths finite
+        through = mat.exit_radiance(lambda d: _env(obj.specular, d), safe, exit_at(p, safe), eta)
+        return np.where(tir, _env(obj.specular, r), through)
 
     def irradiance() -> np.ndarray:
         shadowed, full, rest = split.gather(n, p, visibility)
@@ -110,7 +128,7 @@ def shade(obj: Object, p: np.ndarray, n: np.ndarray, i: np.ndarray, split: Light
         return albedo * irradiance() * (1 - w) + _env(obj.specular, r) * w
     if s == "refraction":
         f = fresnel(m["eta"])
-        return spec_at(mat.refract(i, n, m["eta"]), r) * (1 - f) + _env(obj.specular, r) * f
+        return refracted(m["eta"]) * (1 - f) + _env(obj.specular, r) * f
     if s == "fresnel_diffuse":
         f = fresnel(m["eta"])
         return albedo * irradiance() * (1 - f) + _env(obj.specular, r) * f
@@ -119,24 +137,28 @@ def shade(obj: Object, p: np.ndarray, n: np.ndarray, i: np.ndarray, split: Light
         out = np.empty(refl.shape)
         for c, eta in enumerate(m["eta_rgb"]):
             f = fresnel(eta)[..., 0]
-            t = spec_at(mat.refract(i, n, eta), r)[..., c]
+            t = refracted(eta)[..., c]
             out[..., c] = t * (1 - f) + refl[..., c] * f
         return out
     if s == "pbr":
-        return _pbr(obj, m, albedo, cos_in, r, irradiance)
+        return _pbr(obj, m, albedo, cos_in, r, irradiance, n, i)
     if s == "lit":
         return _lit(m, albedo, n, p, i, split, visibility, irradiance)
     raise ValueError(f"unknown shader '{s}'")
 
 
 def _pbr(obj: Object, m: dict, albedo: np.ndarray, cos_in: np.ndarray, r: np.ndarray,
-         irradiance: Callable[[], np.ndarray]) -> np.ndarray:
+         irradiance: Callable[[], np.ndarray], n: np.ndarray, i: np.ndarray) -> np.ndarray:
     rough, metal = float(m["roughness"]), float(m["metallic"])
     ndv = np.maximum(cos_in, 1e-4)[..., None]
     f0 = 0.04 * (1 - metal) + albedo * metal
     fr = f0 + (np.maximum(1 - rough, f0) - f0) * (1 - ndv) ** 5  # Schlick with roughness (Lagarde)
     kd = (1 - fr) * (1 - metal)
     ab = mat.sample_2d(mat.brdf_lut(), ndv[..., 0], np.full(ndv.shape[:-1], rough))
+    if m.get("quality", "realtime") == "accurate":
+        src = obj.specular if obj.specular is not None else obj.prefiltered
+        chain = mat.box_chain(mat.fis_source(src))
+        return kd * albedo * irradiance() + mat.fis_specular(chain, n, -i, f0, rough)
     cube = obj.prefiltered if obj.prefiltered is not None else obj.specular
     pre = _prefiltered(cube, r, rough) if cube is not None else np.zeros(r.shape)
     return kd * albedo * irradiance() + pre * (f0 * ab[..., :1] + ab[..., 1:])
@@ -162,6 +184,17 @@ def _lit(m: dict, albedo: np.ndarray, n: np.ndarray, p: np.ndarray, i: np.ndarra
     return albedo * (1 - metal) * irradiance() + ks * spec
 
 
+def _sphere_exit(sp: Sphere) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
+    """Outward normal where the ray p + s t (p on the sphere, t pointing inside) leaves it: s = -2 (p - c).t."""
+    c = np.asarray(sp.center, np.float64)
+
+    def exit_at(p: np.ndarray, t: np.ndarray) -> np.ndarray:
+        s = -2.0 * np.sum((p - c) * t, axis=-1, keepdims=True)
+        return (p + s * t - c) / sp.radius
+
+    return exit_at
+
+
 def _hit_spheres(origins: np.ndarray, d: np.ndarray, spheres: Sequence[Sphere]) -> tuple[np.ndarray, np.ndarray]:
     """Nearest positive hit of rays (origins (...,3), directions (...,3) unit): (t, index), inf/-1 if none."""
     best = np.full(origins.shape[:-1], np.inf)
@@ -181,9 +214,10 @@ def _hit_spheres(origins: np.ndarray, d: np.ndarray, spheres: Sequence[Sphere]) 
 
 def render_reference(spheres: Sequence[Sphere], camera: OrbitCamera, width: int, height: int,
                      background: Cube | None = None, lights: Lights | None = None,
-                     ground: bool = False, shadow_lights: int = 16, supersample: int = 1) -> np.ndarray:
+                     ground: bool = False, shadow_lights: int = 16, supersample: int = 1,
+                     shadow_rest: str = "nearest") -> np.ndarray:
     """(H, W, 4) float64 radiance + alpha, row 0 at the top; `supersample` n averages n x n rays a pixel."""
-    split = LightSplit.make(lights, shadow_lights)
+    split = LightSplit.make(lights, shadow_lights, shadow_rest, bool(spheres))
     lo = np.array([np.asarray(s.center) - s.radius for s in spheres]) if spheres else np.zeros((1, 3))
     hi = np.array([np.asarray(s.center) + s.radius for s in spheres]) if spheres else np.zeros((1, 3))
     bmin, bmax = lo.min(axis=0), hi.max(axis=0)
@@ -224,7 +258,7 @@ def render_reference(spheres: Sequence[Sphere], camera: OrbitCamera, width: int,
                     continue
                 p = eye + d[sel] * t[sel][:, None]
                 n = (p - np.asarray(sp.center)) / sp.radius
-                rgb[sel] = shade(sp.obj, p, n, d[sel], split, visibility)
+                rgb[sel] = shade(sp.obj, p, n, d[sel], split, visibility, _sphere_exit(sp))
                 alpha[sel] = 1.0
             acc[..., :3] += rgb
             acc[..., 3] += alpha
