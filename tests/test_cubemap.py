@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from nodeibl.algo import cubemap as cm
+from nodeibl.algo import latlong_to_cube
 
 
 def _random_dirs(rng: np.random.Generator, k: int) -> np.ndarray:
@@ -288,7 +289,7 @@ def test_latlong_to_cube_plan_is_a_pure_function_of_sizes(monkeypatch: pytest.Mo
     cm.clear_caches()
     assert np.array_equal(cm.latlong_to_cube(a, 24), first)
     # many small row blocks on the thread pool give exactly the single-block result
-    monkeypatch.setattr(cm, "_TEXELS_PER_TASK", 24 * 3)
+    monkeypatch.setattr(latlong_to_cube, "_TEXELS_PER_TASK", 24 * 3)
     assert np.array_equal(cm.latlong_to_cube(a, 24), first)
 
 
