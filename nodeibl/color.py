@@ -18,8 +18,11 @@ from typing import Any
 
 import numpy as np
 
-#: Rec. 709 luminance weights (Y of linear sRGB primaries).
-REC709_Y = np.array([0.2126, 0.7152, 0.0722], np.float32)
+#: Rec. 709 luminance weights (Y of linear sRGB primaries), as Python floats for float64 callers.
+REC709_WEIGHTS = (0.2126, 0.7152, 0.0722)
+
+#: The same weights as a float32 vector (float32 pixels @ REC709_Y).
+REC709_Y = np.array(REC709_WEIGHTS, np.float32)
 
 #: `meta["encoding"]` value of display-referred images.
 DISPLAY_ENCODING = "display"
@@ -35,11 +38,13 @@ def srgb_encode(x: np.ndarray) -> np.ndarray:
     return np.where(x <= _SRGB_KNEE_LINEAR, x * np.float32(12.92), hi).astype(np.float32)
 
 
-def srgb_decode(v: np.ndarray) -> np.ndarray:
-    """sRGB code values → linear, float32 (the exact inverse of `srgb_encode`)."""
-    v = np.asarray(v, np.float32)
-    hi = np.power((np.maximum(v, _SRGB_KNEE_ENCODED) + np.float32(0.055)) / np.float32(1.055), np.float32(2.4))
-    return np.where(v <= _SRGB_KNEE_ENCODED, v / np.float32(12.92), hi).astype(np.float32)
+def srgb_decode(v: np.ndarray, dtype: type = np.float32) -> np.ndarray:
+    """sRGB code values → linear (the exact inverse of `srgb_encode`), in float32 unless `dtype` asks
+    for float64 (camera-response fitting works in float64)."""
+    t = np.dtype(dtype).type
+    v = np.asarray(v, t)
+    hi = np.power((np.maximum(v, t(0.04045)) + t(0.055)) / t(1.055), t(2.4))
+    return np.where(v <= t(0.04045), v / t(12.92), hi).astype(t)
 
 
 def gamma_encode(x: np.ndarray, gamma: float) -> np.ndarray:

@@ -53,7 +53,7 @@ def write_value(value: Any, path: str | Path, exposure: float = 0.0) -> Path:
 
 def is_display_referred(image: Image) -> bool:
     """True for tone-mapped / display-encoded images (shown and written without another sRGB curve)."""
-    return image.meta.get("encoding") == "display"
+    return image.display_referred
 
 
 def _need_json(path: Path, what: str) -> None:

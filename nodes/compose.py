@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 
 from nodeibl.algo.contact_sheet import contact_sheet
+from nodeibl.color import DISPLAY_ENCODING
 from nodeibl.context import ComputeContext
 from nodeibl.datatypes import Image
 from nodeibl.params import Color, Int, String
@@ -53,8 +54,8 @@ class ContactSheet(NodeType):
         tiles = [(labels[i] if i < len(labels) else "", im.rgb) for i, im in enumerate(images)]
         sheet = grid(tiles, params["columns"], params["gap"], params["font_size"], params["background"])
         ctx.stats.update({"tiles": len(tiles), "width": int(sheet.shape[1]), "height": int(sheet.shape[0])})
-        encodings = {im.meta.get("encoding", "linear") for im in images}
-        if len(encodings) > 1:
+        referred = {im.display_referred for im in images}
+        if len(referred) > 1:
             ctx.warn("mixing display-referred (tone-mapped) and linear tiles; the sheet is treated as linear")
-        meta = {"encoding": "display"} if encodings == {"display"} else {}
+        meta = {"encoding": DISPLAY_ENCODING} if referred == {True} else {}
         return {"image": Image(sheet, meta)}

@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from nodeibl.algo import ocio
+from nodeibl.color import DISPLAY_ENCODING, as_rgb
 from nodeibl.datatypes import Image
 from nodeibl.errors import InputError
 from nodeibl.params import String
@@ -63,7 +64,7 @@ class DisplayTransform(NodeType):
         sel = _selection(ctx.node_id, params)
         px = img.pixels
         c = px.shape[2]
-        rgb = px[:, :, :3] if c >= 3 else np.repeat(px[:, :, :1], 3, axis=2)
+        rgb = as_rgb(px)
         bad = ~np.isfinite(rgb)
         if bad.any():
             ctx.warn(f"{int(bad.sum())} NaN/Inf values set to 0 before the display transform")
@@ -80,6 +81,6 @@ class DisplayTransform(NodeType):
             out = np.concatenate([out, px[:, :, c - 1:]], axis=2)
         ctx.stats.update({"config": sel.config, "display": sel.display, "view": sel.view, "look": sel.look,
                           "colorspace": sel.colorspace})
-        meta = {**img.meta, "encoding": "display",
+        meta = {**img.meta, "encoding": DISPLAY_ENCODING,
                 "ocio": {"config": sel.config, "display": sel.display, "view": sel.view, "look": sel.look}}
         return {"image": Image(out, meta)}

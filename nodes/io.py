@@ -124,7 +124,7 @@ class Save(NodeType):
         policy = getattr(ctx, "write_policy", None)
         if policy is not None:
             policy.check(target, "Save path")
-        write_image(target, image.pixels, params["exposure"], image.meta.get("encoding") == "display",
+        write_image(target, image.pixels, params["exposure"], image.display_referred,
                     params.get("precision", "auto"))
         ctx.stats["written"] = str(target)
         return {"image": image}

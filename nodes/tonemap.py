@@ -15,6 +15,7 @@ import numpy as np
 from nodeibl.algo import tonemap as ref
 from nodeibl.algo import tonemap_gl as glp
 from nodeibl.algo.gpu_image import max_texture_size
+from nodeibl.color import DISPLAY_ENCODING
 from nodeibl.context import ComputeContext
 from nodeibl.datatypes import Image
 from nodeibl.errors import InputError
@@ -114,7 +115,7 @@ class SCurve(_ToneNode):
 
         return _run(ctx, inputs, params,
                     lambda rgb: glp.scurve(rgb, n, sigma_of(rgb), exposure),
-                    lambda rgb: ref.scurve(rgb, n, sigma_of(rgb), exposure), encoding="display")
+                    lambda rgb: ref.scurve(rgb, n, sigma_of(rgb), exposure), encoding=DISPLAY_ENCODING)
 
 
 @register
@@ -158,7 +159,7 @@ class Retinex(_ToneNode):
 
         return _run(ctx, inputs, params, lambda rgb: finish(glp.retinex(rgb, **kw)),
                     lambda rgb: finish(ref.retinex(rgb, **kw)),
-                    encoding="display" if params["normalize"] == "percentile" else None)
+                    encoding=DISPLAY_ENCODING if params["normalize"] == "percentile" else None)
 
 
 @register
@@ -202,4 +203,4 @@ class Exposure(_ToneNode):
     def compute(self, ctx, inputs, params):
         args = (params["exposure"], params["transform"], params["gamma"], params["clamp"])
         return _run(ctx, inputs, params, lambda rgb: glp.display(rgb, *args), lambda rgb: ref.display(rgb, *args),
-                    encoding="display" if params["transform"] != "linear" else None)
+                    encoding=DISPLAY_ENCODING if params["transform"] != "linear" else None)

@@ -91,3 +91,12 @@ void main() {
     np.testing.assert_allclose(got[:, 2], color.gamma_encode(x, 2.2), rtol=1e-5, atol=1e-6)
     rgb = np.stack([x, 0.5 * x, 2.0 * x], axis=-1)
     np.testing.assert_allclose(got[:, 3], color.luminance(rgb), rtol=1e-5, atol=1e-6)
+
+
+def test_srgb_decode_in_float64_is_the_float64_formula() -> None:
+    # camera-response fitting (algo/merge.py) decodes in float64: the same curve, not rounded to float32
+    z = np.linspace(0.0, 1.0, 256)
+    got = color.srgb_decode(z, np.float64)
+    assert got.dtype == np.float64
+    np.testing.assert_array_equal(got, np.where(z <= 0.04045, z / 12.92, ((z + 0.055) / 1.055) ** 2.4))
+    assert color.srgb_decode(z).dtype == np.float32

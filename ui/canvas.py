@@ -14,6 +14,8 @@ from PySide6.QtCore import QPointF, Qt
 from PySide6.QtGui import QGuiApplication, QImage, QMouseEvent, QOffscreenSurface, QOpenGLContext, QPainter, QWheelEvent
 from PySide6.QtWidgets import QWidget
 
+from nodeibl.color import as_rgb
+
 from . import preview
 from .display_gl import ViewParams
 
@@ -186,8 +188,7 @@ class RasterCanvas(CanvasMixin, QWidget):
         if kind == "cube" and faces is not None:
             from nodeibl.algo.cubemap import cube_to_latlong
 
-            f = faces[..., :3] if faces.shape[3] >= 3 else np.repeat(faces[..., :1], 3, 3)
-            rgb = cube_to_latlong(f, 2 * faces.shape[1]).astype(np.float32)  # the readout's 2N x N
+            rgb = cube_to_latlong(as_rgb(faces), 2 * faces.shape[1]).astype(np.float32)  # the readout's 2N x N
         self.rgb, self.alpha = rgb, alpha
         new_size = (0, 0) if rgb is None else (proxy or (rgb.shape[1], rgb.shape[0]))
         if new_size != self.size_px:
@@ -205,8 +206,7 @@ class RasterCanvas(CanvasMixin, QWidget):
         if faces is not None:  # a cube B is wiped in its lat-long view, like A
             from nodeibl.algo.cubemap import cube_to_latlong
 
-            f = faces[..., :3] if faces.shape[3] >= 3 else np.repeat(faces[..., :1], 3, 3)
-            rgb = cube_to_latlong(f, 2 * faces.shape[1]).astype(np.float32)
+            rgb = cube_to_latlong(as_rgb(faces), 2 * faces.shape[1]).astype(np.float32)
         self.rgb_b, self.alpha_b, self.encoded_b = rgb, alpha, encoded
         self.refresh()
 

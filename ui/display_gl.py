@@ -15,6 +15,7 @@ import moderngl
 import numpy as np
 
 from nodeibl.algo.camera import OrbitCamera
+from nodeibl.color import as_rgb
 
 from .preview import CHANNELS
 
@@ -194,8 +195,7 @@ class DisplayRenderer:
 
     def _upload_cube(self, tex: moderngl.TextureCube | None, faces: np.ndarray) -> moderngl.TextureCube:
         n = faces.shape[1]
-        data = np.ascontiguousarray(faces[..., :3] if faces.shape[3] >= 3 else np.repeat(faces[..., :1], 3, 3),
-                                    np.float32)
+        data = np.ascontiguousarray(as_rgb(faces), np.float32)
         if tex is None or tex.size != (n, n):
             if tex is not None:
                 tex.release()

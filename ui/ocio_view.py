@@ -17,9 +17,9 @@ from PySide6.QtCore import Signal
 from PySide6.QtWidgets import QComboBox
 
 from nodeibl.algo import ocio
+from nodeibl.color import as_rgb
 from nodeibl.datatypes import Cube, Image
 from nodeibl.io.images import srgb_to_linear
-from nodeibl.writers import is_display_referred
 
 BUILTIN = "sRGB (built-in)"
 MAX_PIXELS = 1_000_000
@@ -46,11 +46,11 @@ def canvas_values(sel: ocio.Selection, rgb: np.ndarray, exposure: float) -> np.n
 def display_arrays(sel: ocio.Selection, value: Any, exposure: float
                    ) -> tuple[str, np.ndarray | None, np.ndarray | None, int] | None:
     """(kind, image rgb, cube faces, step) for the canvas, or None when OCIO does not apply."""
-    if isinstance(value, Image) and not is_display_referred(value):
+    if isinstance(value, Image) and not value.display_referred:
         step = int(np.ceil(np.sqrt(value.width * value.height / MAX_PIXELS)))
         return "image", canvas_values(sel, _shrink(value.rgb, step), exposure), None, max(step, 1)
     if isinstance(value, Cube):
-        faces = value.faces[..., :3] if value.faces.shape[3] >= 3 else np.repeat(value.faces[..., :1], 3, 3)
+        faces = as_rgb(value.faces)
         step = max(1, int(np.ceil(value.size / MAX_FACE)))
         return "cube", None, canvas_values(sel, _shrink(faces, step), exposure), step
     return None

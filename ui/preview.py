@@ -10,11 +10,12 @@ from typing import Any
 
 import numpy as np
 
+from nodeibl.color import REC709_Y, as_rgb, srgb_decode, srgb_encode
 from nodeibl.datatypes import Cube, Curve, Image, Lights, Mesh
 
 THUMB_W, THUMB_H = 112, 56
 CHANNELS = ("rgb", "r", "g", "b", "a", "luminance")
-LUMA = np.array([0.2126, 0.7152, 0.0722], np.float32)
+LUMA = REC709_Y
 # false colour: luminance in stops around middle grey (0.18), -6 .. +6 EV, evenly spaced keys
 FALSE_COLOUR = np.array([[0.0, 0.0, 0.5], [0.0, 0.5, 1.0], [0.0, 0.8, 0.2], [1.0, 1.0, 0.0], [1.0, 0.4, 0.0],
                          [1.0, 1.0, 1.0]], np.float32)
@@ -33,7 +34,7 @@ def to_srgb8(rgb: np.ndarray, exposure: float = 0.0) -> np.ndarray:
     """Linear RGB -> 8-bit sRGB after `exposure` stops (the viewport shader does the same)."""
     x = np.clip(np.asarray(rgb, np.float32) * np.float32(2.0 ** exposure), 0.0, 1.0)
     x = np.nan_to_num(x, nan=0.0)
-    s = np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1 / 2.4) - 0.055)
+    s = srgb_encode(x)
     return (s * 255.0 + 0.5).astype(np.uint8)
 
 
@@ -46,9 +47,7 @@ def display(rgb: np.ndarray, exposure: float = 0.0, gamma: float = 1.0, channel:
     shader, so a 1024² tone-mapped image costs the UI thread no decode)."""
     x = np.nan_to_num(np.asarray(rgb, np.float32)[..., :3])
     if encoded:
-        from nodeibl.io.images import srgb_to_linear
-
-        x = srgb_to_linear(np.clip(x, 0.0, 1.0))
+        x = srgb_decode(np.clip(x, 0.0, 1.0))
     x = x * np.float32(2.0 ** exposure)
     if false_colour:
         lum = np.maximum(x, 0.0) @ LUMA
@@ -86,11 +85,8 @@ def image_display(value: Image) -> tuple[np.ndarray, bool]:
 def image_rgb(value: Image) -> np.ndarray:
     """Linear RGB for the display transform. A display-referred image (a tone mapper's output) is
     decoded from sRGB first, so the viewer shows exactly the values a PNG of it holds."""
-    from nodeibl.io.images import srgb_to_linear
-    from nodeibl.writers import is_display_referred
-
-    if is_display_referred(value):
-        return np.ascontiguousarray(srgb_to_linear(np.clip(np.nan_to_num(value.rgb), 0.0, 1.0)))
+    if value.display_referred:
+        return np.ascontiguousarray(srgb_decode(np.clip(np.nan_to_num(value.rgb), 0.0, 1.0)))
     return np.ascontiguousarray(value.rgb, np.float32)
 
 
@@ -98,10 +94,7 @@ def cube_latlong(value: Cube, width: int) -> np.ndarray:
     """A cube shown as a 2:1 lat-long (the fallback viewer and thumbnails use this)."""
     from nodeibl.algo.cubemap import cube_to_latlong
 
-    faces = value.faces
-    if faces.shape[3] < 3:
-        faces = np.repeat(faces[..., :1], 3, axis=3)
-    return np.ascontiguousarray(cube_to_latlong(faces[..., :3], width, filter="bilinear"), np.float32)
+    return np.ascontiguousarray(cube_to_latlong(as_rgb(value.faces), width, filter="bilinear"), np.float32)
 
 
 def _shrink(rgb: np.ndarray, w: int, h: int) -> np.ndarray:
@@ -121,7 +114,7 @@ def _shrink(rgb: np.ndarray, w: int, h: int) -> np.ndarray:
 
 def auto_exposure(rgb: np.ndarray) -> float:
     """Stops that put the image's 90th-percentile luminance at 0.8 (thumbnails of any range stay readable)."""
-    lum = rgb.reshape(-1, 3) @ np.array([0.2126, 0.7152, 0.0722], np.float32)
+    lum = rgb.reshape(-1, 3) @ REC709_Y
     lum = lum[np.isfinite(lum)]
     if lum.size == 0:
         return 0.0
@@ -133,7 +126,7 @@ def thumbnail(value: Any, w: int = THUMB_W, h: int = THUMB_H) -> np.ndarray | No
     """(h', w', 3) uint8 sRGB preview of an image or cube, auto-exposed; None for other values."""
     kind = display_kind(value)
     if kind == "image":
-        if value.meta.get("encoding") == "display":  # shown as stored: shrink the encoded values
+        if value.display_referred:  # shown as stored: shrink the encoded values
             enc = np.clip(np.nan_to_num(_shrink(value.rgb, w, h)), 0.0, 1.0)
             return np.ascontiguousarray((enc * 255.0 + 0.5).astype(np.uint8))
         rgb = _shrink(image_rgb(value), w, h)

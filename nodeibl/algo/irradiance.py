@@ -13,6 +13,8 @@ import math
 
 import numpy as np
 
+from nodeibl.color import REC709_WEIGHTS
+
 from . import cubemap
 
 #: bytes of the (out chunk x sources) cosine matrix held at once
@@ -44,7 +46,8 @@ def irradiance(src_dirs: np.ndarray, src_power: np.ndarray, out_dirs: np.ndarray
 def _luma(values: np.ndarray) -> np.ndarray:
     """Non-negative luminance-like weight of (..., C) values (Rec. 709 Y for RGB, the mean otherwise)."""
     if values.shape[-1] >= 3:
-        y = values[..., 0] * 0.2126 + values[..., 1] * 0.7152 + values[..., 2] * 0.0722
+        wr, wg, wb = REC709_WEIGHTS
+        y = values[..., 0] * wr + values[..., 1] * wg + values[..., 2] * wb
     else:
         y = values.mean(axis=-1)
     return np.maximum(y, 0.0)

@@ -20,18 +20,15 @@ from fractions import Fraction
 
 import numpy as np
 
+from nodeibl.color import srgb_decode
+
 RESPONSES = ("debevec", "robertson", "srgb", "linear")
 WEIGHTINGS = ("auto", "hat", "gaussian", "uniform")
 LEVELS = 256
 MID = (LEVELS - 1) / 2
 
 
-def srgb_decode(z: np.ndarray) -> np.ndarray:
-    z = np.asarray(z, np.float64)
-    return np.where(z <= 0.04045, z / 12.92, ((z + 0.055) / 1.055) ** 2.4)
-
-
-_ANCHOR = float(srgb_decode(np.array(0.5)))  # exposure an sRGB camera records as code 0.5
+_ANCHOR = float(srgb_decode(np.array(0.5), np.float64))  # exposure an sRGB camera records as code 0.5
 
 
 def parse_times(text: str) -> list[float]:
@@ -175,7 +172,7 @@ def log_response(kind: str, zi: np.ndarray | None, times: np.ndarray, smoothness
         g = np.log(np.maximum(x, 0.5 / (w.size - 1)))[:, None]
         return np.repeat(g, 3 if zi is None else zi.shape[2], axis=1)
     if kind == "srgb":
-        g = np.log(np.maximum(srgb_decode(x), srgb_decode(0.5 / (w.size - 1))))[:, None]
+        g = np.log(np.maximum(srgb_decode(x, np.float64), srgb_decode(0.5 / (w.size - 1), np.float64)))[:, None]
         return np.repeat(g, 3 if zi is None else zi.shape[2], axis=1)
     if zi is None:
         raise ValueError(f"response {kind} needs the brackets")

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..color import as_rgb, srgb_decode, srgb_encode
 from ..errors import InputError
 from .atomic import atomic_path
 from .hdr import check_size, read_hdr
@@ -22,13 +23,15 @@ READ_EXTS = FLOAT_EXTS | LDR_EXTS | {".ktx2"}
 
 
 def srgb_to_linear(v: np.ndarray) -> np.ndarray:
-    v = np.asarray(v, np.float32)
-    return np.where(v <= 0.04045, v / 12.92, ((v + 0.055) / 1.055) ** 2.4).astype(np.float32)
+    """sRGB code values -> linear float32 (`nodeibl.color.srgb_decode`)."""
+    return srgb_decode(v)
 
 
 def linear_to_srgb(v: np.ndarray) -> np.ndarray:
+    """Linear -> sRGB code values in [0, 1] for 8-bit files: NaN -> 0, then clamped, then
+    `nodeibl.color.srgb_encode`."""
     v = np.clip(np.nan_to_num(np.asarray(v, np.float32), nan=0.0, posinf=1.0, neginf=0.0), 0.0, 1.0)
-    return np.where(v <= 0.0031308, v * 12.92, 1.055 * np.power(v, 1 / 2.4) - 0.055).astype(np.float32)
+    return srgb_encode(v)
 
 
 COLORSPACES = ("auto", "linear", "srgb", "raw")
@@ -90,7 +93,7 @@ def _read_exr(path: Path, memory_limit: int) -> tuple[np.ndarray, dict]:
         if pick != list(range(pixels.shape[2])):  # already R, G, B(, A) in order: no copy
             pixels = pixels[:, :, pick]
     elif pixels.shape[2] == 1 or pixels.shape[2] == 2:
-        pixels = np.repeat(pixels[:, :, :1], 3, axis=2)
+        pixels = as_rgb(pixels)
     else:
         pixels = pixels[:, :, :4]
     return np.ascontiguousarray(pixels), {"format": "exr", "channels": names}
@@ -133,7 +136,7 @@ def _read_ldr(path: Path, memory_limit: int, colorspace: str = "auto") -> tuple[
     maxv = float(np.iinfo(data.dtype).max) if integer else 1.0
     v = data.astype(np.float32) / np.float32(maxv)
     if v.shape[2] in (1, 2):
-        v = np.concatenate([np.repeat(v[:, :, :1], 3, axis=2), v[:, :, 1:]], axis=2)
+        v = np.concatenate([as_rgb(v), v[:, :, 1:]], axis=2)
     applied = ("srgb" if integer else "linear") if colorspace == "auto" else colorspace
     rgb = srgb_to_linear(v[:, :, :3]) if applied == "srgb" else v[:, :, :3]
     out = np.concatenate([rgb, v[:, :, 3:4]], axis=2) if v.shape[2] >= 4 else rgb
@@ -222,7 +225,7 @@ def _write_float(path: Path, px: np.ndarray, precision: str = "auto") -> None:
 
     exr = path.suffix.lower() == ".exr"
     if not exr:
-        px = px[:, :, :3] if px.shape[2] >= 3 else np.repeat(px[:, :, :1], 3, axis=2)
+        px = as_rgb(px)
     big = float(np.finfo(np.float32).max)
     px = np.ascontiguousarray(np.nan_to_num(px, nan=0.0, posinf=big, neginf=0.0), np.float32)
     half = exr and (precision == "half" or (precision == "auto" and half_is_exact_enough(px)))
@@ -248,7 +251,7 @@ def _write_ldr(path: Path, px: np.ndarray, display_referred: bool) -> None:
 
     # 8-bit files are for viewing: RGB only. A render's alpha is object coverage while its RGB already
     # holds the background, so an RGBA PNG would show the background as transparent. EXR keeps alpha.
-    rgb = px[:, :, :3] if px.shape[2] >= 3 else np.repeat(px[:, :, :1], 3, axis=2)
+    rgb = as_rgb(px)
     if display_referred:
         enc = np.clip(np.nan_to_num(rgb, nan=0.0, posinf=1.0, neginf=0.0), 0, 1)
     else:

@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..color import as_rgb
 from ..errors import InputError
 from .atomic import atomic_write_bytes
 
@@ -70,7 +71,7 @@ def to_rgba(a: np.ndarray) -> np.ndarray:
     if c == 4:
         return a
     if c in (1, 2):
-        rgb = np.repeat(a[..., :1], 3, axis=-1)
+        rgb = as_rgb(a)
         alpha = a[..., 1:2] if c == 2 else np.ones_like(a[..., :1])
     else:
         rgb, alpha = a[..., :3], np.ones_like(a[..., :1])
