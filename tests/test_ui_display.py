@@ -56,12 +56,11 @@ def test_display_shader_matches_the_reference(gl, kw):
     rng = np.random.default_rng(3)
     img = (rng.random((16, 24, 3)) ** 3 * 4).astype(np.float32)
     alpha = rng.random((16, 24)).astype(np.float32)
-    r = DisplayRenderer(gl)
-    r.set_image(img, alpha)
-    out = _render(gl, lambda: r.draw((24, 16), ViewParams(**kw)), 24, 16)
-    ref = preview.display(img, alpha=alpha, **kw)
-    assert np.abs(out - ref).max() <= 2
-    r.release()
+    with DisplayRenderer(gl) as r:
+        r.set_image(img, alpha)
+        out = _render(gl, lambda: r.draw((24, 16), ViewParams(**kw)), 24, 16)
+        ref = preview.display(img, alpha=alpha, **kw)
+        assert np.abs(out - ref).max() <= 2
 
 
 def test_wipe_shows_b_right_of_the_line(gl):
@@ -69,17 +68,16 @@ def test_wipe_shows_b_right_of_the_line(gl):
 
     a = np.full((8, 32, 3), 0.2, np.float32)
     b = np.full((4, 16, 3), 0.8, np.float32)  # a different size: drawn over A's rectangle
-    r = DisplayRenderer(gl)
-    r.set_image(a)
-    r.set_image_b(b)
-    out = _render(gl, lambda: r.draw((32, 8), ViewParams(wipe=12.0)), 32, 8)
-    ref_a, ref_b = preview.display(a)[0, 0], preview.display(b)[0, 0]
-    assert (out[:, :11] == ref_a).all() and (out[:, 13:] == ref_b).all()
-    assert out[0, 12].tolist() == [255, 204, 51]  # the wipe line
-    r.set_image_b(None)  # no B: no wipe
-    out = _render(gl, lambda: r.draw((32, 8), ViewParams(wipe=12.0)), 32, 8)
-    assert (out == ref_a).all()
-    r.release()
+    with DisplayRenderer(gl) as r:
+        r.set_image(a)
+        r.set_image_b(b)
+        out = _render(gl, lambda: r.draw((32, 8), ViewParams(wipe=12.0)), 32, 8)
+        ref_a, ref_b = preview.display(a)[0, 0], preview.display(b)[0, 0]
+        assert (out[:, :11] == ref_a).all() and (out[:, 13:] == ref_b).all()
+        assert out[0, 12].tolist() == [255, 204, 51]  # the wipe line
+        r.set_image_b(None)  # no B: no wipe
+        out = _render(gl, lambda: r.draw((32, 8), ViewParams(wipe=12.0)), 32, 8)
+        assert (out == ref_a).all()
 
 
 def test_display_referred_images_are_decoded_by_the_shader(gl):
@@ -87,14 +85,13 @@ def test_display_referred_images_are_decoded_by_the_shader(gl):
 
     rng = np.random.default_rng(5)
     enc = rng.random((8, 16, 3)).astype(np.float32)  # sRGB-encoded values, as a tone mapper writes
-    r = DisplayRenderer(gl)
-    r.set_image(enc, encoded=True)
-    out = _render(gl, lambda: r.draw((16, 8), ViewParams()), 16, 8)
-    assert np.abs(out - np.round(enc * 255)).max() <= 1  # shown as stored
-    assert np.abs(out - preview.display(enc, encoded=True)).max() <= 1
-    out = _render(gl, lambda: r.draw((16, 8), ViewParams(exposure=-1.0, channel="luminance")), 16, 8)
-    assert np.abs(out - preview.display(enc, -1.0, channel="luminance", encoded=True)).max() <= 2
-    r.release()
+    with DisplayRenderer(gl) as r:
+        r.set_image(enc, encoded=True)
+        out = _render(gl, lambda: r.draw((16, 8), ViewParams()), 16, 8)
+        assert np.abs(out - np.round(enc * 255)).max() <= 1  # shown as stored
+        assert np.abs(out - preview.display(enc, encoded=True)).max() <= 1
+        out = _render(gl, lambda: r.draw((16, 8), ViewParams(exposure=-1.0, channel="luminance")), 16, 8)
+        assert np.abs(out - preview.display(enc, -1.0, channel="luminance", encoded=True)).max() <= 2
 
 
 def test_cube_wipe_in_lat_long_and_skybox(gl):
@@ -102,14 +99,25 @@ def test_cube_wipe_in_lat_long_and_skybox(gl):
 
     a = np.full((6, 8, 8, 3), 0.2, np.float32)
     b = np.full((6, 4, 4, 3), 0.7, np.float32)
-    r = DisplayRenderer(gl)
-    r.set_cube(a, latlong=True)
-    r.set_cube_b(b)
-    out = _render(gl, lambda: r.draw((16, 8), ViewParams(wipe=8.0)), 16, 8)
-    ref_a = preview.display(a[0, :1, :1])[0, 0]
-    ref_b = preview.display(b[0, :1, :1])[0, 0]
-    assert (np.abs(out[:, :7] - ref_a) <= 1).all() and (np.abs(out[:, 9:] - ref_b) <= 1).all()
-    r.set_cube_mode(latlong=False)  # the skybox splits at the same screen column
-    out = _render(gl, lambda: r.draw((16, 8), ViewParams(wipe=8.0)), 16, 8)
-    assert (np.abs(out[:, :7] - ref_a) <= 1).all() and (np.abs(out[:, 9:] - ref_b) <= 1).all()
-    r.release()
+    with DisplayRenderer(gl) as r:
+        r.set_cube(a, latlong=True)
+        r.set_cube_b(b)
+        out = _render(gl, lambda: r.draw((16, 8), ViewParams(wipe=8.0)), 16, 8)
+        ref_a = preview.display(a[0, :1, :1])[0, 0]
+        ref_b = preview.display(b[0, :1, :1])[0, 0]
+        assert (np.abs(out[:, :7] - ref_a) <= 1).all() and (np.abs(out[:, 9:] - ref_b) <= 1).all()
+        r.set_cube_mode(latlong=False)  # the skybox splits at the same screen column
+        out = _render(gl, lambda: r.draw((16, 8), ViewParams(wipe=8.0)), 16, 8)
+        assert (np.abs(out[:, :7] - ref_a) <= 1).all() and (np.abs(out[:, 9:] - ref_b) <= 1).all()
+
+
+def test_viewer_glsl_lives_in_the_shader_package():
+    # the viewer's program is the package's viewer.frag (with color.glsl's sRGB curves), not inline text
+    import pathlib
+
+    from nodeibl.gl import shader_source
+
+    src = shader_source("viewer.frag")
+    assert "vec3 srgb_encode(vec3 x)" in src and "srgb_encode(clamp(x, 0.0, 1.0))" in src
+    ui = pathlib.Path(__file__).resolve().parents[1] / "ui"
+    assert not [p.name for p in ui.glob("*.py") if "void main()" in p.read_text(encoding="utf-8")]

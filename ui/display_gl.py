@@ -16,117 +16,17 @@ import numpy as np
 
 from nodeibl.algo.camera import OrbitCamera
 from nodeibl.color import as_rgb
+from nodeibl.gl import shader_source
 
 from .preview import CHANNELS
 
-VERT = """
-#version 330 core
-void main() {
-    vec2 p = vec2(float((gl_VertexID << 1) & 2), float(gl_VertexID & 2));
-    gl_Position = vec4(p * 2.0 - 1.0, 0.0, 1.0);
-}
-"""
+GLSL_VERSION = "#version 330 core\n"  # Qt's viewer context is 3.3 core (ui/canvas.py gl_available)
 
-FRAG = """
-#version 330 core
-uniform int mode;              // 0 image, 1 cube as skybox, 2 cube as lat-long
-uniform sampler2D img;
-uniform samplerCube cube;
-uniform samplerCube cube_b;    // the wipe's B when both are cubes
-uniform vec2 view_size;        // framebuffer pixels
-uniform vec2 img_size;         // displayed image size in image pixels
-uniform vec2 offset;           // framebuffer pixel where image pixel (0, 0)'s corner lands (top-left origin)
-uniform float scale;           // framebuffer pixels per image pixel
-uniform float exposure;        // stops
-uniform float gamma;           // viewer gamma (1: none), after exposure
-uniform int channel;           // 0 rgb, 1 r, 2 g, 3 b, 4 alpha, 5 luminance
-uniform int false_colour;      // 1: luminance in stops around middle grey as a colour ramp
-uniform int wipe;              // 1: image B right of wipe_x
-uniform float wipe_x;          // in image pixels
-uniform sampler2D img_b;
-uniform int encoded;           // 1: A holds display-referred sRGB values (decoded here)
-uniform int encoded_b;         // the same for B
-uniform mat3 cam_to_world;
-uniform float tan_half_fov;
-out vec4 frag;
 
-const float PI = 3.14159265358979;
-const vec3 LUMA = vec3(0.2126, 0.7152, 0.0722);
-
-vec3 ramp(float t) {           // the false-colour keys of preview.FALSE_COLOUR, evenly spaced
-    const vec3 k[6] = vec3[6](vec3(0.0, 0.0, 0.5), vec3(0.0, 0.5, 1.0), vec3(0.0, 0.8, 0.2),
-                              vec3(1.0, 1.0, 0.0), vec3(1.0, 0.4, 0.0), vec3(1.0, 1.0, 1.0));
-    float u = clamp(t, 0.0, 1.0) * 5.0;
-    int i = min(int(floor(u)), 4);
-    return mix(k[i], k[i + 1], u - float(i));
-}
-
-vec3 decode(vec3 v) {          // sRGB -> linear (io.images.srgb_to_linear)
-    v = clamp(v, 0.0, 1.0);
-    return mix(pow((v + 0.055) / 1.055, vec3(2.4)), v / 12.92, vec3(lessThanEqual(v, vec3(0.04045))));
-}
-
-vec3 display(vec4 c) {
-    vec3 x = c.rgb * exp2(exposure);
-    if (false_colour == 1) {
-        float ev = log2(max(dot(max(x, vec3(0.0)), LUMA), 1e-10) / 0.18);
-        return ramp((ev + 6.0) / 12.0);
-    }
-    if (channel == 1) x = vec3(x.r);
-    else if (channel == 2) x = vec3(x.g);
-    else if (channel == 3) x = vec3(x.b);
-    else if (channel == 4) x = vec3(c.a);
-    else if (channel == 5) x = vec3(dot(x, LUMA));
-    x = pow(max(x, vec3(0.0)), vec3(1.0 / gamma));
-    x = clamp(x, 0.0, 1.0);
-    vec3 lo = 12.92 * x;
-    vec3 hi = 1.055 * pow(x, vec3(1.0 / 2.4)) - 0.055;
-    return mix(hi, lo, vec3(lessThanEqual(x, vec3(0.0031308))));
-}
-
-vec3 background(vec2 p) {
-    float c = mod(floor(p.x / 12.0) + floor(p.y / 12.0), 2.0);
-    return vec3(0.16 + 0.03 * c);
-}
-
-void main() {
-    vec2 p = vec2(gl_FragCoord.x, view_size.y - gl_FragCoord.y);
-    vec2 ip = (p - offset) / scale;
-    bool right = wipe == 1 && ip.x >= wipe_x;
-    bool inside = ip.x >= 0.0 && ip.y >= 0.0 && ip.x < img_size.x && ip.y < img_size.y;
-    if (wipe == 1 && abs(ip.x - wipe_x) * scale < 1.0 && (inside || mode == 1)) {
-        frag = vec4(1.0, 0.8, 0.2, 1.0);  // the wipe line
-        return;
-    }
-    if (mode == 1) {
-        vec2 ndc = p / view_size * 2.0 - 1.0;
-        float aspect = view_size.x / view_size.y;
-        vec3 d = normalize(cam_to_world * vec3(ndc.x * tan_half_fov * aspect, -ndc.y * tan_half_fov, -1.0));
-        vec3 rgb = right ? texture(cube_b, d).rgb : texture(cube, d).rgb;
-        frag = vec4(display(vec4(rgb, 1.0)), 1.0);
-        return;
-    }
-    if (!inside) {
-        frag = vec4(background(p), 1.0);
-        return;
-    }
-    vec2 uv = ip / img_size;
-    vec4 c;
-    if (mode == 2) {
-        float phi = (2.0 * uv.x - 1.0) * PI;
-        float theta = uv.y * PI;
-        vec3 d = vec3(sin(theta) * sin(phi), cos(theta), -sin(theta) * cos(phi));
-        c = vec4(right ? texture(cube_b, d).rgb : texture(cube, d).rgb, 1.0);
-    } else if (right) {
-        c = texture(img_b, uv);
-        if (encoded_b == 1) c.rgb = decode(c.rgb);
-    } else {
-        c = texture(img, uv);
-        if (encoded == 1) c.rgb = decode(c.rgb);
-    }
-    frag = vec4(display(c), 1.0);
-}
-"""
+def _viewer_program(ctx: moderngl.Context) -> moderngl.Program:
+    """The viewer's program from the package shaders (shaders/viewer.frag)."""
+    return ctx.program(vertex_shader=GLSL_VERSION + shader_source("fullscreen.vert"),
+                       fragment_shader=GLSL_VERSION + shader_source("viewer.frag"))
 
 
 @dataclass
@@ -152,11 +52,12 @@ def cam_to_world(yaw: float, pitch: float) -> np.ndarray:
 
 
 class DisplayRenderer:
-    """Owns the program and textures on one moderngl context."""
+    """Owns the program and textures on one moderngl context; a context manager (releases on exit).
+    The Qt canvas keeps one for the widget's life: its objects go with Qt's context."""
 
     def __init__(self, ctx: moderngl.Context) -> None:
         self.ctx = ctx
-        self.prog = ctx.program(vertex_shader=VERT, fragment_shader=FRAG)
+        self.prog = _viewer_program(ctx)
         self.vao = ctx.vertex_array(self.prog, [])
         self.tex: moderngl.Texture | None = None
         self.tex_b: moderngl.Texture | None = None
@@ -272,3 +173,10 @@ class DisplayRenderer:
         for obj in (self.tex, self.tex_b, self.cube, self.cube_b, self.vao, self.prog):
             if obj is not None:
                 obj.release()
+        self.tex = self.tex_b = self.cube = self.cube_b = None
+
+    def __enter__(self) -> DisplayRenderer:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.release()

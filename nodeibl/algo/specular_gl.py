@@ -15,6 +15,7 @@ import moderngl
 import numpy as np
 
 from . import cubemap, specular
+from .gl_owner import GLOwner
 
 _SEAMLESS = 0x884F  # GL_TEXTURE_CUBE_MAP_SEAMLESS
 
@@ -60,20 +61,23 @@ class ChainTexture:
             rgba[..., :c] = faces[..., :c]
             if c == 1:
                 rgba[..., 1:3] = faces[..., :1]
-            buf = ctx.buffer(rgba.tobytes())
-            try:
-                buf.bind_to_storage_buffer(0)
+            with GLOwner() as own:
+                own.add(ctx.buffer(rgba.tobytes())).bind_to_storage_buffer(0)
                 self.tex.bind_to_image(0, read=False, write=True, level=level)
                 store["size"] = m
                 store.run(group_x=(6 * m * m + 63) // 64)
                 ctx.memory_barrier()
-            finally:
-                buf.release()
         self.tex.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
         self.size = n
 
     def release(self) -> None:
         self.tex.release()
+
+    def __enter__(self) -> ChainTexture:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.release()
 
 
 def prefilter_level_gl(env: ChainTexture, size: int, roughness: float, samples: int) -> np.ndarray:
@@ -92,8 +96,9 @@ def _run_level(env: ChainTexture, size: int, table: np.ndarray, total: float) ->
         return np.zeros((6, size, size, 3), np.float32)
     fr = frames(size)
     prog = compute_shader("specular_prefilter.comp")
-    bufs = [ctx.buffer(fr.tobytes()), ctx.buffer(table.tobytes()), ctx.buffer(reserve=count * 16)]
-    try:
+    with GLOwner() as own:
+        bufs = [own.add(ctx.buffer(fr.tobytes())), own.add(ctx.buffer(table.tobytes())),
+                own.add(ctx.buffer(reserve=count * 16))]
         for i, b in enumerate(bufs):
             b.bind_to_storage_buffer(i)
         ctx.enable_direct(_SEAMLESS)
@@ -105,9 +110,6 @@ def _run_level(env: ChainTexture, size: int, table: np.ndarray, total: float) ->
         prog.run(group_x=(count + 63) // 64)
         out = np.frombuffer(bufs[2].read(), np.float32).reshape(6, size, size, 4)
         return np.ascontiguousarray(out[..., :3])
-    finally:
-        for b in bufs:
-            b.release()
 
 
 def prefilter_gl(faces: np.ndarray, size: int, levels: int, samples: int,
@@ -127,8 +129,7 @@ def prefilter_gl(faces: np.ndarray, size: int, levels: int, samples: int,
     lods = [float(t[:, 3].min()) for t, _ in tables if len(t)]
     base = int(min(max(0.0, math.floor(min(lods))) if lods else 0, len(chain) - 1))
     out = [specular.level_zero(chain, size)]
-    env = ChainTexture(gl_context(), chain[base:])
-    try:
+    with ChainTexture(gl_context(), chain[base:]) as env:
         for i in range(1, levels):
             table, total = tables[i - 1]
             table = table.copy()
@@ -136,8 +137,6 @@ def prefilter_gl(faces: np.ndarray, size: int, levels: int, samples: int,
             out.append(_run_level(env, max(1, size >> i), table, total))
             if progress is not None:
                 progress(i / max(1, levels - 1))
-    finally:
-        env.release()
     return out, rough
 
 
@@ -148,15 +147,12 @@ def dfg_lut_gl(size: int = 64, samples: int = specular.LUT_SAMPLES) -> np.ndarra
 
     ctx = gl_context()
     prog = compute_shader("dfg_lut.comp")
-    pts = ctx.buffer(specular.hammersley(samples).astype(np.float32).tobytes())
-    out = ctx.buffer(reserve=size * size * 8)
-    try:
+    with GLOwner() as own:
+        pts = own.add(ctx.buffer(specular.hammersley(samples).astype(np.float32).tobytes()))
+        out = own.add(ctx.buffer(reserve=size * size * 8))
         pts.bind_to_storage_buffer(0)
         out.bind_to_storage_buffer(1)
         prog["size"] = size
         prog["nsamples"] = samples
         prog.run(group_x=(size * size + 63) // 64)
         return np.frombuffer(out.read(), np.float32).reshape(size, size, 2).copy()
-    finally:
-        pts.release()
-        out.release()
