@@ -20,3 +20,11 @@ def probes_dir() -> Path:
 @pytest.fixture
 def models_dir() -> Path:
     return MODELS
+
+
+@pytest.fixture(scope="module")
+def gl():
+    """The engine's headless moderngl context (EGL/llvmpipe here)."""
+    from nodeibl.gl import gl_context
+
+    return gl_context()

@@ -7,22 +7,7 @@ import numpy as np
 import pytest
 
 from nodeibl.ui import preview
-
-
-@pytest.fixture(scope="module")
-def gl():
-    from nodeibl.gl import gl_context
-
-    return gl_context()
-
-
-def _render(gl, draw, w, h):
-    fbo = gl.simple_framebuffer((w, h), components=4)
-    fbo.use()
-    draw()
-    out = np.frombuffer(fbo.read(components=3), np.uint8).reshape(h, w, 3)[::-1]
-    fbo.release()
-    return out.astype(int)
+from tests._ui import render_rgb8
 
 
 def test_display_reference_numbers():
@@ -58,7 +43,7 @@ def test_display_shader_matches_the_reference(gl, kw):
     alpha = rng.random((16, 24)).astype(np.float32)
     with DisplayRenderer(gl) as r:
         r.set_image(img, alpha)
-        out = _render(gl, lambda: r.draw((24, 16), ViewParams(**kw)), 24, 16)
+        out = render_rgb8(gl, lambda: r.draw((24, 16), ViewParams(**kw)), 24, 16)
         ref = preview.display(img, alpha=alpha, **kw)
         assert np.abs(out - ref).max() <= 2
 
@@ -71,12 +56,12 @@ def test_wipe_shows_b_right_of_the_line(gl):
     with DisplayRenderer(gl) as r:
         r.set_image(a)
         r.set_image_b(b)
-        out = _render(gl, lambda: r.draw((32, 8), ViewParams(wipe=12.0)), 32, 8)
+        out = render_rgb8(gl, lambda: r.draw((32, 8), ViewParams(wipe=12.0)), 32, 8)
         ref_a, ref_b = preview.display(a)[0, 0], preview.display(b)[0, 0]
         assert (out[:, :11] == ref_a).all() and (out[:, 13:] == ref_b).all()
         assert out[0, 12].tolist() == [255, 204, 51]  # the wipe line
         r.set_image_b(None)  # no B: no wipe
-        out = _render(gl, lambda: r.draw((32, 8), ViewParams(wipe=12.0)), 32, 8)
+        out = render_rgb8(gl, lambda: r.draw((32, 8), ViewParams(wipe=12.0)), 32, 8)
         assert (out == ref_a).all()
 
 
@@ -87,10 +72,10 @@ def test_display_referred_images_are_decoded_by_the_shader(gl):
     enc = rng.random((8, 16, 3)).astype(np.float32)  # sRGB-encoded values, as a tone mapper writes
     with DisplayRenderer(gl) as r:
         r.set_image(enc, encoded=True)
-        out = _render(gl, lambda: r.draw((16, 8), ViewParams()), 16, 8)
+        out = render_rgb8(gl, lambda: r.draw((16, 8), ViewParams()), 16, 8)
         assert np.abs(out - np.round(enc * 255)).max() <= 1  # shown as stored
         assert np.abs(out - preview.display(enc, encoded=True)).max() <= 1
-        out = _render(gl, lambda: r.draw((16, 8), ViewParams(exposure=-1.0, channel="luminance")), 16, 8)
+        out = render_rgb8(gl, lambda: r.draw((16, 8), ViewParams(exposure=-1.0, channel="luminance")), 16, 8)
         assert np.abs(out - preview.display(enc, -1.0, channel="luminance", encoded=True)).max() <= 2
 
 
@@ -102,12 +87,12 @@ def test_cube_wipe_in_lat_long_and_skybox(gl):
     with DisplayRenderer(gl) as r:
         r.set_cube(a, latlong=True)
         r.set_cube_b(b)
-        out = _render(gl, lambda: r.draw((16, 8), ViewParams(wipe=8.0)), 16, 8)
+        out = render_rgb8(gl, lambda: r.draw((16, 8), ViewParams(wipe=8.0)), 16, 8)
         ref_a = preview.display(a[0, :1, :1])[0, 0]
         ref_b = preview.display(b[0, :1, :1])[0, 0]
         assert (np.abs(out[:, :7] - ref_a) <= 1).all() and (np.abs(out[:, 9:] - ref_b) <= 1).all()
         r.set_cube_mode(latlong=False)  # the skybox splits at the same screen column
-        out = _render(gl, lambda: r.draw((16, 8), ViewParams(wipe=8.0)), 16, 8)
+        out = render_rgb8(gl, lambda: r.draw((16, 8), ViewParams(wipe=8.0)), 16, 8)
         assert (np.abs(out[:, :7] - ref_a) <= 1).all() and (np.abs(out[:, 9:] - ref_b) <= 1).all()
 
 

@@ -23,6 +23,7 @@ from nodeibl.registry import Input, NodeType, Output, register  # noqa: E402
 from nodeibl.ui import commands  # noqa: E402
 from nodeibl.ui.mainwindow import MainWindow  # noqa: E402
 from nodeibl.ui.scene import NodeItem  # noqa: E402
+from tests._ui import main_window  # noqa: E402
 
 THREADS: list[str] = []
 
@@ -87,13 +88,7 @@ SLOW_RUNS: list[tuple[str, float]] = []
 
 @pytest.fixture
 def win(qtbot, tmp_path, monkeypatch):
-    monkeypatch.setenv("NODEIBL_APP_DIR", str(tmp_path / "appdata"))
-    monkeypatch.chdir(tmp_path)
-    w = MainWindow(interactive=False, use_gl=False)
-    qtbot.addWidget(w)
-    w.show()
-    yield w
-    w.evaluator.shutdown(5.0)
+    yield from main_window(qtbot, tmp_path, monkeypatch)
 
 
 def settle(qtbot, w: MainWindow, timeout: int = 15000) -> None:

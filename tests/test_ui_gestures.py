@@ -14,20 +14,13 @@ from PySide6.QtWidgets import QApplication  # noqa: E402
 
 from nodeibl.ui import commands  # noqa: E402
 from nodeibl.ui.mainwindow import MainWindow  # noqa: E402
+from tests._ui import main_window  # noqa: E402
 from tests.test_ui_editor import add, port  # noqa: E402
 
 
 @pytest.fixture
 def win(qtbot, tmp_path, monkeypatch):
-    monkeypatch.setenv("NODEIBL_APP_DIR", str(tmp_path / "appdata"))
-    monkeypatch.chdir(tmp_path)
-    w = MainWindow(interactive=False, use_gl=False)
-    qtbot.addWidget(w)
-    w.resize(1400, 900)
-    w.show()
-    qtbot.waitExposed(w)
-    yield w
-    w.evaluator.shutdown(5.0)
+    yield from main_window(qtbot, tmp_path, monkeypatch, (1400, 900))
 
 
 def screen(win: MainWindow, p: QPointF) -> QPoint:

@@ -14,6 +14,7 @@ import pytest
 from nodeibl.datatypes import Cube, Image, Mesh
 from nodeibl.graph import Graph
 from nodeibl.ui import model, preview
+from tests._ui import render_rgb8
 
 
 def chain_graph(tmp_path) -> Graph:
@@ -179,22 +180,6 @@ def test_thumbnail_shapes_and_auto_exposure():
 # ------------------------------------------------------------------------------- viewport shader vs numpy
 
 
-@pytest.fixture(scope="module")
-def gl():
-    from nodeibl.gl import gl_context
-
-    return gl_context()
-
-
-def _render(gl, draw, w, h):
-    fbo = gl.simple_framebuffer((w, h), components=4)
-    fbo.use()
-    draw()
-    out = np.frombuffer(fbo.read(components=3), np.uint8).reshape(h, w, 3)[::-1]
-    fbo.release()
-    return out.astype(int)
-
-
 def test_display_shader_image_matches_numpy(gl):
     from nodeibl.ui.display_gl import DisplayRenderer, ViewParams
 
@@ -202,10 +187,10 @@ def test_display_shader_image_matches_numpy(gl):
     rng = np.random.default_rng(1)
     img = (rng.random((24, 40, 3)) * 3).astype(np.float32)
     r.set_image(img)
-    out = _render(gl, lambda: r.draw((40, 24), ViewParams(exposure=-0.7)), 40, 24)
+    out = render_rgb8(gl, lambda: r.draw((40, 24), ViewParams(exposure=-0.7)), 40, 24)
     assert np.abs(out - preview.to_srgb8(img, -0.7)).max() <= 1
     # zoom 2x with an offset: framebuffer pixel (x, y) shows image pixel ((x - 6) / 2, (y - 4) / 2)
-    out = _render(gl, lambda: r.draw((40, 24), ViewParams(scale=4.0, offset=(6.0, 4.0))), 40, 24)
+    out = render_rgb8(gl, lambda: r.draw((40, 24), ViewParams(scale=4.0, offset=(6.0, 4.0))), 40, 24)
     ref = preview.to_srgb8(img)
     assert np.abs(out[4 + 4 * 3 + 1, 6 + 4 * 5 + 2] - ref[3, 5]).max() <= 1
     assert out[0, 0].tolist() == out[1, 1].tolist()  # outside the image: the checker background
@@ -228,13 +213,13 @@ def test_display_shader_cube_latlong_and_skybox_match_numpy(gl):
     r = DisplayRenderer(gl)
     r.set_cube(faces, latlong=True)
     w, h = 64, 32
-    out = _render(gl, lambda: r.draw((w, h), ViewParams()), w, h)
+    out = render_rgb8(gl, lambda: r.draw((w, h), ViewParams()), w, h)
     dirs = latlong_directions(w, h)
     ref = preview.to_srgb8(0.5 + 0.4 * dirs)  # the cube holds a linear function of direction
     assert np.abs(out - ref).max() <= 3
     r.set_cube_mode(latlong=False)
     vp = ViewParams(look_yaw=30.0, look_pitch=-20.0, fov=70.0)
-    out = _render(gl, lambda: r.draw((48, 32), vp), 48, 32)
+    out = render_rgb8(gl, lambda: r.draw((48, 32), vp), 48, 32)
     rays = OrbitCamera(yaw=30.0, pitch=-20.0, distance=1.0, fov=70.0).ray_directions(48, 32)
     ref = preview.to_srgb8(sample_cube(faces, rays))
     assert np.abs(out - ref).max() <= 3

@@ -15,7 +15,7 @@ from nodeibl.datatypes import Image  # noqa: E402
 from nodeibl.graph import Graph  # noqa: E402
 from nodeibl.scheduler import Engine  # noqa: E402
 from nodeibl.ui import proxy  # noqa: E402
-from nodeibl.ui.mainwindow import MainWindow  # noqa: E402
+from tests._ui import main_window  # noqa: E402
 from tests.test_ui_editor import add, port, settle  # noqa: E402
 
 
@@ -50,13 +50,7 @@ def test_proxy_of_a_tone_mapper_matches_it_on_the_shrunk_input(tmp_path):
 
 @pytest.fixture
 def win(qtbot, tmp_path, monkeypatch):
-    monkeypatch.setenv("NODEIBL_APP_DIR", str(tmp_path / "appdata"))
-    monkeypatch.chdir(tmp_path)
-    w = MainWindow(interactive=False, use_gl=False)
-    qtbot.addWidget(w)
-    w.show()
-    yield w
-    w.evaluator.shutdown(5.0)
+    yield from main_window(qtbot, tmp_path, monkeypatch)
 
 
 def test_slider_drag_shows_a_proxy_then_the_full_result(win, qtbot):

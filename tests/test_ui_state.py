@@ -14,18 +14,13 @@ from PySide6.QtWidgets import QMessageBox  # noqa: E402
 from nodeibl.ui import commands, model  # noqa: E402
 from nodeibl.ui.files import app_data_dir  # noqa: E402
 from nodeibl.ui.mainwindow import MainWindow  # noqa: E402
+from tests._ui import main_window  # noqa: E402
 from tests.test_ui_editor import add, port, settle  # noqa: E402 - also registers the UiTest node types
 
 
 @pytest.fixture
 def win(qtbot, tmp_path, monkeypatch):
-    monkeypatch.setenv("NODEIBL_APP_DIR", str(tmp_path / "appdata"))
-    monkeypatch.chdir(tmp_path)
-    w = MainWindow(interactive=False, use_gl=False)
-    qtbot.addWidget(w)
-    w.show()
-    yield w
-    w.evaluator.shutdown(5.0)
+    yield from main_window(qtbot, tmp_path, monkeypatch)
 
 
 def test_undo_actions_are_named_and_the_history_lists_each_step(win):

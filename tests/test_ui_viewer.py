@@ -15,8 +15,8 @@ from PySide6.QtCore import QPointF, Qt  # noqa: E402
 from nodeibl.datatypes import Cube, Image  # noqa: E402
 from nodeibl.ui import preview  # noqa: E402
 from nodeibl.ui.display_gl import ViewParams  # noqa: E402
-from nodeibl.ui.mainwindow import MainWindow  # noqa: E402
 from nodeibl.ui.viewport import Viewport  # noqa: E402
+from tests._ui import main_window  # noqa: E402
 from tests.test_ui_editor import add, port, settle  # noqa: E402
 
 
@@ -31,13 +31,7 @@ def vp(qtbot):
 
 @pytest.fixture
 def win(qtbot, tmp_path, monkeypatch):
-    monkeypatch.setenv("NODEIBL_APP_DIR", str(tmp_path / "appdata"))
-    monkeypatch.chdir(tmp_path)
-    w = MainWindow(interactive=False, use_gl=False)
-    qtbot.addWidget(w)
-    w.show()
-    yield w
-    w.evaluator.shutdown(5.0)
+    yield from main_window(qtbot, tmp_path, monkeypatch)
 
 
 def ramp_image(w: int = 32, h: int = 16, scale: float = 1.0) -> Image:
