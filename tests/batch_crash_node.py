@@ -11,19 +11,17 @@ import os
 import signal
 from typing import Any
 
+from batch_node_base import PassThroughTestNode
+
 from nodeibl.params import String
-from nodeibl.registry import Input, NodeType, Output, register
+from nodeibl.registry import register
 
 
 @register
-class KillWorkerOnce(NodeType):
+class KillWorkerOnce(PassThroughTestNode):
     type_name = "TestKillWorkerOnce"
-    category = "Test"
     doc = "Kill the running process (SIGKILL) if the marker file does not exist yet; else pass through."
-    inputs = (Input("image", "image"),)
-    outputs = (Output("image", "image"),)
     params = (String("marker", "", "absolute path of the marker file recording the kill"),)
-    cacheable = False
 
     def compute(self, ctx: Any, inputs: dict[str, Any], params: dict[str, Any]) -> dict[str, Any]:
         try:

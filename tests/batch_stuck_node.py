@@ -8,19 +8,17 @@ from __future__ import annotations
 import time
 from typing import Any
 
+from batch_node_base import PassThroughTestNode
+
 from nodeibl.params import Float
-from nodeibl.registry import Input, NodeType, Output, register
+from nodeibl.registry import register
 
 
 @register
-class StuckInC(NodeType):
+class StuckInC(PassThroughTestNode):
     type_name = "TestStuckInC"
-    category = "Test"
     doc = "Sleep `seconds` without a cancellation point, then pass the image through."
-    inputs = (Input("image", "image"),)
-    outputs = (Output("image", "image"),)
     params = (Float("seconds", 0.0, "how long to sleep", min=0.0),)
-    cacheable = False
 
     def compute(self, ctx: Any, inputs: dict[str, Any], params: dict[str, Any]) -> dict[str, Any]:
         time.sleep(params["seconds"])
