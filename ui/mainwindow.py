@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import time
 from collections import deque
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -459,8 +460,8 @@ class MainWindow(FileActions, QMainWindow):
         self.scene.set_viewed(self.viewed_node())
         self._update_camera()
 
-    def camera_node(self) -> str | None:
-        """The nearest node at or upstream of the viewed one with yaw/pitch/distance params."""
+    def _nearest_upstream(self, wanted: Callable[[type], bool]) -> str | None:
+        """The nearest node at or upstream of the viewed one whose type `wanted` accepts (breadth first)."""
         start = self.viewed_node()
         if start is None:
             return None
@@ -468,8 +469,7 @@ class MainWindow(FileActions, QMainWindow):
         seen, queue = {start}, [start]
         while queue:
             nid = queue.pop(0)
-            cls = g.nodes[nid].cls
-            if all(cls.param(p) is not None for p in CAMERA_PARAMS):
+            if wanted(g.nodes[nid].cls):
                 return nid
             for e in g.edges_into(nid):
                 if e.src not in seen:
@@ -477,23 +477,17 @@ class MainWindow(FileActions, QMainWindow):
                     queue.append(e.src)
         return None
 
+    def camera_node(self) -> str | None:
+        """The nearest node at or upstream of the viewed one with yaw/pitch/distance params."""
+        return self._nearest_upstream(lambda cls: all(cls.param(p) is not None for p in CAMERA_PARAMS))
+
     def environment_node(self) -> str | None:
         """The nearest node at or upstream of the viewed one with a vec3 `rotation` (CrossToCube)."""
-        start = self.viewed_node()
-        if start is None:
-            return None
-        g = self.doc.graph
-        seen, queue = {start}, [start]
-        while queue:
-            nid = queue.pop(0)
-            spec = g.nodes[nid].cls.param("rotation")
-            if spec is not None and spec.kind == "vec3":
-                return nid
-            for e in g.edges_into(nid):
-                if e.src not in seen:
-                    seen.add(e.src)
-                    queue.append(e.src)
-        return None
+        def has_rotation(cls: type) -> bool:
+            spec = cls.param("rotation")
+            return spec is not None and spec.kind == "vec3"
+
+        return self._nearest_upstream(has_rotation)
 
     def _update_camera(self) -> None:
         env = self.environment_node()

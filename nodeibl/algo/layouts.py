@@ -161,25 +161,37 @@ def layout_directions(layout: str, n: int) -> tuple[np.ndarray, np.ndarray]:
 # --------------------------------------------------------------------------------------- angular
 
 
-def angular_directions(width: int) -> tuple[np.ndarray, np.ndarray]:
-    """(directions (W, W, 3), inside (W, W) bool) of an angular map: centre -Z, rim +Z, r ~ angle."""
+def _disc_directions(width: int, polar) -> tuple[np.ndarray, np.ndarray]:
+    """(directions (W, W, 3), inside (W, W) bool) of a disc map centred on -Z whose radius r in [0, 1]
+    maps to the polar angle `polar(r)` from -Z (angular and mirror-ball maps differ only there)."""
     c = (np.arange(width) + 0.5) * (2.0 / width) - 1.0
     v, u = np.meshgrid(-c, c, indexing="ij")  # u right (+X), v up (+Y)
     r = np.sqrt(u * u + v * v)
-    theta = np.minimum(r, 1.0) * np.pi
+    theta = polar(np.minimum(r, 1.0))
     scale = np.where(r > 0, np.sin(theta) / np.where(r > 0, r, 1), 0.0)
     d = np.stack([u * scale, v * scale, -np.cos(theta)], axis=-1)
     return d, r <= 1.0
 
 
-def direction_to_angular_uv(dirs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(u, v) in [-1, 1] (u right = +X, v up = +Y) of directions; r = angle from -Z over pi."""
+def _disc_uv(dirs: np.ndarray, radius_over_rxy) -> tuple[np.ndarray, np.ndarray]:
+    """(u, v) in [-1, 1] of directions on a disc map: `radius_over_rxy(theta, rxy)` is the disc radius
+    of polar angle theta divided by the direction's xy length (rxy > 0 there)."""
     d = np.asarray(dirs, dtype=np.float64)
     x, y, z = d[..., 0], d[..., 1], d[..., 2]
     rxy = np.sqrt(x * x + y * y)
     theta = np.arctan2(rxy, -z)
-    k = np.where(rxy > 0, theta / (np.pi * np.where(rxy > 0, rxy, 1)), 0.0)
+    k = np.where(rxy > 0, radius_over_rxy(theta, np.where(rxy > 0, rxy, 1)), 0.0)
     return x * k, y * k
+
+
+def angular_directions(width: int) -> tuple[np.ndarray, np.ndarray]:
+    """(directions (W, W, 3), inside (W, W) bool) of an angular map: centre -Z, rim +Z, r ~ angle."""
+    return _disc_directions(width, lambda r: r * np.pi)
+
+
+def direction_to_angular_uv(dirs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(u, v) in [-1, 1] (u right = +X, v up = +Y) of directions; r = angle from -Z over pi."""
+    return _disc_uv(dirs, lambda theta, rxy: theta / (np.pi * rxy))
 
 
 def angular_solid_angles(width: int) -> np.ndarray:
@@ -205,23 +217,12 @@ def sample_angular(image: np.ndarray, dirs: np.ndarray) -> np.ndarray:
 
 def mirror_ball_directions(width: int) -> tuple[np.ndarray, np.ndarray]:
     """(directions (W, W, 3), inside (W, W)) of a mirror-ball image: centre -Z, rim +Z, r = sin(theta/2)."""
-    c = (np.arange(width) + 0.5) * (2.0 / width) - 1.0
-    v, u = np.meshgrid(-c, c, indexing="ij")
-    r = np.sqrt(u * u + v * v)
-    theta = 2.0 * np.arcsin(np.minimum(r, 1.0))
-    scale = np.where(r > 0, np.sin(theta) / np.where(r > 0, r, 1), 0.0)
-    d = np.stack([u * scale, v * scale, -np.cos(theta)], axis=-1)
-    return d, r <= 1.0
+    return _disc_directions(width, lambda r: 2.0 * np.arcsin(r))
 
 
 def direction_to_mirror_ball_uv(dirs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(u, v) in [-1, 1] of directions on a mirror ball: radius sin(theta/2), theta the angle from -Z."""
-    d = np.asarray(dirs, dtype=np.float64)
-    x, y, z = d[..., 0], d[..., 1], d[..., 2]
-    rxy = np.sqrt(x * x + y * y)
-    theta = np.arctan2(rxy, -z)
-    k = np.where(rxy > 0, np.sin(theta / 2) / np.where(rxy > 0, rxy, 1), 0.0)
-    return x * k, y * k
+    return _disc_uv(dirs, lambda theta, rxy: np.sin(theta / 2) / rxy)
 
 
 def disc_directions(layout: str, width: int) -> tuple[np.ndarray, np.ndarray]:
