@@ -9,11 +9,10 @@ the GPU pass <= 1 s on llvmpipe). One run prints a table.
 from __future__ import annotations
 
 import statistics
-import time
 from pathlib import Path
 
 import numpy as np
-import OpenImageIO as oiio
+from _common import run_times, upsampled_probe
 
 from nodeibl.algo import cubemap, irradiance, sh, specular
 
@@ -22,19 +21,13 @@ SEED_SECONDS = 1536.0
 
 
 def best_of(fn, repeat: int) -> float:
-    fn()  # warm caches (geometry tables, BLAS threads)
-    times = []
-    for _ in range(repeat):
-        t = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t)
-    return statistics.median(times)
+    """Median of `repeat` timed calls after a warm-up."""
+    return statistics.median(run_times(fn, repeat))
 
 
 def big_probe() -> np.ndarray:
     """The bundled 256x128 probe up-sampled (bilinear) to 2048x1024: real content at benchmark size."""
-    small = oiio.ImageBuf(str(PROBE)).get_pixels(oiio.FLOAT)[:, :, :3]
-    return cubemap.sample_latlong(small, cubemap.latlong_directions(2048, 1024, np.float32))
+    return upsampled_probe(PROBE)[1]
 
 
 def main() -> None:

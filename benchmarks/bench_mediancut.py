@@ -16,27 +16,20 @@ import time
 import warnings
 from pathlib import Path
 
-import numpy as np
-import OpenImageIO as oiio
+from _common import run_times, upsampled_probe
 
-from nodeibl.algo import cubemap, mediancut
+from nodeibl.algo import mediancut
 
 PROBE = Path(__file__).resolve().parent.parent / "graphs" / "probes" / "grace.hdr"
 
 
 def timed(fn, repeat: int) -> float:
-    fn()
-    times = []
-    for _ in range(repeat):
-        t = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t)
-    return statistics.median(times)
+    """Median of `repeat` timed calls after a warm-up."""
+    return statistics.median(run_times(fn, repeat))
 
 
 def main() -> None:
-    small = oiio.ImageBuf(str(PROBE)).get_pixels(oiio.FLOAT)[:, :, :3]
-    big = cubemap.sample_latlong(small, cubemap.latlong_directions(2048, 1024, np.float32))
+    small, big = upsampled_probe(PROBE)
 
     t_med = timed(lambda: mediancut.median_cut(big, 256, "median"), 7)
     t_var_big = timed(lambda: mediancut.median_cut(big, 256, "variance"), 3)

@@ -15,12 +15,12 @@ from __future__ import annotations
 import os
 import statistics
 import sys
-import time
 from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 import OpenImageIO as oiio
+from _common import run_times
 
 from nodeibl.algo import tonemap as T
 from nodeibl.algo import tonemap_gl as G
@@ -41,12 +41,7 @@ def test_image(size: int) -> np.ndarray:
 
 def timed(fn: Callable[[], object], runs: int = RUNS) -> tuple[float, float]:
     """(median, best) wall time in ms after one warm-up call."""
-    fn()
-    samples = []
-    for _ in range(runs):
-        t0 = time.perf_counter()
-        fn()
-        samples.append(time.perf_counter() - t0)
+    samples = run_times(fn, runs)
     return statistics.median(samples) * 1000.0, min(samples) * 1000.0
 
 
