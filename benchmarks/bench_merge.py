@@ -21,18 +21,12 @@ import numpy as np
 
 from nodeibl.algo import merge as mg
 from nodeibl.io.images import read_image
-from nodeibl.stats import luminance
 
 PROBES = Path(__file__).resolve().parents[1] / "graphs" / "probes"
 TIMES = [2.0 ** (2 * j) for j in range(-3, 4)]
 
 
-def log_rms(est: np.ndarray, truth: np.ndarray, mask: np.ndarray) -> float:
-    a, b = luminance(np.asarray(est, np.float32)), luminance(np.asarray(truth, np.float32))
-    ok = mask & (a > 0) & (b > 0)
-    d = np.log(a[ok]) - np.log(b[ok])
-    d -= d.mean()
-    return float(np.sqrt(np.mean(d * d)))
+log_rms = mg.log_luminance_rms
 
 
 def ours(shots: list[np.ndarray], response: str) -> np.ndarray:

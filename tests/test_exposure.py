@@ -11,7 +11,6 @@ from nodeibl.algo import merge as mg
 from nodeibl.datatypes import Curve, Image
 from nodeibl.errors import InputError
 from nodeibl.io.images import read_image, srgb_to_linear
-from nodeibl.stats import luminance
 from nodeibl.testing import run_node
 from tests.conftest import PROBES
 
@@ -32,13 +31,7 @@ def _write(path, data, **attrs):
     return path
 
 
-def _log_rms(est: np.ndarray, truth: np.ndarray, mask: np.ndarray) -> float:
-    """RMS of ln(luminance) error after the best global scale, over `mask`."""
-    a, b = luminance(np.asarray(est, np.float32)), luminance(np.asarray(truth, np.float32))
-    ok = mask & (a > 0) & (b > 0)
-    d = np.log(a[ok]) - np.log(b[ok])
-    d -= d.mean()
-    return float(np.sqrt(np.mean(d * d)))
+_log_rms = mg.log_luminance_rms
 
 
 @pytest.fixture(scope="module")
@@ -261,3 +254,12 @@ def test_exif_aperture_and_iso_scale_the_exposure():
     out, ctx = run_node("MergeExposures", {"images": imgs}, response="linear")
     assert ctx.stats["exposure_times"] == pytest.approx([0.5, 2.0])
     assert np.allclose(out["image"].pixels, 0.1, rtol=0.02)
+
+
+def test_log_luminance_rms_ignores_global_scale_and_measures_log_error() -> None:
+    truth = np.array([[[1.0, 1.0, 1.0], [2.0, 2.0, 2.0]]], np.float32)
+    mask = np.ones((1, 2), bool)
+    assert mg.log_luminance_rms(truth * 8.0, truth, mask) == pytest.approx(0.0, abs=1e-6)
+    est = truth * np.array([1.0, np.e ** 2], np.float32)[None, :, None]  # ln errors 0 and 2: mean 1, rms 1
+    assert mg.log_luminance_rms(est, truth, mask) == pytest.approx(1.0, rel=1e-5)
+    assert mg.log_luminance_rms(est, truth, np.array([[True, False]])) == pytest.approx(0.0, abs=1e-6)

@@ -72,6 +72,13 @@ class ParamEditor(QWidget):
         if not self._updating:
             self.edited.emit(value, key)
 
+    def _row(self, *widgets: QWidget) -> QHBoxLayout:
+        """This editor's margin-less horizontal layout, holding `widgets` (more can be added)."""
+        lay = self._row()
+        for w in widgets:
+            lay.addWidget(w)
+        return lay
+
 
 def _spin_range(spec: Param) -> tuple[float, float]:
     """What a spin box accepts: anything finite. Out-of-range entries reach the spec's validation,
@@ -123,8 +130,7 @@ class NumberEditor(ParamEditor):
 
     def __init__(self, spec: Param, parent: QWidget | None = None) -> None:
         super().__init__(spec, parent)
-        lay = QHBoxLayout(self)
-        lay.setContentsMargins(0, 0, 0, 0)
+        lay = self._row()
         self.is_int = spec.kind == "int"
         self.spin = CompactSpin() if self.is_int else CompactDoubleSpin()
         lo, hi = _spin_range(spec)
@@ -201,9 +207,7 @@ class BoolEditor(ParamEditor):
     def __init__(self, spec: Param, parent: QWidget | None = None) -> None:
         super().__init__(spec, parent)
         self.box = QCheckBox(self)
-        lay = QHBoxLayout(self)
-        lay.setContentsMargins(0, 0, 0, 0)
-        lay.addWidget(self.box)
+        self._row(self.box)
         self.box.toggled.connect(lambda b: self._emit(bool(b)))
 
     def _show(self, value: Any) -> None:
@@ -215,9 +219,7 @@ class EnumEditor(ParamEditor):
         super().__init__(spec, parent)
         self.combo = QComboBox(self)
         self.combo.addItems(list(spec.choices))
-        lay = QHBoxLayout(self)
-        lay.setContentsMargins(0, 0, 0, 0)
-        lay.addWidget(self.combo)
+        self._row(self.combo)
         self.combo.currentTextChanged.connect(lambda t: self._emit(str(t)))
 
     def _show(self, value: Any) -> None:
@@ -233,8 +235,7 @@ class TextEditor(ParamEditor):
         self.edit = QLineEdit(self)
         self.edit.setMinimumWidth(60)
         self._shown = ""
-        lay = QHBoxLayout(self)
-        lay.setContentsMargins(0, 0, 0, 0)
+        lay = self._row()
         lay.addWidget(self.edit, 1)
         self.edit.editingFinished.connect(self._commit)
         if spec.kind == "path":
@@ -275,8 +276,7 @@ class Vec3Editor(ParamEditor):
 
     def __init__(self, spec: Param, parent: QWidget | None = None) -> None:
         super().__init__(spec, parent)
-        lay = QHBoxLayout(self)
-        lay.setContentsMargins(0, 0, 0, 0)
+        lay = self._row()
         lo, hi = _spin_range(spec)
         self.spins = []
         for _ in range(3):

@@ -20,7 +20,7 @@ from fractions import Fraction
 
 import numpy as np
 
-from nodeibl.color import srgb_decode
+from nodeibl.color import luminance, srgb_decode
 
 RESPONSES = ("debevec", "robertson", "srgb", "linear")
 WEIGHTINGS = ("auto", "hat", "gaussian", "uniform")
@@ -260,6 +260,16 @@ def merge_exposures(codes: list[np.ndarray], times: list[float], response: str =
             "pixels_saturated_everywhere": int((unweighted & bright).any(axis=1).sum()),
             "pixels_dark_everywhere": int((unweighted & ~bright).any(axis=1).sum())}
     return image, np.exp(log_g).astype(np.float32), info
+
+
+def log_luminance_rms(est: np.ndarray, truth: np.ndarray, mask: np.ndarray) -> float:
+    """RMS of the ln(luminance) error of a merge after the best global scale, over `mask` (pixels where
+    either is not positive are left out): the accuracy measure of the merge tests and benchmark."""
+    a, b = luminance(np.asarray(est, np.float32)), luminance(np.asarray(truth, np.float32))
+    ok = mask & (a > 0) & (b > 0)
+    d = np.log(a[ok]) - np.log(b[ok])
+    d -= d.mean()
+    return float(np.sqrt(np.mean(d * d)))
 
 
 def filmic_response(x: np.ndarray) -> np.ndarray:
