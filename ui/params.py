@@ -74,7 +74,8 @@ class ParamEditor(QWidget):
 
     def _row(self, *widgets: QWidget) -> QHBoxLayout:
         """This editor's margin-less horizontal layout, holding `widgets` (more can be added)."""
-        lay = self._row()
+        lay = QHBoxLayout(self)
+        lay.setContentsMargins(0, 0, 0, 0)
         for w in widgets:
             lay.addWidget(w)
         return lay
