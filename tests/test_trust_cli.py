@@ -327,14 +327,13 @@ def test_stuck_batch_job_times_out_alone(tmp_path):
     import time
 
     from nodeibl.batch_jobs import run_job
-    from nodeibl.registry import Input, NodeType, Output, register
+    from nodeibl.registry import register
+    from tests.batch_node_base import PassThroughTestNode
 
     @register
-    class TrustStuck(NodeType):
+    class TrustStuck(PassThroughTestNode):
         type_name = "TrustStuck"
         doc = "loops until cancelled (at most 30 s)"
-        inputs = (Input("image", "image"),)
-        outputs = (Output("image", "image"),)
 
         def compute(self, ctx, inputs, params):
             end = time.monotonic() + 30
