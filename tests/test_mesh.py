@@ -110,7 +110,9 @@ def test_plane_faces_up_in_xz():
 def test_teapot_data_size_and_bounds():
     cp = T.control_points()
     assert cp.shape == (32, 4, 4, 3)
-    assert len(T._POINTS.split()) == 306 * 3
+    pts, patches = T.newell_data()
+    assert pts.shape == (306, 3) and patches.shape == (32, 16)
+    assert patches.min() == 1 and patches.max() == 306  # 1-based indices into the 306 points
     m = T.teapot(24)
     assert_well_formed(m)
     lo, hi = m.bounds

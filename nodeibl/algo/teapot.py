@@ -42,14 +42,19 @@ _LAYOUT = (
 )
 
 
-def control_points() -> np.ndarray:
-    """(32, 4, 4, 3) control points [patch, row, column], converted from Z up to +Y up."""
+def newell_data() -> tuple[np.ndarray, np.ndarray]:
+    """Newell's set as typed in `teapot_newell.txt`: points (306, 3) Z up, patches (32, 16) 1-based."""
     text = resources.files("nodeibl.algo").joinpath(_DATA).read_text(encoding="utf-8")
     lines = [ln for ln in text.splitlines() if not ln.startswith("#")]
     cut = lines.index("patches")
     pts = np.array(" ".join(lines[:cut]).split(), dtype=np.float64).reshape(-1, 3)
-    idx = np.array(" ".join(lines[cut + 1:]).split(), dtype=np.int64).reshape(32, 4, 4) - 1
-    zup = pts[idx]
+    return pts, np.array(" ".join(lines[cut + 1:]).split(), dtype=np.int64).reshape(-1, 16)
+
+
+def control_points() -> np.ndarray:
+    """(32, 4, 4, 3) control points [patch, row, column], converted from Z up to +Y up."""
+    pts, patches = newell_data()
+    zup = pts[patches.reshape(32, 4, 4) - 1]
     return np.stack([zup[..., 0], zup[..., 2], -zup[..., 1]], axis=-1)  # (x, z, -y): a rotation
 
 
