@@ -21,8 +21,8 @@ from nodeibl.graph import Graph  # noqa: E402
 from nodeibl.params import Float  # noqa: E402
 from nodeibl.registry import Input, NodeType, Output, register  # noqa: E402
 from nodeibl.ui import commands  # noqa: E402
+from nodeibl.ui.items import NodeItem  # noqa: E402
 from nodeibl.ui.mainwindow import MainWindow  # noqa: E402
-from nodeibl.ui.scene import NodeItem  # noqa: E402
 from tests._ui import main_window  # noqa: E402
 
 THREADS: list[str] = []

@@ -97,7 +97,7 @@ def test_pack_keeps_order_and_gaps_and_stays_near_wishes():
 def test_headers_elide_long_ids_and_type_names(qapp):
     from PySide6.QtGui import QFontMetricsF
 
-    from nodeibl.ui.scene import NODE_W, elided_header, header_fonts
+    from nodeibl.ui.items import NODE_W, elided_header, header_fonts
 
     title, kind = elided_header("a_really_long_node_identifier_from_a_script", "RenderToFBO")
     tf, kf = header_fonts()

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import itertools
 import os
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 from PySide6.QtCore import QPointF, Qt
@@ -19,8 +19,8 @@ from nodeibl.color import as_rgb
 from . import preview
 from .display_gl import ViewParams
 
-if TYPE_CHECKING:
-    from .viewport import Viewport
+# The canvases' `viewport` is the owning ui.viewport.Viewport (not imported: it imports this module).
+Viewport = Any
 
 _orbit_ids = itertools.count(1)
 

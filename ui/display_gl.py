@@ -14,11 +14,10 @@ from dataclasses import dataclass
 import moderngl
 import numpy as np
 
-from nodeibl.algo.camera import OrbitCamera
 from nodeibl.color import as_rgb
 from nodeibl.gl import shader_source
 
-from .preview import CHANNELS
+from .preview import CHANNELS, cam_to_world
 
 GLSL_VERSION = "#version 330 core\n"  # Qt's viewer context is 3.3 core (ui/canvas.py gl_available)
 
@@ -43,12 +42,6 @@ class ViewParams:
     look_yaw: float = 0.0
     look_pitch: float = 0.0
     fov: float = 75.0
-
-
-def cam_to_world(yaw: float, pitch: float) -> np.ndarray:
-    """Rotation from camera to world for a skybox look direction (the orbit camera's convention)."""
-    view = OrbitCamera(yaw=yaw, pitch=pitch, distance=1.0).view()
-    return np.ascontiguousarray(view[:3, :3].T, np.float32)
 
 
 class DisplayRenderer:

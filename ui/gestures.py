@@ -4,8 +4,6 @@ wire to insert it, and node moves as one undo step. Every result is an undo comm
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 from PySide6.QtCore import QPointF, QRectF, Qt
 from PySide6.QtGui import QColor, QPen
 from PySide6.QtWidgets import QGraphicsPathItem, QGraphicsSceneMouseEvent
@@ -13,9 +11,7 @@ from PySide6.QtWidgets import QGraphicsPathItem, QGraphicsSceneMouseEvent
 from nodeibl.graph import Edge
 
 from . import commands
-
-if TYPE_CHECKING:
-    from .scene import PortItem
+from .items import EdgeItem, PortItem, curve
 
 
 class SceneGestures:
@@ -49,8 +45,6 @@ class SceneGestures:
         self.message.emit(why)
 
     def _port_at(self, pos: QPointF) -> PortItem | None:
-        from .scene import PortItem
-
         for item in self.items(pos):
             if isinstance(item, PortItem):
                 return item
@@ -90,8 +84,6 @@ class SceneGestures:
                                  if item.isSelected()}
 
     def mouseMoveEvent(self, event: QGraphicsSceneMouseEvent) -> None:  # noqa: N802 - Qt API
-        from .scene import curve
-
         if self._drag_port is not None and self._drag_path is not None:
             a, b = self._drag_port.scenePos(), event.scenePos()
             self._drag_path.setPath(curve(a, b) if self._drag_port.is_output else curve(b, a))
@@ -173,8 +165,6 @@ class SceneGestures:
     # ------------------------------------------------------------------------------ drop a node onto a wire
     def insert_target(self) -> tuple[str, Edge] | None:
         """While one unconnected node is dragged over a wire it can sit in: (node id, that wire)."""
-        from .scene import EdgeItem
-
         moving = [nid for nid in self._press_positions if nid in self.nodes]
         if len(moving) != 1 or not self.mouseGrabberItem():
             return None

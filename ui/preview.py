@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 
+from nodeibl.algo.camera import OrbitCamera
 from nodeibl.color import REC709_Y, as_rgb, srgb_decode, srgb_encode
 from nodeibl.datatypes import Cube, Curve, Image, Lights, Mesh
 
@@ -181,12 +182,16 @@ def cube_texel(value: Cube, direction: np.ndarray) -> tuple[float, ...]:
     return tuple(float(v) for v in sample_cube(value.faces, np.asarray(direction, np.float64)[None], "nearest")[0])
 
 
+def cam_to_world(yaw: float, pitch: float) -> np.ndarray:
+    """Rotation from camera to world for a skybox look direction (the orbit camera's convention)."""
+    view = OrbitCamera(yaw=yaw, pitch=pitch, distance=1.0).view()
+    return np.ascontiguousarray(view[:3, :3].T, np.float32)
+
+
 def skybox_direction(params: Any, x: float, y: float, w: float, h: float) -> np.ndarray:
     """The world direction the skybox view shows at widget point (x, y) of a w x h view (the
     shader's mapping, so the readout names the texel under the cursor)."""
     import math
-
-    from .display_gl import cam_to_world
 
     ndc_x, ndc_y = x / w * 2.0 - 1.0, y / h * 2.0 - 1.0
     t = math.tan(math.radians(params.fov) / 2)

@@ -1,5 +1,5 @@
-"""Sampling of cube maps and lat-long images: seamless bilinear taps, the threaded gather, and the
-area (box) splat; the filter names and the `auto` rule.
+"""Sampling of cube maps and lat-long images: seamless bilinear taps, the threaded gather, the
+area (box) splat and cube-to-cube resampling; the filter names and the `auto` rule.
 
 `bilinear_gather` is the one inner loop every resampling shares; the plans here give it a base index
 and weights into a padded copy of the source (`pad_faces`, `pad_latlong`).
@@ -21,6 +21,7 @@ from .cube_conventions import (
     direction_to_latlong_uv,
     face_directions,
     face_point,
+    texel_solid_angles,
 )
 
 FILTERS = ("nearest", "bilinear")
@@ -283,3 +284,26 @@ def splat_to_cube(values: np.ndarray, dirs: np.ndarray, weights: np.ndarray, siz
     out = _accumulate(values, weights, (f * size + row) * size + col, 6 * size * size)
     out = _fill_empty(out, face_directions(size, np.float32).reshape(-1, 3), fallback)
     return out.reshape(6, size, size, values.shape[1])
+
+
+def resample_cube(faces: np.ndarray, size: int, filter: str = "bilinear") -> np.ndarray:
+    """Cube (6, n, n, C) -> (6, size, size, C): a copy, an exact solid-angle-weighted box reduction
+    when n is a multiple of size, area splatting or seamless bilinear otherwise."""
+    faces = np.asarray(faces)
+    n = faces.shape[1]
+    if size == n:
+        return faces.copy()
+    mode = resolve_filter(filter, n / size)
+    if mode == "area" and n % size == 0:
+        k = n // size
+        wts = texel_solid_angles(n)[..., None]
+        c = faces.shape[3]
+        num = (faces * wts).reshape(6, size, k, size, k, c).sum(axis=(2, 4))
+        den = wts.reshape(6, size, k, size, k, 1).sum(axis=(2, 4))
+        return (num / den).astype(faces.dtype)
+    if mode == "area":
+        src = faces.reshape(-1, faces.shape[3])
+        dirs = face_directions(n, np.float32).reshape(-1, 3)
+        return splat_to_cube(src, dirs, texel_solid_angles(n).astype(np.float32).ravel(), size,
+                           fallback=lambda d: sample_cube(faces, d))
+    return sample_cube(faces, face_directions(size, np.float32))

@@ -49,6 +49,7 @@ from .cube_sample import (
     latlong_minification,
     pad_faces,
     pad_latlong,
+    resample_cube,
     resolve_filter,
     sample_cube,
     sample_latlong,
@@ -144,28 +145,3 @@ def cube_to_latlong(faces: np.ndarray, width: int, filter: str = "bilinear") -> 
     base, fx, fy = _cube_to_latlong_plan(n, width)
     out = bilinear_gather(pad_faces(faces).reshape(6 * (n + 2) ** 2, -1), base, n + 2, fx, fy)
     return out.reshape(height, width, faces.shape[3])
-
-
-def resample_cube(faces: np.ndarray, size: int, filter: str = "bilinear") -> np.ndarray:
-    """Cube (6, n, n, C) -> (6, size, size, C): a copy, an exact solid-angle-weighted box reduction
-    when n is a multiple of size, area splatting or seamless bilinear otherwise."""
-    faces = np.asarray(faces)
-    n = faces.shape[1]
-    if size == n:
-        return faces.copy()
-    mode = resolve_filter(filter, n / size)
-    if mode == "area" and n % size == 0:
-        k = n // size
-        wts = texel_solid_angles(n)[..., None]
-        c = faces.shape[3]
-        num = (faces * wts).reshape(6, size, k, size, k, c).sum(axis=(2, 4))
-        den = wts.reshape(6, size, k, size, k, 1).sum(axis=(2, 4))
-        return (num / den).astype(faces.dtype)
-    if mode == "area":
-        src = faces.reshape(-1, faces.shape[3])
-        dirs = face_directions(n, np.float32).reshape(-1, 3)
-        return splat_to_cube(src, dirs, texel_solid_angles(n).astype(np.float32).ravel(), size,
-                           fallback=lambda d: sample_cube(faces, d))
-    return sample_cube(faces, face_directions(size, np.float32))
-
-

@@ -23,7 +23,8 @@ import threading
 
 import numpy as np
 
-from . import cubemap
+from .cube_conventions import _texel_solid_angles, direction_to_latlong_uv, face_directions, latlong_directions
+from .cube_sample import _pool, resample_cube, sample_latlong
 
 _BAND_BYTES = 8 << 20  # rows of input per task: ~8 MiB, so a band's product stays in cache
 
@@ -73,7 +74,7 @@ def reduce_latlong(image: np.ndarray, k: int) -> np.ndarray:
     if len(starts) == 1:
         work(0)
     else:
-        list(cubemap._pool().map(work, starts))
+        list(_pool().map(work, starts))
     return out
 
 
@@ -182,7 +183,7 @@ def splat_latlong(image: np.ndarray, size: int, progress=None) -> np.ndarray:
     starts = range(0, h, band)
     parts = []
     try:
-        for i, part in enumerate(map(work, starts) if len(starts) == 1 else cubemap._pool().map(work, starts)):
+        for i, part in enumerate(map(work, starts) if len(starts) == 1 else _pool().map(work, starts)):
             parts.append(part)
             if progress is not None:
                 progress((i + 1) / len(starts))
@@ -200,7 +201,7 @@ def splat_latlong(image: np.ndarray, size: int, progress=None) -> np.ndarray:
             out[:, ch] = np.bincount(tex, weights=sums[:, ch], minlength=count) / den
     empty = den <= 0
     if empty.any():
-        dirs = cubemap.face_directions(n, np.float32).reshape(-1, 3)[empty]
+        dirs = face_directions(n, np.float32).reshape(-1, 3)[empty]
         out[empty] = sample_few(np.asarray(image, np.float32), dirs)
     return out.reshape(6, n, n, c)
 
@@ -209,7 +210,7 @@ def sample_few(image: np.ndarray, dirs: np.ndarray) -> np.ndarray:
     """Bilinear lat-long lookup (wraps in u, clamps at the poles) for a few directions (K, 3): no
     padded copy of the whole image, unlike `cubemap.sample_latlong`."""
     h, w, _ = image.shape
-    u, v = cubemap.direction_to_latlong_uv(dirs)
+    u, v = direction_to_latlong_uv(dirs)
     x = np.asarray(u) * w - 0.5
     y = np.asarray(v) * h - 0.5
     x0, y0 = np.floor(x), np.floor(y)
@@ -242,8 +243,8 @@ def reduce_to_width(image: np.ndarray, max_width: int) -> tuple[np.ndarray, floa
     if k is not None:
         return reduce_latlong(image, k), 1.0 / k
     width = max(2, int(max_width) - int(max_width) % 2)
-    dirs = cubemap.latlong_directions(width, width // 2, np.float32)
-    return cubemap.sample_latlong(image, dirs).astype(np.float32), width / w
+    dirs = latlong_directions(width, width // 2, np.float32)
+    return sample_latlong(image, dirs).astype(np.float32), width / w
 
 
 def reduce_cube(faces: np.ndarray, size: int) -> np.ndarray:
@@ -254,9 +255,9 @@ def reduce_cube(faces: np.ndarray, size: int) -> np.ndarray:
     if size >= n:
         return np.asarray(faces, np.float32)
     if n % size:
-        return cubemap.resample_cube(faces, size, "area").astype(np.float32)
+        return resample_cube(faces, size, "area").astype(np.float32)
     k = n // size
-    wts = cubemap._texel_solid_angles(n)[0].astype(np.float32)
+    wts = _texel_solid_angles(n)[0].astype(np.float32)
     c = faces.shape[3]
     num = (faces * wts[None, :, :, None]).reshape(6, size, k, size, k, c).sum(axis=(2, 4))
     den = wts.reshape(size, k, size, k).sum(axis=(1, 3))
