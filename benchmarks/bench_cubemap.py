@@ -27,6 +27,7 @@ import OpenImageIO as oiio
 
 from nodeibl import registry
 from nodeibl.algo import cubemap as cm
+from nodeibl.color import REC709_WEIGHTS
 from nodeibl.datatypes import Image
 from nodeibl.testing import run_node
 
@@ -59,7 +60,7 @@ def _timed(fn) -> float:
 
 
 def _smape(a: np.ndarray, b: np.ndarray) -> float:
-    w = np.array([0.2125, 0.7154, 0.0721])
+    w = np.array(REC709_WEIGHTS)  # luminance SMAPE, Rec. 709 weights as everywhere (nodeibl.color)
     la, lb = a[..., :3] @ w, b[..., :3] @ w
     den = np.abs(la) + np.abs(lb)
     return float(np.mean(np.where(den > 0, 2 * np.abs(la - lb) / np.where(den > 0, den, 1), 0)))
