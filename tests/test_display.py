@@ -12,7 +12,6 @@ from nodeibl.datatypes import Image
 from nodeibl.errors import InputError
 from nodeibl.registry import get
 from nodeibl.testing import run_node
-from nodeibl.writers import is_display_referred
 from tests.conftest import PROBES
 
 ACES_SDR = "ACES 2.0 - SDR 100 nits (Rec.709)"
@@ -54,7 +53,7 @@ def test_output_is_display_referred_and_alpha_passes_through():
     rgba = np.concatenate([np.full((4, 4, 3), 0.5, np.float32), alpha], axis=2)
     out, _ = run_node("DisplayTransform", {"image": Image(rgba, {"path": "x"})}, config="ocio://default")
     img = out["image"]
-    assert is_display_referred(img) and img.meta["ocio"]["view"] == ACES_SDR and img.meta["path"] == "x"
+    assert img.display_referred and img.meta["ocio"]["view"] == ACES_SDR and img.meta["path"] == "x"
     np.testing.assert_array_equal(img.pixels[..., 3], rgba[..., 3])
     grey, _ = run_node("DisplayTransform", {"image": Image(np.full((2, 2, 1), 0.18, np.float32))},
                        config="ocio://default")

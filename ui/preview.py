@@ -78,9 +78,7 @@ def image_alpha(value: Image) -> np.ndarray | None:
 
 def image_display(value: Image) -> tuple[np.ndarray, bool]:
     """(RGB as stored, whether it is display-encoded): what the viewer uploads, untouched."""
-    from nodeibl.writers import is_display_referred
-
-    return value.rgb, is_display_referred(value)
+    return value.rgb, value.display_referred
 
 
 def image_rgb(value: Image) -> np.ndarray:
