@@ -20,18 +20,15 @@ from fractions import Fraction
 
 import numpy as np
 
+from nodeibl.color import luminance, srgb_decode
+
 RESPONSES = ("debevec", "robertson", "srgb", "linear")
 WEIGHTINGS = ("auto", "hat", "gaussian", "uniform")
 LEVELS = 256
 MID = (LEVELS - 1) / 2
 
 
-def srgb_decode(z: np.ndarray) -> np.ndarray:
-    z = np.asarray(z, np.float64)
-    return np.where(z <= 0.04045, z / 12.92, ((z + 0.055) / 1.055) ** 2.4)
-
-
-_ANCHOR = float(srgb_decode(np.array(0.5)))  # exposure an sRGB camera records as code 0.5
+_ANCHOR = float(srgb_decode(np.array(0.5), np.float64))  # exposure an sRGB camera records as code 0.5
 
 
 def parse_times(text: str) -> list[float]:
@@ -175,7 +172,7 @@ def log_response(kind: str, zi: np.ndarray | None, times: np.ndarray, smoothness
         g = np.log(np.maximum(x, 0.5 / (w.size - 1)))[:, None]
         return np.repeat(g, 3 if zi is None else zi.shape[2], axis=1)
     if kind == "srgb":
-        g = np.log(np.maximum(srgb_decode(x), srgb_decode(0.5 / (w.size - 1))))[:, None]
+        g = np.log(np.maximum(srgb_decode(x, np.float64), srgb_decode(0.5 / (w.size - 1), np.float64)))[:, None]
         return np.repeat(g, 3 if zi is None else zi.shape[2], axis=1)
     if zi is None:
         raise ValueError(f"response {kind} needs the brackets")
@@ -263,6 +260,16 @@ def merge_exposures(codes: list[np.ndarray], times: list[float], response: str =
             "pixels_saturated_everywhere": int((unweighted & bright).any(axis=1).sum()),
             "pixels_dark_everywhere": int((unweighted & ~bright).any(axis=1).sum())}
     return image, np.exp(log_g).astype(np.float32), info
+
+
+def log_luminance_rms(est: np.ndarray, truth: np.ndarray, mask: np.ndarray) -> float:
+    """RMS of the ln(luminance) error of a merge after the best global scale, over `mask` (pixels where
+    either is not positive are left out): the accuracy measure of the merge tests and benchmark."""
+    a, b = luminance(np.asarray(est, np.float32)), luminance(np.asarray(truth, np.float32))
+    ok = mask & (a > 0) & (b > 0)
+    d = np.log(a[ok]) - np.log(b[ok])
+    d -= d.mean()
+    return float(np.sqrt(np.mean(d * d)))
 
 
 def filmic_response(x: np.ndarray) -> np.ndarray:
