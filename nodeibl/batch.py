@@ -29,11 +29,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import networkx as nx
-
-from .errors import GraphError, NodeiblError, Problem
+from .errors import EXIT_ERROR, EXIT_OK, GraphError, NodeiblError, Problem, UsageError
 from .graph import Graph
-from .params import ParamValueError
+from .registry import coerce_param
+from .usage import MAX_EXPOSURE, check_number
 
 MANIFEST_FORMAT = "nodeibl-batch-manifest"
 _KEY_VERSION = 1  # bump when what a job key covers changes (old manifests then re-run everything)
@@ -81,14 +80,10 @@ def add_batch_parser(sub: Any) -> None:
 
 def cmd_batch(args: argparse.Namespace) -> int:
     """Plan, run and record a batch; 0 when every job is ok or skipped, 1 when any failed."""
-    from .cli import EXIT_ERROR, EXIT_OK, UsageError
-
     if args.workers is not None and args.workers < 1:
         raise UsageError("--workers must be at least 1")
     if args.retries < 0:
         raise UsageError("--retries must be 0 or more")
-    from .cli import MAX_EXPOSURE, check_number
-
     check_number("--exposure", args.exposure, -MAX_EXPOSURE, MAX_EXPOSURE)
     check_number("--job-timeout", args.job_timeout, positive=True)
     for name in args.preload:
@@ -130,8 +125,6 @@ def cmd_batch(args: argparse.Namespace) -> int:
 
 def import_preload(name: str) -> None:
     """Import a module by name (custom node types register on import); once per process."""
-    from .cli import UsageError
-
     if name.endswith(".py") or "/" in name:
         raise UsageError(f"--preload {name}: give an importable module name (put its folder on PYTHONPATH)")
     if name in sys.modules:
@@ -194,8 +187,6 @@ class Plan:
 
 def parse_over(graph: Graph, items: list[str]) -> list[Axis]:
     """Turn `--over ID.PARAM=VALUES` strings into axes; every value parsed by the param's spec."""
-    from .cli import UsageError
-
     axes: list[Axis] = []
     problems: list[Problem] = []
     for item in items:
@@ -208,9 +199,10 @@ def parse_over(graph: Graph, items: list[str]) -> list[Axis]:
         if nid not in graph.nodes:
             problems.append(Problem(f"--over {lhs}", f"no node '{nid}'"))
             continue
-        spec = graph.nodes[nid].cls.param(pname)
+        cls = graph.nodes[nid].cls
+        spec = cls.param(pname)
         if spec is None:
-            problems.append(Problem(f"--over {lhs}", f"node '{nid}' ({graph.nodes[nid].type}) has no param '{pname}'"))
+            problems.append(coerce_param(cls, pname, None, f"--over {lhs}")[1])
             continue
         sep_char = ";" if spec.kind in ("vec3", "color") else ","
         raw = [v.strip() for v in text.split(sep_char)]
@@ -224,10 +216,11 @@ def parse_over(graph: Graph, items: list[str]) -> list[Axis]:
                     raise UsageError(f"--over {lhs}: no files match {v!r} (relative to {Path.cwd()})")
                 values.extend((m, str(Path(m).resolve())) for m in matches)
                 continue
-            try:
-                values.append((v, spec.parse(v)))
-            except ParamValueError as exc:
-                problems.append(Problem(f"--over {lhs}", f"value {v!r}: {exc}"))
+            value, problem = coerce_param(cls, pname, v, f"--over {lhs}: value {v!r}", parse=True)
+            if problem is not None:
+                problems.append(problem)
+            else:
+                values.append((v, value))
         axes.append(Axis(nid, pname, spec.kind, values))
     if problems:
         raise GraphError(problems)
@@ -242,16 +235,15 @@ def plan_batch(graph_path: str, overs: list[str], template: str, node: str | Non
 
     `allow_write` (a list) applies the write policy to the graph's Save nodes: a job whose Save would
     write outside the graph's folder and these folders fails before it runs."""
-    from .cli import UsageError, _target, apply_sets
     from .scheduler import Engine
     from .writers import write_report
 
     base = Graph.load(graph_path)
-    apply_sets(base, sets or [])
+    base.apply_overrides(sets or [])
     if not overs:
         raise UsageError("give at least one --over ID.PARAM=GLOB_OR_LIST")
     axes = parse_over(base, overs)
-    target, port = _target(base, node)
+    target, port = base.resolve_target(node)
     outputs = base.nodes[target].cls.outputs
     port_name = port or (outputs[0].name if outputs else "")
     keyer = Engine()
@@ -299,15 +291,8 @@ def plan_batch(graph_path: str, overs: list[str], template: str, node: str | Non
 
 
 def node_keys(engine: Any, graph: Graph, target: str) -> dict[str, str]:
-    """The engine's cache key of `target` and each of its ancestors (cheap: hashes and file stats)."""
-    dg = nx.DiGraph()
-    dg.add_nodes_from(graph.nodes)
-    dg.add_edges_from((e.src, e.dst) for e in graph.edges)
-    needed = nx.ancestors(dg, target) | {target}
-    keys: dict[str, str] = {}
-    for nid in nx.topological_sort(dg.subgraph(needed)):
-        keys[nid] = engine.node_key(graph, graph.nodes[nid], keys)
-    return keys
+    """The engine's cache key of `target` and each of its ancestors (`Engine.plan`: hashes and file stats)."""
+    return engine.plan(graph, [target]).keys
 
 
 def order_jobs(upstream: list[set[str]]) -> list[int]:
@@ -335,8 +320,6 @@ def order_jobs(upstream: list[set[str]]) -> list[int]:
 
 def format_output(template: str, graph: Graph, params: dict[str, str], fixed: dict[str, Any]) -> str:
     """Fill `{field}` / `{field:spec}` in an output template ('{{' and '}}' are literal braces)."""
-    from .cli import UsageError
-
     def value(name: str) -> Any:
         if name in fixed:
             return fixed[name]

@@ -7,24 +7,16 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
-import re
 import sys
 import time
 from pathlib import Path
 from typing import Any
 
 from . import registry
-from .errors import GraphError, NodeiblError, Problem
+from .errors import EXIT_ERROR, EXIT_OK, EXIT_USAGE, GraphError, NodeiblError, Problem, UsageError
 from .graph import Graph
-from .params import ParamValueError
+from .usage import MAX_EXPOSURE, check_number, memory_size
 from .writers import write_report
-
-EXIT_OK, EXIT_ERROR, EXIT_USAGE = 0, 1, 2
-
-
-class UsageError(Exception):
-    """Bad command-line usage (exit 2)."""
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -131,49 +123,7 @@ def describe_exception(exc: BaseException) -> str:
     return f"{type(exc).__name__}: {text} (run with --debug for a traceback)"
 
 
-def check_number(name: str, value: float, lo: float | None = None, hi: float | None = None,
-                 positive: bool = False) -> None:
-    """Usage error unless `value` is a finite number within [lo, hi] (and > 0 if `positive`)."""
-    if not math.isfinite(value) or (positive and value <= 0) or (lo is not None and value < lo) or \
-            (hi is not None and value > hi):
-        rng = f" between {lo:g} and {hi:g}" if lo is not None and hi is not None else ""
-        kind = "a positive" if positive else "a finite"
-        raise UsageError(f"{name} must be {kind} number{rng}, got {value}")
-
-
-MAX_EXPOSURE = 64.0  # stops; 2^64 already turns any real radiance into white
-
-
 # ------------------------------------------------------------------------------------------- run
-
-
-def apply_sets(graph: Graph, sets: list[str]) -> None:
-    """Apply `ID.PARAM=VALUE` overrides, parsed with each param's own spec."""
-    problems = []
-    for item in sets:
-        if "=" not in item or "." not in item.split("=", 1)[0]:
-            raise UsageError(f"--set expects ID.PARAM=VALUE, got {item!r}")
-        lhs, text = item.split("=", 1)
-        nid, pname = lhs.rsplit(".", 1)
-        if nid not in graph.nodes:
-            problems.append(Problem(f"--set {lhs}", f"no node '{nid}'"))
-            continue
-        node = graph.nodes[nid]
-        spec = node.cls.param(pname)
-        if spec is None:
-            problems.append(Problem(f"--set {lhs}", f"node '{nid}' ({node.type}) has no param '{pname}'"))
-            continue
-        try:
-            value = spec.parse(text)
-            if spec.kind == "path" and value and not Path(value).expanduser().is_absolute():
-                # typed in a shell: relative to the current folder (if it exists there), else to the graph's
-                here = Path(value).expanduser().resolve()
-                value = str(here) if here.exists() else value
-            node.params[pname] = value
-        except ParamValueError as exc:
-            problems.append(Problem(f"--set {lhs}", str(exc)))
-    if problems:
-        raise GraphError(problems)
 
 
 class _ProgressBar:
@@ -199,34 +149,17 @@ class _ProgressBar:
             sys.stderr.flush()
 
 
-_SIZE = re.compile(r"^\s*(\d+(?:\.\d*)?|\.\d+)\s*(?:([KMGT]?)(?:I?B)?)?\s*$", re.IGNORECASE)
-_UNITS = {"": 1, "K": 2**10, "M": 2**20, "G": 2**30, "T": 2**40}
-
-
-def memory_size(text: str, option: str = "size") -> int:
-    """Bytes from '512M', '2G', '1.5GiB', '1048576B' (binary units); a plain number is GiB.
-    A bad size is a one-line UsageError naming `option`."""
-    m = _SIZE.match(str(text))
-    if not m:
-        raise UsageError(f"{option}: bad size {text!r}: use e.g. 512M, 2G, 1048576B, or a number of GiB")
-    has_unit = str(text).strip()[-1:].isalpha()
-    value = float(m.group(1)) * (_UNITS[(m.group(2) or "").upper()] if has_unit else 2**30)
-    if not value <= 2.0**60:  # also catches inf from a 400-digit number
-        raise UsageError(f"{option}: {text!r} is more than any machine has")
-    return int(value)
-
-
 def cmd_run(args: argparse.Namespace) -> int:
     from .io.paths import check_output_target
     from .scheduler import Engine
     from .writers import write_value
 
     graph = Graph.load(args.graph)
-    apply_sets(graph, args.set)
+    graph.apply_overrides(args.set)
     problems = graph.problems()
     if problems:
         raise GraphError(problems, args.graph)
-    target, port = _target(graph, args.node)
+    target, port = graph.resolve_target(args.node)
     if args.output:
         check_output_target(args.output, "-o")
     if args.report:
@@ -268,28 +201,6 @@ def cmd_run(args: argparse.Namespace) -> int:
         written = write_value(value, args.output, args.exposure)
         print(f"wrote {written}", file=sys.stderr)
     return EXIT_OK
-
-
-def _target(graph: Graph, node_arg: str | None) -> tuple[str, str | None]:
-    if node_arg:
-        if node_arg in graph.nodes:
-            nid, port = node_arg, None
-        elif "." in node_arg:
-            nid, port = node_arg.rsplit(".", 1)
-        else:
-            raise GraphError(Problem("--node", f"no node '{node_arg}'"))
-    else:
-        ref = graph.output_ref()
-        if ref is None:
-            raise GraphError(Problem("output", "the graph names no output; pass --node ID[.PORT]"))
-        nid, port = ref
-    if nid not in graph.nodes:
-        raise GraphError(Problem("--node" if node_arg else "output", f"no node '{nid}'"))
-    if port is not None and graph.nodes[nid].cls.output(port) is None:
-        outs = ", ".join(p.name for p in graph.nodes[nid].cls.outputs)
-        raise GraphError(Problem("--node" if node_arg else "output",
-                                 f"node '{nid}' ({graph.nodes[nid].type}) has no output '{port}' (has: {outs})"))
-    return nid, port
 
 
 def print_timings(graph: Graph, result: Any) -> None:

@@ -4,6 +4,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+#: process exit codes of every `nodeibl` command: ok, a graph or input error, a usage error
+EXIT_OK, EXIT_ERROR, EXIT_USAGE = 0, 1, 2
+
 
 class NodeiblError(Exception):
     """Base class: an error a user can act on (printed as one line, no traceback)."""
@@ -38,15 +41,9 @@ class InputError(NodeiblError):
     """A file or value given to a node is unusable (truncated, corrupt, too large, wrong kind)."""
 
 
-class NodeError(NodeiblError):
-    """A node failed while computing; names the node id and type."""
-
-    def __init__(self, node_id: str, node_type: str, message: str) -> None:
-        self.node_id = node_id
-        self.node_type = node_type
-        self.message = message
-        super().__init__(f"node '{node_id}' ({node_type}): {message}")
-
-
 class Cancelled(NodeiblError):
     """An evaluation was cancelled through its CancelToken."""
+
+
+class UsageError(Exception):
+    """Bad command-line usage (exit 2): an option's value, not the graph, is wrong."""

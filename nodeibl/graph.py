@@ -19,12 +19,11 @@ from typing import Any
 
 import networkx as nx
 
-from . import registry
 from .datatypes import compatible
-from .errors import GraphError, Problem
+from .errors import GraphError, Problem, UsageError
+from .io.jsonio import parse_json_text
 from .io.paths import _show, input_file_problem
-from .params import ParamValueError
-from .registry import NodeType
+from .registry import BUILTINS, NodeType, Registry, coerce_param, coerce_params
 
 FORMAT = "nodeibl-graph"
 VERSION = 1
@@ -47,13 +46,20 @@ class Node:
     ui: dict[str, Any] = field(default_factory=dict)
     mute: bool = False
     extra: dict[str, Any] = field(default_factory=dict)
+    #: the catalogue `type` is looked up in: its graph's (set by Graph); None means the built-ins
+    registry: Registry | None = field(default=None, repr=False, compare=False)
 
     @property
     def cls(self) -> type[NodeType]:
-        cls = registry.get(self.type)
+        cls = (self.registry or BUILTINS).get(self.type)
         if cls is None:
             raise GraphError(Problem(f"node '{self.id}'", f"unknown node type '{self.type}'"))
         return cls
+
+    def __deepcopy__(self, memo: dict) -> Node:
+        """A copy of the node's data; the registry is shared, not copied (it is a catalogue, not state)."""
+        return Node(self.id, self.type, copy.deepcopy(self.params, memo), copy.deepcopy(self.ui, memo),
+                    self.mute, copy.deepcopy(self.extra, memo), self.registry)
 
     def effective_params(self) -> dict[str, Any]:
         values = self.cls.defaults()
@@ -80,53 +86,6 @@ class Edge:
         return d
 
 
-MAX_DEPTH = 64  # a graph document nests ~6 levels; deeper is not a graph (and would recurse)
-
-
-def _refuse_constant(name: str) -> Any:
-    raise ValueError(f"{name} is not allowed in strict JSON")
-
-
-def _finite_float(text: str) -> float:
-    v = float(text)
-    if v in (float("inf"), float("-inf")):
-        raise ValueError(f"number {text[:20]} is out of range")
-    return v
-
-
-def _depth_ok(doc: Any, limit: int = MAX_DEPTH) -> bool:
-    stack = [(doc, 1)]
-    while stack:
-        v, d = stack.pop()
-        if isinstance(v, (dict, list)):
-            if d > limit:
-                return False
-            stack.extend((x, d + 1) for x in (v.values() if isinstance(v, dict) else v))
-    return True
-
-
-def parse_json_text(data: bytes, where: str) -> Any:
-    """Strict JSON from UTF-8 bytes: no NaN/Infinity, no out-of-range numbers, bounded nesting.
-    Raises GraphError naming `where` (with line:column for syntax errors)."""
-    if data.startswith((b"\xff\xfe", b"\xfe\xff")) or (len(data) > 1 and (data[0] == 0 or data[1] == 0)):
-        raise GraphError(Problem(where, "the file is UTF-16; save it as UTF-8"))
-    try:
-        text = data.decode("utf-8-sig")
-    except UnicodeDecodeError as exc:
-        raise GraphError(Problem(where, f"not UTF-8 text (bad byte at offset {exc.start})")) from None
-    try:
-        doc = json.loads(text, parse_constant=_refuse_constant, parse_float=_finite_float)
-    except json.JSONDecodeError as exc:
-        raise GraphError(Problem(f"{where}:{exc.lineno}:{exc.colno}", f"invalid JSON: {exc.msg}")) from None
-    except RecursionError:
-        raise GraphError(Problem(where, f"invalid JSON: nested more than {MAX_DEPTH} levels deep")) from None
-    except ValueError as exc:  # NaN/Infinity, 1e400, integers over 4300 digits
-        raise GraphError(Problem(where, f"invalid JSON: {exc}")) from None
-    if not _depth_ok(doc):
-        raise GraphError(Problem(where, f"invalid JSON: nested more than {MAX_DEPTH} levels deep"))
-    return doc
-
-
 def _split_ref(ref: Any) -> tuple[str, str] | None:
     if not isinstance(ref, str) or ref.count(".") < 1:
         return None
@@ -135,9 +94,11 @@ def _split_ref(ref: Any) -> tuple[str, str] | None:
 
 
 class Graph:
-    """A node graph. `base_dir` is where relative paths in params resolve (the file's folder)."""
+    """A node graph. `base_dir` is where relative paths in params resolve (the file's folder);
+    `registry` is the node catalogue its types come from (default: the built-ins)."""
 
-    def __init__(self, base_dir: str | Path = ".") -> None:
+    def __init__(self, base_dir: str | Path = ".", registry: Registry | None = None) -> None:
+        self.registry = registry if registry is not None else BUILTINS
         self.nodes: dict[str, Node] = {}
         self.edges: list[Edge] = []
         self.output: str | None = None
@@ -155,14 +116,82 @@ class Graph:
     def edges_into(self, node_id: str, port: str | None = None) -> list[Edge]:
         return [e for e in self.edges if e.dst == node_id and (port is None or e.dst_port == port)]
 
-    def edges_from(self, node_id: str) -> list[Edge]:
-        return [e for e in self.edges if e.src == node_id]
-
-    def digraph(self) -> nx.MultiDiGraph:
-        g = nx.MultiDiGraph()
-        g.add_nodes_from(self.nodes)
-        g.add_edges_from((e.src, e.dst) for e in self.edges)
+    def digraph(self, ids: Iterable[str] | None = None) -> nx.DiGraph:
+        """The dependency graph (node ids; an edge per connected pair) of all nodes or of `ids` only:
+        the one place it is built (scheduling, cycle checks, the editor's auto-layout)."""
+        g = nx.DiGraph()
+        if ids is None:
+            g.add_nodes_from(self.nodes)
+            g.add_edges_from((e.src, e.dst) for e in self.edges)
+        else:
+            chosen = set(ids)
+            g.add_nodes_from(i for i in self.nodes if i in chosen)
+            g.add_edges_from((e.src, e.dst) for e in self.edges if e.src in chosen and e.dst in chosen)
         return g
+
+    def resolve_target(self, node_arg: str | None = None, option: str = "--node") -> tuple[str, str | None]:
+        """The node and port to evaluate: `node_arg` ("ID" or "ID.PORT") or else the graph's output.
+
+        Parameters
+        ----------
+        node_arg : str or None
+            What the user asked for (`--node`); None means the graph's `output`.
+        option : str
+            The option named in problems.
+
+        Returns
+        -------
+        (node id, port name or None)
+            None: the node's first declared output. Raises GraphError naming `option` or "output".
+        """
+        if node_arg:
+            if node_arg in self.nodes:
+                nid, port = node_arg, None
+            elif "." in node_arg:
+                nid, port = node_arg.rsplit(".", 1)
+            else:
+                raise GraphError(Problem(option, f"no node '{node_arg}'"))
+        else:
+            ref = self.output_ref()
+            if ref is None:
+                raise GraphError(Problem("output", f"the graph names no output; pass {option} ID[.PORT]"))
+            nid, port = ref
+        where = option if node_arg else "output"
+        if nid not in self.nodes:
+            raise GraphError(Problem(where, f"no node '{nid}'"))
+        cls = self.nodes[nid].cls
+        if port is not None and cls.output(port) is None:
+            outs = ", ".join(p.name for p in cls.outputs)
+            raise GraphError(Problem(where, f"node '{nid}' ({cls.type_name}) has no output '{port}' (has: {outs})"))
+        return nid, port
+
+    def apply_overrides(self, sets: list[str], option: str = "--set") -> None:
+        """Apply `ID.PARAM=VALUE` overrides (command-line text, parsed by each param's own spec).
+
+        A malformed item is a UsageError; unknown nodes/params and bad values are collected and raised
+        as one GraphError. A relative path typed in a shell means the current folder if it exists
+        there, else the graph's folder.
+        """
+        problems = []
+        for item in sets:
+            if "=" not in item or "." not in item.split("=", 1)[0]:
+                raise UsageError(f"{option} expects ID.PARAM=VALUE, got {item!r}")
+            lhs, text = item.split("=", 1)
+            nid, pname = lhs.rsplit(".", 1)
+            if nid not in self.nodes:
+                problems.append(Problem(f"{option} {lhs}", f"no node '{nid}'"))
+                continue
+            node = self.nodes[nid]
+            value, problem = coerce_param(node.cls, pname, text, f"{option} {lhs}", parse=True)
+            if problem is not None:
+                problems.append(problem)
+                continue
+            if node.cls.param(pname).kind == "path" and value and not Path(value).expanduser().is_absolute():
+                here = Path(value).expanduser().resolve()
+                value = str(here) if here.exists() else value
+            node.params[pname] = value
+        if problems:
+            raise GraphError(problems)
 
     def output_ref(self) -> tuple[str, str | None] | None:
         """The graph's output as (node id, port or None)."""
@@ -187,7 +216,7 @@ class Graph:
     # ------------------------------------------------------------------------------ editing
     def add_node(self, type_name: str, node_id: str | None = None, params: dict[str, Any] | None = None,
                  ui: dict[str, Any] | None = None) -> Node:
-        cls = registry.get(type_name)
+        cls = self.registry.get(type_name)
         if cls is None:
             raise GraphError(Problem(f"node '{node_id or type_name}'", f"unknown node type '{type_name}'"))
         node_id = node_id or self.unique_id(type_name.lower())
@@ -196,9 +225,11 @@ class Graph:
                                                           "and start with a letter or '_'"))
         if node_id in self.nodes:
             raise GraphError(Problem(f"node '{node_id}'", "id already used"))
-        node = Node(node_id, type_name, {}, dict(ui or {}))
-        for name, value in (params or {}).items():
-            node.params[name] = self._coerce(node, name, value)
+        node = Node(node_id, type_name, {}, dict(ui or {}), registry=self.registry)
+        values, problems = coerce_params(cls, params or {}, f"node '{node_id}' ({type_name})")
+        if problems:
+            raise GraphError(problems[0])
+        node.params.update(values)
         self.nodes[node_id] = node
         return node
 
@@ -222,12 +253,12 @@ class Graph:
     def reset_param(self, node_id: str, name: str) -> None:
         self.node(node_id).params.pop(name, None)
 
-    def can_connect(self, src: str, src_port: str, dst: str, dst_port: str) -> str | None:
-        """Why this edge is refused, or None if it is fine (replacing a single input is fine)."""
-        if src not in self.nodes:
-            return f"no node '{src}'"
-        if dst not in self.nodes:
-            return f"no node '{dst}'"
+    def _edge_problem(self, src: str, src_port: str, dst: str, dst_port: str) -> str | None:
+        """The one edge check shared by `can_connect` and the loader: both ends exist, both ports
+        exist, their types are compatible. None if so, else why not."""
+        for nid in (src, dst):
+            if nid not in self.nodes:
+                return f"no node '{nid}'"
         out = self.nodes[src].cls.output(src_port)
         inp = self.nodes[dst].cls.input(dst_port)
         if out is None:
@@ -236,6 +267,13 @@ class Graph:
             return f"node '{dst}' ({self.nodes[dst].type}) has no input '{dst_port}'"
         if not compatible(out.type, inp.type):
             return f"cannot connect {out.type} output '{src}.{src_port}' to {inp.type} input '{dst}.{dst_port}'"
+        return None
+
+    def can_connect(self, src: str, src_port: str, dst: str, dst_port: str) -> str | None:
+        """Why this edge is refused, or None if it is fine (replacing a single input is fine)."""
+        why = self._edge_problem(src, src_port, dst, dst_port)
+        if why is not None:
+            return why
         if src == dst or nx.has_path(self.digraph(), dst, src):
             return f"connecting {src}.{src_port} -> {dst}.{dst_port} would make a cycle"
         if any(e.src == src and e.src_port == src_port and e.dst == dst and e.dst_port == dst_port
@@ -263,20 +301,17 @@ class Graph:
         self.edges.remove(edge)
 
     def _coerce(self, node: Node, name: str, value: Any) -> Any:
-        spec = node.cls.param(name)
-        if spec is None:
-            raise GraphError(Problem(f"node '{node.id}' ({node.type}) param '{name}'", "unknown parameter"))
-        try:
-            return spec.coerce(value)
-        except ParamValueError as exc:
-            raise GraphError(Problem(f"node '{node.id}' ({node.type}) param '{name}'", str(exc))) from None
+        value, problem = coerce_param(node.cls, name, value, f"node '{node.id}' ({node.type}) param '{name}'")
+        if problem is not None:
+            raise GraphError(problem)
+        return value
 
     # ------------------------------------------------------------------------------ validation
     def problems(self, require_inputs: bool = False) -> list[Problem]:
         """Every problem in the graph (load-time checks; `require_inputs` adds unconnected inputs)."""
         out: list[Problem] = []
         for node in self.nodes.values():
-            cls = registry.get(node.type)
+            cls = self.registry.get(node.type)
             if cls is None:
                 continue  # reported at load; an in-memory graph cannot hold unknown types
             connected = {e.dst_port for e in self.edges_into(node.id)}
@@ -308,7 +343,7 @@ class Graph:
         nodes = []
         for n in self.nodes.values():
             d: dict[str, Any] = {"id": n.id, "type": n.type}
-            cls = registry.get(n.type)
+            cls = self.registry.get(n.type)
             if cls is not None and cls.version != 1:
                 d["version"] = cls.version
             d["params"] = copy.deepcopy(n.params)
@@ -353,8 +388,28 @@ class Graph:
                     node.params[spec.name] = str(target)
 
     @classmethod
-    def from_json(cls, doc: Any, base_dir: str | Path = ".", source: str = "") -> Graph:
-        """Build and validate a graph; raises GraphError listing every problem."""
+    def from_json(cls, doc: Any, base_dir: str | Path = ".", source: str = "",
+                  registry: Registry | None = None) -> Graph:
+        """Build and validate a graph from a parsed `nodeibl-graph` document.
+
+        Parameters
+        ----------
+        doc : Any
+            The parsed JSON (anything: a non-object is reported, not trusted). Older format versions
+            are migrated first (`MIGRATIONS`); unknown keys are kept for re-saving.
+        base_dir : str or Path
+            The folder relative path params resolve against (the graph file's folder).
+        source : str
+            A name for messages (the file), prefixed to every problem.
+        registry : Registry, optional
+            The node catalogue types are looked up in (default: `registry.BUILTINS`).
+
+        Returns
+        -------
+        Graph
+            A valid graph. Raises GraphError listing *every* problem found (nodes, params, edges,
+            cycles, output), each naming what it concerns.
+        """
         problems: list[Problem] = []
         if not isinstance(doc, dict):
             raise GraphError(Problem("", "a graph file must hold a JSON object"), source)
@@ -373,7 +428,7 @@ class Graph:
                 raise GraphError(Problem("version", f"format version {version} is not supported"), source)
             doc = step(doc)
             version += 1
-        g = cls(base_dir)
+        g = cls(base_dir, registry)
         g.extra = {k: v for k, v in doc.items() if k not in _GRAPH_KEYS}
         nodes = doc.get("nodes", [])
         if not isinstance(nodes, list):
@@ -414,9 +469,9 @@ class Graph:
         where = f"node '{nid}'"
         if nid in self.nodes:
             return [Problem(where, "id used twice")]
-        cls = registry.get(tname) if isinstance(tname, str) else None
+        cls = self.registry.get(tname) if isinstance(tname, str) else None
         if cls is None:
-            known = ", ".join(registry.catalogue())
+            known = ", ".join(self.registry.catalogue())
             return [Problem(where, f"unknown node type {tname!r} (known: {known})")]
         where = f"node '{nid}' ({tname})"
         saved_version = nd.get("version", 1)
@@ -431,22 +486,17 @@ class Graph:
         if saved_version < cls.version:
             params = cls.migrate(dict(params), saved_version)
         problems = []
-        node = Node(nid, tname, {}, {}, extra={k: v for k, v in nd.items() if k not in _NODE_KEYS})
+        node = Node(nid, tname, {}, {}, extra={k: v for k, v in nd.items() if k not in _NODE_KEYS},
+                    registry=self.registry)
         ui = nd.get("ui", {})
         node.ui = ui if isinstance(ui, dict) else {}
         mute = nd.get("mute", False)
         if not isinstance(mute, bool):
             problems.append(Problem(where, f"mute must be true or false, got {mute!r}"))
         node.mute = mute is True
-        for name, value in params.items():
-            spec = cls.param(name)
-            if spec is None:
-                problems.append(Problem(f"{where} param '{name}'", "unknown parameter"))
-                continue
-            try:
-                node.params[name] = spec.coerce(value)
-            except ParamValueError as exc:
-                problems.append(Problem(f"{where} param '{name}'", str(exc)))
+        values, bad = coerce_params(cls, params, where)
+        node.params.update(values)
+        problems.extend(bad)
         self.nodes[nid] = node
         return problems
 
@@ -458,26 +508,32 @@ class Graph:
         if src is None or dst is None:
             return [Problem(label, "'from' and 'to' must be 'node.port'")]
         (s, sp), (d, dp) = src, dst
-        for nid in (s, d):
-            if nid not in self.nodes:
-                return [Problem(label, f"dangling: no node '{nid}'")]
-        out = self.nodes[s].cls.output(sp)
-        inp = self.nodes[d].cls.input(dp)
-        if out is None:
-            return [Problem(label, f"node '{s}' ({self.nodes[s].type}) has no output '{sp}'")]
-        if inp is None:
-            return [Problem(label, f"node '{d}' ({self.nodes[d].type}) has no input '{dp}'")]
-        if not compatible(out.type, inp.type):
-            return [Problem(label, f"type mismatch: {out.type} output into {inp.type} input")]
-        if not inp.multi and self.edges_into(d, dp):
+        why = self._edge_problem(s, sp, d, dp)
+        if why is not None:
+            return [Problem(label, ("dangling: " if why.startswith("no node") else "") + why)]
+        if not self.nodes[d].cls.input(dp).multi and self.edges_into(d, dp):
             return [Problem(label, f"input '{d}.{dp}' takes one edge and already has one")]
         extra = tuple(sorted((k, json.dumps(v)) for k, v in ed.items() if k not in _EDGE_KEYS))
         self.edges.append(Edge(s, sp, d, dp, extra))
         return []
 
     @classmethod
-    def load(cls, path: str | Path) -> Graph:
-        """Read and validate a graph file; every failure is a GraphError naming the file."""
+    def load(cls, path: str | Path, registry: Registry | None = None) -> Graph:
+        """Read and validate a graph file.
+
+        Parameters
+        ----------
+        path : str or Path
+            A `nodeibl-graph` JSON file (strict UTF-8 JSON; never executed).
+        registry : Registry, optional
+            The node catalogue (default: `registry.BUILTINS`).
+
+        Returns
+        -------
+        Graph
+            The validated graph, `path` and `base_dir` set. Every failure (missing, unreadable, not
+            JSON, invalid graph) is a GraphError naming the file.
+        """
         path = Path(path)
         where = _show(path)
         why = input_file_problem(path)
@@ -488,12 +544,12 @@ class Graph:
         except OSError as exc:
             raise GraphError(Problem(where, f"cannot read: {exc.strerror or exc}")) from None
         doc = parse_json_text(data, where)
-        g = cls.from_json(doc, path.resolve().parent, source=where)
+        g = cls.from_json(doc, path.resolve().parent, source=where, registry=registry)
         g.path = path.resolve()
         return g
 
     def copy(self) -> Graph:
-        g = Graph(self.base_dir)
+        g = Graph(self.base_dir, self.registry)
         g.nodes = {k: copy.deepcopy(v) for k, v in self.nodes.items()}
         g.edges = list(self.edges)
         g.output, g.path, g.extra = self.output, self.path, copy.deepcopy(self.extra)

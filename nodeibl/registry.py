@@ -25,7 +25,8 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, ClassVar
 
 from .datatypes import is_known_type
-from .params import Param
+from .errors import Problem
+from .params import Param, ParamValueError
 
 if TYPE_CHECKING:
     from .context import ComputeContext
@@ -123,6 +124,37 @@ class NodeType:
             "outputs": [p.describe() for p in cls.outputs],
             "params": [p.describe() for p in cls.params],
         }
+
+
+def coerce_param(cls: type[NodeType], name: str, value: Any, where: str,
+                 parse: bool = False) -> tuple[Any, Problem | None]:
+    """The one place a param value is checked: (canonical value, None) or (None, the Problem at `where`).
+
+    `parse=True` reads `value` as command-line text (`--set`, `--over`) with the spec's own parser.
+    The loader, `Graph.set_param`, `--set`, batch `--over`, the editor's commands and
+    `nodeibl.testing` all come through here, so they accept and refuse exactly the same values.
+    """
+    spec = cls.param(name)
+    if spec is None:
+        known = ", ".join(p.name for p in cls.params) or "none"
+        return None, Problem(where, f"unknown parameter: {cls.type_name} has no param '{name}' (its params: {known})")
+    try:
+        return (spec.parse(value) if parse else spec.coerce(value)), None
+    except ParamValueError as exc:
+        return None, Problem(where, str(exc))
+
+
+def coerce_params(cls: type[NodeType], params: dict[str, Any], where: str) -> tuple[dict[str, Any], list[Problem]]:
+    """Every value of `params` through `coerce_param` (each Problem names `where` and the param)."""
+    values: dict[str, Any] = {}
+    problems: list[Problem] = []
+    for name, value in params.items():
+        v, problem = coerce_param(cls, name, value, f"{where} param '{name}'")
+        if problem is not None:
+            problems.append(problem)
+        else:
+            values[name] = v
+    return values, problems
 
 
 def _copy(v: Any) -> Any:

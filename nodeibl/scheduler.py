@@ -23,8 +23,9 @@ from .cache import DiskCache, MemoryCache, Outputs, code_fingerprint, file_diges
 from .context import DEFAULT_MEMORY_LIMIT, CancelToken, ComputeContext, ProgressCallback
 from .datatypes import ANY, type_of, value_nbytes
 from .errors import Cancelled, GraphError, InputError, NodeiblError, Problem
-from .graph import Graph, Node
+from .graph import Edge, Graph, Node
 from .io.paths import WritePolicy, resolve_param_path
+from .registry import NodeType, Registry
 
 COMPUTED, CACHED, ERROR, BLOCKED = "computed", "cached", "error", "blocked"
 
@@ -41,6 +42,8 @@ class NodeReport:
     error: str | None = None
     key: str = ""
     traceback: str | None = None
+    #: the exception a failed node raised (for callers that re-raise it, e.g. nodeibl.testing)
+    exception: BaseException | None = field(default=None, repr=False, compare=False)
 
     def to_json(self) -> dict:
         d: dict[str, Any] = {"status": self.status, "seconds": round(self.seconds, 6), "bytes": self.bytes,
@@ -60,6 +63,8 @@ class Evaluation:
     reports: dict[str, NodeReport]
     total_seconds: float
     targets: list[str]
+    #: each target's first *declared* output port (what "its output" means everywhere)
+    first_ports: dict[str, str] = field(default_factory=dict)
 
     @property
     def ok(self) -> bool:
@@ -77,7 +82,7 @@ class Evaluation:
             raise NodeiblError(f"node '{node_id}' was not evaluated")
         outs = self.values[node_id]
         if port is None:
-            return next(iter(outs.values()))
+            port = self.first_ports.get(node_id) or next(iter(outs), "")
         if port not in outs:
             raise NodeiblError(f"node '{node_id}' has no output '{port}'")
         return outs[port]
@@ -98,16 +103,33 @@ def _canonical(value: Any) -> str:
     return json.dumps(value, sort_keys=True, separators=(",", ":"))
 
 
+@dataclass
+class Plan:
+    """What an evaluation will look at, worked out before anything runs (`Engine.plan`).
+
+    `order` is the targets and their ancestors in topological order; `keys` each one's cache key;
+    `incoming` each one's edges in; `classes` each one's node type (looked up once)."""
+
+    targets: list[str]
+    order: list[str]
+    keys: dict[str, str]
+    incoming: dict[str, list[Edge]]
+    classes: dict[str, type[NodeType]]
+
+
 class Engine:
     """Evaluates graphs; owns the caches, so repeated evaluations reuse unchanged sub-graphs."""
 
     def __init__(self, memory_bytes: int | None = None, cache_dir: str | None = None,
                  memory_limit: int = DEFAULT_MEMORY_LIMIT, write_outputs: bool = True,
-                 allow_write: list[str] | None = None, diagnostics: bool = True) -> None:
+                 allow_write: list[str] | None = None, diagnostics: bool = True,
+                 registry: Registry | None = None) -> None:
         """`write_outputs=False` (the editor) makes Save nodes pass through without writing;
         `allow_write` (a list, possibly empty) turns on the write policy: Save may write under the
         graph's folder and these folders only. None (library use) writes anywhere. `diagnostics`
-        turns on the nodes' own accuracy stats (`--report`, the editor); off, nodes skip them."""
+        turns on the nodes' own accuracy stats (`--report`, the editor); off, nodes skip them.
+        `registry` is the node catalogue types are looked up in; None: each graph's own."""
+        self.registry = registry
         self.memory = MemoryCache() if memory_bytes is None else MemoryCache(memory_bytes)
         self.diagnostics = diagnostics
         self.disk = DiskCache(cache_dir) if cache_dir else None
@@ -118,8 +140,9 @@ class Engine:
 
     # ---------------------------------------------------------------------------------- keys
     def node_key(self, graph: Graph, node: Node, upstream: dict[str, str],
-                 incoming: list | None = None) -> str:
-        cls = node.cls
+                 incoming: list | None = None, cls: type[NodeType] | None = None) -> str:
+        """The cache key of `node`, given the keys of its upstream nodes (see the module doc)."""
+        cls = cls or self._class(graph, node)
         params = node.effective_params()
         files = {}
         for spec in cls.params:
@@ -140,12 +163,32 @@ class Engine:
         text = _canonical([code_fingerprint(), cls.type_name, cls.version, params, node.mute, inputs, files])
         return hashlib.sha256(text.encode()).hexdigest()
 
-    # ---------------------------------------------------------------------------------- evaluate
-    def evaluate(self, graph: Graph, targets: str | list[str] | None = None,
-                 cancel: CancelToken | None = None, progress: ProgressCallback | None = None) -> Evaluation:
-        """Evaluate `targets` (node ids; default: the graph's output). Raises Cancelled if cancelled."""
-        t0 = time.perf_counter()
-        cancel = cancel or CancelToken()
+    def _class(self, graph: Graph, node: Node) -> type[NodeType]:
+        if self.registry is None:
+            return node.cls
+        cls = self.registry.get(node.type)
+        if cls is None:
+            raise GraphError(Problem(f"node '{node.id}'", f"unknown node type '{node.type}'"))
+        return cls
+
+    # ---------------------------------------------------------------------------------- plan
+    def plan(self, graph: Graph, targets: str | list[str] | None = None) -> Plan:
+        """Work out what evaluating `targets` involves, without running or fetching anything.
+
+        Parameters
+        ----------
+        graph : Graph
+            The graph (not changed).
+        targets : str, list of str or None
+            Node ids; None means the graph's output node.
+
+        Returns
+        -------
+        Plan
+            The targets, their ancestors in topological order, each node's cache key (hashes and file
+            digests only), incoming edges and node type. Raises GraphError for an unknown target,
+            a graph without an output (when `targets` is None) or a cycle.
+        """
         if targets is None:
             ref = graph.output_ref()
             if ref is None:
@@ -155,11 +198,9 @@ class Engine:
             targets = [targets]
         for t in targets:
             graph.node(t)
-        dg = nx.DiGraph()
-        dg.add_nodes_from(graph.nodes)
-        incoming: dict[str, list] = {nid: [] for nid in graph.nodes}
+        dg = graph.digraph()
+        incoming: dict[str, list[Edge]] = {nid: [] for nid in graph.nodes}
         for e in graph.edges:
-            dg.add_edge(e.src, e.dst)
             incoming[e.dst].append(e)
         needed: set[str] = set(targets)
         for t in targets:
@@ -168,10 +209,38 @@ class Engine:
             order = [n for n in nx.topological_sort(dg) if n in needed]
         except nx.NetworkXUnfeasible:
             raise GraphError(graph.problems() or [Problem("edges", "the graph has a cycle")]) from None
-
+        classes = {nid: self._class(graph, graph.nodes[nid]) for nid in order}
         keys: dict[str, str] = {}
         for nid in order:
-            keys[nid] = self.node_key(graph, graph.nodes[nid], keys, incoming[nid])
+            keys[nid] = self.node_key(graph, graph.nodes[nid], keys, incoming[nid], classes[nid])
+        return Plan(list(targets), order, keys, {nid: incoming[nid] for nid in order}, classes)
+
+    # ---------------------------------------------------------------------------------- evaluate
+    def evaluate(self, graph: Graph, targets: str | list[str] | None = None,
+                 cancel: CancelToken | None = None, progress: ProgressCallback | None = None) -> Evaluation:
+        """Evaluate `targets`: plan, serve what the caches hold, run the rest in order.
+
+        Parameters
+        ----------
+        graph : Graph
+            The graph to evaluate (not changed).
+        targets : str, list of str or None
+            Node ids; None means the graph's output node.
+        cancel : CancelToken, optional
+            Checked between nodes and at every `ctx.progress`; a cancelled evaluation raises Cancelled.
+        progress : callable, optional
+            `progress(node_id, fraction, message)` with the fraction of the whole evaluation.
+
+        Returns
+        -------
+        Evaluation
+            The targets' outputs and a NodeReport for every node involved. A failing node does not
+            raise: its report holds the error, and its dependents are reported as blocked.
+        """
+        t0 = time.perf_counter()
+        cancel = cancel or CancelToken()
+        plan = self.plan(graph, targets)
+        targets, order, keys, incoming = plan.targets, plan.order, plan.keys, plan.incoming
 
         # Pull pass: which nodes must run, which are served by a cache.
         values: dict[str, Outputs] = {}
@@ -181,7 +250,7 @@ class Engine:
         for nid in reversed(order):
             if nid not in want:
                 continue
-            hit = self._lookup(graph.nodes[nid], keys[nid])
+            hit = self._lookup(plan.classes[nid], keys[nid])
             if hit is not None:
                 values[nid] = hit
                 reports[nid] = NodeReport(CACHED, key=keys[nid], bytes=value_nbytes(hit))
@@ -217,7 +286,7 @@ class Engine:
                 if progress is not None:
                     progress(_nid, (_i + frac) / len(run_order), msg)
 
-            reports[nid] = self._run(graph, node, keys[nid], values, cancel, node_progress)
+            reports[nid] = self._run(graph, node, plan, values, cancel, node_progress)
             for src in {e.src for e in incoming[nid]}:
                 readers[src] -= 1
                 if readers[src] == 0 and src not in keep:
@@ -225,24 +294,25 @@ class Engine:
         if progress is not None:
             progress("", 1.0, "done")
         out_values = {t: values[t] for t in targets if t in values}
-        return Evaluation(out_values, reports, time.perf_counter() - t0, list(targets))
+        first = {t: plan.classes[t].outputs[0].name for t in targets if plan.classes[t].outputs}
+        return Evaluation(out_values, reports, time.perf_counter() - t0, list(targets), first)
 
-    def _lookup(self, node: Node, key: str) -> Outputs | None:
-        if not getattr(node.cls, "cacheable", True):
+    def _lookup(self, cls: type[NodeType], key: str) -> Outputs | None:
+        if not cls.cacheable:
             return None
         hit = self.memory.get(key)
         if hit is None and self.disk is not None:
-            ports = {p.name: p.type for p in node.cls.outputs}
+            ports = {p.name: p.type for p in cls.outputs}
             hit = self.disk.get(key, ports)
             if hit is not None:
                 self.memory.put(key, hit)
         return hit
 
-    def _gather_inputs(self, graph: Graph, node: Node, values: dict[str, Outputs]) -> dict[str, Any]:
-        cls = node.cls
+    def _gather_inputs(self, graph: Graph, node: Node, cls: type[NodeType], edges_in: list[Edge],
+                       values: dict[str, Outputs]) -> dict[str, Any]:
         inputs: dict[str, Any] = {}
         for port in cls.inputs:
-            edges = graph.edges_into(node.id, port.name)
+            edges = [e for e in edges_in if e.dst_port == port.name]
             vals = []
             for e in edges:
                 outs = values[e.src]
@@ -250,7 +320,7 @@ class Engine:
                     if graph.nodes[e.src].mute:  # a muted node with nothing to pass through
                         if port.multi or port.optional:
                             continue  # it contributes nothing, e.g. one picture fewer on a contact sheet
-                        raise NodeiblError(f"input '{port.name}': upstream node '{e.src}' is muted and "
+                        raise InputError(f"input '{port.name}': upstream node '{e.src}' is muted and "
                                            f"passes nothing (it has no {e.src_port} input to pass through)")
                     raise NodeiblError(f"upstream node '{e.src}' produced no output '{e.src_port}'")
                 vals.append(outs[e.src_port])
@@ -261,12 +331,12 @@ class Engine:
             elif port.optional:
                 inputs[port.name] = None
             else:
-                raise NodeiblError(f"input '{port.name}' is not connected")
+                raise InputError(f"input '{port.name}' is not connected")
         return inputs
 
-    def _run(self, graph: Graph, node: Node, key: str, values: dict[str, Outputs], cancel: CancelToken,
+    def _run(self, graph: Graph, node: Node, plan: Plan, values: dict[str, Outputs], cancel: CancelToken,
              node_progress: Any) -> NodeReport:
-        cls = node.cls
+        cls, key = plan.classes[node.id], plan.keys[node.id]
         ctx = ComputeContext(node.id, node.type, graph.base_dir, cancel, node_progress, self.memory_limit,
                              self.diagnostics)
         ctx.write_outputs = self.write_outputs
@@ -275,13 +345,20 @@ class Engine:
         t = time.perf_counter()
         try:
             if node.mute:
-                outs = self._bypass(graph, node, values)
+                outs = self._bypass(cls, node, plan.incoming[node.id], values)
             else:
-                inputs = self._gather_inputs(graph, node, values)
+                inputs = self._gather_inputs(graph, node, cls, plan.incoming[node.id], values)
                 params = node.effective_params()
+                instance = cls()
+                # the node's own cross-field rules, on what actually arrived (a muted upstream that
+                # passes nothing leaves an optional input unconnected): compute() need not repeat them
+                present = {k for k, v in inputs.items() if v is not None and not (isinstance(v, list) and not v)}
+                problems = instance.check(params, present)
+                if problems:
+                    raise InputError("; ".join(problems))
                 self._check_peak(cls, inputs, params)
-                outs = cls().compute(ctx, inputs, params)
-                self._check_outputs(node, outs)
+                outs = instance.compute(ctx, inputs, params)
+                self._check_outputs(cls, outs)
         except Cancelled:
             raise
         except Exception as exc:  # noqa: BLE001 - attribute any failure to its node
@@ -289,11 +366,11 @@ class Engine:
                 f"{type(exc).__name__}: {exc}"
             return NodeReport(ERROR, time.perf_counter() - t, key=key, stats=ctx.stats,
                               messages=ctx.messages, error=f"node '{node.id}' ({node.type}): {msg}",
-                              traceback=traceback.format_exc())
+                              traceback=traceback.format_exc(), exception=exc)
         seconds = time.perf_counter() - t
         nbytes = value_nbytes(outs)
         values[node.id] = outs
-        if getattr(cls, "cacheable", True):
+        if cls.cacheable:
             self.memory.put(key, outs, nbytes)
             if self.disk is not None:
                 try:
@@ -313,18 +390,17 @@ class Engine:
             raise InputError(f"would need about {need / 2**30:.2f} GiB at its peak (estimate), more than "
                              f"the {self.memory_limit / 2**30:.2f} GiB memory limit (--memory-limit)")
 
-    def _bypass(self, graph: Graph, node: Node, values: dict[str, Outputs]) -> Outputs:
+    def _bypass(self, cls: type[NodeType], node: Node, edges_in: list[Edge], values: dict[str, Outputs]) -> Outputs:
         """A muted node passes one input through to its first output of the same type; one with no
         such input connected (a render, a loader) passes nothing, and `_gather_inputs` tells its
         dependents so (multi and optional inputs just go without it)."""
-        cls = node.cls
         if not cls.outputs:
             return {}
         first = cls.outputs[0]
         candidates = [p for p in cls.inputs if p.name == cls.bypass_input] or \
             [p for p in cls.inputs if p.type == first.type and not p.multi]
         for port in candidates:
-            edges = graph.edges_into(node.id, port.name)
+            edges = [e for e in edges_in if e.dst_port == port.name]
             if edges:
                 upstream = values[edges[0].src]
                 if edges[0].src_port in upstream:
@@ -332,10 +408,10 @@ class Engine:
         return {}
 
     @staticmethod
-    def _check_outputs(node: Node, outs: Any) -> None:
+    def _check_outputs(cls: type[NodeType], outs: Any) -> None:
         if not isinstance(outs, dict):
             raise NodeiblError("compute() must return a dict of outputs")
-        for port in node.cls.outputs:
+        for port in cls.outputs:
             if port.name not in outs:
                 raise NodeiblError(f"compute() returned no output '{port.name}'")
             got = type_of(outs[port.name])

@@ -80,7 +80,7 @@ def test_type_mismatched_edge_named():
     d = doc(nodes=[{"id": "sh", "type": "TestSH"}, {"id": "add", "type": "TestAdd"}],
             edges=[{"from": "sh.sh", "to": "add.a"}])
     (msg,) = problems_of(d)
-    assert "edge 'sh.sh' -> 'add.a'" in msg and "type mismatch: sh output into image input" in msg
+    assert "edge 'sh.sh' -> 'add.a'" in msg and "cannot connect sh output 'sh.sh' to image input 'add.a'" in msg
 
 
 def test_dangling_edge_and_bad_ports():
