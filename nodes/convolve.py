@@ -10,7 +10,6 @@ import numpy as np
 from nodeibl.algo import cubemap, irradiance, pyramid, sh, specular, specular_gl
 from nodeibl.color import as_rgb
 from nodeibl.datatypes import SH, Cube, Image
-from nodeibl.errors import InputError
 from nodeibl.gl import GLUnavailable
 from nodeibl.params import Enum, Int
 from nodeibl.registry import Input, NodeType, Output, register
@@ -27,17 +26,18 @@ SH_SOURCE_SIZE = 128
 
 
 def one_source(node: str, inputs: dict[str, Any]) -> tuple[str, Any]:
-    """('cube' | 'image', value) of a node fed by exactly one of its `cube` / `image` inputs."""
-    given = [k for k in ("cube", "image") if inputs.get(k) is not None]
-    if len(given) != 1:
-        raise InputError(f"{node}: connect exactly one of 'cube' or 'image' (got "
-                         f"{' and '.join(given) if given else 'neither'})")
-    return given[0], inputs[given[0]]
+    """('cube' | 'image', value) of a node fed by exactly one of its `cube` / `image` inputs (the
+    engine ran `check_one_source` before compute())."""
+    kind = "cube" if inputs.get("cube") is not None else "image"
+    return kind, inputs[kind]
 
 
 def check_one_source(connected: set[str]) -> list[str]:
     n = len({"cube", "image"} & connected)
-    return [] if n == 1 else ["connect exactly one of inputs 'cube' or 'image' (a lat-long probe)"]
+    if n == 1:
+        return []
+    which = "neither" if n == 0 else "both"
+    return [f"connect exactly one of inputs 'cube' or 'image' (a lat-long probe): {which} is connected"]
 
 
 def rgb(a: np.ndarray) -> np.ndarray:

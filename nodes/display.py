@@ -57,9 +57,7 @@ class DisplayTransform(NodeType):
         return []
 
     def compute(self, ctx: Any, inputs: dict[str, Any], params: dict[str, Any]) -> dict[str, Any]:
-        img = inputs.get("image")
-        if not isinstance(img, Image):
-            raise InputError(f"DisplayTransform '{ctx.node_id}': input 'image' is not connected to an image")
+        img = inputs["image"]  # a required input: the engine has checked it is connected
         sel = _selection(ctx.node_id, params)
         px = img.pixels
         c = px.shape[2]

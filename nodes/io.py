@@ -42,8 +42,6 @@ class HDRLoad(NodeType):
     def compute(self, ctx: ComputeContext, inputs: dict[str, Any], params: dict[str, Any]) -> dict[str, Any]:
         from nodeibl.io.images import read_image
 
-        if not params["path"]:
-            raise InputError("param 'path' is empty: choose an image file")
         path = ctx.resolve_path(params["path"])
         pixels, meta = read_image(path, ctx.memory_limit, params.get("colorspace", "auto"))
         policy = params.get("nonfinite", "repair")

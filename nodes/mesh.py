@@ -42,8 +42,6 @@ class MeshNode(NodeType):
         shape = params["shape"]
         path = None
         if shape == "obj":
-            if not params["path"].strip():
-                raise InputError("path: shape 'obj' needs an OBJ file")
             resolved = ctx.resolve_path(params["path"])
             if not resolved.is_file():
                 raise InputError(f"path: OBJ file not found: {resolved}")

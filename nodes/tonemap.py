@@ -17,7 +17,6 @@ from nodeibl.algo import tonemap_gl as glp
 from nodeibl.algo.gpu_image import max_texture_size
 from nodeibl.context import ComputeContext
 from nodeibl.datatypes import Image
-from nodeibl.errors import InputError
 from nodeibl.gl import GLUnavailable
 from nodeibl.params import Bool, Enum, Float, Int
 from nodeibl.registry import Input, NodeType, Output, register
@@ -64,9 +63,7 @@ def _run(ctx: ComputeContext, inputs: dict[str, Any], params: dict[str, Any],
          encoding: str | None = None) -> dict[str, Any]:
     """Sanitise, run on the GPU (or the numpy reference), merge alpha back. `encoding` "display" marks
     the result as display-referred, so writers and the viewer show it as is (no second sRGB curve)."""
-    img = inputs.get("image")
-    if not isinstance(img, Image):
-        raise InputError(f"{ctx.node_type} '{ctx.node_id}': input 'image' is not connected to an image")
+    img = inputs["image"]  # a required input: the engine has checked it is connected
     colour, alpha = _split(img.pixels)
     rgb, report = ref.sanitize(colour)
     ctx.stats.update(report.stats())
@@ -145,9 +142,6 @@ class Retinex(_ToneNode):
         return []
 
     def compute(self, ctx, inputs, params):
-        problems = self.check(params, set())
-        if problems:
-            raise InputError(f"Retinex '{ctx.node_id}': {problems[0]}")
         kw = {k: params[k] for k in self._KEYS}
 
         def finish(result: tuple[np.ndarray, tuple[float, float]]) -> np.ndarray:

@@ -358,7 +358,8 @@ def test_camera_conventions():
 def test_oversized_shadow_atlas_is_refused_cleanly():
     lights = Lights(np.tile([[0.0, 1.0, 0.0]], (256, 1)), np.ones((256, 3)))
     o = material_node("diffuse", diffuse=IRR)
-    with pytest.raises(InputError, match="shadow atlas"):
+    # through the engine (run_node) the node's peak estimate refuses it before the GL atlas limit does
+    with pytest.raises(InputError, match="shadow atlas|at its peak"):
         render_nodes([o], None, lights, shadow_lights=256, shadow_size=4096)
     img, _ = render_nodes([o], None, lights, shadow_lights=4, shadow_size=64)  # the context still works
     assert img[..., 3].max() == 1.0
