@@ -31,9 +31,12 @@ from typing import Any
 
 from .errors import EXIT_ERROR, EXIT_OK, GraphError, NodeiblError, Problem, UsageError
 from .graph import Graph
-from .registry import coerce_param
+from .registry import BUILTINS, coerce_param, registering_into
 from .usage import MAX_EXPOSURE, check_number
 
+#: the client's catalogue: the built-ins plus the node types of `--preload` modules imported here
+#: (workers import them by Dask's preload, into their own BUILTINS)
+PRELOADED = BUILTINS.extended()
 MANIFEST_FORMAT = "nodeibl-batch-manifest"
 _KEY_VERSION = 1  # bump when what a job key covers changes (old manifests then re-run everything)
 _FIELD = re.compile(r"\{([^{}]*)\}")
@@ -124,13 +127,14 @@ def cmd_batch(args: argparse.Namespace) -> int:
 
 
 def import_preload(name: str) -> None:
-    """Import a module by name (custom node types register on import); once per process."""
+    """Import a module by name (custom node types register on import, into `PRELOADED`); once per process."""
     if name.endswith(".py") or "/" in name:
         raise UsageError(f"--preload {name}: give an importable module name (put its folder on PYTHONPATH)")
     if name in sys.modules:
         return
     try:
-        importlib.import_module(name)
+        with registering_into(PRELOADED):
+            importlib.import_module(name)
     except Exception as exc:  # noqa: BLE001 - any import failure is a usage problem for this option
         raise UsageError(f"--preload {name}: cannot import: {exc}") from None
 
@@ -238,7 +242,7 @@ def plan_batch(graph_path: str, overs: list[str], template: str, node: str | Non
     from .scheduler import Engine
     from .writers import write_report
 
-    base = Graph.load(graph_path)
+    base = Graph.load(graph_path, registry=PRELOADED)
     base.apply_overrides(sets or [])
     if not overs:
         raise UsageError("give at least one --over ID.PARAM=GLOB_OR_LIST")

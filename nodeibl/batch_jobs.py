@@ -79,14 +79,15 @@ def worker_name() -> str:
         return where
 
 
-def run_job(spec: dict[str, Any]) -> dict[str, Any]:
+def run_job(spec: dict[str, Any], registry: Any = None) -> dict[str, Any]:
     """Evaluate one job; returns {"status", "error", "timings", "worker", "outputs"} (never raises
-    for a job-level failure)."""
+    for a job-level failure). `registry`: the node catalogue (default: the built-ins, which hold
+    what `--preload` registered in this worker)."""
     t0 = time.perf_counter()
     result: dict[str, Any] = {"index": spec["index"], "status": "error", "error": None,
                               "timings": {}, "worker": worker_name(), "outputs": []}
     try:
-        _run(spec, result)
+        _run(spec, result, registry)
     except Exception as exc:  # noqa: BLE001 - any failure belongs to this job alone
         from .errors import NodeiblError
 
@@ -96,11 +97,11 @@ def run_job(spec: dict[str, Any]) -> dict[str, Any]:
     return result
 
 
-def _run(spec: dict[str, Any], result: dict[str, Any]) -> None:
+def _run(spec: dict[str, Any], result: dict[str, Any], registry: Any = None) -> None:
     from .graph import Graph
     from .writers import write_value
 
-    graph = Graph.from_json(spec["graph"], spec["base_dir"], source=spec.get("graph_path", ""))
+    graph = Graph.from_json(spec["graph"], spec["base_dir"], source=spec.get("graph_path", ""), registry=registry)
     problems = graph.problems()
     if problems:
         result["error"] = "; ".join(str(p) for p in problems)

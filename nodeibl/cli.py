@@ -12,9 +12,9 @@ import time
 from pathlib import Path
 from typing import Any
 
-from . import registry
 from .errors import EXIT_ERROR, EXIT_OK, EXIT_USAGE, GraphError, NodeiblError, Problem, UsageError
 from .graph import Graph
+from .registry import BUILTINS, Registry
 from .usage import MAX_EXPOSURE, check_number, memory_size
 from .writers import write_report
 
@@ -69,7 +69,9 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
-def main(argv: list[str] | None = None) -> int:
+def main(argv: list[str] | None = None, registry: Registry | None = None) -> int:
+    """Run one `nodeibl` command; returns its exit code. `registry`: the node catalogue graphs are
+    loaded with and `nodes` lists (default: the built-ins; tests pass their own)."""
     for stream in (sys.stdout, sys.stderr):  # non-UTF-8 file names must not crash a message
         try:
             stream.reconfigure(errors="backslashreplace")  # type: ignore[union-attr]
@@ -83,6 +85,7 @@ def main(argv: list[str] | None = None) -> int:
     if not args.command:
         parser.print_help(sys.stderr)
         return EXIT_USAGE
+    args.registry = registry
     from .bake import cmd_bake
     from .batch import cmd_batch
 
@@ -154,7 +157,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     from .scheduler import Engine
     from .writers import write_value
 
-    graph = Graph.load(args.graph)
+    graph = Graph.load(args.graph, registry=args.registry)
     graph.apply_overrides(args.set)
     problems = graph.problems()
     if problems:
@@ -228,7 +231,7 @@ def _human(n: int) -> str:
 
 def cmd_validate(args: argparse.Namespace) -> int:
     try:
-        graph = Graph.load(args.graph)
+        graph = Graph.load(args.graph, registry=args.registry)
     except GraphError as exc:
         for line in str(exc).splitlines():
             print(line)
@@ -272,7 +275,7 @@ def path_problems(graph: Graph) -> list[Problem]:
 
 
 def cmd_nodes(args: argparse.Namespace) -> int:
-    cat = registry.catalogue()
+    cat = (args.registry or BUILTINS).catalogue()
     if args.json:
         print(json.dumps([cls.describe() for cls in cat.values()], indent=2))
         return EXIT_OK

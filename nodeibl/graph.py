@@ -124,8 +124,9 @@ class Graph:
             g.add_nodes_from(self.nodes)
             g.add_edges_from((e.src, e.dst) for e in self.edges)
         else:
-            chosen = set(ids)
-            g.add_nodes_from(i for i in self.nodes if i in chosen)
+            order = [i for i in ids if i in self.nodes]  # in the caller's order (layouts depend on it)
+            chosen = set(order)
+            g.add_nodes_from(order)
             g.add_edges_from((e.src, e.dst) for e in self.edges if e.src in chosen and e.dst in chosen)
         return g
 

@@ -20,7 +20,8 @@ Node logic never imports Qt.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, ClassVar
 
@@ -110,6 +111,12 @@ class NodeType:
         return next((p for p in cls.outputs if p.name == name), None)
 
     @classmethod
+    def first_output(cls, outs: dict[str, Any]) -> Any:
+        """The value of the first *declared* output present in `outs` (None if none is): what "the
+        node's output" means everywhere (a muted node may pass only its first output)."""
+        return next((outs[p.name] for p in cls.outputs if p.name in outs), None)
+
+    @classmethod
     def defaults(cls) -> dict[str, Any]:
         return {p.name: _copy(p.default) for p in cls.params}
 
@@ -123,6 +130,8 @@ class NodeType:
             "inputs": [p.describe() for p in cls.inputs],
             "outputs": [p.describe() for p in cls.outputs],
             "params": [p.describe() for p in cls.params],
+            "cacheable": cls.cacheable,
+            "uses_gl": cls.uses_gl,
         }
 
 
@@ -230,9 +239,24 @@ def _load_builtin_nodes() -> None:
 BUILTINS = Registry(loader=_load_builtin_nodes)
 
 
+_target: list[Registry] = [BUILTINS]  # where `@register` puts types: BUILTINS unless redirected
+
+
 def register(cls: type[NodeType]) -> type[NodeType]:
-    """Class decorator: add a node type to the built-in catalogue (`BUILTINS`)."""
-    return BUILTINS.register(cls)
+    """Class decorator: add a node type to the built-in catalogue (`BUILTINS`), or to the catalogue
+    `registering_into` names while a plug-in module is imported."""
+    return _target[-1].register(cls)
+
+
+@contextmanager
+def registering_into(catalogue: Registry) -> Iterator[Registry]:
+    """While this is active, `@register` adds to `catalogue` instead of `BUILTINS`: the batch client
+    imports `--preload` modules this way, so its own process-wide catalogue stays the built-ins."""
+    _target.append(catalogue)
+    try:
+        yield catalogue
+    finally:
+        _target.pop()
 
 
 def get(type_name: str) -> type[NodeType] | None:

@@ -1,4 +1,5 @@
-"""Test-only node types for the scheduler tests (registered on import; never shipped)."""
+"""Test-only node types for the scheduler tests, in their own catalogue `REGISTRY` (the built-ins plus
+these): nothing is added to the process-wide `BUILTINS`. Never shipped."""
 
 from __future__ import annotations
 
@@ -9,12 +10,11 @@ import numpy as np
 
 from nodeibl.datatypes import Image
 from nodeibl.params import Bool, Float, Path
-from nodeibl.registry import Input, NodeType, Output, register
+from nodeibl.registry import BUILTINS, Input, NodeType, Output
 
 CALLS: Counter[str] = Counter()
 
 
-@register
 class TestSource(NodeType):
     type_name = "TestSource"
     doc = "a 2x2 image of `value`; counts its calls"
@@ -26,7 +26,6 @@ class TestSource(NodeType):
         return {"image": Image(np.full((2, 2, 3), params["value"], np.float32))}
 
 
-@register
 class TestAdd(NodeType):
     type_name = "TestAdd"
     doc = "adds `offset`; optionally fails; `b` is an optional second image added in"
@@ -45,7 +44,6 @@ class TestAdd(NodeType):
         return {"image": Image(px)}
 
 
-@register
 class TestSum(NodeType):
     type_name = "TestSum"
     doc = "sums any number of images (multi input)"
@@ -60,7 +58,6 @@ class TestSum(NodeType):
         return {"image": Image(total)}
 
 
-@register
 class TestSlow(NodeType):
     type_name = "TestSlow"
     doc = "loops, checking for cancellation"
@@ -74,7 +71,6 @@ class TestSlow(NodeType):
         return {"image": inputs["a"]}
 
 
-@register
 class TestSH(NodeType):
     type_name = "TestSH"
     doc = "an SH value (to test type mismatches)"
@@ -84,3 +80,7 @@ class TestSH(NodeType):
         from nodeibl.datatypes import SH
 
         return {"sh": SH(np.zeros((9, 3)))}
+
+
+#: the built-ins plus the test node types above: pass it to Graph(...), Graph.from_json/load, cli.main
+REGISTRY = BUILTINS.extended(TestSource, TestAdd, TestSum, TestSlow, TestSH)

@@ -9,10 +9,15 @@ import sys
 import numpy as np
 import pytest
 
-import tests._engine_nodes  # noqa: F401
-from nodeibl.cli import main
+from nodeibl import cli
 from nodeibl.io.images import read_image
+from tests._engine_nodes import REGISTRY
 from tests.conftest import PROBES
+
+
+def main(argv: list[str]) -> int:
+    """`nodeibl ARGV` with the test node types in its catalogue."""
+    return cli.main(argv, registry=REGISTRY)
 
 
 def write_graph(tmp_path, nodes, edges, output, name="g.json"):

@@ -7,12 +7,12 @@ import json
 
 import pytest
 
-import tests._engine_nodes  # noqa: F401  (registers the Test* node types)
 from nodeibl import graph as graph_mod
 from nodeibl.errors import GraphError
 from nodeibl.graph import Graph
 from nodeibl.params import Float
-from nodeibl.registry import NodeType, Output, register
+from nodeibl.registry import NodeType, Output
+from tests._engine_nodes import REGISTRY
 
 
 def doc(nodes=None, edges=None, **extra):
@@ -28,15 +28,15 @@ def doc(nodes=None, edges=None, **extra):
 
 def problems_of(d) -> list[str]:
     with pytest.raises(GraphError) as info:
-        Graph.from_json(d)
+        Graph.from_json(d, registry=REGISTRY)
     return [str(p) for p in info.value.problems]
 
 
 def test_round_trip_is_identical():
     d = doc()
-    g = Graph.from_json(d)
+    g = Graph.from_json(d, registry=REGISTRY)
     assert g.to_json() == d
-    again = Graph.from_json(json.loads(g.dumps()))
+    again = Graph.from_json(json.loads(g.dumps()), registry=REGISTRY)
     assert again.to_json() == d
 
 
@@ -44,7 +44,7 @@ def test_unknown_keys_survive_resave():
     d = doc(comment="kept", studio={"shot": 12})
     d["nodes"][0]["label"] = "my source"
     d["edges"][0]["color"] = "#ff0000"
-    out = Graph.from_json(d).to_json()
+    out = Graph.from_json(d, registry=REGISTRY).to_json()
     assert out["comment"] == "kept" and out["studio"] == {"shot": 12}
     assert out["nodes"][0]["label"] == "my source"
     assert out["edges"][0]["color"] == "#ff0000"
@@ -66,13 +66,15 @@ def test_unknown_param_and_out_of_range_both_reported():
 
 
 def test_out_of_range_value():
-    register(type("TestRanged", (NodeType,), {
+    reg = REGISTRY.extended(type("TestRanged", (NodeType,), {
         "type_name": "TestRanged", "outputs": (Output("image", "image"),),
         "params": (Float("gain", 1.0, "gain", min=0.0, max=4.0),),
         "compute": lambda self, ctx, i, p: {}}))
     d = doc(nodes=[{"id": "r", "type": "TestRanged", "params": {"gain": 9.0}}], edges=[])
     d.pop("output")
-    (msg,) = problems_of(d)
+    with pytest.raises(GraphError) as info:
+        Graph.from_json(d, registry=reg)
+    (msg,) = [str(p) for p in info.value.problems]
     assert "node 'r' (TestRanged) param 'gain'" in msg and "above the maximum 4" in msg
 
 
@@ -142,13 +144,13 @@ def test_older_format_version_is_migrated(monkeypatch):
     old = doc(version=0)
     old["links"] = [["src.image", "add.a"]]
     old.pop("edges")
-    g = Graph.from_json(old)
+    g = Graph.from_json(old, registry=REGISTRY)
     assert g.to_json()["version"] == 1
     assert [str(e) for e in g.edges] == ["src.image -> add.a"]
 
 
 def test_node_type_version_migration_and_refusal():
-    @register
+    @REGISTRY.register
     class TestVersioned(NodeType):
         type_name = "TestVersioned"
         version = 2
@@ -166,7 +168,7 @@ def test_node_type_version_migration_and_refusal():
 
     d = doc(nodes=[{"id": "v", "type": "TestVersioned", "params": {"amount": 3.0}}], edges=[])
     d.pop("output")
-    g = Graph.from_json(d)
+    g = Graph.from_json(d, registry=REGISTRY)
     assert g.nodes["v"].params == {"gain": 3.0}
     assert g.to_json()["nodes"][0]["version"] == 2
     d["nodes"][0]["version"] = 5
@@ -175,7 +177,7 @@ def test_node_type_version_migration_and_refusal():
 
 
 def test_editing_api_validates():
-    g = Graph()
+    g = Graph(registry=REGISTRY)
     g.add_node("TestSource", "s")
     g.add_node("TestAdd", "a")
     g.add_node("TestSH", "h")
@@ -201,7 +203,7 @@ def test_save_is_atomic_and_rebases_relative_paths(tmp_path):
     d.pop("output")
     src = tmp_path / "a" / "g.json"
     src.write_text(json.dumps(d))
-    g = Graph.load(src)
+    g = Graph.load(src, registry=REGISTRY)
     g.save(tmp_path / "b" / "deep" / "g.json")
     saved = json.loads((tmp_path / "b" / "deep" / "g.json").read_text())
     assert saved["nodes"][0]["params"]["path"] == "../../a/probe.hdr"
@@ -213,19 +215,19 @@ def test_load_reports_json_syntax_position(tmp_path):
     p = tmp_path / "bad.json"
     p.write_text('{"format": "nodeibl-graph",\n "version": 1,,}')
     with pytest.raises(GraphError) as info:
-        Graph.load(p)
+        Graph.load(p, registry=REGISTRY)
     assert "bad.json:2:" in str(info.value) and "invalid JSON" in str(info.value)
 
 
 def test_subgraph_json_for_clipboard():
-    g = Graph.from_json(doc())
+    g = Graph.from_json(doc(), registry=REGISTRY)
     clip = g.subgraph_json(["add"])
     assert [n["id"] for n in clip["nodes"]] == ["add"] and clip["edges"] == []
 
 
 def test_register_refuses_a_node_type_without_compute():
     with pytest.raises(TypeError, match="does not define compute"):
-        register(type("TestNoCompute", (NodeType,), {"type_name": "TestNoCompute"}))
+        REGISTRY.extended().register(type("TestNoCompute", (NodeType,), {"type_name": "TestNoCompute"}))
 
 
 def test_extended_registry_keeps_test_types_out_of_the_builtins():

@@ -9,7 +9,6 @@ import numpy as np
 import OpenImageIO as oiio
 import pytest
 
-import tests._engine_nodes  # noqa: F401
 from nodeibl.algo import cubemap, pyramid, specular, specular_gl
 from nodeibl.cli import main, memory_size
 from nodeibl.context import CancelToken, ComputeContext

@@ -14,7 +14,7 @@ from nodeibl.datatypes import Cube, Image, Lights
 from nodeibl.errors import Cancelled
 from nodeibl.graph import Graph
 from nodeibl.scheduler import Engine
-from tests._engine_nodes import CALLS
+from tests._engine_nodes import CALLS, REGISTRY
 
 
 @pytest.fixture(autouse=True)
@@ -23,7 +23,7 @@ def _reset_calls():
 
 
 def chain(n: int = 3) -> Graph:
-    g = Graph()
+    g = Graph(registry=REGISTRY)
     g.add_node("TestSource", "n0", {"value": 1.0})
     for i in range(1, n):
         g.add_node("TestAdd", f"n{i}", {"offset": 1.0})
@@ -78,7 +78,7 @@ def test_upstream_change_recomputes_downstream_only_where_needed():
 def test_file_digest_is_part_of_the_key(tmp_path):
     f = tmp_path / "data.bin"
     f.write_bytes(b"one")
-    g = Graph(tmp_path)
+    g = Graph(tmp_path, registry=REGISTRY)
     g.add_node("TestSource", "s", {"path": "data.bin"})
     eng = Engine()
     eng.evaluate(g, "s")
@@ -135,7 +135,7 @@ def test_memory_cache_is_lru_bounded_in_bytes():
 
 
 def test_error_is_attributed_and_blocks_only_dependents():
-    g = Graph()
+    g = Graph(registry=REGISTRY)
     g.add_node("TestSource", "s")
     g.add_node("TestAdd", "bad", {"fail": True})
     g.add_node("TestAdd", "after")
@@ -152,14 +152,14 @@ def test_error_is_attributed_and_blocks_only_dependents():
 
 
 def test_missing_required_input_is_a_node_error():
-    g = Graph()
+    g = Graph(registry=REGISTRY)
     g.add_node("TestAdd", "a")
     ev = Engine().evaluate(g, "a")
     assert ev.reports["a"].status == "error" and "input 'a' is not connected" in ev.reports["a"].error
 
 
 def test_multi_input_keeps_edge_order_and_accepts_none():
-    g = Graph()
+    g = Graph(registry=REGISTRY)
     g.add_node("TestSum", "sum")
     assert np.all(Engine().evaluate(g, "sum").output("sum").pixels == 0)
     for i, v in enumerate([1.0, 2.0, 4.0]):
@@ -209,7 +209,7 @@ def test_cancel_from_another_thread_before_start():
 
 
 def test_save_node_always_runs(tmp_path):
-    g = Graph(tmp_path)
+    g = Graph(tmp_path, registry=REGISTRY)
     g.add_node("Constant", "c", {"width": 4, "height": 2})
     g.add_node("Save", "save", {"path": "out.exr"})
     g.connect("c", "image", "save", "image")

@@ -8,11 +8,11 @@ import numpy as np
 
 from nodeibl.graph import Graph
 from nodeibl.scheduler import Engine
-from tests._engine_nodes import CALLS  # noqa: F401 - registers the test node types
+from tests._engine_nodes import REGISTRY
 
 
 def sheet() -> Graph:
-    g = Graph()
+    g = Graph(registry=REGISTRY)
     for i, v in enumerate([1.0, 2.0, 4.0]):
         g.add_node("TestSource", f"s{i}", {"value": v})
     g.add_node("TestSum", "sum")

@@ -15,7 +15,7 @@ from nodeibl.datatypes import Image
 from nodeibl.graph import Graph
 from nodeibl.io.images import write_image
 from nodeibl.scheduler import Engine
-from tests._engine_nodes import CALLS
+from tests._engine_nodes import CALLS, REGISTRY
 from tests.conftest import PROBES
 
 
@@ -25,7 +25,7 @@ def _reset_calls():
 
 
 def _load_graph(folder, path: str) -> Graph:
-    g = Graph(folder)
+    g = Graph(folder, registry=REGISTRY)
     g.add_node("HDRLoad", "load", {"path": path})
     g.output = "load"
     return g
@@ -87,7 +87,7 @@ def test_symlinked_path_keys_like_its_target(tmp_path):
 
 
 def test_code_fingerprint_is_part_of_every_key(monkeypatch):
-    g = Graph()
+    g = Graph(registry=REGISTRY)
     g.add_node("TestSource", "s", {"value": 1.0})
     eng = Engine()
     before = eng.node_key(g, g.nodes["s"], {})
@@ -126,7 +126,7 @@ def test_failing_cache_write_warns_and_the_run_goes_on(tmp_path, monkeypatch):
         raise OSError(errno.ENOSPC, "No space left on device", str(self.root))
 
     monkeypatch.setattr(DiskCache, "put", full)
-    g = Graph()
+    g = Graph(registry=REGISTRY)
     g.add_node("TestSource", "s", {"value": 2.0})
     ev = Engine(cache_dir=str(tmp_path / "c")).evaluate(g, "s")
     assert ev.ok and np.all(ev.output("s").pixels == 2.0)

@@ -327,9 +327,8 @@ def test_stuck_batch_job_times_out_alone(tmp_path):
     import time
 
     from nodeibl.batch_jobs import run_job
-    from nodeibl.registry import Input, NodeType, Output, register
+    from nodeibl.registry import BUILTINS, Input, NodeType, Output
 
-    @register
     class TrustStuck(NodeType):
         type_name = "TrustStuck"
         doc = "loops until cancelled (at most 30 s)"
@@ -348,10 +347,11 @@ def test_stuck_batch_job_times_out_alone(tmp_path):
     spec = {"index": 0, "graph": d, "base_dir": str(tmp_path), "target": "s", "port": None,
             "output": str(tmp_path / "o.exr"), "timeout": 0.3}
     t = time.monotonic()
-    result = run_job(spec)
+    reg = BUILTINS.extended(TrustStuck)
+    result = run_job(spec, reg)
     assert time.monotonic() - t < 10
     assert result["status"] == "error" and "timed out after 0.3 s" in result["error"]
-    ok = run_job({**spec, "graph": doc([d["nodes"][0]], output="c"), "target": "c"})
+    ok = run_job({**spec, "graph": doc([d["nodes"][0]], output="c"), "target": "c"}, reg)
     assert ok["status"] == "ok"  # the next job on the same worker runs normally
 
 

@@ -19,7 +19,7 @@ from PySide6.QtCore import QPointF, Qt  # noqa: E402
 from nodeibl.datatypes import Cube, Image  # noqa: E402
 from nodeibl.graph import Graph  # noqa: E402
 from nodeibl.params import Float  # noqa: E402
-from nodeibl.registry import Input, NodeType, Output, register  # noqa: E402
+from nodeibl.registry import BUILTINS, Input, NodeType, Output  # noqa: E402
 from nodeibl.ui import commands  # noqa: E402
 from nodeibl.ui.mainwindow import MainWindow  # noqa: E402
 from nodeibl.ui.scene import NodeItem  # noqa: E402
@@ -27,7 +27,6 @@ from nodeibl.ui.scene import NodeItem  # noqa: E402
 THREADS: list[str] = []
 
 
-@register
 class UiTestCubeSink(NodeType):
     type_name = "UiTestCubeSink"
     doc = "test node: takes a cube, returns its mean as a 1x1 image"
@@ -38,7 +37,6 @@ class UiTestCubeSink(NodeType):
         return {"image": Image(inputs["cube"].faces.mean(axis=(0, 1, 2))[None, None, :3])}
 
 
-@register
 class UiTestCubeSource(NodeType):
     type_name = "UiTestCubeSource"
     doc = "test node: a constant cube"
@@ -49,7 +47,6 @@ class UiTestCubeSource(NodeType):
         return {"cube": Cube(np.full((6, 4, 4, 3), params["value"], np.float32))}
 
 
-@register
 class UiTestCamera(NodeType):
     type_name = "UiTestCamera"
     doc = "test node: an image whose pixels are (yaw, pitch, distance)"
@@ -64,7 +61,6 @@ class UiTestCamera(NodeType):
         return {"image": Image(np.broadcast_to(px, (8, 16, 3)).copy())}
 
 
-@register
 class UiTestSlow(NodeType):
     type_name = "UiTestSlow"
     doc = "test node: takes `seconds`, checking for cancellation"
@@ -84,12 +80,15 @@ class UiTestSlow(NodeType):
 
 SLOW_RUNS: list[tuple[str, float]] = []
 
+#: the built-ins plus the UiTest node types: the editor windows of these tests use it
+REGISTRY = BUILTINS.extended(UiTestCubeSink, UiTestCubeSource, UiTestCamera, UiTestSlow)
+
 
 @pytest.fixture
 def win(qtbot, tmp_path, monkeypatch):
     monkeypatch.setenv("NODEIBL_APP_DIR", str(tmp_path / "appdata"))
     monkeypatch.chdir(tmp_path)
-    w = MainWindow(interactive=False, use_gl=False)
+    w = MainWindow(interactive=False, use_gl=False, registry=REGISTRY)
     qtbot.addWidget(w)
     w.show()
     yield w
@@ -262,7 +261,7 @@ def test_save_and_reload_is_json_equal(win, tmp_path):
     assert not win.doc.dirty and "g.json" in win.windowTitle()
     on_disk = json.loads(target.read_text())
     assert on_disk == win.doc.graph.to_json()
-    assert Graph.load(target).to_json() == on_disk
+    assert Graph.load(target, registry=REGISTRY).to_json() == on_disk
     # reopen in the editor: same document
     win.new_graph()
     assert win.doc.graph.nodes == {}
@@ -379,7 +378,7 @@ def test_autosave_and_recovery(win, tmp_path, qtbot):
     assert auto.is_file() and auto.is_relative_to(tmp_path / "appdata")  # the per-user folder
     assert list(tmp_path.glob("*autosave*")) == [] and list(tmp_path.glob(".*")) == []
     # "crash": a new window finds the autosave; the non-interactive window declines, a real user is asked
-    other = MainWindow(interactive=False, use_gl=False)
+    other = MainWindow(interactive=False, use_gl=False, registry=REGISTRY)
     qtbot.addWidget(other)
     other._ask_recover = lambda rec: True
     os.utime(path, (time.time() - 30, time.time() - 30))

@@ -14,14 +14,14 @@ from PySide6.QtWidgets import QMessageBox  # noqa: E402
 from nodeibl.ui import commands, model  # noqa: E402
 from nodeibl.ui.files import app_data_dir  # noqa: E402
 from nodeibl.ui.mainwindow import MainWindow  # noqa: E402
-from tests.test_ui_editor import add, port, settle  # noqa: E402 - also registers the UiTest node types
+from tests.test_ui_editor import REGISTRY, add, port, settle  # noqa: E402
 
 
 @pytest.fixture
 def win(qtbot, tmp_path, monkeypatch):
     monkeypatch.setenv("NODEIBL_APP_DIR", str(tmp_path / "appdata"))
     monkeypatch.chdir(tmp_path)
-    w = MainWindow(interactive=False, use_gl=False)
+    w = MainWindow(interactive=False, use_gl=False, registry=REGISTRY)
     qtbot.addWidget(w)
     w.show()
     yield w
@@ -134,7 +134,7 @@ def test_discard_removes_the_autosave(win, tmp_path, monkeypatch, qtbot):
     monkeypatch.setattr(QMessageBox, "question", lambda *a, **k: QMessageBox.StandardButton.Discard)
     win.close()
     assert not auto.exists()
-    other = MainWindow(interactive=False, use_gl=False)
+    other = MainWindow(interactive=False, use_gl=False, registry=REGISTRY)
     qtbot.addWidget(other)
     assert model.recovery_for(path, app_data_dir()) is None
     other.evaluator.shutdown(5.0)

@@ -7,10 +7,9 @@ from typing import Any
 
 from PySide6.QtGui import QUndoCommand
 
-from nodeibl import registry
 from nodeibl.errors import GraphError, Problem
 from nodeibl.graph import Edge, Node
-from nodeibl.params import ParamValueError
+from nodeibl.registry import Registry, coerce_params
 
 from .document import Document
 
@@ -22,18 +21,14 @@ def _count(verb: str, n: int, noun: str) -> str:
     return f"{verb} {n} {noun}{'' if n == 1 else 's'}"
 
 
-def _validate(type_name: str, node_id: str, params: dict[str, Any]) -> None:
-    cls = registry.get(type_name)
+def _validate(catalogue: Registry, type_name: str, node_id: str, params: dict[str, Any]) -> None:
+    """Refuse a command whose params the loader would refuse (the engine's one coercion routine)."""
+    cls = catalogue.get(type_name)
     if cls is None:
         raise GraphError(Problem(f"node '{node_id}'", f"unknown node type '{type_name}'"))
-    for name, value in params.items():
-        spec = cls.param(name)
-        if spec is None:
-            raise GraphError(Problem(f"node '{node_id}' ({type_name}) param '{name}'", "unknown parameter"))
-        try:
-            spec.coerce(value)
-        except ParamValueError as exc:
-            raise GraphError(Problem(f"node '{node_id}' ({type_name}) param '{name}'", str(exc))) from None
+    _, problems = coerce_params(cls, params, f"node '{node_id}' ({type_name})")
+    if problems:
+        raise GraphError(problems[0])
 
 
 class AddNode(QUndoCommand):
@@ -43,7 +38,7 @@ class AddNode(QUndoCommand):
         self.doc, self.type_name, self.params = doc, type_name, dict(params or {})
         self.node_id = node_id or doc.graph.unique_id(type_name.lower())
         self.pos = [float(pos[0]), float(pos[1])]
-        _validate(type_name, self.node_id, self.params)  # a bad command never lands on the stack
+        _validate(doc.graph.registry, type_name, self.node_id, self.params)  # a bad command never lands on the stack
 
     def redo(self) -> None:
         self.doc.add_node(self.type_name, self.node_id, self.params, {"pos": list(self.pos)})
@@ -111,7 +106,7 @@ class SetParams(QUndoCommand):
         super().__init__(text or f"Set {', '.join(values)}")
         self.doc, self.node_id, self.merge_key = doc, node_id, merge_key
         node = doc.graph.node(node_id)
-        _validate(node.type, node_id, {k: v for k, v in values.items() if v is not None})
+        _validate(doc.graph.registry, node.type, node_id, {k: v for k, v in values.items() if v is not None})
         self.new = copy.deepcopy(values)
         self.old = {name: copy.deepcopy(node.params.get(name)) for name in values}
 

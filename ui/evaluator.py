@@ -179,17 +179,18 @@ class Evaluator(QObject):
             value = None
             outs = ev.values.get(job.view)
             if outs:
-                value = outs.get(job.view_port) if job.view_port in outs else next(iter(outs.values()))
+                value = outs.get(job.view_port) if job.view_port in outs else g.nodes[job.view].cls.first_output(outs)
             b = ev.values.get(compare) if compare else None
+            b_value = g.nodes[compare].cls.first_output(b) if b else None
             self.resultReady.emit(Result(job.generation, "view", dict(ev.reports), job.view, value,
                                          seconds=time.perf_counter() - t0, requested_at=job.requested_at,
-                                         compare=compare, compare_value=next(iter(b.values())) if b else None))
+                                         compare=compare, compare_value=b_value))
         token.check()
         if self._newer_request_within(ALL_PHASE_DELAY_S):
             return  # still dragging: the next value is already waiting, skip the rest of this one
         # Non-cacheable nodes (e.g. Save, which writes a file) run only when they are viewed.
         rest = [n for n, node in g.nodes.items()
-                if n not in (job.view, job.compare) and getattr(node.cls, "cacheable", True)]
+                if n not in (job.view, job.compare) and node.cls.cacheable]
         if rest:
             ev = self._evaluate(job, rest, token)
             if ev is None:
@@ -198,7 +199,7 @@ class Evaluator(QObject):
                 if nid not in reports or rep.status != "cached":
                     reports[nid] = rep
             values.update(ev.values)
-        thumbs = self._thumbnails(reports, values, token)
+        thumbs = self._thumbnails(g, reports, values, token)
         self.resultReady.emit(Result(job.generation, "all", reports, thumbnails=thumbs,
                                      seconds=time.perf_counter() - t0, requested_at=job.requested_at))
 
@@ -213,7 +214,7 @@ class Evaluator(QObject):
             self.resultReady.emit(Result(job.generation, "all", {}, error=str(exc), requested_at=job.requested_at))
             return None
 
-    def _thumbnails(self, reports: dict[str, NodeReport], values: dict[str, Any],
+    def _thumbnails(self, graph: Graph, reports: dict[str, NodeReport], values: dict[str, Any],
                     token: CancelToken) -> dict[str, Any]:
         """A thumbnail for every node with a result (None = clear it), each made once per cache key:
         the scene shows them whether its items are new (a graph opened on cached results, a node
@@ -231,6 +232,6 @@ class Evaluator(QObject):
             old = self._thumbs.get(nid)
             if old is None or old[0] != rep.key:
                 token.check()
-                self._thumbs[nid] = (rep.key, preview.thumbnail(next(iter(outs.values()))))
+                self._thumbs[nid] = (rep.key, preview.thumbnail(graph.nodes[nid].cls.first_output(outs)))
             out[nid] = self._thumbs[nid][1]
         return out

@@ -50,11 +50,11 @@ class FileActions:
         recovery = model.recovery_for(path, app_data_dir()) if offer_recovery else None
         try:
             if recovery is not None and self._ask_recover(recovery):
-                graph = model.load_autosave(recovery)
+                graph = model.load_autosave(recovery, self.doc.graph.registry)
                 self.load_graph(graph, path.resolve())
                 self.doc.undo.resetClean()  # recovered edits are not in the file: unsaved
             else:
-                graph = Graph.load(path)
+                graph = Graph.load(path, registry=self.doc.graph.registry)
                 self.load_graph(graph, path.resolve())
         except GraphError as exc:
             self._error("cannot open graph", str(exc))
@@ -81,7 +81,7 @@ class FileActions:
         rec = model.recovery_for(None, app_data_dir())
         if rec is not None and self._ask_recover(rec):
             try:
-                self.load_graph(model.load_autosave(rec))
+                self.load_graph(model.load_autosave(rec, self.doc.graph.registry))
                 self.doc.undo.resetClean()
             except (GraphError, ValueError, OSError) as exc:
                 self._error("cannot recover", str(exc))
@@ -90,7 +90,7 @@ class FileActions:
         if not self.maybe_save():
             return
         self._drop_autosave()
-        self.load_graph(Graph(Path.cwd()))
+        self.load_graph(Graph(Path.cwd(), self.doc.graph.registry))
 
     def open_dialog(self) -> None:
         if not self.maybe_save():

@@ -175,10 +175,8 @@ def auto_layout(graph: Graph, ids: list[str] | None = None) -> dict[str, Point]:
     if not sel:
         return {}
     chosen = set(sel)
-    dg = nx.DiGraph()
-    dg.add_nodes_from(sel)
+    dg = graph.digraph(sel)
     edges = [e for e in graph.edges if e.src in chosen and e.dst in chosen]
-    dg.add_edges_from((e.src, e.dst) for e in edges)
     if not nx.is_directed_acyclic_graph(dg):
         return {}
     layer = _layers(dg)

@@ -43,10 +43,11 @@ CAMERA_PARAMS = ("yaw", "pitch", "distance")
 class MainWindow(FileActions, QMainWindow):
     evaluated = Signal(object)  # every Result, after the views were updated
 
-    def __init__(self, engine: Engine | None = None, interactive: bool = True, use_gl: bool | None = None) -> None:
+    def __init__(self, engine: Engine | None = None, interactive: bool = True, use_gl: bool | None = None,
+                 registry: Any = None) -> None:  # registry: a nodeibl.registry.Registry (default BUILTINS)
         super().__init__()
         self.interactive = interactive  # False: no dialogs (screenshot mode, tests)
-        self.doc = Document(Graph(Path.cwd()), self)
+        self.doc = Document(Graph(Path.cwd(), registry), self)  # its registry: every graph opened here
         self.scene = NodeScene(self.doc, self)
         self.view = NodeView(self.scene)
         self.viewport = Viewport(use_gl=use_gl)

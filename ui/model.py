@@ -94,7 +94,7 @@ def remap_for_paste(graph: Graph, doc: dict, offset: tuple[float, float] = (PAST
     mapping: dict[str, str] = {}
     nodes: list[dict] = []
     for nd in doc.get("nodes", []):
-        if not isinstance(nd, dict) or registry.get(str(nd.get("type"))) is None:
+        if not isinstance(nd, dict) or graph.registry.get(str(nd.get("type"))) is None:
             continue
         old = str(nd.get("id") or nd["type"].lower())
         new = _fresh_id(old, taken)
@@ -131,10 +131,11 @@ def _fresh_id(old: str, taken: set[str]) -> str:
 # ----------------------------------------------------------------------------------------- search
 
 
-def search_types(query: str) -> list[str]:
-    """Node types matching a Tab-search query: name prefix first, then substring of name/category/doc."""
+def search_types(query: str, catalogue: registry.Registry | None = None) -> list[str]:
+    """Node types matching a Tab-search query: name prefix first, then substring of name/category/doc.
+    `catalogue`: the document's node catalogue (default: the built-ins)."""
     q = query.strip().lower()
-    cat = registry.catalogue()
+    cat = (catalogue or registry.BUILTINS).catalogue()
     if not q:
         return sorted(cat, key=lambda n: (cat[n].category, n))
     scored = []
@@ -257,11 +258,11 @@ def write_autosave(graph: Graph, target: Path) -> None:
     atomic_write_text(target, json.dumps(doc, indent=1) + "\n")
 
 
-def load_autosave(target: Path) -> Graph:
+def load_autosave(target: Path, catalogue: registry.Registry | None = None) -> Graph:
     """Rebuild a graph from its recovery copy (same base folder and file path as before the crash)."""
     doc = json.loads(target.read_text(encoding="utf-8"))
     of = doc.pop("autosave_of", None)
     base = doc.pop("autosave_base_dir", None) or str(target.parent)
-    g = Graph.from_json(doc, base, source=str(target))
+    g = Graph.from_json(doc, base, source=str(target), registry=catalogue)
     g.path = Path(of) if of else None
     return g

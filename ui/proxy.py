@@ -44,7 +44,7 @@ _shrunk: dict[tuple[str, str, int], Image] = {}  # (source key, port, factor) ->
 
 def can_proxy(graph: Graph, nid: str) -> bool:
     node = graph.nodes.get(nid)
-    return (node is not None and not node.mute and getattr(node.cls, "cacheable", True)
+    return (node is not None and not node.mute and node.cls.cacheable
             and any(p.type == "image" for p in node.cls.inputs))
 
 
@@ -106,4 +106,4 @@ def evaluate_proxy(engine: Engine, graph: Graph, nid: str, token: CancelToken
     outs = node.cls().compute(ctx, small, node.effective_params())
     if not isinstance(outs, dict) or not outs:
         return None
-    return next(iter(outs.values())), factor, full
+    return node.cls.first_output(outs), factor, full

@@ -9,8 +9,6 @@ from PySide6.QtCore import QPoint, QPointF, QRectF, Qt, Signal
 from PySide6.QtGui import QColor, QKeyEvent, QMouseEvent, QPainter, QPen, QWheelEvent
 from PySide6.QtWidgets import QFrame, QGraphicsView, QLineEdit, QListWidget, QListWidgetItem, QVBoxLayout, QWidget
 
-from nodeibl import registry
-
 from .model import search_types
 from .scene import NodeScene
 
@@ -103,8 +101,9 @@ class TabSearch(QFrame):
         """Matches grouped under their category headings (in rank order of each group's best match);
         no match says so instead of an empty list."""
         self.list.clear()
-        cat = registry.catalogue()
-        names = search_types(text)
+        catalogue = self.parent().scene().doc.graph.registry  # the document's node catalogue
+        cat = catalogue.catalogue()
+        names = search_types(text, catalogue)
         groups: dict[str, list[str]] = {}
         for name in names:
             groups.setdefault(cat[name].category, []).append(name)
