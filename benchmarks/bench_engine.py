@@ -24,12 +24,11 @@ from nodeibl.datatypes import Image  # noqa: E402
 from nodeibl.graph import Graph  # noqa: E402
 from nodeibl.io.images import write_image  # noqa: E402
 from nodeibl.params import Float  # noqa: E402
-from nodeibl.registry import Input, NodeType, Output, register  # noqa: E402
+from nodeibl.registry import BUILTINS, Input, NodeType, Output  # noqa: E402
 from nodeibl.scheduler import Engine  # noqa: E402
 from nodeibl.testing import run_node  # noqa: E402
 
 
-@register
 class BenchPass(NodeType):
     type_name = "BenchPass"
     doc = "trivial node for the scheduler benchmark"
@@ -42,6 +41,9 @@ class BenchPass(NodeType):
         return {"image": inputs["a"] if inputs["a"] is not None else self._tiny}
 
 
+REGISTRY = BUILTINS.extended(BenchPass)  # the built-ins plus BenchPass (nothing added to BUILTINS)
+
+
 def best(fn, repeat: int = 7) -> float:
     times = []
     for _ in range(repeat):
@@ -52,7 +54,7 @@ def best(fn, repeat: int = 7) -> float:
 
 
 def bench_scheduler(n: int = 1000) -> tuple[float, float, float]:
-    g = Graph()
+    g = Graph(registry=REGISTRY)
     g.add_node("BenchPass", "n0")
     for i in range(1, n):
         g.add_node("BenchPass", f"n{i}")

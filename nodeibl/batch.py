@@ -34,9 +34,7 @@ from .graph import Graph
 from .registry import BUILTINS, coerce_param, registering_into
 from .usage import MAX_EXPOSURE, check_number
 
-#: the client's catalogue: the built-ins plus the node types of `--preload` modules imported here
-#: (workers import them by Dask's preload, into their own BUILTINS)
-PRELOADED = BUILTINS.extended()
+PRELOADED = BUILTINS.extended()  # the client's catalogue: built-ins + `--preload` types (workers: BUILTINS)
 MANIFEST_FORMAT = "nodeibl-batch-manifest"
 _KEY_VERSION = 1  # bump when what a job key covers changes (old manifests then re-run everything)
 _FIELD = re.compile(r"\{([^{}]*)\}")
@@ -260,7 +258,7 @@ def plan_batch(graph_path: str, overs: list[str], template: str, node: str | Non
             graph.nodes[axis.node].params[axis.param] = value
             params[axis.name] = shown
         output = format_output(template, graph, params, {"node": target, "port": port_name, "index": index})
-        keys = node_keys(keyer, graph, target)
+        keys = keyer.plan(graph, [target]).keys  # the engine's keys of target + ancestors (no evaluation)
         key = _digest([_KEY_VERSION, keys[target], port, exposure])
         spec = {"index": index, "graph": graph.to_json(), "base_dir": str(graph.base_dir),
                 "graph_path": str(graph_path), "target": target, "port": port,
@@ -292,11 +290,6 @@ def plan_batch(graph_path: str, overs: list[str], template: str, node: str | Non
         job.spec["disk_keys"] = sorted(k for k in job.upstream if counts[k] > 1)
     ordered = [jobs[i] for i in order_jobs([j.upstream for j in jobs])]
     return Plan(str(graph_path), target, port, ordered, manifest_path, cache)
-
-
-def node_keys(engine: Any, graph: Graph, target: str) -> dict[str, str]:
-    """The engine's cache key of `target` and each of its ancestors (`Engine.plan`: hashes and file stats)."""
-    return engine.plan(graph, [target]).keys
 
 
 def order_jobs(upstream: list[set[str]]) -> list[int]:

@@ -97,9 +97,6 @@ class DiskCache:
         folder = self.root / key[:2]
         return folder / f"{key}.npz", folder / f"{key}.json"
 
-    def __contains__(self, key: str) -> bool:
-        return self._paths(key)[1].exists()
-
     def get(self, key: str, ports: dict[str, str] | None = None) -> Outputs | None:
         """The entry for `key`, or None unless its stored key and checksum match and it holds every
         port in `ports` (name -> type; type "any" matches any) with that type."""
@@ -141,9 +138,6 @@ class DiskCache:
         with atomic_path(npz, durable=False) as tmp:
             tmp.write_bytes(data)
         atomic_write_text(meta, json.dumps(doc, allow_nan=False), durable=False)
-
-    def size_bytes(self) -> int:
-        return sum(f.stat().st_size for f in self.root.rglob("*") if f.is_file())
 
 
 _digests: dict[tuple[int, int, int, int, int], str] = {}

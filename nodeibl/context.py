@@ -5,12 +5,9 @@ from __future__ import annotations
 import threading
 from collections.abc import Callable
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from .errors import Cancelled
-
-if TYPE_CHECKING:
-    import moderngl
 
 DEFAULT_MEMORY_LIMIT = 2 * 1024**3
 
@@ -78,9 +75,3 @@ class ComputeContext:
     def warn(self, message: str) -> None:
         """A note for the user (shown in the report, the CLI and on the node in the editor)."""
         self.messages.append(message)
-
-    def gl(self) -> moderngl.Context:
-        """The engine's GL context for this thread (created on first use)."""
-        from .gl import gl_context
-
-        return gl_context()

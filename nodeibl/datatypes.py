@@ -17,7 +17,6 @@ from .color import as_rgb, is_display_meta
 
 _TYPES: dict[str, type] = {}
 _COLORS: dict[str, str] = {}
-_DOCS: dict[str, str] = {}
 
 ANY = "any"
 
@@ -33,22 +32,13 @@ def datatype(name: str, color: str = "#a0a0a0"):
         cls.type_name = name  # type: ignore[attr-defined]
         _TYPES[name] = cls
         _COLORS[name] = color
-        _DOCS[name] = (cls.__doc__ or "").strip().splitlines()[0] if cls.__doc__ else ""
         return cls
 
     return wrap
 
 
-def type_names() -> list[str]:
-    return sorted(_TYPES)
-
-
 def type_color(name: str) -> str:
     return _COLORS.get(name, "#a0a0a0")
-
-
-def type_doc(name: str) -> str:
-    return _DOCS.get(name, "")
 
 
 def is_known_type(name: str) -> bool:

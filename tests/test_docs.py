@@ -2,16 +2,14 @@
 
 from __future__ import annotations
 
-import subprocess
-import sys
-
+from nodeibl.cli import catalogue_markdown
+from nodeibl.registry import BUILTINS
 from tests.conftest import REPO
 
 
 def test_node_reference_is_current():
-    # a fresh process: the test suite registers test-only node types in this one
-    out = subprocess.run([sys.executable, "-m", "nodeibl", "nodes", "--markdown"], capture_output=True,
-                         text=True, timeout=120, check=True).stdout
+    # in this process: test node types live in fixture registries, never in BUILTINS
+    out = catalogue_markdown(BUILTINS.catalogue())
     current = (REPO / "docs" / "nodes.md").read_text(encoding="utf-8")
     assert out == current, "docs/nodes.md is stale: run `nodeibl nodes --markdown > docs/nodes.md`"
 

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import os
 import tempfile
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -81,8 +81,3 @@ def atomic_write_text(target: str | Path, text: str, durable: bool = True) -> No
     with atomic_path(target, durable=durable) as tmp:
         tmp.write_bytes(text.encode("utf-8"))
 
-
-def atomic_write_with(target: str | Path, writer: Callable[[Path], None]) -> None:
-    """Run `writer(temp_path)` and move the result into place."""
-    with atomic_path(target) as tmp:
-        writer(tmp)
