@@ -61,7 +61,31 @@ def Output(name: str, type: str, doc: str = "") -> Port:
 
 
 class NodeType:
-    """Base class of every node type; subclasses are stateless and registered with `@register`."""
+    """Base class of every node type; subclasses are stateless and registered with `@register`
+    (or into a test's own catalogue with `Registry.register` / `BUILTINS.extended(...)`).
+
+    Attributes
+    ----------
+    type_name : str
+        The name graph files use (public interface).
+    version : int
+        Implementation version, part of the cache key: bump it when results change.
+    category, doc : str
+        Where the editor's menus put it, and its one-line description.
+    inputs, outputs : tuple of Port
+        Typed ports, in declaration order: the first output is "the node's output" everywhere.
+    params : tuple of Param
+        Typed params; each spec is the single source of what its param accepts.
+    cacheable : bool
+        False for side-effect nodes (Save): never served from a cache.
+    uses_gl : bool
+        True when `compute` needs the engine's OpenGL context (shown by `nodeibl nodes --json`).
+    bypass_input : str or None
+        The input a muted node passes through to its first output.
+
+    The engine calls `check(params, connected)` and then `compute(ctx, inputs, params)`:
+    `compute` need not repeat what `check` refuses, nor test that required inputs are connected.
+    """
 
     type_name: ClassVar[str] = ""
     version: ClassVar[int] = 1
@@ -78,10 +102,32 @@ class NodeType:
     bypass_input: ClassVar[str | None] = None
 
     def compute(self, ctx: ComputeContext, inputs: dict[str, Any], params: dict[str, Any]) -> dict[str, Any]:
+        """Compute the node's outputs.
+
+        Parameters
+        ----------
+        ctx : ComputeContext
+            The node id, its graph's folder (`ctx.resolve_path`), progress and cancellation
+            (`ctx.progress`), stats and notes for the report (`ctx.stats`, `ctx.warn`), limits.
+        inputs : dict
+            By input name: the upstream value; None for an unconnected optional input; a list for a
+            multi input.
+        params : dict
+            Every param by name, validated and canonical (defaults filled in).
+
+        Returns
+        -------
+        dict
+            A value for every declared output, by name, of the declared type (the engine checks).
+        """
         raise NotImplementedError  # abstract: every registered type overrides it
 
     def check(self, params: dict[str, Any], connected: set[str]) -> list[str]:
-        """Cross-field validation at load time (e.g. 'connect cube or image, not both'). Messages only."""
+        """Cross-field rules (e.g. 'connect cube or image, not both'), as messages; [] when fine.
+
+        Run at load (`Graph.problems`, `connected` = inputs with edges) and again by the engine right
+        before `compute` (`connected` = inputs that received a value), whose failure is an InputError.
+        """
         return []
 
     @classmethod

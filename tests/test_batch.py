@@ -197,7 +197,9 @@ def test_killed_worker_job_is_retried(work: Path) -> None:
     assert all(f"({socket.gethostname()}:{killed_pid})" not in j["worker"] for j in doc["jobs"])
     for name in ("grace", "pisa"):  # the marker exists now, so a plain run passes the image through
         ref = work / f"ref_{name}.exr"
-        assert main(["run", str(graph), "--set", f"load.path=probes/{name}.hdr", "-o", str(ref)]) == 0
+        # the batch client imported batch_crash_node into its own catalogue (BUILTINS stays built-in)
+        assert main(["run", str(graph), "--set", f"load.path=probes/{name}.hdr", "-o", str(ref)],
+                    registry=batch.PRELOADED) == 0
         np.testing.assert_array_equal(_pixels(work / "out" / f"{name}.exr"), _pixels(ref))
 
 
