@@ -50,7 +50,7 @@ def big_graph(path: Path, n: int = 200) -> Path:
     from nodeibl import registry
 
     filters = [name for name, cls in registry.catalogue().items()
-               if getattr(cls, "cacheable", True) and [p.type for p in cls.inputs if not p.optional] == ["image"]
+               if cls.cacheable and [p.type for p in cls.inputs if not p.optional] == ["image"]
                and cls.outputs and cls.outputs[0].type == "image" and not cls.uses_gl] or ["Save"]
     nodes, edges = [], []
     chain = 4

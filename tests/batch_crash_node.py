@@ -3,6 +3,8 @@ runs (exactly once per marker file, claimed with O_EXCL), then passes its image 
 
 Workers import it by module name through Dask's `preload` (and `nodeibl batch --preload`), so it
 must stay importable as `batch_crash_node` from the tests folder; it is never part of the package.
+`@register` puts it in the importing process's catalogue: BUILTINS in a worker; in the batch client
+(the test process) `batch.import_preload` redirects it into `batch.PRELOADED`, so BUILTINS stays as built.
 """
 
 from __future__ import annotations

@@ -1,7 +1,8 @@
 """A test-only node type for tests/test_trust_cli.py: it sleeps without ever checking for
 cancellation (like a node stuck in C code), so only the batch client's hard timeout ends its job.
 
-Workers import it by module name through `nodeibl batch --preload batch_stuck_node`."""
+Workers import it by module name through `nodeibl batch --preload batch_stuck_node` (into their
+BUILTINS); the batch client imports it into `batch.PRELOADED`, never into the test process's BUILTINS."""
 
 from __future__ import annotations
 
