@@ -366,7 +366,8 @@ class Engine:
                 f"{type(exc).__name__}: {exc}"
             return NodeReport(ERROR, time.perf_counter() - t, key=key, stats=ctx.stats,
                               messages=ctx.messages, error=f"node '{node.id}' ({node.type}): {msg}",
-                              traceback=traceback.format_exc(), exception=exc)
+                              traceback=traceback.format_exc(),
+                              exception=exc.with_traceback(None))  # no frames kept: they hold the inputs
         seconds = time.perf_counter() - t
         nbytes = value_nbytes(outs)
         values[node.id] = outs

@@ -39,7 +39,7 @@ def _attributed(exc: BaseException | None, message: str) -> BaseException:
     if exc is None:
         return GraphError(Problem("", message))
     try:
-        return type(exc)(message).with_traceback(exc.__traceback__)
+        return type(exc)(message)
     except Exception:  # noqa: BLE001 - a class that cannot take one message: raise it as it was
         return exc
 
