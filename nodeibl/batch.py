@@ -29,12 +29,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import networkx as nx
-
-from .errors import GraphError, NodeiblError, Problem
+from .errors import EXIT_ERROR, EXIT_OK, GraphError, NodeiblError, Problem, UsageError
 from .graph import Graph
-from .params import ParamValueError
+from .registry import BUILTINS, coerce_param, registering_into
+from .usage import MAX_EXPOSURE, check_number
 
+PRELOADED = BUILTINS.extended()  # the client's catalogue: built-ins + `--preload` types (workers: BUILTINS)
 MANIFEST_FORMAT = "nodeibl-batch-manifest"
 _KEY_VERSION = 1  # bump when what a job key covers changes (old manifests then re-run everything)
 _FIELD = re.compile(r"\{([^{}]*)\}")
@@ -81,14 +81,10 @@ def add_batch_parser(sub: Any) -> None:
 
 def cmd_batch(args: argparse.Namespace) -> int:
     """Plan, run and record a batch; 0 when every job is ok or skipped, 1 when any failed."""
-    from .cli import EXIT_ERROR, EXIT_OK, UsageError
-
     if args.workers is not None and args.workers < 1:
         raise UsageError("--workers must be at least 1")
     if args.retries < 0:
         raise UsageError("--retries must be 0 or more")
-    from .cli import MAX_EXPOSURE, check_number
-
     check_number("--exposure", args.exposure, -MAX_EXPOSURE, MAX_EXPOSURE)
     check_number("--job-timeout", args.job_timeout, positive=True)
     for name in args.preload:
@@ -129,15 +125,14 @@ def cmd_batch(args: argparse.Namespace) -> int:
 
 
 def import_preload(name: str) -> None:
-    """Import a module by name (custom node types register on import); once per process."""
-    from .cli import UsageError
-
+    """Import a module by name (custom node types register on import, into `PRELOADED`); once per process."""
     if name.endswith(".py") or "/" in name:
         raise UsageError(f"--preload {name}: give an importable module name (put its folder on PYTHONPATH)")
     if name in sys.modules:
         return
     try:
-        importlib.import_module(name)
+        with registering_into(PRELOADED):
+            importlib.import_module(name)
     except Exception as exc:  # noqa: BLE001 - any import failure is a usage problem for this option
         raise UsageError(f"--preload {name}: cannot import: {exc}") from None
 
@@ -194,8 +189,6 @@ class Plan:
 
 def parse_over(graph: Graph, items: list[str]) -> list[Axis]:
     """Turn `--over ID.PARAM=VALUES` strings into axes; every value parsed by the param's spec."""
-    from .cli import UsageError
-
     axes: list[Axis] = []
     problems: list[Problem] = []
     for item in items:
@@ -208,9 +201,10 @@ def parse_over(graph: Graph, items: list[str]) -> list[Axis]:
         if nid not in graph.nodes:
             problems.append(Problem(f"--over {lhs}", f"no node '{nid}'"))
             continue
-        spec = graph.nodes[nid].cls.param(pname)
+        cls = graph.nodes[nid].cls
+        spec = cls.param(pname)
         if spec is None:
-            problems.append(Problem(f"--over {lhs}", f"node '{nid}' ({graph.nodes[nid].type}) has no param '{pname}'"))
+            problems.append(coerce_param(cls, pname, None, f"--over {lhs}")[1])
             continue
         sep_char = ";" if spec.kind in ("vec3", "color") else ","
         raw = [v.strip() for v in text.split(sep_char)]
@@ -224,10 +218,11 @@ def parse_over(graph: Graph, items: list[str]) -> list[Axis]:
                     raise UsageError(f"--over {lhs}: no files match {v!r} (relative to {Path.cwd()})")
                 values.extend((m, str(Path(m).resolve())) for m in matches)
                 continue
-            try:
-                values.append((v, spec.parse(v)))
-            except ParamValueError as exc:
-                problems.append(Problem(f"--over {lhs}", f"value {v!r}: {exc}"))
+            value, problem = coerce_param(cls, pname, v, f"--over {lhs}: value {v!r}", parse=True)
+            if problem is not None:
+                problems.append(problem)
+            else:
+                values.append((v, value))
         axes.append(Axis(nid, pname, spec.kind, values))
     if problems:
         raise GraphError(problems)
@@ -242,16 +237,15 @@ def plan_batch(graph_path: str, overs: list[str], template: str, node: str | Non
 
     `allow_write` (a list) applies the write policy to the graph's Save nodes: a job whose Save would
     write outside the graph's folder and these folders fails before it runs."""
-    from .cli import UsageError, _target, apply_sets
     from .scheduler import Engine
     from .writers import write_report
 
-    base = Graph.load(graph_path)
-    apply_sets(base, sets or [])
+    base = Graph.load(graph_path, registry=PRELOADED)
+    base.apply_overrides(sets or [])
     if not overs:
         raise UsageError("give at least one --over ID.PARAM=GLOB_OR_LIST")
     axes = parse_over(base, overs)
-    target, port = _target(base, node)
+    target, port = base.resolve_target(node)
     outputs = base.nodes[target].cls.outputs
     port_name = port or (outputs[0].name if outputs else "")
     keyer = Engine()
@@ -264,7 +258,7 @@ def plan_batch(graph_path: str, overs: list[str], template: str, node: str | Non
             graph.nodes[axis.node].params[axis.param] = value
             params[axis.name] = shown
         output = format_output(template, graph, params, {"node": target, "port": port_name, "index": index})
-        keys = node_keys(keyer, graph, target)
+        keys = keyer.plan(graph, [target]).keys  # the engine's keys of target + ancestors (no evaluation)
         key = _digest([_KEY_VERSION, keys[target], port, exposure])
         spec = {"index": index, "graph": graph.to_json(), "base_dir": str(graph.base_dir),
                 "graph_path": str(graph_path), "target": target, "port": port,
@@ -298,18 +292,6 @@ def plan_batch(graph_path: str, overs: list[str], template: str, node: str | Non
     return Plan(str(graph_path), target, port, ordered, manifest_path, cache)
 
 
-def node_keys(engine: Any, graph: Graph, target: str) -> dict[str, str]:
-    """The engine's cache key of `target` and each of its ancestors (cheap: hashes and file stats)."""
-    dg = nx.DiGraph()
-    dg.add_nodes_from(graph.nodes)
-    dg.add_edges_from((e.src, e.dst) for e in graph.edges)
-    needed = nx.ancestors(dg, target) | {target}
-    keys: dict[str, str] = {}
-    for nid in nx.topological_sort(dg.subgraph(needed)):
-        keys[nid] = engine.node_key(graph, graph.nodes[nid], keys)
-    return keys
-
-
 def order_jobs(upstream: list[set[str]]) -> list[int]:
     """Job order that runs the first job for each shared upstream node before jobs that reuse it.
 
@@ -335,8 +317,6 @@ def order_jobs(upstream: list[set[str]]) -> list[int]:
 
 def format_output(template: str, graph: Graph, params: dict[str, str], fixed: dict[str, Any]) -> str:
     """Fill `{field}` / `{field:spec}` in an output template ('{{' and '}}' are literal braces)."""
-    from .cli import UsageError
-
     def value(name: str) -> Any:
         if name in fixed:
             return fixed[name]

@@ -20,12 +20,14 @@ Node logic never imports Qt.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, ClassVar
 
 from .datatypes import is_known_type
-from .params import Param
+from .errors import Problem
+from .params import Param, ParamValueError
 
 if TYPE_CHECKING:
     from .context import ComputeContext
@@ -59,7 +61,31 @@ def Output(name: str, type: str, doc: str = "") -> Port:
 
 
 class NodeType:
-    """Base class of every node type; subclasses are stateless and registered with `@register`."""
+    """Base class of every node type; subclasses are stateless and registered with `@register`
+    (or into a test's own catalogue with `Registry.register` / `BUILTINS.extended(...)`).
+
+    Attributes
+    ----------
+    type_name : str
+        The name graph files use (public interface).
+    version : int
+        Implementation version, part of the cache key: bump it when results change.
+    category, doc : str
+        Where the editor's menus put it, and its one-line description.
+    inputs, outputs : tuple of Port
+        Typed ports, in declaration order: the first output is "the node's output" everywhere.
+    params : tuple of Param
+        Typed params; each spec is the single source of what its param accepts.
+    cacheable : bool
+        False for side-effect nodes (Save): never served from a cache.
+    uses_gl : bool
+        True when `compute` needs the engine's OpenGL context (shown by `nodeibl nodes --json`).
+    bypass_input : str or None
+        The input a muted node passes through to its first output.
+
+    The engine calls `check(params, connected)` and then `compute(ctx, inputs, params)`:
+    `compute` need not repeat what `check` refuses, nor test that required inputs are connected.
+    """
 
     type_name: ClassVar[str] = ""
     version: ClassVar[int] = 1
@@ -76,10 +102,32 @@ class NodeType:
     bypass_input: ClassVar[str | None] = None
 
     def compute(self, ctx: ComputeContext, inputs: dict[str, Any], params: dict[str, Any]) -> dict[str, Any]:
+        """Compute the node's outputs.
+
+        Parameters
+        ----------
+        ctx : ComputeContext
+            The node id, its graph's folder (`ctx.resolve_path`), progress and cancellation
+            (`ctx.progress`), stats and notes for the report (`ctx.stats`, `ctx.warn`), limits.
+        inputs : dict
+            By input name: the upstream value; None for an unconnected optional input; a list for a
+            multi input.
+        params : dict
+            Every param by name, validated and canonical (defaults filled in).
+
+        Returns
+        -------
+        dict
+            A value for every declared output, by name, of the declared type (the engine checks).
+        """
         raise NotImplementedError  # abstract: every registered type overrides it
 
     def check(self, params: dict[str, Any], connected: set[str]) -> list[str]:
-        """Cross-field validation at load time (e.g. 'connect cube or image, not both'). Messages only."""
+        """Cross-field rules (e.g. 'connect cube or image, not both'), as messages; [] when fine.
+
+        Run at load (`Graph.problems`, `connected` = inputs with edges) and again by the engine right
+        before `compute` (`connected` = inputs that received a value), whose failure is an InputError.
+        """
         return []
 
     @classmethod
@@ -109,6 +157,12 @@ class NodeType:
         return next((p for p in cls.outputs if p.name == name), None)
 
     @classmethod
+    def first_output(cls, outs: dict[str, Any]) -> Any:
+        """The value of the first *declared* output present in `outs` (None if none is): what "the
+        node's output" means everywhere (a muted node may pass only its first output)."""
+        return next((outs[p.name] for p in cls.outputs if p.name in outs), None)
+
+    @classmethod
     def defaults(cls) -> dict[str, Any]:
         return {p.name: _copy(p.default) for p in cls.params}
 
@@ -122,7 +176,40 @@ class NodeType:
             "inputs": [p.describe() for p in cls.inputs],
             "outputs": [p.describe() for p in cls.outputs],
             "params": [p.describe() for p in cls.params],
+            "cacheable": cls.cacheable,
+            "uses_gl": cls.uses_gl,
         }
+
+
+def coerce_param(cls: type[NodeType], name: str, value: Any, where: str,
+                 parse: bool = False) -> tuple[Any, Problem | None]:
+    """The one place a param value is checked: (canonical value, None) or (None, the Problem at `where`).
+
+    `parse=True` reads `value` as command-line text (`--set`, `--over`) with the spec's own parser.
+    The loader, `Graph.set_param`, `--set`, batch `--over`, the editor's commands and
+    `nodeibl.testing` all come through here, so they accept and refuse exactly the same values.
+    """
+    spec = cls.param(name)
+    if spec is None:
+        known = ", ".join(p.name for p in cls.params) or "none"
+        return None, Problem(where, f"unknown parameter: {cls.type_name} has no param '{name}' (its params: {known})")
+    try:
+        return (spec.parse(value) if parse else spec.coerce(value)), None
+    except ParamValueError as exc:
+        return None, Problem(where, str(exc))
+
+
+def coerce_params(cls: type[NodeType], params: dict[str, Any], where: str) -> tuple[dict[str, Any], list[Problem]]:
+    """Every value of `params` through `coerce_param` (each Problem names `where` and the param)."""
+    values: dict[str, Any] = {}
+    problems: list[Problem] = []
+    for name, value in params.items():
+        v, problem = coerce_param(cls, name, value, f"{where} param '{name}'")
+        if problem is not None:
+            problems.append(problem)
+        else:
+            values[name] = v
+    return values, problems
 
 
 def _copy(v: Any) -> Any:
@@ -198,9 +285,24 @@ def _load_builtin_nodes() -> None:
 BUILTINS = Registry(loader=_load_builtin_nodes)
 
 
+_target: list[Registry] = [BUILTINS]  # where `@register` puts types: BUILTINS unless redirected
+
+
 def register(cls: type[NodeType]) -> type[NodeType]:
-    """Class decorator: add a node type to the built-in catalogue (`BUILTINS`)."""
-    return BUILTINS.register(cls)
+    """Class decorator: add a node type to the built-in catalogue (`BUILTINS`), or to the catalogue
+    `registering_into` names while a plug-in module is imported."""
+    return _target[-1].register(cls)
+
+
+@contextmanager
+def registering_into(catalogue: Registry) -> Iterator[Registry]:
+    """While this is active, `@register` adds to `catalogue` instead of `BUILTINS`: the batch client
+    imports `--preload` modules this way, so its own process-wide catalogue stays the built-ins."""
+    _target.append(catalogue)
+    try:
+        yield catalogue
+    finally:
+        _target.pop()
 
 
 def get(type_name: str) -> type[NodeType] | None:

@@ -8,15 +8,17 @@ from typing import Any
 import numpy as np
 
 
-def main_window(qtbot: Any, tmp_path: Any, monkeypatch: Any, size: tuple[int, int] | None = None) -> Iterator[Any]:
+def main_window(qtbot: Any, tmp_path: Any, monkeypatch: Any, size: tuple[int, int] | None = None,
+                registry: Any = None) -> Iterator[Any]:
     """A raster (no-GL) MainWindow with its app data in tmp_path, shown; for `yield from` in a fixture.
 
-    `size`: resized and waited for exposure first (tests that click at scene positions need room)."""
+    `size`: resized and waited for exposure first (tests that click at scene positions need room);
+    `registry`: the node catalogue (tests with their own node types pass a fixture registry)."""
     from nodeibl.ui.mainwindow import MainWindow
 
     monkeypatch.setenv("NODEIBL_APP_DIR", str(tmp_path / "appdata"))
     monkeypatch.chdir(tmp_path)
-    w = MainWindow(interactive=False, use_gl=False)
+    w = MainWindow(interactive=False, use_gl=False, registry=registry)
     qtbot.addWidget(w)
     if size is not None:
         w.resize(*size)

@@ -19,7 +19,7 @@ from PySide6.QtCore import QPointF, Qt  # noqa: E402
 from nodeibl.datatypes import Cube, Image  # noqa: E402
 from nodeibl.graph import Graph  # noqa: E402
 from nodeibl.params import Float  # noqa: E402
-from nodeibl.registry import Input, NodeType, Output, register  # noqa: E402
+from nodeibl.registry import BUILTINS, Input, NodeType, Output  # noqa: E402
 from nodeibl.ui import commands  # noqa: E402
 from nodeibl.ui.items import NodeItem  # noqa: E402
 from nodeibl.ui.mainwindow import MainWindow  # noqa: E402
@@ -28,7 +28,6 @@ from tests._ui import main_window  # noqa: E402
 THREADS: list[str] = []
 
 
-@register
 class UiTestCubeSink(NodeType):
     type_name = "UiTestCubeSink"
     doc = "test node: takes a cube, returns its mean as a 1x1 image"
@@ -39,7 +38,6 @@ class UiTestCubeSink(NodeType):
         return {"image": Image(inputs["cube"].faces.mean(axis=(0, 1, 2))[None, None, :3])}
 
 
-@register
 class UiTestCubeSource(NodeType):
     type_name = "UiTestCubeSource"
     doc = "test node: a constant cube"
@@ -50,7 +48,6 @@ class UiTestCubeSource(NodeType):
         return {"cube": Cube(np.full((6, 4, 4, 3), params["value"], np.float32))}
 
 
-@register
 class UiTestCamera(NodeType):
     type_name = "UiTestCamera"
     doc = "test node: an image whose pixels are (yaw, pitch, distance)"
@@ -65,7 +62,6 @@ class UiTestCamera(NodeType):
         return {"image": Image(np.broadcast_to(px, (8, 16, 3)).copy())}
 
 
-@register
 class UiTestSlow(NodeType):
     type_name = "UiTestSlow"
     doc = "test node: takes `seconds`, checking for cancellation"
@@ -85,10 +81,13 @@ class UiTestSlow(NodeType):
 
 SLOW_RUNS: list[tuple[str, float]] = []
 
+#: the built-ins plus the UiTest node types: the editor windows of these tests use it
+REGISTRY = BUILTINS.extended(UiTestCubeSink, UiTestCubeSource, UiTestCamera, UiTestSlow)
+
 
 @pytest.fixture
 def win(qtbot, tmp_path, monkeypatch):
-    yield from main_window(qtbot, tmp_path, monkeypatch)
+    yield from main_window(qtbot, tmp_path, monkeypatch, registry=REGISTRY)
 
 
 def settle(qtbot, w: MainWindow, timeout: int = 15000) -> None:
@@ -257,7 +256,7 @@ def test_save_and_reload_is_json_equal(win, tmp_path):
     assert not win.doc.dirty and "g.json" in win.windowTitle()
     on_disk = json.loads(target.read_text())
     assert on_disk == win.doc.graph.to_json()
-    assert Graph.load(target).to_json() == on_disk
+    assert Graph.load(target, registry=REGISTRY).to_json() == on_disk
     # reopen in the editor: same document
     win.new_graph()
     assert win.doc.graph.nodes == {}
@@ -374,7 +373,7 @@ def test_autosave_and_recovery(win, tmp_path, qtbot):
     assert auto.is_file() and auto.is_relative_to(tmp_path / "appdata")  # the per-user folder
     assert list(tmp_path.glob("*autosave*")) == [] and list(tmp_path.glob(".*")) == []
     # "crash": a new window finds the autosave; the non-interactive window declines, a real user is asked
-    other = MainWindow(interactive=False, use_gl=False)
+    other = MainWindow(interactive=False, use_gl=False, registry=REGISTRY)
     qtbot.addWidget(other)
     other._ask_recover = lambda rec: True
     os.utime(path, (time.time() - 30, time.time() - 30))

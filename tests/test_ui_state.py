@@ -15,12 +15,12 @@ from nodeibl.ui import commands, model  # noqa: E402
 from nodeibl.ui.files import app_data_dir  # noqa: E402
 from nodeibl.ui.mainwindow import MainWindow  # noqa: E402
 from tests._ui import main_window  # noqa: E402
-from tests.test_ui_editor import add, port, settle  # noqa: E402 - also registers the UiTest node types
+from tests.test_ui_editor import REGISTRY, add, port, settle  # noqa: E402
 
 
 @pytest.fixture
 def win(qtbot, tmp_path, monkeypatch):
-    yield from main_window(qtbot, tmp_path, monkeypatch)
+    yield from main_window(qtbot, tmp_path, monkeypatch, registry=REGISTRY)
 
 
 def test_undo_actions_are_named_and_the_history_lists_each_step(win):
@@ -129,7 +129,7 @@ def test_discard_removes_the_autosave(win, tmp_path, monkeypatch, qtbot):
     monkeypatch.setattr(QMessageBox, "question", lambda *a, **k: QMessageBox.StandardButton.Discard)
     win.close()
     assert not auto.exists()
-    other = MainWindow(interactive=False, use_gl=False)
+    other = MainWindow(interactive=False, use_gl=False, registry=REGISTRY)
     qtbot.addWidget(other)
     assert model.recovery_for(path, app_data_dir()) is None
     other.evaluator.shutdown(5.0)
