@@ -308,8 +308,10 @@ class Engine:
                 self.memory.put(key, hit)
         return hit
 
-    def _gather_inputs(self, graph: Graph, node: Node, cls: type[NodeType], edges_in: list[Edge],
-                       values: dict[str, Outputs]) -> dict[str, Any]:
+    def gather_inputs(self, graph: Graph, node: Node, cls: type[NodeType], edges_in: list[Edge],
+                      values: dict[str, Outputs]) -> dict[str, Any]:
+        """The `inputs` dict `compute` gets: per port the upstream value (a list for multi inputs, None
+        for an unconnected optional one). Raises InputError/NodeiblError when a value is missing."""
         inputs: dict[str, Any] = {}
         for port in cls.inputs:
             edges = [e for e in edges_in if e.dst_port == port.name]
@@ -347,7 +349,7 @@ class Engine:
             if node.mute:
                 outs = self._bypass(cls, node, plan.incoming[node.id], values)
             else:
-                inputs = self._gather_inputs(graph, node, cls, plan.incoming[node.id], values)
+                inputs = self.gather_inputs(graph, node, cls, plan.incoming[node.id], values)
                 params = node.effective_params()
                 instance = cls()
                 # the node's own cross-field rules, on what actually arrived (a muted upstream that
@@ -393,7 +395,7 @@ class Engine:
 
     def _bypass(self, cls: type[NodeType], node: Node, edges_in: list[Edge], values: dict[str, Outputs]) -> Outputs:
         """A muted node passes one input through to its first output of the same type; one with no
-        such input connected (a render, a loader) passes nothing, and `_gather_inputs` tells its
+        such input connected (a render, a loader) passes nothing, and `gather_inputs` tells its
         dependents so (multi and optional inputs just go without it)."""
         if not cls.outputs:
             return {}

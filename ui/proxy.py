@@ -16,6 +16,7 @@ import numpy as np
 
 from nodeibl.context import CancelToken, ComputeContext
 from nodeibl.datatypes import Image
+from nodeibl.errors import NodeiblError
 from nodeibl.graph import Graph
 from nodeibl.scheduler import Engine
 
@@ -60,23 +61,11 @@ def evaluate_proxy(engine: Engine, graph: Graph, nid: str, token: CancelToken
     if not sources:
         return None
     ev = engine.evaluate(graph, sources, cancel=token)
-    inputs: dict[str, Any] = {}
     factor = 1
-    for port in node.cls.inputs:
-        vals = []
-        for e in graph.edges_into(nid, port.name):
-            outs = ev.values.get(e.src)
-            if not outs or e.src_port not in outs:
-                return None
-            vals.append(outs[e.src_port])
-        if port.multi:
-            inputs[port.name] = vals
-        elif vals:
-            inputs[port.name] = vals[0]
-        elif port.optional:
-            inputs[port.name] = None
-        else:
-            return None
+    try:
+        inputs = engine.gather_inputs(graph, node, node.cls, graph.edges_into(nid), ev.values)
+    except (NodeiblError, KeyError):  # an upstream failed or passes nothing: the normal path reports it
+        return None
     images = [v for vs in inputs.values() for v in (vs if isinstance(vs, list) else [vs]) if isinstance(v, Image)]
     if images:
         factor = max(shrink_factor(im) for im in images)
