@@ -8,10 +8,13 @@ decoder covers what OpenImageIO refuses (e.g. the `#?RGBE` magic) and serves as 
 
 from __future__ import annotations
 
+import io
 import math
 import re
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
+from typing import BinaryIO
 
 import numpy as np
 
@@ -112,50 +115,95 @@ def rgbe_to_float(rgbe: np.ndarray) -> np.ndarray:
     return (rgbe[..., :3].astype(np.float32) * scale[..., None]).astype(np.float32)
 
 
+def scanline_bound(length: int) -> int:
+    """The most bytes one scanline can take: a 4-byte marker and, per channel, a count byte per
+    literal value (new-style RLE), or 4 bytes per pixel (flat)."""
+    return 4 + 8 * length
+
+
+def iter_scanlines(path: Path, fh: BinaryIO, header: HdrHeader) -> Iterator[np.ndarray]:
+    """Decode new-style RLE and flat scanlines from `fh` (positioned at the pixel data), yielding
+    each as a (length, 4) uint8 RGBE view of one reused buffer.
+
+    Streams: the input held at any time is at most one scanline's bound (`scanline_bound`), topped
+    up from `fh` as scanlines are consumed, so trailing bytes or a huge file never get read whole."""
+    n_lines = header.width if header.transposed else header.height
+    length = header.height if header.transposed else header.width
+    bound = scanline_bound(length)
+    line = np.empty((length, 4), np.uint8)
+    pending = b""
+    eof = False
+    for y in range(n_lines):
+        if not eof and len(pending) < bound:
+            more = fh.read(bound - len(pending))
+            eof = len(more) < bound - len(pending)
+            pending += more
+        buf = np.frombuffer(pending, np.uint8)
+        pos = _decode_scanline(path, buf, line, y, n_lines)
+        pending = pending[pos:]
+        yield line
+
+
+def _decode_scanline(path: Path, buf: np.ndarray, line: np.ndarray, y: int, n_lines: int) -> int:
+    """Decode scanline `y` from the start of `buf` into `line`; returns the bytes it used."""
+    length = line.shape[0]
+    size = len(buf)
+    if size < 4:
+        raise InputError(f"{path}: truncated at scanline {y} of {n_lines}")
+    b0, b1, b2, b3 = (int(v) for v in buf[:4])
+    rle = 8 <= length < 32768 and b0 == 2 and b1 == 2 and not b2 & 0x80
+    if rle and (b2 << 8 | b3) != length:  # as Radiance's own reader: not flat data
+        raise InputError(f"{path}: run-length scanline {y} declares width {b2 << 8 | b3}, "
+                         f"the header says {length}")
+    if not rle:
+        end = 4 * length
+        if end > size:
+            raise InputError(f"{path}: truncated at scanline {y} of {n_lines}")
+        line[:] = buf[:end].reshape(length, 4)
+        return end
+    pos = 4
+    for c in range(4):
+        x = 0
+        chan = line[:, c]
+        while x < length:
+            if pos >= size:
+                raise InputError(f"{path}: truncated at scanline {y} of {n_lines}")
+            count = int(buf[pos])
+            pos += 1
+            if count > 128:
+                count -= 128
+                if x + count > length or pos >= size:
+                    raise InputError(f"{path}: corrupt run-length data at scanline {y}")
+                chan[x:x + count] = buf[pos]
+                pos += 1
+            else:
+                if count == 0 or x + count > length or pos + count > size:
+                    raise InputError(f"{path}: corrupt run-length data at scanline {y}")
+                chan[x:x + count] = buf[pos:pos + count]
+                pos += count
+            x += count
+    return pos
+
+
 def decode_pixels(path: Path, data: bytes, header: HdrHeader) -> np.ndarray:
-    """Numpy decoder: new-style RLE and flat scanlines -> (scanlines, length, 4) uint8 RGBE in file order."""
+    """Numpy decoder over bytes in memory -> (scanlines, length, 4) uint8 RGBE in file order (the
+    cross-check and fuzzing entry; `read_hdr` streams from the file instead)."""
     n_lines = header.width if header.transposed else header.height
     length = header.height if header.transposed else header.width
     out = np.empty((n_lines, length, 4), np.uint8)
-    buf = np.frombuffer(data, np.uint8)
-    pos = header.data_offset
-    size = len(buf)
-    for y in range(n_lines):
-        if pos + 4 > size:
-            raise InputError(f"{path}: truncated at scanline {y} of {n_lines}")
-        b0, b1, b2, b3 = buf[pos:pos + 4]
-        rle = 8 <= length < 32768 and b0 == 2 and b1 == 2 and not b2 & 0x80
-        if rle and (int(b2) << 8 | int(b3)) != length:  # as Radiance's own reader: not flat data
-            raise InputError(f"{path}: run-length scanline {y} declares width {int(b2) << 8 | int(b3)}, "
-                             f"the header says {length}")
-        if rle:
-            pos += 4
-            for c in range(4):
-                x = 0
-                chan = out[y, :, c]
-                while x < length:
-                    if pos >= size:
-                        raise InputError(f"{path}: truncated at scanline {y} of {n_lines}")
-                    count = int(buf[pos])
-                    pos += 1
-                    if count > 128:
-                        count -= 128
-                        if x + count > length or pos >= size:
-                            raise InputError(f"{path}: corrupt run-length data at scanline {y}")
-                        chan[x:x + count] = buf[pos]
-                        pos += 1
-                    else:
-                        if count == 0 or x + count > length or pos + count > size:
-                            raise InputError(f"{path}: corrupt run-length data at scanline {y}")
-                        chan[x:x + count] = buf[pos:pos + count]
-                        pos += count
-                    x += count
-        else:
-            end = pos + 4 * length
-            if end > size:
-                raise InputError(f"{path}: truncated at scanline {y} of {n_lines}")
-            out[y] = buf[pos:end].reshape(length, 4)
-            pos = end
+    stream = io.BytesIO(memoryview(data)[header.data_offset:])
+    for y, line in enumerate(iter_scanlines(path, stream, header)):
+        out[y] = line
+    return out
+
+
+def decode_stream(path: Path, fh: BinaryIO, header: HdrHeader) -> np.ndarray:
+    """Stream scanlines from `fh` into one preallocated (scanlines, length, 3) float32 array."""
+    n_lines = header.width if header.transposed else header.height
+    length = header.height if header.transposed else header.width
+    out = np.empty((n_lines, length, 3), np.float32)
+    for y, line in enumerate(iter_scanlines(path, fh, header)):
+        out[y] = rgbe_to_float(line)
     return out
 
 
@@ -175,22 +223,15 @@ def read_hdr(path: str | Path, memory_limit: int) -> tuple[np.ndarray, dict]:
     rows = None
     if header.fmt == "32-bit_rle_rgbe":
         rows = _decode_with_oiio(path)
-    if rows is None:
-        n_lines = header.width if header.transposed else header.height
+    if rows is None:  # the numpy fallback streams: the float rows + one scanline of input
         length = header.height if header.transposed else header.width
-        # the most pixel data can take: per scanline a 4-byte marker and, per channel, one count
-        # byte per literal value (RLE) -- trailing bytes past that are never read
-        bound = header.data_offset + n_lines * (4 + 8 * length)
-        check_size(path, header.width, header.height, 3 + 1, memory_limit)  # float rows + RGBE bytes
-        if bound - header.data_offset > memory_limit:
-            raise InputError(f"{path}: its pixel data may take {bound / 2**30:.1f} GiB, more than the "
-                             f"{memory_limit / 2**30:.1f} GiB limit")
+        check_size(path, header.width, header.height, 3, memory_limit - 2 * scanline_bound(length))
         try:
             with open(path, "rb") as fh:
-                data = fh.read(bound)
+                fh.seek(header.data_offset)
+                rows = decode_stream(path, fh, header)
         except OSError as exc:
             raise InputError(f"{path}: cannot read: {exc.strerror or exc}") from None
-        rows = rgbe_to_float(decode_pixels(path, data, header))
     n_lines = header.width if header.transposed else header.height
     length = header.height if header.transposed else header.width
     if rows.shape[:2] != (n_lines, length):
