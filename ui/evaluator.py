@@ -35,6 +35,8 @@ class Job:
     compare: str | None = None  # the A/B wipe's B node, evaluated with the viewed one
     interactive: bool = False  # a slider drag: show a proxy-resolution result first (ui.proxy)
     requested_at: float = field(default_factory=time.perf_counter)
+    write: tuple[str, ...] = ()  # Save node ids to evaluate with writing on (ui.write_action)
+    allow_write: tuple[str, ...] = ()  # folders outside the graph's the user agreed to write to
 
 
 @dataclass
@@ -61,12 +63,15 @@ class Evaluator(QObject):
     progress = Signal(str, float, str)  # node id, fraction of the current engine call, message
     nodeProgress = Signal(str, float)  # node id, fraction of that node's own work (0 when it starts)
     cancelled = Signal(int)  # the generation a user cancel stopped
+    written = Signal(object)  # a write_action.WriteResult, after an explicit Write
 
     def __init__(self, engine: Engine | None = None, parent: QObject | None = None) -> None:
         super().__init__(parent)
         self.engine = engine or Engine(write_outputs=False)  # Save writes on an explicit Write only
         self._cond = threading.Condition()
         self._pending: Job | None = None
+        self._writes: list[Job] = []  # explicit Writes: queued, never replaced or cancelled by edits
+        self._writing = False
         self._token: CancelToken | None = None
         self._stop = False
         self._busy = False
@@ -79,16 +84,23 @@ class Evaluator(QObject):
     def request(self, job: Job) -> None:
         with self._cond:
             self._pending = job
-            if self._token is not None:
+            if self._token is not None and not self._writing:
                 self._token.cancel()
+            self._cond.notify()
+
+    def request_write(self, job: Job) -> None:
+        """Queue an explicit Write (a job with `write` set); an edit meanwhile does not cancel it."""
+        with self._cond:
+            self._writes.append(job)
             self._cond.notify()
 
     def cancel(self) -> bool:
         """Stop the running and the pending evaluation (the Cancel button); finished nodes stay cached.
         Returns whether there was anything to stop."""
         with self._cond:
-            busy = self._busy or self._pending is not None
+            busy = self._busy or self._pending is not None or bool(self._writes)
             self._pending = None
+            self._writes.clear()
             if self._token is not None:
                 self._user_cancel = True
                 self._token.cancel()
@@ -96,7 +108,7 @@ class Evaluator(QObject):
 
     def idle(self) -> bool:
         with self._cond:
-            return self._pending is None and not self._busy
+            return self._pending is None and not self._writes and not self._busy
 
     def shutdown(self, timeout: float = 5.0) -> None:
         with self._cond:
@@ -110,12 +122,16 @@ class Evaluator(QObject):
     def _loop(self) -> None:
         while True:
             with self._cond:
-                while self._pending is None and not self._stop:
+                while self._pending is None and not self._writes and not self._stop:
                     self._busy = False
                     self._cond.wait()
                 if self._stop:
                     return
-                job, self._pending = self._pending, None
+                if self._writes:
+                    job = self._writes.pop(0)
+                else:
+                    job, self._pending = self._pending, None
+                self._writing = bool(job.write)
                 token = self._token = CancelToken()
                 self._busy = True
             self.busyChanged.emit(True)
@@ -130,7 +146,8 @@ class Evaluator(QObject):
                 self.resultReady.emit(Result(job.generation, "all", {}, error=f"{type(exc).__name__}: {exc}"))
             with self._cond:
                 self._token = None
-                done = self._pending is None
+                self._writing = False
+                done = self._pending is None and not self._writes
             if done:
                 self.busyChanged.emit(False)
 
@@ -167,6 +184,12 @@ class Evaluator(QObject):
         t0 = time.perf_counter()
         reports: dict[str, NodeReport] = {}
         values: dict[str, Any] = {}
+        if job.write:
+            from .write_action import run_write
+
+            self._node_index = {}
+            self.written.emit(run_write(self.engine, job, token, self._progress))
+            return
         if job.interactive and job.view in g.nodes and self._proxy_view(job, token, t0):
             return  # the full-resolution result comes with the request the end of the drag sends
         if job.view is not None and job.view in g.nodes:

@@ -24,7 +24,7 @@ from nodeibl.errors import GraphError
 from nodeibl.graph import Graph
 from nodeibl.scheduler import Engine
 
-from . import backdrop, commands, model
+from . import backdrop, commands, model, write_action
 from .document import Document
 from .evaluator import Evaluator, Job, Result
 from .files import FileActions, app_data_dir
@@ -68,6 +68,7 @@ class MainWindow(FileActions, QMainWindow):
         self._build_layout()
         self._build_actions()
         self._connect()
+        self.writer = write_action.WriteAction(self)  # Node > Write, the Save panel's Write button
         self.autosave_timer = QTimer(self)
         self.autosave_timer.timeout.connect(self.autosave)
         self.autosave_timer.start(AUTOSAVE_MS)

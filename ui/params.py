@@ -409,6 +409,7 @@ class ParamPanel(QScrollArea):
 
     viewRequested = Signal(str)
     dragging = Signal(bool)  # a slider drag started / ended (the viewer shows a proxy meanwhile)
+    writeRequested = Signal(str)  # the Write button of a Save node (ui.write_action)
 
     def __init__(self, doc: Document, parent: QWidget | None = None) -> None:
         super().__init__(parent)
@@ -430,6 +431,7 @@ class ParamPanel(QScrollArea):
     def set_node(self, node_id: str | None) -> None:
         self.node_id = node_id if node_id in self.doc.graph.nodes else None
         self.editors, self.rows = {}, {}
+        self.write_button: QPushButton | None = None
         body = QWidget()
         outer = QVBoxLayout(body)
         if self.node_id is None:
@@ -464,6 +466,11 @@ class ParamPanel(QScrollArea):
             outer.addWidget(row)
             self.editors[spec.name] = editor
             self.rows[spec.name] = row
+        if any(s.kind == "path" and s.output for s in cls.params):  # Save: written on this button only
+            self.write_button = QPushButton("Write")
+            self.write_button.setToolTip("evaluate this node and write its file (opening or evaluating never writes)")
+            self.write_button.clicked.connect(lambda _c=False, nid=self.node_id: self.writeRequested.emit(nid))
+            outer.addWidget(self.write_button)
         self.stats = QLabel("")
         self.stats.setWordWrap(True)
         self.stats.setTextInteractionFlags(Qt.TextInteractionFlag.TextSelectableByMouse)
