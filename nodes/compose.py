@@ -58,3 +58,24 @@ class ContactSheet(NodeType):
             ctx.warn("mixing display-referred (tone-mapped) and linear tiles; the sheet is treated as linear")
         meta = {"encoding": "display"} if encodings == {"display"} else {}
         return {"image": Image(sheet, meta)}
+
+
+    @staticmethod
+    def peak_bytes(params: dict[str, Any], inputs: dict[str, Any]) -> int:
+        """The sheet's real size (rows of tiles, gaps, label strips) times three RGB float32 copies
+        alive at once (a row's sheet, its padded copy, the stacked result), plus each tile's RGB
+        copy -- measured with tracemalloc."""
+        from nodeibl.peaks import KIB, image_size
+
+        sizes = [s for s in (image_size(im) for im in inputs.get("images") or []) if s is not None]
+        if not sizes:
+            return 0
+        gap, columns = params["gap"], params["columns"] or len(sizes)
+        label_h = int(params["font_size"] * 1.6)
+        width = height = 0
+        for i in range(0, len(sizes), columns):
+            row = sizes[i:i + columns]
+            width = max(width, gap + sum(w + gap for _h, w, _c in row))
+            height += max(h for h, _w, _c in row) + label_h + gap + (gap if i == 0 else 0)
+        tiles = sum(h * w for h, w, _c in sizes)
+        return 40 * width * height + 12 * tiles + 64 * KIB

@@ -83,3 +83,16 @@ class DisplayTransform(NodeType):
         meta = {**img.meta, "encoding": "display",
                 "ocio": {"config": sel.config, "display": sel.display, "view": sel.view, "look": sel.look}}
         return {"image": Image(out, meta)}
+
+
+    @staticmethod
+    def peak_bytes(params: dict[str, Any], inputs: dict[str, Any]) -> int:
+        """Measured (tracemalloc): the OCIO output (RGB float32) plus, for grey or alpha images, the
+        RGB copy and the merged result."""
+        from nodeibl.peaks import KIB, image_size
+
+        size = image_size(inputs.get("image"))
+        if size is None:
+            return 0
+        h, w, c = size
+        return h * w * (20 if c == 3 else 36) + 64 * KIB

@@ -77,6 +77,19 @@ class MergeExposures(NodeType):
         return {"image": Image(image, meta), "response": response}
 
     @staticmethod
+    def peak_bytes(params: dict[str, Any], inputs: dict[str, Any]) -> int:
+        """Measured (tracemalloc): per output pixel ~45 floats (weights, radiance sums, log codes,
+        output) plus 9 per bracket (its code values and sample), plus the response solver's
+        fixed-size system (<= 2 MiB)."""
+        from nodeibl.peaks import MIB, image_size
+
+        sizes = [s for s in (image_size(im) for im in inputs.get("images") or []) if s is not None]
+        if not sizes:
+            return 0
+        h, w, _c = sizes[0]
+        return h * w * (180 + 36 * len(sizes)) + 2 * MIB
+
+    @staticmethod
     def _times(where: str, images: list[Image], text: str) -> list[float]:
         if text.strip():
             try:

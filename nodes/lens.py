@@ -86,6 +86,15 @@ class DepthOfField(NodeType):
                                                                      params["sensor_height"], img.height)[0]), 3)
         return {"image": _out(img, out, alpha), "coc": Image(coc[:, :, None], {"kind": "coc", "units": "px"})}
 
+    @staticmethod
+    def peak_bytes(params: dict[str, Any], inputs: dict[str, Any]) -> int:
+        """Measured (tracemalloc): ~22 floats per pixel (colour copy, circle of confusion, depth
+        layers, gather accumulators, output), whatever max_radius (the gather runs in place)."""
+        from nodeibl.peaks import KIB, image_size
+
+        size = image_size(inputs.get("image"))
+        return 0 if size is None else size[0] * size[1] * 96 + 64 * KIB
+
 
 @register
 class Glare(NodeType):
@@ -116,3 +125,13 @@ class Glare(NodeType):
         ctx.stats["bright_energy"] = float(glare.bright_pass(rgb, params["threshold"]).sum())
         ctx.stats["taps_per_ray"] = 4 ** glare.ray_passes(params["length"])
         return {"image": _out(img, out, alpha), "glare": Image(layer, {"kind": "glare"})}
+
+
+    @staticmethod
+    def peak_bytes(params: dict[str, Any], inputs: dict[str, Any]) -> int:
+        """Measured (tracemalloc): ~20 floats per pixel (colour copy, bright pass, one ray's passes,
+        streak layer, output), independent of length and streaks (rays accumulate in place)."""
+        from nodeibl.peaks import KIB, image_size
+
+        size = image_size(inputs.get("image"))
+        return 0 if size is None else size[0] * size[1] * 84 + 64 * KIB

@@ -100,3 +100,25 @@ class MedianCut(NodeType):
             ctx.stats["overlay_size"] = [int(small.shape[1]), int(small.shape[0])]
         over = mediancut.overlay(small, regions, res.pixels * np.array([scale, small.shape[0] / h]))
         return {"lights": lights, "overlay": Image(over, {"source": "median cut overlay"})}
+
+
+    @staticmethod
+    def peak_bytes(params: dict[str, Any], inputs: dict[str, Any]) -> int:
+        """Measured (tracemalloc): ~2 floats per probe pixel (cut statistics, row sums) and ~3 per
+        overlay pixel (the reduced probe and its drawing), a cube input's lat-long resample (~25
+        floats per pixel while it samples), and a fixed ~4 MiB (the irradiance check, the light tables)."""
+        from nodeibl.peaks import MIB, image_size
+
+        image, cube = inputs.get("image"), inputs.get("cube")
+        resample = 0
+        if image is None and cube is not None:
+            width = min(MAX_WIDTH, max(8, CUBE_WIDTH_FACTOR * cube.size))
+            h, w = width // 2, width
+            resample = 100 * h * w
+        else:
+            size = image_size(image)
+            if size is None:
+                return 0
+            h, w, _c = size
+        over = h * w if w <= params["overlay_width"] else h * w * (params["overlay_width"] / w) ** 2
+        return int(8 * h * w + 12 * over + resample + 4 * MIB)

@@ -8,6 +8,7 @@ from nodeibl.algo import mesh as meshalgo
 from nodeibl.algo import shapes
 from nodeibl.errors import InputError
 from nodeibl.params import Bool, Enum, Float, Int, Path, Vec3
+from nodeibl.peaks import KIB, check_limit
 from nodeibl.registry import NodeType, Output, register
 
 
@@ -47,6 +48,7 @@ class MeshNode(NodeType):
             resolved = ctx.resolve_path(params["path"])
             if not resolved.is_file():
                 raise InputError(f"path: OBJ file not found: {resolved}")
+            check_limit(obj_peak_bytes(resolved.stat().st_size), ctx.memory_limit)
             path = str(resolved)
         ctx.progress(0.0, f"building {shape}")
         mesh = shapes.make(shape, params["subdivisions"], path)
@@ -64,3 +66,22 @@ class MeshNode(NodeType):
             ctx.warn(f"{ctx.stats['normals_recomputed']} missing or zero normals recomputed "
                      "(area-weighted smooth)")
         return {"mesh": mesh}
+
+    @staticmethod
+    def peak_bytes(params: dict[str, Any], inputs: dict[str, Any]) -> int:
+        """Measured (tracemalloc): ~520 bytes per vertex for the sphere and torus grids ((s+1)(2s+1)
+        vertices), ~750 for the teapot (32 patches of (s+1)^2); the exact shapes are tiny. An OBJ
+        file's estimate needs its resolved size: compute checks `obj_peak_bytes` before parsing."""
+        s = params["subdivisions"]
+        shape = params["shape"]
+        if shape in ("sphere", "torus"):
+            return 560 * (s + 1) * (2 * s + 1) + 64 * KIB
+        if shape == "teapot":
+            return 800 * 32 * (s + 1) ** 2 + 64 * KIB
+        return 64 * KIB
+
+
+def obj_peak_bytes(file_size: int) -> int:
+    """Measured (tracemalloc): parsing holds ~25-45 bytes per byte of OBJ text (token lists, index
+    arrays, the triangulated mesh)."""
+    return 48 * file_size + 64 * KIB

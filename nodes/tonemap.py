@@ -116,6 +116,18 @@ class SCurve(_ToneNode):
                     lambda rgb: glp.scurve(rgb, n, sigma_of(rgb), exposure),
                     lambda rgb: ref.scurve(rgb, n, sigma_of(rgb), exposure), encoding="display")
 
+    @staticmethod
+    def peak_bytes(params: dict[str, Any], inputs: dict[str, Any]) -> int:
+        """Measured (tracemalloc): the numpy path keeps ~15 floats per pixel alive (sanitised copy,
+        powers, output), the GPU path the read-back output and alpha merge (<= 9 with `adapt`)."""
+        from nodeibl.peaks import KIB, gpu_planned, image_size
+
+        size = image_size(inputs.get("image"))
+        if size is None:
+            return 0
+        h, w, _c = size
+        return h * w * (40 if gpu_planned(params, h, w) else 64) + 64 * KIB
+
 
 @register
 class Retinex(_ToneNode):
@@ -160,6 +172,20 @@ class Retinex(_ToneNode):
                     lambda rgb: finish(ref.retinex(rgb, **kw)),
                     encoding="display" if params["normalize"] == "percentile" else None)
 
+    @staticmethod
+    def peak_bytes(params: dict[str, Any], inputs: dict[str, Any]) -> int:
+        """Measured (tracemalloc): numpy ~30 floats per pixel (log image, pyramid, surrounds), GPU ~8
+        (read-back log image), plus up to ~1.5 MiB for the percentile subsample."""
+        from nodeibl.peaks import KIB, gpu_planned, image_size
+
+        size = image_size(inputs.get("image"))
+        if size is None:
+            return 0
+        h, w, _c = size
+        if gpu_planned(params, h, w):
+            return h * w * 32 + 1536 * KIB
+        return h * w * 120 + 256 * KIB
+
 
 @register
 class Bloom(_ToneNode):
@@ -186,6 +212,19 @@ class Bloom(_ToneNode):
                 params["levels"], params["karis"])
         return _run(ctx, inputs, params, lambda rgb: glp.bloom(rgb, *args), lambda rgb: ref.bloom(rgb, *args))
 
+    @staticmethod
+    def peak_bytes(params: dict[str, Any], inputs: dict[str, Any]) -> int:
+        """Measured (tracemalloc): numpy multiscale ~28 floats per pixel (bright pass, down/up chain),
+        seed ~20 (bright pass, blur pyramid), GPU ~8 (read-back and alpha merge)."""
+        from nodeibl.peaks import KIB, gpu_planned, image_size
+
+        size = image_size(inputs.get("image"))
+        if size is None:
+            return 0
+        h, w, _c = size
+        per_pixel = 32 if gpu_planned(params, h, w) else (116 if params["method"] == "multiscale" else 84)
+        return h * w * per_pixel + 64 * KIB
+
 
 @register
 class Exposure(_ToneNode):
@@ -203,3 +242,15 @@ class Exposure(_ToneNode):
         args = (params["exposure"], params["transform"], params["gamma"], params["clamp"])
         return _run(ctx, inputs, params, lambda rgb: glp.display(rgb, *args), lambda rgb: ref.display(rgb, *args),
                     encoding="display" if params["transform"] != "linear" else None)
+
+    @staticmethod
+    def peak_bytes(params: dict[str, Any], inputs: dict[str, Any]) -> int:
+        """Measured (tracemalloc): numpy ~13 floats per pixel (scaled copy, curve temporaries,
+        output), GPU ~7 (read-back and alpha merge)."""
+        from nodeibl.peaks import KIB, gpu_planned, image_size
+
+        size = image_size(inputs.get("image"))
+        if size is None:
+            return 0
+        h, w, _c = size
+        return h * w * (32 if gpu_planned(params, h, w) else 56) + 64 * KIB
