@@ -120,7 +120,8 @@ class DiffuseConvolve(NodeType):
             else:
                 dirs, power = irradiance.latlong_source(src, 64)
             ctx.progress(0.5, "exact irradiance")
-            e = irradiance.irradiance(dirs, power, cubemap.face_directions(size))
+            e = irradiance.irradiance(dirs, power, cubemap.face_directions(size),
+                                      progress=lambda f: ctx.progress(0.5 + 0.45 * f, "exact irradiance"))
             faces = (e / math.pi).astype(np.float32)
             ctx.stats["exact_source_texels"] = int(len(dirs))
         ctx.stats["method"] = params["method"]

@@ -71,7 +71,7 @@ class DisplayTransform(NodeType):
         ctx.stats["non_finite"] = int(bad.sum())
         ctx.progress(0.2, "OCIO display transform")
         try:
-            out = ocio.apply(sel, rgb)
+            out = ocio.apply(sel, rgb, progress=lambda f: ctx.progress(0.2 + 0.75 * f, "OCIO display transform"))
         except ocio.OcioError as exc:
             raise InputError(f"DisplayTransform '{ctx.node_id}': {exc}") from None
         if c < 3:

@@ -61,7 +61,7 @@ class MergeExposures(NodeType):
         codes = [code_values(im) for im in images]
         try:
             image, curve, info = mg.merge_exposures(codes, times, params["response"], params["smoothness"],
-                                                    params["weighting"])
+                                                    params["weighting"], progress=ctx.progress)
         except ValueError as exc:
             raise InputError(f"{where}: {exc}") from None
         ctx.stats.update(info)

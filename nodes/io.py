@@ -45,7 +45,8 @@ class HDRLoad(NodeType):
         if not params["path"]:
             raise InputError("param 'path' is empty: choose an image file")
         path = ctx.resolve_path(params["path"])
-        pixels, meta = read_image(path, ctx.memory_limit, params.get("colorspace", "auto"))
+        pixels, meta = read_image(path, ctx.memory_limit, params.get("colorspace", "auto"),
+                                  progress=lambda f: ctx.progress(0.9 * f, "decoding"))
         policy = params.get("nonfinite", "repair")
         # One float32 sum sees any NaN/Inf sample (a finite image can only overflow it above ~1e31 per
         # pixel, and then the exact count below finds nothing): no extra pass for clean probes.

@@ -121,7 +121,7 @@ class Glare(NodeType):
     def compute(self, ctx: ComputeContext, inputs: dict[str, Any], params: dict[str, Any]) -> dict[str, Any]:
         img, rgb, alpha = _colour(ctx, inputs.get("image"))
         out, layer = glare.glare(rgb, params["threshold"], params["strength"], params["streaks"], params["angle"],
-                                 params["length"])
+                                 params["length"], progress=lambda f: ctx.progress(0.9 * f, "streaks"))
         ctx.stats["bright_energy"] = float(glare.bright_pass(rgb, params["threshold"]).sum())
         ctx.stats["taps_per_ray"] = 4 ** glare.ray_passes(params["length"])
         return {"image": _out(img, out, alpha), "glare": Image(layer, {"kind": "glare"})}

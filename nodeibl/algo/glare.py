@@ -74,12 +74,15 @@ def star_kernel_sum(length: float) -> float:
 
 
 def glare(rgb: np.ndarray, threshold: float = 1.0, strength: float = 0.1, streaks: int = 4,
-          angle: float = 45.0, length: float = 24.0) -> tuple[np.ndarray, np.ndarray]:
-    """(image with glare, the glare layer B * K) for linear RGB (H, W, 3)."""
+          angle: float = 45.0, length: float = 24.0, progress=None) -> tuple[np.ndarray, np.ndarray]:
+    """(image with glare, the glare layer B * K) for linear RGB (H, W, 3). `progress(fraction)` is
+    called after each ray (it may raise to cancel)."""
     rgb = np.asarray(rgb, np.float32)
     bright = bright_pass(rgb, threshold)
     layer = np.zeros_like(rgb)
     for k in range(streaks):
         layer += streak(bright, angle + 360.0 * k / streaks, length)
+        if progress is not None:
+            progress((k + 1) / streaks)
     layer /= np.float32(max(streaks, 1))
     return (rgb + np.float32(strength) * (layer - bright)).astype(np.float32), layer

@@ -20,8 +20,10 @@ CHUNK_BYTES = 48 * 1024 * 1024
 
 
 def irradiance(src_dirs: np.ndarray, src_power: np.ndarray, out_dirs: np.ndarray,
-               chunk_bytes: int = CHUNK_BYTES) -> np.ndarray:
+               chunk_bytes: int = CHUNK_BYTES, progress=None) -> np.ndarray:
     """E at unit normals out_dirs (..., 3) from point sources (M, 3) of power L*dw (M, C) -> (..., C).
+
+    `progress(fraction)` is called after each block of output directions (it may raise to cancel).
 
     float32 products (BLAS sgemm) keep it fast; the sums are over at most ~10^5 terms, so the
     relative rounding error stays near 1e-6.
@@ -38,6 +40,8 @@ def irradiance(src_dirs: np.ndarray, src_power: np.ndarray, out_dirs: np.ndarray
         cos = od[a:a + rows] @ sd
         np.maximum(cos, 0.0, out=cos)
         out[a:a + rows] = cos @ sp
+        if progress is not None:
+            progress(min(a + rows, len(od)) / len(od))
     return out.reshape(*shape, sp.shape[1])
 
 

@@ -196,7 +196,7 @@ def log_response(kind: str, zi: np.ndarray | None, times: np.ndarray, smoothness
 
 
 def merge(codes: list[np.ndarray], times: np.ndarray, log_g: np.ndarray, w: np.ndarray,
-          domain: str = "log") -> np.ndarray:
+          domain: str = "log", progress=None) -> np.ndarray:
     """Weighted merge of code-value images (H, W, C) in [0, 1] with ln-response log_g (L, C).
 
     `log`: Debevec's ln E = sum w (g(z) - ln t) / sum w; `linear`: Robertson's sum w t X / sum w t^2.
@@ -220,6 +220,8 @@ def merge(codes: list[np.ndarray], times: np.ndarray, log_g: np.ndarray, w: np.n
             else:
                 num[:, :, c] += wz[:, :, c] * times[j] * np.exp(g)
                 den[:, :, c] += wz[:, :, c] * times[j] ** 2
+        if progress is not None:
+            progress((j + 1) / len(codes))
     with np.errstate(invalid="ignore", divide="ignore"):
         est = num / den
     if domain == "log":
@@ -237,9 +239,11 @@ def merge(codes: list[np.ndarray], times: np.ndarray, log_g: np.ndarray, w: np.n
 
 
 def merge_exposures(codes: list[np.ndarray], times: list[float], response: str = "debevec",
-                    smoothness: float = 10.0, weighting: str = "auto") -> tuple[np.ndarray, np.ndarray, dict]:
+                    smoothness: float = 10.0, weighting: str = "auto",
+                    progress=None) -> tuple[np.ndarray, np.ndarray, dict]:
     """Brackets (code values in [0, 1], (H, W, C) each) + seconds -> (HDR image, exposure curve
-    (LEVELS, C) linear, info). Raises ValueError for mismatched input."""
+    (LEVELS, C) linear, info). Raises ValueError for mismatched input. `progress(fraction, what)`
+    is called after the response recovery and after each bracket's merge (it may raise to cancel)."""
     if len(codes) < 2:
         raise ValueError(f"needs at least two brackets, got {len(codes)}")
     if len(times) != len(codes):
@@ -255,7 +259,10 @@ def merge_exposures(codes: list[np.ndarray], times: list[float], response: str =
     if response in ("debevec", "robertson"):
         zi = np.stack([to_levels(z).reshape(-1, shape[2]) for z in codes])
     log_g = log_response(response, zi, t, smoothness, w)
-    image = merge(codes, t, log_g, w, "linear" if response == "robertson" else "log")
+    if progress is not None:
+        progress(0.3, "response")
+    step = None if progress is None else (lambda f: progress(0.3 + 0.6 * f, "merge"))
+    image = merge(codes, t, log_g, w, "linear" if response == "robertson" else "log", step)
     zq = zi if zi is not None else np.stack([to_levels(z).reshape(-1, shape[2]) for z in codes])
     unweighted = (w[zq] > 0).sum(axis=0) == 0  # (pixels, C): no bracket says anything
     bright = zq[int(np.argmin(t))] > MID

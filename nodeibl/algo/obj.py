@@ -36,6 +36,9 @@ class _Where:
         return InputError(f"{self.name}:{line}: {message}")
 
 
+PROGRESS_LINES = 1 << 16  # lines parsed between progress reports (cancellation points)
+
+
 def _logical_lines(text: str) -> list[tuple[int, str]]:
     """(1-based line number, text) of every line, backslash continuations joined onto the first."""
     raw = text.split("\n")
@@ -98,8 +101,10 @@ _SLASHES = (0, 1, 2, 2)
 _FORM_FIELDS = ((0,), (0, 1), (0, 2), (0, 1, 2))
 
 
-def load_obj(path: str | Path, name: str | None = None) -> Mesh:
-    """Read an OBJ file into a triangle `Mesh` (see the module docstring); InputError on bad input."""
+def load_obj(path: str | Path, name: str | None = None, progress=None) -> Mesh:
+    """Read an OBJ file into a triangle `Mesh` (see the module docstring); InputError on bad input.
+    `progress(fraction)` is called every PROGRESS_LINES lines and per face bucket (it may raise to
+    cancel)."""
     path = Path(path)
     where = _Where(name or path.name)
     from ..io.paths import input_file_problem
@@ -121,7 +126,11 @@ def load_obj(path: str | Path, name: str | None = None) -> Mesh:
     # faces bucketed by (corner count, form): token lists, line numbers, counts of v/vt/vn so far
     buckets: dict[tuple[int, int], tuple[list[str], list[int], list[tuple[int, int, int]]]] = {}
 
-    for lineno, line in _logical_lines(text):
+    logical = _logical_lines(text)
+    total = max(len(logical), 1)
+    for count, (lineno, line) in enumerate(logical):
+        if progress is not None and count % PROGRESS_LINES == PROGRESS_LINES - 1:
+            progress(0.7 * count / total)
         if "#" in line:
             line = line[:line.index("#")]
         parts = line.split()
@@ -186,6 +195,8 @@ def load_obj(path: str | Path, name: str | None = None) -> Mesh:
                                             f"(file has {counts[field]} {plurals[field]})")
             full[:, :, field] = res
         tris_all.append(_triangulate(full, v))
+        if progress is not None:
+            progress(0.7 + 0.25 * len(tris_all) / len(buckets))
     corners = np.concatenate(tris_all).reshape(-1, 3)               # (3T, 3) corner triples
 
     # unique (v, vt, vn) triples; packed into one int64 key when it fits (1-D unique is much faster)

@@ -117,10 +117,12 @@ def processor(sel: Selection):
 CHUNK = 1 << 17
 
 
-def apply(sel: Selection, rgb: np.ndarray, exact: bool = False) -> np.ndarray:
+def apply(sel: Selection, rgb: np.ndarray, exact: bool = False, progress=None) -> np.ndarray:
     """Apply the transform to (..., 3) float data on the CPU; `exact` uses OCIO's unoptimised
     processor (the reference), else its default one (lookup-table approximations allowed).
-    Large arrays are cut into chunks processed by a thread pool (per-pixel ops: same result)."""
+    Large arrays are cut into chunks processed by a thread pool (per-pixel ops: same result);
+    `progress(fraction)` is called as chunks finish (it may raise to cancel: pending chunks are
+    dropped)."""
     import PyOpenColorIO as ocio
 
     proc = processor(sel)
@@ -130,11 +132,20 @@ def apply(sel: Selection, rgb: np.ndarray, exact: bool = False) -> np.ndarray:
     n = len(flat)
     workers = min(os.cpu_count() or 1, max(1, n // CHUNK))
     if workers <= 1:
-        cpu.applyRGB(flat)
+        for i in range(0, n, CHUNK):
+            cpu.applyRGB(flat[i:i + CHUNK])
+            if progress is not None:
+                progress(min(i + CHUNK, n) / n)
         return out
     from concurrent.futures import ThreadPoolExecutor
 
-    bounds = range(0, n, CHUNK)
-    with ThreadPoolExecutor(workers) as pool:
-        list(pool.map(lambda i: cpu.applyRGB(flat[i:i + CHUNK]), bounds))
+    pool = ThreadPoolExecutor(workers)
+    try:
+        futures = [pool.submit(cpu.applyRGB, flat[i:i + CHUNK]) for i in range(0, n, CHUNK)]
+        for k, fut in enumerate(futures):
+            fut.result()
+            if progress is not None:
+                progress((k + 1) / len(futures))
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
     return out

@@ -8,13 +8,13 @@ from . import obj, primitives, teapot
 SHAPES = ("sphere", "cube", "torus", "plane", "dodecahedron", "icosahedron", "teapot", "obj")
 
 
-def make(shape: str, subdivisions: int = 16, path: str | None = None) -> Mesh:
+def make(shape: str, subdivisions: int = 16, path: str | None = None, progress=None) -> Mesh:
     """The mesh for a `shape` name (SHAPES); `subdivisions` matters for sphere, torus and teapot,
     `path` for obj. Cube, plane and the polyhedra are exact at any resolution and ignore it."""
     if shape == "obj":
         if not path:
             raise ValueError("shape 'obj' needs a path to an OBJ file")
-        return obj.load_obj(path)
+        return obj.load_obj(path, progress=progress)
     builders = {
         "sphere": lambda: primitives.sphere(subdivisions),
         "torus": lambda: primitives.torus(subdivisions),

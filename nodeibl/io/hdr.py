@@ -22,6 +22,7 @@ from ..errors import InputError
 
 _RES = re.compile(rb"^([+-])([XY]) (\d+) ([+-])([XY]) (\d+)$")
 MAX_HEADER = 64 * 1024
+PROGRESS_LINES = 64  # scanlines the numpy decoder reads between progress reports (cancellation points)
 
 
 @dataclass(frozen=True)
@@ -197,13 +198,16 @@ def decode_pixels(path: Path, data: bytes, header: HdrHeader) -> np.ndarray:
     return out
 
 
-def decode_stream(path: Path, fh: BinaryIO, header: HdrHeader) -> np.ndarray:
-    """Stream scanlines from `fh` into one preallocated (scanlines, length, 3) float32 array."""
+def decode_stream(path: Path, fh: BinaryIO, header: HdrHeader, progress=None) -> np.ndarray:
+    """Stream scanlines from `fh` into one preallocated (scanlines, length, 3) float32 array;
+    `progress(fraction)` every PROGRESS_LINES scanlines (it may raise to cancel)."""
     n_lines = header.width if header.transposed else header.height
     length = header.height if header.transposed else header.width
     out = np.empty((n_lines, length, 3), np.float32)
     for y, line in enumerate(iter_scanlines(path, fh, header)):
         out[y] = rgbe_to_float(line)
+        if progress is not None and y % PROGRESS_LINES == PROGRESS_LINES - 1:
+            progress((y + 1) / n_lines)
     return out
 
 
@@ -215,8 +219,9 @@ def _xyz_to_rgb(xyz: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(np.clip(xyz.astype(np.float64) @ m.T.astype(np.float64), -big, big), dtype=np.float32)
 
 
-def read_hdr(path: str | Path, memory_limit: int) -> tuple[np.ndarray, dict]:
-    """Read a Radiance file into (H, W, 3) float32 linear radiance (EXPOSURE divided out)."""
+def read_hdr(path: str | Path, memory_limit: int, progress=None) -> tuple[np.ndarray, dict]:
+    """Read a Radiance file into (H, W, 3) float32 linear radiance (EXPOSURE divided out);
+    `progress` reaches the numpy fallback decoder (OpenImageIO decodes in one call)."""
     path = Path(path)
     header = read_header(path)
     check_size(path, header.width, header.height, 3, memory_limit)
@@ -229,7 +234,7 @@ def read_hdr(path: str | Path, memory_limit: int) -> tuple[np.ndarray, dict]:
         try:
             with open(path, "rb") as fh:
                 fh.seek(header.data_offset)
-                rows = decode_stream(path, fh, header)
+                rows = decode_stream(path, fh, header, progress)
         except OSError as exc:
             raise InputError(f"{path}: cannot read: {exc.strerror or exc}") from None
     n_lines = header.width if header.transposed else header.height

@@ -34,7 +34,8 @@ def linear_to_srgb(v: np.ndarray) -> np.ndarray:
 COLORSPACES = ("auto", "linear", "srgb", "raw")
 
 
-def read_image(path: str | Path, memory_limit: int, colorspace: str = "auto") -> tuple[np.ndarray, dict]:
+def read_image(path: str | Path, memory_limit: int, colorspace: str = "auto",
+               progress=None) -> tuple[np.ndarray, dict]:
     """Read any supported image into (H, W, C) float32, C = 3 or 4. Errors name the file.
 
     `colorspace` says how integer (LDR) code values become floats: `auto`/`srgb` decode the sRGB
@@ -45,7 +46,7 @@ def read_image(path: str | Path, memory_limit: int, colorspace: str = "auto") ->
     path = check_input_file(path)  # stat first: a FIFO or device is refused, never opened
     ext = path.suffix.lower()
     if ext == ".hdr" or _starts_with(path, (b"#?RADIANCE", b"#?RGBE")):
-        return _float_colorspace(*read_hdr(path, memory_limit), colorspace)
+        return _float_colorspace(*read_hdr(path, memory_limit, progress), colorspace)
     if ext == ".exr":
         return _float_colorspace(*_read_exr(path, memory_limit), colorspace)
     if ext in LDR_EXTS:
