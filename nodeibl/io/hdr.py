@@ -199,15 +199,20 @@ def decode_pixels(path: Path, data: bytes, header: HdrHeader) -> np.ndarray:
 
 
 def decode_stream(path: Path, fh: BinaryIO, header: HdrHeader, progress=None) -> np.ndarray:
-    """Stream scanlines from `fh` into one preallocated (scanlines, length, 3) float32 array;
-    `progress(fraction)` every PROGRESS_LINES scanlines (it may raise to cancel)."""
+    """Stream scanlines from `fh` into one preallocated (scanlines, length, 3) float32 array,
+    converting RGBE to float PROGRESS_LINES scanlines at a time (a small uint8 block) and calling
+    `progress(fraction)` after each block (it may raise to cancel)."""
     n_lines = header.width if header.transposed else header.height
     length = header.height if header.transposed else header.width
     out = np.empty((n_lines, length, 3), np.float32)
+    block = np.empty((min(PROGRESS_LINES, n_lines), length, 4), np.uint8)
     for y, line in enumerate(iter_scanlines(path, fh, header)):
-        out[y] = rgbe_to_float(line)
-        if progress is not None and y % PROGRESS_LINES == PROGRESS_LINES - 1:
-            progress((y + 1) / n_lines)
+        k = y % PROGRESS_LINES
+        block[k] = line
+        if k == len(block) - 1 or y == n_lines - 1:
+            out[y - k:y + 1] = rgbe_to_float(block[:k + 1])
+            if progress is not None:
+                progress((y + 1) / n_lines)
     return out
 
 
