@@ -5,7 +5,7 @@ drifts), printed as ratios (ours / baseline: below 1 is faster).
    scanline by scanline into the float output (ours) vs reading the whole pixel data, decoding it to
    RGBE bytes and converting (the first pass, its code copied below); time and tracemalloc peak.
 2. An Engine evaluation of Constant -> SCurve (numpy, 1024x2048): with the new `peak_bytes` check vs
-   with it removed -- what the estimate costs before each node.
+   with it removed -- what the estimate costs before each node; and one estimate call alone.
 3. OCIO DisplayTransform of 2048x1024: chunks reported as they finish (futures) vs the first pass's
    pool.map without progress.
 
@@ -116,10 +116,16 @@ def best(fn, repeat: int) -> float:
 
 
 def interleaved(ours, base, rounds: int = 3, repeat: int = 2) -> tuple[float, float]:
+    """Best times of `ours` and `base`, alternating which goes first each round (the allocator and
+    caches favour whichever runs second)."""
     a, b = [], []
-    for _ in range(rounds):
-        a.append(best(ours, repeat))
-        b.append(best(base, repeat))
+    for r in range(rounds):
+        if r % 2:
+            b.append(best(base, repeat))
+            a.append(best(ours, repeat))
+        else:
+            a.append(best(ours, repeat))
+            b.append(best(base, repeat))
     return min(a), min(b)
 
 
@@ -135,7 +141,7 @@ def main() -> None:
         write_image(p, (rng.random((1024, 2048, 3), dtype=np.float32) ** 4) * 20)
         p.write_bytes(p.read_bytes().replace(b"32-bit_rle_rgbe", b"32-bit_rle_xyze", 1))  # numpy decoder
         assert np.array_equal(new_read(p), old_read(p))
-        ours, base = interleaved(lambda: new_read(p), lambda: old_read(p), rounds=3, repeat=2)
+        ours, base = interleaved(lambda: new_read(p), lambda: old_read(p), rounds=7, repeat=1)
         row("fallback .hdr decode 2048x1024 (stream/whole)", ours, base)
         (_, peak_new), (_, peak_old) = traced(lambda: new_read(p)), traced(lambda: old_read(p))
         print(f"{'  its peak memory, MiB (tracemalloc)':44s} {peak_new / 2**20:9.1f} MiB {peak_old / 2**20:9.1f} MiB "
@@ -158,8 +164,18 @@ def main() -> None:
         finally:
             cls.peak_bytes = estimate
 
-    ours, base = interleaved(with_check, without_check)
+    ours, base = interleaved(with_check, without_check, rounds=7)
     row("Constant -> SCurve 2048x1024 (peak check/none)", ours, base)
+    # the check alone (gpu backend: it asks the GL context's texture limit), against one compute
+    from nodeibl.datatypes import Image
+
+    inputs = {"image": Image(np.ones((1024, 2048, 3), np.float32))}
+    params = {**cls.defaults(), "backend": "gpu"}
+    estimate(params, inputs)  # the GL context, once per thread
+    check = best(lambda: [estimate(params, inputs) for _ in range(1000)], 3) / 1000
+    compute = best(with_check, 3)
+    print(f"{'  one peak_bytes call (gpu) / one evaluation':44s} {check * 1e6:9.1f} us {compute * 1000:9.1f} ms "
+          f"{check / compute:7.1e}")
 
     from concurrent.futures import ThreadPoolExecutor
 
