@@ -78,7 +78,8 @@ class DepthOfField(NodeType):
                                  params["sensor_height"], img.height)
         except ValueError as exc:
             raise InputError(f"DepthOfField '{ctx.node_id}'.focus_distance: {exc}") from None
-        out, info = dof.depth_of_field(rgb, coc, depth.pixels[:, :, 0], params["max_radius"], ctx.check_cancelled)
+        out, info = dof.depth_of_field(rgb, coc, depth.pixels[:, :, 0], params["max_radius"], ctx.check_cancelled,
+                                       progress=lambda f: ctx.progress(0.95 * f, "gathering discs"))
         ctx.stats.update(info)
         ctx.stats["focal_length_mm"] = round(float(focal), 3)
         ctx.stats["coc_at_infinity_px"] = round(float(dof.coc_pixels(np.array([np.inf]), params["focus_distance"],
@@ -88,12 +89,18 @@ class DepthOfField(NodeType):
 
     @staticmethod
     def peak_bytes(params: dict[str, Any], inputs: dict[str, Any]) -> int:
-        """Measured (tracemalloc): ~22 floats per pixel (colour copy, circle of confusion, depth
-        layers, gather accumulators, output), whatever max_radius (the gather runs in place)."""
+        """Measured (tracemalloc): ~18 floats per pixel (colour copy, circle of confusion, depth,
+        gather accumulators and weights, output) and ~7 per pixel of the copies padded by up to
+        max_radius on each side (radius, depth, area, colour), and a block of the disc-area table
+        (64 radii x (2 max_radius + 3)^2 offsets, float64 and its clip)."""
         from nodeibl.peaks import KIB, image_size
 
         size = image_size(inputs.get("image"))
-        return 0 if size is None else size[0] * size[1] * 96 + 64 * KIB
+        if size is None:
+            return 0
+        h, w, _c = size
+        pad = params["max_radius"]
+        return 72 * h * w + 28 * (h + 2 * pad) * (w + 2 * pad) + 16 * 64 * (2 * pad + 3) ** 2 + 64 * KIB
 
 
 @register

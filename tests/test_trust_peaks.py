@@ -139,3 +139,28 @@ def test_tone_chain_over_the_limit_is_refused_with_estimate_and_limit():
     rep = ev.reports["r"]
     assert ev.reports["c"].status == "computed"
     assert rep.status == "error" and "would need about 0.06 GiB" in rep.error and "0.05 GiB memory limit" in rep.error
+
+
+def test_depth_of_field_estimate_counts_the_padding_of_a_wide_radius():
+    h, w = 96, 128
+    depth = Image(np.full((h, w, 1), 0.1, np.float32) + RNG.random((h, w, 1), dtype=np.float32) * 0.2,
+                  {"camera": {"fov": 45.0}})
+    # f/0.5, focused at 3.5 m, everything within 0.3 m: the discs hit the 32 px cap, so the copies
+    # are padded by 32 on each side
+    _check("DepthOfField", {"image": _img(h, w), "depth": depth}, {"max_radius": 32, "f_stop": 0.5})
+
+
+def test_disc_area_table_is_built_in_blocks_with_the_same_sums():
+    from nodeibl.algo import dof
+
+    radius = 20
+    r, area = dof._disc_areas(radius)
+    dy, dx = np.mgrid[-radius - 1:radius + 2, -radius - 1:radius + 2]
+    dist = np.sqrt(dx * dx + dy * dy).ravel()
+    whole = np.clip(r[:, None] - dist[None, :] + 0.5, 0.0, 1.0).sum(axis=1)  # the one-table version
+    assert np.array_equal(area, whole)
+    tracemalloc.start()
+    dof._disc_areas(64)
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert peak < 40 * 2**20  # was 1.1 GB

@@ -105,3 +105,11 @@ def test_ocio_apply_progress_covers_every_chunk(monkeypatch, workers):
     out = ocio.apply(sel, rgb, progress=seen.append)
     assert seen == [k / 5 for k in range(1, 6)]
     np.testing.assert_array_equal(out, ocio.apply(sel, rgb))
+
+
+def test_depth_of_field_reports_each_row_of_taps():
+    h, w = 48, 64
+    depth = Image(np.full((h, w, 1), 0.3, np.float32) + RNG.random((h, w, 1), dtype=np.float32) * 9,
+                  {"camera": {"fov": 45.0}})  # near pixels: discs of up to ~10 px, capped at 4
+    img = Image(RNG.random((h, w, 3), dtype=np.float32))
+    _check("DepthOfField", {"image": img, "depth": depth}, {"max_radius": 4, "f_stop": 0.5}, least=5)

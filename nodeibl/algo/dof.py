@@ -45,19 +45,25 @@ def _disc_weight(r: np.ndarray, dist: float) -> np.ndarray:
     return np.clip(r - dist + 0.5, 0.0, 1.0)
 
 
+AREA_ROWS = 64  # radii per block of the disc-area table (each row sums exactly as in one block)
+
+
 def _disc_areas(radius: int) -> tuple[np.ndarray, np.ndarray]:
     """(r grid, total weight of a disc of radius r over the integer offsets) for exact normalisation."""
     r = np.linspace(0.0, radius + 1.0, 64 * (radius + 1) + 1)
     dy, dx = np.mgrid[-radius - 1:radius + 2, -radius - 1:radius + 2]
     dist = np.sqrt(dx * dx + dy * dy).ravel()
-    area = np.clip(r[:, None] - dist[None, :] + 0.5, 0.0, 1.0).sum(axis=1)
+    area = np.empty(len(r))
+    for a in range(0, len(r), AREA_ROWS):  # blocks of radii: the full table was 1.1 GB at radius 64
+        area[a:a + AREA_ROWS] = np.clip(r[a:a + AREA_ROWS, None] - dist[None, :] + 0.5, 0.0, 1.0).sum(axis=1)
     return r, area
 
 
 def depth_of_field(rgb: np.ndarray, coc: np.ndarray, depth: np.ndarray, max_radius: int = 16,
-                   cancel=None) -> tuple[np.ndarray, dict]:
+                   cancel=None, progress=None) -> tuple[np.ndarray, dict]:
     """Blur (H, W, C) by per-pixel CoC diameters (H, W) with the occlusion rule above; returns the image
-    and stats. `max_radius` (pixels) caps the disc radius; `cancel()` is called between rows of taps."""
+    and stats. `max_radius` (pixels) caps the disc radius; `cancel()` is called between rows of taps,
+    `progress(fraction)` after each row (either may raise to cancel)."""
     rgb = np.asarray(rgb, np.float32)
     h, w, c = rgb.shape
     r = np.clip(np.nan_to_num(np.asarray(coc, np.float32) * 0.5, nan=0.0, posinf=max_radius), 0, max_radius)
@@ -89,5 +95,7 @@ def depth_of_field(rgb: np.ndarray, coc: np.ndarray, depth: np.ndarray, max_radi
             num += wgt[..., None] * cp[sl]
             den += wgt
             taps += 1
+        if progress is not None:
+            progress((dy + big + 1) / (2 * big + 1))
     out = num / np.maximum(den, 1e-30)[..., None]
     return out.astype(np.float32), {"max_coc_px": round(float(2 * r.max()), 3), "taps": taps}
