@@ -84,7 +84,7 @@ def test_median_cut_estimate(source, extra):
 
 @pytest.mark.parametrize("response, n", [("debevec", 3), ("robertson", 2), ("srgb", 4)])
 def test_merge_exposures_estimate(response, n):
-    brackets = [Image(np.clip(RNG.random((96, 192, 3), dtype=np.float32) * k, 0, 1), {"colorspace": "linear"})
+    brackets = [Image(np.clip(RNG.random((64, 128, 3), dtype=np.float32) * k, 0, 1), {"colorspace": "linear"})
                 for k in np.linspace(0.5, 2.0, n)]
     times = ",".join(str(0.01 * 2**i) for i in range(n))
     _check("MergeExposures", {"images": brackets}, {"exposure_times": times, "response": response})
@@ -142,12 +142,12 @@ def test_tone_chain_over_the_limit_is_refused_with_estimate_and_limit():
 
 
 def test_depth_of_field_estimate_counts_the_padding_of_a_wide_radius():
-    h, w = 96, 128
-    depth = Image(np.full((h, w, 1), 0.1, np.float32) + RNG.random((h, w, 1), dtype=np.float32) * 0.2,
+    h, w = 64, 80
+    depth = Image(np.full((h, w, 1), 0.08, np.float32) + RNG.random((h, w, 1), dtype=np.float32) * 0.2,
                   {"camera": {"fov": 45.0}})
-    # f/0.5, focused at 3.5 m, everything within 0.3 m: the discs hit the 32 px cap, so the copies
-    # are padded by 32 on each side
-    _check("DepthOfField", {"image": _img(h, w), "depth": depth}, {"max_radius": 32, "f_stop": 0.5})
+    # f/0.5, focused at 3.5 m, everything within 0.3 m: the nearest discs hit the 24 px cap, so the
+    # copies are padded by 24 on each side
+    _check("DepthOfField", {"image": _img(h, w), "depth": depth}, {"max_radius": 24, "f_stop": 0.5})
 
 
 def test_disc_area_table_is_built_in_blocks_with_the_same_sums():

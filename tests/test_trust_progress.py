@@ -101,9 +101,9 @@ def test_ocio_apply_progress_covers_every_chunk(monkeypatch, workers):
     monkeypatch.setattr(ocio.os, "cpu_count", lambda: workers)
     sel = ocio.resolve("", "", "", "", ocio.DEFAULT_COLORSPACE)
     seen: list[float] = []
-    rgb = RNG.random((5 * ocio.CHUNK // 1024, 1024, 3), dtype=np.float32)
+    rgb = RNG.random((3 * ocio.CHUNK // 1024, 1024, 3), dtype=np.float32)
     out = ocio.apply(sel, rgb, progress=seen.append)
-    assert seen == [k / 5 for k in range(1, 6)]
+    assert seen == [k / 3 for k in range(1, 4)]
     np.testing.assert_array_equal(out, ocio.apply(sel, rgb))
 
 
