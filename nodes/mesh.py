@@ -51,7 +51,8 @@ class MeshNode(NodeType):
             check_limit(obj_peak_bytes(resolved.stat().st_size), ctx.memory_limit)
             path = str(resolved)
         ctx.progress(0.0, f"building {shape}")
-        mesh = shapes.make(shape, params["subdivisions"], path, progress=lambda f: ctx.progress(0.9 * f, "reading OBJ"))
+        mesh = shapes.make(shape, params["subdivisions"], path,
+                           progress=lambda f: ctx.progress(0.9 * f, f"building {shape}"))
         if params["normalize"]:
             mesh = meshalgo.fit_unit_sphere(mesh)
         mesh = meshalgo.transform(mesh, params["translate"], params["rotate"], params["scale"])

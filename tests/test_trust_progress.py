@@ -113,3 +113,8 @@ def test_depth_of_field_reports_each_row_of_taps():
                   {"camera": {"fov": 45.0}})  # near pixels: discs of up to ~10 px, capped at 4
     img = Image(RNG.random((h, w, 3), dtype=np.float32))
     _check("DepthOfField", {"image": img, "depth": depth}, {"max_radius": 4, "f_stop": 0.5}, least=5)
+
+
+def test_teapot_reports_its_stages_and_stops_between_them():
+    outs = _check("Mesh", {}, {"shape": "teapot", "subdivisions": 6}, least=5, cancel_at=3)
+    assert len(outs["mesh"].indices) > 32 * 6 * 6

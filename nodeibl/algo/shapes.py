@@ -18,7 +18,7 @@ def make(shape: str, subdivisions: int = 16, path: str | None = None, progress=N
     builders = {
         "sphere": lambda: primitives.sphere(subdivisions),
         "torus": lambda: primitives.torus(subdivisions),
-        "teapot": lambda: teapot.teapot(subdivisions),
+        "teapot": lambda: teapot.teapot(subdivisions, progress=progress),
         "cube": primitives.cube,
         "plane": primitives.plane,
         "dodecahedron": primitives.dodecahedron,

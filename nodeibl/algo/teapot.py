@@ -213,9 +213,11 @@ PARTS = {"rim": range(0, 4), "body": range(4, 12), "handle": range(12, 16), "spo
          "lid": range(20, 28), "bottom": range(28, 32)}
 
 
-def teapot(subdivisions: int = 16, parts: tuple[str, ...] | None = None) -> Mesh:
+def teapot(subdivisions: int = 16, parts: tuple[str, ...] | None = None, progress=None) -> Mesh:
     """Newell's teapot with `subdivisions` quads along each patch edge (2·32·n² triangles before
-    the collapsed pole triangles are dropped); `parts` (keys of PARTS) selects a subset, e.g. no lid."""
+    the collapsed pole triangles are dropped); `parts` (keys of PARTS) selects a subset, e.g. no lid.
+    `progress(fraction)` is called between the stages (it may raise to cancel: 256 takes ~15 s)."""
+    step = progress or (lambda _f: None)
     n = max(int(subdivisions), 1)
     sel = sorted({i for p in (parts or tuple(PARTS)) for i in PARTS[p]})
     cp = control_points()[sel]
@@ -228,6 +230,7 @@ def teapot(subdivisions: int = 16, parts: tuple[str, ...] | None = None) -> Mesh
     bad = np.linalg.norm(nrm, axis=-1) < 1e-9 * max(1.0, float(np.abs(cp).max())) ** 2
     nrm = np.where(bad[..., None], nrm_in, nrm)
     nrm = normalize_rows(nrm)
+    step(0.3)
 
     lay = np.array(_LAYOUT, dtype=np.float64)[sel]                   # (P, 5)
     uu = lay[:, None, None, 1] + g[None, None, :] * (lay[:, None, None, 2] - lay[:, None, None, 1])
@@ -243,10 +246,12 @@ def teapot(subdivisions: int = 16, parts: tuple[str, ...] | None = None) -> Mesh
     # Smooth shading across seams and poles: average normals over (group, position) ...
     pkey = np.hstack([group, position_keys(pos, 1e-6)])
     nrm = weld_normals(pkey, nrm)
+    step(0.5)
     # ... and share a vertex wherever the uv agrees too (uv seams keep their own vertices).
     vkey = np.hstack([pkey, np.round(uv * 1e6).astype(np.int64)])
     _, first, inv = np.unique(vkey, axis=0, return_index=True, return_inverse=True)
     inv = inv.reshape(-1)
+    step(0.8)
 
     # two CCW triangles per grid cell of every patch
     r, c = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
@@ -257,5 +262,6 @@ def teapot(subdivisions: int = 16, parts: tuple[str, ...] | None = None) -> Mesh
     tris = np.concatenate([q[:, [0, 1, 3]], q[:, [0, 3, 2]]])          # columns x rows is outward
     tris = inv[tris]
     tris = drop_degenerate(pos[first], tris)
+    step(1.0)
     return new_mesh(pos[first], nrm[first], uv[first], tris, "teapot", patches=len(sel),
                     subdivisions=n)
