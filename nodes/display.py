@@ -70,7 +70,7 @@ class DisplayTransform(NodeType):
         ctx.stats["non_finite"] = int(bad.sum())
         ctx.progress(0.2, "OCIO display transform")
         try:
-            out = ocio.apply(sel, rgb)
+            out = ocio.apply(sel, rgb, progress=lambda f: ctx.progress(0.2 + 0.75 * f, "OCIO display transform"))
         except ocio.OcioError as exc:
             raise InputError(f"DisplayTransform '{ctx.node_id}': {exc}") from None
         if c < 3:
@@ -82,3 +82,16 @@ class DisplayTransform(NodeType):
         meta = {**img.meta, "encoding": DISPLAY_ENCODING,
                 "ocio": {"config": sel.config, "display": sel.display, "view": sel.view, "look": sel.look}}
         return {"image": Image(out, meta)}
+
+
+    @staticmethod
+    def peak_bytes(params: dict[str, Any], inputs: dict[str, Any]) -> int:
+        """Measured (tracemalloc): the OCIO output (RGB float32) plus, for grey or alpha images, the
+        RGB copy and the merged result."""
+        from nodeibl.peaks import KIB, image_size
+
+        size = image_size(inputs.get("image"))
+        if size is None:
+            return 0
+        h, w, c = size
+        return h * w * (20 if c == 3 else 36) + 64 * KIB

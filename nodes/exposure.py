@@ -61,7 +61,7 @@ class MergeExposures(NodeType):
         codes = [code_values(im) for im in images]
         try:
             image, curve, info = mg.merge_exposures(codes, times, params["response"], params["smoothness"],
-                                                    params["weighting"])
+                                                    params["weighting"], progress=ctx.progress)
         except ValueError as exc:
             raise InputError(f"{where}: {exc}") from None
         ctx.stats.update(info)
@@ -75,6 +75,19 @@ class MergeExposures(NodeType):
         response = Curve(x, curve, {"kind": "camera_response", "response": params["response"],
                                     "x_label": "code value", "y_label": "relative exposure"})
         return {"image": Image(image, meta), "response": response}
+
+    @staticmethod
+    def peak_bytes(params: dict[str, Any], inputs: dict[str, Any]) -> int:
+        """Measured (tracemalloc): per output pixel ~45 floats (weights, radiance sums, log codes,
+        output) plus 9 per bracket (its code values and sample), plus the response solver's
+        fixed-size system (<= 2 MiB)."""
+        from nodeibl.peaks import MIB, image_size
+
+        sizes = [s for s in (image_size(im) for im in inputs.get("images") or []) if s is not None]
+        if not sizes:
+            return 0
+        h, w, _c = sizes[0]
+        return h * w * (180 + 36 * len(sizes)) + 2 * MIB
 
     @staticmethod
     def _times(where: str, images: list[Image], text: str) -> list[float]:

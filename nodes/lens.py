@@ -78,13 +78,29 @@ class DepthOfField(NodeType):
                                  params["sensor_height"], img.height)
         except ValueError as exc:
             raise InputError(f"DepthOfField '{ctx.node_id}'.focus_distance: {exc}") from None
-        out, info = dof.depth_of_field(rgb, coc, depth.pixels[:, :, 0], params["max_radius"], ctx.check_cancelled)
+        out, info = dof.depth_of_field(rgb, coc, depth.pixels[:, :, 0], params["max_radius"], ctx.check_cancelled,
+                                       progress=lambda f: ctx.progress(0.95 * f, "gathering discs"))
         ctx.stats.update(info)
         ctx.stats["focal_length_mm"] = round(float(focal), 3)
         ctx.stats["coc_at_infinity_px"] = round(float(dof.coc_pixels(np.array([np.inf]), params["focus_distance"],
                                                                      params["f_stop"], focal,
                                                                      params["sensor_height"], img.height)[0]), 3)
         return {"image": _out(img, out, alpha), "coc": Image(coc[:, :, None], {"kind": "coc", "units": "px"})}
+
+    @staticmethod
+    def peak_bytes(params: dict[str, Any], inputs: dict[str, Any]) -> int:
+        """Measured (tracemalloc): ~18 floats per pixel (colour copy, circle of confusion, depth,
+        gather accumulators and weights, output) and ~7 per pixel of the copies padded by up to
+        max_radius on each side (radius, depth, area, colour), and a block of the disc-area table
+        (64 radii x (2 max_radius + 3)^2 offsets, float64 and its clip)."""
+        from nodeibl.peaks import KIB, image_size
+
+        size = image_size(inputs.get("image"))
+        if size is None:
+            return 0
+        h, w, _c = size
+        pad = params["max_radius"]
+        return 72 * h * w + 28 * (h + 2 * pad) * (w + 2 * pad) + 16 * 64 * (2 * pad + 3) ** 2 + 64 * KIB
 
 
 @register
@@ -112,7 +128,17 @@ class Glare(NodeType):
     def compute(self, ctx: ComputeContext, inputs: dict[str, Any], params: dict[str, Any]) -> dict[str, Any]:
         img, rgb, alpha = _colour(ctx, inputs.get("image"))
         out, layer = glare.glare(rgb, params["threshold"], params["strength"], params["streaks"], params["angle"],
-                                 params["length"])
+                                 params["length"], progress=lambda f: ctx.progress(0.9 * f, "streaks"))
         ctx.stats["bright_energy"] = float(glare.bright_pass(rgb, params["threshold"]).sum())
         ctx.stats["taps_per_ray"] = 4 ** glare.ray_passes(params["length"])
         return {"image": _out(img, out, alpha), "glare": Image(layer, {"kind": "glare"})}
+
+
+    @staticmethod
+    def peak_bytes(params: dict[str, Any], inputs: dict[str, Any]) -> int:
+        """Measured (tracemalloc): ~20 floats per pixel (colour copy, bright pass, one ray's passes,
+        streak layer, output), independent of length and streaks (rays accumulate in place)."""
+        from nodeibl.peaks import KIB, image_size
+
+        size = image_size(inputs.get("image"))
+        return 0 if size is None else size[0] * size[1] * 84 + 64 * KIB
