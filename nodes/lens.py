@@ -1,8 +1,10 @@
 """Lens effects on a render (seed report 5.2, "more effects ... such as depth of field, glow, glare"):
 DepthOfField (thin-lens circle of confusion from RenderToFBO's `depth`) and Glare (streaks/star).
 
-The maths is numpy in nodeibl.algo.dof and nodeibl.algo.glare (no GLSL pass). Both work on the colour
-channels, sanitise them like the tone nodes (counted in stats) and pass alpha through.
+The references are numpy (nodeibl.algo.dof, nodeibl.algo.glare); `backend` gpu (default) runs the same
+maths as GLSL passes (nodeibl.algo.lens_gl, shaders/dof_gather.frag, glare_*.frag) and falls back to
+numpy, with a warning, without GL or past the texture limit. Both work on the colour channels,
+sanitise them like the tone nodes (counted in stats) and pass alpha through.
 """
 
 from __future__ import annotations
@@ -11,12 +13,14 @@ from typing import Any
 
 import numpy as np
 
-from nodeibl.algo import dof, glare
+from nodeibl.algo import dof, glare, lens_gl
+from nodeibl.algo.gpu_image import max_texture_size
 from nodeibl.algo.tonemap import sanitize
 from nodeibl.context import ComputeContext
 from nodeibl.datatypes import Image
 from nodeibl.errors import InputError
-from nodeibl.params import Float, Int
+from nodeibl.gl import GLUnavailable
+from nodeibl.params import Enum, Float, Int
 from nodeibl.registry import Input, NodeType, Output, register
 
 
@@ -31,6 +35,28 @@ def _colour(ctx: ComputeContext, img: Any, port: str = "image") -> tuple[Image, 
     return img, rgb, alpha
 
 
+def _backend_param() -> Any:
+    return Enum("backend", "gpu", ("gpu", "numpy"), "gpu: GLSL passes; numpy: the reference implementation")
+
+
+def _use_gpu(ctx: ComputeContext, params: dict[str, Any], size: tuple[int, int]) -> bool:
+    """True for backend gpu when GL is there and a (w, h) texture fits (else a warning, numpy)."""
+    if params["backend"] != "gpu":
+        ctx.stats["backend"] = "numpy"
+        return False
+    try:
+        limit = max_texture_size()
+    except GLUnavailable as exc:
+        ctx.warn(f"OpenGL unavailable, using the numpy reference: {exc}")
+        limit = 0
+    if 0 < limit < max(size):
+        ctx.warn(f"{ctx.node_type}: {size[0]}x{size[1]} texels exceed the GL texture limit {limit}; "
+                 "using the numpy reference")
+    ok = 0 < limit and max(size) <= limit
+    ctx.stats["backend"] = "gpu" if ok else "numpy"
+    return ok
+
+
 def _out(img: Image, rgb: np.ndarray, alpha: np.ndarray | None) -> Image:
     px = rgb if alpha is None else np.concatenate([rgb, alpha], axis=2)
     return Image(px, dict(img.meta))
@@ -40,6 +66,7 @@ def _out(img: Image, rgb: np.ndarray, alpha: np.ndarray | None) -> Image:
 class DepthOfField(NodeType):
     type_name = "DepthOfField"
     category = "Tone"
+    uses_gl = True
     bypass_input = "image"
     doc = ("Thin-lens depth of field: each pixel is spread over its circle of confusion "
            "c = (f/N) f/(z_f - f) |z - z_f|/z (scene units = metres), sharp foreground kept sharp "
@@ -55,7 +82,9 @@ class DepthOfField(NodeType):
         Float("focal_length", 0.0, "lens focal length in mm; 0: the one that gives the render's field "
               "of view on the sensor", min=0.0, max=2000.0, soft_max=300.0),
         Float("sensor_height", 24.0, "sensor height in mm (24: full frame)", min=0.1, max=500.0),
-        Int("max_radius", 16, "largest blur radius in pixels (cost grows with its square)", min=0, max=64),
+        Int("max_radius", 16, "largest blur radius in pixels (numpy: cost grows with its square; gpu: "
+            "with the blurred ring only)", min=0, max=64),
+        _backend_param(),
     )
 
     def compute(self, ctx: ComputeContext, inputs: dict[str, Any], params: dict[str, Any]) -> dict[str, Any]:
@@ -78,7 +107,12 @@ class DepthOfField(NodeType):
                                  params["sensor_height"], img.height)
         except ValueError as exc:
             raise InputError(f"DepthOfField '{ctx.node_id}'.focus_distance: {exc}") from None
-        out, info = dof.depth_of_field(rgb, coc, depth.pixels[:, :, 0], params["max_radius"], ctx.check_cancelled)
+        pad = 2 * int(np.ceil(min(float(np.nan_to_num(coc, posinf=1e9).max(initial=0.0)) / 2, params["max_radius"])))
+        if _use_gpu(ctx, params, (img.width + pad, img.height + pad)):
+            out, info = lens_gl.depth_of_field_gl(rgb, coc, depth.pixels[:, :, 0], params["max_radius"])
+        else:
+            out, info = dof.depth_of_field(rgb, coc, depth.pixels[:, :, 0], params["max_radius"],
+                                           ctx.check_cancelled)
         ctx.stats.update(info)
         ctx.stats["focal_length_mm"] = round(float(focal), 3)
         ctx.stats["coc_at_infinity_px"] = round(float(dof.coc_pixels(np.array([np.inf]), params["focus_distance"],
@@ -91,6 +125,7 @@ class DepthOfField(NodeType):
 class Glare(NodeType):
     type_name = "Glare"
     category = "Tone"
+    uses_gl = True
     bypass_input = "image"
     doc = ("Streak/star glare: the part of each pixel above `threshold` luminance is spread along `streaks` "
            "rays (exponential falloff); energy conserving (the image's total is unchanged). Use it before or "
@@ -107,12 +142,14 @@ class Glare(NodeType):
               soft_max=180.0),
         Float("length", 24.0, "ray falloff length in pixels (a^t with a = exp(-1/length))", min=0.5,
               max=200.0, soft_max=100.0),
+        _backend_param(),
     )
 
     def compute(self, ctx: ComputeContext, inputs: dict[str, Any], params: dict[str, Any]) -> dict[str, Any]:
         img, rgb, alpha = _colour(ctx, inputs.get("image"))
-        out, layer = glare.glare(rgb, params["threshold"], params["strength"], params["streaks"], params["angle"],
-                                 params["length"])
+        args = (params["threshold"], params["strength"], params["streaks"], params["angle"], params["length"])
+        gpu = _use_gpu(ctx, params, (img.width + 2, img.height + 2))
+        out, layer = lens_gl.glare_gl(rgb, *args) if gpu else glare.glare(rgb, *args)
         ctx.stats["bright_energy"] = float(glare.bright_pass(rgb, params["threshold"]).sum())
         ctx.stats["taps_per_ray"] = 4 ** glare.ray_passes(params["length"])
         return {"image": _out(img, out, alpha), "glare": Image(layer, {"kind": "glare"})}

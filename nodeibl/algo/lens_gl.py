@@ -1,0 +1,121 @@
+"""Depth of field and glare as GL passes on the engine's context (references: nodeibl.algo.dof, glare).
+
+DOF (shaders/dof_gather.frag) is the reference's gather, texel for texel, with two savings that keep
+its numbers: the source's colour is pre-multiplied by its 1 / disc area so a tap is one fused
+multiply-add, and every 16x16 tile loops only as far as the largest radius that can reach it (a tap
+beyond every reaching disc has zero weight), so in-focus regions cost a few taps instead of
+(2 max_radius + 1)^2.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import dof, glare
+from .gpu_image import GpuPasses
+
+TILE = 16
+
+
+def _tile_bounds(r: np.ndarray, big: int) -> np.ndarray:
+    """(ceil(H/TILE), ceil(W/TILE), 2) float32 per tile: the largest radius of any pixel near enough
+    (`big` + 0.5 pixels) to reach a pixel of the tile, and the smallest radius among those pixels
+    (tile maxima / minima over the tiles within that distance: conservative both ways)."""
+    h, w = r.shape
+    th, tw = -(-h // TILE), -(-w // TILE)
+    n = math.ceil((big + 0.5) / TILE)
+    out = np.empty((th, tw, 2), np.float32)
+    for k, (fill, op) in enumerate(((0.0, np.max), (np.inf, np.min))):
+        padded = np.full((th * TILE, tw * TILE), fill, np.float32)
+        padded[:h, :w] = r
+        tiles = np.pad(op(padded.reshape(th, TILE, tw, TILE), axis=(1, 3)), n, constant_values=fill)
+        rows = op(np.stack([tiles[dy:dy + th] for dy in range(2 * n + 1)]), axis=0)  # separable
+        out[..., k] = op(np.stack([rows[:, dx:dx + tw] for dx in range(2 * n + 1)]), axis=0)
+    return out
+
+
+def _prefix_x(src: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Inclusive prefix sums along x in float64, split hi + lo into float32 (hi - hi' + lo - lo' then
+    gives a span's sum to float32 precision even next to a bright sun: no cancellation)."""
+    s = np.cumsum(src, axis=1, dtype=np.float64)
+    hi = s.astype(np.float32)
+    return hi, (s - hi).astype(np.float32)
+
+
+def depth_of_field_gl(rgb: np.ndarray, coc: np.ndarray, depth: np.ndarray, max_radius: int = 16
+                      ) -> tuple[np.ndarray, dict]:
+    """`dof.depth_of_field` on the GPU: same arguments, same image (float32 sums in another order)."""
+    rgb = np.asarray(rgb, np.float32)
+    h, w, _ = rgb.shape
+    r = np.clip(np.nan_to_num(np.asarray(coc, np.float32) * 0.5, nan=0.0, posinf=max_radius), 0, max_radius)
+    z = np.nan_to_num(np.asarray(depth, np.float32), nan=np.inf, posinf=np.inf)
+    big = int(math.ceil(float(r.max()))) if r.size else 0
+    stats = {"max_coc_px": round(float(2 * r.max()), 3) if r.size else 0.0}
+    if big == 0:
+        return rgb.copy(), {**stats, "taps": 1}
+    grid, areas = dof._disc_areas(big)
+    inv_area = (1.0 / np.interp(r, grid, areas)).astype(np.float32)
+    src = np.zeros((h + 2 * big, w + 2 * big, 4), np.float32)
+    src[big:big + h, big:big + w, :3] = rgb * inv_area[..., None]
+    src[big:big + h, big:big + w, 3] = inv_area
+    rzp = np.zeros((h + 2 * big, w + 2 * big, 2), np.float32)
+    rzp[..., 1] = np.inf
+    rzp[big:big + h, big:big + w, 0] = r
+    rzp[big:big + h, big:big + w, 1] = z
+    bounds = _tile_bounds(r, big)
+    hi, lo = _prefix_x(src)
+    with GpuPasses() as g:
+        texs = {"src": g.upload(src), "rz": g.upload(rzp), "tiles": g.upload(bounds), "sum_hi": g.upload(hi),
+                "sum_lo": g.upload(lo)}
+        img = g.read(g.run("dof_gather.frag", (w, h), texs, defines={"PAD": big, "TILE": TILE}), 3)
+    taps = sum(1 for dy in range(-big, big + 1) for dx in range(-big, big + 1) if math.hypot(dx, dy) <= big + 0.5)
+    return img, {**stats, "taps": taps, "gpu_taps_per_pixel": _mean_taps(bounds)}
+
+
+def _mean_taps(bounds: np.ndarray) -> float:
+    """Mean texel reads per pixel of the tiled loop: the ring between the inner span and the reach
+    (about pi (R + 0.5)^2 - pi (m - 0.5)^2) plus 4 prefix reads per inner row."""
+    outer = np.ceil(bounds[..., 0]) + 0.5
+    inner = np.maximum(bounds[..., 1] - 0.5, 0.0)
+    return round(float(np.mean(np.pi * (outer**2 - inner**2) + 4 * 2 * np.floor(inner))), 1)
+
+
+def glare_gl(rgb: np.ndarray, threshold: float = 1.0, strength: float = 0.1, streaks: int = 4,
+             angle: float = 45.0, length: float = 24.0) -> tuple[np.ndarray, np.ndarray]:
+    """`glare.glare` on the GPU: (image with glare, the star layer), the same passes as the reference
+    (each ray ray_passes(length) passes of 4 bilinear taps at spacing 4^k, one LINEAR read a tap)."""
+    rgb = np.asarray(rgb, np.float32)
+    h, w, _ = rgb.shape
+    a = math.exp(-1.0 / max(length, 1e-6))
+    passes = glare.ray_passes(length)
+    taps = 4**passes
+    norm = (1 - a**taps) / (1 - a) if a < 1 else float(taps)
+    pad = (w + 2, h + 2)
+    with GpuPasses() as g:
+        src = g.upload(rgb)
+        bright = g.run("glare_bright.frag", pad, {"src": src}, {"threshold": float(threshold)})
+        layer = None
+        for k in range(streaks):
+            rad = math.radians(angle + 360.0 * k / streaks)
+            d = (math.cos(rad), -math.sin(rad))  # as the reference: array row = texel row, y grows down
+            cur = bright
+            for j in range(passes):
+                s = 4**j
+                last = j == passes - 1
+                texs = {"src": cur} if not (last and layer is not None) else {"src": cur, "base": layer}
+                uniforms = {"weights": np.array([a ** (s * i) for i in range(4)], np.float32),
+                            "step_px": (s * d[0], s * d[1]),
+                            "scale": float(1.0 / (norm * max(streaks, 1))) if last else 1.0}
+                nxt = g.run("glare_streak.frag", pad, texs, uniforms, {"HAS_BASE": int(last and layer is not None)},
+                            filters={"src": "linear"})
+                if cur is not bright:
+                    g.free(cur)
+                cur = nxt
+            if layer is not None:
+                g.free(layer)
+            layer = cur
+        outs = g.run_multi("glare_combine.frag", (w, h), 2, {"src": src, "bright": bright, "layer": layer},
+                           {"strength": float(strength)})
+        return g.read(outs[0], 3), g.read(outs[1], 3)
