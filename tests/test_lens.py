@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from nodeibl.algo import dof, glare
+from nodeibl.algo import dof, glare, lens_gl
 from nodeibl.algo import material as mat
 from nodeibl.algo import render_ref as rr
 from nodeibl.algo.camera import OrbitCamera
@@ -170,3 +170,86 @@ def test_diagonal_rays_follow_their_angle():
     _, layer = glare.glare(img, 1.0, 1.0, 1, 45.0, 8.0)
     lum = layer[..., 0]
     assert lum[32 - 6, 32 + 6] > 10 * lum[32 + 6, 32 - 6] + 1e-6  # up-right (counter-clockwise from +x)
+
+
+# ------------------------------------------------------------------------------- GL vs the references
+
+
+def _dof_scene(h: int, w: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Textured HDR image (a 5000 sun) over near/far/in-focus/infinite depths with sharp edges."""
+    rng = np.random.default_rng(7)
+    img = rng.random((h, w, 3)).astype(np.float32) * 4
+    img[h // 3, w // 3] = 5000.0
+    img[h - 3, 2] = 800.0  # near the border: off-image taps must add nothing
+    y, x = np.mgrid[:h, :w]
+    depth = np.where(x < w // 2, 1.0, 8.0).astype(np.float32) + 0.01 * y
+    depth[: h // 4] = np.inf
+    depth[h // 2:h // 2 + 12, w // 2:w // 2 + 12] = 3.5  # in focus
+    depth[5:9, 40:70] = 0.4  # very near: clipped at max_radius
+    return img, dof.coc_pixels(depth, 3.5, 1.0, 50.0, 24.0, 500), depth
+
+
+@pytest.mark.parametrize("max_radius", [3, 16])
+def test_dof_gl_matches_numpy(max_radius):
+    img, coc, depth = _dof_scene(72, 96)
+    ref, ref_info = dof.depth_of_field(img, coc, depth, max_radius)
+    got, info = lens_gl.depth_of_field_gl(img, coc, depth, max_radius)
+    assert info["taps"] == ref_info["taps"] and info["max_coc_px"] == ref_info["max_coc_px"]
+    assert info["max_coc_px"] == 2 * max_radius  # some sources clipped, so the tile bounds are exercised
+    rel = np.abs(got - ref) / np.maximum(np.abs(ref), 1e-2)
+    assert rel.max() < 2e-5, rel.max()  # float32 sums in another order (prefix sums exact to float32)
+    assert np.abs(got - ref).max() < 1e-3
+
+
+def test_dof_gl_in_focus_and_uniform_blur():
+    """r = 0 everywhere: the image itself; one constant radius: a plain disc average (prefix-sum spans)."""
+    img, _, _ = _dof_scene(40, 52)
+    depth = np.full((40, 52), 2.0, np.float32)
+    got, _ = lens_gl.depth_of_field_gl(img, np.zeros((40, 52), np.float32), depth, 8)
+    assert np.array_equal(got, img)
+    coc = np.full((40, 52), 12.0, np.float32)
+    img[:, 0] = 1e5  # a sun column at the start of every row, dark texture far from it
+    img[:, 10:] *= 1e-3
+    got, _ = lens_gl.depth_of_field_gl(img, coc, depth, 8)
+    ref, _ = dof.depth_of_field(img, coc, depth, 8)
+    far = ref[:, 20:]
+    assert np.abs(got - ref).max() < 2e-5 * np.abs(ref).max()
+    assert (np.abs(got[:, 20:] - far) / far).max() < 1e-5  # spans far from the sun: no cancellation
+
+
+def test_dof_node_backends_agree():
+    img, _, depth = _dof_scene(48, 64)
+    inputs = {"image": Image(img), "depth": Image(depth[..., None])}
+    params = dict(focus_distance=3.5, f_stop=1.4, focal_length=50.0, max_radius=10)
+    gpu, gctx = run_node("DepthOfField", inputs, **params)
+    cpu, cctx = run_node("DepthOfField", inputs, backend="numpy", **params)
+    assert (gctx.stats["backend"], cctx.stats["backend"]) == ("gpu", "numpy")
+    a, b = gpu["image"].pixels, cpu["image"].pixels
+    assert np.abs(a - b).max() < 2e-5 * np.abs(b).max()
+    assert np.array_equal(gpu["coc"].pixels, cpu["coc"].pixels)
+
+
+@pytest.mark.parametrize("args", [(1.0, 0.1, 4, 45.0, 24.0), (0.5, 0.3, 6, 10.0, 5.0), (2.0, 1.0, 3, -30.0, 100.0),
+                                  (1.0, 0.5, 1, 0.0, 0.7)])
+def test_glare_gl_matches_numpy(args):
+    rng = np.random.default_rng(1)
+    img = rng.random((50, 70, 3)).astype(np.float32)
+    img[20, 30], img[45, 3], img[1, 68] = 200.0, 50.0, 30.0
+    ref, ref_layer = glare.glare(img, *args)
+    got, layer = lens_gl.glare_gl(img, *args)
+    scale = float(np.abs(ref_layer).max())
+    assert scale > 1
+    assert np.abs(layer - ref_layer).max() < 2e-5 * scale  # bilinear weights of the sampler: float on llvmpipe
+    assert np.abs(got - ref).max() < 2e-5 * scale
+
+
+def test_glare_node_backends_agree():
+    img = np.full((33, 41, 4), 0.1, np.float32)
+    img[16, 20, :3] = 300.0
+    gpu, gctx = run_node("Glare", {"image": Image(img)}, strength=0.4, streaks=6, angle=15.0, length=9.0)
+    cpu, _ = run_node("Glare", {"image": Image(img)}, strength=0.4, streaks=6, angle=15.0, length=9.0,
+                      backend="numpy")
+    assert gctx.stats["backend"] == "gpu"
+    assert np.abs(gpu["image"].pixels - cpu["image"].pixels).max() < 1e-4
+    assert np.array_equal(gpu["image"].pixels[..., 3], img[..., 3])
+    assert np.abs(gpu["glare"].pixels - cpu["glare"].pixels).max() < 1e-4
