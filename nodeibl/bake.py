@@ -6,7 +6,9 @@ the file writes. The graph is saved next to the files (`bake.json`) so any outpu
 with `nodeibl run`. Files:
 
     skybox.ktx2      the environment cube (level 0 only), RGBA16F (RGBA32F if half would overflow)
-    specular.ktx2    GGX prefiltered cube, full mip chain, level i = roughness i / (levels - 1)
+    specular.ktx2    GGX prefiltered cube, full mip chain, level i = roughness i / (levels - 1); with
+                     `--target filament` r_i = 1 - sqrt(1 - i / (levels - 1)), so Filament's
+                     lod = r (2 - r) (levels - 1) finds the lobe (the mapping is in the KTX2 metadata)
     irradiance.ktx2  E/pi cube (diffuse colour units)
     sh.json          nine SH coefficients: raw L_lm (R&H) and pre-scaled for a polynomial shader
     sh.glsl          the pre-scaled coefficients in a GLSL function (cmgen's --sh-shader style)
@@ -30,6 +32,8 @@ from .errors import InputError, NodeiblError
 from .graph import Graph
 from .io.atomic import atomic_write_text
 
+#: bake targets: the SpecularConvolve level mapping each one's shaders expect
+TARGETS = {"generic": "linear", "filament": "filament"}
 FILES = ("skybox.ktx2", "specular.ktx2", "irradiance.ktx2", "sh.json", "sh.glsl", "brdf_lut.exr", "brdf_lut.png",
          "bake.json")
 #: polynomial P_i(n) of every SH row, so that Y_i = C_i * P_i (R&H eq. 3, `sh.ORDER`)
@@ -40,15 +44,18 @@ BASIS_CONST = np.array([_C[0], _C[1], _C[1], _C[1], _C[2], _C[2], _C[3], _C[2], 
 
 
 def build_graph(probe: str | Path, skybox_size: int = 0, specular_size: int = 256, irradiance_size: int = 32,
-                samples: int = 128, base_dir: str | Path = ".") -> Graph:
+                samples: int = 128, base_dir: str | Path = ".", target: str = "generic") -> Graph:
     """The bake graph: load -> sky (CrossToCube) -> spec (SpecularConvolve, full chain) + diff."""
     if specular_size < 1:
         raise InputError(f"bake: specular size must be at least 1, got {specular_size}")
+    if target not in TARGETS:
+        raise InputError(f"bake: target '{target}': expected one of {', '.join(TARGETS)}")
     g = Graph(base_dir)
     levels = min(12, int(math.log2(specular_size)) + 1)
     g.add_node("HDRLoad", "load", {"path": str(Path(probe).resolve())})
     g.add_node("CrossToCube", "sky", {"size": skybox_size})
-    g.add_node("SpecularConvolve", "spec", {"size": specular_size, "levels": levels, "samples": samples})
+    g.add_node("SpecularConvolve", "spec", {"size": specular_size, "levels": levels, "samples": samples,
+                                            "level_mapping": TARGETS[target]})
     g.add_node("DiffuseConvolve", "diff", {"size": irradiance_size})
     g.connect("load", "image", "sky", "image")
     g.connect("sky", "cube", "spec", "cube")
@@ -88,9 +95,10 @@ def sh_document(coefficients: np.ndarray) -> dict:
 
 def bake(probe: str | Path, out_dir: str | Path, skybox_size: int = 0, specular_size: int = 256,
          irradiance_size: int = 32, samples: int = 128, cache_dir: str | None = None,
-         memory_limit: int = 2 * 2**30, orientation: str = "gl") -> dict[str, Any]:
+         memory_limit: int = 2 * 2**30, orientation: str = "gl", target: str = "generic") -> dict[str, Any]:
     """Run the bake graph and write the bundle into `out_dir`; returns a summary (files, seconds).
-    `orientation` "threejs" mirrors the KTX2 cubes for three.js's CubeTexture (see io/ktx2.py)."""
+    `orientation` "threejs" mirrors the KTX2 cubes for three.js's CubeTexture (see io/ktx2.py);
+    `target` "filament" spaces the specular levels as Filament's shaders read them (TARGETS)."""
     from .io.images import write_image
     from .io.ktx2 import write_cube
     from .scheduler import Engine
@@ -102,7 +110,7 @@ def bake(probe: str | Path, out_dir: str | Path, skybox_size: int = 0, specular_
         raise InputError(f"bake: orientation '{orientation}': expected gl or threejs")
     if not Path(probe).is_file():
         raise InputError(f"{probe}: no such probe file")
-    graph = build_graph(probe, skybox_size, specular_size, irradiance_size, samples)
+    graph = build_graph(probe, skybox_size, specular_size, irradiance_size, samples, target=target)
     t0 = time.perf_counter()
     result = Engine(cache_dir=cache_dir, memory_limit=memory_limit).evaluate(graph, ["sky", "spec", "diff"])
     for nid, rep in result.errors():
@@ -125,7 +133,8 @@ def bake(probe: str | Path, out_dir: str | Path, skybox_size: int = 0, specular_
     notes = [f"node '{nid}' ({graph.nodes[nid].type}): {m}" for nid, rep in result.reports.items()
              for m in rep.messages]
     return {"files": [str(out / f) for f in FILES], "nodes_seconds": t_nodes, "notes": notes,
-            "total_seconds": time.perf_counter() - t0, "levels": len(spec.levels),
+            "total_seconds": time.perf_counter() - t0, "levels": len(spec.levels), "target": target,
+            "roughness": list(spec.roughness),
             "sizes": {"skybox": sky.size, "specular": spec.size, "irradiance": irr.size}}
 
 
@@ -143,6 +152,10 @@ def add_bake_parser(sub: Any) -> None:
     p.add_argument("--orientation", choices=("gl", "threejs"), default="gl",
                    help="KTX2 cube faces: gl (as GL samples nodeibl's right-handed world; default) or threejs "
                         "(mirrored for three.js CubeTexture, which samples at (-x, y, z))")
+    p.add_argument("--target", choices=tuple(TARGETS), default="generic",
+                   help="engine the specular mips are for: generic (level i = roughness i / (levels - 1), lod = "
+                        "r (levels - 1), e.g. three.js-style shaders; default) or filament (Filament's "
+                        "perceptualRoughnessToLod: lod = r (2 - r) (levels - 1))")
     p.add_argument("--cache-dir", help="on-disk cache shared between runs")
     p.add_argument("--memory-limit", type=float, default=2.0, metavar="GIB",
                    help="refuse probes whose pixels would need more than this (default 2 GiB)")
@@ -153,7 +166,7 @@ def cmd_bake(args: argparse.Namespace) -> int:
     if args.memory_limit <= 0:
         raise InputError("bake: --memory-limit must be positive")
     summary = bake(args.probe, args.output, args.skybox_size, args.specular_size, args.irradiance_size,
-                   args.samples, args.cache_dir, int(args.memory_limit * 2**30), args.orientation)
+                   args.samples, args.cache_dir, int(args.memory_limit * 2**30), args.orientation, args.target)
     for note in summary["notes"]:
         print(f"note: {note}", file=sys.stderr)
     for f in summary["files"]:

@@ -153,7 +153,8 @@ class SpecularConvolve(NodeType):
            "split-sum DFG table (GGX, Smith height-correlated) for the pbr shader.")
     inputs = (Input("cube", "cube", "the environment"),)
     outputs = (
-        Output("prefiltered", "cube", "level i: size >> i, perceptual roughness i / (levels - 1), alpha = r^2"),
+        Output("prefiltered", "cube", "level i: size >> i, perceptual roughness per level_mapping (linear: "
+               "i / (levels - 1)), alpha = r^2"),
         Output("brdf_lut", "image", "64x64 (scale, bias): column n.v, row roughness (row 0 = smooth)"),
     )
     params = (
@@ -163,6 +164,9 @@ class SpecularConvolve(NodeType):
         Int("samples", 128, "GGX samples per texel", min=1, max=4096, soft_max=1024),
         Enum("backend", "gpu", ("gpu", "numpy"), "gpu: one compute pass per level (specular_prefilter.comp, "
              "the same samples and mips as numpy); numpy: the reference implementation"),
+        Enum("level_mapping", "linear", specular.LEVEL_MAPPINGS,
+             "roughness of mip level i: linear r = i / (levels - 1), lod = r (levels - 1); filament: "
+             "lod = r (2 - r) (levels - 1), Filament's perceptualRoughnessToLod (for its shaders)"),
     )
     version = 2  # float32 source mips; GPU pass
 
@@ -187,15 +191,15 @@ class SpecularConvolve(NodeType):
             levels = most
         src = rgb(cube.faces)
         step = lambda f: ctx.progress(0.9 * f, "GGX prefilter")  # noqa: E731
-        backend = params["backend"]
+        backend, mapping = params["backend"], params["level_mapping"]
         if backend == "gpu":
             try:
-                chain, rough = specular_gl.prefilter_gl(src, size, levels, samples, progress=step)
+                chain, rough = specular_gl.prefilter_gl(src, size, levels, samples, progress=step, mapping=mapping)
             except GLUnavailable as exc:
                 ctx.warn(f"OpenGL unavailable, using the numpy reference: {exc}")
                 backend = "numpy"
         if backend == "numpy":
-            chain, rough = specular.prefilter(src, size, levels, samples, progress=step)
+            chain, rough = specular.prefilter(src, size, levels, samples, progress=step, mapping=mapping)
         ctx.stats["backend"] = backend
         lut = specular_gl.dfg_lut_gl(64) if backend == "gpu" else specular.dfg_lut(64)
         ctx.progress(0.95, "DFG table")
@@ -205,7 +209,10 @@ class SpecularConvolve(NodeType):
         ctx.stats["lut"] = "64x64 GGX + Smith height-correlated, (scale, bias)"
         if levels > 1 and ctx.diagnostics:
             ctx.stats.update(self._accuracy(src, rough, samples))
-        meta = {**cube.meta, "roughness": "perceptual r per level, alpha = r^2, lod = r * (levels - 1)"}
+        lod = "r * (levels - 1)" if mapping == "linear" else "r * (2 - r) * (levels - 1)"
+        meta = {**cube.meta, "roughness": f"perceptual r per level, alpha = r^2, lod = {lod}",
+                "level_mapping": mapping}
+        ctx.stats["level_mapping"] = mapping
         lut_meta = {"axes": "column: n.v (texel centres), row: perceptual roughness (row 0 = 0)",
                     "channels": "scale, bias: specular = prefiltered * (f0 * scale + bias)",
                     "model": "GGX, Smith height-correlated visibility"}

@@ -116,3 +116,25 @@ def test_sh_json_coefficients_are_what_three_js_light_probes_expect(bundle):
              + c[4] * 2.0 * 0.429043 * x * y + c[5] * 2.0 * 0.429043 * y * z + c[6] * (0.743125 * z * z - 0.247708)
              + c[7] * 2.0 * 0.429043 * x * z + c[8] * 0.429043 * (x * x - y * y))
     np.testing.assert_allclose(three, shm.irradiance(c, n), rtol=5e-5, atol=1e-6)  # three: 6-digit constants
+
+
+def test_bake_target_filament_records_the_level_mapping(tmp_path):
+    out = tmp_path / "fil"
+    assert main(["bake", str(PROBES / "uffizi.hdr"), "-o", str(out), *ARGS, "--target", "filament"]) == 0
+    kv = parse((out / "specular.ktx2").read_bytes())["kv"]
+    import json
+
+    info = json.loads(kv["nodeibl"].rstrip(b"\0").decode())
+    want = [1 - math.sqrt(1 - p / 4) for p in range(5)]
+    assert info["level_mapping"] == "filament"
+    assert info["roughness"] == pytest.approx(want)
+    assert [4 * r * (2 - r) for r in info["roughness"]] == pytest.approx(range(5))  # Filament's lod = level
+    back = ktx2.read_cube(out / "specular.ktx2")
+    assert back.roughness == pytest.approx(want) and back.meta["level_mapping"] == "filament"
+    assert '"level_mapping": "filament"' in (out / "bake.json").read_text()
+
+
+def test_bake_refuses_an_unknown_target(tmp_path, capsys):
+    assert main(["bake", str(PROBES / "uffizi.hdr"), "-o", str(tmp_path / "x"), "--target", "unity"]) == 2
+    assert "invalid choice: 'unity'" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()

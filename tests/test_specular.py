@@ -115,3 +115,34 @@ def test_lut_never_gains_energy():
 
     lut = dfg_lut(32, 256)
     assert lut.sum(axis=-1).max() <= 1.0 + 1e-6 and lut.min() >= 0.0
+
+
+def test_level_roughness_filament_mapping():
+    """Filament's perceptualRoughnessToLod lod = r (2 - r) (levels - 1) lands on level i for r_i."""
+    for levels in (2, 5, 9):
+        rough = specular.level_roughness(levels, "filament")
+        lod = [(levels - 1) * r * (2 - r) for r in rough]
+        assert lod == pytest.approx(list(range(levels)), abs=1e-9)
+        assert rough[0] == 0.0 and rough[-1] == 1.0
+        assert all(a < b for a, b in zip(rough, rough[1:], strict=False))
+    assert specular.level_roughness(5, "filament")[1] == pytest.approx(1 - math.sqrt(0.75))
+    assert specular.level_roughness(1, "filament") == [0.0]
+    with pytest.raises(ValueError, match="level mapping"):
+        specular.level_roughness(4, "log")
+
+
+@pytest.mark.parametrize("backend", ["numpy", "gpu"])
+def test_specular_convolve_filament_levels(backend):
+    cube = Cube(probe_cube("grace", 16))
+    out, ctx = run_node("SpecularConvolve", {"cube": cube}, size=16, levels=5, samples=16, level_mapping="filament",
+                        backend=backend)
+    pre = out["prefiltered"]
+    want = [1 - math.sqrt(1 - i / 4) for i in range(5)]
+    assert pre.roughness == pytest.approx(want)
+    assert pre.meta["level_mapping"] == "filament" and ctx.stats["level_mapping"] == "filament"
+    # each level is the GGX lobe of its own roughness (not the linear one)
+    chain = specular.source_chain(cube.faces)
+    ref = specular.prefilter_level(chain, 4, want[2], 16)
+    lin = specular.prefilter_level(chain, 4, 0.5, 16)
+    assert np.abs(pre.mips[1] - ref).max() < 1e-4 * np.abs(ref).max()
+    assert np.abs(pre.mips[1] - lin).max() > 1e-2 * np.abs(ref).max()

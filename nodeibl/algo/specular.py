@@ -2,7 +2,8 @@
 
 Prefiltered chain: level i has face size max(1, size >> i) and perceptual roughness
 r_i = i / (levels - 1) (linear in the mip level, level 0 = the source at r = 0); the GGX width is
-alpha = r^2 (Burley / Filament). A shader picks lod = roughness * (levels - 1).
+alpha = r^2 (Burley / Filament). A shader picks lod = roughness * (levels - 1); with the `filament`
+level mapping level i has r = 1 - sqrt(1 - i / (levels - 1)), Filament's lod = r (2 - r) (levels - 1).
 
 Each texel of level i > 0 is sum_k L(l_k) (n.l_k) / sum_k (n.l_k) over `samples` Hammersley GGX
 half-vectors h_k around n (with Karis's n = v = r assumption), which converges to
@@ -32,11 +33,27 @@ LUT_SAMPLES = 1024
 LOD_BIAS = 0.0
 
 
-def level_roughness(levels: int) -> list[float]:
-    """Perceptual roughness of every level: linear in the level, 0 at level 0, 1 at the last."""
+LEVEL_MAPPINGS = ("linear", "filament")
+
+
+def level_roughness(levels: int, mapping: str = "linear") -> list[float]:
+    """Perceptual roughness of every level, 0 at level 0 and 1 at the last.
+
+    linear: r_i = i / (levels - 1) (a shader picks lod = r (levels - 1));
+    filament: r_i = 1 - sqrt(1 - i / (levels - 1)), the inverse of Filament's
+    perceptualRoughnessToLod lod = r (2 - r) (levels - 1) (shaders/src/light_indirect.fs; cmgen and
+    IBLPrefilterContext's lodToPerceptualRoughness): more levels for smooth surfaces, where the
+    lobe changes fastest, so a Filament shader sampling the chain gets the lobe it expects."""
     if levels < 1:
         raise ValueError(f"levels must be >= 1, got {levels}")
-    return [0.0] if levels == 1 else [i / (levels - 1) for i in range(levels)]
+    if mapping not in LEVEL_MAPPINGS:
+        raise ValueError(f"level mapping must be one of {', '.join(LEVEL_MAPPINGS)}, got {mapping!r}")
+    if levels == 1:
+        return [0.0]
+    lods = [i / (levels - 1) for i in range(levels)]
+    if mapping == "linear":
+        return lods
+    return [0.0 if t == 0 else min(1.0, max(0.0, 1.0 - math.sqrt(max(0.0, 1.0 - t)))) for t in lods]
 
 
 def hammersley(n: int) -> np.ndarray:
@@ -144,7 +161,7 @@ def prefilter_level(chain: list[np.ndarray], size: int, roughness: float, sample
 
 
 def prefilter(faces: np.ndarray, size: int = 128, levels: int = 6, samples: int = 128,
-              progress=None) -> tuple[list[np.ndarray], list[float]]:
+              progress=None, mapping: str = "linear") -> tuple[list[np.ndarray], list[float]]:
     """The prefiltered chain: (levels as (6, s, s, C) arrays with s = max(1, size >> i), roughness)."""
     if size < 1:
         raise ValueError(f"size must be >= 1, got {size}")
@@ -153,8 +170,8 @@ def prefilter(faces: np.ndarray, size: int = 128, levels: int = 6, samples: int 
     max_levels = int(math.log2(size)) + 1
     if not 1 <= levels <= max_levels:
         raise ValueError(f"levels must be in 1..{max_levels} for size {size}, got {levels}")
+    rough = level_roughness(levels, mapping)
     chain = source_chain(faces)
-    rough = level_roughness(levels)
     out = [level_zero(chain, size)]
     for i in range(1, levels):
         sub = None if progress is None else (lambda f, i=i: progress((i - 1 + f) / (levels - 1)))

@@ -111,7 +111,7 @@ def _run_level(env: ChainTexture, size: int, table: np.ndarray, total: float) ->
 
 
 def prefilter_gl(faces: np.ndarray, size: int, levels: int, samples: int,
-                 progress=None) -> tuple[list[np.ndarray], list[float]]:
+                 progress=None, mapping: str = "linear") -> tuple[list[np.ndarray], list[float]]:
     """`specular.prefilter` with every level > 0 computed on the engine's GL context.
 
     Only the source mips that some sample reads are uploaded: every lod is at least the smallest
@@ -122,7 +122,7 @@ def prefilter_gl(faces: np.ndarray, size: int, levels: int, samples: int,
     from nodeibl.gl import gl_context
 
     chain = specular.source_chain(faces)
-    rough = specular.level_roughness(levels)
+    rough = specular.level_roughness(levels, mapping)
     tables = [sample_table(samples, rough[i], chain[0].shape[1]) for i in range(1, levels)]
     lods = [float(t[:, 3].min()) for t, _ in tables if len(t)]
     base = int(min(max(0.0, math.floor(min(lods))) if lods else 0, len(chain) - 1))

@@ -189,6 +189,9 @@ def write_cube(path: str | Path, cube: object, fmt: str = "auto", orientation: s
                   "orientation": orientation}
     if cube.roughness:  # type: ignore[attr-defined]
         info["roughness"] = list(cube.roughness)  # type: ignore[attr-defined]
+        mapping = cube.meta.get("level_mapping")  # type: ignore[attr-defined]
+        if mapping:  # how a shader turns roughness into lod (SpecularConvolve.level_mapping)
+            info["level_mapping"] = str(mapping)
     try:
         data = encode(levels, fmt, info=info)
     except InputError as exc:
@@ -298,7 +301,10 @@ def read_cube(path: str | Path, memory_limit: int | None = None):
     levels = tex.levels
     if info.get("orientation") == "threejs":  # written mirrored for three.js: undo it
         levels = [mirror_x(a) for a in levels]
-    return Cube(levels[0], mips=tuple(levels[1:]), roughness=rough, meta={"format": "ktx2"})
+    meta = {"format": "ktx2"}
+    if rough and isinstance(info.get("level_mapping"), str):
+        meta["level_mapping"] = info["level_mapping"]
+    return Cube(levels[0], mips=tuple(levels[1:]), roughness=rough, meta=meta)
 
 
 def read_image(path: str | Path, memory_limit: int | None = None) -> tuple[np.ndarray, dict]:
