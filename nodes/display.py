@@ -46,6 +46,23 @@ class DisplayTransform(NodeType):
                "the built-in config; 'Linear Rec.709 (sRGB)' for sRGB-primaries probes)"),
     )
 
+    @classmethod
+    def choices(cls, param_name: str, params: dict[str, Any]) -> list[str] | None:
+        """What the config offers for `display`, `view` (of the chosen display), `look` and
+        `colorspace` (for the editor's drop-downs; "" first where blank means the config's default).
+        Raises OcioError for a config that does not load."""
+        if param_name not in ("display", "view", "look", "colorspace"):
+            return None
+        ch = ocio.choices(params.get("config", ""))
+        if param_name == "display":
+            return ["", *ch.displays]
+        if param_name == "view":
+            display = params.get("display", "") or ch.default_display
+            return ["", *ch.views.get(display, ())]
+        if param_name == "look":
+            return ["", *ch.looks]
+        return list(ch.colorspaces)
+
     def check(self, params: dict[str, Any], connected: set[str]) -> list[str]:
         try:
             ocio.resolve(params.get("config", ""), params.get("display", ""), params.get("view", ""),

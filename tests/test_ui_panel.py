@@ -136,3 +136,47 @@ def test_one_path_edit_is_one_undo_step(panel):
     ed.edit.editingFinished.emit()  # and focus leaving the field
     assert undo.count() == n + 1
     assert undo.undoText() == "Set path"
+
+
+def test_display_transform_fields_are_menus_of_the_config(panel):
+    """display/view/look/colorspace list the OCIO config's choices; the view list follows the display;
+    a pick or a typed value is one undo step; config stays a text field."""
+    from nodeibl.algo import ocio
+    from nodeibl.ui.params import ChoiceEditor
+
+    ch = ocio.choices("")
+    nid = show(panel, "DisplayTransform")
+    eds = panel.editors
+    assert all(isinstance(eds[n], ChoiceEditor) for n in ("display", "view", "look", "colorspace"))
+    assert isinstance(eds["config"], TextEditor)
+    assert eds["display"].items() == ["", *ch.displays]
+    assert eds["view"].items() == ["", *ch.views[ch.default_display]]
+    assert eds["look"].items() == ["", *ch.looks] and eds["colorspace"].items() == list(ch.colorspaces)
+    assert eds["colorspace"].combo.currentText() == "scene_linear"
+    assert panel.width() <= DOCK_W
+    other = next(d for d in ch.displays if ch.views[d] != ch.views[ch.default_display])
+    undo = panel.doc_.undo
+    n = undo.count()
+    combo = eds["display"].combo
+    combo.setCurrentIndex(combo.findText(other))
+    combo.textActivated.emit(other)
+    assert panel.doc_.graph.node(nid).params["display"] == other
+    assert undo.count() == n + 1 and undo.undoText() == "Set display"
+    assert eds["view"].items() == ["", *ch.views[other]]  # re-listed for the new display
+    eds["look"].combo.setEditText("typed, not listed")
+    eds["look"].combo.lineEdit().editingFinished.emit()
+    assert panel.doc_.graph.node(nid).params["look"] == "typed, not listed"  # free text: check() judges it
+    undo.undo()
+    undo.undo()
+    assert eds["view"].items() == ["", *ch.views[ch.default_display]]
+    assert eds["display"].combo.currentText() == ""
+
+
+def test_choices_provider_falls_back_to_text():
+    from nodeibl.ui import choices
+
+    cls = registry.get("DisplayTransform")
+    get = choices.provider(cls, "view")
+    assert get({"config": "/no/such/config.ocio", "display": ""}) is None  # a bad config: no menu, no crash
+    assert choices.provider(cls, "config") is None
+    assert choices.provider(registry.get("HDRLoad"), "path") is None

@@ -36,6 +36,7 @@ from PySide6.QtWidgets import (
 
 from nodeibl.params import Param
 
+from . import choices as choice_menus
 from . import commands
 from .document import Document
 from .model import relative_path
@@ -269,6 +270,55 @@ class TextEditor(ParamEditor):
             self._emit(rel)
 
 
+class ChoiceEditor(ParamEditor):
+    """A string param with a menu of the node type's choices (ui/choices.py); still editable, because a
+    value may be typed (several looks, a role): the node's check() judges it. `refresh(params)`
+    re-lists after another param changed (a view list follows its display)."""
+
+    def __init__(self, spec: Param, choices: choice_menus.Provider, params: dict[str, Any],
+                 parent: QWidget | None = None) -> None:
+        super().__init__(spec, parent)
+        self.choices = choices
+        self.combo = QComboBox(self)
+        self.combo.setEditable(True)
+        self.combo.setInsertPolicy(QComboBox.InsertPolicy.NoInsert)
+        self.combo.setSizeAdjustPolicy(QComboBox.SizeAdjustPolicy.AdjustToMinimumContentsLengthWithIcon)
+        self.combo.setMinimumContentsLength(8)
+        self.combo.lineEdit().setPlaceholderText("(config default)")
+        self._shown = ""
+        lay = QHBoxLayout(self)
+        lay.setContentsMargins(0, 0, 0, 0)
+        lay.addWidget(self.combo, 1)
+        self.refresh(params)
+        self.combo.textActivated.connect(lambda _t: self._commit())
+        self.combo.lineEdit().editingFinished.connect(self._commit)
+
+    def items(self) -> list[str]:
+        return [self.combo.itemText(i) for i in range(self.combo.count())]
+
+    def refresh(self, params: dict[str, Any]) -> None:
+        listed = self.choices(params) or []
+        if listed == self.items():
+            return
+        self._updating = True
+        try:
+            self.combo.clear()
+            self.combo.addItems(listed)
+            self.combo.setEditText(self._shown)
+        finally:
+            self._updating = False
+
+    def _commit(self) -> None:
+        text = self.combo.currentText()
+        if text != self._shown:
+            self._shown = text
+            self._emit(text)
+
+    def _show(self, value: Any) -> None:
+        self._shown = str(value)
+        self.combo.setEditText(str(value))
+
+
 class Vec3Editor(ParamEditor):
     """Three spin boxes; a colour also gets a swatch that opens a colour picker (HDR values keep
     their magnitude: the picker edits the hue/saturation, the brightest channel sets the scale)."""
@@ -331,7 +381,13 @@ class Vec3Editor(ParamEditor):
             self._emit(new)
 
 
-def make_editor(spec: Param, base_dir: Path, save_dialog: bool) -> ParamEditor:
+def make_editor(spec: Param, base_dir: Path, save_dialog: bool, cls: type | None = None,
+                params: dict[str, Any] | None = None) -> ParamEditor:
+    """The editor for a param; a string param of a node type `cls` that lists choices gets a menu."""
+    if spec.kind == "string" and cls is not None:
+        menu = choice_menus.provider(cls, spec.name)
+        if menu is not None:
+            return ChoiceEditor(spec, menu, params or {})
     if spec.kind in ("float", "int"):
         return NumberEditor(spec)
     if spec.kind == "bool":
@@ -451,7 +507,7 @@ class ParamPanel(QScrollArea):
         save_dialog = cls.category == "Output"
         values = node.effective_params()
         for spec in cls.params:
-            editor = make_editor(spec, self.doc.graph.base_dir, save_dialog)
+            editor = make_editor(spec, self.doc.graph.base_dir, save_dialog, cls, values)
             editor.set_value(values[spec.name])
             editor.edited.connect(lambda v, key, name=spec.name: self._edited(name, v, key))
             if isinstance(editor, NumberEditor) and editor.slider is not None:
@@ -518,8 +574,12 @@ class ParamPanel(QScrollArea):
         if node_id != self.node_id or name not in self.editors:
             return
         node = self.doc.graph.node(node_id)
-        self.editors[name].set_value(node.effective_params()[name])
+        values = node.effective_params()
+        self.editors[name].set_value(values[name])
         self.rows[name].set_default_state(name not in node.params)
+        for editor in self.editors.values():
+            if isinstance(editor, ChoiceEditor):
+                editor.refresh(values)
 
 
 def _short(message: str, name: str) -> str:
