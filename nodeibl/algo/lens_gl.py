@@ -2,7 +2,7 @@
 
 DOF (shaders/dof_gather.frag) is the reference's gather, texel for texel, with two savings that keep
 its numbers: the source's colour is pre-multiplied by its 1 / disc area so a tap is one fused
-multiply-add, and every 16x16 tile loops only as far as the largest radius that can reach it (a tap
+multiply-add, and every 8x8 tile loops only as far as the largest radius that can reach it (a tap
 beyond every reaching disc has zero weight), so in-focus regions cost a few taps instead of
 (2 max_radius + 1)^2.
 """
@@ -16,23 +16,37 @@ import numpy as np
 from . import dof, glare
 from .gpu_image import GpuPasses
 
-TILE = 16
+TILE = 8
+
+
+def _dilate(tiles: np.ndarray, n: int, op, fill: float) -> np.ndarray:
+    """`op` (np.max / np.min) over the (2n + 1)^2 tiles around each tile, `fill` beyond the grid."""
+    th, tw = tiles.shape
+    p = np.pad(tiles, n, constant_values=fill)
+    rows = op(np.stack([p[dy:dy + th] for dy in range(2 * n + 1)]), axis=0)  # separable
+    return op(np.stack([rows[:, dx:dx + tw] for dx in range(2 * n + 1)]), axis=0)
 
 
 def _tile_bounds(r: np.ndarray, big: int) -> np.ndarray:
-    """(ceil(H/TILE), ceil(W/TILE), 2) float32 per tile: the largest radius of any pixel near enough
-    (`big` + 0.5 pixels) to reach a pixel of the tile, and the smallest radius among those pixels
-    (tile maxima / minima over the tiles within that distance: conservative both ways)."""
+    """(ceil(H/TILE), ceil(W/TILE), 2) float32 per tile: R, the largest radius of any pixel near
+    enough (`big` + 0.5 pixels) to reach a pixel of the tile, and m, a radius such that every
+    pixel within m - 0.5 of any pixel of the tile has a radius >= m (then every source there
+    covers the pixel fully). m is the best of min(min radius over the tiles within k, k TILE + 0.5)
+    for k = 0..n: tiles within k hold every pixel within k TILE (Chebyshev) of the tile."""
     h, w = r.shape
     th, tw = -(-h // TILE), -(-w // TILE)
     n = math.ceil((big + 0.5) / TILE)
     out = np.empty((th, tw, 2), np.float32)
-    for k, (fill, op) in enumerate(((0.0, np.max), (np.inf, np.min))):
-        padded = np.full((th * TILE, tw * TILE), fill, np.float32)
-        padded[:h, :w] = r
-        tiles = np.pad(op(padded.reshape(th, TILE, tw, TILE), axis=(1, 3)), n, constant_values=fill)
-        rows = op(np.stack([tiles[dy:dy + th] for dy in range(2 * n + 1)]), axis=0)  # separable
-        out[..., k] = op(np.stack([rows[:, dx:dx + tw] for dx in range(2 * n + 1)]), axis=0)
+    grid = np.zeros((th * TILE, tw * TILE), np.float32)
+    grid[:h, :w] = r
+    out[..., 0] = _dilate(grid.reshape(th, TILE, tw, TILE).max(axis=(1, 3)), n, np.max, 0.0)
+    grid[h:, :], grid[:, w:] = np.inf, np.inf  # off the image: zeros in every texture, any radius is exact
+    near = grid.reshape(th, TILE, tw, TILE).min(axis=(1, 3))
+    m = np.minimum(near, 0.5)
+    for k in range(1, n + 1):
+        near = _dilate(near, 1, np.min, np.inf)
+        m = np.maximum(m, np.minimum(near, k * TILE + 0.5))
+    out[..., 1] = np.minimum(m, out[..., 0])
     return out
 
 
