@@ -1,10 +1,15 @@
 """Depth of field and glare as GL passes on the engine's context (references: nodeibl.algo.dof, glare).
 
-DOF (shaders/dof_gather.frag) is the reference's gather, texel for texel, with two savings that keep
-its numbers: the source's colour is pre-multiplied by its 1 / disc area so a tap is one fused
-multiply-add, and every 8x8 tile loops only as far as the largest radius that can reach it (a tap
-beyond every reaching disc has zero weight), so in-focus regions cost a few taps instead of
-(2 max_radius + 1)^2.
+DOF (shaders/dof_gather.frag) is the reference's gather without approximation, made cheaper three ways:
+- a source's colour is pre-multiplied by its 1 / disc area, so a tap is one multiply-add of a texel;
+- every TILE x TILE tile loops only as far as the largest circle that can reach it (a tap beyond every
+  reaching disc has zero weight), so in-focus regions cost a few taps;
+- inside radius m - 0.5, where m is no more than the smallest circle of any source there, every
+  source covers the pixel fully (weight exactly 1): each row of that inner disc is one difference of
+  prefix sums (float64 split into two float32 textures, so a sun elsewhere on the row cancels
+  nothing), and only the ring out to the largest circle is tapped one texel at a time.
+Glare runs the reference's passes as they are: bright part, 4 bilinear taps per pass (one LINEAR
+read each; a one-texel zero frame stands for the reference's zeros off the image), combine.
 """
 
 from __future__ import annotations
