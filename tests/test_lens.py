@@ -253,3 +253,24 @@ def test_glare_node_backends_agree():
     assert np.abs(gpu["image"].pixels - cpu["image"].pixels).max() < 1e-4
     assert np.array_equal(gpu["image"].pixels[..., 3], img[..., 3])
     assert np.abs(gpu["glare"].pixels - cpu["glare"].pixels).max() < 1e-4
+
+
+def test_lens_nodes_fall_back_to_numpy_without_gl_or_past_the_texture_limit(monkeypatch):
+    import nodeibl.nodes.lens as mod
+    from nodeibl.gl import GLUnavailable
+
+    def no_gl() -> int:
+        raise GLUnavailable("no EGL here")
+
+    img, _, depth = _dof_scene(24, 32)
+    inputs = {"image": Image(img), "depth": Image(depth[..., None])}
+    monkeypatch.setattr(mod, "max_texture_size", no_gl)
+    out, ctx = run_node("DepthOfField", inputs, focal_length=50.0, f_stop=1.4, max_radius=4)
+    assert ctx.stats["backend"] == "numpy" and any("no EGL here" in m for m in ctx.messages)
+    ref, _ = dof.depth_of_field(img, out["coc"].pixels[..., 0], depth, 4)
+    assert np.array_equal(out["image"].pixels, ref)
+    monkeypatch.setattr(mod, "max_texture_size", lambda: 33)  # 32 + 2: fits Glare's frame, not DOF's pad of 8
+    out, ctx = run_node("DepthOfField", inputs, focal_length=50.0, f_stop=1.4, max_radius=4)
+    assert ctx.stats["backend"] == "numpy" and any("texture limit 33" in m for m in ctx.messages)
+    _, ctx = run_node("Glare", {"image": Image(img[:, :31])})
+    assert ctx.stats["backend"] == "gpu" and not ctx.messages
