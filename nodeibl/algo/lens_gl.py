@@ -55,12 +55,18 @@ def _tile_bounds(r: np.ndarray, big: int) -> np.ndarray:
     return out
 
 
-def _prefix_x(src: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _prefix_x(src: np.ndarray, rows: int = 32) -> tuple[np.ndarray, np.ndarray]:
     """Inclusive prefix sums along x in float64, split hi + lo into float32 (hi - hi' + lo - lo' then
-    gives a span's sum to float32 precision even next to a bright sun: no cancellation)."""
-    s = np.cumsum(src, axis=1, dtype=np.float64)
-    hi = s.astype(np.float32)
-    return hi, (s - hi).astype(np.float32)
+    gives a span's sum to float32 precision even next to a bright sun: no cancellation). In bands of
+    `rows` rows so the float64 temporaries stay in cache (3x faster at 1024^2 than in one go)."""
+    hi, lo = np.empty_like(src), np.empty_like(src)
+    for y in range(0, src.shape[0], rows):
+        s = np.cumsum(src[y:y + rows], axis=1, dtype=np.float64)
+        band = hi[y:y + rows]
+        band[...] = s
+        np.subtract(s, band, out=s)
+        lo[y:y + rows] = s
+    return hi, lo
 
 
 def depth_of_field_gl(rgb: np.ndarray, coc: np.ndarray, depth: np.ndarray, max_radius: int = 16
@@ -77,8 +83,9 @@ def depth_of_field_gl(rgb: np.ndarray, coc: np.ndarray, depth: np.ndarray, max_r
     grid, areas = dof._disc_areas(big)
     inv_area = (1.0 / np.interp(r, grid, areas)).astype(np.float32)
     src = np.zeros((h + 2 * big, w + 2 * big, 4), np.float32)
-    src[big:big + h, big:big + w, :3] = rgb * inv_area[..., None]
-    src[big:big + h, big:big + w, 3] = inv_area
+    inner = src[big:big + h, big:big + w]
+    np.multiply(rgb, inv_area[..., None], out=inner[..., :3])
+    inner[..., 3] = inv_area
     rzp = np.zeros((h + 2 * big, w + 2 * big, 2), np.float32)
     rzp[..., 1] = np.inf
     rzp[big:big + h, big:big + w, 0] = r
