@@ -274,3 +274,24 @@ def test_lens_nodes_fall_back_to_numpy_without_gl_or_past_the_texture_limit(monk
     assert ctx.stats["backend"] == "numpy" and any("texture limit 33" in m for m in ctx.messages)
     _, ctx = run_node("Glare", {"image": Image(img[:, :31])})
     assert ctx.stats["backend"] == "gpu" and not ctx.messages
+
+
+def test_dof_tile_bounds_are_conservative():
+    """Per tile, R covers every source whose disc reaches a tile pixel, and every source within m - 0.5
+    of a tile pixel has radius >= m (so the prefix-sum inner spans are exact); m is not trivially 0."""
+    rng = np.random.default_rng(11)
+    h, w, big = 37, 45, 9
+    r = (6.0 + 3.0 * rng.random((h, w))).astype(np.float32)
+    r[20:30, 5:15] = 0.0
+    r[3, 40], r[33, 30] = 0.2, 1.5
+    b = lens_gl._tile_bounds(r, big)
+    t = lens_gl.TILE
+    y, x = np.mgrid[:h, :w]
+    for ty in range(b.shape[0]):
+        for tx in range(b.shape[1]):
+            big_r, m = b[ty, tx]
+            py, px = np.mgrid[ty * t:min(h, ty * t + t), tx * t:min(w, tx * t + t)]
+            d = np.sqrt((y[None] - py.reshape(-1, 1, 1)) ** 2 + (x[None] - px.reshape(-1, 1, 1)) ** 2).min(axis=0)
+            assert r[d < r + 0.5].max(initial=0.0) <= big_r  # every reaching source
+            assert r[d <= m - 0.5].min(initial=np.inf) >= m  # the inner disc: full coverage
+    assert np.mean(b[..., 1] > 3) > 0.3
