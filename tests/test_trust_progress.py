@@ -46,7 +46,8 @@ def _check(node, inputs, extra, base=Path("."), least=3, cancel_at=2):
 
 
 def test_glare_reports_each_ray_and_stops_between_rays():
-    _check("Glare", {"image": Image(RNG.random((32, 48, 3), dtype=np.float32) * 4)}, {"streaks": 6}, least=6)
+    _check("Glare", {"image": Image(RNG.random((32, 48, 3), dtype=np.float32) * 4)},
+           {"streaks": 6, "backend": "numpy"}, least=6)  # the numpy loop; the GL pass is one draw per ray
 
 
 def test_merge_exposures_reports_the_response_and_each_bracket():
@@ -112,7 +113,8 @@ def test_depth_of_field_reports_each_row_of_taps():
     depth = Image(np.full((h, w, 1), 0.3, np.float32) + RNG.random((h, w, 1), dtype=np.float32) * 9,
                   {"camera": {"fov": 45.0}})  # near pixels: discs of up to ~10 px, capped at 4
     img = Image(RNG.random((h, w, 3), dtype=np.float32))
-    _check("DepthOfField", {"image": img, "depth": depth}, {"max_radius": 4, "f_stop": 0.5}, least=5)
+    _check("DepthOfField", {"image": img, "depth": depth}, {"max_radius": 4, "f_stop": 0.5, "backend": "numpy"},
+           least=5)
 
 
 def test_teapot_reports_its_stages_and_stops_between_them():
