@@ -83,6 +83,6 @@ class PathTrace(NodeType):
         if stats.get("non_finite_pixels"):
             ctx.warn(f"{stats['non_finite_pixels']} pixels came back non-finite and were set to 0")
         meta = {"camera": {"yaw": camera.yaw, "pitch": camera.pitch, "distance": camera.distance,
-                           "fov": camera.fov, "target": list(camera.target)}, "linear": True,
+                           "fov": camera.fov, "target": list(camera.target)},
                 "spp": params["spp"]}
         return {"image": Image(pixels, meta)}

@@ -195,8 +195,7 @@ class RenderToFBO(NodeType):
             shadow_lights=params["shadow_lights"], shadow_size=params["shadow_size"],
             shadow_bias=params["shadow_bias"], shadow_rest=params["shadow_rest"])
         ctx.progress(0.0, "uploading scene")
-        renderer = render_gl.SceneRenderer(objects, inputs["background"], lights, settings)
-        try:
+        with render_gl.SceneRenderer(objects, inputs["background"], lights, settings) as renderer:
             if params["samples"] > 1 and renderer.samples < params["samples"]:
                 ctx.warn(f"samples: the driver allows at most {renderer.max_samples}; "
                          f"rendered with {renderer.samples}")
@@ -209,12 +208,10 @@ class RenderToFBO(NodeType):
             ctx.stats["samples"] = renderer.samples
             ctx.stats["shadowed_lights"] = renderer.num_shadowed
             ctx.stats["lights"] = len(renderer.light_dirs)
-        finally:
-            renderer.release()
         ctx.stats["objects"] = len(objects)
         ctx.stats["triangles"] = int(sum(len(o.mesh.indices) for o in objects))
         meta = {"camera": {"yaw": camera.yaw, "pitch": camera.pitch, "distance": camera.distance,
                            "fov": camera.fov, "target": list(camera.target)},
-                "format": params["format"], "linear": True}
+                "format": params["format"]}
         depth_meta = {"camera": meta["camera"], "kind": "depth", "units": "scene"}
         return {"image": Image(pixels, meta), "depth": Image(depth[:, :, None], depth_meta)}

@@ -60,11 +60,8 @@ def capture_cube(objects: list[Object], background: Cube | None, lights: Lights 
     """(6, size, size, 4) float32 radiance + coverage seen from `center` (GL face order)."""
     settings = render_gl.RenderSettings(width=size, height=size, samples=0, format=fmt,
                                         camera=OrbitCamera(), ground=False, shadow_lights=shadow_lights)
-    renderer = render_gl.SceneRenderer(objects, background, lights, settings)
-    try:
+    with render_gl.SceneRenderer(objects, background, lights, settings) as renderer:
         return np.stack([renderer.render(cam)[:, ::-1] for cam in face_cameras(center)])
-    finally:
-        renderer.release()
 
 
 def reads_specular(obj: Object) -> bool:

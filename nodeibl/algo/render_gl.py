@@ -17,12 +17,15 @@ masked SIMD lanes but real loops with uniform bounds, and under MSAA it shades 4
 every sample failed the depth test. So light loops come split (shadowed / unshadowed), are bounded
 by the post-depth coverage (lights.glsl), and the ground is cut into cells that each loop only over
 the shadow maps that can reach them.
+
+The module split: mesh topology (mesh_topology.py), settings and owned GL objects
+(render_resources.py), shadow atlas and ground (render_shadows.py); this module sets objects up and
+draws frames.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 
 import moderngl
 import numpy as np
@@ -31,181 +34,15 @@ from .. import gl
 from ..datatypes import Cube, Lights, Object
 from ..errors import InputError
 from . import material as mat
-from .camera import OrbitCamera, gl_bytes, look_at, orthographic
+from .camera import OrbitCamera, gl_bytes
+from .mesh_topology import closed_outward, components, opening_caps, watertight
+from .render_resources import FORMATS, GLResources, RenderSettings, inside, scene_bounds, validate_object
+from .render_shadows import GROUND_CELLS, GROUND_EXTENT, MAX_LIGHTS, MAX_SHADOWED, ShadowsAndGround
 
-FORMATS = {"rgba16f": "f2", "rgba32f": "f4"}
-GROUND_EXTENT = 20.0  # ground half size in scene radii (render_ref uses the same)
+__all__ = ["FORMATS", "GROUND_CELLS", "GROUND_EXTENT", "MAX_LIGHTS", "MAX_SHADOWED", "RenderSettings",
+           "SceneRenderer", "closed_outward", "components", "inside", "merge_rects", "opening_caps",
+           "render_scene", "scene_bounds", "validate_object", "watertight"]
 _SHADER_DEFINE = {s: "SHADER_" + s.upper() for s in mat.SHADERS}
-MAX_LIGHTS = 1024  # lights.glsl: the per-pixel loops of `lit` (beyond it only ambients see them)
-MAX_SHADOWED = 256  # lights.glsl: lights with a shadow-map tile
-GROUND_CELLS = 16  # the shadow catcher's grid over the region shadows can reach (per axis)
-
-
-@dataclass(frozen=True)
-class RenderSettings:
-    width: int = 256
-    height: int = 256
-    samples: int = 4
-    format: str = "rgba16f"
-    camera: OrbitCamera = field(default_factory=OrbitCamera)
-    ground: bool = False
-    shadow_lights: int = 16
-    shadow_size: int = 256
-    shadow_bias: float = 0.002  # light-space depth (fraction of the scene's diameter along the light)
-    shadow_rest: str = "nearest"  # lights past shadow_lights: material.fold_remainder, or "unshadowed"
-
-
-def scene_bounds(objects: list[Object]) -> tuple[np.ndarray, np.ndarray]:
-    """(min corner, max corner) of every object's mesh; a unit box around the origin without objects."""
-    if not objects:
-        return -np.ones(3), np.ones(3)
-    b = np.array([o.mesh.bounds for o in objects], np.float64)
-    return b[:, 0].min(axis=0), b[:, 1].max(axis=0)
-
-
-def validate_object(obj: Object, where: str) -> None:
-    """Refuse what would crash or poison the GL draw, with a message naming the input."""
-    m = obj.mesh
-    if len(m.indices) == 0 or len(m.positions) == 0:
-        raise InputError(f"{where}: mesh is empty (no triangles)")
-    if not np.all(np.isfinite(m.positions)) or not np.all(np.isfinite(m.normals)):
-        raise InputError(f"{where}: mesh has NaN or infinite vertex positions or normals")
-    if obj.shader not in mat.SHADERS:
-        raise InputError(f"{where}: unknown shader '{obj.shader}' (one of {', '.join(mat.SHADERS)})")
-    for name in mat.NEEDS[obj.shader]:
-        if getattr(obj, name) is None:
-            raise InputError(f"{where}: shader '{obj.shader}' needs the '{name}' cube")
-    fresnel = obj.material.get("fresnel", mat.DEFAULTS["fresnel"])
-    if fresnel not in mat.FRESNEL_MODES:
-        raise InputError(f"{where}: unknown fresnel mode '{fresnel}' (one of {', '.join(mat.FRESNEL_MODES)})")
-    if obj.shader == "pbr" and obj.prefiltered is None and obj.specular is None:
-        raise InputError(f"{where}: shader 'pbr' needs a 'prefiltered' (or 'specular') cube")
-
-
-def inside(point: tuple[float, float, float], bounds: np.ndarray) -> bool:
-    """Whether a point is in a (min, max) box (closed: on its faces counts as inside)."""
-    b = np.asarray(bounds, np.float64)
-    return bool(np.all(np.asarray(point) >= b[0]) and np.all(np.asarray(point) <= b[1]))
-
-
-def closed_outward(positions: np.ndarray, indices: np.ndarray) -> bool:
-    """Whether a mesh is a closed surface with counter-clockwise (front) faces outward: then from any
-    eye outside it only front faces can be seen, and back faces need not be drawn at all. Vertices are
-    welded by exact position only, so a mesh with a crack (or an open one, like Newell's teapot) is
-    always drawn whole."""
-    tris = np.asarray(indices, np.int64).reshape(-1, 3)
-    if len(tris) == 0:
-        return False
-    _, weld = np.unique(np.asarray(positions, np.float64), axis=0, return_inverse=True)
-    t = weld.reshape(-1)[tris]
-    if np.any((t[:, 0] == t[:, 1]) | (t[:, 1] == t[:, 2]) | (t[:, 0] == t[:, 2])):
-        return False
-    # closed and consistently wound: every directed edge once, and its reverse once
-    n = int(weld.max()) + 1
-    a, b = np.concatenate([t[:, 0], t[:, 1], t[:, 2]]), np.concatenate([t[:, 1], t[:, 2], t[:, 0]])
-    fwd, rev = np.sort(a * n + b), np.sort(b * n + a)
-    if np.any(fwd[1:] == fwd[:-1]) or not np.array_equal(fwd, rev):
-        return False
-    p = np.asarray(positions, np.float64)[tris]
-    return float(np.einsum("ij,ij->i", p[:, 0], np.cross(p[:, 1], p[:, 2])).sum()) > 0.0  # outward: volume > 0
-
-
-def watertight(positions: np.ndarray, indices: np.ndarray) -> bool:
-    """Whether a mesh encloses a volume, outward: every edge shared by exactly two triangles once vertices
-    closer than 1e-6 of its size are welded (a UV sphere's seam) and the triangles that welding collapses
-    (its poles) dropped. Two-interface refraction needs that."""
-    pos = np.asarray(positions, np.float64)
-    tris = np.asarray(indices, np.int64).reshape(-1, 3)
-    if len(pos) == 0 or len(tris) == 0:
-        return False
-    q = max(float(np.ptp(pos, axis=0).max()), 1e-30) * 1e-6
-    _, weld = np.unique(np.round(pos / q), axis=0, return_inverse=True)
-    t = weld.reshape(-1)[tris]
-    keep = (t[:, 0] != t[:, 1]) & (t[:, 1] != t[:, 2]) & (t[:, 0] != t[:, 2])
-    t, tris = t[keep], tris[keep]
-    if len(t) == 0:
-        return False
-    n = int(weld.max()) + 1
-    a, b = np.concatenate([t[:, 0], t[:, 1], t[:, 2]]), np.concatenate([t[:, 1], t[:, 2], t[:, 0]])
-    fwd, rev = np.sort(a * n + b), np.sort(b * n + a)
-    if np.any(fwd[1:] == fwd[:-1]) or not np.array_equal(fwd, rev):
-        return False
-    p = pos[tris]
-    return float(np.einsum("ij,ij->i", p[:, 0], np.cross(p[:, 1], p[:, 2])).sum()) > 0.0
-
-
-def opening_caps(positions: np.ndarray, indices: np.ndarray) -> list[np.ndarray] | None:
-    """The openings of an open mesh, each as its boundary loop's points plus their centroid: the corners of
-    a fan that caps it. Where the mesh and its caps make closed, consistently wound parts, each outward
-    (positive volume), an eye outside the mesh's box sees a back face only through an opening: along the
-    ray, the first crossing of the capped surface is front-facing, so it is a cap nearer than that back
-    face. Back faces then need drawing only inside the caps' screen rectangles. None where that does not
-    hold (no boundary, a non-manifold or inconsistently wound edge, a branching boundary, an inward part)."""
-    tris = np.asarray(indices, np.int64).reshape(-1, 3)
-    pos = np.asarray(positions, np.float64)
-    if len(tris) == 0:
-        return None
-    uniq, weld = np.unique(pos, axis=0, return_inverse=True)
-    t = weld.reshape(-1)[tris]
-    t = t[(t[:, 0] != t[:, 1]) & (t[:, 1] != t[:, 2]) & (t[:, 0] != t[:, 2])]
-    n = len(uniq)
-    a, b = np.concatenate([t[:, 0], t[:, 1], t[:, 2]]), np.concatenate([t[:, 1], t[:, 2], t[:, 0]])
-    fwd = np.sort(a * n + b)
-    if np.any(fwd[1:] == fwd[:-1]):
-        return None  # an edge used twice the same way: non-manifold or inconsistently wound
-    rev = b * n + a
-    at = np.minimum(np.searchsorted(fwd, rev), len(fwd) - 1)
-    open_edge = fwd[at] != rev  # b -> a has no a -> b: a boundary edge a -> b
-    ba, bb = a[open_edge], b[open_edge]
-    if len(ba) == 0 or np.any(np.diff(np.sort(ba)) == 0) or np.any(np.diff(np.sort(bb)) == 0):
-        return None  # no opening, or a boundary vertex where two openings touch
-    nxt = dict(zip(ba.tolist(), bb.tolist(), strict=True))
-    loops, seen, _caps = [], set(), []
-    for start in nxt:
-        if start in seen:
-            continue
-        loop = [start]
-        seen.add(start)
-        v = nxt[start]
-        while v != start:
-            if v in seen or v not in nxt:
-                return None
-            loop.append(v)
-            seen.add(v)
-            v = nxt[v]
-        loops.append(np.array(loop))
-    # cap fans (centroid, b, a) pair every boundary edge a -> b with its reverse
-    centroids = np.array([uniq[lp].mean(axis=0) for lp in loops])
-    allp = np.vstack([uniq, centroids])
-    cap = [np.stack([np.full(len(lp), n + k), np.roll(lp, -1), lp], axis=1) for k, lp in enumerate(loops)]
-    closed = np.vstack([t, *cap])
-    comp = components(len(allp), np.concatenate([closed[:, :2], closed[:, 1:]]))
-    p = allp[closed]
-    vol = np.einsum("ij,ij->i", p[:, 0], np.cross(p[:, 1], p[:, 2]))
-    _, part = np.unique(comp[closed[:, 0]], return_inverse=True)
-    if np.any(np.bincount(part.reshape(-1), weights=vol) <= 0.0):
-        return None
-    return [np.vstack([uniq[lp], centroids[k]]) for k, lp in enumerate(loops)]
-
-
-def components(n: int, edges: np.ndarray) -> np.ndarray:
-    """Connected-component label (the smallest vertex index in it) of each of n vertices: hook every
-    edge's roots to the smaller one, then compress paths, until nothing changes (a few rounds)."""
-    lab = np.arange(n)
-    while True:
-        a, b = lab[edges[:, 0]], lab[edges[:, 1]]
-        low = np.minimum(a, b)
-        new = lab.copy()
-        np.minimum.at(new, a, low)
-        np.minimum.at(new, b, low)
-        while True:
-            jumped = new[new]
-            if np.array_equal(jumped, new):
-                break
-            new = jumped
-        if np.array_equal(new, lab):
-            return lab
-        lab = new
 
 
 def merge_rects(rects: list[tuple[int, int, int, int]]) -> list[tuple[int, int, int, int]]:
@@ -230,8 +67,9 @@ def merge_rects(rects: list[tuple[int, int, int, int]]) -> list[tuple[int, int, 
     return [(x0, y0, x1 - x0, y1 - y0) for x0, y0, x1, y1 in boxes]
 
 
-class SceneRenderer:
-    """GPU resources for one scene; `render(camera)` may be called many times. Call `release()`."""
+class SceneRenderer(ShadowsAndGround, GLResources):
+    """GPU resources for one scene; `render(camera)` may be called many times. Use it as a context
+    manager (`with SceneRenderer(...) as r:`) or call `release()`."""
 
     def __init__(self, objects: list[Object], background: Cube | None, lights: Lights | None,
                  settings: RenderSettings) -> None:
@@ -241,12 +79,9 @@ class SceneRenderer:
             raise InputError(f"shadow_rest must be one of {', '.join(mat.SHADOW_REST)}, got '{settings.shadow_rest}'")
         if settings.format not in FORMATS:
             raise InputError(f"format must be one of {', '.join(FORMATS)}, got '{settings.format}'")
-        self.ctx = gl.gl_context()
+        GLResources.__init__(self)
         self.settings = settings
         self.objects = objects
-        self._owned: list = []
-        self._cubes: dict[int, moderngl.TextureCube] = {}
-        self._meshes: dict[int, tuple[moderngl.Buffer, moderngl.Buffer]] = {}
         self.max_samples = int(self.ctx.max_samples)
         self.samples = min(settings.samples, self.max_samples) if settings.samples > 1 else 0
         self.bmin, self.bmax = scene_bounds(objects)
@@ -255,7 +90,6 @@ class SceneRenderer:
         try:
             self.background = self._cube(background.faces) if background is not None else None
             self._dummy_cube = self._cube(np.zeros((6, 1, 1, 3), np.float32))
-            self._lut = None
             self._back = None
             self._back_vaos: dict = {}
             self._setup_lights(objects, lights)
@@ -272,54 +106,6 @@ class SceneRenderer:
         except BaseException:
             self.release()  # a refused scene must not leak GL objects into the thread's context
             raise
-
-    # ------------------------------------------------------------------ resources
-    def _keep(self, res):
-        self._owned.append(res)
-        return res
-
-    def _cube(self, faces: np.ndarray) -> moderngl.TextureCube:
-        key = id(faces)
-        if key not in self._cubes:
-            f = np.ascontiguousarray(faces[..., :3] if faces.shape[3] >= 3 else
-                                     np.repeat(faces[..., :1], 3, axis=3), np.float32)
-            n = f.shape[1]
-            tex = self._keep(self.ctx.texture_cube((n, n), 3, dtype="f4"))
-            for i in range(6):
-                tex.write(i, f[i].tobytes())
-            tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
-            self._cubes[key] = tex
-        return self._cubes[key]
-
-    def _chain(self, cube: Cube) -> moderngl.TextureCube:
-        """The environment with box mips for `accurate` pbr (material.fis_source / box_chain)."""
-        key = ("chain", id(cube.faces))
-        if key not in self._cubes:
-            f = mat.fis_source(cube)
-            n = f.shape[1]
-            tex = self._keep(self.ctx.texture_cube((n, n), 3, dtype="f4"))
-            for i in range(6):
-                tex.write(i, np.ascontiguousarray(f[i]).tobytes())
-            tex.build_mipmaps()
-            tex.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
-            self._cubes[key] = tex
-        return self._cubes[key]
-
-    def _mesh(self, obj: Object) -> tuple[moderngl.Buffer, moderngl.Buffer]:
-        key = id(obj.mesh)
-        if key not in self._meshes:
-            m = obj.mesh
-            vbo = self._keep(self.ctx.buffer(np.hstack([m.positions, m.normals]).astype(np.float32).tobytes()))
-            ibo = self._keep(self.ctx.buffer(m.indices.astype(np.uint32).tobytes()))
-            self._meshes[key] = (vbo, ibo)
-        return self._meshes[key]
-
-    def _brdf_lut(self) -> moderngl.Texture:
-        if self._lut is None:
-            lut = mat.brdf_lut()
-            self._lut = self._keep(self.ctx.texture(lut.shape[1::-1], 2, lut.tobytes(), dtype="f4"))
-            self._lut.repeat_x = self._lut.repeat_y = False
-        return self._lut
 
     @staticmethod
     def _two_interface(obj: Object) -> bool:
@@ -367,65 +153,6 @@ class SceneRenderer:
             ctx.disable(moderngl.CULL_FACE)
         self.fbo.use()
         self.fbo.viewport = (0, 0, s.width, s.height)
-
-    def _setup_lights(self, objects: list[Object], lights: Lights | None) -> None:
-        """Shadow order, tiles and light matrices; the atlas is rendered once (it does not depend on the camera)."""
-        s = self.settings
-        self.light_dirs = np.zeros((0, 3))
-        self.light_colors = np.zeros((0, 3))
-        self.num_shadowed = 0
-        if lights is not None and len(lights):
-            order = mat.shadow_order(lights.colors)
-            d = lights.directions[order]
-            self.light_dirs = d / np.linalg.norm(d, axis=-1, keepdims=True)
-            self.light_colors = lights.colors[order]
-            self.num_shadowed = min(s.shadow_lights, len(order), MAX_SHADOWED) if objects else 0
-            if s.shadow_rest == "nearest":
-                self.light_colors = mat.fold_remainder(self.light_dirs, self.light_colors, self.num_shadowed)
-        k = self.num_shadowed
-        grid = max(1, math.ceil(math.sqrt(k)))
-        atlas = grid * s.shadow_size if k else 1
-        limit = int(self.ctx.info.get("GL_MAX_TEXTURE_SIZE", 16384))
-        if atlas > limit:
-            raise InputError(f"shadow atlas {atlas}^2 exceeds the GL limit {limit}: lower shadow_size or "
-                             "shadow_lights")
-        self.atlas = self._keep(self.ctx.depth_texture((atlas, atlas)))
-        self.atlas.compare_func = "<="
-        self.atlas.filter = (moderngl.LINEAR, moderngl.LINEAR)
-        self.atlas.repeat_x = self.atlas.repeat_y = False
-        n = len(self.light_dirs)
-        self.dropped_lights = max(0, n - MAX_LIGHTS)
-        colors = np.zeros((MAX_LIGHTS, 4), np.float32)
-        dirs = np.zeros((MAX_LIGHTS, 4), np.float32)
-        dirs[:min(n, MAX_LIGHTS), :3] = self.light_dirs[:MAX_LIGHTS]
-        colors[:min(n, MAX_LIGHTS), :3] = self.light_colors[:MAX_LIGHTS]
-        shadows = np.zeros((MAX_SHADOWED, 4, 4), np.float32)
-        tiles = np.zeros((MAX_SHADOWED, 4), np.float32)
-        self.light_vp: list[np.ndarray] = []
-        self.tiles: list[tuple[int, int]] = []
-        r = self.radius * 1.02
-        self.shadow_normal_offset = 1.5 * (2 * r / s.shadow_size)
-        margin = 0.5 / s.shadow_size  # half a texel: the 2x2 compare taps never reach a neighbour tile
-        self.tile_margin = margin / grid  # in atlas uv
-        self.shadow_atlas_vp: list[np.ndarray] = []
-        for i in range(k):
-            view = look_at(self.center + self.light_dirs[i] * 2 * r, self.center)
-            vp = orthographic(r, r, r, 3 * r) @ view
-            self.light_vp.append(vp)
-            tx, ty = i % grid, i // grid
-            self.tiles.append((tx * s.shadow_size, ty * s.shadow_size))
-            # clip -> atlas uv of the tile and light depth minus the bias, in one matrix
-            to_atlas = np.array([[0.5 / grid, 0, 0, (tx + 0.5) / grid], [0, 0.5 / grid, 0, (ty + 0.5) / grid],
-                                 [0, 0, 0.5, 0.5 - s.shadow_bias], [0, 0, 0, 1.0]])
-            m = to_atlas @ vp
-            self.shadow_atlas_vp.append(m)
-            shadows[i] = m.T  # column-major for GLSL
-            tiles[i] = [(tx + margin) / grid, (ty + margin) / grid, (tx + 1 - margin) / grid,
-                        (ty + 1 - margin) / grid]
-        self.light_ubo = self._keep(self.ctx.buffer(np.concatenate([dirs, colors]).tobytes()))
-        self.shadow_ubo = self._keep(self.ctx.buffer(shadows.tobytes() + tiles.tobytes()))
-        self.tile_rects = tiles
-        self._shadow_pass_done = False
 
     def _setup_targets(self) -> None:
         """Framebuffers reused by every frame. With MSAA, colour and depth are multisampled textures that
@@ -491,132 +218,7 @@ class SceneRenderer:
             textures["brdfLut"] = self._brdf_lut()
         return prog, vao, uniforms, textures
 
-    def _setup_ground(self) -> None:
-        """The catcher as a grid of cells, each drawn with the shadowed lights whose tile it can reach.
-
-        Its normal is +Y everywhere, so the unshadowed lights' sum is one constant of the scene, and a
-        shadowed light's atlas position is affine in the ground's (x, z). Where that position falls outside
-        the light's tile its visibility is exactly 1 (lights.glsl `shadowLookup`), so a cell skips those
-        lights and adds their weight as a constant: the same sum, with a fraction of the lookups.
-        """
-        self.ground_vao = self.ground_ubo = None
-        if not (self.settings.ground and self.objects):
-            return
-        k = self.num_shadowed
-        y = float(self.bmin[1])
-        e = GROUND_EXTENT * self.radius
-        cx, cz = float(self.center[0]), float(self.center[2])
-        lum = self.light_colors @ mat.LUMINANCE if len(self.light_dirs) else np.zeros(0)
-        weight = lum * np.maximum(self.light_dirs[:, 1], 0.0) / math.pi if len(lum) else np.zeros(0)
-        total = float(weight.sum())
-        rest = float(weight[k:].sum())
-        # per shadowed light: d(atlas u, v, depth)/dx, /dz and the value at x = z = 0 (offset receiver)
-        ry = y + self.shadow_normal_offset
-        block = np.zeros((4, MAX_SHADOWED, 4), np.float32)
-        up = [i for i in range(k) if weight[i] > 0] if total > 1e-12 else []
-        for i in up:
-            m = self.shadow_atlas_vp[i]
-            block[0, i, :3], block[0, i, 3] = m[:3, 0], weight[i]
-            block[1, i, :3] = m[:3, 2]
-            block[2, i, :3] = m[:3, 1] * ry + m[:3, 3]
-            block[3, i] = self.tile_rects[i]
-        self.ground_ubo = self._keep(self.ctx.buffer(block.tobytes()))
-        self.ground_inv_total = 1.0 / total if total > 1e-12 else 1.0
-        grid = max(1, math.ceil(math.sqrt(k)))
-        xs, zs = self._ground_grid(block, up, grid, cx, cz, e)
-        x0, z0 = np.meshgrid(xs[:-1], zs[:-1], indexing="ij")
-        x1, z1 = np.meshgrid(xs[1:], zs[1:], indexing="ij")
-        x0, z0, x1, z1 = (v.reshape(-1) for v in (x0, z0, x1, z1))
-        # which lights' tiles each cell can reach: the bounding box of its corners' atlas positions
-        corners = np.stack([np.stack([x0, z0], -1), np.stack([x1, z0], -1), np.stack([x0, z1], -1),
-                            np.stack([x1, z1], -1)], axis=1)  # (cells, 4, 2)
-        ups = np.array(up, np.int64)
-        uv = (corners[:, :, None, :1] * block[0, ups, :2] + corners[:, :, None, 1:] * block[1, ups, :2]
-              + block[2, ups, :2])  # (cells, 4, lights, 2)
-        lo = np.stack([ups % grid, ups // grid], -1) / grid
-        reach = np.all(uv.max(axis=1) >= lo, -1) & np.all(uv.min(axis=1) <= lo + 1.0 / grid, -1)
-        groups: dict[tuple[int, ...], list[np.ndarray]] = {}
-        for c in range(len(x0)):
-            quad = [[x0[c], y, z0[c]], [x0[c], y, z1[c]], [x1[c], y, z1[c]],
-                    [x0[c], y, z0[c]], [x1[c], y, z1[c]], [x1[c], y, z0[c]]]
-            groups.setdefault(tuple(int(i) for i in ups[reach[c]]), []).append(np.array(quad, np.float32))
-        vertices, self.ground_draws = [], []
-        for reached, quads in groups.items():
-            first = sum(len(v) for v in vertices)
-            vertices.append(np.concatenate(quads))
-            index = np.zeros(MAX_SHADOWED, np.int32)
-            index[:len(reached)] = reached
-            skipped = float(weight[up].sum() - weight[list(reached)].sum()) if up else 0.0
-            const = rest + skipped if total > 1e-12 else 1.0
-            self.ground_draws.append((first, 6 * len(quads), index.tobytes(), len(reached), const))
-        prog = gl.program("ground.vert", "ground.frag")
-        vbo = self._keep(self.ctx.buffer(np.concatenate(vertices).tobytes()))
-        self.ground_prog = prog
-        self.ground_vao = self._keep(self.ctx.vertex_array(prog, [(vbo, "3f", "in_position")]))
-
-    @staticmethod
-    def _ground_grid(block: np.ndarray, up: list[int], grid: int, cx: float, cz: float, e: float,
-                     cells: int = GROUND_CELLS) -> tuple[np.ndarray, np.ndarray]:
-        """Cell edges in x and z: a cells x cells grid over the part of the ground any shadow can reach
-        (where some light's atlas position lands in its tile), plus the bands around it."""
-        lo, hi = np.array([cx - e, cz - e]), np.array([cx + e, cz + e])
-        pts = []
-        for i in up:
-            jac = np.array([block[0, i, :2], block[1, i, :2]], np.float64).T  # d(u, v)/d(x, z)
-            if abs(np.linalg.det(jac)) < 1e-12:
-                return np.linspace(lo[0], hi[0], cells + 1), np.linspace(lo[1], hi[1], cells + 1)
-            t0 = np.array([i % grid, i // grid], np.float64) / grid
-            for du in (0.0, 1.0):
-                for dv in (0.0, 1.0):
-                    uv = t0 + np.array([du, dv]) / grid
-                    pts.append(np.linalg.solve(jac, uv - block[2, i, :2]))
-        if not pts:
-            return np.array([lo[0], hi[0]]), np.array([lo[1], hi[1]])
-        pts = np.array(pts)
-        a, b = np.clip(pts.min(axis=0), lo, hi), np.clip(pts.max(axis=0), lo, hi)
-        axes = []
-        for d in range(2):
-            inner = np.linspace(a[d], b[d], cells + 1) if b[d] > a[d] else np.array([a[d]])
-            axes.append(np.unique(np.concatenate([[lo[d]], inner, [hi[d]]])))
-        return axes[0], axes[1]
-
     # ------------------------------------------------------------------ passes
-    def _shadow_pass(self) -> None:
-        if self._shadow_pass_done or not self.num_shadowed:
-            self._shadow_pass_done = True
-            return
-        ctx, s = self.ctx, self.settings
-        fbo = self._keep(ctx.framebuffer(depth_attachment=self.atlas))
-        fbo.use()
-        fbo.clear(depth=1.0)
-        prog = gl.program("shadow_depth.vert", "shadow_depth.frag")
-        vaos = self._depth_vaos
-        ctx.enable(moderngl.DEPTH_TEST)
-        ctx.disable(moderngl.CULL_FACE)
-        ctx.polygon_offset = (1.5, 2.0)
-        for vp, (x, y) in zip(self.light_vp, self.tiles, strict=True):
-            fbo.viewport = (x, y, s.shadow_size, s.shadow_size)
-            prog["lightViewProj"].write(gl_bytes(vp))
-            for vao, closed in zip(vaos, self._closed, strict=True):
-                # the light sits outside the objects' sphere: a closed mesh's nearest faces face it
-                self._draw_faces(vao, front_only=closed)
-        ctx.polygon_offset = (0.0, 0.0)
-        self._shadow_pass_done = True
-
-    def _bind_lights(self, prog: moderngl.Program, unit: int) -> None:
-        blocks = (("LightBlock", self.light_ubo), ("ShadowBlock", self.shadow_ubo), ("GroundBlock", self.ground_ubo))
-        for i, (block, buf) in enumerate(blocks):
-            if block in prog and buf is not None:
-                prog[block].binding = i
-                buf.bind_to_uniform_block(i)
-        self.atlas.use(unit)
-        values = {"numLights": min(len(self.light_dirs), MAX_LIGHTS), "numShadowed": self.num_shadowed,
-                  "shadowAtlas": unit, "shadowNormalOffset": self.shadow_normal_offset,
-                  "shadowBias": self.settings.shadow_bias, "tileMargin": self.tile_margin}
-        for name, v in values.items():
-            if name in prog:
-                prog[name].value = v
-
     def _matrices(self, cam: OrbitCamera) -> tuple[np.ndarray, np.ndarray]:
         """(view, view-projection) of a camera, with clip planes enclosing the objects (and the ground)."""
         s = self.settings
@@ -826,17 +428,9 @@ class SceneRenderer:
         self.draw(camera)
         return self.read()
 
-    def release(self) -> None:
-        for res in reversed(self._owned):
-            res.release()
-        self._owned.clear()
-
 
 def render_scene(objects: list[Object], background: Cube | None, lights: Lights | None,
                  settings: RenderSettings) -> np.ndarray:
     """One frame of a scene (uploads, renders, releases)."""
-    renderer = SceneRenderer(objects, background, lights, settings)
-    try:
+    with SceneRenderer(objects, background, lights, settings) as renderer:
         return renderer.render()
-    finally:
-        renderer.release()
