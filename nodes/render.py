@@ -115,7 +115,8 @@ def _scene_lights(ctx, objects: list[Object], lights: Lights | None) -> Lights |
 @register
 class RenderToFBO(NodeType):
     type_name = "RenderToFBO"
-    version = 3  # 2: `depth` output + interreflection switch; 3: two-interface refraction, shadow_rest = nearest
+    version = 4  # 2: `depth` output + interreflection switch; 3: two-interface refraction, shadow_rest = nearest;
+    # 4: pbr realtime reads the chain along the dominant direction, accurate takes 256 samples
     category = "Render"
     uses_gl = True
     doc = ("Render objects over the background cube (skybox) into a float framebuffer (MSAA resolved): "

@@ -194,7 +194,11 @@ void main() {
     c = kd * albedo * irradiance(N, vWorld) + fisSpecular(N, -I, f0, ndv);
 #else
     vec2 ab = texture(brdfLut, vec2(ndv, roughness)).rg;
-    vec3 pre = mix(texture(preLo, R).rgb, texture(preHi, R).rgb, preT);
+    // material.py `dominant_direction`: R pulled toward N (Frostbite's fit, alpha = roughness^2)
+    float a = roughness * roughness;
+    float lerpF = (1.0 - a) * (sqrt(1.0 - a) + a);
+    vec3 Rd = normalize(mix(N, R, lerpF));
+    vec3 pre = mix(texture(preLo, Rd).rgb, texture(preHi, Rd).rgb, preT);
     c = kd * albedo * irradiance(N, vWorld) + pre * (f0 * ab.x + ab.y);
 #endif
 #elif defined(SHADER_LIT)

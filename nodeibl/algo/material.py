@@ -10,7 +10,8 @@ R = reflect(I, N), E(N) = diffuse irradiance in E/pi units, env = the `specular`
                         two) env(T) becomes the light leaving its far side, `exit_radiance`
 - fresnel_diffuse:      mix(albedo * E(N), env(R), F)
 - chromatic_dispersion: per channel c: mix(env(T_c).c, env(R).c, F_c), T_c = refract(I, N, eta_rgb.c)
-- pbr:                  GGX split sum: kD * albedo * E(N) + pre(R, roughness) * (F0 * A + B); with
+- pbr:                  GGX split sum: kD * albedo * E(N) + pre(R', roughness) * (F0 * A + B), R' =
+                        `dominant_direction` (R pulled toward N); with
                         quality = accurate the specular term is `fis_specular` instead (per pixel,
                         no N = V = R assumption, the Fresnel and visibility of every sample)
 - lit:                  Lambert + normalised Blinn-Phong from the lights (+ irradiance ambient)
@@ -70,7 +71,7 @@ DEFAULTS: dict[str, object] = {
     "quality": "realtime",  # pbr: realtime = split sum; accurate = per-pixel filtered importance sampling
 }
 QUALITIES = ("realtime", "accurate")
-FIS_SAMPLES = 64  # pbr `accurate`: GGX samples a pixel
+FIS_SAMPLES = 256  # pbr `accurate`: GGX samples a pixel (64 left 18-50 % RMS on ennis's window)
 INTERFACES = ("two", "one")
 
 
@@ -165,6 +166,19 @@ def prefilter_levels(roughnesses: tuple[float, ...] | list[float], n_levels: int
             span = r[i + 1] - r[i]
             return i, i + 1, float((roughness - r[i]) / span) if span > 0 else 0.0
     return n_levels - 1, n_levels - 1, 0.0
+
+
+def dominant_direction(n: np.ndarray, r: np.ndarray, roughness: float) -> np.ndarray:
+    """Where realtime pbr reads the prefiltered chain: R pulled toward N (Lagarde & de Rousiers 2014,
+    "Moving Frostbite to PBR" 4.9.3, their fit with alpha = roughness^2). The chain is filtered with
+    Karis's n = v = r, which weights light by r.l where the BRDF has n.l: at grazing views it counts
+    light from near or below the horizon that the surface never sees (a bright window behind a metal
+    sphere made its rim up to 3.5x too bright against the path tracer); the shift is the lobe's mean."""
+    a = float(roughness) ** 2
+    s = 1.0 - a
+    f = s * (np.sqrt(s) + a)
+    d = n * (1.0 - f) + r * f
+    return d / np.maximum(np.linalg.norm(d, axis=-1, keepdims=True), 1e-12)
 
 
 def blinn_exponent(roughness: float) -> float:

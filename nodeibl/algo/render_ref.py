@@ -160,7 +160,7 @@ def _pbr(obj: Object, m: dict, albedo: np.ndarray, cos_in: np.ndarray, r: np.nda
         chain = mat.box_chain(mat.fis_source(src))
         return kd * albedo * irradiance() + mat.fis_specular(chain, n, -i, f0, rough)
     cube = obj.prefiltered if obj.prefiltered is not None else obj.specular
-    pre = _prefiltered(cube, r, rough) if cube is not None else np.zeros(r.shape)
+    pre = _prefiltered(cube, mat.dominant_direction(n, r, rough), rough) if cube is not None else np.zeros(r.shape)
     return kd * albedo * irradiance() + pre * (f0 * ab[..., :1] + ab[..., 1:])
 
 
