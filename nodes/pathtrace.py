@@ -14,6 +14,7 @@ from nodeibl.registry import Input, NodeType, Output, register
 @register
 class PathTrace(NodeType):
     type_name = "PathTrace"
+    version = 2  # 2: the environment on a 16x (was 8x) envmap grid (mirror 2.9 -> 1.9 % RMS on uffizi)
     category = "Render"
     doc = ("Path-trace the objects RenderToFBO draws (same meshes, camera, environment, ground catcher) with "
            "Mitsuba 3 (pip install 'nodeibl[reference]'): the ground truth a Compare node measures the "

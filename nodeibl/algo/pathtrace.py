@@ -8,8 +8,10 @@ reconstruction filter), so they compare with an MSAA-resolved frame.
 Conventions found while measuring (issue 13): Mitsuba's envmap looks a direction up at
 u = atan2(x, -z) / 2pi (u = 0.5 at +Z), v = acos(y) / pi, on a grid whose rows include both poles
 (row r at v = r / (H - 1)) and whose columns wrap (column c at u = c / W). `envmap_image` samples our
-cube exactly at those grid directions, so no rotation or half-pixel shift is needed, and at 8x the
-cube's size the second bilinear lookup blurs nothing visible.
+cube exactly at those grid directions, so no rotation or half-pixel shift is needed. The second
+bilinear lookup (Mitsuba's, on that grid) still blurs: a mirror sphere under uffizi differed from the
+exact cube lookup (render_ref) by 5.1 / 2.9 / 1.9 / 1.5 % RMS at 4 / 8 / 16 / 32x the cube's size, so
+the grid is 16x (2048 x 1025 for a 128 cube).
 
 Emitters are hidden from camera rays, so alpha is coverage; the sky is composited behind from the
 background cube (4x4 rays a pixel), as RenderToFBO composites it. The shadow catcher is one extra
@@ -100,7 +102,7 @@ def envmap_directions(width: int, height: int) -> np.ndarray:
     return np.stack(np.broadcast_arrays(st * np.sin(phi)[None, :], ct, -st * np.cos(phi)[None, :]), axis=-1)
 
 
-def envmap_image(cube: Cube, scale: int = 8, max_width: int = 4096) -> np.ndarray:
+def envmap_image(cube: Cube, scale: int = 16, max_width: int = 4096) -> np.ndarray:
     """The cube resampled onto Mitsuba's envmap grid, (H, W, 3) float32, W = scale x the face size."""
     w = int(min(max(64, scale * cube.size), max_width))
     h = w // 2 + 1
