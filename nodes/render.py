@@ -29,7 +29,7 @@ def _required_maps(shader: str) -> list[str]:
 @register
 class MaterialShader(NodeType):
     type_name = "MaterialShader"
-    version = 2  # 2: `interfaces` (two-interface refraction on closed meshes by default)
+    version = 3  # 2: `interfaces` (two-interface refraction on closed meshes by default); 3: accurate_samples
     category = "Render"
     doc = ("A mesh with one of the seed's IBL shaders (reflection, diffuse, reflect_diffuse, refraction, "
            "fresnel_diffuse, chromatic_dispersion) or pbr (GGX split sum) / lit (Lambert + Blinn-Phong "
@@ -66,8 +66,11 @@ class MaterialShader(NodeType):
              "meshes always use one"),
         Enum("quality", mat.DEFAULTS["quality"], mat.QUALITIES,
              "pbr: realtime = split sum (prefiltered chain + DFG table); accurate = per-pixel filtered "
-             f"importance sampling of the environment's mips ({mat.FIS_SAMPLES} GGX samples, the Fresnel and "
+             "importance sampling of the environment's mips (`accurate_samples` GGX samples, the Fresnel and "
              "visibility of each; no N = V = R assumption)"),
+        Int("accurate_samples", mat.FIS_SAMPLES, "pbr accurate: GGX samples a pixel; the frame time grows with "
+            "it (64: ~5x faster, but a small bright window aliases: 18-50 % RMS on ennis against 6-15 % at 256)",
+            min=1, max=mat.MAX_FIS_SAMPLES, soft_max=512),
     )
 
     def check(self, params: dict[str, Any], connected: set[str]) -> list[str]:

@@ -69,9 +69,11 @@ DEFAULTS: dict[str, object] = {
     "metallic": 0.0,
     "interfaces": "two",  # refraction / dispersion on closed meshes: enter and leave (one: entry only)
     "quality": "realtime",  # pbr: realtime = split sum; accurate = per-pixel filtered importance sampling
+    "accurate_samples": 256,  # pbr accurate: GGX samples a pixel (FIS_SAMPLES)
 }
 QUALITIES = ("realtime", "accurate")
-FIS_SAMPLES = 256  # pbr `accurate`: GGX samples a pixel (64 left 18-50 % RMS on ennis's window)
+FIS_SAMPLES = 256  # pbr `accurate`: default GGX samples a pixel (64 left 18-50 % RMS on ennis's window)
+MAX_FIS_SAMPLES = 1024  # object.frag's `fisH` array: 4096 uniform components
 INTERFACES = ("two", "one")
 
 

@@ -182,7 +182,7 @@ class SceneRenderer(ShadowsAndGround, GLResources):
             defines["TWO_INTERFACE"] = 1
         if obj.shader == "pbr" and m.get("quality", "realtime") == "accurate":
             defines["PBR_ACCURATE"] = 1
-            defines["FIS_SAMPLES"] = mat.FIS_SAMPLES
+            defines["FIS_SAMPLES"] = int(m["accurate_samples"])
         prog = gl.program("object.vert", "object.frag", defines)
         vbo, ibo = self._mesh(obj)
         vao = self._keep(self.ctx.vertex_array(prog, [(vbo, "3f 3f", "in_position", "in_normal")], ibo))
@@ -208,7 +208,7 @@ class SceneRenderer(ShadowsAndGround, GLResources):
             textures["envChain"] = self._chain(obj.specular if obj.specular is not None else obj.prefiltered)
             size0 = textures["envChain"].size[0]
             uniforms["envLevels"] = float(int(math.log2(size0)) + 1)
-            uniforms["fisH"] = mat.fis_table(float(m["roughness"]), mat.FIS_SAMPLES, size0).tobytes()
+            uniforms["fisH"] = mat.fis_table(float(m["roughness"]), int(m["accurate_samples"]), size0).tobytes()
         if obj.shader == "pbr":
             cube = obj.prefiltered if obj.prefiltered is not None else obj.specular
             levels = cube.levels

@@ -158,7 +158,7 @@ def _pbr(obj: Object, m: dict, albedo: np.ndarray, cos_in: np.ndarray, r: np.nda
     if m.get("quality", "realtime") == "accurate":
         src = obj.specular if obj.specular is not None else obj.prefiltered
         chain = mat.box_chain(mat.fis_source(src))
-        return kd * albedo * irradiance() + mat.fis_specular(chain, n, -i, f0, rough)
+        return kd * albedo * irradiance() + mat.fis_specular(chain, n, -i, f0, rough, int(m["accurate_samples"]))
     cube = obj.prefiltered if obj.prefiltered is not None else obj.specular
     pre = _prefiltered(cube, mat.dominant_direction(n, r, rough), rough) if cube is not None else np.zeros(r.shape)
     return kd * albedo * irradiance() + pre * (f0 * ab[..., :1] + ab[..., 1:])

@@ -61,6 +61,9 @@ def validate_object(obj: Object, where: str) -> None:
     fresnel = obj.material.get("fresnel", mat.DEFAULTS["fresnel"])
     if fresnel not in mat.FRESNEL_MODES:
         raise InputError(f"{where}: unknown fresnel mode '{fresnel}' (one of {', '.join(mat.FRESNEL_MODES)})")
+    samples = obj.material.get("accurate_samples", mat.DEFAULTS["accurate_samples"])
+    if not isinstance(samples, int) or not 1 <= samples <= mat.MAX_FIS_SAMPLES:
+        raise InputError(f"{where}: accurate_samples must be an integer in 1..{mat.MAX_FIS_SAMPLES}, got {samples!r}")
     if obj.shader == "pbr" and obj.prefiltered is None and obj.specular is None:
         raise InputError(f"{where}: shader 'pbr' needs a 'prefiltered' (or 'specular') cube")
 
