@@ -13,6 +13,7 @@ from nodeibl.algo import material as mat
 from nodeibl.algo import render_gl as rg
 from nodeibl.algo import render_ref as rr
 from nodeibl.datatypes import Cube
+from nodeibl.errors import InputError
 
 sys.path.insert(0, str(Path(__file__).parent))
 from test_render import CAM, ENV, SIZE, obj, rel_rms, settings, smooth_env, uniform_cube  # noqa: E402
@@ -25,6 +26,20 @@ def test_gl_matches_reference(roughness, metallic):
     ref = rr.render_reference([rr.Sphere((0, 0, 0), 1.0, o)], CAM, SIZE, SIZE, background=ENV)
     on = ref[..., 3] == 1
     assert rel_rms(gl[on][:, :3], ref[on][:, :3]) < 0.01
+
+
+def test_accurate_samples_reach_gl_and_reference_alike():
+    """A small sample count gives a different picture, the same on both backends; bad counts are refused."""
+    o = obj("pbr", roughness=0.3, metallic=1.0, quality="accurate", accurate_samples=8)
+    gl = rg.render_scene([o], ENV, None, settings())
+    ref = rr.render_reference([rr.Sphere((0, 0, 0), 1.0, o)], CAM, SIZE, SIZE, background=ENV)
+    full = rg.render_scene([obj("pbr", roughness=0.3, metallic=1.0, quality="accurate")], ENV, None, settings())
+    on = ref[..., 3] == 1
+    assert rel_rms(gl[on][:, :3], ref[on][:, :3]) < 0.01
+    assert rel_rms(gl[on][:, :3], full[on][:, :3]) > 0.01
+    for bad in (0, mat.MAX_FIS_SAMPLES + 1, 2.5):
+        with pytest.raises(InputError, match="accurate_samples"):
+            rg.render_scene([obj("pbr", quality="accurate", accurate_samples=bad)], ENV, None, settings())
 
 
 def test_box_chain_and_fis_source():
