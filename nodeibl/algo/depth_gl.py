@@ -16,6 +16,7 @@ import numpy as np
 from .. import gl
 from .camera import OrbitCamera, gl_bytes
 from .render_ref import Sphere, _hit_spheres
+from .render_resources import GLResources
 
 _BACKGROUND = -1.0  # cleared value, turned into +inf after the read
 
@@ -27,8 +28,7 @@ def render_depth(renderer, camera: OrbitCamera | None = None) -> np.ndarray:
     ctx, s = renderer.ctx, renderer.settings
     cam = camera or s.camera
     view, vp = renderer._matrices(cam)
-    owned: list = []
-    try:
+    with GLResources() as res:
         tris = [o.mesh.positions[o.mesh.indices.reshape(-1)] for o in renderer.objects]
         if s.ground and renderer.objects:
             y, e = float(renderer.bmin[1]), GROUND_EXTENT * renderer.radius
@@ -36,12 +36,9 @@ def render_depth(renderer, camera: OrbitCamera | None = None) -> np.ndarray:
             quad = np.array([[cx - e, y, cz - e], [cx + e, y, cz - e], [cx + e, y, cz + e],
                              [cx - e, y, cz - e], [cx + e, y, cz + e], [cx - e, y, cz + e]], np.float32)
             tris.append(quad)
-        color = ctx.renderbuffer((s.width, s.height), 1, dtype="f4")
-        owned.append(color)
-        depth = ctx.depth_renderbuffer((s.width, s.height))
-        owned.append(depth)
-        fbo = ctx.framebuffer([color], depth)
-        owned.append(fbo)
+        color = res.keep(ctx.renderbuffer((s.width, s.height), 1, dtype="f4"))
+        depth = res.keep(ctx.depth_renderbuffer((s.width, s.height)))
+        fbo = res.keep(ctx.framebuffer([color], depth))
         fbo.use()
         fbo.viewport = (0, 0, s.width, s.height)
         fbo.clear(_BACKGROUND, 0.0, 0.0, 0.0, depth=1.0)
@@ -49,19 +46,14 @@ def render_depth(renderer, camera: OrbitCamera | None = None) -> np.ndarray:
             prog = gl.program("view_depth.vert", "view_depth.frag")
             prog["viewProj"].write(gl_bytes(vp))
             prog["view"].write(gl_bytes(view))
-            vbo = ctx.buffer(np.ascontiguousarray(np.concatenate(tris), np.float32).tobytes())
-            owned.append(vbo)
-            vao = ctx.vertex_array(prog, [(vbo, "3f", "in_position")])
-            owned.append(vao)
+            vbo = res.keep(ctx.buffer(np.ascontiguousarray(np.concatenate(tris), np.float32).tobytes()))
+            vao = res.keep(ctx.vertex_array(prog, [(vbo, "3f", "in_position")]))
             ctx.disable(moderngl.BLEND | moderngl.CULL_FACE)
             ctx.enable(moderngl.DEPTH_TEST)
             ctx.depth_func = "<"
             vao.render(moderngl.TRIANGLES)
             ctx.disable(moderngl.DEPTH_TEST)
         raw = fbo.read(components=1, dtype="f4")
-    finally:
-        for res in reversed(owned):
-            res.release()
     out = np.frombuffer(raw, np.float32).reshape(s.height, s.width)[::-1].copy()
     out[out == _BACKGROUND] = np.inf
     return out

@@ -91,9 +91,12 @@ class GLResources:
     def __exit__(self, *exc) -> None:
         self.release()
 
-    def _keep(self, res: R) -> R:
+    def keep(self, res: R) -> R:
+        """Own a GL object: it is released with the others."""
         self._owned.append(res)
         return res
+
+    _keep = keep
 
     def _cube(self, faces: np.ndarray) -> moderngl.TextureCube:
         key = id(faces)
