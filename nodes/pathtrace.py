@@ -14,6 +14,7 @@ from nodeibl.registry import Input, NodeType, Output, register
 @register
 class PathTrace(NodeType):
     type_name = "PathTrace"
+    version = 2  # 2: the environment on a 16x (was 8x) envmap grid (mirror 2.9 -> 1.9 % RMS on uffizi)
     category = "Render"
     doc = ("Path-trace the objects RenderToFBO draws (same meshes, camera, environment, ground catcher) with "
            "Mitsuba 3 (pip install 'nodeibl[reference]'): the ground truth a Compare node measures the "
@@ -83,6 +84,6 @@ class PathTrace(NodeType):
         if stats.get("non_finite_pixels"):
             ctx.warn(f"{stats['non_finite_pixels']} pixels came back non-finite and were set to 0")
         meta = {"camera": {"yaw": camera.yaw, "pitch": camera.pitch, "distance": camera.distance,
-                           "fov": camera.fov, "target": list(camera.target)}, "linear": True,
+                           "fov": camera.fov, "target": list(camera.target)},
                 "spp": params["spp"]}
         return {"image": Image(pixels, meta)}

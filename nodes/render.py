@@ -29,7 +29,7 @@ def _required_maps(shader: str) -> list[str]:
 @register
 class MaterialShader(NodeType):
     type_name = "MaterialShader"
-    version = 2  # 2: `interfaces` (two-interface refraction on closed meshes by default)
+    version = 3  # 2: `interfaces` (two-interface refraction on closed meshes by default); 3: accurate_samples
     category = "Render"
     doc = ("A mesh with one of the seed's IBL shaders (reflection, diffuse, reflect_diffuse, refraction, "
            "fresnel_diffuse, chromatic_dispersion) or pbr (GGX split sum) / lit (Lambert + Blinn-Phong "
@@ -66,8 +66,11 @@ class MaterialShader(NodeType):
              "meshes always use one"),
         Enum("quality", mat.DEFAULTS["quality"], mat.QUALITIES,
              "pbr: realtime = split sum (prefiltered chain + DFG table); accurate = per-pixel filtered "
-             f"importance sampling of the environment's mips ({mat.FIS_SAMPLES} GGX samples, the Fresnel and "
+             "importance sampling of the environment's mips (`accurate_samples` GGX samples, the Fresnel and "
              "visibility of each; no N = V = R assumption)"),
+        Int("accurate_samples", mat.FIS_SAMPLES, "pbr accurate: GGX samples a pixel; the frame time grows with "
+            "it (64: ~5x faster, but a small bright window aliases: 18-50 % RMS on ennis against 6-15 % at 256)",
+            min=1, max=mat.MAX_FIS_SAMPLES, soft_max=512),
     )
 
     def check(self, params: dict[str, Any], connected: set[str]) -> list[str]:
@@ -115,7 +118,8 @@ def _scene_lights(ctx, objects: list[Object], lights: Lights | None) -> Lights |
 @register
 class RenderToFBO(NodeType):
     type_name = "RenderToFBO"
-    version = 3  # 2: `depth` output + interreflection switch; 3: two-interface refraction, shadow_rest = nearest
+    version = 4  # 2: `depth` output + interreflection switch; 3: two-interface refraction, shadow_rest = nearest;
+    # 4: pbr realtime reads the chain along the dominant direction, accurate takes 256 samples
     category = "Render"
     uses_gl = True
     doc = ("Render objects over the background cube (skybox) into a float framebuffer (MSAA resolved): "
@@ -195,8 +199,7 @@ class RenderToFBO(NodeType):
             shadow_lights=params["shadow_lights"], shadow_size=params["shadow_size"],
             shadow_bias=params["shadow_bias"], shadow_rest=params["shadow_rest"])
         ctx.progress(0.0, "uploading scene")
-        renderer = render_gl.SceneRenderer(objects, inputs["background"], lights, settings)
-        try:
+        with render_gl.SceneRenderer(objects, inputs["background"], lights, settings) as renderer:
             if params["samples"] > 1 and renderer.samples < params["samples"]:
                 ctx.warn(f"samples: the driver allows at most {renderer.max_samples}; "
                          f"rendered with {renderer.samples}")
@@ -209,12 +212,10 @@ class RenderToFBO(NodeType):
             ctx.stats["samples"] = renderer.samples
             ctx.stats["shadowed_lights"] = renderer.num_shadowed
             ctx.stats["lights"] = len(renderer.light_dirs)
-        finally:
-            renderer.release()
         ctx.stats["objects"] = len(objects)
         ctx.stats["triangles"] = int(sum(len(o.mesh.indices) for o in objects))
         meta = {"camera": {"yaw": camera.yaw, "pitch": camera.pitch, "distance": camera.distance,
                            "fov": camera.fov, "target": list(camera.target)},
-                "format": params["format"], "linear": True}
+                "format": params["format"]}
         depth_meta = {"camera": meta["camera"], "kind": "depth", "units": "scene"}
         return {"image": Image(pixels, meta), "depth": Image(depth[:, :, None], depth_meta)}

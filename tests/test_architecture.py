@@ -15,7 +15,7 @@ from tests.conftest import REPO
 PACKAGES = {"nodeibl": "nodeibl", "nodes": "nodeibl.nodes", "ui": "nodeibl.ui"}
 MAX_LINES = 600
 #: being split on another branch (issue 11); the size rule applies to it once that lands
-SPLIT_ELSEWHERE = {"nodeibl/algo/render_gl.py"}
+SPLIT_ELSEWHERE: set[str] = set()
 
 
 def source_modules() -> dict[str, Path]:
