@@ -60,26 +60,42 @@ def _use_gpu(ctx: ComputeContext, params: dict[str, Any], rgb: np.ndarray) -> bo
 
 
 def _run(ctx: ComputeContext, inputs: dict[str, Any], params: dict[str, Any],
-         gpu: Callable[[np.ndarray], np.ndarray], cpu: Callable[[np.ndarray], np.ndarray],
-         encoding: str | None = None) -> dict[str, Any]:
+         gpu: Callable[..., np.ndarray], cpu: Callable[[np.ndarray], np.ndarray],
+         encoding: str | None = None, pointwise: bool = False) -> dict[str, Any]:
     """Sanitise, run on the GPU (or the numpy reference), merge alpha back. `encoding` "display" marks
-    the result as display-referred, so writers and the viewer show it as is (no second sRGB curve)."""
+    the result as display-referred, so writers and the viewer show it as is (no second sRGB curve).
+
+    `pointwise` nodes (one pass reading .rgb of each texel) get a clean RGBA input as is, and
+    `gpu(src, read_channels)` reads RGBA back, whose alpha is then copied from the input. Why: on a
+    1024² RGBA render, slicing RGB out, uploading and reading back 3 channels and concatenating
+    alpha cost 3x the pass itself (the editor runs this on every slider move)."""
     img = inputs.get("image")
     if not isinstance(img, Image):
         raise InputError(f"{ctx.node_type} '{ctx.node_id}': input 'image' is not connected to an image")
-    colour, alpha = _split(img.pixels)
-    rgb, report = ref.sanitize(colour)
+    px = img.pixels
+    c = px.shape[2]
+    whole = c >= 3 and ref.is_clean(px)  # alpha clean too: nothing to sanitise in the colour channels
+    if whole:
+        colour, alpha = px[:, :, :3], (px[:, :, 3:] if c == 4 else None)
+        rgb, report = colour, ref.SanitizeReport()
+    else:
+        colour, alpha = _split(px)
+        rgb, report = ref.sanitize(colour)
     ctx.stats.update(report.stats())
     if report.total:
         ctx.warn(report.message())
     use_gpu = _use_gpu(ctx, params, rgb)
     ctx.stats["backend"] = "gpu" if use_gpu else "numpy"
     ctx.progress(0.1, "tone mapping")
-    out = gpu(rgb) if use_gpu else cpu(rgb)
     meta = dict(img.meta)
     if encoding:
         meta["encoding"] = encoding
-    return {"image": Image(_merge(out, img.pixels, alpha), meta)}
+    if use_gpu and pointwise and whole and c == 4:
+        out = gpu(px, read_channels=4)
+        out[:, :, 3] = px[:, :, 3]
+        return {"image": Image(out, meta)}
+    out = gpu(rgb) if use_gpu else cpu(rgb)
+    return {"image": Image(_merge(out, px, alpha), meta)}
 
 
 class _ToneNode(NodeType):
@@ -113,8 +129,9 @@ class SCurve(_ToneNode):
             return s
 
         return _run(ctx, inputs, params,
-                    lambda rgb: glp.scurve(rgb, n, sigma_of(rgb), exposure),
-                    lambda rgb: ref.scurve(rgb, n, sigma_of(rgb), exposure), encoding="display")
+                    lambda rgb, read_channels=3: glp.scurve(rgb, n, sigma_of(rgb), exposure,
+                                                            read_channels=read_channels),
+                    lambda rgb: ref.scurve(rgb, n, sigma_of(rgb), exposure), encoding="display", pointwise=True)
 
 
 @register
@@ -201,5 +218,6 @@ class Exposure(_ToneNode):
 
     def compute(self, ctx, inputs, params):
         args = (params["exposure"], params["transform"], params["gamma"], params["clamp"])
-        return _run(ctx, inputs, params, lambda rgb: glp.display(rgb, *args), lambda rgb: ref.display(rgb, *args),
-                    encoding="display" if params["transform"] != "linear" else None)
+        return _run(ctx, inputs, params, lambda rgb, read_channels=3: glp.display(rgb, *args, read_channels),
+                    lambda rgb: ref.display(rgb, *args),
+                    encoding="display" if params["transform"] != "linear" else None, pointwise=True)

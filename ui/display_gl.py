@@ -150,6 +150,23 @@ def cam_to_world(yaw: float, pitch: float) -> np.ndarray:
     return np.ascontiguousarray(view[:3, :3].T, np.float32)
 
 
+def _address(a: np.ndarray) -> int:
+    return int(a.__array_interface__["data"][0])
+
+
+def _rgba_base(rgb: np.ndarray, alpha: np.ndarray | None) -> np.ndarray | None:
+    """The contiguous float32 (H, W, 4) array whose [..., :3] is `rgb` and [..., 3] is `alpha`, if
+    they are such views (checked by address and strides, no pass over the pixels), else None."""
+    if alpha is None or rgb.ndim != 3 or alpha.ndim != 2:
+        return None
+    h, w = rgb.shape[:2]
+    strides = (16 * w, 16, 4)
+    ok = (rgb.dtype == np.float32 and alpha.dtype == np.float32 and rgb.shape == (h, w, 3)
+          and alpha.shape == (h, w) and rgb.strides == strides and alpha.strides == strides[:2]
+          and _address(alpha) == _address(rgb) + 12)
+    return np.lib.stride_tricks.as_strided(rgb, (h, w, 4), strides, writeable=False) if ok else None
+
+
 class DisplayRenderer:
     """Owns the program and textures on one moderngl context."""
 
@@ -164,23 +181,43 @@ class DisplayRenderer:
         self.mode = -1
         self.size = (1, 1)
         self.encoded = self.encoded_b = False
+        self._uploaded: dict[str, tuple[tuple, tuple]] = {}  # slot -> (buffer keys, the arrays) last uploaded
 
     def _upload(self, tex: moderngl.Texture | None, rgb: np.ndarray, alpha: np.ndarray | None) -> moderngl.Texture:
+        """A texture holding `rgb` (and `alpha`, else opaque). Why no RGBA copy when it can be
+        avoided: an image's own float32 (H, W, 3|4) buffer is written as is (an RGB texture reads
+        alpha 1), where packing RGBA and `tobytes` cost two 16 MB copies at 1024² on every update."""
         h, w = rgb.shape[:2]
-        data = np.empty((h, w, 4), np.float32)
-        data[..., :3] = rgb[:, :, :3]
-        data[..., 3] = 1.0 if alpha is None else alpha
-        if tex is None or tex.size != (w, h):
+        rgba = _rgba_base(rgb, alpha)
+        if alpha is None and rgb.dtype == np.float32 and rgb.flags.c_contiguous and rgb.shape[2] == 3:
+            data, comps = rgb, 3
+        elif rgba is not None:
+            data, comps = rgba, 4  # rgb and alpha are views of one RGBA image (Image.rgb, pixels[..., 3])
+        else:
+            data, comps = np.empty((h, w, 4), np.float32), 4
+            data[..., :3] = rgb[:, :, :3]
+            data[..., 3] = 1.0 if alpha is None else alpha
+        if tex is None or tex.size != (w, h) or tex.components != comps:
             if tex is not None:
                 tex.release()
-            tex = self.ctx.texture((w, h), 4, dtype="f4")
+            tex = self.ctx.texture((w, h), comps, dtype="f4", alignment=4)
             tex.repeat_x = tex.repeat_y = False
-        tex.write(data.tobytes())
+        tex.write(data)
         return tex
 
     def set_image(self, rgb: np.ndarray, alpha: np.ndarray | None = None, encoded: bool = False) -> None:
-        self.tex = self._upload(self.tex, rgb, alpha)
+        if not self._same("a", rgb, alpha) or self.tex is None:
+            self.tex = self._upload(self.tex, rgb, alpha)
         self.mode, self.size, self.encoded = 0, (rgb.shape[1], rgb.shape[0]), encoded
+
+    def _same(self, slot: str, *arrays: np.ndarray | None) -> bool:
+        """Whether `arrays` are the ones uploaded last into `slot` (and remember them). Why: while a
+        slider moves A, the wipe's B is the same cached result every time; re-uploading it doubled
+        the viewer's share of the latency."""
+        key = tuple((_address(a), a.shape, a.strides, a.dtype.str) if a is not None else None for a in arrays)
+        last = self._uploaded.get(slot)
+        self._uploaded[slot] = (key, arrays)  # holding them keeps their memory from being reused
+        return last is not None and last[0] == key
 
     def set_image_b(self, rgb: np.ndarray | None, alpha: np.ndarray | None = None, encoded: bool = False) -> None:
         """The wipe's B image (drawn over A's rectangle, whatever its own size); None: no B."""
@@ -189,8 +226,10 @@ class DisplayRenderer:
             if self.tex_b is not None:
                 self.tex_b.release()
             self.tex_b = None
+            self._uploaded.pop("b", None)
             return
-        self.tex_b = self._upload(self.tex_b, rgb, alpha)
+        if not self._same("b", rgb, alpha) or self.tex_b is None:
+            self.tex_b = self._upload(self.tex_b, rgb, alpha)
 
     def _upload_cube(self, tex: moderngl.TextureCube | None, faces: np.ndarray) -> moderngl.TextureCube:
         n = faces.shape[1]
@@ -207,7 +246,8 @@ class DisplayRenderer:
         return tex
 
     def set_cube(self, faces: np.ndarray, latlong: bool) -> None:
-        self.cube = self._upload_cube(self.cube, faces)
+        if not self._same("cube", faces) or self.cube is None:
+            self.cube = self._upload_cube(self.cube, faces)
         n = faces.shape[1]
         self.mode, self.size = (2 if latlong else 1), (2 * n, n)
 
@@ -217,8 +257,10 @@ class DisplayRenderer:
             if self.cube_b is not None:
                 self.cube_b.release()
             self.cube_b = None
+            self._uploaded.pop("cube_b", None)
             return
-        self.cube_b = self._upload_cube(self.cube_b, faces)
+        if not self._same("cube_b", faces) or self.cube_b is None:
+            self.cube_b = self._upload_cube(self.cube_b, faces)
 
     def set_cube_mode(self, latlong: bool) -> None:
         if self.mode in (1, 2):

@@ -72,8 +72,9 @@ def display(rgb: np.ndarray, exposure: float = 0.0, gamma: float = 1.0, channel:
 
 
 def image_alpha(value: Image) -> np.ndarray | None:
-    """The alpha channel of a 4-channel image, else None (shown as opaque)."""
-    return np.ascontiguousarray(value.pixels[..., 3], np.float32) if value.channels == 4 else None
+    """The alpha channel of a 4-channel image (a view: the GL viewer then uploads the image's own
+    RGBA buffer), else None (shown as opaque)."""
+    return value.pixels[..., 3] if value.channels == 4 else None
 
 
 def image_display(value: Image) -> tuple[np.ndarray, bool]:

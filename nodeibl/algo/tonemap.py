@@ -87,6 +87,8 @@ def sanitize(rgb: np.ndarray) -> tuple[np.ndarray, SanitizeReport]:
     value left (1 if there is none). Why: one NaN spreads through a blur into a black block.
     Subnormals are flushed to 0 silently (GPUs do so, and the backends must agree)."""
     a = np.asarray(rgb, dtype=np.float32)
+    if is_clean(a):
+        return a, SanitizeReport()
     finite = np.isfinite(a)
     if finite.all() and (a.size == 0 or (a.min() >= 0.0 and a.max() <= MAX_VALUE)):
         subnormal = (a > 0.0) & (a < TINY)
@@ -108,6 +110,33 @@ def sanitize(rgb: np.ndarray) -> tuple[np.ndarray, SanitizeReport]:
     return out, rep
 
 
+_MAX_BITS = int(np.array(MAX_VALUE, np.float32).view(np.uint32))
+_CLEAN_CHUNK = 1 << 16
+
+
+def is_clean(a: np.ndarray) -> bool:
+    """True when `sanitize` would return `a` unchanged (every value +0 or a normal float in
+    [TINY, MAX_VALUE]); False may also mean "not sure" (a non-contiguous array, a -0.0): then
+    `sanitize` checks the slow way. Why: the node checks every input on each slider move, and three
+    reductions over cache-sized chunks of the bit patterns cost a third of isfinite + min + max +
+    the subnormal test on the whole array. As unsigned bits, NaN, Inf, negatives and values above
+    MAX_VALUE are all above MAX_VALUE's bits; bits - 1 wraps +0 to the top and leaves a subnormal
+    below the smallest normal's bits - 1."""
+    if a.dtype != np.float32 or not a.flags.c_contiguous:
+        return False
+    bits = a.reshape(-1).view(np.uint32)
+    buf = np.empty(min(_CLEAN_CHUNK, bits.size), np.uint32)
+    for s in range(0, bits.size, _CLEAN_CHUNK):
+        c = bits[s:s + _CLEAN_CHUNK]
+        if int(c.max()) > _MAX_BITS:
+            return False
+        b = buf[:c.size]
+        np.subtract(c, np.uint32(1), out=b)
+        if int(b.min()) < 0x7FFFFF:
+            return False
+    return True
+
+
 def log_average_luminance(rgb: np.ndarray) -> float:
     """Reinhard's key: exp(mean(log(delta + L))) over the image, in float64."""
     lum = luminance(rgb).astype(np.float64)
@@ -123,7 +152,8 @@ def scurve_sigma(rgb: np.ndarray, sigma: float, exposure: float, adapt: bool) ->
     """The semi-saturation actually used: sigma, times the exposed image's log-average if `adapt`."""
     if not adapt:
         return float(sigma)
-    return float(sigma) * log_average_luminance(rgb * np.float32(2.0**exposure))
+    scale = np.float32(2.0**exposure)
+    return float(sigma) * log_average_luminance(rgb if scale == 1 else rgb * scale)  # x * 1 == x: no copy
 
 
 def scurve(rgb: np.ndarray, n: float, sigma: float, exposure: float = 0.0, adapt: bool = False) -> np.ndarray:

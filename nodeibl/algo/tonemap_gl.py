@@ -258,26 +258,31 @@ def bloom_tex(g: GpuPasses, tex: Tex, method: str, threshold: float, knee: float
 # ------------------------------------------------------------------------------ array wrappers
 
 
-def _on_gpu(rgb: np.ndarray, fn, *args, **kwargs) -> np.ndarray:
+def _on_gpu(rgb: np.ndarray, fn, *args, read_channels: int = 3, **kwargs) -> np.ndarray:
     with GpuPasses() as g:
         out = fn(g, g.upload(rgb), *args, **kwargs)
         if isinstance(out, tuple):
             out = out[0]
-        return g.read(out, 3)
+        return g.read(out, read_channels)
 
 
 def blur(rgb: np.ndarray, sigma: float) -> np.ndarray:
     return _on_gpu(rgb, blur_tex, sigma)
 
 
-def scurve(rgb: np.ndarray, n: float, sigma: float, exposure: float = 0.0, adapt: bool = False) -> np.ndarray:
-    """GL S-curve; the log-average for `adapt` is a float64 reduction on the CPU (tonemap.scurve_sigma)."""
-    return _on_gpu(rgb, scurve_tex, n, ref.scurve_sigma(rgb, sigma, exposure, adapt), exposure)
+def scurve(rgb: np.ndarray, n: float, sigma: float, exposure: float = 0.0, adapt: bool = False,
+           read_channels: int = 3) -> np.ndarray:
+    """GL S-curve; the log-average for `adapt` is a float64 reduction on the CPU (tonemap.scurve_sigma).
+    `rgb` may have a 4th channel (ignored: the pass reads .rgb); `read_channels` 4 reads RGBA back
+    (alpha undefined, for the caller to fill) because a 3-channel read-back converts on llvmpipe."""
+    return _on_gpu(rgb, scurve_tex, n, ref.scurve_sigma(rgb, sigma, exposure, adapt), exposure,
+                   read_channels=read_channels)
 
 
 def display(rgb: np.ndarray, exposure: float = 0.0, transform: str = "srgb", gamma: float = 2.2,
-            clamp: bool = False) -> np.ndarray:
-    return _on_gpu(rgb, display_tex, exposure, transform, gamma, clamp)
+            clamp: bool = False, read_channels: int = 3) -> np.ndarray:
+    """GL display transform; `rgb` and `read_channels` as for `scurve`."""
+    return _on_gpu(rgb, display_tex, exposure, transform, gamma, clamp, read_channels=read_channels)
 
 
 def retinex(rgb: np.ndarray, **params: float | int | str) -> tuple[np.ndarray, tuple[float, float]]:
