@@ -141,6 +141,41 @@ class Engine:
         return hashlib.sha256(text.encode()).hexdigest()
 
     # ---------------------------------------------------------------------------------- evaluate
+    def plan(self, graph: Graph, targets: list[str]) -> list[str]:
+        """The nodes `evaluate(graph, targets)` would run now (not served by a cache), in order; runs
+        nothing. Why: the editor's progress bar covers a whole job of several engine calls."""
+        targets = [t for t in targets if t in graph.nodes]
+        if not targets:
+            return []
+        dg = nx.DiGraph()
+        dg.add_nodes_from(graph.nodes)
+        incoming: dict[str, list] = {nid: [] for nid in graph.nodes}
+        for e in graph.edges:
+            dg.add_edge(e.src, e.dst)
+            incoming[e.dst].append(e)
+        needed: set[str] = set(targets)
+        for t in targets:
+            needed |= nx.ancestors(dg, t)
+        try:
+            order = [n for n in nx.topological_sort(dg) if n in needed]
+        except nx.NetworkXUnfeasible:
+            return []
+        keys: dict[str, str] = {}
+        for nid in order:
+            keys[nid] = self.node_key(graph, graph.nodes[nid], keys, incoming[nid])
+        must_run: set[str] = set()
+        want = set(targets)
+        for nid in reversed(order):
+            if nid in want and not self._cached(graph.nodes[nid], keys[nid]):
+                must_run.add(nid)
+                want.update(e.src for e in incoming[nid])
+        return [n for n in order if n in must_run]
+
+    def _cached(self, node: Node, key: str) -> bool:
+        if not getattr(node.cls, "cacheable", True):
+            return False
+        return key in self.memory or (self.disk is not None and key in self.disk)
+
     def evaluate(self, graph: Graph, targets: str | list[str] | None = None,
                  cancel: CancelToken | None = None, progress: ProgressCallback | None = None) -> Evaluation:
         """Evaluate `targets` (node ids; default: the graph's output). Raises Cancelled if cancelled."""

@@ -109,7 +109,7 @@ def test_progress_on_the_node_and_cancel(win, qtbot):
     win.evaluator.cancelled.connect(cancelled.append)
     win.set_view("slow")
     qtbot.waitUntil(lambda: any(n == "slow" and f > 0.02 for n, f in seen), timeout=10000)
-    assert win.progress_bar.isVisible() and win.cancel_button.isVisible()
+    qtbot.waitUntil(lambda: win.progress_bar.isVisible() and win.cancel_button.isVisible(), timeout=5000)
     assert win.scene.nodes["slow"].progress is not None
     assert all(0.0 <= f <= 1.0 for _n, f in seen)
     fr = [f for n, f in seen if n == "slow"]

@@ -59,6 +59,7 @@ class Evaluator(QObject):
     resultReady = Signal(object)  # Result, delivered in the UI thread (queued connection)
     busyChanged = Signal(bool)
     progress = Signal(str, float, str)  # node id, fraction of the current engine call, message
+    jobProgress = Signal(float)  # fraction of the whole job (every engine call of one request)
     nodeProgress = Signal(str, float)  # node id, fraction of that node's own work (0 when it starts)
     cancelled = Signal(int)  # the generation a user cancel stopped
 
@@ -73,6 +74,7 @@ class Evaluator(QObject):
         self._thumbs: dict[str, tuple[str, Any]] = {}  # node id -> (cache key, thumbnail) last made
         self._running: Job | None = None
         self._user_cancel = False
+        self._job_total = self._job_done = 0  # nodes the running job runs / has run in finished engine calls
         self._thread = threading.Thread(target=self._loop, name="nodeibl-eval", daemon=True)
         self._thread.start()
 
@@ -157,6 +159,9 @@ class Evaluator(QObject):
 
     def _progress(self, node_id: str, fraction: float, message: str) -> None:
         self.progress.emit(node_id, fraction, message)
+        if self._job_total:
+            done = self._job_done + fraction * self.engine.run_count
+            self.jobProgress.emit(min(max(done / self._job_total, 0.0), 1.0))
         if node_id:
             n = max(self.engine.run_count, 1)
             index = self._node_index.setdefault(node_id, math.floor(fraction * n + 1e-6))
@@ -169,6 +174,7 @@ class Evaluator(QObject):
         values: dict[str, Any] = {}
         if job.interactive and job.view in g.nodes and self._proxy_view(job, token, t0):
             return  # the full-resolution result comes with the request the end of the drag sends
+        self._plan_job(job)
         if job.view is not None and job.view in g.nodes:
             compare = job.compare if job.compare in g.nodes and job.compare != job.view else None
             ev = self._evaluate(job, [job.view] + ([compare] if compare else []), token)
@@ -202,6 +208,18 @@ class Evaluator(QObject):
         self.resultReady.emit(Result(job.generation, "all", reports, thumbnails=thumbs,
                                      seconds=time.perf_counter() - t0, requested_at=job.requested_at))
 
+    def _plan_job(self, job: Job) -> None:
+        """How many nodes the whole job runs (its phases together), so the overall progress goes once
+        from 0 to 1 instead of once per engine call."""
+        g = job.graph
+        targets = [n for n in (job.view, job.compare) if n in g.nodes]
+        targets += [n for n, node in g.nodes.items() if n not in targets and getattr(node.cls, "cacheable", True)]
+        try:
+            self._job_total = len(self.engine.plan(g, targets))
+        except NodeiblError:
+            self._job_total = 0
+        self._job_done = 0
+
     def _evaluate(self, job: Job, targets: list[str], token: CancelToken) -> Any:
         """One engine call; a graph-level error (cycle...) is reported as a result and gives None."""
         self._node_index: dict[str, int] = {}
@@ -212,6 +230,8 @@ class Evaluator(QObject):
         except NodeiblError as exc:
             self.resultReady.emit(Result(job.generation, "all", {}, error=str(exc), requested_at=job.requested_at))
             return None
+        finally:
+            self._job_done += self.engine.run_count
 
     def _thumbnails(self, reports: dict[str, NodeReport], values: dict[str, Any],
                     token: CancelToken) -> dict[str, Any]:

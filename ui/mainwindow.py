@@ -14,8 +14,6 @@ from PySide6.QtWidgets import (
     QDialog,
     QDockWidget,
     QMainWindow,
-    QProgressBar,
-    QPushButton,
     QSplitter,
     QUndoView,
 )
@@ -25,6 +23,7 @@ from nodeibl.graph import Graph
 from nodeibl.scheduler import Engine
 
 from . import backdrop, commands, model
+from .busy import BusyIndicator
 from .document import Document
 from .evaluator import Evaluator, Job, Result
 from .files import FileActions, app_data_dir
@@ -97,17 +96,8 @@ class MainWindow(FileActions, QMainWindow):
         self.tabifyDockWidget(self.docks["log"], self.docks["history"])
         self.docks["log"].raise_()
         self.resizeDocks([self.docks["params"]], [PANEL_W], Qt.Orientation.Horizontal)
-        self.progress_bar = QProgressBar()
-        self.progress_bar.setRange(0, 1000)
-        self.progress_bar.setMaximumWidth(220)
-        self.progress_bar.setTextVisible(True)
-        self.progress_bar.setFormat("%p%")
-        self.cancel_button = QPushButton("Cancel")
-        self.cancel_button.setToolTip("stop the evaluation (Esc in the node editor); finished nodes stay cached")
-        self.cancel_button.clicked.connect(self.cancel_evaluation)
-        self.statusBar().addPermanentWidget(self.progress_bar)
-        self.statusBar().addPermanentWidget(self.cancel_button)
-        self._set_busy(False)
+        self.busy = BusyIndicator(self.statusBar(), self.cancel_evaluation, lambda: not self.evaluator.idle())
+        self.progress_bar, self.cancel_button = self.busy.progress_bar, self.busy.cancel_button
         self.statusBar().showMessage("ready")
 
     def _action(self, menu: Any, text: str, slot: Any, shortcut: Any = None, local: bool = False) -> QAction:
@@ -193,6 +183,7 @@ class MainWindow(FileActions, QMainWindow):
         self.view.filesDropped.connect(self.drop_files)
         self.evaluator.resultReady.connect(self._on_result)
         self.evaluator.progress.connect(self._on_progress)
+        self.evaluator.jobProgress.connect(self.busy.set_fraction)
         self.evaluator.nodeProgress.connect(self.scene.apply_progress)
         self.evaluator.busyChanged.connect(self._set_busy)
         self.evaluator.cancelled.connect(self._on_cancelled)
@@ -537,7 +528,6 @@ class MainWindow(FileActions, QMainWindow):
         return self.generation
 
     def _on_progress(self, nid: str, fraction: float, message: str) -> None:
-        self.progress_bar.setValue(round(fraction * 1000))
         if nid:
             self.progress_bar.setFormat(f"{nid} %p%")
             self.statusBar().showMessage(f"evaluating {message}")
@@ -548,10 +538,7 @@ class MainWindow(FileActions, QMainWindow):
             self.request_evaluation()  # the drag ended: the full-resolution result replaces the proxy
 
     def _set_busy(self, busy: bool) -> None:
-        self.progress_bar.setVisible(busy)
-        self.cancel_button.setVisible(busy)
-        if busy:
-            self.progress_bar.setValue(0)
+        self.busy.set_busy(busy)
 
     def cancel_evaluation(self) -> None:
         """Stop the running evaluation; nodes already finished stay cached, the rest show pending."""
