@@ -512,9 +512,13 @@ class MainWindow(FileActions, QMainWindow):
 
     # ------------------------------------------------------------------------------ evaluation
     def schedule_evaluation(self) -> None:
-        """Coalesce the signals of one edit (or many quick ones) into one request."""
+        """Coalesce the signals of one edit (or many quick ones) into one request; a slider move
+        (one signal) requests at once, ahead of the repaint the move itself causes."""
         self._update_camera()
-        if not self._eval_timer.isActive():
+        if self.dragging:
+            self._eval_timer.stop()
+            self.request_evaluation()
+        elif not self._eval_timer.isActive():
             self._eval_timer.start(0)
 
     def request_evaluation(self) -> int:
