@@ -7,6 +7,7 @@ colour channels and passes alpha through unchanged.
 
 from __future__ import annotations
 
+import weakref
 from collections.abc import Callable
 from typing import Any
 
@@ -44,6 +45,20 @@ def _merge(rgb: np.ndarray, like: np.ndarray, alpha: np.ndarray | None) -> np.nd
     return colour if alpha is None else np.concatenate([colour, alpha], axis=2)
 
 
+_FACTS: weakref.WeakKeyDictionary[Image, dict[Any, Any]] = weakref.WeakKeyDictionary()
+
+
+def _facts(img: Image) -> dict[Any, Any]:
+    """What the tone nodes learnt about an input image (clean or not, its log-average), kept while the
+    image lives. Why: during a slider drag the input is the same cached image on every move, and
+    these full-image reductions were a third of the node's time. Engine values are never changed
+    in place; a different pixel buffer starts afresh."""
+    facts = _FACTS.get(img)
+    if facts is None or facts["pixels"] is not img.pixels:
+        facts = _FACTS[img] = {"pixels": img.pixels}
+    return facts
+
+
 def _use_gpu(ctx: ComputeContext, params: dict[str, Any], rgb: np.ndarray) -> bool:
     if params["backend"] != "gpu":
         return False
@@ -74,7 +89,10 @@ def _run(ctx: ComputeContext, inputs: dict[str, Any], params: dict[str, Any],
         raise InputError(f"{ctx.node_type} '{ctx.node_id}': input 'image' is not connected to an image")
     px = img.pixels
     c = px.shape[2]
-    whole = c >= 3 and ref.is_clean(px)  # alpha clean too: nothing to sanitise in the colour channels
+    facts = _facts(img)
+    if "clean" not in facts:
+        facts["clean"] = c >= 3 and ref.is_clean(px)
+    whole = facts["clean"]  # alpha clean too: nothing to sanitise in the colour channels
     if whole:
         colour, alpha = px[:, :, :3], (px[:, :, 3:] if c == 4 else None)
         rgb, report = colour, ref.SanitizeReport()
@@ -123,8 +141,15 @@ class SCurve(_ToneNode):
     def compute(self, ctx, inputs, params):
         n, exposure = params["n"], params["exposure"]
 
+        facts = _facts(inputs["image"]) if isinstance(inputs.get("image"), Image) else {}
+
         def sigma_of(rgb: np.ndarray) -> float:
-            s = ref.scurve_sigma(rgb, params["sigma"], exposure, params["adapt"])
+            s = float(params["sigma"])
+            if params["adapt"]:
+                key = ("log_average", float(exposure))
+                if key not in facts:
+                    facts[key] = ref.scurve_key(rgb, exposure)
+                s *= facts[key]
             ctx.stats["sigma_used"] = s
             return s
 

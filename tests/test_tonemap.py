@@ -8,6 +8,7 @@ import OpenImageIO as oiio
 import pytest
 
 from nodeibl.algo import blur as B
+from nodeibl.algo import gpu_image
 from nodeibl.algo import tonemap as T
 from nodeibl.algo import tonemap_gl as G
 from nodeibl.algo.gpu_image import GpuPasses
@@ -129,7 +130,7 @@ def test_box_grids_pass_writes_both_targets_and_they_are_released():
                                 {"threshold": 0.0, "knee": 0.0}, {"BRIGHT": 0})
         got_even, got_odd = g.read(even, 3), g.read(odd, 3)
         assert g.live > 0
-    assert g.live == 0 and type(even.mglo).__name__ == "InvalidObject"
+    assert g.live == 0 and all(type(t.mglo).__name__ == "InvalidObject" or gpu_image.is_kept(t) for t in (even, odd))
     for got, first in ((got_even, -2), (got_odd, -1)):
         ys = mirror_index(np.arange(2 * 5) + first, 5)
         xs = mirror_index(np.arange(2 * 6) + first, 7)
@@ -152,7 +153,32 @@ def test_gpu_scope_releases_everything(monkeypatch):
                          ("Exposure", {})):
         run_node(node, {"image": img}, **params)
     assert len(made) > 20
-    assert all(type(t.mglo).__name__ == "InvalidObject" for t in made)
+    # released, or kept for the next scope on this thread (bounded: KEEP_BYTES in all)
+    assert all(type(t.mglo).__name__ == "InvalidObject" or gpu_image.is_kept(t) for t in made)
+    assert 0 < gpu_image.kept_bytes() <= gpu_image.KEEP_BYTES
+    gpu_image.release_kept()
+    assert gpu_image.kept_bytes() == 0 and all(type(t.mglo).__name__ == "InvalidObject" for t in made)
+
+
+def test_kept_textures_are_reused_and_bounded(monkeypatch):
+    """A scope's textures are left for the next scope of the same size (an editor drag re-runs one
+    node on the same-sized image), never more than KEEP_BYTES, and the results stay exact."""
+    gpu_image.release_kept()
+    monkeypatch.setattr(gpu_image, "KEEP_BYTES", 100_000)  # one 64x96 rgba32f target (98 304 B), not two
+    rgb = fake_render(64, 96)
+    with GpuPasses() as g:
+        first = G.scurve_tex(g, g.upload(rgb), 0.9, 0.5)
+        want = g.read(first, 3)
+    assert gpu_image.is_kept(first) and gpu_image.kept_bytes() <= 100_000
+    with GpuPasses() as g:
+        again = G.scurve_tex(g, g.upload(rgb * 2), 0.9, 0.5)
+        assert again is first  # written over, not allocated
+        got = g.read(again, 3)
+    assert np.array_equal(G.scurve(rgb, 0.9, 0.5), want)
+    assert gpu_image.kept_bytes() <= 100_000
+    gpu_image.release_kept()
+    assert gpu_image.kept_bytes() == 0 and type(first.mglo).__name__ == "InvalidObject"
+    assert np.array_equal(got, G.scurve(rgb * 2, 0.9, 0.5))  # the same bits as in fresh textures
 
 
 # ---------------------------------------------------------------------------------- S-curve

@@ -16,6 +16,7 @@ so a long editing session does not leak GPU memory. Conventions that keep the pa
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Mapping
 from typing import Any
 
@@ -27,6 +28,43 @@ from .. import gl
 
 def max_texture_size() -> int:
     return int(gl.gl_context().info["GL_MAX_TEXTURE_SIZE"])
+
+
+KEEP_BYTES = 64 << 20
+"""Textures a finished scope leaves for the next one on the same thread, at most this many bytes.
+Why: allocating (and first touching) a 1024² rgba32f texture costs 4-6 ms on llvmpipe, several
+times more on a loaded machine, and an editor slider drag makes the same-sized upload and target on
+every move; writing into a kept one costs 1 ms. Bigger textures are released as before."""
+_kept_local = threading.local()
+
+
+def _kept() -> list[moderngl.Texture]:
+    """This thread's kept textures, oldest first (the list belongs to this thread's GL context)."""
+    ctx = gl.gl_context()
+    if getattr(_kept_local, "ctx", None) is not ctx:
+        _kept_local.ctx, _kept_local.textures = ctx, []
+    return _kept_local.textures
+
+
+def _nbytes(tex: moderngl.Texture) -> int:
+    return tex.width * tex.height * tex.components * int(tex.dtype[-1])
+
+
+def kept_bytes() -> int:
+    """Bytes of textures kept for reuse on this thread (never above KEEP_BYTES)."""
+    return sum(_nbytes(t) for t in _kept())
+
+
+def is_kept(tex: moderngl.Texture) -> bool:
+    return any(t is tex for t in _kept())
+
+
+def release_kept() -> None:
+    """Release this thread's kept textures (tests, or before a big allocation)."""
+    kept = _kept()
+    for t in kept:
+        t.release()
+    kept.clear()
 
 
 class GpuPasses:
@@ -74,7 +112,21 @@ class GpuPasses:
         if c > 4:
             raise ValueError(f"cannot upload {c} channels (at most 4)")
         self._check_size(w, h)
-        return self._track(self.ctx.texture((w, h), c, np.ascontiguousarray(a), dtype="f4", alignment=1))
+        data = np.ascontiguousarray(a)
+        tex = self._take(w, h, c)
+        if tex is not None:
+            tex.write(data, alignment=1)
+            return self._track(tex)
+        return self._track(self.ctx.texture((w, h), c, data, dtype="f4", alignment=1))
+
+    def _take(self, w: int, h: int, components: int) -> moderngl.Texture | None:
+        """A kept texture of that size and channel count from an earlier scope, if there is one."""
+        kept = _kept()
+        for i in range(len(kept) - 1, -1, -1):
+            t = kept[i]
+            if t.size == (w, h) and t.components == components and t.dtype == "f4":
+                return kept.pop(i)
+        return None
 
     def target(self, w: int, h: int) -> moderngl.Texture:
         """An rgba32f render target (its contents are defined once a pass has covered it); reuses a
@@ -83,6 +135,9 @@ class GpuPasses:
         spare = self._pool.get((w, h))
         if spare:
             return spare.pop()
+        kept = self._take(w, h, 4)
+        if kept is not None:
+            return self._track(kept)
         return self._track(self.ctx.texture((w, h), 4, dtype="f4", alignment=1))
 
     def read(self, tex: moderngl.Texture, channels: int = 4) -> np.ndarray:
@@ -167,8 +222,17 @@ class GpuPasses:
         for fbo in self._fbos.values():
             fbo.release()
         self._fbos.clear()
-        for tex in self._textures:
-            tex.release()
+        kept = _kept() if self._textures else []
+        for tex in self._textures:  # the newest stay for the next scope, up to KEEP_BYTES
+            if _nbytes(tex) <= KEEP_BYTES and not any(t is tex for t in kept):
+                kept.append(tex)
+            else:
+                tex.release()
+        total = sum(_nbytes(t) for t in kept)
+        while total > KEEP_BYTES:
+            old = kept.pop(0)
+            total -= _nbytes(old)
+            old.release()
         self._textures.clear()
         self._pool.clear()
         for sampler in self._samplers.values():

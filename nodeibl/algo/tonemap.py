@@ -152,8 +152,13 @@ def scurve_sigma(rgb: np.ndarray, sigma: float, exposure: float, adapt: bool) ->
     """The semi-saturation actually used: sigma, times the exposed image's log-average if `adapt`."""
     if not adapt:
         return float(sigma)
+    return float(sigma) * scurve_key(rgb, exposure)
+
+
+def scurve_key(rgb: np.ndarray, exposure: float) -> float:
+    """The exposed image's log-average luminance (what `adapt` multiplies sigma by)."""
     scale = np.float32(2.0**exposure)
-    return float(sigma) * log_average_luminance(rgb if scale == 1 else rgb * scale)  # x * 1 == x: no copy
+    return log_average_luminance(rgb if scale == 1 else rgb * scale)  # x * 1 == x: no copy
 
 
 def scurve(rgb: np.ndarray, n: float, sigma: float, exposure: float = 0.0, adapt: bool = False) -> np.ndarray:
