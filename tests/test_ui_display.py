@@ -113,3 +113,47 @@ def test_cube_wipe_in_lat_long_and_skybox(gl):
     out = _render(gl, lambda: r.draw((16, 8), ViewParams(wipe=8.0)), 16, 8)
     assert (np.abs(out[:, :7] - ref_a) <= 1).all() and (np.abs(out[:, 9:] - ref_b) <= 1).all()
     r.release()
+
+
+def test_viewer_uploads_the_images_own_buffer_and_skips_unchanged_ones(gl):
+    """An RGBA image is uploaded from its own buffer (no packed copy), an RGB one as a 3-channel
+    texture (alpha reads 1); an array already uploaded (the wipe's B during a drag) is not uploaded
+    again; whatever the path, the pixels shown are the reference's."""
+    from nodeibl.datatypes import Image
+    from nodeibl.ui.display_gl import DisplayRenderer, ViewParams
+
+    rng = np.random.default_rng(7)
+    img = Image((rng.random((16, 24, 4)) ** 2 * 3).astype(np.float32))
+    rgb, alpha = preview.image_display(img)[0], preview.image_alpha(img)
+    assert np.shares_memory(alpha, img.pixels)  # a view, not a copy
+    r = DisplayRenderer(gl)
+    uploads = []
+    real = r._upload
+    r._upload = lambda tex, a, al: uploads.append(a.shape) or real(tex, a, al)
+    for kw in (dict(), dict(channel="a"), dict(channel="r", exposure=-1.0)):
+        r.set_image(rgb, alpha)
+        assert r.tex.components == 4
+        out = _render(gl, lambda kw=kw: r.draw((24, 16), ViewParams(**kw)), 24, 16)
+        assert np.abs(out - preview.display(img.pixels[..., :3], alpha=img.pixels[..., 3], **kw)).max() <= 2
+    assert len(uploads) == 1  # the same buffer three times: uploaded once
+    other_alpha = np.ascontiguousarray(alpha[::-1])  # RGB of one array, alpha of another: packed
+    r.set_image(rgb, other_alpha)
+    out = _render(gl, lambda: r.draw((24, 16), ViewParams(channel="a")), 24, 16)
+    assert len(uploads) == 2 and np.abs(out - preview.display(rgb, channel="a", alpha=other_alpha)).max() <= 2
+    rgb3 = np.ascontiguousarray(img.pixels[..., :3])
+    r.set_image(rgb3)
+    assert r.tex.components == 3
+    for kw in (dict(), dict(channel="a")):
+        out = _render(gl, lambda kw=kw: r.draw((24, 16), ViewParams(**kw)), 24, 16)
+        assert np.abs(out - preview.display(rgb3, **kw)).max() <= 2
+    b = np.full((4, 6, 3), 0.7, np.float32)
+    n = len(uploads)
+    r.set_image_b(b)
+    r.set_image_b(b)
+    assert len(uploads) == n + 1
+    r.set_image_b(b.copy())  # new pixels of the same size: uploaded
+    assert len(uploads) == n + 2
+    r.set_image_b(None)
+    r.set_image_b(b)
+    assert len(uploads) == n + 3 and r.tex_b is not None
+    r.release()

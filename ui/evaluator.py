@@ -146,9 +146,32 @@ class Evaluator(QObject):
         if got is None:
             return False
         value, _factor, full = got
+        compare, b = self._proxy_compare(job, token)
         self.resultReady.emit(Result(job.generation, "view", {}, job.view, value, proxy=full,
-                                     seconds=time.perf_counter() - t0, requested_at=job.requested_at))
+                                     seconds=time.perf_counter() - t0, requested_at=job.requested_at,
+                                     compare=compare, compare_value=b))
         return True
+
+    def _proxy_compare(self, job: Job, token: CancelToken) -> tuple[str | None, Any]:
+        """The wipe's B during a drag: its cached full result when nothing it depends on changed (the
+        usual case: B is another branch), else its own proxy; the viewer draws B over A's frame."""
+        g, nid = job.graph, job.compare
+        if nid not in g.nodes or nid == job.view:
+            return None, None
+        if self.engine.plan(g, [nid]):
+            try:
+                got = proxy.evaluate_proxy(self.engine, g, nid, token)
+            except Cancelled:
+                raise
+            except Exception:  # noqa: BLE001 - no proxy for B: evaluate it in full below
+                got = None
+            if got is not None:
+                return nid, got[0]
+        try:
+            outs = self.engine.evaluate(g, [nid], cancel=token).values.get(nid)
+        except NodeiblError:
+            return nid, None
+        return nid, (next(iter(outs.values())) if outs else None)
 
     def _newer_request_within(self, seconds: float) -> bool:
         """Wait up to `seconds` for a newer request (a slider drag sends one every few ms)."""
@@ -205,6 +228,7 @@ class Evaluator(QObject):
                     reports[nid] = rep
             values.update(ev.values)
         thumbs = self._thumbnails(reports, values, token)
+        self.jobProgress.emit(1.0)  # also when all was cached or the plan over-counted (twins in the cache)
         self.resultReady.emit(Result(job.generation, "all", reports, thumbnails=thumbs,
                                      seconds=time.perf_counter() - t0, requested_at=job.requested_at))
 

@@ -231,7 +231,7 @@ class RasterCanvas(CanvasMixin, QWidget):
         wipe line (B resampled onto A's pixels, as the shader does)."""
         v = self.params
         out = preview.display(self.rgb, v.exposure, v.gamma, v.channel, v.false_colour, self.alpha, self.encoded)
-        if v.wipe is not None and self.rgb_b is not None and self.kind in ("image", "cube") and self.proxy == 1:
+        if v.wipe is not None and self.rgb_b is not None and self.kind in ("image", "cube"):
             h, w = out.shape[:2]
             hb, wb = self.rgb_b.shape[:2]
             ys = np.minimum(((np.arange(h) + 0.5) * hb / h).astype(int), hb - 1)
@@ -239,7 +239,7 @@ class RasterCanvas(CanvasMixin, QWidget):
             alpha_b = self.alpha_b[ys][:, xs] if self.alpha_b is not None else None
             b = preview.display(self.rgb_b[ys][:, xs], v.exposure, v.gamma, v.channel, v.false_colour, alpha_b,
                                 self.encoded_b)
-            cut = int(np.clip(np.ceil(v.wipe - 0.5), 0, w))
+            cut = int(np.clip(np.ceil(v.wipe / self.proxy - 0.5), 0, w))  # the line is in full-frame pixels
             out = out.copy()
             out[:, cut:] = b[:, cut:]
             if 0 <= cut < w:
@@ -561,22 +561,24 @@ class Viewport(QWidget):
         pos = self.canvas.last_pos
         if pos is None or self.value is None:
             return ""
+        x, y = self.canvas.image_pos(pos)  # canvas image pixels: where the wipe line is
+        wipe = self.canvas.params.wipe
+        b_side = wipe is not None and x >= wipe and type(self.value_b) is type(self.value)
         if isinstance(self.value, Cube) and self.canvas._skybox():
             d = preview.skybox_direction(self.canvas.params, pos.x(), pos.y(), max(self.canvas.width(), 1),
                                          max(self.canvas.height(), 1))
-            px = preview.cube_texel(self.value, d)
-            return f"dir ({d[0]:+.3f}, {d[1]:+.3f}, {d[2]:+.3f})  " + "  ".join(f"{v:.4g}" for v in px)
-        x, y = self.canvas.image_pos(pos)
+            cube, tag = (self.value_b, "B ") if b_side else (self.value, "")  # the shader's `right` test
+            px = preview.cube_texel(cube, d)
+            return f"{tag}dir ({d[0]:+.3f}, {d[1]:+.3f}, {d[2]:+.3f})  " + "  ".join(f"{v:.4g}" for v in px)
         value, tag = self.value, ""
-        (vw, vh), (sx, sy) = _extent(self.value), self.canvas.size_px
-        if (sx, sy) != (vw, vh):  # a drag-time proxy or an OCIO view of a shrunk copy
-            x, y = x * vw / max(sx, 1), y * vh / max(sy, 1)
+        sx, sy = self.canvas.size_px
         if self.proxy > 1:
             tag = f"proxy 1/{self.proxy} "
-        wipe = self.canvas.params.wipe
-        if wipe is not None and x >= wipe and type(self.value_b) is type(self.value):
-            (wa, ha), (wb, hb) = _extent(self.value), _extent(self.value_b)
-            value, tag, x, y = self.value_b, "B ", x * wb / wa, y * hb / ha
+        if b_side:  # B is drawn over A's whole frame, whatever its own size
+            value, tag = self.value_b, "B "
+        vw, vh = _extent(value)
+        if (sx, sy) != (vw, vh):  # a drag-time proxy, an OCIO view of a shrunk copy, a B of another size
+            x, y = x * vw / max(sx, 1), y * vh / max(sy, 1)
         px = preview.pixel_under(value, x, y)
         if px is None:
             return ""
