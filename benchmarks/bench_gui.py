@@ -95,6 +95,7 @@ def main() -> int:
     ap.add_argument("--param", default="")
     ap.add_argument("--values", default="")
     ap.add_argument("--render-size", type=int, default=1024)
+    ap.add_argument("--skip-8k", action="store_true", help="leave out the 8192x4096 probe case")
     args = ap.parse_args()
     xvfb = start_display()
     try:
@@ -108,8 +109,6 @@ def main() -> int:
 
 def run(args: argparse.Namespace) -> int:
     from nodeibl.graph import Graph
-    from nodeibl.scheduler import Engine
-    from nodeibl.ui import commands
     from nodeibl.ui.app import application, wait_until_shown
 
     tmp = Path(tempfile.mkdtemp(prefix="bench_gui_"))
@@ -137,15 +136,85 @@ def run(args: argparse.Namespace) -> int:
 
     # 2. parameter change -> viewport shows the new result
     graph_path, nid, param, values = drag_target(tmp, args)
-    win = MainWindow(interactive=False)
-    win.show()
     graph = Graph.load(graph_path)
     sized = [n for n, node in graph.nodes.items() if node.type == "RenderToFBO"]
     for n in sized:
         graph.set_param(n, "width", args.render_size)
         graph.set_param(n, "height", args.render_size)
+    size = f", {args.render_size}² render" if sized else ""
+    rows += measure_drag(app, graph, graph_path, nid, param, values, size, 100.0, bool(args.graph))
+    # 3. an 8K probe: HDRLoad -> SCurve on the lat-long image, viewed (issue 10: <= 150 ms, memory <= 3x)
+    if not args.skip_8k:
+        probe = make_probe(tmp, 8192)
+        g8 = Graph(tmp)
+        g8.add_node("HDRLoad", "load", {"path": str(probe)})
+        g8.add_node("SCurve", "tone", {"sigma": 0.5})
+        g8.connect("load", "image", "tone", "image")
+        g8.output = "tone"
+        decoded = 8192 * 4096 * 3 * 4
+        rows += measure_drag(app, g8, tmp / "probe8k.json", "tone", "sigma", [0.3 + 0.1 * i for i in range(8)],
+                             ", 8192x4096 probe", 150.0, True, decoded=decoded)
+    _table(["measure", "ours", "baseline", "ratio", "goal", ""], rows)
+    return 0
+
+
+def make_probe(folder: Path, width: int) -> Path:
+    """A synthetic width x width/2 half EXR: a bundled probe resized with OpenImageIO (in a child
+    process, so its buffers do not count in this one's memory)."""
+    path = folder / f"probe_{width}.exr"
+    code = ("import sys, OpenImageIO as oiio\n"
+            "src = oiio.ImageBuf(sys.argv[1]); w = int(sys.argv[3])\n"
+            "big = oiio.ImageBufAlgo.resize(src, roi=oiio.ROI(0, w, 0, w // 2, 0, 1, 0, 3))\n"
+            "big.set_write_format(oiio.HALF)\n"
+            "sys.exit(0 if big.write(sys.argv[2]) else big.geterror())\n")
+    subprocess.run([sys.executable, "-c", code, str(REPO / "graphs" / "probes" / "uffizi.hdr"), str(path),
+                    str(width)], check=True)
+    return path
+
+
+def _rss() -> int:
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+
+
+class PeakRss:
+    """Samples this process's resident set every 5 ms in a thread (the GIL is released in sleep)."""
+
+    def __init__(self) -> None:
+        import threading
+
+        self.base = _rss()
+        self.peak = self.base
+        self._stop = threading.Event()
+        self._t = threading.Thread(target=self._loop, daemon=True)
+        self._t.start()
+
+    def _loop(self) -> None:
+        while not self._stop.wait(0.005):
+            self.peak = max(self.peak, _rss())
+
+    def stop(self) -> int:
+        self._stop.set()
+        self._t.join()
+        return self.peak
+
+
+def measure_drag(app, graph, graph_path: Path, nid: str, param: str, values: list[float], size: str,
+                 goal_ms: float, view_it: bool, decoded: int | None = None) -> list[tuple]:
+    """Drag `nid.param` over `values` (proxy and full resolution, both directions) in a fresh window;
+    rows: latency to the viewport vs the engine alone, and with `decoded` the peak memory."""
+    from nodeibl.scheduler import Engine
+    from nodeibl.ui import commands
+    from nodeibl.ui.app import wait_until_shown
+    from nodeibl.ui.mainwindow import MainWindow
+
+    rows = []
+    rss0 = _rss()
+    peak = PeakRss() if decoded else None
+    win = MainWindow(interactive=False)
+    win.show()
     win.load_graph(graph, graph_path)
-    win.set_view(nid if nid in win.doc.graph.nodes and args.graph else None)
+    win.set_view(nid if nid in win.doc.graph.nodes and view_it else None)
     wait_until_shown(app, win, 300)
     win.scene.select_nodes([nid])
     app.processEvents()
@@ -167,13 +236,13 @@ def run(args: argparse.Namespace) -> int:
         win.viewport.framePainted.disconnect(loop.quit)
         win.viewport.shown.disconnect(loop.quit)
 
-    def drag(proxy: bool) -> list[float]:
-        """One slider drag over `values`: each move's time until the viewport painted its result."""
+    def drag(proxy: bool, moves: list[float]) -> list[float]:
+        """One slider drag over `moves`: each move's time until the viewport painted its result."""
         win.use_proxy = proxy
         out = []
         if slider is not None:
             slider.setSliderDown(True)  # one drag: every move merges into one undo step
-        for v in values:
+        for v in moves:
             if slider is not None and slider.value() == editor._to_slider(v):
                 continue  # no move, no update
             n_shown, n_painted = len(shown), len(painted)
@@ -184,45 +253,48 @@ def run(args: argparse.Namespace) -> int:
                 win.doc.undo.push(commands.SetParams(win.doc, nid, {param: v}, ("bench", 1)))
             while len(shown) == n_shown or (win.viewport.gl and len(painted) == n_painted):
                 idle(0.002)  # sleep in the event loop as the app does (a busy processEvents loop
-                if time.perf_counter() - t0 > 30:  # would starve the worker thread of the GIL)
-                    raise SystemExit("no viewport update within 30 s")
+                if time.perf_counter() - t0 > 60:  # would starve the worker thread of the GIL)
+                    raise SystemExit("no viewport update within 60 s")
             out.append((painted[-1] if win.viewport.gl else shown[-1]) - t0)
             idle(0.03)  # the mouse moves on ~30 ms later
         if slider is not None:
             slider.setSliderDown(False)
-        wait_until_shown(app, win, 120)
+        wait_until_shown(app, win, 300)
         return out
 
-    full = drag(False)
-    latencies = drag(True)
-    values = list(reversed(values))
-    full += drag(False)
-    latencies += drag(True)
+    back = list(reversed(values))
+    full = drag(False, values)
+    latencies = drag(True, values)
+    full += drag(False, back)
+    latencies += drag(True, back)
     steps = win.doc.undo.count()
     # baseline: the engine alone re-evaluating the viewed node after the same change
     g = win.doc.graph.copy()
-    engine = Engine()
     view = win.viewed_node()
+    where = win.viewport.describe().split(",")[0]
+    win.evaluator.shutdown()
+    win.close()
+    engine = Engine()
     engine.evaluate(g, [view])
     base = []
-    for v in values:
+    for v in back[:6]:
         g.set_param(nid, param, v)
-        base.append(_timed(lambda: engine.evaluate(g, [view])))
+        base.append(_timed(lambda e=engine: e.evaluate(g, [view])))
     base_med = statistics.median(base)
-    size = f", {args.render_size}² render" if sized else ""
     how = "slider drag" if slider is not None else "change"
-    where = win.viewport.describe().split(",")[0]
     for label, lat in (("drag-time proxy", latencies), ("full resolution", full)):
         med = statistics.median(lat)
         p90 = sorted(lat)[int(0.9 * (len(lat) - 1))]
         rows.append((f"{nid}.{param} {how} -> viewport, {label} ({where}{size})",
                      f"{med * 1000:.1f} ms (p90 {p90 * 1000:.1f})", f"{base_med * 1000:.1f} ms (engine, full)",
-                     f"{med / base_med:.2f}x", "p90 <= 100 ms", "ok" if p90 <= 0.1 else "MISS"))
-    print(f"4 drags of {len(values)} slider moves made {steps} undo step(s)")
-    win.evaluator.shutdown()
-    win.close()
-    _table(["measure", "ours", "baseline", "ratio", "goal", ""], rows)
-    return 0
+                     f"{med / base_med:.2f}x", f"p90 <= {goal_ms:.0f} ms", "ok" if p90 * 1000 <= goal_ms else "MISS"))
+    if peak is not None:
+        top = peak.stop()
+        rows.append((f"peak memory of that window, over the {rss0 / 2**20:.0f} MiB before it",
+                     f"{(top - rss0) / 2**20:.0f} MiB", f"{decoded / 2**20:.0f} MiB (decoded float32 image)",
+                     f"{(top - rss0) / decoded:.2f}x", "<= 3x", "ok" if top - rss0 <= 3 * decoded else "MISS"))
+    print(f"{nid}.{param}{size}: 4 drags of {len(values)} slider moves made {steps} undo step(s)")
+    return rows
 
 
 def _timed(fn) -> float:
