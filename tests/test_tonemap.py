@@ -477,3 +477,24 @@ def test_contact_sheet_places_tiles_and_labels():
     assert sheet.shape == (4 + 40 + label_h + 4, 4 + 30 + 4 + 50 + 4, 3)
     assert np.all(sheet[4:44, 4:34] == 0.25) and np.all(sheet[4:24, 38:88] == 0.75)
     assert sheet[44:44 + label_h, 4:34].max() > 0.5 and sheet[44:44 + label_h, 38:88].max() > 0.5
+
+
+@pytest.mark.parametrize("channels", [3, 4])
+def test_pointwise_passes_in_bands_equal_one_whole_image_pass(monkeypatch, channels):
+    """A big image runs the S-curve and display passes band by band (bounded GL memory): the same
+    bits as one pass over the whole image, at a band height that does not divide the image."""
+    rng = np.random.default_rng(11)
+    px = (rng.random((37, 29, channels)) ** 3 * 8).astype(np.float32)
+    whole_s = G.scurve(px, 0.8, 0.6, 0.5, read_channels=channels)
+    whole_d = G.display(px, 0.5, "srgb", 2.2, False, read_channels=channels)
+    monkeypatch.setattr(G, "BAND_TEXELS", 29 * 5)  # 5 rows a band: 8 bands, the last of 2 rows
+    calls = []
+    real = GpuPasses.upload
+    monkeypatch.setattr(GpuPasses, "upload", lambda self, a: calls.append(a.shape[0]) or real(self, a))
+    assert np.array_equal(G.scurve(px, 0.8, 0.6, 0.5, read_channels=channels)[..., :3], whole_s[..., :3])
+    assert np.array_equal(G.display(px, 0.5, "srgb", 2.2, False, read_channels=channels)[..., :3],
+                          whole_d[..., :3])
+    assert calls == [5] * 7 + [2] + [5] * 7 + [2]
+    assert np.abs(whole_s[..., :3] - T.scurve(px[..., :3], 0.8, 0.6, 0.5)).max() < 2e-6
+    with GpuPasses() as g, pytest.raises(ValueError, match="contiguous float32"):
+        g.read(g.upload(px), 3, out=np.empty((37, 29, 4), np.float32))

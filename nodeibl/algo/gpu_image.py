@@ -140,18 +140,23 @@ class GpuPasses:
             return self._track(kept)
         return self._track(self.ctx.texture((w, h), 4, dtype="f4", alignment=1))
 
-    def read(self, tex: moderngl.Texture, channels: int = 4) -> np.ndarray:
+    def read(self, tex: moderngl.Texture, channels: int = 4, out: np.ndarray | None = None) -> np.ndarray:
         """Texture -> (H, W, channels) float32, row 0 first. Read through its framebuffer with
         glReadPixels in the wanted format: the driver drops the other channels (a texture read plus a
         numpy slice copy cost 7x more at 1024^2)."""
         w, h = tex.size
+        if out is not None and (out.shape != (h, w, channels) or out.dtype != np.float32
+                                or not out.flags.c_contiguous):
+            raise ValueError(f"read target must be a contiguous float32 ({h}, {w}, {channels}) array")
         if tex.components != 4:  # an upload (RGB32F need not be colour-renderable): a plain texture read
             data = np.frombuffer(tex.read(alignment=1), dtype=np.float32).reshape(h, w, tex.components)
-            out = np.zeros((h, w, channels), np.float32)
+            out = np.zeros((h, w, channels), np.float32) if out is None else out
+            out[...] = 0.0
             c = min(channels, tex.components)
             out[:, :, :c] = data[:, :, :c]
             return out
-        out = np.empty((h, w, channels), np.float32)
+        if out is None:
+            out = np.empty((h, w, channels), np.float32)
         self._fbo(tex).read_into(out, components=channels, alignment=1, dtype="f4")
         return out
 

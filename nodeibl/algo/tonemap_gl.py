@@ -258,12 +258,32 @@ def bloom_tex(g: GpuPasses, tex: Tex, method: str, threshold: float, knee: float
 # ------------------------------------------------------------------------------ array wrappers
 
 
-def _on_gpu(rgb: np.ndarray, fn, *args, read_channels: int = 3, **kwargs) -> np.ndarray:
+def _on_gpu(rgb: np.ndarray, fn, *args, **kwargs) -> np.ndarray:
     with GpuPasses() as g:
         out = fn(g, g.upload(rgb), *args, **kwargs)
         if isinstance(out, tuple):
             out = out[0]
-        return g.read(out, read_channels)
+        return g.read(out, 3)
+
+
+BAND_TEXELS = 1 << 21
+"""Per-texel passes run in bands of about this many texels (whole rows): 2 Mpx is a 1024² image in
+one go, an 8192x4096 probe in 16 bands. Why: the GL copies of a whole 8K image (an upload, an RGBA
+target) were 2.3x the image on top of input and output; a band's fit the textures kept between
+scopes (gpu_image.KEEP_BYTES), so the bands reuse them."""
+
+
+def pointwise(src: np.ndarray, fn, *args, read_channels: int = 3) -> np.ndarray:
+    """`fn(g, texture, *args)` (a pass reading each texel's .rgb only) over `src` band by band, read back
+    straight into the result's rows: the numbers are those of one whole-image pass."""
+    h, w = src.shape[:2]
+    out = np.empty((h, w, read_channels), np.float32)
+    rows = max(1, BAND_TEXELS // max(w, 1))
+    for r0 in range(0, h, rows):
+        with GpuPasses() as g:
+            band = g.upload(np.ascontiguousarray(src[r0:r0 + rows]))
+            g.read(fn(g, band, *args), read_channels, out=out[r0:r0 + rows])
+    return out
 
 
 def blur(rgb: np.ndarray, sigma: float) -> np.ndarray:
@@ -275,14 +295,14 @@ def scurve(rgb: np.ndarray, n: float, sigma: float, exposure: float = 0.0, adapt
     """GL S-curve; the log-average for `adapt` is a float64 reduction on the CPU (tonemap.scurve_sigma).
     `rgb` may have a 4th channel (ignored: the pass reads .rgb); `read_channels` 4 reads RGBA back
     (alpha undefined, for the caller to fill) because a 3-channel read-back converts on llvmpipe."""
-    return _on_gpu(rgb, scurve_tex, n, ref.scurve_sigma(rgb, sigma, exposure, adapt), exposure,
-                   read_channels=read_channels)
+    return pointwise(rgb, scurve_tex, n, ref.scurve_sigma(rgb, sigma, exposure, adapt), exposure,
+                     read_channels=read_channels)
 
 
 def display(rgb: np.ndarray, exposure: float = 0.0, transform: str = "srgb", gamma: float = 2.2,
             clamp: bool = False, read_channels: int = 3) -> np.ndarray:
     """GL display transform; `rgb` and `read_channels` as for `scurve`."""
-    return _on_gpu(rgb, display_tex, exposure, transform, gamma, clamp, read_channels=read_channels)
+    return pointwise(rgb, display_tex, exposure, transform, gamma, clamp, read_channels=read_channels)
 
 
 def retinex(rgb: np.ndarray, **params: float | int | str) -> tuple[np.ndarray, tuple[float, float]]:
