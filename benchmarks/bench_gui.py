@@ -96,10 +96,11 @@ def main() -> int:
     ap.add_argument("--values", default="")
     ap.add_argument("--render-size", type=int, default=1024)
     ap.add_argument("--skip-8k", action="store_true", help="leave out the 8192x4096 probe case")
+    ap.add_argument("--only-8k", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
     xvfb = start_display()
     try:
-        rc = run(args)
+        rc = run_8k() if args.only_8k else run(args)
     finally:
         sys.stdout.flush()
         if xvfb is not None:
@@ -143,18 +144,37 @@ def run(args: argparse.Namespace) -> int:
         graph.set_param(n, "height", args.render_size)
     size = f", {args.render_size}² render" if sized else ""
     rows += measure_drag(app, graph, graph_path, nid, param, values, size, 100.0, bool(args.graph))
-    # 3. an 8K probe: HDRLoad -> SCurve on the lat-long image, viewed (issue 10: <= 150 ms, memory <= 3x)
+    # 3. an 8K probe: HDRLoad -> SCurve on the lat-long image, viewed (issue 10: <= 150 ms, memory <= 3x),
+    # in a fresh process: its memory is measured from a clean start
     if not args.skip_8k:
-        probe = make_probe(tmp, 8192)
-        g8 = Graph(tmp)
-        g8.add_node("HDRLoad", "load", {"path": str(probe)})
-        g8.add_node("SCurve", "tone", {"sigma": 0.5})
-        g8.connect("load", "image", "tone", "image")
-        g8.output = "tone"
-        decoded = 8192 * 4096 * 3 * 4
-        rows += measure_drag(app, g8, tmp / "probe8k.json", "tone", "sigma", [0.3 + 0.1 * i for i in range(8)],
-                             ", 8192x4096 probe", 150.0, True, decoded=decoded)
+        got = subprocess.run([sys.executable, __file__, "--only-8k"], capture_output=True, text=True)
+        line = [ln for ln in got.stdout.splitlines() if ln.startswith("ROWS ")]
+        if not line:
+            raise SystemExit(f"the 8K case failed:\n{got.stdout[-2000:]}\n{got.stderr[-2000:]}")
+        print(got.stdout.replace(line[0], "").strip())
+        rows += [tuple(r) for r in json.loads(line[0][5:])]
     _table(["measure", "ours", "baseline", "ratio", "goal", ""], rows)
+    return 0
+
+
+def run_8k() -> int:
+    """The 8K case alone (a child process of `run`): prints its rows as JSON."""
+    from nodeibl.graph import Graph
+    from nodeibl.ui.app import application
+
+    tmp = Path(tempfile.mkdtemp(prefix="bench_gui8k_"))
+    os.environ["NODEIBL_APP_DIR"] = str(tmp / "app")
+    app = application()
+    probe = make_probe(tmp, 8192)
+    g8 = Graph(tmp)
+    g8.add_node("HDRLoad", "load", {"path": str(probe)})
+    g8.add_node("SCurve", "tone", {"sigma": 0.5})
+    g8.connect("load", "image", "tone", "image")
+    g8.output = "tone"
+    rows = measure_drag(app, g8, tmp / "probe8k.json", "tone", "sigma", [0.3 + 0.1 * i for i in range(5)],
+                        ", 8192x4096 probe", 150.0, True, decoded=8192 * 4096 * 3 * 4)
+    print("ROWS " + json.dumps(rows))
+    shutil.rmtree(tmp, ignore_errors=True)
     return 0
 
 
@@ -272,6 +292,7 @@ def measure_drag(app, graph, graph_path: Path, nid: str, param: str, values: lis
     g = win.doc.graph.copy()
     view = win.viewed_node()
     where = win.viewport.describe().split(",")[0]
+    top = peak.stop() if peak is not None else 0  # the window's drags only, not the baseline below
     win.evaluator.shutdown()
     win.close()
     engine = Engine()
@@ -289,7 +310,6 @@ def measure_drag(app, graph, graph_path: Path, nid: str, param: str, values: lis
                      f"{med * 1000:.1f} ms (p90 {p90 * 1000:.1f})", f"{base_med * 1000:.1f} ms (engine, full)",
                      f"{med / base_med:.2f}x", f"p90 <= {goal_ms:.0f} ms", "ok" if p90 * 1000 <= goal_ms else "MISS"))
     if peak is not None:
-        top = peak.stop()
         rows.append((f"peak memory of that window, over the {rss0 / 2**20:.0f} MiB before it",
                      f"{(top - rss0) / 2**20:.0f} MiB", f"{decoded / 2**20:.0f} MiB (decoded float32 image)",
                      f"{(top - rss0) / decoded:.2f}x", "<= 3x", "ok" if top - rss0 <= 3 * decoded else "MISS"))

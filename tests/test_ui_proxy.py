@@ -24,6 +24,10 @@ def test_box_down_is_the_block_mean():
     small = proxy.box_down(Image(px, {"encoding": "display"}), 2)
     assert small.pixels.shape == (3, 4, 3) and small.meta == {"encoding": "display"}
     assert np.allclose(small.pixels[1, 2], px[2:4, 4:6].mean(axis=(0, 1)))
+    big = np.random.default_rng(2).random((40, 45, 4)).astype(np.float32)  # factor 7: the block-row path
+    small = proxy.box_down(Image(big), 7)
+    assert small.pixels.shape == (5, 6, 4)
+    assert np.allclose(small.pixels, big[:35, :42].reshape(5, 7, 6, 7, 4).mean(axis=(1, 3)), atol=1e-6)
     lim = proxy.PROXY_PX
     assert proxy.shrink_factor(Image(np.zeros((lim, lim, 3), np.float32))) == 1
     assert proxy.shrink_factor(Image(np.zeros((lim + 1, 10, 3), np.float32))) == 2

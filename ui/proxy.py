@@ -31,6 +31,13 @@ def box_down(image: Image, factor: int) -> Image:
     strided views (a reshape-mean is 5x slower on a 1024² RGBA image)."""
     p = image.pixels
     h, w = (p.shape[0] // factor) * factor, (p.shape[1] // factor) * factor
+    if factor > 4:  # an 8K probe (factor 22): one pass a block row, not factor² strided passes
+        out = np.empty((h // factor, w // factor, p.shape[2]), np.float32)
+        for i in range(h // factor):
+            blk = p[i * factor:(i + 1) * factor, :w].reshape(factor, w // factor, factor, p.shape[2])
+            out[i] = blk.sum(axis=(0, 2), dtype=np.float32)
+        out *= np.float32(1.0 / (factor * factor))
+        return Image(out, dict(image.meta))
     acc = np.zeros((h // factor, w // factor, p.shape[2]), np.float32)
     for dy in range(factor):
         for dx in range(factor):
