@@ -259,6 +259,8 @@ def measure_drag(app, graph, graph_path: Path, nid: str, param: str, values: lis
     def drag(proxy: bool, moves: list[float]) -> list[float]:
         """One slider drag over `moves`: each move's time until the viewport painted its result."""
         win.use_proxy = proxy
+        if peak is not None:
+            peak.peak = _rss()
         out = []
         if slider is not None:
             slider.setSliderDown(True)  # one drag: every move merges into one undo step
@@ -280,8 +282,11 @@ def measure_drag(app, graph, graph_path: Path, nid: str, param: str, values: lis
         if slider is not None:
             slider.setSliderDown(False)
         wait_until_shown(app, win, 300)
+        if peak is not None:
+            peaks[proxy] = max(peaks.get(proxy, 0), peak.peak)
         return out
 
+    peaks: dict[bool, int] = {}
     back = list(reversed(values))
     full = drag(False, values)
     latencies = drag(True, values)
@@ -292,7 +297,8 @@ def measure_drag(app, graph, graph_path: Path, nid: str, param: str, values: lis
     g = win.doc.graph.copy()
     view = win.viewed_node()
     where = win.viewport.describe().split(",")[0]
-    top = peak.stop() if peak is not None else 0  # the window's drags only, not the baseline below
+    if peak is not None:
+        peak.stop()  # the window's drags only, not the baseline below
     win.evaluator.shutdown()
     win.close()
     engine = Engine()
@@ -310,9 +316,11 @@ def measure_drag(app, graph, graph_path: Path, nid: str, param: str, values: lis
                      f"{med * 1000:.1f} ms (p90 {p90 * 1000:.1f})", f"{base_med * 1000:.1f} ms (engine, full)",
                      f"{med / base_med:.2f}x", f"p90 <= {goal_ms:.0f} ms", "ok" if p90 * 1000 <= goal_ms else "MISS"))
     if peak is not None:
-        rows.append((f"peak memory of that window, over the {rss0 / 2**20:.0f} MiB before it",
-                     f"{(top - rss0) / 2**20:.0f} MiB", f"{decoded / 2**20:.0f} MiB (decoded float32 image)",
-                     f"{(top - rss0) / decoded:.2f}x", "<= 3x", "ok" if top - rss0 <= 3 * decoded else "MISS"))
+        for proxy, label in ((True, "drag-time proxy"), (False, "full resolution")):
+            top = peaks.get(proxy, rss0)
+            rows.append((f"peak memory, {label} drags (over the {rss0 / 2**20:.0f} MiB before the window)",
+                         f"{(top - rss0) / 2**20:.0f} MiB", f"{decoded / 2**20:.0f} MiB (decoded float32 image)",
+                         f"{(top - rss0) / decoded:.2f}x", "<= 3x", "ok" if top - rss0 <= 3 * decoded else "MISS"))
     print(f"{nid}.{param}{size}: 4 drags of {len(values)} slider moves made {steps} undo step(s)")
     return rows
 

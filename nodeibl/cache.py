@@ -65,6 +65,13 @@ class MemoryCache:
                 _, (_, old) = self._items.popitem(last=False)
                 self._bytes -= old
 
+    def discard(self, key: str) -> None:
+        """Forget one entry (the editor drops a slider drag's superseded results)."""
+        with self._lock:
+            item = self._items.pop(key, None)
+            if item is not None:
+                self._bytes -= item[1]
+
     def clear(self) -> None:
         with self._lock:
             self._items.clear()

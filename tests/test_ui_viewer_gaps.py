@@ -135,3 +135,28 @@ def test_progress_bar_follows_the_job_and_appears_only_for_slow_jobs(win, qtbot)
     settle(qtbot, win)
     assert win.progress_bar.value() == 1000  # the whole job done
     assert not win.progress_bar.isVisible() and not any(shown)  # a quick job never shows the bar
+
+
+def test_a_drag_keeps_only_its_latest_result_cached(qtbot, tmp_path):
+    """Each drag move's result supersedes the previous move's in the memory cache; the result from
+    before the drag (undo goes back to it) and the last move's stay."""
+    g = Graph(tmp_path)
+    g.add_node("Constant", "c", {"width": 16, "height": 8})
+    g.add_node("SCurve", "t", {"backend": "numpy"})
+    g.connect("c", "image", "t", "image")
+    ev = Evaluator(Engine())
+    try:
+        keys = []
+        done = []
+        ev.resultReady.connect(lambda r: done.append(r) if r.phase == "view" else None)
+        for i, (sigma, drag) in enumerate(((0.5, False), (0.6, True), (0.7, True), (0.8, True))):
+            g.set_param("t", "sigma", sigma)
+            ev.request(Job(g.copy(), "t", generation=i, drag=drag))
+            qtbot.waitUntil(lambda i=i: any(r.generation == i for r in done), timeout=10000)
+            keys.append(next(r for r in done if r.generation == i).reports["t"].key)
+        qtbot.waitUntil(ev.idle, timeout=5000)
+        cached = [k in ev.engine.memory for k in keys]
+        assert cached == [True, False, False, True]
+        assert len(ev.engine.memory) == 3  # c, t from before the drag, t of the last move
+    finally:
+        ev.shutdown(5.0)

@@ -34,6 +34,7 @@ class Job:
     generation: int = 0
     compare: str | None = None  # the A/B wipe's B node, evaluated with the viewed one
     interactive: bool = False  # a slider drag: show a proxy-resolution result first (ui.proxy)
+    drag: bool = False  # a move of a slider drag (proxy or not): its result is superseded by the next
     requested_at: float = field(default_factory=time.perf_counter)
 
 
@@ -74,6 +75,7 @@ class Evaluator(QObject):
         self._thumbs: dict[str, tuple[str, Any]] = {}  # node id -> (cache key, thumbnail) last made
         self._running: Job | None = None
         self._user_cancel = False
+        self._drag_keys: dict[str, str] = {}  # node id -> cache key its last drag move computed
         self._job_total = self._job_done = 0  # nodes the running job runs / has run in finished engine calls
         self._thread = threading.Thread(target=self._loop, name="nodeibl-eval", daemon=True)
         self._thread.start()
@@ -205,6 +207,7 @@ class Evaluator(QObject):
                 return
             reports.update(ev.reports)
             values.update(ev.values)
+            self._drop_superseded(job, ev.reports)
             value = None
             outs = ev.values.get(job.view)
             if outs:
@@ -231,6 +234,21 @@ class Evaluator(QObject):
         self.jobProgress.emit(1.0)  # also when all was cached or the plan over-counted (twins in the cache)
         self.resultReady.emit(Result(job.generation, "all", reports, thumbnails=thumbs,
                                      seconds=time.perf_counter() - t0, requested_at=job.requested_at))
+
+    def _drop_superseded(self, job: Job, reports: dict[str, NodeReport]) -> None:
+        """During a drag, each move's result replaces the previous move's in the memory cache (the
+        result from before the drag stays, for undo). Why: at 8K every move's 384 MiB result stayed
+        cached (up to the 2 GiB bound), 7.6x the probe in all."""
+        if not job.drag:
+            self._drag_keys.clear()
+            return
+        for nid, rep in reports.items():
+            if rep.status != "computed":
+                continue
+            prev = self._drag_keys.get(nid)
+            if prev is not None and prev != rep.key:
+                self.engine.memory.discard(prev)
+            self._drag_keys[nid] = rep.key
 
     def _plan_job(self, job: Job) -> None:
         """How many nodes the whole job runs (its phases together), so the overall progress goes once

@@ -526,7 +526,7 @@ class MainWindow(FileActions, QMainWindow):
         self.scene.set_viewed(self.viewed_node())
         compare = self.compare_id if self.viewport.wipe.isChecked() else None
         job = Job(self.doc.graph.copy(), self.viewed_node(), self._view_port(), self.generation, compare=compare,
-                  interactive=self.dragging and self.use_proxy)
+                  interactive=self.dragging and self.use_proxy, drag=self.dragging)
         self.evaluator.request(job)
         self.statusBar().showMessage("evaluating…")
         return self.generation
