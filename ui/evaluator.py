@@ -199,7 +199,7 @@ class Evaluator(QObject):
         values: dict[str, Any] = {}
         if job.interactive and job.view in g.nodes and self._proxy_view(job, token, t0):
             return  # the full-resolution result comes with the request the end of the drag sends
-        self._plan_job(job)
+        self._plan_job(job)  # a drag move skips the plan (its keys cost ~5 ms; its bar is never shown)
         if job.view is not None and job.view in g.nodes:
             compare = job.compare if job.compare in g.nodes and job.compare != job.view else None
             ev = self._evaluate(job, [job.view] + ([compare] if compare else []), token)
@@ -254,13 +254,15 @@ class Evaluator(QObject):
         """How many nodes the whole job runs (its phases together), so the overall progress goes once
         from 0 to 1 instead of once per engine call."""
         g = job.graph
+        self._job_total = self._job_done = 0
+        if job.drag:
+            return
         targets = [n for n in (job.view, job.compare) if n in g.nodes]
         targets += [n for n, node in g.nodes.items() if n not in targets and getattr(node.cls, "cacheable", True)]
         try:
             self._job_total = len(self.engine.plan(g, targets))
         except NodeiblError:
             self._job_total = 0
-        self._job_done = 0
 
     def _evaluate(self, job: Job, targets: list[str], token: CancelToken) -> Any:
         """One engine call; a graph-level error (cycle...) is reported as a result and gives None."""
