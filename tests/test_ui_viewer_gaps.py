@@ -160,3 +160,35 @@ def test_a_drag_keeps_only_its_latest_result_cached(qtbot, tmp_path):
         assert len(ev.engine.memory) == 3  # c, t from before the drag, t of the last move
     finally:
         ev.shutdown(5.0)
+
+
+def test_a_b_downstream_of_the_drag_is_kept_not_recomputed(win, qtbot):
+    """B = a node after the dragged one: evaluating it would compute the dragged node at full
+    resolution on every move, so the window keeps the B it shows until the full result comes."""
+    add(win, "Constant", "c", {"width": 1100, "height": 600})
+    add(win, "SCurve", "t", {"backend": "numpy"}, (250, 0))
+    add(win, "Exposure", "e", {"backend": "numpy", "exposure": 1.0}, (500, 0))
+    win.scene.try_connect(port(win, "c", "image", True), port(win, "t", "image", False))
+    win.scene.try_connect(port(win, "t", "image", True), port(win, "e", "image", False))
+    win.set_view("e")
+    settle(qtbot, win)
+    win.set_view("t")
+    win.viewport.wipe.setChecked(True)
+    settle(qtbot, win)
+    before = win.viewport.value_b
+    assert win.viewport.node_b == "e" and before is not None
+    win.scene.select_nodes(["t"])
+    ed = win.params.editors["sigma"]
+    seen = []
+    win.evaluator.resultReady.connect(lambda r: seen.append(r))
+    ed.slider.setSliderDown(True)
+    ed.slider.setValue(ed.slider.value() + 40)
+    qtbot.waitUntil(lambda: any(r.proxy for r in seen), timeout=10000)
+    qtbot.waitUntil(lambda: win.viewport.proxy == 3, timeout=5000)
+    r = next(r for r in seen if r.proxy)
+    assert r.compare == "e" and r.compare_value is None
+    assert win.viewport.value_b is before  # kept
+    assert win.evaluator.engine.plan(win.doc.graph, ["t"]) == ["t"]  # no full-resolution t was made
+    ed.slider.setSliderDown(False)
+    settle(qtbot, win)
+    assert win.viewport.proxy == 1 and win.viewport.value_b is not before  # the new full B

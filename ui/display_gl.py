@@ -311,6 +311,7 @@ class DisplayRenderer:
         self.vao.render(moderngl.TRIANGLES, vertices=3)
 
     def release(self) -> None:
+        self._uploaded.clear()
         for obj in (self.tex, self.tex_b, self.cube, self.cube_b, self.vao, self.prog):
             if obj is not None:
                 obj.release()

@@ -156,24 +156,26 @@ class Evaluator(QObject):
 
     def _proxy_compare(self, job: Job, token: CancelToken) -> tuple[str | None, Any]:
         """The wipe's B during a drag: its cached full result when nothing it depends on changed (the
-        usual case: B is another branch), else its own proxy; the viewer draws B over A's frame."""
+        usual case: B is another branch), else its own proxy when its inputs are cached, else None
+        (the window keeps the B it shows: a full evaluation per move would defeat the proxy)."""
         g, nid = job.graph, job.compare
         if nid not in g.nodes or nid == job.view:
             return None, None
-        if self.engine.plan(g, [nid]):
+        if not self.engine.plan(g, [nid]):
             try:
-                got = proxy.evaluate_proxy(self.engine, g, nid, token)
-            except Cancelled:
-                raise
-            except Exception:  # noqa: BLE001 - no proxy for B: evaluate it in full below
-                got = None
-            if got is not None:
-                return nid, got[0]
-        try:
-            outs = self.engine.evaluate(g, [nid], cancel=token).values.get(nid)
-        except NodeiblError:
+                outs = self.engine.evaluate(g, [nid], cancel=token).values.get(nid)
+            except NodeiblError:
+                return nid, None
+            return nid, (next(iter(outs.values())) if outs else None)
+        if self.engine.plan(g, sorted({e.src for e in g.edges_into(nid)})):
             return nid, None
-        return nid, (next(iter(outs.values())) if outs else None)
+        try:
+            got = proxy.evaluate_proxy(self.engine, g, nid, token)
+        except Cancelled:
+            raise
+        except Exception:  # noqa: BLE001 - no proxy for B: keep the one shown
+            got = None
+        return nid, (got[0] if got is not None else None)
 
     def _newer_request_within(self, seconds: float) -> bool:
         """Wait up to `seconds` for a newer request (a slider drag sends one every few ms)."""

@@ -562,8 +562,11 @@ class MainWindow(FileActions, QMainWindow):
         self.last_reports.update(live)
         self.scene.apply_reports(live)
         if result.phase == "view":
-            self.viewport.show_value(result.view, result.view_value, node_b=result.compare,
-                                     value_b=result.compare_value, proxy=result.proxy)
+            b = result.compare_value
+            if result.proxy and b is None and result.compare == self.viewport.node_b:
+                b = self.viewport.value_b  # B depends on the drag too: keep it until the full result
+            self.viewport.show_value(result.view, result.view_value, node_b=result.compare, value_b=b,
+                                     proxy=result.proxy)
             self.shown_generation = result.generation
             self.latencies.append(time.perf_counter() - result.requested_at)
         else:
