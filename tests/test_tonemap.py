@@ -498,3 +498,28 @@ def test_pointwise_passes_in_bands_equal_one_whole_image_pass(monkeypatch, chann
     assert np.abs(whole_s[..., :3] - T.scurve(px[..., :3], 0.8, 0.6, 0.5)).max() < 2e-6
     with GpuPasses() as g, pytest.raises(ValueError, match="contiguous float32"):
         g.read(g.upload(px), 3, out=np.empty((37, 29, 4), np.float32))
+
+
+def test_is_clean_agrees_with_sanitize_on_every_kind_of_bad_value(monkeypatch):
+    """The bit-pattern check says clean exactly when sanitize would change nothing (a -0.0 or a
+    strided view may say "not sure": then sanitize checks the slow way), in any chunk."""
+    monkeypatch.setattr(T, "_CLEAN_CHUNK", 7)  # values land in different chunks
+    base = np.linspace(0.0, 5.0, 4 * 5 * 4, dtype=np.float32).reshape(4, 5, 4)
+    assert T.is_clean(base) and T.is_clean(np.zeros((0, 3, 3), np.float32))
+    tiny = np.finfo(np.float32).tiny
+    for bad in (np.nan, np.inf, -np.inf, -1.0, 2e30, tiny / 2, np.float32(1e-45)):
+        for at in ((0, 0, 0), (3, 4, 3), (2, 1, 2)):
+            a = base.copy()
+            a[at] = bad
+            assert not T.is_clean(a), (bad, at)
+            out, rep = T.sanitize(a)
+            assert out is not a  # sanitize changed it
+    for ok in (tiny, 1e30, 0.0):
+        a = base.copy()
+        a[1, 1, 1] = ok
+        assert T.is_clean(a) and T.sanitize(a)[0] is a
+    neg0 = base.copy()
+    neg0[0, 0, 1] = -0.0
+    assert not T.is_clean(neg0)  # not sure: sanitize's own checks then pass it (-0.0 == 0)
+    assert T.sanitize(neg0)[1].total == 0 and np.array_equal(T.sanitize(neg0)[0], neg0)
+    assert not T.is_clean(base[:, :, :3]) and not T.is_clean(base.astype(np.float64))
