@@ -1,7 +1,8 @@
 """Run image passes on the engine's GL context: upload, fragment pass into a float target, read back.
 
-Why a scope object: every texture and framebuffer a computation makes is released when it ends,
-so a long editing session does not leak GPU memory. Conventions that keep the passes exact:
+Why a scope object: every texture and framebuffer a computation makes is released when it ends
+(or, up to KEEP_BYTES in all, left for the next scope on the thread to write over), so a long
+editing session does not leak GPU memory. Conventions that keep the passes exact:
 - array row 0 is texture row 0 (t = 0); a pass writes texel (x, y) from gl_FragCoord, and reading
   a target back gives row 0 first again, so nothing is ever flipped;
 - textures are rgba32f, CLAMP_TO_EDGE, and shaders reflect indices into the image themselves
