@@ -20,6 +20,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
+from _common import run_times  # noqa: E402  (benchmarks/ is on sys.path when run as a script)
+
 from nodeibl.datatypes import Image  # noqa: E402
 from nodeibl.graph import Graph  # noqa: E402
 from nodeibl.io.images import write_image  # noqa: E402
@@ -45,12 +47,7 @@ REGISTRY = BUILTINS.extended(BenchPass)  # the built-ins plus BenchPass (nothing
 
 
 def best(fn, repeat: int = 7) -> float:
-    times = []
-    for _ in range(repeat):
-        t = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t)
-    return min(times)
+    return min(run_times(fn, repeat))
 
 
 def bench_scheduler(n: int = 1000) -> tuple[float, float, float]:

@@ -16,13 +16,14 @@ from __future__ import annotations
 
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+
+from _common import run_times  # noqa: E402  (benchmarks/ is on sys.path when run as a script)
 
 from nodeibl import registry  # noqa: E402
 from nodeibl.errors import InputError  # noqa: E402
@@ -107,12 +108,7 @@ def traced(fn) -> tuple[object, int]:
 
 
 def best(fn, repeat: int) -> float:
-    times = []
-    for _ in range(repeat):
-        t = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t)
-    return min(times)
+    return min(run_times(fn, repeat))
 
 
 def interleaved(ours, base, rounds: int = 3, repeat: int = 2) -> tuple[float, float]:

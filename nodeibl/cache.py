@@ -65,6 +65,13 @@ class MemoryCache:
                 _, (_, old) = self._items.popitem(last=False)
                 self._bytes -= old
 
+    def discard(self, key: str) -> None:
+        """Forget one entry (the editor drops a slider drag's superseded results)."""
+        with self._lock:
+            item = self._items.pop(key, None)
+            if item is not None:
+                self._bytes -= item[1]
+
     def clear(self) -> None:
         with self._lock:
             self._items.clear()
@@ -96,6 +103,10 @@ class DiskCache:
     def _paths(self, key: str) -> tuple[Path, Path]:
         folder = self.root / key[:2]
         return folder / f"{key}.npz", folder / f"{key}.json"
+
+    def has(self, key: str) -> bool:
+        """An entry for `key` is on disk (not verified: `get` may still call it a miss)."""
+        return all(p.is_file() for p in self._paths(key))
 
     def get(self, key: str, ports: dict[str, str] | None = None) -> Outputs | None:
         """The entry for `key`, or None unless its stored key and checksum match and it holds every

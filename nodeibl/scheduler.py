@@ -215,6 +215,29 @@ class Engine:
             keys[nid] = self.node_key(graph, graph.nodes[nid], keys, incoming[nid], classes[nid])
         return Plan(list(targets), order, keys, {nid: incoming[nid] for nid in order}, classes)
 
+    def pending(self, graph: Graph, targets: list[str]) -> list[str]:
+        """The nodes `evaluate(graph, targets)` would run now (not served by a cache), in order; runs
+        nothing. Why: the editor's progress bar covers a whole job of several engine calls."""
+        targets = [t for t in targets if t in graph.nodes]
+        if not targets:
+            return []
+        try:
+            plan = self.plan(graph, targets)
+        except NodeiblError:
+            return []
+        must_run: set[str] = set()
+        want = set(plan.targets)
+        for nid in reversed(plan.order):
+            if nid in want and not self._cached(plan.classes[nid], plan.keys[nid]):
+                must_run.add(nid)
+                want.update(e.src for e in plan.incoming[nid])
+        return [n for n in plan.order if n in must_run]
+
+    def _cached(self, cls: type[NodeType], key: str) -> bool:
+        if not cls.cacheable:
+            return False
+        return key in self.memory or (self.disk is not None and self.disk.has(key))
+
     # ---------------------------------------------------------------------------------- evaluate
     def evaluate(self, graph: Graph, targets: str | list[str] | None = None,
                  cancel: CancelToken | None = None, progress: ProgressCallback | None = None) -> Evaluation:

@@ -7,6 +7,7 @@ colour channels and passes alpha through unchanged.
 
 from __future__ import annotations
 
+import weakref
 from collections.abc import Callable
 from typing import Any
 
@@ -44,6 +45,20 @@ def _merge(rgb: np.ndarray, like: np.ndarray, alpha: np.ndarray | None) -> np.nd
     return colour if alpha is None else np.concatenate([colour, alpha], axis=2)
 
 
+_FACTS: weakref.WeakKeyDictionary[Image, dict[Any, Any]] = weakref.WeakKeyDictionary()
+
+
+def _facts(img: Image) -> dict[Any, Any]:
+    """What the tone nodes learnt about an input image (clean or not, its log-average), kept while the
+    image lives. Why: during a slider drag the input is the same cached image on every move, and
+    these full-image reductions were a third of the node's time. Engine values are never changed
+    in place; a different pixel buffer starts afresh."""
+    facts = _FACTS.get(img)
+    if facts is None or facts["pixels"] is not img.pixels:
+        facts = _FACTS[img] = {"pixels": img.pixels}
+    return facts
+
+
 def _use_gpu(ctx: ComputeContext, params: dict[str, Any], rgb: np.ndarray) -> bool:
     if params["backend"] != "gpu":
         return False
@@ -60,24 +75,43 @@ def _use_gpu(ctx: ComputeContext, params: dict[str, Any], rgb: np.ndarray) -> bo
 
 
 def _run(ctx: ComputeContext, inputs: dict[str, Any], params: dict[str, Any],
-         gpu: Callable[[np.ndarray], np.ndarray], cpu: Callable[[np.ndarray], np.ndarray],
-         encoding: str | None = None) -> dict[str, Any]:
+         gpu: Callable[..., np.ndarray], cpu: Callable[[np.ndarray], np.ndarray],
+         encoding: str | None = None, pointwise: bool = False) -> dict[str, Any]:
     """Sanitise, run on the GPU (or the numpy reference), merge alpha back. `encoding` "display" marks
-    the result as display-referred, so writers and the viewer show it as is (no second sRGB curve)."""
+    the result as display-referred, so writers and the viewer show it as is (no second sRGB curve).
+
+    `pointwise` nodes (one pass reading .rgb of each texel) get a clean RGBA input as is, and
+    `gpu(src, read_channels)` reads RGBA back, whose alpha is then copied from the input. Why: on a
+    1024² RGBA render, slicing RGB out, uploading and reading back 3 channels and concatenating
+    alpha cost 3x the pass itself (the editor runs this on every slider move)."""
     img = inputs["image"]  # a required input: the engine has checked it is connected
-    colour, alpha = _split(img.pixels)
-    rgb, report = ref.sanitize(colour)
+    px = img.pixels
+    c = px.shape[2]
+    facts = _facts(img)
+    if "clean" not in facts:
+        facts["clean"] = c >= 3 and ref.is_clean(px)
+    whole = facts["clean"]  # alpha clean too: nothing to sanitise in the colour channels
+    if whole:
+        colour, alpha = px[:, :, :3], (px[:, :, 3:] if c == 4 else None)
+        rgb, report = colour, ref.SanitizeReport()
+    else:
+        colour, alpha = _split(px)
+        rgb, report = ref.sanitize(colour)
     ctx.stats.update(report.stats())
     if report.total:
         ctx.warn(report.message())
     use_gpu = _use_gpu(ctx, params, rgb)
     ctx.stats["backend"] = "gpu" if use_gpu else "numpy"
     ctx.progress(0.1, "tone mapping")
-    out = gpu(rgb) if use_gpu else cpu(rgb)
     meta = dict(img.meta)
     if encoding:
         meta["encoding"] = encoding
-    return {"image": Image(_merge(out, img.pixels, alpha), meta)}
+    if use_gpu and pointwise and whole and c == 4:
+        out = gpu(px, read_channels=4)
+        out[:, :, 3] = px[:, :, 3]
+        return {"image": Image(out, meta)}
+    out = gpu(rgb) if use_gpu else cpu(rgb)
+    return {"image": Image(_merge(out, px, alpha), meta)}
 
 
 class _ToneNode(NodeType):
@@ -105,14 +139,23 @@ class SCurve(_ToneNode):
     def compute(self, ctx, inputs, params):
         n, exposure = params["n"], params["exposure"]
 
+        facts = _facts(inputs["image"]) if isinstance(inputs.get("image"), Image) else {}
+
         def sigma_of(rgb: np.ndarray) -> float:
-            s = ref.scurve_sigma(rgb, params["sigma"], exposure, params["adapt"])
+            s = float(params["sigma"])
+            if params["adapt"]:
+                key = ("log_average", float(exposure))
+                if key not in facts:
+                    facts[key] = ref.scurve_key(rgb, exposure)
+                s *= facts[key]
             ctx.stats["sigma_used"] = s
             return s
 
         return _run(ctx, inputs, params,
-                    lambda rgb: glp.scurve(rgb, n, sigma_of(rgb), exposure),
-                    lambda rgb: ref.scurve(rgb, n, sigma_of(rgb), exposure), encoding=DISPLAY_ENCODING)
+                    lambda rgb, read_channels=3: glp.scurve(rgb, n, sigma_of(rgb), exposure,
+                                                            read_channels=read_channels),
+                    lambda rgb: ref.scurve(rgb, n, sigma_of(rgb), exposure), encoding=DISPLAY_ENCODING,
+                    pointwise=True)
 
     @staticmethod
     def peak_bytes(params: dict[str, Any], inputs: dict[str, Any]) -> int:
@@ -235,8 +278,9 @@ class Exposure(_ToneNode):
 
     def compute(self, ctx, inputs, params):
         args = (params["exposure"], params["transform"], params["gamma"], params["clamp"])
-        return _run(ctx, inputs, params, lambda rgb: glp.display(rgb, *args), lambda rgb: ref.display(rgb, *args),
-                    encoding=DISPLAY_ENCODING if params["transform"] != "linear" else None)
+        return _run(ctx, inputs, params, lambda rgb, read_channels=3: glp.display(rgb, *args, read_channels),
+                    lambda rgb: ref.display(rgb, *args),
+                    encoding=DISPLAY_ENCODING if params["transform"] != "linear" else None, pointwise=True)
 
     @staticmethod
     def peak_bytes(params: dict[str, Any], inputs: dict[str, Any]) -> int:

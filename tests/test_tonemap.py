@@ -8,6 +8,7 @@ import OpenImageIO as oiio
 import pytest
 
 from nodeibl.algo import blur as B
+from nodeibl.algo import gpu_image
 from nodeibl.algo import tonemap as T
 from nodeibl.algo import tonemap_gl as G
 from nodeibl.algo.gpu_image import GpuPasses
@@ -129,7 +130,7 @@ def test_box_grids_pass_writes_both_targets_and_they_are_released():
                                 {"threshold": 0.0, "knee": 0.0}, {"BRIGHT": 0})
         got_even, got_odd = g.read(even, 3), g.read(odd, 3)
         assert g.live > 0
-    assert g.live == 0 and type(even.mglo).__name__ == "InvalidObject"
+    assert g.live == 0 and all(type(t.mglo).__name__ == "InvalidObject" or gpu_image.is_kept(t) for t in (even, odd))
     for got, first in ((got_even, -2), (got_odd, -1)):
         ys = mirror_index(np.arange(2 * 5) + first, 5)
         xs = mirror_index(np.arange(2 * 6) + first, 7)
@@ -152,7 +153,32 @@ def test_gpu_scope_releases_everything(monkeypatch):
                          ("Exposure", {})):
         run_node(node, {"image": img}, **params)
     assert len(made) > 20
-    assert all(type(t.mglo).__name__ == "InvalidObject" for t in made)
+    # released, or kept for the next scope on this thread (bounded: KEEP_BYTES in all)
+    assert all(type(t.mglo).__name__ == "InvalidObject" or gpu_image.is_kept(t) for t in made)
+    assert 0 < gpu_image.kept_bytes() <= gpu_image.KEEP_BYTES
+    gpu_image.release_kept()
+    assert gpu_image.kept_bytes() == 0 and all(type(t.mglo).__name__ == "InvalidObject" for t in made)
+
+
+def test_kept_textures_are_reused_and_bounded(monkeypatch):
+    """A scope's textures are left for the next scope of the same size (an editor drag re-runs one
+    node on the same-sized image), never more than KEEP_BYTES, and the results stay exact."""
+    gpu_image.release_kept()
+    monkeypatch.setattr(gpu_image, "KEEP_BYTES", 100_000)  # one 64x96 rgba32f target (98 304 B), not two
+    rgb = fake_render(64, 96)
+    with GpuPasses() as g:
+        first = G.scurve_tex(g, g.upload(rgb), 0.9, 0.5)
+        want = g.read(first, 3)
+    assert gpu_image.is_kept(first) and gpu_image.kept_bytes() <= 100_000
+    with GpuPasses() as g:
+        again = G.scurve_tex(g, g.upload(rgb * 2), 0.9, 0.5)
+        assert again is first  # written over, not allocated
+        got = g.read(again, 3)
+    assert np.array_equal(G.scurve(rgb, 0.9, 0.5), want)
+    assert gpu_image.kept_bytes() <= 100_000
+    gpu_image.release_kept()
+    assert gpu_image.kept_bytes() == 0 and type(first.mglo).__name__ == "InvalidObject"
+    assert np.array_equal(got, G.scurve(rgb * 2, 0.9, 0.5))  # the same bits as in fresh textures
 
 
 # ---------------------------------------------------------------------------------- S-curve
@@ -451,3 +477,49 @@ def test_contact_sheet_places_tiles_and_labels():
     assert sheet.shape == (4 + 40 + label_h + 4, 4 + 30 + 4 + 50 + 4, 3)
     assert np.all(sheet[4:44, 4:34] == 0.25) and np.all(sheet[4:24, 38:88] == 0.75)
     assert sheet[44:44 + label_h, 4:34].max() > 0.5 and sheet[44:44 + label_h, 38:88].max() > 0.5
+
+
+@pytest.mark.parametrize("channels", [3, 4])
+def test_pointwise_passes_in_bands_equal_one_whole_image_pass(monkeypatch, channels):
+    """A big image runs the S-curve and display passes band by band (bounded GL memory): the same
+    bits as one pass over the whole image, at a band height that does not divide the image."""
+    rng = np.random.default_rng(11)
+    px = (rng.random((37, 29, channels)) ** 3 * 8).astype(np.float32)
+    whole_s = G.scurve(px, 0.8, 0.6, 0.5, read_channels=channels)
+    whole_d = G.display(px, 0.5, "srgb", 2.2, False, read_channels=channels)
+    monkeypatch.setattr(G, "BAND_TEXELS", 29 * 5)  # 5 rows a band: 8 bands, the last of 2 rows
+    calls = []
+    real = GpuPasses.upload
+    monkeypatch.setattr(GpuPasses, "upload", lambda self, a: calls.append(a.shape[0]) or real(self, a))
+    assert np.array_equal(G.scurve(px, 0.8, 0.6, 0.5, read_channels=channels)[..., :3], whole_s[..., :3])
+    assert np.array_equal(G.display(px, 0.5, "srgb", 2.2, False, read_channels=channels)[..., :3],
+                          whole_d[..., :3])
+    assert calls == [5] * 7 + [2] + [5] * 7 + [2]
+    assert np.abs(whole_s[..., :3] - T.scurve(px[..., :3], 0.8, 0.6, 0.5)).max() < 2e-6
+    with GpuPasses() as g, pytest.raises(ValueError, match="contiguous float32"):
+        g.read(g.upload(px), 3, out=np.empty((37, 29, 4), np.float32))
+
+
+def test_is_clean_agrees_with_sanitize_on_every_kind_of_bad_value(monkeypatch):
+    """The bit-pattern check says clean exactly when sanitize would change nothing (a -0.0 or a
+    strided view may say "not sure": then sanitize checks the slow way), in any chunk."""
+    monkeypatch.setattr(T, "_CLEAN_CHUNK", 7)  # values land in different chunks
+    base = np.linspace(0.0, 5.0, 4 * 5 * 4, dtype=np.float32).reshape(4, 5, 4)
+    assert T.is_clean(base) and T.is_clean(np.zeros((0, 3, 3), np.float32))
+    tiny = np.finfo(np.float32).tiny
+    for bad in (np.nan, np.inf, -np.inf, -1.0, 2e30, tiny / 2, np.float32(1e-45)):
+        for at in ((0, 0, 0), (3, 4, 3), (2, 1, 2)):
+            a = base.copy()
+            a[at] = bad
+            assert not T.is_clean(a), (bad, at)
+            out, rep = T.sanitize(a)
+            assert out is not a  # sanitize changed it
+    for ok in (tiny, 1e30, 0.0):
+        a = base.copy()
+        a[1, 1, 1] = ok
+        assert T.is_clean(a) and T.sanitize(a)[0] is a
+    neg0 = base.copy()
+    neg0[0, 0, 1] = -0.0
+    assert not T.is_clean(neg0)  # not sure: sanitize's own checks then pass it (-0.0 == 0)
+    assert T.sanitize(neg0)[1].total == 0 and np.array_equal(T.sanitize(neg0)[0], neg0)
+    assert not T.is_clean(base[:, :, :3]) and not T.is_clean(base.astype(np.float64))

@@ -13,18 +13,12 @@ import pytest  # noqa: E402
 
 from nodeibl.io.images import read_image  # noqa: E402
 from nodeibl.ui import commands, write_action  # noqa: E402
-from nodeibl.ui.mainwindow import MainWindow  # noqa: E402
+from tests._ui import main_window  # noqa: E402
 
 
 @pytest.fixture
 def win(qtbot, tmp_path, monkeypatch):
-    monkeypatch.setenv("NODEIBL_APP_DIR", str(tmp_path / "appdata"))
-    monkeypatch.chdir(tmp_path)
-    w = MainWindow(interactive=False, use_gl=False)
-    qtbot.addWidget(w)
-    w.show()
-    yield w
-    w.evaluator.shutdown(5.0)
+    yield from main_window(qtbot, tmp_path, monkeypatch)
 
 
 def _graph(folder, save_path: str, intensity: float = 2.0) -> str:

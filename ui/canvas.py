@@ -215,7 +215,7 @@ class RasterCanvas(CanvasMixin, QWidget):
         wipe line (B resampled onto A's pixels, as the shader does)."""
         v = self.params
         out = preview.display(self.rgb, v.exposure, v.gamma, v.channel, v.false_colour, self.alpha, self.encoded)
-        if v.wipe is not None and self.rgb_b is not None and self.kind in ("image", "cube") and self.proxy == 1:
+        if v.wipe is not None and self.rgb_b is not None and self.kind in ("image", "cube"):
             h, w = out.shape[:2]
             hb, wb = self.rgb_b.shape[:2]
             ys = np.minimum(((np.arange(h) + 0.5) * hb / h).astype(int), hb - 1)
@@ -223,7 +223,7 @@ class RasterCanvas(CanvasMixin, QWidget):
             alpha_b = self.alpha_b[ys][:, xs] if self.alpha_b is not None else None
             b = preview.display(self.rgb_b[ys][:, xs], v.exposure, v.gamma, v.channel, v.false_colour, alpha_b,
                                 self.encoded_b)
-            cut = int(np.clip(np.ceil(v.wipe - 0.5), 0, w))
+            cut = int(np.clip(np.ceil(v.wipe / self.proxy - 0.5), 0, w))  # the line is in full-frame pixels
             out = out.copy()
             out[:, cut:] = b[:, cut:]
             if 0 <= cut < w:

@@ -35,6 +35,7 @@ class Job:
     generation: int = 0
     compare: str | None = None  # the A/B wipe's B node, evaluated with the viewed one
     interactive: bool = False  # a slider drag: show a proxy-resolution result first (ui.proxy)
+    drag: bool = False  # a move of a slider drag (proxy or not): its result is superseded by the next
     requested_at: float = field(default_factory=time.perf_counter)
     write: tuple[str, ...] = ()  # Save node ids to evaluate with writing on (ui.write_action)
     allow_write: tuple[str, ...] = ()  # folders outside the graph's the user agreed to write to
@@ -62,6 +63,7 @@ class Evaluator(QObject):
     resultReady = Signal(object)  # Result, delivered in the UI thread (queued connection)
     busyChanged = Signal(bool)
     progress = Signal(str, float, str)  # node id, fraction of the current engine call, message
+    jobProgress = Signal(float)  # fraction of the whole job (every engine call of one request)
     nodeProgress = Signal(str, float)  # node id, fraction of that node's own work (0 when it starts)
     cancelled = Signal(int)  # the generation a user cancel stopped
     written = Signal(object)  # a write_job.WriteResult, after an explicit Write
@@ -79,6 +81,8 @@ class Evaluator(QObject):
         self._thumbs: dict[str, tuple[str, Any]] = {}  # node id -> (cache key, thumbnail) last made
         self._running: Job | None = None
         self._user_cancel = False
+        self._drag_keys: dict[str, str] = {}  # node id -> cache key its last drag move computed
+        self._job_total = self._job_done = 0  # nodes the running job runs / has run in finished engine calls
         self._thread = threading.Thread(target=self._loop, name="nodeibl-eval", daemon=True)
         self._thread.start()
 
@@ -162,9 +166,34 @@ class Evaluator(QObject):
         if got is None:
             return False
         value, _factor, full = got
+        compare, b = self._proxy_compare(job, token)
         self.resultReady.emit(Result(job.generation, "view", {}, job.view, value, proxy=full,
-                                     seconds=time.perf_counter() - t0, requested_at=job.requested_at))
+                                     seconds=time.perf_counter() - t0, requested_at=job.requested_at,
+                                     compare=compare, compare_value=b))
         return True
+
+    def _proxy_compare(self, job: Job, token: CancelToken) -> tuple[str | None, Any]:
+        """The wipe's B during a drag: its cached full result when nothing it depends on changed (the
+        usual case: B is another branch), else its own proxy when its inputs are cached, else None
+        (the window keeps the B it shows: a full evaluation per move would defeat the proxy)."""
+        g, nid = job.graph, job.compare
+        if nid not in g.nodes or nid == job.view:
+            return None, None
+        if not self.engine.pending(g, [nid]):
+            try:
+                outs = self.engine.evaluate(g, [nid], cancel=token).values.get(nid)
+            except NodeiblError:
+                return nid, None
+            return nid, (next(iter(outs.values())) if outs else None)
+        if self.engine.pending(g, sorted({e.src for e in g.edges_into(nid)})):
+            return nid, None
+        try:
+            got = proxy.evaluate_proxy(self.engine, g, nid, token)
+        except Cancelled:
+            raise
+        except Exception:  # noqa: BLE001 - no proxy for B: keep the one shown
+            got = None
+        return nid, (got[0] if got is not None else None)
 
     def _newer_request_within(self, seconds: float) -> bool:
         """Wait up to `seconds` for a newer request (a slider drag sends one every few ms)."""
@@ -175,6 +204,9 @@ class Evaluator(QObject):
 
     def _progress(self, node_id: str, fraction: float, message: str) -> None:
         self.progress.emit(node_id, fraction, message)
+        if self._job_total:
+            done = self._job_done + fraction * self.engine.run_count
+            self.jobProgress.emit(min(max(done / self._job_total, 0.0), 1.0))
         if node_id:
             n = max(self.engine.run_count, 1)
             index = self._node_index.setdefault(node_id, math.floor(fraction * n + 1e-6))
@@ -191,6 +223,7 @@ class Evaluator(QObject):
             return
         if job.interactive and job.view in g.nodes and self._proxy_view(job, token, t0):
             return  # the full-resolution result comes with the request the end of the drag sends
+        self._plan_job(job)  # a drag move skips the plan (its keys cost ~5 ms; its bar is never shown)
         if job.view is not None and job.view in g.nodes:
             compare = job.compare if job.compare in g.nodes and job.compare != job.view else None
             ev = self._evaluate(job, [job.view] + ([compare] if compare else []), token)
@@ -198,6 +231,7 @@ class Evaluator(QObject):
                 return
             reports.update(ev.reports)
             values.update(ev.values)
+            self._drop_superseded(job, ev.reports)
             value = None
             outs = ev.values.get(job.view)
             if outs:
@@ -222,8 +256,38 @@ class Evaluator(QObject):
                     reports[nid] = rep
             values.update(ev.values)
         thumbs = self._thumbnails(g, reports, values, token)
+        self.jobProgress.emit(1.0)  # also when all was cached or the plan over-counted (twins in the cache)
         self.resultReady.emit(Result(job.generation, "all", reports, thumbnails=thumbs,
                                      seconds=time.perf_counter() - t0, requested_at=job.requested_at))
+
+    def _drop_superseded(self, job: Job, reports: dict[str, NodeReport]) -> None:
+        """During a drag, each move's result replaces the previous move's in the memory cache (the
+        result from before the drag stays, for undo). Why: at 8K every move's 384 MiB result stayed
+        cached (up to the 2 GiB bound), 7.6x the probe in all."""
+        if not job.drag:
+            self._drag_keys.clear()
+            return
+        for nid, rep in reports.items():
+            if rep.status != "computed":
+                continue
+            prev = self._drag_keys.get(nid)
+            if prev is not None and prev != rep.key:
+                self.engine.memory.discard(prev)
+            self._drag_keys[nid] = rep.key
+
+    def _plan_job(self, job: Job) -> None:
+        """How many nodes the whole job runs (its phases together), so the overall progress goes once
+        from 0 to 1 instead of once per engine call."""
+        g = job.graph
+        self._job_total = self._job_done = 0
+        if job.drag:
+            return
+        targets = [n for n in (job.view, job.compare) if n in g.nodes]
+        targets += [n for n, node in g.nodes.items() if n not in targets and node.cls.cacheable]
+        try:
+            self._job_total = len(self.engine.pending(g, targets))
+        except NodeiblError:
+            self._job_total = 0
 
     def _evaluate(self, job: Job, targets: list[str], token: CancelToken) -> Any:
         """One engine call; a graph-level error (cycle...) is reported as a result and gives None."""
@@ -235,6 +299,8 @@ class Evaluator(QObject):
         except NodeiblError as exc:
             self.resultReady.emit(Result(job.generation, "all", {}, error=str(exc), requested_at=job.requested_at))
             return None
+        finally:
+            self._job_done += self.engine.run_count
 
     def _thumbnails(self, graph: Graph, reports: dict[str, NodeReport], values: dict[str, Any],
                     token: CancelToken) -> dict[str, Any]:

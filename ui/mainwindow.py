@@ -15,8 +15,6 @@ from PySide6.QtWidgets import (
     QDialog,
     QDockWidget,
     QMainWindow,
-    QProgressBar,
-    QPushButton,
     QSplitter,
     QUndoView,
 )
@@ -26,6 +24,7 @@ from nodeibl.graph import Graph
 from nodeibl.scheduler import Engine
 
 from . import backdrop, commands, model, write_action
+from .busy import BusyIndicator
 from .document import Document
 from .evaluator import Evaluator, Job, Result
 from .files import FileActions, app_data_dir
@@ -100,17 +99,8 @@ class MainWindow(FileActions, QMainWindow):
         self.tabifyDockWidget(self.docks["log"], self.docks["history"])
         self.docks["log"].raise_()
         self.resizeDocks([self.docks["params"]], [PANEL_W], Qt.Orientation.Horizontal)
-        self.progress_bar = QProgressBar()
-        self.progress_bar.setRange(0, 1000)
-        self.progress_bar.setMaximumWidth(220)
-        self.progress_bar.setTextVisible(True)
-        self.progress_bar.setFormat("%p%")
-        self.cancel_button = QPushButton("Cancel")
-        self.cancel_button.setToolTip("stop the evaluation (Esc in the node editor); finished nodes stay cached")
-        self.cancel_button.clicked.connect(self.cancel_evaluation)
-        self.statusBar().addPermanentWidget(self.progress_bar)
-        self.statusBar().addPermanentWidget(self.cancel_button)
-        self._set_busy(False)
+        self.busy = BusyIndicator(self.statusBar(), self.cancel_evaluation, lambda: not self.evaluator.idle())
+        self.progress_bar, self.cancel_button = self.busy.progress_bar, self.busy.cancel_button
         self.statusBar().showMessage("ready")
 
     def _action(self, menu: Any, text: str, slot: Any, shortcut: Any = None, local: bool = False) -> QAction:
@@ -196,6 +186,7 @@ class MainWindow(FileActions, QMainWindow):
         self.view.filesDropped.connect(self.drop_files)
         self.evaluator.resultReady.connect(self._on_result)
         self.evaluator.progress.connect(self._on_progress)
+        self.evaluator.jobProgress.connect(self.busy.set_fraction)
         self.evaluator.nodeProgress.connect(self.scene.apply_progress)
         self.evaluator.busyChanged.connect(self._set_busy)
         self.evaluator.cancelled.connect(self._on_cancelled)
@@ -517,9 +508,13 @@ class MainWindow(FileActions, QMainWindow):
 
     # ------------------------------------------------------------------------------ evaluation
     def schedule_evaluation(self) -> None:
-        """Coalesce the signals of one edit (or many quick ones) into one request."""
+        """Coalesce the signals of one edit (or many quick ones) into one request; a slider move
+        (one signal) requests at once, ahead of the repaint the move itself causes."""
         self._update_camera()
-        if not self._eval_timer.isActive():
+        if self.dragging:
+            self._eval_timer.stop()
+            self.request_evaluation()
+        elif not self._eval_timer.isActive():
             self._eval_timer.start(0)
 
     def request_evaluation(self) -> int:
@@ -527,13 +522,12 @@ class MainWindow(FileActions, QMainWindow):
         self.scene.set_viewed(self.viewed_node())
         compare = self.compare_id if self.viewport.wipe.isChecked() else None
         job = Job(self.doc.graph.copy(), self.viewed_node(), self._view_port(), self.generation, compare=compare,
-                  interactive=self.dragging and self.use_proxy)
+                  interactive=self.dragging and self.use_proxy, drag=self.dragging)
         self.evaluator.request(job)
         self.statusBar().showMessage("evaluating…")
         return self.generation
 
     def _on_progress(self, nid: str, fraction: float, message: str) -> None:
-        self.progress_bar.setValue(round(fraction * 1000))
         if nid:
             self.progress_bar.setFormat(f"{nid} %p%")
             self.statusBar().showMessage(f"evaluating {message}")
@@ -544,10 +538,7 @@ class MainWindow(FileActions, QMainWindow):
             self.request_evaluation()  # the drag ended: the full-resolution result replaces the proxy
 
     def _set_busy(self, busy: bool) -> None:
-        self.progress_bar.setVisible(busy)
-        self.cancel_button.setVisible(busy)
-        if busy:
-            self.progress_bar.setValue(0)
+        self.busy.set_busy(busy)
 
     def cancel_evaluation(self) -> None:
         """Stop the running evaluation; nodes already finished stay cached, the rest show pending."""
@@ -567,8 +558,11 @@ class MainWindow(FileActions, QMainWindow):
         self.last_reports.update(live)
         self.scene.apply_reports(live)
         if result.phase == "view":
-            self.viewport.show_value(result.view, result.view_value, node_b=result.compare,
-                                     value_b=result.compare_value, proxy=result.proxy)
+            b = result.compare_value
+            if result.proxy and b is None and result.compare == self.viewport.node_b:
+                b = self.viewport.value_b  # B depends on the drag too: keep it until the full result
+            self.viewport.show_value(result.view, result.view_value, node_b=result.compare, value_b=b,
+                                     proxy=result.proxy)
             self.shown_generation = result.generation
             self.latencies.append(time.perf_counter() - result.requested_at)
         else:

@@ -240,22 +240,24 @@ class Viewport(QWidget):
         pos = self.canvas.last_pos
         if pos is None or self.value is None:
             return ""
+        x, y = self.canvas.image_pos(pos)  # canvas image pixels: where the wipe line is
+        wipe = self.canvas.params.wipe
+        b_side = wipe is not None and x >= wipe and type(self.value_b) is type(self.value)
         if isinstance(self.value, Cube) and self.canvas._skybox():
             d = preview.skybox_direction(self.canvas.params, pos.x(), pos.y(), max(self.canvas.width(), 1),
                                          max(self.canvas.height(), 1))
-            px = preview.cube_texel(self.value, d)
-            return f"dir ({d[0]:+.3f}, {d[1]:+.3f}, {d[2]:+.3f})  " + "  ".join(f"{v:.4g}" for v in px)
-        x, y = self.canvas.image_pos(pos)
+            cube, tag = (self.value_b, "B ") if b_side else (self.value, "")  # the shader's `right` test
+            px = preview.cube_texel(cube, d)
+            return f"{tag}dir ({d[0]:+.3f}, {d[1]:+.3f}, {d[2]:+.3f})  " + "  ".join(f"{v:.4g}" for v in px)
         value, tag = self.value, ""
-        (vw, vh), (sx, sy) = _extent(self.value), self.canvas.size_px
-        if (sx, sy) != (vw, vh):  # a drag-time proxy or an OCIO view of a shrunk copy
-            x, y = x * vw / max(sx, 1), y * vh / max(sy, 1)
+        sx, sy = self.canvas.size_px
         if self.proxy > 1:
             tag = f"proxy 1/{self.proxy} "
-        wipe = self.canvas.params.wipe
-        if wipe is not None and x >= wipe and type(self.value_b) is type(self.value):
-            (wa, ha), (wb, hb) = _extent(self.value), _extent(self.value_b)
-            value, tag, x, y = self.value_b, "B ", x * wb / wa, y * hb / ha
+        if b_side:  # B is drawn over A's whole frame, whatever its own size
+            value, tag = self.value_b, "B "
+        vw, vh = _extent(value)
+        if (sx, sy) != (vw, vh):  # a drag-time proxy, an OCIO view of a shrunk copy, a B of another size
+            x, y = x * vw / max(sx, 1), y * vh / max(sy, 1)
         px = preview.pixel_under(value, x, y)
         if px is None:
             return ""

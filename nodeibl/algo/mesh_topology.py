@@ -11,6 +11,14 @@ from __future__ import annotations
 import numpy as np
 
 
+def _closed_and_wound(t: np.ndarray, n: int) -> bool:
+    """Welded triangles `t` (vertex ids < n) close a surface consistently wound: every directed edge
+    appears once and its reverse once."""
+    a, b = np.concatenate([t[:, 0], t[:, 1], t[:, 2]]), np.concatenate([t[:, 1], t[:, 2], t[:, 0]])
+    fwd, rev = np.sort(a * n + b), np.sort(b * n + a)
+    return not np.any(fwd[1:] == fwd[:-1]) and np.array_equal(fwd, rev)
+
+
 def closed_outward(positions: np.ndarray, indices: np.ndarray) -> bool:
     """Whether a mesh is a closed surface with counter-clockwise (front) faces outward: then from any
     eye outside it only front faces can be seen, and back faces need not be drawn at all. Vertices are
@@ -23,11 +31,7 @@ def closed_outward(positions: np.ndarray, indices: np.ndarray) -> bool:
     t = weld.reshape(-1)[tris]
     if np.any((t[:, 0] == t[:, 1]) | (t[:, 1] == t[:, 2]) | (t[:, 0] == t[:, 2])):
         return False
-    # closed and consistently wound: every directed edge once, and its reverse once
-    n = int(weld.max()) + 1
-    a, b = np.concatenate([t[:, 0], t[:, 1], t[:, 2]]), np.concatenate([t[:, 1], t[:, 2], t[:, 0]])
-    fwd, rev = np.sort(a * n + b), np.sort(b * n + a)
-    if np.any(fwd[1:] == fwd[:-1]) or not np.array_equal(fwd, rev):
+    if not _closed_and_wound(t, int(weld.max()) + 1):
         return False
     p = np.asarray(positions, np.float64)[tris]
     return float(np.einsum("ij,ij->i", p[:, 0], np.cross(p[:, 1], p[:, 2])).sum()) > 0.0  # outward: volume > 0
@@ -48,10 +52,7 @@ def watertight(positions: np.ndarray, indices: np.ndarray) -> bool:
     t, tris = t[keep], tris[keep]
     if len(t) == 0:
         return False
-    n = int(weld.max()) + 1
-    a, b = np.concatenate([t[:, 0], t[:, 1], t[:, 2]]), np.concatenate([t[:, 1], t[:, 2], t[:, 0]])
-    fwd, rev = np.sort(a * n + b), np.sort(b * n + a)
-    if np.any(fwd[1:] == fwd[:-1]) or not np.array_equal(fwd, rev):
+    if not _closed_and_wound(t, int(weld.max()) + 1):
         return False
     p = pos[tris]
     return float(np.einsum("ij,ij->i", p[:, 0], np.cross(p[:, 1], p[:, 2])).sum()) > 0.0
