@@ -3,6 +3,7 @@
     python docs/make_accuracy.py                 # all five lat-long probes, 96 px, 4096 spp (~15 minutes)
     python docs/make_accuracy.py --quick         # two probes, 48 px, 256 spp (a smoke run, noisier)
     python docs/make_accuracy.py --probes uffizi --size 128 --spp 4096
+    python docs/make_accuracy.py --only pbr --spp 1024 --out /tmp/pbr.md   # pbr rows only (no shadows, no figure)
 
 Each scene is a unit sphere (Mesh, 64 rings) lit by a probe, camera yaw 0, pitch 15, distance 3,
 fov 45. RenderToFBO renders 8x the size without MSAA and is box-filtered (pixel-area averages, as the
@@ -119,6 +120,8 @@ def main(argv: list[str]) -> int:
     ap.add_argument("--spp", type=int, default=4096)
     ap.add_argument("--variant", default="llvm_ad_rgb" if pt.find_libllvm() else "scalar_rgb")
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--only", default="", help="run only the scenes whose name contains this (e.g. pbr); "
+                    "skips the shadow scene and the figure unless it matches 'shadows'")
     ap.add_argument("--pictures", default="uffizi", help="the probe whose pictures go into the document")
     ap.add_argument("--out", default=str(ROOT / "docs" / "accuracy.md"))
     args = ap.parse_args(argv)
@@ -129,7 +132,9 @@ def main(argv: list[str]) -> int:
     t0 = time.perf_counter()
     fig_dir = ROOT / "docs" / "figures" / "accuracy"
     sphere = run_node("Mesh", shape="sphere", subdivisions=64)[0]["mesh"]
-    rows: dict[str, list[dict]] = {name: [] for name, *_ in SCENES}
+    scenes = [sc for sc in SCENES if args.only in sc[0]]
+    shadows = args.only in "shadows (RenderToFBO defaults)"
+    rows: dict[str, list[dict]] = {name: [] for name, *_ in scenes}
     rows["shadows (RenderToFBO defaults)"] = []
     tiles: list[tuple[str, np.ndarray]] = []
     for probe in args.probes:
@@ -139,7 +144,7 @@ def main(argv: list[str]) -> int:
                            window="auto" if m == "sh9w" else "off")[0]["irradiance"]
                for m in ("exact", "sh9", "sh9w")}
         pre = run_node("SpecularConvolve", {"cube": cube})[0]["prefiltered"]
-        for name, params, method, _, _ in SCENES:
+        for name, params, method, _, _ in scenes:
             obj = run_node("MaterialShader", {"mesh": sphere, "specular": cube, "diffuse": irr[method],
                                               "prefiltered": pre}, **params)[0]["object"]
             rt = realtime([obj], cube, args.size)
@@ -153,6 +158,8 @@ def main(argv: list[str]) -> int:
                 exposure = _exposure(truth)
                 tiles += [(SHORT[name], display(rt, exposure)), ("path traced", display(truth, exposure)),
                           (f"RMS {100 * s['rms']:.0f} %", linear_to_srgb(cmp.heat_map(err, 0.1)))]
+        if not shadows:
+            continue
         # shadows: a diffuse sphere on the catcher, 64 median-cut lights, RenderToFBO's shadow defaults
         obj = run_node("MaterialShader", {"mesh": sphere, "diffuse": irr["exact"]}, shader="diffuse")[0]["object"]
         lights = run_node("MedianCut", {"image": image}, count=64)[0]["lights"]
@@ -174,11 +181,12 @@ def main(argv: list[str]) -> int:
             tiles += [("shadows", display(rt, exposure)), ("path traced", display(truth, exposure)),
                       ("difference", linear_to_srgb(cmp.heat_map(
                           np.where(keep, rt[..., 3] - truth[..., 3], np.nan), 0.1)))]
-    fig_dir.mkdir(parents=True, exist_ok=True)
-    sheet = grid(tiles, 3, 4, 11, [0.02, 0.02, 0.02])
-    write_value(Image(sheet, {"encoding": "display"}), fig_dir / "accuracy.png")
+    if len(scenes) == len(SCENES) and shadows:
+        fig_dir.mkdir(parents=True, exist_ok=True)
+        sheet = grid(tiles, 3, 4, 11, [0.02, 0.02, 0.02])
+        write_value(Image(sheet, {"encoding": "display"}), fig_dir / "accuracy.png")
     write_markdown(Path(args.out), rows, args, time.perf_counter() - t0)
-    print(f"wrote {args.out} and {fig_dir / 'accuracy.png'} in {time.perf_counter() - t0:.0f} s")
+    print(f"wrote {args.out} (and the figure unless --only) in {time.perf_counter() - t0:.0f} s")
     return 0
 
 

@@ -160,7 +160,8 @@ class DiffuseConvolve(NodeType):
 class SpecularConvolve(NodeType):
     type_name = "SpecularConvolve"
     category = "IBL"
-    doc = ("GGX-prefiltered mip chain (importance sampled, PDF-based source mip selection) and the "
+    doc = ("GGX-prefiltered mip chain (importance sampled, PDF-based source mip selection, 4x the samples "
+           "per level down the chain) and the "
            "split-sum DFG table (GGX, Smith height-correlated) for the pbr shader.")
     inputs = (Input("cube", "cube", "the environment"),)
     outputs = (
@@ -172,14 +173,16 @@ class SpecularConvolve(NodeType):
         Int("size", 128, "face size of level 0 (roughness 0, the source resampled)", min=1, max=2048,
             soft_max=512),
         Int("levels", 6, "number of mip levels (at most log2(size) + 1)", min=1, max=12),
-        Int("samples", 128, "GGX samples per texel", min=1, max=4096, soft_max=1024),
+        Int("samples", 128, "GGX samples per texel of level 1; level i takes samples * 4^(i-1), at most "
+            "max(samples, 4096), so every level costs about as much as level 1 (wide lobes need them)",
+            min=1, max=4096, soft_max=1024),
         Enum("backend", "gpu", ("gpu", "numpy"), "gpu: one compute pass per level (specular_prefilter.comp, "
              "the same samples and mips as numpy); numpy: the reference implementation"),
         Enum("level_mapping", "linear", specular.LEVEL_MAPPINGS,
              "roughness of mip level i: linear r = i / (levels - 1), lod = r (levels - 1); filament: "
              "lod = r (2 - r) (levels - 1), Filament's perceptualRoughnessToLod (for its shaders)"),
     )
-    version = 2  # float32 source mips; GPU pass
+    version = 3  # level i takes samples * 4^(i-1) (specular.level_samples)
 
     @staticmethod
     def peak_bytes(params: dict[str, Any], inputs: dict[str, Any]) -> int:
@@ -217,6 +220,7 @@ class SpecularConvolve(NodeType):
         ctx.stats["levels"] = levels
         ctx.stats["roughness"] = [round(r, 6) for r in rough]
         ctx.stats["sizes"] = [int(c.shape[1]) for c in chain]
+        ctx.stats["samples"] = [specular.level_samples(samples, i) for i in range(1, levels)]
         ctx.stats["lut"] = "64x64 GGX + Smith height-correlated, (scale, bias)"
         if levels > 1 and ctx.diagnostics:
             ctx.stats.update(self._accuracy(src, rough, samples))
@@ -234,10 +238,11 @@ class SpecularConvolve(NodeType):
     def _accuracy(src: np.ndarray, rough: list[float], samples: int) -> dict[str, float]:
         """The estimator's relative RMS against the brute-force GGX integral at the level nearest
         roughness 0.5, on 4^2 faces from a 16^2 copy of the source (milliseconds)."""
-        r = min(rough[1:], key=lambda x: abs(x - 0.5))
+        i = min(range(1, len(rough)), key=lambda k: abs(rough[k] - 0.5))
+        r = rough[i]
         small = pyramid.reduce_cube(src, min(16, src.shape[1]))
         chain = specular.source_chain(small)
-        est = specular.prefilter_level(chain, 4, r, samples)
+        est = specular.prefilter_level(chain, 4, r, specular.level_samples(samples, i))
         ref = specular.prefilter_reference(small, cubemap.face_directions(4), r).reshape(est.shape)
         err = irradiance.relative_rms(est, ref, cubemap.texel_solid_angles(4))
         return {"ggx_check_roughness": r, "ggx_rel_rms_vs_bruteforce": err}

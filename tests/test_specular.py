@@ -142,7 +142,43 @@ def test_specular_convolve_filament_levels(backend):
     assert pre.meta["level_mapping"] == "filament" and ctx.stats["level_mapping"] == "filament"
     # each level is the GGX lobe of its own roughness (not the linear one)
     chain = specular.source_chain(cube.faces)
-    ref = specular.prefilter_level(chain, 4, want[2], 16)
-    lin = specular.prefilter_level(chain, 4, 0.5, 16)
+    n2 = specular.level_samples(16, 2)  # level 2 takes 4x level 1's samples
+    ref = specular.prefilter_level(chain, 4, want[2], n2)
+    lin = specular.prefilter_level(chain, 4, 0.5, n2)
     assert np.abs(pre.mips[1] - ref).max() < 1e-4 * np.abs(ref).max()
     assert np.abs(pre.mips[1] - lin).max() > 1e-2 * np.abs(ref).max()
+
+
+def _window_cube(size: int = 32) -> np.ndarray:
+    """A dark room (0.05) with one bright window (20, 6x6 texels on +X): the case where the chain
+    used to come out up to 2x too bright in dark directions next to the window."""
+    src = np.full((6, size, size, 3), 0.05, np.float32)
+    src[0, 10:16, 12:18] = 20.0
+    return src
+
+
+def test_level_samples_schedule():
+    assert [specular.level_samples(64, i) for i in range(1, 6)] == [64, 256, 1024, 4096, 4096]
+    assert specular.level_samples(8192, 3) == 8192  # never fewer than asked for
+    with pytest.raises(ValueError):
+        specular.level_samples(64, 0)
+
+
+def test_chain_matches_brute_force_next_to_a_bright_window():
+    """Every level against the brute-force GGX integral at its own texel centres: relative error in
+    the dark half of the directions, and the level's energy (solid-angle integral). With one sample
+    count for all levels (the old chain) levels 2-4 miss these bounds (dark max 0.23-0.40, energy
+    -1.8 % to -13 %)."""
+    src = _window_cube()
+    levels, rough = specular.prefilter(src, 32, 5, 64)
+    for i in range(1, 5):
+        s = levels[i].shape[1]
+        ref = specular.prefilter_reference(src, cubemap.face_directions(s), rough[i]).reshape(levels[i].shape)
+        rel = levels[i][..., 0] / ref[..., 0] - 1.0
+        dark = ref[..., 0] < np.median(ref[..., 0])
+        w = cubemap.texel_solid_angles(s)[..., None]
+        energy = float((levels[i] * w).sum() / (ref * w).sum()) - 1.0
+        worst = float(np.abs(rel[dark]).max()) if dark.any() else 0.0
+        print(f"level {i} ({s}^2, r {rough[i]:.2f}): dark max rel {worst:.3f}, energy {energy:+.4f}")
+        assert worst < 0.15, (i, worst)
+        assert abs(energy) < 0.015, (i, energy)

@@ -5,7 +5,8 @@ r_i = i / (levels - 1) (linear in the mip level, level 0 = the source at r = 0);
 alpha = r^2 (Burley / Filament). A shader picks lod = roughness * (levels - 1); with the `filament`
 level mapping level i has r = 1 - sqrt(1 - i / (levels - 1)), Filament's lod = r (2 - r) (levels - 1).
 
-Each texel of level i > 0 is sum_k L(l_k) (n.l_k) / sum_k (n.l_k) over `samples` Hammersley GGX
+Each texel of level i > 0 is sum_k L(l_k) (n.l_k) / sum_k (n.l_k) over `level_samples(samples, i)`
+(samples * 4^(i - 1), capped at 4096: each level has 1/4 the texels, so each costs about level 1) Hammersley GGX
 half-vectors h_k around n (with Karis's n = v = r assumption), which converges to
 integral L (n.l) D(h) dl / integral (n.l) D(h) dl. Every sample is read from a mip of the source
 chosen from its PDF (GPU Gems 3 ch. 20 / Filament cmgen): lod = 0.5 log2(Omega_s / Omega_p) + LOD_BIAS,
@@ -31,6 +32,7 @@ from . import cubemap
 
 LUT_SAMPLES = 1024
 LOD_BIAS = 0.0
+MAX_LEVEL_SAMPLES = 4096
 
 
 LEVEL_MAPPINGS = ("linear", "filament")
@@ -54,6 +56,21 @@ def level_roughness(levels: int, mapping: str = "linear") -> list[float]:
     if mapping == "linear":
         return lods
     return [0.0 if t == 0 else min(1.0, max(0.0, 1.0 - math.sqrt(max(0.0, 1.0 - t)))) for t in lods]
+
+
+def level_samples(samples: int, level: int) -> int:
+    """GGX samples per texel of level `level` >= 1: samples * 4^(level - 1), at most
+    max(samples, MAX_LEVEL_SAMPLES).
+
+    Each level has a quarter of the texels of the one before, so every level costs about what level
+    1 costs. The wide lobes need it: with one Hammersley set for every texel, a bright window
+    inside a lobe's tail is hit by a few samples read from coarse mips, and texels in dark
+    directions next to it came out up to 2x too bright at 128 samples (ennis, roughness 0.4 on 32^2;
+    error falls as 1/sqrt(samples), so it is sampling error, not a mip-selection bias: a positive
+    or negative LOD_BIAS, or clamping the source lod to the output texel, makes it worse)."""
+    if level < 1:
+        raise ValueError(f"level must be >= 1, got {level}")
+    return int(min(samples * 4 ** (level - 1), max(samples, MAX_LEVEL_SAMPLES)))
 
 
 def hammersley(n: int) -> np.ndarray:
@@ -162,7 +179,8 @@ def prefilter_level(chain: list[np.ndarray], size: int, roughness: float, sample
 
 def prefilter(faces: np.ndarray, size: int = 128, levels: int = 6, samples: int = 128,
               progress=None, mapping: str = "linear") -> tuple[list[np.ndarray], list[float]]:
-    """The prefiltered chain: (levels as (6, s, s, C) arrays with s = max(1, size >> i), roughness)."""
+    """The prefiltered chain: (levels as (6, s, s, C) arrays with s = max(1, size >> i), roughness);
+    `samples` is level 1's sample count, level i takes `level_samples(samples, i)`."""
     if size < 1:
         raise ValueError(f"size must be >= 1, got {size}")
     if samples < 1:
@@ -175,7 +193,7 @@ def prefilter(faces: np.ndarray, size: int = 128, levels: int = 6, samples: int 
     out = [level_zero(chain, size)]
     for i in range(1, levels):
         sub = None if progress is None else (lambda f, i=i: progress((i - 1 + f) / (levels - 1)))
-        out.append(prefilter_level(chain, max(1, size >> i), rough[i], samples, sub))
+        out.append(prefilter_level(chain, max(1, size >> i), rough[i], level_samples(samples, i), sub))
     return out, rough
 
 

@@ -125,7 +125,8 @@ def prefilter_gl(faces: np.ndarray, size: int, levels: int, samples: int,
 
     chain = specular.source_chain(faces)
     rough = specular.level_roughness(levels, mapping)
-    tables = [sample_table(samples, rough[i], chain[0].shape[1]) for i in range(1, levels)]
+    tables = [sample_table(specular.level_samples(samples, i), rough[i], chain[0].shape[1])
+              for i in range(1, levels)]
     lods = [float(t[:, 3].min()) for t, _ in tables if len(t)]
     base = int(min(max(0.0, math.floor(min(lods))) if lods else 0, len(chain) - 1))
     out = [specular.level_zero(chain, size)]
