@@ -1,7 +1,8 @@
 """DiffuseConvolve timings: sh9 on a 2048x1024 probe and `exact` at 32^2 faces, against the seed
 report's HDRShop diffuse convolution (1536 s for a 252x127 map, section 4.1); SpecularConvolve at
 256^2 (default levels and samples) on its GPU pass and on the numpy reference, interleaved (goal:
-the GPU pass <= 1 s on llvmpipe). One run prints a table.
+the GPU pass <= 1 s on llvmpipe), and the GPU pass with one sample count at every level (the chain
+before issue 13's `specular.level_samples`). One run prints a table.
 
     /work/venv/bin/python benchmarks/bench_convolve.py
 """
@@ -60,10 +61,19 @@ def main() -> None:
         registry.get("SpecularConvolve")().compute(
             ctx, {"cube": cube512}, coerce_params("SpecularConvolve", {"size": 256, "backend": backend}))
 
-    gpu, cpu = [], []
+    def flat_gpu() -> None:  # the chain before issue 13's per-level schedule: `samples` at every level
+        keep = specular.level_samples
+        specular.level_samples = lambda samples, level: samples
+        try:
+            spec_node("gpu")
+        finally:
+            specular.level_samples = keep
+
+    gpu, cpu, flat = [], [], []
     spec_node("gpu")
     for _ in range(3):  # interleaved
         gpu.append(best_of(lambda: spec_node("gpu"), 1))
+        flat.append(best_of(flat_gpu, 1))
         cpu.append(best_of(lambda: spec_node("numpy"), 1))
 
     rows = [
@@ -73,6 +83,7 @@ def main() -> None:
         ("GGX prefilter 128^2, 6 levels, 128 samples", best_of(spec, 1), None, False),
         ("SpecularConvolve 256^2 from 512^2, GPU pass", min(gpu), 1.0, False),
         ("SpecularConvolve 256^2 from 512^2, numpy", min(cpu), None, False),
+        ("  same, GPU, 128 samples at every level", min(flat), None, False),
     ]
     print(f"{'case':46s} {'ours':>10s} {'goal':>8s} {'vs seed 1536 s':>16s}")
     for name, t, goal, diffuse in rows:
@@ -84,6 +95,7 @@ def main() -> None:
                                   irradiance.exact_latlong(img, 32), cubemap.texel_solid_angles(32))
     print(f"sh9 vs exact relative RMS on this probe: {err:.4f}")
     print(f"SpecularConvolve GPU vs numpy, same run: {min(cpu) / min(gpu):.1f}x faster")
+    print(f"SpecularConvolve GPU, per-level samples vs one count for all levels: {min(gpu) / min(flat):.2f}x the time")
 
 
 if __name__ == "__main__":

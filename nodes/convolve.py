@@ -174,7 +174,7 @@ class SpecularConvolve(NodeType):
             soft_max=512),
         Int("levels", 6, "number of mip levels (at most log2(size) + 1)", min=1, max=12),
         Int("samples", 128, "GGX samples per texel of level 1; level i takes samples * 4^(i-1), at most "
-            "max(samples, 4096), so every level costs about as much as level 1 (wide lobes need them)",
+            "max(samples, 2048), so every level costs at most what level 1 costs (wide lobes need them)",
             min=1, max=4096, soft_max=1024),
         Enum("backend", "gpu", ("gpu", "numpy"), "gpu: one compute pass per level (specular_prefilter.comp, "
              "the same samples and mips as numpy); numpy: the reference implementation"),
@@ -182,7 +182,7 @@ class SpecularConvolve(NodeType):
              "roughness of mip level i: linear r = i / (levels - 1), lod = r (levels - 1); filament: "
              "lod = r (2 - r) (levels - 1), Filament's perceptualRoughnessToLod (for its shaders)"),
     )
-    version = 3  # level i takes samples * 4^(i-1) (specular.level_samples)
+    version = 3  # level i takes samples * 4^(i-1), capped (specular.level_samples)
 
     @staticmethod
     def peak_bytes(params: dict[str, Any], inputs: dict[str, Any]) -> int:

@@ -158,7 +158,7 @@ def _window_cube(size: int = 32) -> np.ndarray:
 
 
 def test_level_samples_schedule():
-    assert [specular.level_samples(64, i) for i in range(1, 6)] == [64, 256, 1024, 4096, 4096]
+    assert [specular.level_samples(64, i) for i in range(1, 6)] == [64, 256, 1024, 2048, 2048]
     assert specular.level_samples(8192, 3) == 8192  # never fewer than asked for
     with pytest.raises(ValueError):
         specular.level_samples(64, 0)

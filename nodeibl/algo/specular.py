@@ -6,7 +6,7 @@ alpha = r^2 (Burley / Filament). A shader picks lod = roughness * (levels - 1); 
 level mapping level i has r = 1 - sqrt(1 - i / (levels - 1)), Filament's lod = r (2 - r) (levels - 1).
 
 Each texel of level i > 0 is sum_k L(l_k) (n.l_k) / sum_k (n.l_k) over `level_samples(samples, i)`
-(samples * 4^(i - 1), capped at 4096: each level has 1/4 the texels, so each costs about level 1) Hammersley GGX
+(samples * 4^(i - 1), capped at 2048: each level has 1/4 the texels, so each costs about level 1) Hammersley GGX
 half-vectors h_k around n (with Karis's n = v = r assumption), which converges to
 integral L (n.l) D(h) dl / integral (n.l) D(h) dl. Every sample is read from a mip of the source
 chosen from its PDF (GPU Gems 3 ch. 20 / Filament cmgen): lod = 0.5 log2(Omega_s / Omega_p) + LOD_BIAS,
@@ -32,7 +32,7 @@ from . import cubemap
 
 LUT_SAMPLES = 1024
 LOD_BIAS = 0.0
-MAX_LEVEL_SAMPLES = 4096
+MAX_LEVEL_SAMPLES = 2048
 
 
 LEVEL_MAPPINGS = ("linear", "filament")
@@ -62,8 +62,8 @@ def level_samples(samples: int, level: int) -> int:
     """GGX samples per texel of level `level` >= 1: samples * 4^(level - 1), at most
     max(samples, MAX_LEVEL_SAMPLES).
 
-    Each level has a quarter of the texels of the one before, so every level costs about what level
-    1 costs. The wide lobes need it: with one Hammersley set for every texel, a bright window
+    Each level has a quarter of the texels of the one before, so every level costs at most what
+    level 1 costs (the cap keeps the GPU pass at 256^2 within its 1 s). The wide lobes need it: with one Hammersley set for every texel, a bright window
     inside a lobe's tail is hit by a few samples read from coarse mips, and texels in dark
     directions next to it came out up to 2x too bright at 128 samples (ennis, roughness 0.4 on 32^2;
     error falls as 1/sqrt(samples), so it is sampling error, not a mip-selection bias: a positive
