@@ -63,11 +63,13 @@ def level_samples(samples: int, level: int) -> int:
     max(samples, MAX_LEVEL_SAMPLES).
 
     Each level has a quarter of the texels of the one before, so every level costs at most what
-    level 1 costs (the cap keeps the GPU pass at 256^2 within its 1 s). The wide lobes need it: with one Hammersley set for every texel, a bright window
-    inside a lobe's tail is hit by a few samples read from coarse mips, and texels in dark
-    directions next to it came out up to 2x too bright at 128 samples (ennis, roughness 0.4 on 32^2;
-    error falls as 1/sqrt(samples), so it is sampling error, not a mip-selection bias: a positive
-    or negative LOD_BIAS, or clamping the source lod to the output texel, makes it worse)."""
+    level 1 costs (the cap keeps the GPU pass at 256^2 within its 1 s). The wide lobes need it: with
+    one Hammersley set for every texel, a bright window in a lobe's tail is hit by a few samples read
+    from coarse mips, and texels in dark directions next to it came out up to 2x too bright at 128
+    samples (ennis, roughness 0.4 on 32^2 from 128^2, against `prefilter_reference`). The error falls
+    with the sample count (dark-half RMS 0.28, 0.14, 0.056, 0.035 at 128, 256, 512, 1024), so it is
+    sampling error, not a mip-selection bias: LOD_BIAS +0.5 or +1, or clamping the source lod to
+    the output texel's footprint, made it worse."""
     if level < 1:
         raise ValueError(f"level must be >= 1, got {level}")
     return int(min(samples * 4 ** (level - 1), max(samples, MAX_LEVEL_SAMPLES)))
