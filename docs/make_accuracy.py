@@ -218,7 +218,7 @@ def write_markdown(path: Path, rows: dict, args, seconds: float) -> None:
               "RGB RMS / mean is Compare's `rms_normalized` (which bright, aliased pixels dominate). Goals are "
               "judged on the first.", "",
               "Shadows: a diffuse unit sphere on the shadow catcher, 64 median-cut lights, RenderToFBO's "
-              "defaults (16 shadowed, `shadow_rest = nearest`). Integrated darkening = background minus catcher "
+              "defaults (16 shadowed, `shadow_rest = cluster`). Integrated darkening = background minus catcher "
               "luminance summed over the ground pixels not next to the sphere; real-time over path traced, goal "
               "within +-10 %.", "", "| probe | darkening ratio | met |", "|---|---|---|"]
     for e in rows["shadows (RenderToFBO defaults)"]:

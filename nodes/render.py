@@ -118,8 +118,9 @@ def _scene_lights(ctx, objects: list[Object], lights: Lights | None) -> Lights |
 @register
 class RenderToFBO(NodeType):
     type_name = "RenderToFBO"
-    version = 4  # 2: `depth` output + interreflection switch; 3: two-interface refraction, shadow_rest = nearest;
-    # 4: pbr realtime reads the chain along the dominant direction, accurate takes 256 samples
+    version = 5  # 2: `depth` output + interreflection switch; 3: two-interface refraction, shadow_rest = nearest;
+    # 4: pbr realtime reads the chain along the dominant direction, accurate takes 256 samples;
+    # 5: shadow_rest = cluster by default (soft contact shadows where `nearest` drew a black disc)
     category = "Render"
     uses_gl = True
     doc = ("Render objects over the background cube (skybox) into a float framebuffer (MSAA resolved): "
@@ -152,9 +153,11 @@ class RenderToFBO(NodeType):
         Bool("interreflection", False, "objects see each other (one bounce): each reflective object's "
              "environment becomes a cube rendered from its centre with the other objects in it"),
         Int("interreflection_size", 128, "face size of those cubes", min=8, max=1024, soft_max=512),
-        Enum("shadow_rest", "nearest", mat.SHADOW_REST,
-             "lights past shadow_lights: nearest = each takes the shadow of the nearest shadowed light (its "
-             "energy joins that light's; the darkening then matches a path tracer's); unshadowed = they "
+        Enum("shadow_rest", "cluster", mat.SHADOW_REST,
+             "all the lights' energy in the shadow_lights shadow maps: cluster = the lights merged into that "
+             "many energy-weighted clusters, each shadowed from its mean direction (soft contact shadows; "
+             "darkening as a path tracer's); nearest = the strongest lights stay, each other one takes the "
+             "shadow of its nearest (right in total, but a black disc under objects); unshadowed = the rest "
              "light the shadows too (before version 2)"),
     )
 

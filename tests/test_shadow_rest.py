@@ -66,3 +66,41 @@ def test_catcher_darkening_matches_the_path_tracer(probes_dir):
         dark[rest] = float((sky - img[..., :3] @ mat.LUMINANCE)[keep].sum()) / lost
     assert abs(dark["nearest"] - 1) < 0.2
     assert abs(dark["nearest"] - 1) < 0.5 * abs(dark["unshadowed"] - 1)
+
+
+def test_cluster_lights_keeps_energy_and_spreads_the_centres():
+    rng = np.random.default_rng(3)
+    d = rng.normal(size=(64, 3))
+    d[:, 1] = np.abs(d[:, 1])
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    c = rng.random((64, 3)) ** 4
+    c[:4] *= 50.0  # four bright "windows" close together near the zenith
+    d[:4] = [[0.05, 1, 0], [0, 1, 0.05], [-0.05, 1, 0], [0, 1, -0.05]]
+    d[:4] /= np.linalg.norm(d[:4], axis=1, keepdims=True)
+    order = mat.shadow_order(c)
+    d, c = d[order], c[order]
+    out_d, out_c = mat.cluster_lights(d, c, 16)
+    assert np.allclose(out_c.sum(axis=0), c.sum(axis=0))  # energy kept
+    assert np.all(out_c[16:] == 0) and np.allclose(np.linalg.norm(out_d[:16], axis=1), 1.0)
+    # every light's colour went to the centre nearest to it
+    near = np.argmax(d @ out_d[:16].T, axis=1)
+    sums = np.zeros((16, 3))
+    np.add.at(sums, near, c)
+    assert np.allclose(sums, out_c[:16])
+    same_d, same_c = mat.cluster_lights(d, c, 64)
+    assert np.array_equal(same_c, c) and np.array_equal(same_d, d)
+
+
+def test_cluster_centres_reach_the_low_light_that_nearest_folds_upward(probes_dir):
+    """Grace's 16 strongest lights are high windows: `nearest` folds every low light onto them, so the
+    ground under an object loses all its light (a black disc); the clusters keep low directions."""
+    from nodeibl.algo import render_ref as rr
+
+    hdr = run_node("HDRLoad", path=str(probes_dir / "grace.hdr"))[0]["image"]
+    lights = run_node("MedianCut", {"image": hdr}, count=64)[0]["lights"]
+    split_c = rr.LightSplit.make(lights, 16, "cluster")
+    split_n = rr.LightSplit.make(lights, 16, "nearest")
+    assert split_c.k == split_n.k == 16
+    assert np.allclose(split_c.colors.sum(axis=0), split_n.colors.sum(axis=0))
+    # the lowest shadowed direction: clusters reach lower elevations than the 16 strongest lights
+    assert split_c.directions[:16, 1].min() < split_n.directions[:16, 1].min()

@@ -131,7 +131,7 @@ def shadow_order(lights_colors: np.ndarray) -> np.ndarray:
     return np.argsort(-lum, kind="stable")
 
 
-SHADOW_REST = ("nearest", "unshadowed")
+SHADOW_REST = ("nearest", "cluster", "unshadowed")
 
 
 def fold_remainder(directions: np.ndarray, colors: np.ndarray, k: int) -> np.ndarray:
@@ -149,6 +149,37 @@ def fold_remainder(directions: np.ndarray, colors: np.ndarray, k: int) -> np.nda
     np.add.at(colors, nearest, colors[k:])
     colors[k:] = 0.0
     return colors
+
+
+def cluster_lights(directions: np.ndarray, colors: np.ndarray, k: int, iterations: int = 8
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """(directions, colours) with the lights merged into k energy-weighted clusters on the sphere, the
+    clusters first (in shadow order), the merged lights zero (`shadow_rest = cluster`).
+
+    Spherical k-means seeded with the k strongest lights: each light joins the nearest centre by angle,
+    each centre moves to its members' luminance-weighted mean direction and carries their summed colour.
+    Unlike `fold_remainder`, whose k strongest lights stay where they are (a probe's few bright windows),
+    the centres spread over every direction that holds energy, so low lights keep lighting under an object."""
+    d = np.asarray(directions, np.float64)
+    colors = np.asarray(colors, np.float64)
+    n = len(colors)
+    if k <= 0 or k >= n:
+        return d.copy(), colors.copy()
+    w = np.maximum(colors @ np.array([0.2126, 0.7152, 0.0722]), 1e-12)
+    centres = d[:k].copy()
+    for _ in range(iterations):
+        member = np.argmax(d @ centres.T, axis=1)
+        sums = np.zeros((k, 3))
+        np.add.at(sums, member, d * w[:, None])
+        norm = np.linalg.norm(sums, axis=1)
+        moved = norm > 1e-12
+        centres[moved] = sums[moved] / norm[moved, None]
+    member = np.argmax(d @ centres.T, axis=1)  # every light's energy goes to its nearest final centre
+    out_c = np.zeros_like(colors)
+    np.add.at(out_c, member, colors)
+    out_d = d.copy()
+    out_d[:k] = centres
+    return out_d, out_c
 
 
 def prefilter_levels(roughnesses: tuple[float, ...] | list[float], n_levels: int,

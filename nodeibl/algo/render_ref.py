@@ -52,7 +52,7 @@ class LightSplit:
     k: int
 
     @staticmethod
-    def make(lights: Lights | None, shadow_lights: int, shadow_rest: str = "nearest",
+    def make(lights: Lights | None, shadow_lights: int, shadow_rest: str = "cluster",
              has_objects: bool = True) -> LightSplit:
         if lights is None or len(lights) == 0:
             return LightSplit(np.zeros((0, 3)), np.zeros((0, 3)), 0)
@@ -63,6 +63,8 @@ class LightSplit:
         c = lights.colors[order]
         if shadow_rest == "nearest":
             c = mat.fold_remainder(d, c, k)
+        elif shadow_rest == "cluster":
+            d, c = mat.cluster_lights(d, c, k)
         return LightSplit(d, c, k)
 
     def gather(self, n: np.ndarray, p: np.ndarray, visibility: Callable[[np.ndarray, np.ndarray], np.ndarray]
@@ -215,7 +217,7 @@ def _hit_spheres(origins: np.ndarray, d: np.ndarray, spheres: Sequence[Sphere]) 
 def render_reference(spheres: Sequence[Sphere], camera: OrbitCamera, width: int, height: int,
                      background: Cube | None = None, lights: Lights | None = None,
                      ground: bool = False, shadow_lights: int = 16, supersample: int = 1,
-                     shadow_rest: str = "nearest") -> np.ndarray:
+                     shadow_rest: str = "cluster") -> np.ndarray:
     """(H, W, 4) float64 radiance + alpha, row 0 at the top; `supersample` n averages n x n rays a pixel."""
     split = LightSplit.make(lights, shadow_lights, shadow_rest, bool(spheres))
     lo = np.array([np.asarray(s.center) - s.radius for s in spheres]) if spheres else np.zeros((1, 3))

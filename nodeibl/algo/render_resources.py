@@ -37,7 +37,7 @@ class RenderSettings:
     shadow_lights: int = 16
     shadow_size: int = 256
     shadow_bias: float = 0.002  # light-space depth (fraction of the scene's diameter along the light)
-    shadow_rest: str = "nearest"  # lights past shadow_lights: material.fold_remainder, or "unshadowed"
+    shadow_rest: str = "cluster"  # lights past shadow_lights: material.cluster_lights / fold_remainder, or "unshadowed"
 
 
 def scene_bounds(objects: list[Object]) -> tuple[np.ndarray, np.ndarray]:

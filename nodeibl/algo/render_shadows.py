@@ -42,6 +42,9 @@ class ShadowsAndGround:
             self.num_shadowed = min(s.shadow_lights, len(order), MAX_SHADOWED) if objects else 0
             if s.shadow_rest == "nearest":
                 self.light_colors = mat.fold_remainder(self.light_dirs, self.light_colors, self.num_shadowed)
+            elif s.shadow_rest == "cluster":
+                self.light_dirs, self.light_colors = mat.cluster_lights(self.light_dirs, self.light_colors,
+                                                                        self.num_shadowed)
         k = self.num_shadowed
         grid = max(1, math.ceil(math.sqrt(k)))
         atlas = grid * s.shadow_size if k else 1
