@@ -77,6 +77,11 @@ class OcioView(QComboBox):
         except (ocio.OcioError, ImportError) as exc:
             self.config = ""
             self.setToolTip(f"OCIO unavailable: {exc}")
+        # the names are long ("ACES 1.0 - SDR Video / Rec.1886 Rec.709 - Display"): a compact box on
+        # the toolbar (it would push the viewer's title out), the full names in its popup
+        self.setSizeAdjustPolicy(QComboBox.SizeAdjustPolicy.AdjustToMinimumContentsLengthWithIcon)
+        self.setMinimumContentsLength(16)
+        self.view().setMinimumWidth(self.view().sizeHintForColumn(0) + 24)
         self.currentTextChanged.connect(lambda _t: self.changed.emit())
 
     def selection(self) -> ocio.Selection | None:
