@@ -14,8 +14,6 @@ from tests.conftest import REPO
 #: source folder -> the package it installs as (pyproject's package-dir)
 PACKAGES = {"nodeibl": "nodeibl", "nodes": "nodeibl.nodes", "ui": "nodeibl.ui"}
 MAX_LINES = 600
-#: being split on another branch (issue 11); the size rule applies to it once that lands
-SPLIT_ELSEWHERE: set[str] = set()
 
 
 def source_modules() -> dict[str, Path]:
@@ -86,9 +84,7 @@ def _sizes() -> list:
     for folder in PACKAGES:
         for path in sorted((REPO / folder).rglob("*.py")):
             rel = path.relative_to(REPO).as_posix()
-            marks = [pytest.mark.xfail(strict=False, reason="split on another branch")] \
-                if rel in SPLIT_ELSEWHERE else []
-            params.append(pytest.param(rel, id=rel, marks=marks))
+            params.append(pytest.param(rel, id=rel))
     return params
 
 

@@ -161,15 +161,8 @@ class Viewport(QWidget):
         self.proxy = round(proxy[0] / value.width) if proxy and isinstance(value, Image) else 1
         self.node_b, self.value_b = node_b, value_b
         kind = preview.display_kind(value)
-        if kind and self.ocio_view.present(self.canvas, value, self.exposure.value()):
-            pass
-        elif kind == "image":
-            rgb, encoded = preview.image_display(value)
-            self.canvas.show_array("image", rgb, None, preview.image_alpha(value), encoded, proxy)
-        elif kind == "cube":
-            self.canvas.show_array("cube", None, value.faces)
-        else:
-            self.canvas.show_array(None, None, None)
+        if not (kind and self.ocio_view.present(self.canvas, value, self.exposure.value())):
+            self._show_a(kind, value, proxy)  # the built-in sRGB view (the OCIO view showed it otherwise)
         if preview.display_kind(value_b) == "image" and kind == "image":
             rgb_b, enc_b = preview.image_display(value_b)
             self.canvas.show_b(rgb_b, preview.image_alpha(value_b), enc_b)
@@ -234,6 +227,15 @@ class Viewport(QWidget):
         return super().eventFilter(obj, event)
 
     # ------------------------------------------------------------------------------ readout
+    def _show_a(self, kind: str | None, value: Any, proxy: Any) -> None:
+        if kind == "image":
+            rgb, encoded = preview.image_display(value)
+            self.canvas.show_array("image", rgb, None, preview.image_alpha(value), encoded, proxy)
+        elif kind == "cube":
+            self.canvas.show_array("cube", None, value.faces)
+        else:
+            self.canvas.show_array(None, None, None)
+
     def readout(self) -> str:
         """What is under the mouse: position and linear values of A, or of B right of the wipe line;
         for a cube in the skybox, the direction and the texel seen there."""
