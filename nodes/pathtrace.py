@@ -7,7 +7,8 @@ from nodeibl.algo import render_gl
 from nodeibl.algo.camera import OrbitCamera
 from nodeibl.datatypes import Image
 from nodeibl.errors import InputError
-from nodeibl.params import Bool, Enum, Float, Int, Vec3
+from nodeibl.nodes.render import ORBIT_CAMERA
+from nodeibl.params import Bool, Enum, Int
 from nodeibl.registry import Input, NodeType, Output, register
 
 
@@ -41,11 +42,7 @@ class PathTrace(NodeType):
     params = (
         Int("width", 256, "image width in pixels", min=1, max=8192, soft_max=1024),
         Int("height", 256, "image height in pixels", min=1, max=8192, soft_max=1024),
-        Float("yaw", 0.0, "camera orbit angle about +Y, degrees (as RenderToFBO)", soft_min=-180, soft_max=180),
-        Float("pitch", 15.0, "camera elevation, degrees", min=-89.9, max=89.9),
-        Float("distance", 3.5, "camera distance from the target", min=1e-3, soft_max=20.0),
-        Float("fov", 45.0, "vertical field of view, degrees", min=1.0, max=170.0),
-        Vec3("target", (0.0, 0.0, 0.0), "point the camera orbits and looks at", soft_min=-5.0, soft_max=5.0),
+        *ORBIT_CAMERA,  # the same camera as RenderToFBO
         Bool("ground", False, "shadow-catching plane under the objects: background times the traced shadow ratio"),
         Int("spp", 64, "samples per pixel (noise falls as 1/sqrt(spp))", min=1, max=1 << 20, soft_max=4096),
         Int("max_depth", 8, "longest path (bounces + 1); glass needs several", min=1, max=64),

@@ -115,6 +115,17 @@ def _scene_lights(ctx, objects: list[Object], lights: Lights | None) -> Lights |
     return first
 
 
+#: The orbit camera's params (algo/camera.OrbitCamera), shared by every node that renders the scene
+#: (RenderToFBO, PathTrace) so the same values give the same view.
+ORBIT_CAMERA = (
+    Float("yaw", 0.0, "camera orbit angle about +Y, degrees (0: camera on +Z)", soft_min=-180, soft_max=180),
+    Float("pitch", 15.0, "camera elevation, degrees", min=-89.9, max=89.9),
+    Float("distance", 3.5, "camera distance from the target", min=1e-3, soft_max=20.0),
+    Float("fov", 45.0, "vertical field of view, degrees", min=1.0, max=170.0),
+    Vec3("target", (0.0, 0.0, 0.0), "point the camera orbits and looks at", soft_min=-5.0, soft_max=5.0),
+)
+
+
 @register
 class RenderToFBO(NodeType):
     type_name = "RenderToFBO"
@@ -139,11 +150,7 @@ class RenderToFBO(NodeType):
         Int("height", 512, "image height in pixels", min=1, max=8192, soft_max=2048),
         Int("samples", 4, "MSAA samples per pixel: 0 (off), 1, 2, 4 or 8 (capped by the driver)", min=0, max=8),
         Enum("format", "rgba16f", tuple(render_gl.FORMATS), "framebuffer precision"),
-        Float("yaw", 0.0, "camera orbit angle about +Y, degrees (0: camera on +Z)", soft_min=-180, soft_max=180),
-        Float("pitch", 15.0, "camera elevation, degrees", min=-89.9, max=89.9),
-        Float("distance", 3.5, "camera distance from the target", min=1e-3, soft_max=20.0),
-        Float("fov", 45.0, "vertical field of view, degrees", min=1.0, max=170.0),
-        Vec3("target", (0.0, 0.0, 0.0), "point the camera orbits and looks at", soft_min=-5.0, soft_max=5.0),
+        *ORBIT_CAMERA,
         Bool("ground", False, "shadow-catching plane under the objects (shows the background, darkened)"),
         Int("shadow_lights", 16, "the strongest K lights cast shadow maps (the rest: shadow_rest)",
             min=0, max=256, soft_max=64),
