@@ -76,10 +76,13 @@ bool behindBack(vec3 P, out vec3 B, out vec3 N, out bool covered) {
 }
 
 // Radiance entering the eye through a refracting closed mesh (the part past the front interface):
-// out = (1 - F2) env(T2) + F2 env(R2) at the exit, R2 = the internal reflection taken as leaving
-// (one bounce kept; TIR gives F2 = 1). F2 is the exact dielectric term whatever `fresnel` says: the
-// empirical one would jump from its bias to 1 at the critical angle. Falls back to env(T1) where no
-// back face was recorded.
+// material.py `exit_radiance`. At the exit (found by the march) and at each of INTERNAL further hits
+// of the sphere touching the mesh there (every hit at the same angle: exact for a sphere) the share
+// 1 - F leaves along T and F reflects inside; what is left after them leaves at the next hit. An exit
+// past the critical angle (the mesh is not locally a sphere there) keeps the seed model, env(R2). F is
+// the exact dielectric term whatever `fresnel` says: the empirical one would jump from its bias to 1
+// at the critical angle. Falls back to env(T1) where no back face was recorded.
+const int INTERNAL = 3;
 vec3 throughMesh(vec3 P1, vec3 T1, float e, vec3 R) {
     if (dot(T1, T1) == 0.0) return env(R);
     vec3 B, N2;
@@ -100,12 +103,18 @@ vec3 throughMesh(vec3 P1, vec3 T1, float e, vec3 R) {
     if (!covered) return env(T1);
     vec3 n = normalize(N2);
     if (dot(n, T1) <= 0.0) n = -n;  // outward at the exit: the ray leaves through it
-    float cosOut = clamp(dot(T1, n), 0.0, 1.0);
-    vec3 T2 = refract(T1, -n, 1.0 / e);
-    vec3 R2 = reflect(T1, -n);
-    float F2 = dielectricFresnel(cosOut, 1.0 / e);  // exact at the exit: continuous into TIR
-
-    return mix(dot(T2, T2) == 0.0 ? vec3(0.0) : env(T2), env(R2), F2);
+    float c = clamp(dot(T1, n), 0.0, 1.0);
+    if (dot(refract(T1, -n, 1.0 / e), refract(T1, -n, 1.0 / e)) == 0.0) return env(reflect(T1, -n));
+    float F = dielectricFresnel(c, 1.0 / e);
+    vec3 d = T1, acc = vec3(0.0);
+    float w = 1.0;
+    for (int k = 0; k < INTERNAL; ++k) {
+        acc += (w * (1.0 - F)) * env(refract(d, -n, 1.0 / e));
+        w *= F;
+        d -= 2.0 * c * n;  // reflected inside; the sphere's next hit: n' = n - 2 (n.d') d'
+        n += 2.0 * c * d;
+    }
+    return acc + w * env(refract(d, -n, 1.0 / e));
 }
 
 vec3 refractedEnv(vec3 I, vec3 N, float e, vec3 R) {

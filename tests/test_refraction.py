@@ -44,14 +44,64 @@ def test_exit_radiance_limits():
     n = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 1.0]])
     # matched index: the ray leaves unbent and nothing is reflected
     assert np.allclose(mat.exit_radiance(env, t, n, 1.0), env(t))
-    # head-on exit from glass: 4 % reflected back inside (taken as leaving along R2)
+    # head-on exit from glass: 4 % reflected back inside, bouncing along the axis: 0.96 leaves forward,
+    # 0.04 * 0.96 backward at the next hit, 0.04^2 * 0.96 forward, and the rest, 0.04^3, backward
     out = mat.exit_radiance(env, t[:1], n[:1], 1 / 1.5)
-    assert np.allclose(out, 0.96 * env(t[:1]) + 0.04 * env(-t[:1]), atol=1e-6)
-    # past the critical angle (sin 0.6 * 1.5 = 0.9 < 1 is inside; 0.8 * 1.5 > 1 is not): all reflected
+    f = 0.04
+    assert np.allclose(out, (1 - f + f * f * (1 - f)) * env(t[:1]) + (f * (1 - f) + f**3) * env(-t[:1]), atol=1e-6)
+    # one bounce followed: what reflects leaves at the next hit, straight back
+    assert np.allclose(mat.exit_radiance(env, t[:1], n[:1], 1 / 1.5, bounces=1),
+                       0.96 * env(t[:1]) + 0.04 * env(-t[:1]), atol=1e-6)
+    # past the critical angle (sin 0.6 * 1.5 = 0.9 < 1 is inside; 0.8 * 1.5 > 1 is not): no sphere there,
+    # the seed model: all reflected, taken as leaving along R2
     tir = np.array([[0.0, 0.8, 0.6]])
     assert np.allclose(mat.exit_radiance(env, tir, n[:1], 1 / 1.5), env(np.array([[0.0, 0.8, -0.6]])))
     # normal given inward is flipped: the same result
     assert np.allclose(mat.exit_radiance(env, t, -n, 1 / 1.5), mat.exit_radiance(env, t, n, 1 / 1.5))
+
+
+def _sphere_series(b: float, eta: float, env) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(t1, n2, exact light leaving a unit sphere through the far side and every internal bounce) for the
+    ray along -z hitting it at x = b: the exit after k internal reflections deviates from the incoming
+    ray by D_k = 2 (i - t) + k (pi - 2 t) (Descartes's rainbow formula) and carries (1 - F) F^k."""
+    ti, tt = np.arcsin(b), np.arcsin(eta * b)
+    p = np.array([[b, 0.0, np.sqrt(1 - b * b)]])
+    t1 = mat.refract(np.array([[0.0, 0.0, -1.0]]), p, eta)
+    n2 = p - 2 * np.sum(p * t1) * t1
+    f = float(mat.dielectric_fresnel(np.array(np.cos(ti)), eta))
+    k = np.arange(2000)
+    dev = 2 * (ti - tt) + k * (np.pi - 2 * tt)
+    out = np.stack([-np.sin(dev), np.zeros_like(dev), -np.cos(dev)], -1)
+    return t1, n2, (((1 - f) * f**k)[:, None] * env(out)).sum(axis=0)
+
+
+@pytest.mark.parametrize("b, tol", [(0.5, 0.005), (0.9, 0.005), (0.99, 0.1)])
+def test_exit_radiance_follows_a_spheres_internal_bounces(b, tol):
+    """Towards the rim most light leaves after internal bounces; the seed model (one bounce, leaving
+    along the inward R2, a direction the sphere never shows there) is 34-96 % off on this sky."""
+    a = np.array([1.0, 0.3, 0.5]) / np.linalg.norm([1.0, 0.3, 0.5])
+
+    def sky(d):
+        return np.exp(4.0 * (d @ a))[..., None] * np.ones(3)
+
+    t1, n2, exact = _sphere_series(b, 1 / 1.5, sky)
+    assert abs(mat.exit_radiance(sky, t1, n2, 1 / 1.5)[0, 0] / exact[0] - 1) < tol
+    f2 = float(mat.dielectric_fresnel(np.array(np.sum(t1 * n2)), 1.5))
+    seed = (1 - f2) * sky(mat.refract(t1, -n2, 1.5)) + f2 * sky(mat.reflect(t1, -n2))
+    assert abs(seed[0, 0] / exact[0] - 1) > 0.3
+
+
+def test_gl_rim_matches_reference():
+    """The pixels near the silhouette, where the internal bounces carry most of the light."""
+    o = obj("refraction", fresnel="dielectric", eta=1 / 1.5)
+    gl = rg.render_scene([o], ENV, None, settings())
+    ref = rr.render_reference([rr.Sphere((0, 0, 0), 1.0, o)], CAM, SIZE, SIZE, background=ENV)
+    d = CAM.ray_directions(SIZE, SIZE, (0.5, 0.5))
+    oc = CAM.eye
+    b = np.sqrt(np.maximum(np.sum(oc * oc) - (d @ oc) ** 2, 0.0))  # each ray's distance from the centre
+    rim = (ref[..., 3] == 1) & (b > 0.8)
+    assert rim.sum() > 100
+    assert rel_rms(gl[rim][:, :3], ref[rim][:, :3]) < 0.02
 
 
 def test_open_meshes_keep_one_interface():

@@ -7,7 +7,8 @@ R = reflect(I, N), E(N) = diffuse irradiance in E/pi units, env = the `specular`
 - diffuse:              albedo * E(N)                                   (world-space N, not view space)
 - reflect_diffuse:      mix(albedo * E(N), env(R), weight)
 - refraction:           mix(env(T), env(R), F),  T = refract(I, N, eta); on a closed mesh (interfaces =
-                        two) env(T) becomes the light leaving its far side, `exit_radiance`
+                        two) env(T) becomes the light leaving its far side after internal bounces,
+                        `exit_radiance`
 - fresnel_diffuse:      mix(albedo * E(N), env(R), F)
 - chromatic_dispersion: per channel c: mix(env(T_c).c, env(R).c, F_c), T_c = refract(I, N, eta_rgb.c)
 - pbr:                  GGX split sum: kD * albedo * E(N) + pre(R', roughness) * (F0 * A + B), R' =
@@ -110,19 +111,42 @@ def refract(i: np.ndarray, n: np.ndarray, eta: float) -> np.ndarray:
     return np.where(k < 0.0, 0.0, t)
 
 
-def exit_radiance(env, t1: np.ndarray, n2: np.ndarray, eta: float | np.ndarray) -> np.ndarray:
-    """Second interface of a closed refracting mesh: light arriving along the inside ray t1 at an exit with
-    outward normal n2, (1 - F2) env(T2) + F2 env(R2), T2 = refract(t1, -n2, 1/eta), R2 = reflect(t1, -n2)
-    (the internal reflection is taken as leaving: one bounce kept; total internal reflection: F2 = 1).
-    F2 is the exact dielectric term whatever the material's `fresnel` mode: the empirical one would jump
-    from its bias to 1 at the critical angle. `env(d)` looks directions up."""
+INTERNAL_BOUNCES = 3  # object.frag's INTERNAL: internal reflections followed past the first exit
+
+
+def exit_radiance(env, t1: np.ndarray, n2: np.ndarray, eta: float | np.ndarray,
+                  bounces: int = INTERNAL_BOUNCES) -> np.ndarray:
+    """Second interface of a closed refracting mesh and the internal bounces after it: light arriving along
+    the inside ray t1 at an exit with outward normal n2.
+
+    At each hit k the share (1 - F) leaves along T_k = refract(d_k, -n_k, 1/eta) and F reflects inside,
+    d_{k+1} = reflect(d_k, -n_k). Past the measured exit (P2, n2) the mesh is taken as the sphere touching
+    it there, on which every hit sees the same angle: n_{k+1} = n_k - 2 (n_k . d_{k+1}) d_{k+1} (exact for a
+    sphere, a local fit for convex meshes). `bounces` internal reflections are followed; what is still
+    inside after them leaves at the next hit (its share F^bounces). The seed model stopped after one and
+    showed the inward direction env(R2) there: 44-93 % RMS against the path tracer on wells and ennis,
+    where the rim (F near 1 near the critical angle) is the light of many bounces.
+    An exit past the critical angle (impossible on a sphere entered from outside, so the mesh is not
+    locally one) keeps that model: env(R2). F is the exact dielectric term whatever the material's
+    `fresnel` mode: the empirical one would jump from its bias to 1 at the critical angle.
+    `env(d)` looks directions up."""
     n = np.where(np.sum(n2 * t1, axis=-1, keepdims=True) < 0, -n2, n2)
-    cos_out = np.clip(np.sum(t1 * n, axis=-1), 0.0, 1.0)
-    t2 = refract(t1, -n, 1.0 / eta)
-    r2 = reflect(t1, -n)
+    d = np.asarray(t1, np.float64)
+    c = np.clip(np.sum(d * n, axis=-1, keepdims=True), 0.0, 1.0)
+    f = dielectric_fresnel(c[..., 0], 1.0 / eta)[..., None]
+    r2 = reflect(d, -n)
+    t2 = refract(d, -n, 1.0 / eta)
     tir = np.sum(t2 * t2, axis=-1, keepdims=True) == 0
-    f2 = dielectric_fresnel(cos_out, 1.0 / eta)[..., None]
-    return np.where(tir, 0.0, env(np.where(tir, r2, t2))) * (1 - f2) + env(r2) * f2
+    acc = np.zeros(d.shape[:-1] + (3,))
+    w = np.ones(c.shape)
+    for k in range(bounces + 1):
+        t = refract(d, -n, 1.0 / eta)
+        share = w if k == bounces else w * (1.0 - f)  # the last exit takes all that is left
+        acc = acc + share * env(np.where(tir, n, t))
+        w = w * f
+        d = d - 2.0 * c * n
+        n = n + 2.0 * c * d
+    return np.where(tir, env(r2), acc)
 
 
 def shadow_order(lights_colors: np.ndarray) -> np.ndarray:
