@@ -129,9 +129,10 @@ ORBIT_CAMERA = (
 @register
 class RenderToFBO(NodeType):
     type_name = "RenderToFBO"
-    version = 5  # 2: `depth` output + interreflection switch; 3: two-interface refraction, shadow_rest = nearest;
+    version = 6  # 2: `depth` output + interreflection switch; 3: two-interface refraction, shadow_rest = nearest;
     # 4: pbr realtime reads the chain along the dominant direction, accurate takes 256 samples;
-    # 5: shadow_rest = cluster by default (soft contact shadows where `nearest` drew a black disc)
+    # 5: shadow_rest = cluster by default (soft contact shadows where `nearest` drew a black disc);
+    # 6: two-interface glass follows 3 internal bounces past the exit (was: one, leaving along R2)
     category = "Render"
     uses_gl = True
     doc = ("Render objects over the background cube (skybox) into a float framebuffer (MSAA resolved): "
