@@ -62,8 +62,8 @@ class MaterialShader(NodeType):
         Float("metallic", mat.DEFAULTS["metallic"], "pbr/lit: 0 dielectric, 1 metal", min=0.0, max=1.0),
         Enum("interfaces", mat.DEFAULTS["interfaces"], mat.INTERFACES,
              "refraction/chromatic_dispersion on a closed mesh: two = the ray enters and leaves (back-face "
-             "position and normal per pixel, Fresnel at both); one = the seed's single refraction. Open "
-             "meshes always use one"),
+             "position and normal per pixel, Fresnel at both, then 3 internal bounces on the sphere touching "
+             "the mesh at the exit); one = the seed's single refraction. Open meshes always use one"),
         Enum("quality", mat.DEFAULTS["quality"], mat.QUALITIES,
              "pbr: realtime = split sum (prefiltered chain + DFG table); accurate = per-pixel filtered "
              "importance sampling of the environment's mips (`accurate_samples` GGX samples, the Fresnel and "
