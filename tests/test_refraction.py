@@ -137,6 +137,7 @@ def test_closer_to_the_path_tracer_than_one_interface():
         big = rg.render_scene([o], ENV, None, settings(width=4 * size, height=4 * size))
         rt = big.reshape(size, 4, size, 4, 4).mean(axis=(1, 3))
         stats[k] = cmp.compare(rt, truth)[1]
-    assert abs(stats["two"]["luminance_ratio"] - 1) < 0.15
-    assert stats["two"]["rms"] < 0.30
+    # with the internal bounces 0.995 and 7 % (64 spp of noise in it); one bounce leaving along R2: 0.947, 9 %
+    assert abs(stats["two"]["luminance_ratio"] - 1) < 0.03
+    assert stats["two"]["rms"] < 0.08
     assert stats["two"]["rms"] < 0.5 * stats["one"]["rms"]
