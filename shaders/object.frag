@@ -104,7 +104,8 @@ vec3 throughMesh(vec3 P1, vec3 T1, float e, vec3 R) {
     vec3 n = normalize(N2);
     if (dot(n, T1) <= 0.0) n = -n;  // outward at the exit: the ray leaves through it
     float c = clamp(dot(T1, n), 0.0, 1.0);
-    if (dot(refract(T1, -n, 1.0 / e), refract(T1, -n, 1.0 / e)) == 0.0) return env(reflect(T1, -n));
+    vec3 T2 = refract(T1, -n, 1.0 / e);
+    if (dot(T2, T2) == 0.0) return env(reflect(T1, -n));  // past the critical angle: no sphere does that
     float F = dielectricFresnel(c, 1.0 / e);
     vec3 d = T1, acc = vec3(0.0);
     float w = 1.0;
