@@ -150,3 +150,30 @@ def test_viewer_uploads_the_images_own_buffer_and_skips_unchanged_ones(gl):
     r.set_image_b(b)
     assert len(uploads) == n + 3 and r.tex_b is not None
     r.release()
+
+
+@pytest.mark.parametrize("with_alpha", [False, True])
+def test_big_images_are_half_float_textures_that_match_the_reference(gl, monkeypatch, with_alpha):
+    """Over HALF_ABOVE_BYTES the viewer's texture is half float, written in bands of rows: the same
+    display as the reference (within 2 of 255, like float32), values past HALF_MAX clamped."""
+    from nodeibl.ui import display_gl
+    from nodeibl.ui.display_gl import DisplayRenderer, ViewParams
+
+    monkeypatch.setattr(display_gl, "HALF_ABOVE_BYTES", 1024)
+    monkeypatch.setattr(display_gl, "HALF_BAND_ROWS", 5)  # several bands, the last one short
+    rng = np.random.default_rng(4)
+    img = (rng.random((16, 24, 3)) ** 3 * 4).astype(np.float32)
+    img[0, 0] = 1e6  # beyond half float: clamped to HALF_MAX, still white
+    alpha = rng.random((16, 24)).astype(np.float32) if with_alpha else None
+    with DisplayRenderer(gl) as r:
+        r.set_image(img, alpha)
+        assert r.tex.dtype == "f2" and r.tex.components == (4 if with_alpha else 3)
+        for kw in (dict(exposure=-0.5, gamma=1.8), dict(channel="a"), dict(false_colour=True)):
+            out = render_rgb8(gl, lambda kw=kw: r.draw((24, 16), ViewParams(**kw)), 24, 16)
+            assert np.abs(out - preview.display(img, alpha=alpha, **kw)).max() <= 2
+        out = render_rgb8(gl, lambda: r.draw((24, 16), ViewParams(exposure=-17.0)), 24, 16)
+        assert out[0, 0].tolist() == preview.display(np.full((1, 1, 3), display_gl.HALF_MAX, np.float32),
+                                                     exposure=-17.0)[0, 0].tolist()
+        monkeypatch.setattr(display_gl, "HALF_ABOVE_BYTES", 1 << 30)
+        r.set_image(img.copy(), alpha)  # small again: back to float32 (a new texture)
+        assert r.tex.dtype == "f4"

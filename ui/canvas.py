@@ -18,6 +18,7 @@ from nodeibl.color import as_rgb
 
 from . import preview
 from .display_gl import ViewParams
+from .resolution import FIT_MARGIN
 
 # The canvases' `viewport` is the owning ui.viewport.Viewport (not imported: it imports this module).
 Viewport = Any
@@ -66,11 +67,12 @@ class CanvasMixin:
             return
         dpr = self.devicePixelRatioF()
         vw, vh = self.width() * dpr, self.height() * dpr
-        s = min(vw / w, vh / h) * 0.96
+        s = min(vw / w, vh / h) * FIT_MARGIN
         self.params.scale = s
         self.params.offset = ((vw - w * s) / 2, (vh - h * s) / 2)
         self._fit_pending = False
         self.update()
+        self.vp.zoom_changed()
 
     def image_pos(self, pos: QPointF) -> tuple[float, float]:
         dpr = self.devicePixelRatioF()
@@ -86,6 +88,7 @@ class CanvasMixin:
         self.params.scale = s1
         self.params.offset = (px - (px - ox) * s1 / s0, py - (py - oy) * s1 / s0)
         self.update()
+        self.vp.zoom_changed()
 
     def resizeEvent(self, event: Any) -> None:
         super().resizeEvent(event)

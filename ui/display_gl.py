@@ -20,6 +20,9 @@ from nodeibl.gl import shader_source
 from .preview import CHANNELS, cam_to_world
 
 GLSL_VERSION = "#version 330 core\n"  # Qt's viewer context is 3.3 core (ui/canvas.py gl_available)
+HALF_ABOVE_BYTES = 64 * 2**20  # a float32 texture bigger than this is stored as half float
+HALF_MAX = 65504.0  # the largest finite half float: brighter texels are clamped (the readout reads the image)
+HALF_BAND_ROWS = 256  # rows converted to half float per write (no full-size float16 copy)
 
 
 def _viewer_program(ctx: moderngl.Context) -> moderngl.Program:
@@ -81,23 +84,49 @@ class DisplayRenderer:
     def _upload(self, tex: moderngl.Texture | None, rgb: np.ndarray, alpha: np.ndarray | None) -> moderngl.Texture:
         """A texture holding `rgb` (and `alpha`, else opaque). Why no RGBA copy when it can be
         avoided: an image's own float32 (H, W, 3|4) buffer is written as is (an RGB texture reads
-        alpha 1), where packing RGBA and `tobytes` cost two 16 MB copies at 1024² on every update."""
+        alpha 1), where packing RGBA and `tobytes` cost two 16 MB copies at 1024² on every update.
+        A texture over HALF_ABOVE_BYTES as float32 is half float, written in bands of rows: an 8K
+        lat-long at 1:1 is 192 MiB of llvmpipe's (CPU) memory instead of 384 (11 bits of mantissa
+        are far finer than the 8-bit display; values above HALF_MAX show as HALF_MAX)."""
         h, w = rgb.shape[:2]
         rgba = _rgba_base(rgb, alpha)
-        if alpha is None and rgb.dtype == np.float32 and rgb.flags.c_contiguous and rgb.shape[2] == 3:
-            data, comps = rgb, 3
+        comps = 3 if alpha is None and rgb.shape[2] == 3 else 4
+        if h * w * comps * 4 > HALF_ABOVE_BYTES:
+            return self._upload_half(tex, rgb, alpha, comps)
+        if comps == 3 and rgb.dtype == np.float32 and rgb.flags.c_contiguous:
+            data = rgb
         elif rgba is not None:
             data, comps = rgba, 4  # rgb and alpha are views of one RGBA image (Image.rgb, pixels[..., 3])
         else:
             data, comps = np.empty((h, w, 4), np.float32), 4
             data[..., :3] = rgb[:, :, :3]
             data[..., 3] = 1.0 if alpha is None else alpha
-        if tex is None or tex.size != (w, h) or tex.components != comps:
+        tex = self._texture(tex, (w, h), comps, "f4")
+        tex.write(data)
+        return tex
+
+    def _texture(self, tex: moderngl.Texture | None, size: tuple[int, int], comps: int, dtype: str
+                 ) -> moderngl.Texture:
+        """`tex` if it has this size, channel count and type, else a new one (the old released)."""
+        if tex is None or tex.size != size or tex.components != comps or tex.dtype != dtype:
             if tex is not None:
                 tex.release()
-            tex = self.ctx.texture((w, h), comps, dtype="f4", alignment=4)
+            tex = self.ctx.texture(size, comps, dtype=dtype, alignment=2 if dtype == "f2" else 4)
             tex.repeat_x = tex.repeat_y = False
-        tex.write(data)
+        return tex
+
+    def _upload_half(self, tex: moderngl.Texture | None, rgb: np.ndarray, alpha: np.ndarray | None,
+                     comps: int) -> moderngl.Texture:
+        h, w = rgb.shape[:2]
+        tex = self._texture(tex, (w, h), comps, "f2")
+        band = np.empty((min(HALF_BAND_ROWS, h), w, comps), np.float16)
+        for y0 in range(0, h, HALF_BAND_ROWS):
+            rows = min(HALF_BAND_ROWS, h - y0)
+            out = band[:rows]
+            out[..., :3] = np.clip(rgb[y0:y0 + rows, :, :3], -HALF_MAX, HALF_MAX)
+            if comps == 4:
+                out[..., 3] = 1.0 if alpha is None else alpha[y0:y0 + rows]
+            tex.write(np.ascontiguousarray(out), viewport=(0, y0, w, rows))
         return tex
 
     def set_image(self, rgb: np.ndarray, alpha: np.ndarray | None = None, encoded: bool = False) -> None:

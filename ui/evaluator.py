@@ -21,7 +21,7 @@ from nodeibl.errors import Cancelled, NodeiblError
 from nodeibl.graph import Graph
 from nodeibl.scheduler import Engine, NodeReport
 
-from . import preview, proxy
+from . import preview, proxy, resolution
 from .write_job import run_write
 
 ALL_PHASE_DELAY_S = 0.12  # phase two (statuses, thumbnails) waits this long for a newer request
@@ -39,6 +39,7 @@ class Job:
     requested_at: float = field(default_factory=time.perf_counter)
     write: tuple[str, ...] = ()  # Save node ids to evaluate with writing on (ui.write_action)
     allow_write: tuple[str, ...] = ()  # folders outside the graph's the user agreed to write to
+    zoom: resolution.Zoom | None = None  # the viewer's zoom: a big image is shown at display resolution
 
 
 @dataclass
@@ -51,7 +52,9 @@ class Result:
     thumbnails: dict[str, Any] = field(default_factory=dict)
     compare: str | None = None
     compare_value: Any = None
-    proxy: tuple[int, int] | None = None  # the full size (w, h) a drag-time proxy view value stands for
+    proxy: tuple[int, int] | None = None  # the full size (w, h) a proxy or display-resolution value stands for
+    display: bool = False  # the view value is at display resolution (ui.resolution), not a drag proxy
+    scalable: bool = False  # the viewed node could be shown at display resolution (zooming re-asks)
     error: str | None = None  # a graph-level problem (cycle, no output)
     seconds: float = 0.0
     requested_at: float = 0.0
@@ -82,6 +85,7 @@ class Evaluator(QObject):
         self._running: Job | None = None
         self._user_cancel = False
         self._drag_keys: dict[str, str] = {}  # node id -> cache key its last drag move computed
+        self.display = resolution.DisplayResults(self.engine)
         self._job_total = self._job_done = 0  # nodes the running job runs / has run in finished engine calls
         self._thread = threading.Thread(target=self._loop, name="nodeibl-eval", daemon=True)
         self._thread.start()
@@ -226,21 +230,11 @@ class Evaluator(QObject):
         self._plan_job(job)  # a drag move skips the plan (its keys cost ~5 ms; its bar is never shown)
         if job.view is not None and job.view in g.nodes:
             compare = job.compare if job.compare in g.nodes and job.compare != job.view else None
-            ev = self._evaluate(job, [job.view] + ([compare] if compare else []), token)
-            if ev is None:
+            got = self._view(job, compare, token, t0)
+            if got is None:
                 return
-            reports.update(ev.reports)
-            values.update(ev.values)
-            self._drop_superseded(job, ev.reports)
-            value = None
-            outs = ev.values.get(job.view)
-            if outs:
-                value = outs.get(job.view_port) if job.view_port in outs else g.nodes[job.view].cls.first_output(outs)
-            b = ev.values.get(compare) if compare else None
-            b_value = g.nodes[compare].cls.first_output(b) if b else None
-            self.resultReady.emit(Result(job.generation, "view", dict(ev.reports), job.view, value,
-                                         seconds=time.perf_counter() - t0, requested_at=job.requested_at,
-                                         compare=compare, compare_value=b_value))
+            reports.update(got[0])
+            values.update(got[1])
         token.check()
         if self._newer_request_within(ALL_PHASE_DELAY_S):
             return  # still dragging: the next value is already waiting, skip the rest of this one
@@ -259,6 +253,47 @@ class Evaluator(QObject):
         self.jobProgress.emit(1.0)  # also when all was cached or the plan over-counted (twins in the cache)
         self.resultReady.emit(Result(job.generation, "all", reports, thumbnails=thumbs,
                                      seconds=time.perf_counter() - t0, requested_at=job.requested_at))
+
+    def _view(self, job: Job, compare: str | None, token: CancelToken, t0: float
+              ) -> tuple[dict[str, NodeReport], dict[str, Any]] | None:
+        """Phase one: the viewed node (and the wipe's B) at display resolution when the viewer's zoom
+        allows it, else at full resolution; emits the view result. None after a graph-level error."""
+        g = job.graph
+        reports: dict[str, NodeReport] = {}
+        values: dict[str, Any] = {}
+        first = g.nodes[job.view].cls.outputs[0].name if g.nodes[job.view].cls.outputs else None
+        zoom = job.zoom if job.view_port in (None, first) else None  # display res makes the first output
+        shown = {nid: self.display.get(g, nid, zoom, token, reports) for nid in (job.view, compare) if nid}
+        full = [nid for nid, s in shown.items() if s is None]
+        if full:
+            ev = self._evaluate(job, full, token)
+            if ev is None:
+                return None
+            reports.update(ev.reports)
+            values.update(ev.values)
+            self._drop_superseded(job, ev.reports)
+        self.display.keep_only(set(shown))
+        out: dict[str, Any] = {}
+        for nid, s in shown.items():
+            if s is not None:
+                reports[nid] = s.report
+                values[nid] = {g.nodes[nid].cls.outputs[0].name: s.value}
+                out[nid] = s.value
+                continue
+            outs = values.get(nid)
+            if outs and nid == job.view and job.view_port in outs:
+                out[nid] = outs[job.view_port]
+            elif outs:
+                out[nid] = g.nodes[nid].cls.first_output(outs)
+            if nid in out and nid in reports:
+                self.display.shown_full(g, nid, reports[nid].key, out[nid])
+        a = shown[job.view]
+        self.resultReady.emit(Result(job.generation, "view", dict(reports), job.view, out.get(job.view),
+                                     proxy=a.full if a else None, display=a is not None,
+                                     scalable=resolution.scalable(g, job.view),
+                                     seconds=time.perf_counter() - t0, requested_at=job.requested_at,
+                                     compare=compare, compare_value=out.get(compare) if compare else None))
+        return reports, values
 
     def _drop_superseded(self, job: Job, reports: dict[str, NodeReport]) -> None:
         """During a drag, each move's result replaces the previous move's in the memory cache (the

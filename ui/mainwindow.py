@@ -23,7 +23,7 @@ from nodeibl.errors import GraphError
 from nodeibl.graph import Graph
 from nodeibl.scheduler import Engine
 
-from . import backdrop, commands, model, write_action
+from . import backdrop, commands, model, resolution, write_action
 from .busy import BusyIndicator
 from .document import Document
 from .evaluator import Evaluator, Job, Result
@@ -59,6 +59,7 @@ class MainWindow(FileActions, QMainWindow):
         self.slots: dict[int, str] = {}  # viewer slots 1-9
         self.dragging = False  # a parameter slider is being dragged
         self.use_proxy = True  # show drag-time results at proxy resolution (ui.proxy)
+        self.display_res = True  # evaluate big images at the viewer's display resolution (ui.resolution)
         self.generation = 0
         self.shown_generation = -1
         self.latencies: deque[float] = deque(maxlen=50)
@@ -76,6 +77,9 @@ class MainWindow(FileActions, QMainWindow):
         self._eval_timer = QTimer(self)
         self._eval_timer.setSingleShot(True)
         self._eval_timer.timeout.connect(self.request_evaluation)
+        self._zoom_timer = QTimer(self)
+        self._zoom_timer.setSingleShot(True)
+        self._zoom_timer.timeout.connect(self._zoom_settled)
         self.resize(1500, 950)
         self._update_title()
 
@@ -193,6 +197,7 @@ class MainWindow(FileActions, QMainWindow):
         self.log.nodeClicked.connect(self.focus_node)
         self.viewport.cameraEdited.connect(self._on_camera_edit)
         self.viewport.wipeToggled.connect(lambda _on: self.request_evaluation())
+        self.viewport.resolutionWanted.connect(lambda _f: self._zoom_timer.start(resolution.ZOOM_SETTLE_MS))
         self.params.dragging.connect(self._on_dragging)
         self.setAcceptDrops(True)
 
@@ -522,10 +527,16 @@ class MainWindow(FileActions, QMainWindow):
         self.scene.set_viewed(self.viewed_node())
         compare = self.compare_id if self.viewport.wipe.isChecked() else None
         job = Job(self.doc.graph.copy(), self.viewed_node(), self._view_port(), self.generation, compare=compare,
-                  interactive=self.dragging and self.use_proxy, drag=self.dragging)
+                  interactive=self.dragging and self.use_proxy, drag=self.dragging,
+                  zoom=self.viewport.zoom() if self.display_res else None)
         self.evaluator.request(job)
         self.statusBar().showMessage("evaluating…")
         return self.generation
+
+    def _zoom_settled(self) -> None:
+        """The viewer zoomed to need another resolution of the viewed node (a drag asks anyway)."""
+        if not self.dragging and self.display_res:
+            self.request_evaluation()
 
     def _on_progress(self, nid: str, fraction: float, message: str) -> None:
         if nid:
@@ -562,7 +573,7 @@ class MainWindow(FileActions, QMainWindow):
             if result.proxy and b is None and result.compare == self.viewport.node_b:
                 b = self.viewport.value_b  # B depends on the drag too: keep it until the full result
             self.viewport.show_value(result.view, result.view_value, node_b=result.compare, value_b=b,
-                                     proxy=result.proxy)
+                                     proxy=result.proxy, display=result.display, scalable=result.scalable)
             self.shown_generation = result.generation
             self.latencies.append(time.perf_counter() - result.requested_at)
         else:

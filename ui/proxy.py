@@ -10,6 +10,7 @@ until the full result lands, which is why the viewer labels it.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -28,18 +29,22 @@ def shrink_factor(image: Image, limit: int = PROXY_PX) -> int:
 
 
 def box_down(image: Image, factor: int) -> Image:
-    """Mean of factor x factor blocks (edges cropped to whole blocks); metadata kept. Summed from
-    strided views (a reshape-mean is 5x slower on a 1024² RGBA image)."""
+    """Mean of factor x factor blocks (edges cropped to whole blocks); metadata kept. Why two paths:
+    for factor 2 the sum of strided views is fastest (a reshape-mean is 5x slower at 1024² RGBA);
+    from 3 on, each block row is summed down its rows (contiguous adds) and then across its
+    columns: 0.19 s for an 8K probe at factor 4, where one strided pass per block took 0.32 s."""
     p = image.pixels
     h, w = (p.shape[0] // factor) * factor, (p.shape[1] // factor) * factor
-    if factor > 4:  # an 8K probe (factor 22): one pass a block row, not factor² strided passes
-        out = np.empty((h // factor, w // factor, p.shape[2]), np.float32)
+    c = p.shape[2]
+    if factor >= 3:
+        out = np.empty((h // factor, w // factor, c), np.float32)
+        acc = np.empty((w, c), np.float32)
         for i in range(h // factor):
-            blk = p[i * factor:(i + 1) * factor, :w].reshape(factor, w // factor, factor, p.shape[2])
-            out[i] = blk.sum(axis=(0, 2), dtype=np.float32)
+            np.add.reduce(p[i * factor:(i + 1) * factor, :w], axis=0, out=acc, dtype=np.float32)
+            np.add.reduce(acc.reshape(w // factor, factor, c), axis=1, out=out[i])
         out *= np.float32(1.0 / (factor * factor))
         return Image(out, dict(image.meta))
-    acc = np.zeros((h // factor, w // factor, p.shape[2]), np.float32)
+    acc = np.zeros((h // factor, w // factor, c), np.float32)
     for dy in range(factor):
         for dx in range(factor):
             acc += p[dy:h:factor, dx:w:factor]
@@ -47,7 +52,11 @@ def box_down(image: Image, factor: int) -> Image:
     return Image(acc, dict(image.meta))
 
 
-_shrunk: dict[tuple[str, str, int], Image] = {}  # (source key, port, factor) -> proxy input, last drag only
+# (source key, port, factor) -> shrunk input, for the sources the last call read and its factor and the
+# one used before (the drag proxy's and the viewer's display resolution alternate on one upstream)
+_shrunk: dict[tuple[str, str, int], Image] = {}
+_factors: list[int] = []  # the factors kept, the latest last
+KEEP_FACTORS = 2
 
 
 def can_proxy(graph: Graph, nid: str) -> bool:
@@ -61,6 +70,17 @@ def evaluate_proxy(engine: Engine, graph: Graph, nid: str, token: CancelToken
     """(the viewed node's first output computed on shrunk image inputs, the factor, the full size
     (w, h) it stands for), or None when there is nothing to shrink or an input is missing (the
     caller then evaluates normally)."""
+    return evaluate_shrunk(engine, graph, nid, token, lambda images: max(shrink_factor(im) for im in images))
+
+
+def evaluate_shrunk(engine: Engine, graph: Graph, nid: str, token: CancelToken,
+                    factor_of: Callable[[list[Image]], int], reports: dict[str, Any] | None = None
+                    ) -> tuple[Any, int, tuple[int, int]] | None:
+    """`nid`'s first output computed on its image inputs box-filtered by `factor_of(those images)`
+    (the upstream results come from the engine, which runs only what changed), the factor and the
+    full size (w, h) of its first image input; None when the factor is 1, nothing is an image or an
+    input is missing. The shrunk inputs are kept for the next call on the same upstream results.
+    `reports` (optional) receives the upstream nodes' reports (what ran, what was cached)."""
     if not can_proxy(graph, nid):
         return None
     node = graph.nodes[nid]
@@ -68,38 +88,48 @@ def evaluate_proxy(engine: Engine, graph: Graph, nid: str, token: CancelToken
     if not sources:
         return None
     ev = engine.evaluate(graph, sources, cancel=token)
-    factor = 1
+    if reports is not None:
+        reports.update(ev.reports)
     try:
         inputs = engine.gather_inputs(graph, node, node.cls, graph.edges_into(nid), ev.values)
     except (NodeiblError, KeyError):  # an upstream failed or passes nothing: the normal path reports it
         return None
     images = [v for vs in inputs.values() for v in (vs if isinstance(vs, list) else [vs]) if isinstance(v, Image)]
-    if images:
-        factor = max(shrink_factor(im) for im in images)
+    factor = factor_of(images) if images else 1
     if factor == 1:
         return None
     full = (images[0].width, images[0].height)
 
     keys = {(e.src, e.src_port): ev.reports[e.src].key for e in graph.edges_into(nid)}
-    fresh: dict[tuple[str, str, int], Image] = {}
+    used = set(keys.values())
 
     def shrink(v: Any, ref: tuple[str, str]) -> Any:
         if not isinstance(v, Image):
             return v
         k = (keys.get(ref, ""), ref[1], factor)
-        fresh[k] = _shrunk.get(k) or box_down(v, factor)  # the upstream does not change during a drag
-        return fresh[k]
+        if k not in _shrunk:  # the upstream does not change during a drag or a zoom
+            _shrunk[k] = box_down(v, factor)
+        return _shrunk[k]
 
+    if factor in _factors:
+        _factors.remove(factor)
+    _factors.append(factor)
+    del _factors[:-KEEP_FACTORS]
+    for k in [k for k in _shrunk if k[0] not in used or k[2] not in _factors]:  # superseded ones
+        del _shrunk[k]
     small: dict[str, Any] = {}
     for port in node.cls.inputs:
         refs = [(e.src, e.src_port) for e in graph.edges_into(nid, port.name)]
         v = inputs[port.name]
         small[port.name] = [shrink(x, r) for x, r in zip(v, refs, strict=True)] if isinstance(v, list) else \
             (shrink(v, refs[0]) if refs else v)
-    _shrunk.clear()
-    _shrunk.update(fresh)
     ctx = ComputeContext(nid, node.type, graph.base_dir, token, None, engine.memory_limit)
     outs = node.cls().compute(ctx, small, node.effective_params())
     if not isinstance(outs, dict) or not outs:
         return None
     return node.cls.first_output(outs), factor, full
+
+
+def shrunk_bytes() -> int:
+    """Bytes the kept shrunk inputs hold (the tests check superseded ones leave)."""
+    return sum(im.pixels.nbytes for im in _shrunk.values())

@@ -27,7 +27,7 @@ from PySide6.QtWidgets import (
 
 from nodeibl.datatypes import Cube, Image
 
-from . import preview
+from . import preview, resolution
 from .canvas import RasterCanvas, gl_available, make_gl_canvas
 from .ocio_view import OcioView
 
@@ -48,6 +48,7 @@ class Viewport(QWidget):
     framePainted = Signal()
     shown = Signal()  # a new value is on screen (or in the pending GL upload)
     wipeToggled = Signal(bool)
+    resolutionWanted = Signal(int)  # a zoom needs the viewed node at another display factor (1: full)
 
     def __init__(self, parent: QWidget | None = None, use_gl: bool | None = None) -> None:
         super().__init__(parent)
@@ -56,7 +57,10 @@ class Viewport(QWidget):
         self.node_id: str | None = None
         self.value_b: Any = None
         self.node_b: str | None = None
-        self.proxy = 1
+        self.proxy = 1  # full-frame pixels per shown pixel (a drag proxy or a display resolution)
+        self.display = False  # the value is at display resolution (ui.resolution), not a drag proxy
+        self.scalable = False  # the viewed node can be evaluated at display resolution
+        self._asked = 0  # the factor last asked for with resolutionWanted (0: none since the last value)
         self.camera_node: str | None = None
         self.camera_specs: dict[str, Any] = {}
         self._camera_getter: Any = None
@@ -154,11 +158,15 @@ class Viewport(QWidget):
         return dict(self._camera_getter()) if self._camera_getter else {}
 
     def show_value(self, node_id: str | None, value: Any, note: str = "", node_b: str | None = None,
-                   value_b: Any = None, proxy: tuple[int, int] | None = None) -> None:
+                   value_b: Any = None, proxy: tuple[int, int] | None = None, display: bool = False,
+                   scalable: bool = False) -> None:
         """Show `value` (A) and keep `value_b` (B) for the wipe; the readout re-reads the new pixels.
-        `proxy`: `value` is a drag-time result standing for an image of that full size (w, h)."""
+        `proxy`: `value` stands for an image of that full size (w, h): a drag-time proxy, or with
+        `display` the viewed node at display resolution; `scalable`: zooming may ask for another."""
         self.node_id, self.value = node_id, value
         self.proxy = round(proxy[0] / value.width) if proxy and isinstance(value, Image) else 1
+        self.display = display and self.proxy > 1
+        self.scalable, self._asked = scalable, 0
         self.node_b, self.value_b = node_b, value_b
         kind = preview.display_kind(value)
         if not (kind and self.ocio_view.present(self.canvas, value, self.exposure.value())):
@@ -175,14 +183,48 @@ class Viewport(QWidget):
             self.canvas.params.wipe = w / 2.0  # a new image: the line starts in its middle
             self.canvas.refresh()
         what = preview.summary(value) if value is not None else (note or "nothing to show")
+        if self.proxy > 1 and proxy:
+            what = f"image {proxy[0]}x{proxy[1]}x{value.channels}"  # the frame it stands for
         cam = f" · drag: orbit '{self.camera_node}', wheel: distance" if self.camera_node else ""
         same = node_b is not None and preview.display_kind(value_b) == kind
         wipe = (f" · B: {node_b}" if same else f" · B: {node_b} is not {'an' if kind == 'image' else 'a'} {kind}"
                 ) if self.wipe.isChecked() and node_b else ""
-        px = f" · proxy 1/{self.proxy} while dragging" if self.proxy > 1 else ""
-        self.title.setText((f"{node_id}: {what}" if node_id else what) + px + wipe + cam)
+        self.title.setText((f"{node_id}: {what}" if node_id else what) + self.resolution_label() + wipe + cam)
         self.update_readout()
         self.shown.emit()
+
+    def resolution_label(self) -> str:
+        """What resolution the viewer shows, for its title ('' at full resolution)."""
+        if self.proxy <= 1 or not isinstance(self.value, Image):
+            return ""
+        size = f"{self.value.width}x{self.value.height}"
+        if self.display:
+            return f" · shown at 1/{self.proxy} ({size}; zoom to 1:1 for full resolution)"
+        return f" · proxy 1/{self.proxy} while dragging"
+
+    def zoom(self) -> resolution.Zoom:
+        """The zoom a display resolution is chosen from (device pixels)."""
+        c = self.canvas
+        dpr = c.devicePixelRatioF()
+        return resolution.Zoom(float(c.params.scale), (round(c.width() * dpr), round(c.height() * dpr)),
+                               tuple(c.size_px))
+
+    def wanted_factor(self) -> int:
+        """The display factor the current zoom needs for the viewed image (1: full resolution)."""
+        if not self.scalable or not isinstance(self.value, Image):
+            return 1
+        return resolution.factor_for(tuple(self.canvas.size_px), self.zoom())
+
+    def zoom_changed(self) -> None:
+        """The canvas zoomed, fitted or resized: ask for the viewed node again when what is shown is
+        not at the resolution the new zoom needs (zoom in to 1:1: full; out: display resolution)."""
+        if not self.scalable or not isinstance(self.value, Image):
+            return
+        want = self.wanted_factor()
+        shown = self.proxy if self.display else 1
+        if want != shown and want != self._asked and not (self.proxy > 1 and not self.display):
+            self._asked = want
+            self.resolutionWanted.emit(want)
 
     def set_slots(self, slots: dict[int, str]) -> None:
         self.slots_label.setText("  ".join(f"{k}:{v}" for k, v in sorted(slots.items())))
@@ -254,7 +296,7 @@ class Viewport(QWidget):
         value, tag = self.value, ""
         sx, sy = self.canvas.size_px
         if self.proxy > 1:
-            tag = f"proxy 1/{self.proxy} "
+            tag = f"1/{self.proxy} " if self.display else f"proxy 1/{self.proxy} "
         if b_side:  # B is drawn over A's whole frame, whatever its own size
             value, tag = self.value_b, "B "
         vw, vh = _extent(value)
