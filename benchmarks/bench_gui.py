@@ -171,8 +171,8 @@ def run_8k() -> int:
     g8.add_node("SCurve", "tone", {"sigma": 0.5})
     g8.connect("load", "image", "tone", "image")
     g8.output = "tone"
-    rows = measure_drag(app, g8, tmp / "probe8k.json", "tone", "sigma", [0.3 + 0.1 * i for i in range(5)],
-                        ", 8192x4096 probe", 150.0, True, decoded=8192 * 4096 * 3 * 4)
+    rows = measure_stages(app, g8, tmp / "probe8k.json", "tone", "sigma", [0.3 + 0.1 * i for i in range(5)],
+                          decoded=8192 * 4096 * 3 * 4)
     print("ROWS " + json.dumps(rows))
     shutil.rmtree(tmp, ignore_errors=True)
     return 0
@@ -322,6 +322,177 @@ def measure_drag(app, graph, graph_path: Path, nid: str, param: str, values: lis
                          f"{(top - rss0) / 2**20:.0f} MiB", f"{decoded / 2**20:.0f} MiB (decoded float32 image)",
                          f"{(top - rss0) / decoded:.2f}x", "<= 3x", "ok" if top - rss0 <= 3 * decoded else "MISS"))
     print(f"{nid}.{param}{size}: 4 drags of {len(values)} slider moves made {steps} undo step(s)")
+    return rows
+
+
+class Stages:
+    """One window's 8K session, stage by stage: each stage's latencies to the viewport and the peak
+    memory while it ran (over the RSS before the window was made)."""
+
+    def __init__(self, app, win, peak: PeakRss, rss0: int) -> None:
+        from PySide6.QtCore import QEventLoop, QTimer
+
+        self.app, self.win, self.peak, self.rss0 = app, win, peak, rss0
+        self.painted: list[float] = []
+        win.viewport.framePainted.connect(lambda: self.painted.append(time.perf_counter()))
+        self._loop_t = (QEventLoop, QTimer)
+        self.latency: dict[str, list[float]] = {}
+        self.peaks: dict[str, int] = {}
+        self.shown: dict[str, str] = {}  # stage -> the viewer's resolution label when it ended
+
+    def idle(self, seconds: float) -> None:
+        QEventLoop, QTimer = self._loop_t
+        loop = QEventLoop()
+        QTimer.singleShot(max(1, round(seconds * 1000)), loop.quit)
+        self.win.viewport.framePainted.connect(loop.quit)
+        loop.exec()
+        self.win.viewport.framePainted.disconnect(loop.quit)
+
+    def until(self, done, t0: float, what: str) -> float:
+        """Seconds from t0 until `done()` holds and a frame was painted since t0 (GL), the last one."""
+        n = len(self.painted)
+        while not done() or (self.win.viewport.gl and len(self.painted) == n):
+            self.idle(0.002)  # sleep in the event loop as the app does
+            if time.perf_counter() - t0 > 120:
+                raise SystemExit(f"{what}: no viewport update within 120 s")
+        return (self.painted[-1] if self.win.viewport.gl else time.perf_counter()) - t0
+
+    def begin(self, stage: str) -> None:
+        print(f"[{time.strftime('%H:%M:%S')}] {stage}", file=sys.stderr, flush=True)
+        self.peak.peak = _rss()
+        self.latency.setdefault(stage, [])
+
+    def end(self, stage: str) -> None:
+        from nodeibl.ui.app import wait_until_shown
+
+        wait_until_shown(self.app, self.win, 300)
+        self.peaks[stage] = max(self.peaks.get(stage, 0), self.peak.peak)
+        self.shown[stage] = self.win.viewport.resolution_label().split("(")[0].strip(" ·") or "full resolution"
+
+
+def measure_stages(app, graph, graph_path: Path, nid: str, param: str, values: list[float],
+                   decoded: int) -> list[tuple]:
+    """The 8K probe stage by stage in one window: open; slider drags at proxy resolution; release
+    (the display-resolution result); slider drags evaluated at display resolution; zoom to 1:1 (full
+    resolution) and moves there; zoom back out. Then, in the same window, today's behaviour before
+    display resolution (every release at full resolution) and the engine alone, as baselines."""
+    from PySide6.QtCore import QPointF
+
+    from nodeibl.scheduler import Engine
+    from nodeibl.ui.app import wait_until_shown
+    from nodeibl.ui.mainwindow import MainWindow
+
+    rss0 = _rss()
+    peak = PeakRss()
+    t0 = time.perf_counter()
+    win = MainWindow(interactive=False)
+    win.show()
+    win.load_graph(graph, graph_path)
+    win.set_view(nid)
+    st = Stages(app, win, peak, rss0)
+    st.begin("open")
+    wait_until_shown(app, win, 300)
+    st.latency["open"] = [time.perf_counter() - t0]
+    st.end("open")
+    win.scene.select_nodes([nid])
+    app.processEvents()
+    editor = win.params.editors[param]
+    slider = editor.slider
+    vp, canvas = win.viewport, win.viewport.canvas
+
+    def move(v: float, done, stage: str) -> None:
+        t = time.perf_counter()
+        slider.setValue(editor._to_slider(v))
+        st.latency[stage].append(st.until(done, t, stage))
+        st.idle(0.03)  # the mouse moves on ~30 ms later
+
+    def drag(stage: str, proxy: bool, moves: list[float], full: bool = False) -> None:
+        win.use_proxy = proxy
+        st.begin(stage)
+        slider.setSliderDown(True)
+        for v in moves:
+            if slider.value() == editor._to_slider(v):
+                continue
+            g0 = win.generation
+            move(v, lambda g0=g0: win.shown_generation > g0 and (vp.proxy == 1) == full, stage)
+        slider.setSliderDown(False)
+        st.end(stage)
+
+    def release_drags(stage: str, moves: list[float]) -> None:
+        """A short drag per value (one proxy move), timed from the release to the painted result."""
+        win.use_proxy = True
+        st.begin(stage)
+        for v in moves:
+            if slider.value() == editor._to_slider(v):
+                continue
+            slider.setSliderDown(True)
+            g0 = win.generation
+            slider.setValue(editor._to_slider(v))
+            st.until(lambda g0=g0: win.shown_generation > g0, time.perf_counter(), "proxy move")
+            t = time.perf_counter()
+            slider.setSliderDown(False)
+            g1 = win.generation
+            st.latency[stage].append(st.until(lambda g1=g1: win.shown_generation >= g1 and not
+                                              (vp.proxy > 1 and not vp.display), t, stage))
+            wait_until_shown(app, win, 300)
+        st.end(stage)
+
+    def zoom_to(scale: float, stage: str, full: bool) -> None:
+        st.begin(stage)
+        t = time.perf_counter()
+        centre = QPointF(canvas.width() / 2, canvas.height() / 2)
+        canvas.zoom_at(centre, scale / canvas.params.scale)
+        st.latency[stage].append(st.until(lambda: (vp.proxy == 1) == full and not win._zoom_timer.isActive()
+                                          and win.evaluator.idle(), t, stage))
+        st.end(stage)
+
+    back = list(reversed(values))
+    drag("drag-time proxy", True, values)
+    drag("drag-time proxy", True, back)
+    release_drags("release -> display resolution", [v + 0.05 for v in values])
+    drag("drags at display resolution", False, values)
+    fit_scale = canvas.params.scale
+    zoom_to(1.0, "zoom to 1:1 -> full resolution", True)
+    drag("moves at 1:1 (full resolution)", False, back[:3], full=True)
+    zoom_to(fit_scale, "zoom back out -> display resolution", False)
+    stage_order = list(st.latency)
+    # baselines in the same window: today's behaviour (every result at full resolution, fitted)
+    win.display_res = False
+    win.request_evaluation()
+    wait_until_shown(app, win, 300)
+    drag("baseline: full resolution (display resolution off)", False, values, full=True)
+    peak.stop()
+    g = win.doc.graph.copy()
+    where = vp.describe().split(",")[0]
+    win.evaluator.shutdown()
+    win.close()
+    engine = Engine()
+    engine.evaluate(g, [nid])
+    base = []
+    for v in back:
+        g.set_param(nid, param, v)
+        base.append(_timed(lambda e=engine: e.evaluate(g, [nid])))
+    base_med = statistics.median(base)
+    full_lat = st.latency["baseline: full resolution (display resolution off)"]
+    full_med = statistics.median(full_lat)
+    rows = []
+    for stage in stage_order:
+        lat = st.latency[stage]
+        med = statistics.median(lat)
+        p90 = sorted(lat)[int(0.9 * (len(lat) - 1))]
+        mem = st.peaks[stage] - rss0
+        fast = stage != "open" and "1:1" not in stage
+        rows.append((f"8K {stage} ({where}; {st.shown[stage]}, n={len(lat)})",
+                     f"{med * 1000:.0f} ms (p90 {p90 * 1000:.0f}); peak {mem / 2**20:.0f} MiB = {mem / decoded:.2f}x",
+                     f"{full_med * 1000:.0f} ms (full res. before) / {base_med * 1000:.0f} ms (engine, full)",
+                     f"{med / full_med:.3f}x", "p90 <= 150 ms, <= 3x" if fast else "<= 3x",
+                     "ok" if (p90 * 1000 <= 150 or not fast) and mem <= 3 * decoded else "MISS"))
+    mem = st.peaks["baseline: full resolution (display resolution off)"] - rss0
+    rows.append((f"8K baseline: full resolution a move (display resolution off, n={len(full_lat)})",
+                 f"{full_med * 1000:.0f} ms; peak {mem / 2**20:.0f} MiB = {mem / decoded:.2f}x",
+                 f"{base_med * 1000:.0f} ms (engine, full)", f"{full_med / base_med:.2f}x", "", ""))
+    print(f"{nid}.{param}, 8192x4096 probe: {win.doc.undo.count()} undo step(s); decoded image "
+          f"{decoded / 2**20:.0f} MiB; RSS before the window {rss0 / 2**20:.0f} MiB")
     return rows
 
 
