@@ -3,6 +3,8 @@ colour) and the GL shader compared against it, A/B wipe included; cube pixel rea
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import pytest
 
@@ -177,3 +179,47 @@ def test_big_images_are_half_float_textures_that_match_the_reference(gl, monkeyp
         monkeypatch.setattr(display_gl, "HALF_ABOVE_BYTES", 1 << 30)
         r.set_image(img.copy(), alpha)  # small again: back to float32 (a new texture)
         assert r.tex.dtype == "f4"
+
+
+@pytest.mark.parametrize("virtual", [None, (128.0, 64.0)])
+def test_a_big_image_is_uploaded_only_where_the_view_shows_it(gl, monkeypatch, virtual):
+    """Over REGION_ABOVE_BYTES only the part in view (and a margin) is a texture: the same picture
+    as the whole image drawn, pans inside the margin upload nothing, a pan past it re-uploads."""
+    from nodeibl.ui import display_gl
+    from nodeibl.ui.display_gl import DisplayRenderer, ViewParams
+
+    rng = np.random.default_rng(5)
+    img = (rng.random((32, 64, 4)) ** 2 * 3).astype(np.float32)
+    rgb, alpha = img[..., :3], img[..., 3]
+    view = (24, 16)
+    k = 1.0 if virtual is None else 2.0  # a stretched (display-resolution) value: frame px per image px
+
+    def render(params: ViewParams, big: bool) -> tuple[np.ndarray, Any]:
+        monkeypatch.setattr(display_gl, "REGION_ABOVE_BYTES", 1024 if big else 1 << 30)
+        with DisplayRenderer(gl) as r:
+            r.set_image(rgb, alpha)
+            out = render_rgb8(gl, lambda: r.draw(view, params, virtual), *view)
+            return out, (r.tex.size, r.region)
+
+    for params in (ViewParams(scale=2.0, offset=(-40.0, -20.0)), ViewParams(scale=1.5, offset=(-100.0, -30.0)),
+                   ViewParams(scale=1.6, offset=(3.0, -4.0), channel="a")):
+        whole, _ = render(params, False)
+        part, (size, region) = render(params, True)
+        assert np.abs(part - whole).max() <= 1
+        assert size[0] * size[1] < 64 * 32 and size == (region[2] - region[0], region[3] - region[1])
+    monkeypatch.setattr(display_gl, "REGION_ABOVE_BYTES", 1024)
+    with DisplayRenderer(gl) as r:
+        r.set_image(rgb, alpha)
+        p = ViewParams(scale=2.0 / k, offset=(-40.0, -20.0))
+        r.draw(view, p, virtual)
+        first, tex = r.region, r.tex
+        p.offset = (-42.0, -21.0)  # a small pan: inside the margin
+        r.draw(view, p, virtual)
+        assert r.region == first
+        p.offset = (-90.0, -20.0)  # past it: another part
+        r.draw(view, p, virtual)
+        assert r.region != first and r.region[0] > first[0]
+        p.scale, p.offset = 0.3 / k, (0.0, 0.0)  # zoomed out: all of it
+        r.draw(view, p, virtual)
+        assert r.region == (0, 0, 64, 32) and r.tex.size == (64, 32)
+        _ = tex

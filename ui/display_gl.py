@@ -23,6 +23,8 @@ GLSL_VERSION = "#version 330 core\n"  # Qt's viewer context is 3.3 core (ui/canv
 HALF_ABOVE_BYTES = 64 * 2**20  # a float32 texture bigger than this is stored as half float
 HALF_MAX = 65504.0  # the largest finite half float: brighter texels are clamped (the readout reads the image)
 HALF_BAND_ROWS = 256  # rows converted to half float per write (no full-size float16 copy)
+REGION_ABOVE_BYTES = 64 * 2**20  # an image bigger than this as float32 RGBA is uploaded only where seen
+REGION_MARGIN = 0.5  # the part uploaded reaches this much of the view's size past each side of it
 
 
 def _viewer_program(ctx: moderngl.Context) -> moderngl.Program:
@@ -80,6 +82,8 @@ class DisplayRenderer:
         self.size = (1, 1)
         self.encoded = self.encoded_b = False
         self._uploaded: dict[str, tuple[tuple, tuple]] = {}  # slot -> (buffer keys, the arrays) last uploaded
+        self._big: tuple[np.ndarray, np.ndarray | None] | None = None  # a big A, uploaded in draw() where seen
+        self.region: tuple[int, int, int, int] | None = None  # (x0, y0, x1, y1) of the big A in self.tex
 
     def _upload(self, tex: moderngl.Texture | None, rgb: np.ndarray, alpha: np.ndarray | None) -> moderngl.Texture:
         """A texture holding `rgb` (and `alpha`, else opaque). Why no RGBA copy when it can be
@@ -130,9 +134,51 @@ class DisplayRenderer:
         return tex
 
     def set_image(self, rgb: np.ndarray, alpha: np.ndarray | None = None, encoded: bool = False) -> None:
-        if not self._same("a", rgb, alpha) or self.tex is None:
-            self.tex = self._upload(self.tex, rgb, alpha)
-        self.mode, self.size, self.encoded = 0, (rgb.shape[1], rgb.shape[0]), encoded
+        """A as the texture; an image over REGION_ABOVE_BYTES is kept and uploaded by `draw` only
+        where the view shows it (an 8K result at 1:1 is a few Mpx of texture, not 33)."""
+        h, w = rgb.shape[:2]
+        big = h * w * 16 > REGION_ABOVE_BYTES
+        if not self._same("a", rgb, alpha) or (self.tex is None and not big):
+            self._big, self.region = ((rgb, alpha) if big else None), None
+            if not big:
+                self.tex = self._upload(self.tex, rgb, alpha)
+        self.mode, self.size, self.encoded = 0, (w, h), encoded
+
+    def _visible(self, view_size: tuple[int, int], params: ViewParams, k: tuple[float, float]
+                 ) -> tuple[int, int, int, int]:
+        """The big A's pixels (x0, y0, x1, y1) to hold for this view: what is seen, a margin
+        around it (pans within it upload nothing), or all of it when that is most of the image."""
+        w, h = self.size
+        s = max(params.scale, 1e-9)
+        ox, oy = params.offset
+        vx0, vx1 = -ox / s / k[0], (view_size[0] - ox) / s / k[0]
+        vy0, vy1 = -oy / s / k[1], (view_size[1] - oy) / s / k[1]
+        mx, my = (vx1 - vx0) * REGION_MARGIN, (vy1 - vy0) * REGION_MARGIN
+        x0, x1 = max(0, math.floor(vx0 - mx)), min(w, math.ceil(vx1 + mx))
+        y0, y1 = max(0, math.floor(vy0 - my)), min(h, math.ceil(vy1 + my))
+        if x1 <= x0 or y1 <= y0 or (x1 - x0) * (y1 - y0) > 0.5 * w * h:
+            return (0, 0, w, h)
+        seen = (max(0, math.floor(vx0)), max(0, math.floor(vy0)), min(w, math.ceil(vx1)), min(h, math.ceil(vy1)))
+        r = self.region
+        if r is not None and r[0] <= seen[0] and r[1] <= seen[1] and r[2] >= seen[2] and r[3] >= seen[3]:
+            return r  # still inside what is uploaded
+        return (x0, y0, x1, y1)
+
+    def _big_region(self, view_size: tuple[int, int], params: ViewParams, img_size: tuple[float, float]
+                    ) -> tuple[tuple[float, float], tuple[float, float]]:
+        """Upload the part of the big A this view needs; the (offset, image size) to draw it with."""
+        rgb, alpha = self._big
+        k = (img_size[0] / self.size[0], img_size[1] / self.size[1])  # frame pixels per image pixel
+        whole = params.wipe is not None and self.tex_b is not None  # B is drawn over A's whole frame
+        r = (0, 0, self.size[0], self.size[1]) if whole else self._visible(view_size, params, k)
+        if r != self.region or self.tex is None:
+            x0, y0, x1, y1 = r
+            self.tex = self._upload(self.tex, rgb[y0:y1, x0:x1], None if alpha is None else alpha[y0:y1, x0:x1])
+            self.region = r
+        x0, y0, x1, y1 = r
+        s = params.scale
+        offset = (params.offset[0] + x0 * k[0] * s, params.offset[1] + y0 * k[1] * s)
+        return offset, ((x1 - x0) * k[0], (y1 - y0) * k[1])
 
     def _same(self, slot: str, *arrays: np.ndarray | None) -> bool:
         """Whether `arrays` are the ones uploaded last into `slot` (and remember them). Why: while a
@@ -191,6 +237,7 @@ class DisplayRenderer:
 
     def clear(self) -> None:
         self.mode = -1
+        self._big = self.region = None
 
     def draw(self, view_size: tuple[int, int], params: ViewParams, virtual_size: tuple[float, float] | None = None
              ) -> None:
@@ -200,6 +247,10 @@ class DisplayRenderer:
         if self.mode < 0:
             self.ctx.clear(0.16, 0.16, 0.16, 1.0)
             return
+        img_size = virtual_size or (float(self.size[0]), float(self.size[1]))
+        offset = params.offset
+        if self._big is not None and self.mode == 0:
+            offset, img_size = self._big_region(view_size, params, img_size)
         smooth = params.scale < 3.0
         for i, tex in ((0, self.tex), (2, self.tex_b)):
             if tex is not None:
@@ -225,8 +276,8 @@ class DisplayRenderer:
         u["wipe_x"].value = float(params.wipe or 0.0)
         u["mode"].value = self.mode
         u["view_size"].value = (float(view_size[0]), float(view_size[1]))
-        u["img_size"].value = virtual_size or (float(self.size[0]), float(self.size[1]))
-        u["offset"].value = (float(params.offset[0]), float(params.offset[1]))
+        u["img_size"].value = (float(img_size[0]), float(img_size[1]))
+        u["offset"].value = (float(offset[0]), float(offset[1]))
         u["scale"].value = float(params.scale)
         u["exposure"].value = float(params.exposure)
         u["cam_to_world"].write(cam_to_world(params.look_yaw, params.look_pitch).T.tobytes())
@@ -235,6 +286,7 @@ class DisplayRenderer:
 
     def release(self) -> None:
         self._uploaded.clear()
+        self._big = self.region = None
         for obj in (self.tex, self.tex_b, self.cube, self.cube_b, self.vao, self.prog):
             if obj is not None:
                 obj.release()

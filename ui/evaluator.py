@@ -265,6 +265,8 @@ class Evaluator(QObject):
         zoom = job.zoom if job.view_port in (None, first) else None  # display res makes the first output
         shown = {nid: self.display.get(g, nid, zoom, token, reports) for nid in (job.view, compare) if nid}
         full = [nid for nid, s in shown.items() if s is None]
+        if job.view in full and zoom is not None:
+            self._preview_first(job, compare, token, t0)
         if full:
             ev = self._evaluate(job, full, token)
             if ev is None:
@@ -294,6 +296,29 @@ class Evaluator(QObject):
                                      seconds=time.perf_counter() - t0, requested_at=job.requested_at,
                                      compare=compare, compare_value=out.get(compare) if compare else None))
         return reports, values
+
+    def _preview_first(self, job: Job, compare: str | None, token: CancelToken, t0: float) -> None:
+        """Zoomed in to 1:1 on a big image that changed: show it at the fitted view's display
+        resolution first (tens of ms; the full one takes seconds at 8K). Why else: the viewer then
+        lets go of the superseded full-size image before the new one is made (its cache entry is
+        dropped here), so two full-size results are never alive together."""
+        g, nid = job.graph, job.view
+        old = self.display.full_key(nid)
+        if old is None or job.zoom is None:
+            return
+        try:
+            key = self.engine.plan(g, [nid]).keys[nid]
+        except NodeiblError:
+            return  # the full evaluation reports it
+        if key == old:
+            return
+        self.display.supersede(g, nid, key)
+        fitted = resolution.Zoom(0.0, job.zoom.view, (0, 0))
+        s = self.display.get(g, nid, fitted, token, {})
+        if s is not None:
+            self.resultReady.emit(Result(job.generation, "view", {}, nid, s.value, proxy=s.full, display=True,
+                                         scalable=True, seconds=time.perf_counter() - t0,
+                                         requested_at=job.requested_at, compare=compare))
 
     def _drop_superseded(self, job: Job, reports: dict[str, NodeReport]) -> None:
         """During a drag, each move's result replaces the previous move's in the memory cache (the

@@ -25,7 +25,7 @@ from nodeibl.scheduler import CACHED, COMPUTED, Engine, NodeReport
 from . import proxy
 
 DISPLAY_MIN_PX = 4 * 1024 * 1024  # frames up to 2048² are always evaluated in full (tens of ms)
-ZOOM_SETTLE_MS = 120  # a zoom asks for another display resolution once the wheel rests this long
+ZOOM_SETTLE_MS = 80  # a zoom asks for another display resolution once the wheel rests this long
 FIT_MARGIN = 0.96  # the canvas's fit leaves this much of the view to the image (ui/canvas.py)
 
 
@@ -148,6 +148,10 @@ class DisplayResults:
         self._made[nid] = (key, shown)
         self.supersede(graph, nid, key)
         return shown
+
+    def full_key(self, nid: str) -> str | None:
+        """The key of the big full-size result of `nid` last shown, if any."""
+        return self._full.get(nid)
 
     def shown_full(self, graph: Graph, nid: str, key: str, value: Any) -> None:
         """A full-resolution result of `nid` is shown: drop the big one shown before if superseded."""
