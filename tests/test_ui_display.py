@@ -207,6 +207,7 @@ def test_a_big_image_is_uploaded_only_where_the_view_shows_it(gl, monkeypatch, v
         part, (size, region) = render(params, True)
         assert np.abs(part - whole).max() <= 1
         assert size[0] * size[1] < 64 * 32 and size == (region[2] - region[0], region[3] - region[1])
+        assert region[4] == 1  # 1:1 or closer: every pixel
     monkeypatch.setattr(display_gl, "REGION_ABOVE_BYTES", 1024)
     with DisplayRenderer(gl) as r:
         r.set_image(rgb, alpha)
@@ -219,7 +220,9 @@ def test_a_big_image_is_uploaded_only_where_the_view_shows_it(gl, monkeypatch, v
         p.offset = (-90.0, -20.0)  # past it: another part
         r.draw(view, p, virtual)
         assert r.region != first and r.region[0] > first[0]
-        p.scale, p.offset = 0.3 / k, (0.0, 0.0)  # zoomed out: all of it
+        p.scale, p.offset = 0.3 / k, (0.0, 0.0)  # zoomed out: all of it, every 2nd pixel (3.3 per device px)
         r.draw(view, p, virtual)
-        assert r.region == (0, 0, 64, 32) and r.tex.size == (64, 32)
+        assert r.region == (0, 0, 64, 32, 2) and r.tex.size == (32, 16)
+        got = np.frombuffer(r.tex.read(), np.float32).reshape(16, 32, 4)
+        assert np.array_equal(got, img[1::2, 1::2])  # the middle pixel of each 2x2 block
         _ = tex

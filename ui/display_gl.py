@@ -83,7 +83,7 @@ class DisplayRenderer:
         self.encoded = self.encoded_b = False
         self._uploaded: dict[str, tuple[tuple, tuple]] = {}  # slot -> (buffer keys, the arrays) last uploaded
         self._big: tuple[np.ndarray, np.ndarray | None] | None = None  # a big A, uploaded in draw() where seen
-        self.region: tuple[int, int, int, int] | None = None  # (x0, y0, x1, y1) of the big A in self.tex
+        self.region: tuple[int, int, int, int, int] | None = None  # (x0, y0, x1, y1, step) of the big A in self.tex
 
     def _upload(self, tex: moderngl.Texture | None, rgb: np.ndarray, alpha: np.ndarray | None) -> moderngl.Texture:
         """A texture holding `rgb` (and `alpha`, else opaque). Why no RGBA copy when it can be
@@ -145,11 +145,16 @@ class DisplayRenderer:
         self.mode, self.size, self.encoded = 0, (w, h), encoded
 
     def _visible(self, view_size: tuple[int, int], params: ViewParams, k: tuple[float, float]
-                 ) -> tuple[int, int, int, int]:
-        """The big A's pixels (x0, y0, x1, y1) to hold for this view: what is seen, a margin
-        around it (pans within it upload nothing), or all of it when that is most of the image."""
+                 ) -> tuple[int, int, int, int, int]:
+        """The big A's pixels (x0, y0, x1, y1) to hold for this view and the step between the ones
+        taken (a power of two, at most the image pixels per device pixel: zoomed out, an 8K image
+        needs no more texels than the view has pixels): what is seen and a margin around it (pans
+        within it upload nothing), or all of it when that is most of the image."""
         w, h = self.size
         s = max(params.scale, 1e-9)
+        step = 1
+        while 2 * step * s * min(k) <= 1.0 + 1e-9 and 2 * step <= min(w, h):
+            step *= 2
         ox, oy = params.offset
         vx0, vx1 = -ox / s / k[0], (view_size[0] - ox) / s / k[0]
         vy0, vy1 = -oy / s / k[1], (view_size[1] - oy) / s / k[1]
@@ -157,25 +162,35 @@ class DisplayRenderer:
         x0, x1 = max(0, math.floor(vx0 - mx)), min(w, math.ceil(vx1 + mx))
         y0, y1 = max(0, math.floor(vy0 - my)), min(h, math.ceil(vy1 + my))
         if x1 <= x0 or y1 <= y0 or (x1 - x0) * (y1 - y0) > 0.5 * w * h:
-            return (0, 0, w, h)
+            return (0, 0, w, h, step)
         seen = (max(0, math.floor(vx0)), max(0, math.floor(vy0)), min(w, math.ceil(vx1)), min(h, math.ceil(vy1)))
         r = self.region
-        if r is not None and r[0] <= seen[0] and r[1] <= seen[1] and r[2] >= seen[2] and r[3] >= seen[3]:
+        if (r is not None and r[4] == step and r[0] <= seen[0] and r[1] <= seen[1] and r[2] >= seen[2]
+                and r[3] >= seen[3]):
             return r  # still inside what is uploaded
-        return (x0, y0, x1, y1)
+        return (x0, y0, x1, y1, step)
 
     def _big_region(self, view_size: tuple[int, int], params: ViewParams, img_size: tuple[float, float]
                     ) -> tuple[tuple[float, float], tuple[float, float]]:
         """Upload the part of the big A this view needs; the (offset, image size) to draw it with."""
         rgb, alpha = self._big
         k = (img_size[0] / self.size[0], img_size[1] / self.size[1])  # frame pixels per image pixel
-        whole = params.wipe is not None and self.tex_b is not None  # B is drawn over A's whole frame
-        r = (0, 0, self.size[0], self.size[1]) if whole else self._visible(view_size, params, k)
+        r = self._visible(view_size, params, k)
+        if params.wipe is not None and self.tex_b is not None:  # B is drawn over A's whole frame
+            r = (0, 0, self.size[0], self.size[1], r[4])
         if r != self.region or self.tex is None:
-            x0, y0, x1, y1 = r
-            self.tex = self._upload(self.tex, rgb[y0:y1, x0:x1], None if alpha is None else alpha[y0:y1, x0:x1])
+            x0, y0, x1, y1, step = r
+            if step == 1:
+                ys, xs = slice(y0, y1), slice(x0, x1)
+                part, part_a = rgb[ys, xs], None if alpha is None else alpha[ys, xs]
+            else:  # the middle pixel of each step x step block (what a minifying sampler reads)
+                ys = np.minimum(np.arange(y0, y1, step) + step // 2, y1 - 1)
+                xs = np.minimum(np.arange(x0, x1, step) + step // 2, x1 - 1)
+                part = np.ascontiguousarray(rgb[ys][:, xs], np.float32)
+                part_a = None if alpha is None else np.ascontiguousarray(alpha[ys][:, xs], np.float32)
+            self.tex = self._upload(self.tex, part, part_a)
             self.region = r
-        x0, y0, x1, y1 = r
+        x0, y0, x1, y1, _step = r
         s = params.scale
         offset = (params.offset[0] + x0 * k[0] * s, params.offset[1] + y0 * k[1] * s)
         return offset, ((x1 - x0) * k[0], (y1 - y0) * k[1])

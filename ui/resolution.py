@@ -53,13 +53,13 @@ def fit_scale(full: tuple[int, int], view: tuple[int, int]) -> float:
     return min(view[0] / w, view[1] / h) * FIT_MARGIN
 
 
-def factor_for(full: tuple[int, int], zoom: Zoom | None, min_px: int = DISPLAY_MIN_PX) -> int:
+def factor_for(full: tuple[int, int], zoom: Zoom | None, min_px: int | None = None) -> int:
     """The display-resolution factor of a frame of size `full`: the largest power of two that keeps
     at least one evaluated pixel per device pixel (so nothing visible is lost), 1 for frames of at
     most `min_px` pixels or a zoom of 1:1 or closer. Powers of two: a small zoom step keeps the
     factor (and the box-filtered inputs already made)."""
     w, h = full
-    if zoom is None or w * h <= min_px:
+    if zoom is None or w * h <= (DISPLAY_MIN_PX if min_px is None else min_px):
         return 1
     s = zoom.scale_for(full)
     f = 1
