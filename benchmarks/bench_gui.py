@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import shutil
 import statistics
@@ -288,10 +289,14 @@ def measure_drag(app, graph, graph_path: Path, nid: str, param: str, values: lis
 
     peaks: dict[bool, int] = {}
     back = list(reversed(values))
-    full = drag(False, values)
-    latencies = drag(True, values)
-    full += drag(False, back)
-    latencies += drag(True, back)
+    full, off = [], []
+    latencies = []
+    for moves in (values, back):  # interleaved: ours, the drag proxy, and display resolution off (before)
+        full += drag(False, moves)
+        latencies += drag(True, moves)
+        win.display_res = False
+        off += drag(False, list(reversed(moves)))
+        win.display_res = True
     steps = win.doc.undo.count()
     # baseline: the engine alone re-evaluating the viewed node after the same change
     g = win.doc.graph.copy()
@@ -309,19 +314,25 @@ def measure_drag(app, graph, graph_path: Path, nid: str, param: str, values: lis
         base.append(_timed(lambda e=engine: e.evaluate(g, [view])))
     base_med = statistics.median(base)
     how = "slider drag" if slider is not None else "change"
+    off_med = statistics.median(off)
+    off_p90 = sorted(off)[int(0.9 * (len(off) - 1))]
     for label, lat in (("drag-time proxy", latencies), ("full resolution", full)):
         med = statistics.median(lat)
         p90 = sorted(lat)[int(0.9 * (len(lat) - 1))]
         rows.append((f"{nid}.{param} {how} -> viewport, {label} ({where}{size})",
                      f"{med * 1000:.1f} ms (p90 {p90 * 1000:.1f})", f"{base_med * 1000:.1f} ms (engine, full)",
                      f"{med / base_med:.2f}x", f"p90 <= {goal_ms:.0f} ms", "ok" if p90 * 1000 <= goal_ms else "MISS"))
+    rows.append((f"{nid}.{param} full resolution, display resolution off (before; same window, interleaved)",
+                 f"{off_med * 1000:.1f} ms (p90 {off_p90 * 1000:.1f})",
+                 f"{statistics.median(full) * 1000:.1f} ms (ours, full resolution)",
+                 f"{statistics.median(full) / off_med:.2f}x (ours / before)", "", ""))
     if peak is not None:
         for proxy, label in ((True, "drag-time proxy"), (False, "full resolution")):
             top = peaks.get(proxy, rss0)
             rows.append((f"peak memory, {label} drags (over the {rss0 / 2**20:.0f} MiB before the window)",
                          f"{(top - rss0) / 2**20:.0f} MiB", f"{decoded / 2**20:.0f} MiB (decoded float32 image)",
                          f"{(top - rss0) / decoded:.2f}x", "<= 3x", "ok" if top - rss0 <= 3 * decoded else "MISS"))
-    print(f"{nid}.{param}{size}: 4 drags of {len(values)} slider moves made {steps} undo step(s)")
+    print(f"{nid}.{param}{size}: 6 drags of {len(values)} slider moves made {steps} undo step(s)")
     return rows
 
 
@@ -479,9 +490,9 @@ def measure_stages(app, graph, graph_path: Path, nid: str, param: str, values: l
     for stage in stage_order:
         lat = st.latency[stage]
         med = statistics.median(lat)
-        p90 = sorted(lat)[int(0.9 * (len(lat) - 1))]
+        p90 = sorted(lat)[max(0, math.ceil(0.9 * len(lat)) - 1)]  # nearest rank: the worst of a few
         mem = st.peaks[stage] - rss0
-        fast = stage != "open" and "1:1" not in stage
+        fast = stage.startswith(("drag", "release"))  # the goal's stages; the zooms wait ZOOM_SETTLE_MS first
         rows.append((f"8K {stage} ({where}; {st.shown[stage]}, n={len(lat)})",
                      f"{med * 1000:.0f} ms (p90 {p90 * 1000:.0f}); peak {mem / 2**20:.0f} MiB = {mem / decoded:.2f}x",
                      f"{full_med * 1000:.0f} ms (full res. before) / {base_med * 1000:.0f} ms (engine, full)",
