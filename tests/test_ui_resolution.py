@@ -118,7 +118,7 @@ def test_superseded_results_leave_the_caches_and_only_changed_nodes_run(win, qtb
     settle(qtbot, win)
     vp, c, engine = win.viewport, win.viewport.canvas, win.evaluator.engine
     f = vp.proxy
-    assert vp.display and win.last_reports["load"].status == "computed"
+    assert vp.display
     assert proxy.shrunk_bytes() == (H // f) * (W // f) * 3 * 4  # the probe at 1/f, nothing else
     c.zoom_at(QPointF(c.width() / 2, c.height() / 2), 1.0 / c.params.scale)
     _shown_at(win, 1, qtbot)

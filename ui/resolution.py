@@ -113,12 +113,18 @@ class DisplayResults:
         self.engine = engine
         self._made: dict[str, tuple[str, Shown]] = {}  # node id -> (its cache key, the result)
         self._full: dict[str, str] = {}  # node id -> key of the big full-size result last shown
+        self._small: set[str] = set()  # nodes whose last full-size result was small (no display res)
+        self._graph_ids: frozenset[str] = frozenset()  # the node ids of the graph `_small` is about
 
     def get(self, graph: Graph, nid: str, zoom: Zoom | None, token: CancelToken,
             reports: dict[str, NodeReport]) -> Shown | None:
         """`nid` at display resolution for `zoom`, or None: evaluate it at full resolution."""
-        if zoom is None or not scalable(graph, nid):
-            return None
+        ids = frozenset(graph.nodes)
+        if ids != self._graph_ids:  # another graph (or nodes added/removed): look at every node again
+            self._small.clear()
+            self._graph_ids = ids
+        if zoom is None or nid in self._small or not scalable(graph, nid):
+            return None  # (a node last shown small is not looked at again: 1 ms a move at 1024²)
         try:
             return self._get(graph, nid, zoom, token, reports)
         except Cancelled:
@@ -156,8 +162,13 @@ class DisplayResults:
     def shown_full(self, graph: Graph, nid: str, key: str, value: Any) -> None:
         """A full-resolution result of `nid` is shown: drop the big one shown before if superseded."""
         self.supersede(graph, nid, key)
-        if isinstance(value, Image) and value.width * value.height > DISPLAY_MIN_PX:
+        big = isinstance(value, Image) and value.width * value.height > DISPLAY_MIN_PX
+        if big:
             self._full[nid] = key
+        if big or not isinstance(value, Image):
+            self._small.discard(nid)
+        else:
+            self._small.add(nid)
 
     def supersede(self, graph: Graph, nid: str, key: str) -> None:
         old = self._full.get(nid)
@@ -175,3 +186,4 @@ class DisplayResults:
         """Forget the display results of nodes no longer viewed (they are small, but not free)."""
         for nid in [n for n in self._made if n not in nids]:
             del self._made[nid]
+        self._small &= nids
