@@ -84,7 +84,8 @@ def test_display_resolution_numbers_label_zoom_readout_and_full_writes(win, qtbo
     small = proxy.box_down(Image(src), f).pixels
     assert vp.value.pixels.shape == (H // f, W // f, 3)
     np.testing.assert_allclose(vp.value.pixels, ref.scurve(small, 0.9, 0.6), atol=2e-6)
-    assert f"shown at 1/{f} ({W // f}x{H // f}" in vp.title.text() and f"t: image {W}x{H}x3" in vp.title.text()
+    assert f"shown at 1/{f} ({W // f}x{H // f})" in vp.title.text() and f"t: image {W}x{H}x3" in vp.title.text()
+    assert vp.resolution.text() == f"shown at 1/{f} ({W // f}x{H // f}) · zoom in to 1:1 for full resolution"
     assert win.last_reports["t"].stats["viewer_resolution"].startswith(f"1/{f} ")
     key = win.evaluator.engine.plan(win.doc.graph, ["t"]).keys["t"]
     assert key not in win.evaluator.engine.memory  # display results are not the engine's
@@ -92,7 +93,7 @@ def test_display_resolution_numbers_label_zoom_readout_and_full_writes(win, qtbo
     c = vp.canvas
     c.zoom_at(QPointF(c.width() / 2, c.height() / 2), 1.0 / c.params.scale)
     _shown_at(win, 1, qtbot)
-    assert vp.value.pixels.shape == (H, W, 3) and "1/" not in vp.title.text()
+    assert vp.value.pixels.shape == (H, W, 3) and "1/" not in vp.title.text() and vp.resolution.text() == ""
     assert key in win.evaluator.engine.memory
     full = ref.scurve(src, 0.9, 0.6)
     c.last_pos = QPointF(*((np.array([701.5, 333.5]) * c.params.scale + c.params.offset) / c.devicePixelRatioF()))

@@ -144,11 +144,13 @@ class DisplayResults:
                 self.supersede(graph, nid, key)
                 return Shown(old.value, old.factor, old.full, NodeReport(CACHED, key=key, stats=dict(old.report.stats)))
         t0 = time.perf_counter()
+        upstream = sum(r.seconds for r in reports.values())
         got = evaluate_display(self.engine, graph, nid, token, zoom, reports)
         if got is None:  # zoomed in to need full resolution, an upstream failed, or no display res
             return None
         value, factor, full = got
-        rep = NodeReport(COMPUTED, time.perf_counter() - t0, value.pixels.nbytes, key=key,
+        seconds = time.perf_counter() - t0 - (sum(r.seconds for r in reports.values()) - upstream)
+        rep = NodeReport(COMPUTED, seconds, value.pixels.nbytes, key=key,
                          stats={"viewer_resolution": f"1/{factor} ({value.width}x{value.height})"})
         shown = Shown(value, factor, full, rep)
         self._made[nid] = (key, shown)

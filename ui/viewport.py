@@ -133,7 +133,11 @@ class Viewport(QWidget):
         self.slots_label.setToolTip("viewer slots: 1–9 in the node editor keeps/shows a node")
         foot = QHBoxLayout()
         foot.setContentsMargins(4, 0, 4, 0)
+        self.resolution = QLabel("")  # what resolution is shown, where the title has no room left
+        self.resolution.setStyleSheet("color: #e0b050;")
         foot.addWidget(self.info, 1)
+        foot.addWidget(self.resolution)
+        foot.addSpacing(12)
         foot.addWidget(self.slots_label)
         lay = QVBoxLayout(self)
         lay.setContentsMargins(0, 0, 0, 0)
@@ -190,6 +194,8 @@ class Viewport(QWidget):
         wipe = (f" · B: {node_b}" if same else f" · B: {node_b} is not {'an' if kind == 'image' else 'a'} {kind}"
                 ) if self.wipe.isChecked() and node_b else ""
         self.title.setText((f"{node_id}: {what}" if node_id else what) + self.resolution_label() + wipe + cam)
+        full_at = "zoom in to 1:1 for full resolution" if self.display else "full resolution on release"
+        self.resolution.setText(f"{self.resolution_label().strip(' ·')} · {full_at}" if self.proxy > 1 else "")
         self.update_readout()
         self.shown.emit()
 
@@ -199,7 +205,7 @@ class Viewport(QWidget):
             return ""
         size = f"{self.value.width}x{self.value.height}"
         if self.display:
-            return f" · shown at 1/{self.proxy} ({size}; zoom to 1:1 for full resolution)"
+            return f" · shown at 1/{self.proxy} ({size})"
         return f" · proxy 1/{self.proxy} while dragging"
 
     def zoom(self) -> resolution.Zoom:
