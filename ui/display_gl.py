@@ -20,6 +20,11 @@ from nodeibl.gl import shader_source
 from .preview import CHANNELS, cam_to_world
 
 GLSL_VERSION = "#version 330 core\n"  # Qt's viewer context is 3.3 core (ui/canvas.py gl_available)
+HALF_ABOVE_BYTES = 64 * 2**20  # a float32 texture bigger than this is stored as half float
+HALF_MAX = 65504.0  # the largest finite half float: brighter texels are clamped (the readout reads the image)
+HALF_BAND_ROWS = 256  # rows converted to half float per write (no full-size float16 copy)
+REGION_ABOVE_BYTES = 64 * 2**20  # an image bigger than this as float32 RGBA is uploaded only where seen
+REGION_MARGIN = 0.5  # the part uploaded reaches this much of the view's size past each side of it
 
 
 def _viewer_program(ctx: moderngl.Context) -> moderngl.Program:
@@ -77,33 +82,118 @@ class DisplayRenderer:
         self.size = (1, 1)
         self.encoded = self.encoded_b = False
         self._uploaded: dict[str, tuple[tuple, tuple]] = {}  # slot -> (buffer keys, the arrays) last uploaded
+        self._big: tuple[np.ndarray, np.ndarray | None] | None = None  # a big A, uploaded in draw() where seen
+        self.region: tuple[int, int, int, int, int] | None = None  # (x0, y0, x1, y1, step) of the big A in self.tex
 
     def _upload(self, tex: moderngl.Texture | None, rgb: np.ndarray, alpha: np.ndarray | None) -> moderngl.Texture:
         """A texture holding `rgb` (and `alpha`, else opaque). Why no RGBA copy when it can be
         avoided: an image's own float32 (H, W, 3|4) buffer is written as is (an RGB texture reads
-        alpha 1), where packing RGBA and `tobytes` cost two 16 MB copies at 1024² on every update."""
+        alpha 1), where packing RGBA and `tobytes` cost two 16 MB copies at 1024² on every update.
+        A texture over HALF_ABOVE_BYTES as float32 is half float, written in bands of rows: an 8K
+        lat-long at 1:1 is 192 MiB of llvmpipe's (CPU) memory instead of 384 (11 bits of mantissa
+        are far finer than the 8-bit display; values above HALF_MAX show as HALF_MAX)."""
         h, w = rgb.shape[:2]
         rgba = _rgba_base(rgb, alpha)
-        if alpha is None and rgb.dtype == np.float32 and rgb.flags.c_contiguous and rgb.shape[2] == 3:
-            data, comps = rgb, 3
+        comps = 3 if alpha is None and rgb.shape[2] == 3 else 4
+        if h * w * comps * 4 > HALF_ABOVE_BYTES:
+            return self._upload_half(tex, rgb, alpha, comps)
+        if comps == 3 and rgb.dtype == np.float32 and rgb.flags.c_contiguous:
+            data = rgb
         elif rgba is not None:
             data, comps = rgba, 4  # rgb and alpha are views of one RGBA image (Image.rgb, pixels[..., 3])
         else:
             data, comps = np.empty((h, w, 4), np.float32), 4
             data[..., :3] = rgb[:, :, :3]
             data[..., 3] = 1.0 if alpha is None else alpha
-        if tex is None or tex.size != (w, h) or tex.components != comps:
-            if tex is not None:
-                tex.release()
-            tex = self.ctx.texture((w, h), comps, dtype="f4", alignment=4)
-            tex.repeat_x = tex.repeat_y = False
+        tex = self._texture(tex, (w, h), comps, "f4")
         tex.write(data)
         return tex
 
+    def _texture(self, tex: moderngl.Texture | None, size: tuple[int, int], comps: int, dtype: str
+                 ) -> moderngl.Texture:
+        """`tex` if it has this size, channel count and type, else a new one (the old released)."""
+        if tex is None or tex.size != size or tex.components != comps or tex.dtype != dtype:
+            if tex is not None:
+                tex.release()
+            tex = self.ctx.texture(size, comps, dtype=dtype, alignment=2 if dtype == "f2" else 4)
+            tex.repeat_x = tex.repeat_y = False
+        return tex
+
+    def _upload_half(self, tex: moderngl.Texture | None, rgb: np.ndarray, alpha: np.ndarray | None,
+                     comps: int) -> moderngl.Texture:
+        h, w = rgb.shape[:2]
+        tex = self._texture(tex, (w, h), comps, "f2")
+        band = np.empty((min(HALF_BAND_ROWS, h), w, comps), np.float16)
+        for y0 in range(0, h, HALF_BAND_ROWS):
+            rows = min(HALF_BAND_ROWS, h - y0)
+            out = band[:rows]
+            out[..., :3] = np.clip(rgb[y0:y0 + rows, :, :3], -HALF_MAX, HALF_MAX)
+            if comps == 4:
+                out[..., 3] = 1.0 if alpha is None else alpha[y0:y0 + rows]
+            tex.write(np.ascontiguousarray(out), viewport=(0, y0, w, rows))
+        return tex
+
     def set_image(self, rgb: np.ndarray, alpha: np.ndarray | None = None, encoded: bool = False) -> None:
-        if not self._same("a", rgb, alpha) or self.tex is None:
-            self.tex = self._upload(self.tex, rgb, alpha)
-        self.mode, self.size, self.encoded = 0, (rgb.shape[1], rgb.shape[0]), encoded
+        """A as the texture; an image over REGION_ABOVE_BYTES is kept and uploaded by `draw` only
+        where the view shows it (an 8K result at 1:1 is a few Mpx of texture, not 33)."""
+        h, w = rgb.shape[:2]
+        big = h * w * 16 > REGION_ABOVE_BYTES
+        if not self._same("a", rgb, alpha) or (self.tex is None and not big):
+            self._big, self.region = ((rgb, alpha) if big else None), None
+            if not big:
+                self.tex = self._upload(self.tex, rgb, alpha)
+        self.mode, self.size, self.encoded = 0, (w, h), encoded
+
+    def _visible(self, view_size: tuple[int, int], params: ViewParams, k: tuple[float, float]
+                 ) -> tuple[int, int, int, int, int]:
+        """The big A's pixels (x0, y0, x1, y1) to hold for this view and the step between the ones
+        taken (a power of two, at most the image pixels per device pixel: zoomed out, an 8K image
+        needs no more texels than the view has pixels): what is seen and a margin around it (pans
+        within it upload nothing), or all of it when that is most of the image."""
+        w, h = self.size
+        s = max(params.scale, 1e-9)
+        step = 1
+        while 2 * step * s * min(k) <= 1.0 + 1e-9 and 2 * step <= min(w, h):
+            step *= 2
+        ox, oy = params.offset
+        vx0, vx1 = -ox / s / k[0], (view_size[0] - ox) / s / k[0]
+        vy0, vy1 = -oy / s / k[1], (view_size[1] - oy) / s / k[1]
+        mx, my = (vx1 - vx0) * REGION_MARGIN, (vy1 - vy0) * REGION_MARGIN
+        x0, x1 = max(0, math.floor(vx0 - mx)), min(w, math.ceil(vx1 + mx))
+        y0, y1 = max(0, math.floor(vy0 - my)), min(h, math.ceil(vy1 + my))
+        if x1 <= x0 or y1 <= y0 or (x1 - x0) * (y1 - y0) > 0.5 * w * h:
+            return (0, 0, w, h, step)
+        seen = (max(0, math.floor(vx0)), max(0, math.floor(vy0)), min(w, math.ceil(vx1)), min(h, math.ceil(vy1)))
+        r = self.region
+        if (r is not None and r[4] == step and r[0] <= seen[0] and r[1] <= seen[1] and r[2] >= seen[2]
+                and r[3] >= seen[3]):
+            return r  # still inside what is uploaded
+        return (x0, y0, x1, y1, step)
+
+    def _big_region(self, view_size: tuple[int, int], params: ViewParams, img_size: tuple[float, float]
+                    ) -> tuple[tuple[float, float], tuple[float, float]]:
+        """Upload the part of the big A this view needs; the (offset, image size) to draw it with."""
+        rgb, alpha = self._big
+        k = (img_size[0] / self.size[0], img_size[1] / self.size[1])  # frame pixels per image pixel
+        r = self._visible(view_size, params, k)
+        if params.wipe is not None and self.tex_b is not None:  # B is drawn over A's whole frame
+            r = (0, 0, self.size[0], self.size[1], r[4])
+        if r != self.region or self.tex is None:
+            x0, y0, x1, y1, step = r
+            if step == 1:
+                ys, xs = slice(y0, y1), slice(x0, x1)
+                part, part_a = rgb[ys, xs], None if alpha is None else alpha[ys, xs]
+            else:  # the middle pixel of each step x step block (what a minifying sampler reads)
+                ys = np.minimum(np.arange(y0, y1, step) + step // 2, y1 - 1)
+                xs = np.minimum(np.arange(x0, x1, step) + step // 2, x1 - 1)
+                part = np.ascontiguousarray(rgb[ys][:, xs], np.float32)
+                part_a = None if alpha is None else np.ascontiguousarray(alpha[ys][:, xs], np.float32)
+            self.tex = self._upload(self.tex, part, part_a)
+            self.region = r
+        x0, y0, x1, y1, _step = r
+        s = params.scale
+        offset = (params.offset[0] + x0 * k[0] * s, params.offset[1] + y0 * k[1] * s)
+        return offset, ((x1 - x0) * k[0], (y1 - y0) * k[1])
 
     def _same(self, slot: str, *arrays: np.ndarray | None) -> bool:
         """Whether `arrays` are the ones uploaded last into `slot` (and remember them). Why: while a
@@ -162,6 +252,7 @@ class DisplayRenderer:
 
     def clear(self) -> None:
         self.mode = -1
+        self._big = self.region = None
 
     def draw(self, view_size: tuple[int, int], params: ViewParams, virtual_size: tuple[float, float] | None = None
              ) -> None:
@@ -171,6 +262,10 @@ class DisplayRenderer:
         if self.mode < 0:
             self.ctx.clear(0.16, 0.16, 0.16, 1.0)
             return
+        img_size = virtual_size or (float(self.size[0]), float(self.size[1]))
+        offset = params.offset
+        if self._big is not None and self.mode == 0:
+            offset, img_size = self._big_region(view_size, params, img_size)
         smooth = params.scale < 3.0
         for i, tex in ((0, self.tex), (2, self.tex_b)):
             if tex is not None:
@@ -196,8 +291,8 @@ class DisplayRenderer:
         u["wipe_x"].value = float(params.wipe or 0.0)
         u["mode"].value = self.mode
         u["view_size"].value = (float(view_size[0]), float(view_size[1]))
-        u["img_size"].value = virtual_size or (float(self.size[0]), float(self.size[1]))
-        u["offset"].value = (float(params.offset[0]), float(params.offset[1]))
+        u["img_size"].value = (float(img_size[0]), float(img_size[1]))
+        u["offset"].value = (float(offset[0]), float(offset[1]))
         u["scale"].value = float(params.scale)
         u["exposure"].value = float(params.exposure)
         u["cam_to_world"].write(cam_to_world(params.look_yaw, params.look_pitch).T.tobytes())
@@ -206,6 +301,7 @@ class DisplayRenderer:
 
     def release(self) -> None:
         self._uploaded.clear()
+        self._big = self.region = None
         for obj in (self.tex, self.tex_b, self.cube, self.cube_b, self.vao, self.prog):
             if obj is not None:
                 obj.release()
