@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -42,6 +43,10 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--allow-write", action="append", default=[], metavar="DIR",
                      help="let Save nodes write under DIR too (repeatable); by default they may write "
                           "only under the graph's folder and the current folder")
+    run.add_argument("--jobs", type=int, default=None, metavar="N",
+                     help="run up to N independent nodes at once (numpy/OpenImageIO nodes on worker "
+                          "threads, GL nodes on the main one, within --memory-limit); 1 runs them in "
+                          "order; default: the CPU count")
     run.add_argument("--debug", action="store_true", help=argparse.SUPPRESS)
 
     val = sub.add_parser("validate", help="check a graph and list every problem")
@@ -174,9 +179,12 @@ def cmd_run(args: argparse.Namespace) -> int:
     check_number("--exposure", args.exposure, -MAX_EXPOSURE, MAX_EXPOSURE)
     if args.memory_limit > 2.0**20:
         raise UsageError(f"--memory-limit is in GiB; {args.memory_limit:g} is more than any machine has")
+    if args.jobs is not None and not 1 <= args.jobs <= 256:
+        raise UsageError(f"--jobs must be between 1 and 256, not {args.jobs}")
     engine = Engine(memory_bytes=memory_size(args.cache_memory, "--cache-memory"), cache_dir=args.cache_dir,
                     memory_limit=int(args.memory_limit * 2**30),
-                    allow_write=[str(Path.cwd()), *args.allow_write], diagnostics=bool(args.report))
+                    allow_write=[str(Path.cwd()), *args.allow_write], diagnostics=bool(args.report),
+                    jobs=args.jobs or os.cpu_count() or 2)
     bar = _ProgressBar()
     try:
         result = engine.evaluate(graph, target, progress=bar)

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import threading
 import time
 import traceback
 from dataclasses import dataclass, field
@@ -123,12 +124,15 @@ class Engine:
     def __init__(self, memory_bytes: int | None = None, cache_dir: str | None = None,
                  memory_limit: int = DEFAULT_MEMORY_LIMIT, write_outputs: bool = True,
                  allow_write: list[str] | None = None, diagnostics: bool = True,
-                 registry: Registry | None = None) -> None:
+                 registry: Registry | None = None, jobs: int = 1) -> None:
         """`write_outputs=False` (the editor) makes Save nodes pass through without writing;
         `allow_write` (a list, possibly empty) turns on the write policy: Save may write under the
         graph's folder and these folders only. None (library use) writes anywhere. `diagnostics`
         turns on the nodes' own accuracy stats (`--report`, the editor); off, nodes skip them.
-        `registry` is the node catalogue types are looked up in; None: each graph's own."""
+        `registry` is the node catalogue types are looked up in; None: each graph's own.
+        `jobs` > 1 runs independent ready nodes concurrently (nodeibl.dispatch: only node types
+        with `threadsafe = True` on worker threads, GL and all others on the calling thread, within
+        `memory_limit` by their planned peaks); 1 (the default, the editor) runs them in order."""
         self.registry = registry
         self.memory = MemoryCache() if memory_bytes is None else MemoryCache(memory_bytes)
         self.diagnostics = diagnostics
@@ -137,6 +141,7 @@ class Engine:
         self.memory_limit = memory_limit
         self.write_outputs = write_outputs
         self.allow_write = allow_write
+        self.jobs = max(1, int(jobs))
 
     # ---------------------------------------------------------------------------------- keys
     def node_key(self, graph: Graph, node: Node, upstream: dict[str, str],
@@ -294,31 +299,101 @@ class Engine:
                 readers[src] = readers.get(src, 0) + 1
         keep = set(targets)
         self.run_count = len(run_order)  # lets a progress callback turn fractions into per-node ones
-        for i, nid in enumerate(run_order):
-            cancel.check()
-            node = graph.nodes[nid]
-            failed = [e.src for e in incoming[nid] if reports[e.src].status in (ERROR, BLOCKED)]
-            if failed:
-                reports[nid] = NodeReport(BLOCKED, key=keys[nid],
-                                          error=f"not computed: upstream node '{failed[0]}' failed")
-                continue
-            if progress is not None:
-                progress(nid, i / len(run_order), f"{node.type} '{nid}'")
 
-            def node_progress(frac: float, msg: str, _i: int = i, _nid: str = nid) -> None:
-                if progress is not None:
-                    progress(_nid, (_i + frac) / len(run_order), msg)
-
-            reports[nid] = self._run(graph, node, plan, values, cancel, node_progress)
+        def release_inputs(nid: str) -> None:
             for src in {e.src for e in incoming[nid]}:
                 readers[src] -= 1
                 if readers[src] == 0 and src not in keep:
                     values.pop(src, None)
+
+        if self.jobs > 1 and len(run_order) > 1:
+            self._run_concurrent(graph, plan, run_order, values, reports, cancel, progress, release_inputs)
+        else:
+            for i, nid in enumerate(run_order):
+                cancel.check()
+                node = graph.nodes[nid]
+                blocked = self._blocked(plan, nid, reports)
+                if blocked is not None:
+                    reports[nid] = blocked
+                    continue
+                if progress is not None:
+                    progress(nid, i / len(run_order), f"{node.type} '{nid}'")
+
+                def node_progress(frac: float, msg: str, _i: int = i, _nid: str = nid) -> None:
+                    if progress is not None:
+                        progress(_nid, (_i + frac) / len(run_order), msg)
+
+                reports[nid] = self._run(graph, node, plan, values, cancel, node_progress)
+                release_inputs(nid)
         if progress is not None:
             progress("", 1.0, "done")
+        reports = {nid: reports[nid] for nid in order}  # plan order, whatever order they ran in
         out_values = {t: values[t] for t in targets if t in values}
         first = {t: plan.classes[t].outputs[0].name for t in targets if plan.classes[t].outputs}
         return Evaluation(out_values, reports, time.perf_counter() - t0, list(targets), first)
+
+    @staticmethod
+    def _blocked(plan: Plan, nid: str, reports: dict[str, NodeReport]) -> NodeReport | None:
+        failed = [e.src for e in plan.incoming[nid] if reports[e.src].status in (ERROR, BLOCKED)]
+        if not failed:
+            return None
+        return NodeReport(BLOCKED, key=plan.keys[nid], error=f"not computed: upstream node '{failed[0]}' failed")
+
+    def _run_concurrent(self, graph: Graph, plan: Plan, run_order: list[str], values: dict[str, Outputs],
+                        reports: dict[str, NodeReport], cancel: CancelToken,
+                        progress: ProgressCallback | None, release_inputs: Any) -> None:
+        """`run_order` through nodeibl.dispatch: same reports and values as the serial loop; progress
+        is the mean of every node's own fraction (called from the thread a node runs on, under a lock)."""
+        from .dispatch import Task, dispatch
+
+        todo = set(run_order)
+        tasks = [Task(nid, {e.src for e in plan.incoming[nid] if e.src in todo},
+                      bool(getattr(plan.classes[nid], "threadsafe", False))) for nid in run_order]
+        fractions = dict.fromkeys(run_order, 0.0)
+        lock = threading.Lock()
+
+        def report_progress(nid: str, frac: float, msg: str) -> None:
+            if progress is None:
+                return
+            with lock:
+                fractions[nid] = frac
+                progress(nid, sum(fractions.values()) / len(run_order), msg)
+
+        def peak(nid: str) -> int:
+            node, cls = graph.nodes[nid], plan.classes[nid]
+            estimate = getattr(cls, "peak_bytes", None)
+            if estimate is None or node.mute or self._blocked(plan, nid, reports) is not None:
+                return 0
+            try:
+                return int(estimate(node.effective_params(),
+                                    self.gather_inputs(graph, node, cls, plan.incoming[nid], values)))
+            except Exception:  # noqa: BLE001 - the node's own run reports what is wrong
+                return 0
+
+        def compute(nid: str) -> tuple[NodeReport, Outputs | None]:
+            cancel.check()
+            blocked = self._blocked(plan, nid, reports)
+            if blocked is not None:
+                return blocked, None
+            node = graph.nodes[nid]
+            report_progress(nid, 0.0, f"{node.type} '{nid}'")
+            inputs = {e.src: values[e.src] for e in plan.incoming[nid] if e.src in values}  # a snapshot
+            outs: dict[str, Outputs] = {}
+            report = self._run(graph, node, plan, inputs, cancel,
+                               lambda f, m, _n=nid: report_progress(_n, f, m), store=outs)
+            return report, outs.get(nid)
+
+        def finish(nid: str, result: tuple[NodeReport, Outputs | None]) -> None:
+            report, outs = result
+            if outs is not None:
+                values[nid] = outs
+                self._store(plan.classes[nid], plan.keys[nid], outs, report)
+            reports[nid] = report
+            with lock:
+                fractions[nid] = 1.0
+            release_inputs(nid)
+
+        dispatch(tasks, compute, finish, peak, self.jobs, self.memory_limit, cancel)
 
     def _lookup(self, cls: type[NodeType], key: str) -> Outputs | None:
         if not cls.cacheable:
@@ -360,7 +435,9 @@ class Engine:
         return inputs
 
     def _run(self, graph: Graph, node: Node, plan: Plan, values: dict[str, Outputs], cancel: CancelToken,
-             node_progress: Any) -> NodeReport:
+             node_progress: Any, store: dict[str, Outputs] | None = None) -> NodeReport:
+        """Compute one node; its outputs go into `values` and the caches, or only into `store` when
+        given (a worker thread: the caller stores them on its own thread, `_store`)."""
         cls, key = plan.classes[node.id], plan.keys[node.id]
         ctx = ComputeContext(node.id, node.type, graph.base_dir, cancel, node_progress, self.memory_limit,
                              self.diagnostics)
@@ -394,16 +471,24 @@ class Engine:
                               traceback=traceback.format_exc(),
                               exception=exc.with_traceback(None))  # no frames kept: they hold the inputs
         seconds = time.perf_counter() - t
-        nbytes = value_nbytes(outs)
+        report = NodeReport(COMPUTED, seconds, value_nbytes(outs), ctx.stats, ctx.messages, key=key)
+        if store is not None:
+            store[node.id] = outs
+            return report
         values[node.id] = outs
-        if cls.cacheable:
-            self.memory.put(key, outs, nbytes)
-            if self.disk is not None:
-                try:
-                    self.disk.put(key, outs)
-                except (OSError, TypeError, ValueError) as exc:  # full/read-only cache: warn, go on
-                    ctx.warn(f"cache entry not written ({_os_reason(exc)}); the result is still used")
-        return NodeReport(COMPUTED, seconds, nbytes, ctx.stats, ctx.messages, key=key)
+        self._store(cls, key, outs, report)
+        return report
+
+    def _store(self, cls: type[NodeType], key: str, outs: Outputs, report: NodeReport) -> None:
+        """Put a computed node's outputs into the memory and disk caches (a failed disk write is a note)."""
+        if not cls.cacheable:
+            return
+        self.memory.put(key, outs, report.bytes)
+        if self.disk is not None:
+            try:
+                self.disk.put(key, outs)
+            except (OSError, TypeError, ValueError) as exc:  # full/read-only cache: warn, go on
+                report.messages.append(f"cache entry not written ({_os_reason(exc)}); the result is still used")
 
     def _check_peak(self, cls: Any, inputs: dict[str, Any], params: dict[str, Any]) -> None:
         """Refuse, before it allocates, a node whose own estimate of its peak (a `peak_bytes(params,

@@ -17,6 +17,8 @@ _FILTER_DOC = ("bilinear: sample each texel centre; area: solid-angle-weighted b
 @register
 class CrossToCube(NodeType):
     type_name = "CrossToCube"
+    #: numpy/OpenImageIO only, no GL, no shared state: the engine may run it on a worker thread (nodeibl.dispatch)
+    threadsafe = True
     category = "IBL"
     doc = ("Turn a light probe (lat-long, vertical/horizontal cross, angular map, mirror ball or 6:1 strip) "
            "into a cube map in OpenGL face order (docs/conventions.md), optionally turning the environment.")

@@ -23,6 +23,8 @@ class HDRLoad(NodeType):
     type_name = "HDRLoad"
     category = "Input"
     version = 3  # 2: colorspace param, float TIFFs linear, EXIF in meta/stats; non-finite pixels repaired (`nonfinite`)
+    #: numpy/OpenImageIO only, no GL, no shared state: the engine may run it on a worker thread (nodeibl.dispatch)
+    threadsafe = True
     doc = ("Read a Radiance .hdr, OpenEXR or LDR (PNG/JPEG/TIFF) image as float32; LDR brackets keep "
            "their EXIF exposure time, f-number and ISO (stats and meta) for MergeExposures.")
     outputs = (Output("image", "image", "linear RGB(A) radiance"),)

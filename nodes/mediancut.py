@@ -38,6 +38,8 @@ def lights_error(image: np.ndarray, directions: np.ndarray, colors: np.ndarray) 
 @register
 class MedianCut(NodeType):
     type_name = "MedianCut"
+    #: numpy/OpenImageIO only, no GL, no shared state: the engine may run it on a worker thread (nodeibl.dispatch)
+    threadsafe = True
     category = "IBL"
     doc = ("Sample a probe into directional lights of equal energy (median cut) or minimal spread "
            "(variance cut); each light carries sum L dw of its region, so they add up to the map.")
