@@ -17,6 +17,7 @@ _FILTER_DOC = ("bilinear: sample each texel centre; area: solid-angle-weighted b
 @register
 class CrossToCube(NodeType):
     type_name = "CrossToCube"
+    version = 2  # 2: `area` sums its runs band by band into float64 totals (same result to ~2e-7)
     #: numpy/OpenImageIO only, no GL, no shared state: the engine may run it on a worker thread (nodeibl.dispatch)
     threadsafe = True
     category = "IBL"
@@ -40,7 +41,8 @@ class CrossToCube(NodeType):
     @staticmethod
     def peak_bytes(params: dict[str, Any], inputs: dict[str, Any]) -> int:
         """Faces + a direction per texel + a sampling temporary, plus copies of the source for the
-        angular splat and the cross/strip cells (measured; the scheduler checks it first)."""
+        angular splat and the cross/strip cells, plus the `area` pass's float64 totals (weight and
+        channels per texel) (measured; the scheduler checks it first)."""
         image = inputs["image"]
         try:
             layout = params["layout"]
@@ -50,7 +52,7 @@ class CrossToCube(NodeType):
             return 0  # compute() reports the bad layout
         source = image.width * image.height * image.channels * 4
         extra = {"latlong": 0, "angular": 6 * source}.get(layout, 2 * source)
-        return 6 * n * n * 4 * (2 * image.channels + 3) + extra
+        return 6 * n * n * (4 * (2 * image.channels + 3) + 8 * (image.channels + 1)) + extra
 
     def compute(self, ctx: Any, inputs: dict[str, Any], params: dict[str, Any]) -> dict[str, Any]:
         image: Image = inputs["image"]

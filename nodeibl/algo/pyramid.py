@@ -14,7 +14,9 @@ pixel into the texel containing its centre), computed in one banded O(input) pas
 tables and per-row runs instead of a direction per pixel. A block-reduced level is not used there:
 splatting or bilinear-sampling a reduced level differs from the exact average by 2 % to over 10 %
 relative RMS on the real probes (their small bright lights land in the neighbouring texel or between the
-samples), while the exact pass costs about one reduction more.
+samples), while the exact pass costs about one reduction more. Each band adds its runs into float64
+totals over its own short range of texels (`_polar_rank`), so the pass allocates nothing the size of
+its runs and ends with one gather, not a serial bincount over every run.
 """
 
 from __future__ import annotations
@@ -23,7 +25,13 @@ import threading
 
 import numpy as np
 
-from .cube_conventions import _texel_solid_angles, direction_to_latlong_uv, face_directions, latlong_directions
+from .cube_conventions import (
+    _face_directions,
+    _texel_solid_angles,
+    direction_to_latlong_uv,
+    face_directions,
+    latlong_directions,
+)
 from .cube_sample import _pool, resample_cube, sample_latlong
 
 _BAND_BYTES = 8 << 20  # rows of input per task: ~8 MiB, so a band's product stays in cache
@@ -139,15 +147,31 @@ def _texel_index(tab: _IndexTables, r0: int, r1: int) -> np.ndarray:
 _SPLAT_BAND = 1 << 18  # pixels per task
 
 
+def _polar_rank(n: int, h: int) -> np.ndarray:
+    """(6 n n,) int32 position of each texel in an order by the lat-long row of its centre.
+
+    Why: a band of lat-long rows lands in texels whose centres lie in about the same rows, so in
+    this order a band's texels are one short contiguous range, and the band is accumulated with a
+    bincount over that range only (no array the size of the cube per band, no global pass over
+    every run at the end). Any order would be exact; this one keeps the ranges short."""
+    y = _face_directions(n, np.float32)[..., 1].ravel()
+    key = (np.arccos(np.clip(y, -1.0, 1.0)) * np.float32(h / np.pi)).astype(np.int32)
+    perm = np.argsort(key, kind="stable")
+    rank = np.empty(perm.size, np.int32)
+    rank[perm] = np.arange(perm.size, dtype=np.int32)
+    return rank
+
+
 def splat_latlong(image: np.ndarray, size: int, progress=None) -> np.ndarray:
     """Exact `area` splat of a lat-long (H, W, C) into faces (6, size, size, C): each pixel, weighted
     by its solid angle, into the texel containing its centre; texels that got none are bilinear.
 
-    The same result as `cubemap.latlong_to_cube_exact` (to float rounding) in one banded pass:
-    per band of rows the texel index comes from separable tables (`_texel_index`), runs of a row's
-    consecutive pixels in one texel are summed with one reduceat over all channels, and only the
-    runs (about W / r per row) go through the final bincounts. `progress(fraction)` is called in
-    this thread as bands complete; an exception it raises (a cancel) stops the pass.
+    The same result as `cubemap.latlong_to_cube_exact` (to float rounding) in one banded pass over
+    the input, on a few threads: per band of rows the texel index comes from separable tables
+    (`_texel_index`), runs of a row's consecutive pixels in one texel are summed with one reduceat
+    over all channels, and the runs are added (float64, one bincount per channel) over the band's
+    short range of texels in `_polar_rank` order into float64 totals. `progress(fraction)` is called
+    in this thread as bands complete; an exception it raises (a cancel) stops the pass.
     """
     image = np.asarray(image)
     if image.ndim == 2:
@@ -157,13 +181,16 @@ def splat_latlong(image: np.ndarray, size: int, progress=None) -> np.ndarray:
     tab = _IndexTables(w, h, n)
     rows = row_solid_angles(h, w)
     count = 6 * n * n
+    rank = _polar_rank(n, h)
     band = max(1, _SPLAT_BAND // w)
+    totals = np.zeros((c + 1, count), np.float64)  # [weight, weighted channel sums...] in rank order
+    lock = threading.Lock()
 
     stop = threading.Event()  # set when progress raises: queued bands then return at once
 
-    def work(r0: int) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    def work(r0: int) -> None:
         if stop.is_set():
-            return None
+            return
         r1 = min(r0 + band, h)
         index = _texel_index(tab, r0, r1).ravel()
         change = np.empty(index.size, bool)
@@ -176,29 +203,30 @@ def splat_latlong(image: np.ndarray, size: int, progress=None) -> np.ndarray:
             px = px.astype(np.float32)
         sums = np.add.reduceat(px, starts, axis=0)
         run_w = rows[r0 + starts // w]
-        sums *= run_w.astype(np.float32)[:, None]
-        wsum = np.diff(np.append(starts, index.size)) * run_w
-        return index[starts], sums, wsum
+        where = rank[index[starts]]
+        lo = int(where.min())
+        where -= lo
+        span = int(where.max()) + 1
+        part = np.empty((c + 1, span), np.float64)
+        part[0] = np.bincount(where, weights=np.diff(np.append(starts, index.size)) * run_w, minlength=span)
+        for ch in range(c):
+            part[ch + 1] = np.bincount(where, weights=sums[:, ch] * run_w, minlength=span)
+        with lock:
+            totals[:, lo:lo + span] += part
 
     starts = range(0, h, band)
-    parts = []
     try:
-        for i, part in enumerate(map(work, starts) if len(starts) == 1 else _pool().map(work, starts)):
-            parts.append(part)
+        for i, _ in enumerate(map(work, starts) if len(starts) == 1 else _pool().map(work, starts)):
             if progress is not None:
                 progress((i + 1) / len(starts))
     except BaseException:
         stop.set()
         raise
-    tex = np.concatenate([p[0] for p in parts])
-    sums = np.concatenate([p[1] for p in parts])
-    wsum = np.concatenate([p[2] for p in parts])
-    del parts
-    den = np.bincount(tex, weights=wsum, minlength=count)
+    den = totals[0][rank]
     out = np.empty((count, c), np.float32)
     with np.errstate(invalid="ignore", divide="ignore"):
         for ch in range(c):
-            out[:, ch] = np.bincount(tex, weights=sums[:, ch], minlength=count) / den
+            out[:, ch] = totals[ch + 1][rank] / den
     empty = den <= 0
     if empty.any():
         dirs = face_directions(n, np.float32).reshape(-1, 3)[empty]
