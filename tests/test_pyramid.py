@@ -121,6 +121,28 @@ def test_area_filter_on_a_1k_noisy_probe_is_the_exact_average() -> None:
         assert e_cube == pytest.approx(e_ll, rel=5e-3)
 
 
+def test_splat_in_many_small_bands_and_rgba_is_the_exact_average(monkeypatch) -> None:
+    # bands of 2 rows each (hundreds of tasks, each adding its own texel range into the totals)
+    monkeypatch.setattr(pm, "_SPLAT_BAND", 2 * 256)
+    rng = np.random.default_rng(3)
+    img = _probe("uffizi", 256, noise=0.05)
+    img = np.concatenate([img, rng.uniform(0, 1, img.shape[:2] + (1,)).astype(np.float32)], axis=2)
+    ref = np.stack([cm.latlong_to_cube_exact(img[..., k:k + 1], 24)[..., 0] for k in range(4)], axis=-1)
+    got = pm.splat_latlong(img, 24)
+    assert got.shape == (6, 24, 24, 4)
+    assert np.max(np.abs(got - ref) / np.maximum(np.abs(ref), 1e-3 * ref.max())) < 1e-3
+
+
+def test_polar_rank_is_a_permutation_that_keeps_a_band_of_rows_in_a_short_range() -> None:
+    n, w, h = 64, 1024, 512
+    rank = pm._polar_rank(n, h)
+    assert np.array_equal(np.sort(rank), np.arange(6 * n * n))
+    tab = pm._IndexTables(w, h, n)
+    for r0 in (0, 100, 250, 400, 480):
+        where = rank[pm._texel_index(tab, r0, r0 + 8).ravel()]
+        assert where.max() - where.min() < 6 * n * n // 8  # a few % of the cube, not all of it
+
+
 def test_splat_fills_texels_no_pixel_centre_reached() -> None:
     # a 16x8 map into 32^2 faces: most texels get no pixel centre and are sampled bilinearly
     img = (1 + cm.latlong_directions(16, 8) @ np.array([0.3, 0.2, -0.1]))[..., None].astype(np.float32)
