@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -51,7 +52,7 @@ def read_image(path: str | Path, memory_limit: int, colorspace: str = "auto",
     if ext == ".hdr" or _starts_with(path, (b"#?RADIANCE", b"#?RGBE")):
         return _float_colorspace(*read_hdr(path, memory_limit, progress), colorspace)
     if ext == ".exr":
-        return _float_colorspace(*_read_exr(path, memory_limit), colorspace)
+        return _float_colorspace(*_read_exr(path, memory_limit, progress), colorspace)
     if ext in LDR_EXTS:
         return _read_ldr(path, memory_limit, colorspace)
     if ext == ".ktx2":
@@ -70,7 +71,25 @@ def _starts_with(path: Path, magics: tuple[bytes, ...]) -> bool:
     return head.startswith(magics)
 
 
-def _read_exr(path: Path, memory_limit: int) -> tuple[np.ndarray, dict]:
+#: scanlines an EXR is decoded in per call (OpenEXR still decodes a call's blocks on its threads)
+EXR_BAND_ROWS = 256
+
+
+def _exr_pick(names: list[str]) -> list[int] | None:
+    """Channel indices of R, G, B(, A) in that order, or None when the file has no R, G and B."""
+    pick = [names.index(c) for c in ("R", "G", "B") if c in names]
+    if len(pick) != 3:
+        return None
+    if "A" in names:
+        pick.append(names.index("A"))
+    return pick
+
+
+def _read_exr(path: Path, memory_limit: int, progress=None) -> tuple[np.ndarray, dict]:
+    """An EXR as (H, W, 3 or 4) float32. Scanline files are decoded a band of rows at a time
+    straight into the result (no full-size decode buffer and copy next to it: about half the
+    peak memory and page faults of one `read_image`; `progress(fraction)` between bands, which
+    may raise to cancel); tiled ones in one call."""
     import OpenImageIO as oiio
 
     inp = oiio.ImageInput.open(str(path))
@@ -81,23 +100,43 @@ def _read_exr(path: Path, memory_limit: int) -> tuple[np.ndarray, dict]:
         # the peak holds every channel as float32 (read_image decodes them all) plus the RGB(A) result
         check_size(path, spec.width, spec.height, spec.nchannels + min(4, max(3, spec.nchannels)), memory_limit)
         names = list(spec.channelnames)
-        pixels = inp.read_image(0, 0, 0, spec.nchannels, oiio.FLOAT)
-        if pixels is None or not hasattr(pixels, "shape"):
-            raise InputError(f"{path}: truncated or corrupt pixel data ({inp.geterror() or 'read error'})")
+        pick = _exr_pick(names)
+        if spec.tile_width == 0 and spec.deep is False and pick is not None:
+            pixels = _read_exr_bands(path, inp, spec, pick, progress)
+        else:
+            pixels = inp.read_image(0, 0, 0, spec.nchannels, oiio.FLOAT)
+            if pixels is None or not hasattr(pixels, "shape"):
+                raise InputError(f"{path}: truncated or corrupt pixel data ({inp.geterror() or 'read error'})")
+            pixels = np.asarray(pixels, np.float32).reshape(spec.height, spec.width, spec.nchannels)
+            if pick is not None:
+                if pick != list(range(pixels.shape[2])):  # already R, G, B(, A) in order: no copy
+                    pixels = pixels[:, :, pick]
+            elif pixels.shape[2] == 1 or pixels.shape[2] == 2:
+                pixels = as_rgb(pixels)
+            else:
+                pixels = pixels[:, :, :4]
     finally:
         inp.close()
-    pixels = np.asarray(pixels, np.float32).reshape(spec.height, spec.width, spec.nchannels)
-    pick = [names.index(c) for c in ("R", "G", "B") if c in names]
-    if len(pick) == 3:
-        if "A" in names:
-            pick.append(names.index("A"))
-        if pick != list(range(pixels.shape[2])):  # already R, G, B(, A) in order: no copy
-            pixels = pixels[:, :, pick]
-    elif pixels.shape[2] == 1 or pixels.shape[2] == 2:
-        pixels = as_rgb(pixels)
-    else:
-        pixels = pixels[:, :, :4]
     return np.ascontiguousarray(pixels), {"format": "exr", "channels": names}
+
+
+def _read_exr_bands(path: Path, inp: Any, spec: Any, pick: list[int], progress=None) -> np.ndarray:
+    import OpenImageIO as oiio
+
+    lo, hi = min(pick), max(pick) + 1  # one contiguous channel range per call
+    sel = [c - lo for c in pick]
+    out = np.empty((spec.height, spec.width, len(pick)), np.float32)
+    y0 = spec.y
+    for r in range(0, spec.height, EXR_BAND_ROWS):
+        r1 = min(r + EXR_BAND_ROWS, spec.height)
+        band = inp.read_scanlines(0, 0, y0 + r, y0 + r1, 0, lo, hi, oiio.FLOAT)
+        if band is None or not hasattr(band, "shape"):
+            raise InputError(f"{path}: truncated or corrupt pixel data ({inp.geterror() or 'read error'})")
+        band = np.asarray(band, np.float32).reshape(r1 - r, spec.width, hi - lo)
+        out[r:r1] = band if sel == list(range(hi - lo)) else band[:, :, sel]
+        if progress is not None:
+            progress(r1 / spec.height)
+    return out
 
 
 def _float_colorspace(pixels: np.ndarray, meta: dict, colorspace: str) -> tuple[np.ndarray, dict]:
