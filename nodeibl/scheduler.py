@@ -393,7 +393,18 @@ class Engine:
                 fractions[nid] = 1.0
             release_inputs(nid)
 
-        dispatch(tasks, compute, finish, peak, self.jobs, self.memory_limit, cancel)
+        def warm_gl() -> None:
+            """Make this thread's GL context while the workers run (70-90 ms on llvmpipe), when a
+            node still to run declares `uses_gl`; a failure is left for that node to report."""
+            if any(plan.classes[n].uses_gl for n in run_order if n not in reports):
+                from .gl import gl_context
+
+                try:
+                    gl_context()
+                except Exception:  # noqa: BLE001 - GLUnavailable and driver errors: the node reports them
+                    pass
+
+        dispatch(tasks, compute, finish, peak, self.jobs, self.memory_limit, cancel, warm_gl)
 
     def _lookup(self, cls: type[NodeType], key: str) -> Outputs | None:
         if not cls.cacheable:

@@ -286,6 +286,10 @@ def _write_float(path: Path, px: np.ndarray, precision: str = "auto") -> None:
             raise InputError(f"{path}: write failed ({oiio.geterror()})")
 
 
+#: zlib level of written PNGs (0-9): what `run -o x.png`, Save and the figures get
+PNG_COMPRESS_LEVEL = 3
+
+
 def _write_ldr(path: Path, px: np.ndarray, display_referred: bool) -> None:
     import imageio.v3 as iio
 
@@ -297,5 +301,9 @@ def _write_ldr(path: Path, px: np.ndarray, display_referred: bool) -> None:
     else:
         enc = linear_to_srgb(rgb)
     data = np.round(enc * 255.0).astype(np.uint8)
+    ext = path.suffix.lower()
+    # PNG: zlib level 3, not Pillow's 6: 2.5-3x faster to write a 1024^2 render (0.12 vs 0.33 s),
+    # files ~20 % larger; the pixels are the same
+    extra = {"compress_level": PNG_COMPRESS_LEVEL} if ext == ".png" else {}
     with atomic_path(path) as tmp:
-        iio.imwrite(tmp, data, extension=path.suffix.lower())
+        iio.imwrite(tmp, data, extension=ext, **extra)
