@@ -7,8 +7,10 @@ end unless --keep). For each size, interleaved round by round:
 - `decode`: a bare OpenImageIO read of the file to float32 in a fresh process (the baseline);
 - `chain`: one `nodeibl run` of HDRLoad -> CrossToCube 512 -> DiffuseConvolve sh9 -> SpecularConvolve
   256 -> MedianCut 64 -> teapot pbr -> RenderToFBO 1024^2 (ground, 16 shadowed lights) -> SCurve ->
-  Bloom, as a user runs it; per-node times come from its `--timings` table, its peak RSS from the
-  kernel (wait4). The goals: wall <= 3x the decode, peak RSS <= 3x the decoded float32 image.
+  Bloom, as a user runs it (default `--jobs`: independent nodes concurrently); per-node times come
+  from its `--timings` table (nodes that overlap each count their own wall time), its peak RSS from
+  the kernel (wait4). The goals: wall <= 3x the decode, peak RSS <= 3x the decoded float32 image;
+- `serial` (with --serial): the same run with `--jobs 1`, interleaved, for the concurrency's gain.
 
 Then, in this process, on the same arrays: CrossToCube `auto` to 512 (as a user gets it: geometry
 caches cleared) against py360convert.e2c (warm: its sampler cached by two earlier calls), at every
@@ -17,7 +19,7 @@ Baselines (benchmark only): pip install -e ".[bench]"  (py360convert, colour-hdr
 
 Prints tables; writes the plot (per-node seconds against megapixels, log-log) to --plot.
 Usage: python benchmarks/bench_scale.py [--sizes 1024,2048,4096,8192,16384] [--rounds 2]
-       [--plot docs/figures/scale.png] [--keep DIR]
+       [--plot docs/figures/scale.png] [--keep DIR] [--serial]
 """
 
 from __future__ import annotations
@@ -137,28 +139,35 @@ def make_probes(sizes: list[int], folder: Path) -> dict[int, Path]:
     return paths
 
 
-def bench_chain(paths: dict[int, Path], rounds: int, folder: Path) -> dict[int, dict]:
+def bench_chain(paths: dict[int, Path], rounds: int, folder: Path, serial: bool = False) -> dict[int, dict]:
     graph = chain_graph()
     gpath = folder / "chain.json"
     gpath.write_text(json.dumps(graph, indent=1))
     nodeibl = [sys.executable, "-m", "nodeibl"]
     res: dict[int, dict] = {}
     for w, p in paths.items():
-        r = {"decode": [], "chain": [], "rss": [], "decode_rss": [], "nodes": []}
+        r: dict[str, list] = {"decode": [], "chain": [], "rss": [], "decode_rss": [], "nodes": [],
+                              "serial": [], "serial_rss": []}
+        run = [*nodeibl, "run", str(gpath), "--set", f"load.path={p}", "--timings", "-o", str(folder / f"out_{w}.png")]
         for _ in range(rounds):
             wall, rss, out = run_measured([sys.executable, "-c", _DECODE, str(p)])
             r["decode"].append(float(out.strip().splitlines()[-1]))
             r["decode_rss"].append(rss)
-            wall, rss, out = run_measured([*nodeibl, "run", str(gpath), "--set", f"load.path={p}", "--timings",
-                                           "-o", str(folder / f"out_{w}.png")])
+            wall, rss, out = run_measured(run)
             r["chain"].append(wall)
             r["rss"].append(rss)
             r["nodes"].append(parse_timings(out, graph))
+            if serial:
+                wall, rss, _ = run_measured([*run, "--jobs", "1"])
+                r["serial"].append(wall)
+                r["serial_rss"].append(rss)
         res[w] = r
         image = w * (w // 2) * 3 * 4
+        extra = (f"; --jobs 1 {min(r['serial']):.2f} s ({min(r['serial']) / min(r['decode']):.2f}x, "
+                 f"{min(r['serial_rss']) / image:.2f}x memory)") if serial else ""
         print(f"  {w}x{w // 2}: decode {min(r['decode']):.2f} s, chain {min(r['chain']):.2f} s "
               f"({min(r['chain']) / min(r['decode']):.2f}x), peak RSS {min(r['rss']) / 2**30:.2f} GiB "
-              f"({min(r['rss']) / image:.2f}x the float32 image)", flush=True)
+              f"({min(r['rss']) / image:.2f}x the float32 image){extra}", flush=True)
     return res
 
 
@@ -273,6 +282,7 @@ def main() -> None:
     ap.add_argument("--plot", default=str(ROOT / "docs" / "figures" / "scale.png"))
     ap.add_argument("--keep", help="folder for the synthetic probes (kept; default: a temporary one)")
     ap.add_argument("--skip-chain", action="store_true")
+    ap.add_argument("--serial", action="store_true", help="also time each chain with --jobs 1 (interleaved)")
     args = ap.parse_args()
     sizes = [int(s) for s in args.sizes.split(",")]
     folder = Path(args.keep) if args.keep else Path(tempfile.mkdtemp(prefix="nodeibl-scale-"))
@@ -280,7 +290,7 @@ def main() -> None:
     print(f"load average {os.getloadavg()[0]:.2f}; probes in {folder}")
     try:
         paths = make_probes(sizes, folder)
-        res = {} if args.skip_chain else bench_chain(paths, args.rounds, folder)
+        res = {} if args.skip_chain else bench_chain(paths, args.rounds, folder, args.serial)
         cube = bench_cube(paths, args.rounds)
         var = bench_variance(args.rounds)
     finally:
@@ -289,15 +299,17 @@ def main() -> None:
     print(f"\nload average {os.getloadavg()[0]:.2f}")
     if res:
         ids = list(res[sizes[0]]["nodes"][0])
-        print("\n| probe | decode s | chain s | chain / decode | peak RSS GiB | RSS / float32 image | "
-              + " | ".join(ids) + " |")
-        print("|---" * (6 + len(ids)) + "|")
+        ser = ["--jobs 1 s", "--jobs 1 / decode"] if args.serial else []
+        print("\n| probe | decode s | chain s | chain / decode | " + "".join(f"{c} | " for c in ser)
+              + "peak RSS GiB | RSS / float32 image | " + " | ".join(ids) + " |")
+        print("|---" * (6 + len(ser) + len(ids)) + "|")
         for w in sizes:
             r = res[w]
             image = w * (w // 2) * 3 * 4
             d, c, m = min(r["decode"]), min(r["chain"]), min(r["rss"])
             per = [min(n.get(k, np.nan) for n in r["nodes"]) for k in ids]
-            print(f"| {w}x{w // 2} | {d:.2f} | {c:.2f} | {c / d:.2f}x | {m / 2**30:.2f} | {m / image:.2f}x | "
+            sc = f"{min(r['serial']):.2f} | {min(r['serial']) / d:.2f}x | " if args.serial else ""
+            print(f"| {w}x{w // 2} | {d:.2f} | {c:.2f} | {c / d:.2f}x | {sc}{m / 2**30:.2f} | {m / image:.2f}x | "
                   + " | ".join(f"{t:.3f}" for t in per) + " |")
     print("\n| CrossToCube auto -> 512 | ours s (cold) | py360convert e2c s (warm) | speed-up |")
     print("|---|---|---|---|")
