@@ -91,3 +91,18 @@ def test_progress_between_bands_and_a_cancel_stops_the_decode(tmp_path, small_ba
 
     with pytest.raises(Cancelled):
         read_image(tmp_path / "a.exr", LIMIT, progress=cancel)
+
+
+def test_the_memory_check_counts_the_result_and_one_band(tmp_path, small_bands):
+    from nodeibl.errors import InputError
+
+    write_exr(tmp_path / "a.exr", pixels(3), ["R", "G", "B"])
+    result = 61 * 40 * 3 * 4
+    band = 7 * 40 * 3 * 4
+    # a whole-image decode held 6 floats a pixel (every channel + the result): refused at 1.5x the result
+    assert read_image(tmp_path / "a.exr", result + band)[0].shape == (61, 40, 3)
+    with pytest.raises(InputError, match="more than the"):
+        read_image(tmp_path / "a.exr", result + band - 4)
+    write_exr(tmp_path / "t.exr", pixels(3), ["R", "G", "B"], tile=16)  # tiled: one call, every channel twice
+    with pytest.raises(InputError, match="more than the"):
+        read_image(tmp_path / "t.exr", result + band)

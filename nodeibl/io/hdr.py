@@ -82,9 +82,10 @@ def read_header(path: Path, data: bytes | None = None) -> HdrHeader:
     return HdrHeader(width, height, exposure, fmt, orientation, nl + 1)
 
 
-def check_size(path: Path, width: int, height: int, channels: int, memory_limit: int) -> None:
-    """Refuse, before allocating, an image whose float32 pixels would exceed `memory_limit` bytes."""
-    need = width * height * channels * 4
+def check_size(path: Path, width: int, height: int, channels: float, memory_limit: int) -> None:
+    """Refuse, before allocating, an image whose float32 pixels would exceed `memory_limit` bytes
+    (`channels` float32 values per pixel; fractional when a band of rows is part of the peak)."""
+    need = int(width * height * channels * 4)
     if need > memory_limit:
         raise InputError(f"{path}: declared size {width}x{height} would need {need / 2**30:.1f} GiB, "
                          f"more than the {memory_limit / 2**30:.1f} GiB limit")

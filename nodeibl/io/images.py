@@ -97,13 +97,17 @@ def _read_exr(path: Path, memory_limit: int, progress=None) -> tuple[np.ndarray,
         raise InputError(f"{path}: cannot open as OpenEXR ({oiio.geterror() or 'corrupt header'})")
     try:
         spec = inp.spec()
-        # the peak holds every channel as float32 (read_image decodes them all) plus the RGB(A) result
-        check_size(path, spec.width, spec.height, spec.nchannels + min(4, max(3, spec.nchannels)), memory_limit)
         names = list(spec.channelnames)
         pick = _exr_pick(names)
         if spec.tile_width == 0 and spec.deep is False and pick is not None:
+            # the peak: the RGB(A) result plus one band of every channel (float32)
+            band = min(EXR_BAND_ROWS, spec.height) / max(1, spec.height)
+            check_size(path, spec.width, spec.height, len(pick) + band * spec.nchannels, memory_limit)
             pixels = _read_exr_bands(path, inp, spec, pick, progress)
         else:
+            # the peak holds every channel as float32 (read_image decodes them all) plus the RGB(A) result
+            check_size(path, spec.width, spec.height, spec.nchannels + min(4, max(3, spec.nchannels)),
+                       memory_limit)
             pixels = inp.read_image(0, 0, 0, spec.nchannels, oiio.FLOAT)
             if pixels is None or not hasattr(pixels, "shape"):
                 raise InputError(f"{path}: truncated or corrupt pixel data ({inp.geterror() or 'read error'})")
