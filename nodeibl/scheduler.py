@@ -404,7 +404,10 @@ class Engine:
                 except Exception:  # noqa: BLE001 - GLUnavailable and driver errors: the node reports them
                     pass
 
-        dispatch(tasks, compute, finish, peak, self.jobs, self.memory_limit, cancel, warm_gl)
+        from .blas import single_blas_thread
+
+        with single_blas_thread():  # the nodes share the cores: no BLAS threads on top (nodeibl.blas)
+            dispatch(tasks, compute, finish, peak, self.jobs, self.memory_limit, cancel, warm_gl)
 
     def _lookup(self, cls: type[NodeType], key: str) -> Outputs | None:
         if not cls.cacheable:

@@ -254,3 +254,21 @@ def test_dispatch_calls_idle_once_on_the_calling_thread_while_workers_run():
              lambda tid, res: None, lambda tid: 0, 2, 1 << 30, CancelToken(),
              idle=lambda: calls.append(threading.current_thread().name))
     assert calls == [threading.current_thread().name]
+
+
+def test_concurrent_runs_use_one_blas_thread_and_restore_it():
+    from nodeibl.blas import blas_threads, single_blas_thread
+
+    before = blas_threads()
+    if before is None:
+        pytest.skip("numpy's BLAS is not an OpenBLAS found in /proc/self/maps")
+    seen: list[int | None] = []  # BLAS threads whenever a node reports progress (on its own thread)
+    ev = Engine(jobs=2).evaluate(diamond({"seconds": 0.03}, {"seconds": 0.03}),
+                                 progress=lambda nid, f, msg: nid and seen.append(blas_threads()))
+    assert ev.ok and seen and set(seen) == {1}
+    assert blas_threads() == before
+    with single_blas_thread():
+        with single_blas_thread():
+            assert blas_threads() == 1
+        assert blas_threads() == 1
+    assert blas_threads() == before
