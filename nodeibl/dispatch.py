@@ -38,15 +38,16 @@ class Task:
 
 
 def dispatch(tasks: list[Task], compute: Callable[[str], Any], finish: Callable[[str, Any], None],
-             peak: Callable[[str], int], jobs: int, memory_limit: int, cancel: CancelToken,
-             idle: Callable[[], None] | None = None) -> None:
+             peak: Callable[[str], int], jobs: int, memory_limit: int, cancel: CancelToken) -> None:
     """Run every task (`compute(id)` -> result, then `finish(id, result)` on this thread).
 
     `tasks` is in priority order (a topological order); deps outside `tasks` count as done.
-    `peak(id)` is called once, on this thread, when the task's deps are finished. `idle()` is
-    called once, on this thread, the first time it would only wait for workers (the engine makes
-    its GL context there while HDRLoad decodes). Raises what a `compute` raised (Cancelled
-    included) after the running tasks have stopped."""
+    `peak(id)` is called once, on this thread, when the task's deps are finished. Raises what a
+    `compute` raised (Cancelled included) after the running tasks have stopped.
+
+    Nothing is done on this thread while it only waits: making the GL context there while HDRLoad
+    decoded (to take it off the critical path) slowed the decode from ~0.9 s to 1.6-2.1 s at 8K and
+    the whole run by ~1 s (3 of 3 interleaved runs), far more than the 0.09 s it would save."""
     ids = {t.id for t in tasks}
     pending = list(tasks)
     done: set[str] = set()
@@ -91,10 +92,6 @@ def dispatch(tasks: list[Task], compute: Callable[[str], Any], finish: Callable[
                 started = True
                 break  # re-scan: finishing may have made others ready
             if not started and running:
-                if idle is not None:
-                    idle, warm = None, idle
-                    warm()
-                    continue  # something may have finished meanwhile
                 harvest(wait(set(running), return_when=FIRST_COMPLETED)[0])
             elif not started and pending:  # nothing runs and nothing is ready: a dependency cycle
                 raise RuntimeError(f"tasks {[t.id for t in pending]} wait for each other")

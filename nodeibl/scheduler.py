@@ -393,21 +393,10 @@ class Engine:
                 fractions[nid] = 1.0
             release_inputs(nid)
 
-        def warm_gl() -> None:
-            """Make this thread's GL context while the workers run (70-90 ms on llvmpipe), when a
-            node still to run declares `uses_gl`; a failure is left for that node to report."""
-            if any(plan.classes[n].uses_gl for n in run_order if n not in reports):
-                from .gl import gl_context
-
-                try:
-                    gl_context()
-                except Exception:  # noqa: BLE001 - GLUnavailable and driver errors: the node reports them
-                    pass
-
         from .blas import single_blas_thread
 
         with single_blas_thread():  # the nodes share the cores: no BLAS threads on top (nodeibl.blas)
-            dispatch(tasks, compute, finish, peak, self.jobs, self.memory_limit, cancel, warm_gl)
+            dispatch(tasks, compute, finish, peak, self.jobs, self.memory_limit, cancel)
 
     def _lookup(self, cls: type[NodeType], key: str) -> Outputs | None:
         if not cls.cacheable:

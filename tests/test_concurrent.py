@@ -243,19 +243,6 @@ def test_cli_jobs_option(tmp_path, capsys):
         assert "lights" not in out and "irr" in out and "computed" in out
 
 
-def test_dispatch_calls_idle_once_on_the_calling_thread_while_workers_run():
-    calls: list[str] = []
-
-    def compute(tid: str) -> str:
-        time.sleep(0.05)
-        return tid
-
-    dispatch([Task("a", threadsafe=True), Task("b", {"a"}), Task("c", {"b"}, threadsafe=True)], compute,
-             lambda tid, res: None, lambda tid: 0, 2, 1 << 30, CancelToken(),
-             idle=lambda: calls.append(threading.current_thread().name))
-    assert calls == [threading.current_thread().name]
-
-
 def test_concurrent_runs_use_one_blas_thread_and_restore_it():
     from nodeibl.blas import blas_threads, single_blas_thread
 
