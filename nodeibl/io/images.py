@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -51,7 +52,7 @@ def read_image(path: str | Path, memory_limit: int, colorspace: str = "auto",
     if ext == ".hdr" or _starts_with(path, (b"#?RADIANCE", b"#?RGBE")):
         return _float_colorspace(*read_hdr(path, memory_limit, progress), colorspace)
     if ext == ".exr":
-        return _float_colorspace(*_read_exr(path, memory_limit), colorspace)
+        return _float_colorspace(*_read_exr(path, memory_limit, progress), colorspace)
     if ext in LDR_EXTS:
         return _read_ldr(path, memory_limit, colorspace)
     if ext == ".ktx2":
@@ -70,7 +71,25 @@ def _starts_with(path: Path, magics: tuple[bytes, ...]) -> bool:
     return head.startswith(magics)
 
 
-def _read_exr(path: Path, memory_limit: int) -> tuple[np.ndarray, dict]:
+#: scanlines an EXR is decoded in per call (OpenEXR still decodes a call's blocks on its threads)
+EXR_BAND_ROWS = 256
+
+
+def _exr_pick(names: list[str]) -> list[int] | None:
+    """Channel indices of R, G, B(, A) in that order, or None when the file has no R, G and B."""
+    pick = [names.index(c) for c in ("R", "G", "B") if c in names]
+    if len(pick) != 3:
+        return None
+    if "A" in names:
+        pick.append(names.index("A"))
+    return pick
+
+
+def _read_exr(path: Path, memory_limit: int, progress=None) -> tuple[np.ndarray, dict]:
+    """An EXR as (H, W, 3 or 4) float32. Scanline files are decoded a band of rows at a time
+    straight into the result (no full-size decode buffer and copy next to it: about half the
+    peak memory and page faults of one `read_image`; `progress(fraction)` between bands, which
+    may raise to cancel); tiled ones in one call."""
     import OpenImageIO as oiio
 
     inp = oiio.ImageInput.open(str(path))
@@ -78,26 +97,50 @@ def _read_exr(path: Path, memory_limit: int) -> tuple[np.ndarray, dict]:
         raise InputError(f"{path}: cannot open as OpenEXR ({oiio.geterror() or 'corrupt header'})")
     try:
         spec = inp.spec()
-        # the peak holds every channel as float32 (read_image decodes them all) plus the RGB(A) result
-        check_size(path, spec.width, spec.height, spec.nchannels + min(4, max(3, spec.nchannels)), memory_limit)
         names = list(spec.channelnames)
-        pixels = inp.read_image(0, 0, 0, spec.nchannels, oiio.FLOAT)
-        if pixels is None or not hasattr(pixels, "shape"):
-            raise InputError(f"{path}: truncated or corrupt pixel data ({inp.geterror() or 'read error'})")
+        pick = _exr_pick(names)
+        if spec.tile_width == 0 and spec.deep is False and pick is not None:
+            # the peak: the RGB(A) result plus one band of every channel (float32)
+            band = min(EXR_BAND_ROWS, spec.height) / max(1, spec.height)
+            check_size(path, spec.width, spec.height, len(pick) + band * spec.nchannels, memory_limit)
+            pixels = _read_exr_bands(path, inp, spec, pick, progress)
+        else:
+            # the peak holds every channel as float32 (read_image decodes them all) plus the RGB(A) result
+            check_size(path, spec.width, spec.height, spec.nchannels + min(4, max(3, spec.nchannels)),
+                       memory_limit)
+            pixels = inp.read_image(0, 0, 0, spec.nchannels, oiio.FLOAT)
+            if pixels is None or not hasattr(pixels, "shape"):
+                raise InputError(f"{path}: truncated or corrupt pixel data ({inp.geterror() or 'read error'})")
+            pixels = np.asarray(pixels, np.float32).reshape(spec.height, spec.width, spec.nchannels)
+            if pick is not None:
+                if pick != list(range(pixels.shape[2])):  # already R, G, B(, A) in order: no copy
+                    pixels = pixels[:, :, pick]
+            elif pixels.shape[2] == 1 or pixels.shape[2] == 2:
+                pixels = as_rgb(pixels)
+            else:
+                pixels = pixels[:, :, :4]
     finally:
         inp.close()
-    pixels = np.asarray(pixels, np.float32).reshape(spec.height, spec.width, spec.nchannels)
-    pick = [names.index(c) for c in ("R", "G", "B") if c in names]
-    if len(pick) == 3:
-        if "A" in names:
-            pick.append(names.index("A"))
-        if pick != list(range(pixels.shape[2])):  # already R, G, B(, A) in order: no copy
-            pixels = pixels[:, :, pick]
-    elif pixels.shape[2] == 1 or pixels.shape[2] == 2:
-        pixels = as_rgb(pixels)
-    else:
-        pixels = pixels[:, :, :4]
     return np.ascontiguousarray(pixels), {"format": "exr", "channels": names}
+
+
+def _read_exr_bands(path: Path, inp: Any, spec: Any, pick: list[int], progress=None) -> np.ndarray:
+    import OpenImageIO as oiio
+
+    lo, hi = min(pick), max(pick) + 1  # one contiguous channel range per call
+    sel = [c - lo for c in pick]
+    out = np.empty((spec.height, spec.width, len(pick)), np.float32)
+    y0 = spec.y
+    for r in range(0, spec.height, EXR_BAND_ROWS):
+        r1 = min(r + EXR_BAND_ROWS, spec.height)
+        band = inp.read_scanlines(0, 0, y0 + r, y0 + r1, 0, lo, hi, oiio.FLOAT)
+        if band is None or not hasattr(band, "shape"):
+            raise InputError(f"{path}: truncated or corrupt pixel data ({inp.geterror() or 'read error'})")
+        band = np.asarray(band, np.float32).reshape(r1 - r, spec.width, hi - lo)
+        out[r:r1] = band if sel == list(range(hi - lo)) else band[:, :, sel]
+        if progress is not None:
+            progress(r1 / spec.height)
+    return out
 
 
 def _float_colorspace(pixels: np.ndarray, meta: dict, colorspace: str) -> tuple[np.ndarray, dict]:
@@ -247,6 +290,10 @@ def _write_float(path: Path, px: np.ndarray, precision: str = "auto") -> None:
             raise InputError(f"{path}: write failed ({oiio.geterror()})")
 
 
+#: zlib level of written PNGs (0-9): what `run -o x.png`, Save and the figures get
+PNG_COMPRESS_LEVEL = 3
+
+
 def _write_ldr(path: Path, px: np.ndarray, display_referred: bool) -> None:
     import imageio.v3 as iio
 
@@ -258,5 +305,9 @@ def _write_ldr(path: Path, px: np.ndarray, display_referred: bool) -> None:
     else:
         enc = linear_to_srgb(rgb)
     data = np.round(enc * 255.0).astype(np.uint8)
+    ext = path.suffix.lower()
+    # PNG: zlib level 3, not Pillow's 6: 2.5-3x faster to write a 1024^2 render (0.12 vs 0.33 s),
+    # files ~20 % larger; the pixels are the same
+    extra = {"compress_level": PNG_COMPRESS_LEVEL} if ext == ".png" else {}
     with atomic_path(path) as tmp:
-        iio.imwrite(tmp, data, extension=path.suffix.lower())
+        iio.imwrite(tmp, data, extension=ext, **extra)
