@@ -19,6 +19,8 @@ Pictures (real-time | path traced | error map, +-10 % saturated) are written for
 from __future__ import annotations
 
 import argparse
+import hashlib
+import json
 import sys
 import time
 from pathlib import Path
@@ -83,13 +85,41 @@ def realtime(objects, background, size, lights=None, ground=False) -> np.ndarray
     return box_down(out["image"].pixels.astype(np.float64), SUPER)
 
 
-def traced(objects, background, size, spp, variant, ground=False) -> tuple[np.ndarray, float]:
-    """(mean of two half-spp renders, their noise estimate at the full spp)."""
+def set_super(k: int) -> None:
+    """RenderToFBO's supersampling (`--super`): 1 shows what one sample a pixel leaves (the noise of
+    `accurate` pbr's per-pixel sample sets that 8x averages out)."""
+    global SUPER
+    SUPER = k
+
+
+def _cache_key(objects, probe: str, size: int, spp: int, seed: int, variant: str, ground: bool) -> str:
+    """What a path-traced half depends on: the probe, the objects' Mitsuba BSDFs and mesh sizes, the render."""
+    desc = {"probe": probe, "size": size, "spp": spp, "seed": seed, "variant": variant, "ground": ground,
+            "camera": CAMERA, "bsdfs": [pt.bsdf_for(o) for o in objects],
+            "meshes": [int(len(o.mesh.positions)) for o in objects]}
+    return hashlib.sha1(json.dumps(desc, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def traced(objects, background, size, spp, variant, ground=False, cache: Path | None = None,
+           probe: str = "") -> tuple[np.ndarray, float]:
+    """(mean of two half-spp renders, their noise estimate at the full spp). With `cache`, each half is
+    kept there as .npy under a key of what it depends on (so realtime and accurate rows share one truth)."""
     halves = []
     for seed in (1, 2):
+        path = None
+        if cache is not None:
+            path = cache / f"{probe}-{_cache_key(objects, probe, size, spp, seed, variant, ground)}.npy"
+            if path.exists():
+                halves.append(np.load(path, allow_pickle=False).astype(np.float64))
+                continue
         out, _ = run_node("PathTrace", {"objects": objects, "background": background}, width=size, height=size,
                           spp=max(1, spp // 2), seed=seed, max_depth=16, variant=variant, ground=ground, **CAMERA)
         halves.append(out["image"].pixels.astype(np.float64))
+        if path is not None:
+            cache.mkdir(parents=True, exist_ok=True)
+            tmp = path.with_suffix(".tmp.npy")
+            np.save(tmp, halves[-1].astype(np.float32), allow_pickle=False)
+            tmp.replace(path)
     a, b = halves
     err, _ = cmp.compare(a, b)
     noise = float(np.sqrt(np.nanmean(err**2)) / 2) if np.isfinite(err).any() else float("nan")
@@ -118,16 +148,28 @@ def main(argv: list[str]) -> int:
     ap.add_argument("--probes", nargs="*", default=PROBES)
     ap.add_argument("--size", type=int, default=96)
     ap.add_argument("--spp", type=int, default=4096)
+    ap.add_argument("--probe-spp", nargs="*", default=["ennis=16384"], metavar="PROBE=SPP",
+                    help="per-probe spp overriding --spp (default ennis=16384: its small bright window keeps "
+                    "4096 spp at 2.4-3.4 %% noise; issue 13 wants the reference under 1.5 %%); --probe-spp "
+                    "with nothing after it: --spp everywhere")
+    ap.add_argument("--cache", default="", help="folder keeping the path-traced halves (.npy) between runs "
+                    "(e.g. /tmp/pt-cache; never committed)")
     ap.add_argument("--variant", default="llvm_ad_rgb" if pt.find_libllvm() else "scalar_rgb")
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--levels", type=int, default=None, help="SpecularConvolve levels (default: the node's)")
     ap.add_argument("--only", default="", help="run only the scenes whose name contains this (e.g. pbr); "
                     "skips the shadow scene and the figure unless it matches 'shadows'")
     ap.add_argument("--pictures", default="uffizi", help="the probe whose pictures go into the document")
+    ap.add_argument("--super", type=int, default=SUPER, help="RenderToFBO supersampling (box-filtered)")
     ap.add_argument("--out", default=str(ROOT / "docs" / "accuracy.md"))
     args = ap.parse_args(argv)
+    set_super(args.super)
     if args.quick:
         args.probes, args.size, args.spp = args.probes[:2] if args.probes != PROBES else ["uffizi", "grace"], 48, 256
+    probe_spp = {k: int(v) for k, v in (e.split("=", 1) for e in args.probe_spp)}
+    if args.quick:
+        probe_spp = {}
+    cache = Path(args.cache) if args.cache else None
     if args.pictures not in args.probes:
         args.pictures = args.probes[0]
     t0 = time.perf_counter()
@@ -150,7 +192,8 @@ def main(argv: list[str]) -> int:
             obj = run_node("MaterialShader", {"mesh": sphere, "specular": cube, "diffuse": irr[method],
                                               "prefiltered": pre}, **params)[0]["object"]
             rt = realtime([obj], cube, args.size)
-            truth, noise = traced([obj], cube, args.size, args.spp, args.variant)
+            truth, noise = traced([obj], cube, args.size, probe_spp.get(probe, args.spp), args.variant,
+                                  cache=cache, probe=probe)
             err, s = cmp.compare(rt, truth)
             rows[name].append({"probe": probe, "rms": s["rms"], "mean": s["mean"], "nrms": s["rms_normalized"],
                                "ratio": s["luminance_ratio"], "noise": noise})
@@ -166,7 +209,8 @@ def main(argv: list[str]) -> int:
         obj = run_node("MaterialShader", {"mesh": sphere, "diffuse": irr["exact"]}, shader="diffuse")[0]["object"]
         lights = run_node("MedianCut", {"image": image}, count=64)[0]["lights"]
         rt = realtime([obj], cube, args.size, lights, ground=True)
-        truth, noise = traced([obj], cube, args.size, args.spp, args.variant, ground=True)
+        truth, noise = traced([obj], cube, args.size, probe_spp.get(probe, args.spp), args.variant, ground=True,
+                              cache=cache, probe=probe)
         cam = OrbitCamera(**CAMERA)
         cov = rr.render_reference([rr.Sphere((0, 0, 0), 1.0, obj)], cam, args.size, args.size, supersample=4)[..., 3]
         near = cov > 0
@@ -192,6 +236,11 @@ def main(argv: list[str]) -> int:
     return 0
 
 
+def _spp_note(args) -> str:
+    extra = [e.replace("=", " ") for e in args.probe_spp if e.split("=", 1)[0] in args.probes] if not args.quick else []
+    return f" ({', '.join(extra)})" if extra else ""
+
+
 def _pct(v: float) -> str:
     return f"{100 * v:.1f} %"
 
@@ -200,7 +249,8 @@ def write_markdown(path: Path, rows: dict, args, seconds: float) -> None:
     goals = {name: (goal, check) for name, _, _, goal, check in SCENES}
     lines = ["# Accuracy: real-time shaders against the path tracer", "",
              "Generated by `python docs/make_accuracy.py` (do not edit by hand). Unit sphere (64 rings), "
-             f"probes {', '.join(args.probes)}, {args.size}x{args.size} pixels, PathTrace {args.spp} spp "
+             f"probes {', '.join(args.probes)}, {args.size}x{args.size} pixels, "
+             f"PathTrace {args.spp} spp{_spp_note(args)} "
              f"({args.variant}), RenderToFBO at {SUPER}x box-filtered. Per-pixel relative luminance error over "
              "the fully covered sphere pixels; `noise` is the path tracer's own (the floor below which no number means "
              f"anything). Run time {seconds:.0f} s on a shared 2-core machine.", "",

@@ -119,40 +119,81 @@ vec3 refractedEnv(vec3 I, vec3 N, float e, vec3 R) {
 #endif
 
 #ifdef PBR_ACCURATE
-// pbr `quality = accurate`: material.py `fis_specular`, sample for sample (Hammersley GGX half vectors,
-// Duff et al. tangent frame, each light direction read from the environment's box mips at the level
-// whose texel covers the sample's solid angle: filtered importance sampling). What depends only on the
-// sample and the roughness comes from the CPU (`fisH`: tangent-space h and the lod's constant part).
+// pbr `quality = accurate`: pbr_vndf.py `fis_specular`, sample for sample (visible-normal GGX samples in a
+// frame whose tangent follows the view, the Hammersley set shifted per pixel, each light direction read
+// from the environment's box mips at the level whose texel covers the sample's share of the lobe, finer
+// by LOD_BIAS; normalised by the samples' weights and scaled by the DFG table's energy).
 uniform samplerCube envChain;
 uniform float envLevels;
-uniform vec4 fisH[FIS_SAMPLES];  // xyz: h in (t, b, n); w: 0.5 log2(4 / (S D(n.h) n.h Omega_p))
+uniform float fisLod0;           // 0.5 log2(1 / (S Omega_p)) + LOD_BIAS
+uniform vec4 fisU[FIS_SAMPLES];  // the Hammersley points (u1, cos 2 pi u2, sin 2 pi u2, 0)
 
-vec3 fisSpecular(vec3 N, vec3 V, vec3 f0, float nov) {
+uint wangHash(uint s) {
+    s = (s ^ 61u) ^ (s >> 16);
+    s *= 9u;
+    s = s ^ (s >> 4);
+    s *= 0x27d4eb2du;
+    return s ^ (s >> 15);
+}
+
+// pbr_vndf.py `pixel_shift`: the pixel's Cranley-Patterson shift of the sample set
+vec2 pixelShift() {
+    uvec2 p = uvec2(gl_FragCoord.xy);
+    uint h1 = wangHash(p.x * 1973u + p.y * 9277u + 26699u);
+    uint h2 = wangHash(h1);
+    return vec2(float(h1 >> 8u), float(h2 >> 8u)) * (1.0 / 16777216.0);
+}
+
+vec3 fisSpecular(vec3 N, vec3 V, vec3 f0, vec3 energy) {
     float alpha = max(roughness * roughness, 1e-4);
     float a2 = alpha * alpha;
-    float sgn = N.z >= 0.0 ? 1.0 : -1.0;
-    float a = -1.0 / (sgn + N.z);
-    float b = N.x * N.y * a;
-    vec3 T = vec3(1.0 + sgn * N.x * N.x * a, sgn * b, -sgn * N.x);
-    vec3 Bt = vec3(b, sgn + N.y * N.y * a, -N.y);
-    float gvK = sqrt(nov * nov * (1.0 - a2) + a2);
-    vec3 acc = vec3(0.0);
+    vec3 T = V - N * dot(N, V);
+    float lt = length(T);
+    if (lt > 1e-5) {
+        T /= lt;
+    } else {  // head-on: Duff et al.'s frame
+        float sgn = N.z >= 0.0 ? 1.0 : -1.0;
+        float a = -1.0 / (sgn + N.z);
+        T = vec3(1.0 + sgn * N.x * N.x * a, sgn * N.x * N.y * a, -sgn * N.x);
+    }
+    vec3 Bt = cross(N, T);
+    vec3 vl = normalize(vec3(dot(V, T), dot(V, Bt), max(dot(V, N), 1e-4)));
+    float nov = vl.z;
+    float lamV = 0.5 * (sqrt(1.0 + a2 * (1.0 - nov * nov) / (nov * nov)) - 1.0);
+    // Heitz 2018's visible-normal warp: everything but the disk point is the pixel's
+    vec3 vh = normalize(vec3(alpha * vl.x, alpha * vl.y, vl.z));
+    float lensq = vh.x * vh.x + vh.y * vh.y;
+    vec3 t1 = lensq > 1e-14 ? vec3(-vh.y, vh.x, 0.0) * inversesqrt(lensq) : vec3(1.0, 0.0, 0.0);
+    vec3 t2 = cross(vh, t1);
+    float sw = 0.5 * (1.0 + vh.z);
+    vec2 shift = pixelShift();
+    float cs = cos(6.28318530717958648 * shift.y), sn = sin(6.28318530717958648 * shift.y);
+    float lod0 = fisLod0 + 0.5 * log2(3.14159265358979 * (1.0 + lamV) * 4.0 * nov / a2);
+    vec3 acc = vec3(0.0), wsum = vec3(0.0);
     for (int k = 0; k < FIS_SAMPLES; ++k) {
-        vec4 s = fisH[k];
-        vec3 h = s.x * T + s.y * Bt + s.z * N;
-        float voh = dot(V, h);
-        vec3 l = 2.0 * voh * h - V;
-        float nol = dot(N, l);
-        if (nol > 0.0 && voh > 0.0) {
-            float lod = clamp(s.w + 0.5 * log2(voh), 0.0, envLevels - 1.0);
-            float vis = 0.5 / max(nol * gvK + nov * sqrt(nol * nol * (1.0 - a2) + a2), 1e-30);
-            float x = 1.0 - min(voh, 1.0);
+        vec4 q = fisU[k];
+        float r = sqrt(fract(q.x + shift.x));
+        float p1 = r * (q.y * cs - q.z * sn);
+        float p2 = (1.0 - sw) * sqrt(max(0.0, 1.0 - p1 * p1)) + sw * (r * (q.z * cs + q.y * sn));
+        float p3 = sqrt(max(0.0, 1.0 - p1 * p1 - p2 * p2));
+        vec3 nh = p1 * t1 + p2 * t2 + p3 * vh;
+        vec3 h = normalize(vec3(alpha * nh.x, alpha * nh.y, max(nh.z, 1e-6)));
+        float voh = dot(vl, h);
+        vec3 l = 2.0 * voh * h - vl;
+        if (l.z > 0.0) {
+            float nol = max(l.z, 1e-6);
+            float lamL = 0.5 * (sqrt(1.0 + a2 * (1.0 - nol * nol) / (nol * nol)) - 1.0);
+            float g = (1.0 + lamV) / (1.0 + lamV + lamL);  // G2 / G1(v)
+            float d = h.z * h.z * (a2 - 1.0) + 1.0;
+            float lod = clamp(lod0 + log2(d), 0.0, envLevels - 1.0);  // fisLod0 - 0.5 log2(pdf)
+            float x = 1.0 - clamp(voh, 0.0, 1.0);
             float x2 = x * x;
-            vec3 F = f0 + (1.0 - f0) * (x2 * x2 * x);
-            acc += textureLod(envChain, l, lod).rgb * F * (vis * 4.0 * nol * voh / s.z);
+            vec3 w = g * (f0 + (1.0 - f0) * (x2 * x2 * x));
+            acc += w * textureLod(envChain, l.x * T + l.y * Bt + l.z * N, lod).rgb;
+            wsum += w;
         }
     }
-    return acc / float(FIS_SAMPLES);
+    return energy * acc / max(wsum, vec3(1e-30));
 }
 #endif
 
@@ -190,10 +231,10 @@ void main() {
     vec3 f0 = mix(vec3(0.04), albedo, metallic);
     vec3 fr = f0 + (max(vec3(1.0 - roughness), f0) - f0) * pow(1.0 - ndv, 5.0);
     vec3 kd = (1.0 - fr) * (1.0 - metallic);
-#ifdef PBR_ACCURATE
-    c = kd * albedo * irradiance(N, vWorld) + fisSpecular(N, -I, f0, ndv);
-#else
     vec2 ab = texture(brdfLut, vec2(ndv, roughness)).rg;
+#ifdef PBR_ACCURATE
+    c = kd * albedo * irradiance(N, vWorld) + fisSpecular(N, -I, f0, f0 * ab.x + ab.y);
+#else
     // material.py `dominant_direction`: R pulled toward N (Frostbite's fit, alpha = roughness^2)
     float a = roughness * roughness;
     float lerpF = (1.0 - a) * (sqrt(1.0 - a) + a);

@@ -13,7 +13,7 @@ R = reflect(I, N), E(N) = diffuse irradiance in E/pi units, env = the `specular`
 - pbr:                  GGX split sum: kD * albedo * E(N) + pre(R', roughness) * (F0 * A + B), R' =
                         `dominant_direction` (R pulled toward N); with
                         quality = accurate the specular term is `fis_specular` instead (per pixel,
-                        no N = V = R assumption, the Fresnel and visibility of every sample)
+                        visible-normal samples of the real lobe, no N = V = R assumption; pbr_vndf.py)
 - lit:                  Lambert + normalised Blinn-Phong from the lights (+ irradiance ambient)
 
 F is the seed's empirical term (equation 7) F = bias + scale * (1 + dot(I, N))^power with
@@ -69,11 +69,11 @@ DEFAULTS: dict[str, object] = {
     "metallic": 0.0,
     "interfaces": "two",  # refraction / dispersion on closed meshes: enter and leave (one: entry only)
     "quality": "realtime",  # pbr: realtime = split sum; accurate = per-pixel filtered importance sampling
-    "accurate_samples": 256,  # pbr accurate: GGX samples a pixel (FIS_SAMPLES)
+    "accurate_samples": 64,  # pbr accurate: GGX samples a pixel (FIS_SAMPLES)
 }
 QUALITIES = ("realtime", "accurate")
-FIS_SAMPLES = 256  # pbr `accurate`: default GGX samples a pixel (64 left 18-50 % RMS on ennis's window)
-MAX_FIS_SAMPLES = 1024  # object.frag's `fisH` array: 4096 uniform components
+FIS_SAMPLES = 64  # pbr `accurate`: default visible-normal samples a pixel (README "Ground truth")
+MAX_FIS_SAMPLES = 1024  # object.frag's `fisU` array (a vec4 slot each: 4096 uniform components)
 INTERFACES = ("two", "one")
 
 
@@ -267,72 +267,26 @@ def box_chain(faces: np.ndarray) -> list[np.ndarray]:
 
 
 def hammersley(n: int) -> np.ndarray:
-    """(n, 2) Hammersley points as object.frag makes them ((i + 0.5)/n, bit-reversed i / 2^32)."""
+    """(n, 2) Hammersley points as object.frag gets them (`fisU`): ((i + 0.5)/n, bit-reversed i / 2^32)."""
     return specular.hammersley(n)
 
 
-def fis_lod(pdf: np.ndarray, samples: int, size0: int, levels: int) -> np.ndarray:
-    """Filtered importance sampling (GPU Gems 3 ch. 20): the mip whose texel covers the sample's solid
-    angle 1 / (samples pdf); no +1 bias (specular.py's measurement)."""
-    omega_p = 4.0 * np.pi / (6.0 * size0 * size0)
-    lod = 0.5 * np.log2(1.0 / (samples * np.maximum(pdf, 1e-30)) / omega_p)
-    return np.clip(lod, 0.0, levels - 1.0)
+def fis_table(samples: int) -> np.ndarray:
+    """(samples, 4) float32 for object.frag's `fisU`: the Hammersley set every pixel shifts
+    (`pbr_vndf.sample_table`)."""
+    from . import pbr_vndf
 
-
-def fis_table(roughness: float, samples: int, size0: int) -> np.ndarray:
-    """(samples, 4) float32 per-sample constants of `fis_specular` for object.frag's `fisH`: tangent-space
-    half vector (x, y, z = n.h) and the lod's view-independent part 0.5 log2(4 / (S D(n.h) n.h Omega_p))
-    (the lod is that + 0.5 log2(v.h), clamped)."""
-    alpha = max(float(roughness) ** 2, 1e-4)
-    a2 = alpha * alpha
-    u = hammersley(samples)
-    cos_t = np.sqrt((1.0 - u[:, 0]) / (1.0 + (a2 - 1.0) * u[:, 0]))
-    sin_t = np.sqrt(np.maximum(0.0, 1.0 - cos_t * cos_t))
-    phi = 2.0 * np.pi * u[:, 1]
-    d = cos_t * cos_t * (a2 - 1.0) + 1.0
-    dcos = a2 / (np.pi * d * d) * cos_t
-    omega_p = 4.0 * np.pi / (6.0 * size0 * size0)
-    c = 0.5 * np.log2(4.0 / (samples * np.maximum(dcos, 1e-30) * omega_p))
-    return np.stack([sin_t * np.cos(phi), sin_t * np.sin(phi), cos_t, c], axis=1).astype(np.float32)
+    return pbr_vndf.sample_table(samples)
 
 
 def fis_specular(chain: list[np.ndarray], n: np.ndarray, v: np.ndarray, f0: np.ndarray, roughness: float,
-                 samples: int = FIS_SAMPLES) -> np.ndarray:
-    """GGX specular radiance (..., 3) at normals n toward unit views v (surface -> eye), by `samples` GGX
-    half vectors per point, each light direction read from the box chain at its `fis_lod`:
-    (1/S) sum L(l) F(v.h) Vis(n.v, n.l) 4 (n.l)(v.h)/(n.h), height-correlated Smith, Schlick F."""
-    from .cubemap import sample_cube
+                 samples: int = FIS_SAMPLES, shift: np.ndarray | None = None) -> np.ndarray:
+    """GGX specular radiance (..., 3) of `accurate` pbr at unit normals n toward unit views v (surface ->
+    eye): `pbr_vndf.fis_specular` (visible-normal samples shifted per pixel by `shift`, box chain reads,
+    normalised) with the DFG table's energy F0 A + B (height-correlated Smith, Schlick F)."""
+    from . import pbr_vndf
 
-    alpha = max(float(roughness) ** 2, 1e-4)
-    a2 = alpha * alpha
-    t, b = specular.tangent_frames(n)
     nov = np.clip(np.sum(n * v, axis=-1), 1e-4, 1.0)
-    acc = np.zeros(n.shape[:-1] + (3,))
-    levels, size0 = len(chain), chain[0].shape[1]
-    for ux, uy in hammersley(samples):
-        cos_t = np.sqrt((1.0 - ux) / (1.0 + (a2 - 1.0) * ux))
-        sin_t = np.sqrt(max(0.0, 1.0 - cos_t * cos_t))
-        phi = 2.0 * np.pi * uy
-        h = (sin_t * np.cos(phi)) * t + (sin_t * np.sin(phi)) * b + cos_t * n
-        voh = np.sum(v * h, axis=-1)
-        l = 2.0 * voh[..., None] * h - v
-        nol = np.sum(n * l, axis=-1)
-        ok = (nol > 0.0) & (voh > 0.0)
-        d = cos_t * cos_t * (a2 - 1.0) + 1.0
-        pdf = a2 / (np.pi * d * d) * cos_t / (4.0 * np.maximum(voh, 1e-8))
-        lod = fis_lod(pdf, samples, size0, levels)
-        lo = np.floor(lod).astype(np.int64)
-        fr = (lod - lo)[..., None]
-        radiance = np.zeros(acc.shape)
-        for k in np.unique(lo[ok]):
-            sel = ok & (lo == k)
-            a = sample_cube(chain[k], l[sel])[..., :3].astype(np.float64)
-            nxt = sample_cube(chain[min(k + 1, levels - 1)], l[sel])[..., :3].astype(np.float64)
-            radiance[sel] = a * (1 - fr[sel]) + nxt * fr[sel]
-        nol_c = np.maximum(nol, 1e-8)
-        vis = specular.smith_ggx_correlated(nov, nol_c, alpha)
-        fc = (1.0 - np.clip(voh, 0.0, 1.0)) ** 5
-        f = f0 + (1.0 - f0) * fc[..., None]
-        w = np.where(ok, vis * 4.0 * nol_c * np.maximum(voh, 0.0) / cos_t, 0.0)
-        acc += radiance * f * w[..., None]
-    return acc / samples
+    ab = sample_2d(brdf_lut(), nov, np.full(nov.shape, float(roughness)))
+    energy = f0 * ab[..., :1] + ab[..., 1:]
+    return pbr_vndf.fis_specular(chain, n, v, f0, roughness, energy, samples, shift)

@@ -34,6 +34,7 @@ from .. import gl
 from ..datatypes import Cube, Lights, Object
 from ..errors import InputError
 from . import material as mat
+from . import pbr_vndf
 from .camera import OrbitCamera, gl_bytes
 from .mesh_topology import closed_outward, components, opening_caps, watertight
 from .render_resources import FORMATS, GLResources, RenderSettings, inside, scene_bounds, validate_object
@@ -208,7 +209,8 @@ class SceneRenderer(ShadowsAndGround, GLResources):
             textures["envChain"] = self._chain(obj.specular if obj.specular is not None else obj.prefiltered)
             size0 = textures["envChain"].size[0]
             uniforms["envLevels"] = float(int(math.log2(size0)) + 1)
-            uniforms["fisH"] = mat.fis_table(float(m["roughness"]), int(m["accurate_samples"]), size0).tobytes()
+            uniforms["fisU"] = mat.fis_table(int(m["accurate_samples"])).tobytes()
+            uniforms["fisLod0"] = pbr_vndf.lod_constant(int(m["accurate_samples"]), size0)
         if obj.shader == "pbr":
             cube = obj.prefiltered if obj.prefiltered is not None else obj.specular
             levels = cube.levels

@@ -14,6 +14,7 @@ import numpy as np
 
 from ..datatypes import Cube, Lights, Object
 from . import material as mat
+from . import pbr_vndf
 from .camera import OrbitCamera
 from .cubemap import sample_cube
 
@@ -85,10 +86,12 @@ class LightSplit:
 
 def shade(obj: Object, p: np.ndarray, n: np.ndarray, i: np.ndarray, split: LightSplit,
           visibility: Callable[[np.ndarray, np.ndarray], np.ndarray],
-          exit_at: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None) -> np.ndarray:
+          exit_at: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
+          frag: np.ndarray | None = None) -> np.ndarray:
     """Radiance (..., 3) leaving surface points p with unit normals n (facing the eye) toward the eye
     along unit view rays i (eye -> surface). `exit_at(p, t)` gives the outward normal where the inside
-    ray p + s t leaves a closed mesh: then refraction goes through both interfaces."""
+    ray p + s t leaves a closed mesh: then refraction goes through both interfaces. `frag` (..., 2) are
+    the points' integer window coordinates (GL's gl_FragCoord, y up), which `accurate` pbr hashes."""
     m = {**mat.DEFAULTS, **obj.material}
     albedo = np.asarray(m["albedo"], np.float64)
     cos_in = np.clip(-np.sum(i * n, axis=-1), 0.0, 1.0)
@@ -143,14 +146,15 @@ def shade(obj: Object, p: np.ndarray, n: np.ndarray, i: np.ndarray, split: Light
             out[..., c] = t * (1 - f) + refl[..., c] * f
         return out
     if s == "pbr":
-        return _pbr(obj, m, albedo, cos_in, r, irradiance, n, i)
+        return _pbr(obj, m, albedo, cos_in, r, irradiance, n, i, frag)
     if s == "lit":
         return _lit(m, albedo, n, p, i, split, visibility, irradiance)
     raise ValueError(f"unknown shader '{s}'")
 
 
 def _pbr(obj: Object, m: dict, albedo: np.ndarray, cos_in: np.ndarray, r: np.ndarray,
-         irradiance: Callable[[], np.ndarray], n: np.ndarray, i: np.ndarray) -> np.ndarray:
+         irradiance: Callable[[], np.ndarray], n: np.ndarray, i: np.ndarray,
+         frag: np.ndarray | None = None) -> np.ndarray:
     rough, metal = float(m["roughness"]), float(m["metallic"])
     ndv = np.maximum(cos_in, 1e-4)[..., None]
     f0 = 0.04 * (1 - metal) + albedo * metal
@@ -160,7 +164,9 @@ def _pbr(obj: Object, m: dict, albedo: np.ndarray, cos_in: np.ndarray, r: np.nda
     if m.get("quality", "realtime") == "accurate":
         src = obj.specular if obj.specular is not None else obj.prefiltered
         chain = mat.box_chain(mat.fis_source(src))
-        return kd * albedo * irradiance() + mat.fis_specular(chain, n, -i, f0, rough, int(m["accurate_samples"]))
+        shift = None if frag is None else pbr_vndf.pixel_shift(frag[..., 0], frag[..., 1])
+        return kd * albedo * irradiance() + mat.fis_specular(chain, n, -i, f0, rough, int(m["accurate_samples"]),
+                                                             shift)
     cube = obj.prefiltered if obj.prefiltered is not None else obj.specular
     pre = _prefiltered(cube, mat.dominant_direction(n, r, rough), rough) if cube is not None else np.zeros(r.shape)
     return kd * albedo * irradiance() + pre * (f0 * ab[..., :1] + ab[..., 1:])
@@ -231,6 +237,8 @@ def render_reference(spheres: Sequence[Sphere], camera: OrbitCamera, width: int,
 
     eye = camera.eye
     acc = np.zeros((height, width, 4))
+    rows, cols = np.mgrid[0:height, 0:width]
+    frag = np.stack([cols, height - 1 - rows], axis=-1)  # gl_FragCoord of every pixel
     offsets = (np.arange(supersample) + 0.5) / supersample
     for oy in offsets:
         for ox in offsets:
@@ -260,7 +268,7 @@ def render_reference(spheres: Sequence[Sphere], camera: OrbitCamera, width: int,
                     continue
                 p = eye + d[sel] * t[sel][:, None]
                 n = (p - np.asarray(sp.center)) / sp.radius
-                rgb[sel] = shade(sp.obj, p, n, d[sel], split, visibility, _sphere_exit(sp))
+                rgb[sel] = shade(sp.obj, p, n, d[sel], split, visibility, _sphere_exit(sp), frag[sel])
                 alpha[sel] = 1.0
             acc[..., :3] += rgb
             acc[..., 3] += alpha

@@ -1,0 +1,99 @@
+"""The environment's few very bright regions as point lights, for pbr (issue 13).
+
+A lat-long probe's window or sun holds most of its energy in a few texels. Sampling the GGX lobe (the
+split sum's one prefiltered read, or `accurate`'s few dozen samples) either blurs that energy into dark
+pixels or misses it; the path tracer samples the emitter directly. So pbr splits the environment:
+
+    L = min(L, T) + sum_i E_i delta(l_i)        (plus what the first `count` clusters leave over)
+
+T = `threshold` x the mean luminance; every texel's excess over T joins the nearest of up to `count`
+clusters (greedy: seeded at the brightest unassigned excess, gathering excess within `radius` degrees),
+each a point light with the cluster's energy E_i (excess radiance x solid angle, summed) at its
+energy-weighted mean direction. The lights are shaded with the full, view-dependent GGX BRDF; what the
+split sum or the samples see is the residual, with a small dynamic range.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import specular
+from .cubemap import face_directions, texel_solid_angles
+
+LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
+MAX_LIGHTS = 32  # object.frag's `envLight` arrays
+THRESHOLD = 8.0  # over the mean luminance
+RADIUS = 4.0  # degrees
+
+
+def extract(faces: np.ndarray, count: int = MAX_LIGHTS, threshold: float = THRESHOLD,
+            radius: float = RADIUS) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(directions (k, 3), energies (k, 3), residual faces) of a cube (6, n, n, C >= 3)."""
+    f = np.asarray(faces[..., :3], np.float64)
+    n = f.shape[1]
+    d = face_directions(n).reshape(-1, 3)
+    dw = texel_solid_angles(n).reshape(-1)
+    rgb = f.reshape(-1, 3)
+    y = rgb @ LUMINANCE
+    mean = float((y * dw).sum() / dw.sum())
+    t = threshold * mean
+    over = y > t
+    if mean <= 0 or not over.any():
+        return np.zeros((0, 3)), np.zeros((0, 3)), faces
+    scale = np.where(over, t / np.maximum(y, 1e-30), 1.0)  # keep the colour, clamp the luminance
+    excess = rgb * (1.0 - scale)[:, None]
+    idx = np.nonzero(over)[0]
+    ex_y = (excess[idx] @ LUMINANCE) * dw[idx]
+    free = np.ones(len(idx), bool)
+    cos_r = math.cos(math.radians(radius))
+    dirs, energies, taken = [], [], np.zeros(len(idx), bool)
+    for _ in range(count):
+        if not free.any():
+            break
+        seed = idx[np.argmax(np.where(free, ex_y, -1.0))]
+        member = free & (d[idx] @ d[seed] >= cos_r)
+        w = ex_y[member]
+        c = (d[idx[member]] * w[:, None]).sum(axis=0)
+        dirs.append(c / max(float(np.linalg.norm(c)), 1e-30))
+        energies.append((excess[idx[member]] * dw[idx[member], None]).sum(axis=0))
+        free &= ~member
+        taken |= member
+    residual = rgb.copy()
+    residual[idx[taken]] -= excess[idx[taken]]
+    out = np.asarray(faces, np.float32).copy()
+    out[..., :3] = residual.reshape(f.shape)
+    return np.array(dirs), np.array(energies), out
+
+
+def prefilter_weight(roughness: float, samples: int = 4096) -> float:
+    """W(alpha) = E[max(n.l, 0)] over the prefilter's GGX samples (n = v): a point light of energy E at l
+    adds E (n.l) D(h) / (4 W) to a prefiltered level read along n (`specular.prefilter_level`'s estimator)."""
+    alpha = max(float(roughness) ** 2, 1e-4)
+    h = specular.ggx_half_vectors(specular.hammersley(samples), alpha)
+    return float(np.maximum(2.0 * h[:, 2] ** 2 - 1.0, 0.0).mean())
+
+
+def prefilter_kernel(r: np.ndarray, l: np.ndarray, roughness: float, weight: float) -> np.ndarray:
+    """(...) what a unit point light at l adds to a prefiltered level of `roughness` read along r."""
+    alpha = max(float(roughness) ** 2, 1e-4)
+    rol = np.sum(r * l, axis=-1)
+    h = r + l
+    noh = np.sum(r * h, axis=-1) / np.maximum(np.linalg.norm(h, axis=-1), 1e-30)
+    return np.where(rol > 0, rol * specular.ggx_d(noh, alpha) / (4.0 * weight), 0.0)
+
+
+def ggx_light(n: np.ndarray, v: np.ndarray, l: np.ndarray, f0: np.ndarray, roughness: float) -> np.ndarray:
+    """(..., 3) f(v, l) (n.l) of the pbr GGX (height-correlated Smith, Schlick F) for a unit point light."""
+    alpha = max(float(roughness) ** 2, 1e-4)
+    nol = np.sum(n * l, axis=-1)
+    nov = np.clip(np.sum(n * v, axis=-1), 1e-4, 1.0)
+    h = v + l
+    h = h / np.maximum(np.linalg.norm(h, axis=-1, keepdims=True), 1e-30)
+    noh = np.sum(n * h, axis=-1)
+    voh = np.clip(np.sum(v * h, axis=-1), 0.0, 1.0)
+    nol_c = np.maximum(nol, 1e-8)
+    vis = specular.smith_ggx_correlated(nov, nol_c, alpha)
+    f = f0 + (1.0 - f0) * ((1.0 - voh) ** 5)[..., None]
+    return np.where((nol > 0)[..., None], f * (specular.ggx_d(noh, alpha) * vis * nol_c)[..., None], 0.0)
