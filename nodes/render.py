@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from nodeibl.algo import interreflect, render_gl
+from nodeibl.algo import env_lights, interreflect, render_gl
 from nodeibl.algo import material as mat
 from nodeibl.algo.camera import OrbitCamera
 from nodeibl.algo.depth_gl import render_depth
@@ -29,7 +29,8 @@ def _required_maps(shader: str) -> list[str]:
 @register
 class MaterialShader(NodeType):
     type_name = "MaterialShader"
-    version = 3  # 2: `interfaces` (two-interface refraction on closed meshes by default); 3: accurate_samples
+    version = 4  # 2: `interfaces` (two-interface refraction on closed meshes by default); 3: accurate_samples;
+    # 4: pbr env_lights (64 by default), accurate takes 64 visible-normal samples
     category = "Render"
     doc = ("A mesh with one of the seed's IBL shaders (reflection, diffuse, reflect_diffuse, refraction, "
            "fresnel_diffuse, chromatic_dispersion) or pbr (GGX split sum) / lit (Lambert + Blinn-Phong "
@@ -68,9 +69,14 @@ class MaterialShader(NodeType):
              "pbr: realtime = split sum (prefiltered chain + DFG table); accurate = per-pixel filtered "
              "importance sampling of the environment's mips (`accurate_samples` GGX samples, the Fresnel and "
              "visibility of each; no N = V = R assumption)"),
-        Int("accurate_samples", mat.FIS_SAMPLES, "pbr accurate: GGX samples a pixel; the frame time grows with "
-            "it (64: ~5x faster, but a small bright window aliases: 18-50 % RMS on ennis against 6-15 % at 256)",
+        Int("accurate_samples", mat.FIS_SAMPLES, "pbr accurate: visible-normal GGX samples a pixel (each pixel "
+            "shifts the set, so supersampling averages them); the frame time grows with it",
             min=1, max=mat.MAX_FIS_SAMPLES, soft_max=512),
+        Int("env_lights", mat.DEFAULTS["env_lights"], "pbr: the environment's brightest regions (its excess "
+            "over the mean luminance, clustered within 8 degrees, 4 for accurate) become up to this many point "
+            "lights shaded with the full, view-dependent GGX BRDF; realtime takes their share out of the "
+            "prefiltered read, accurate samples the rest. 0: off (the plain split sum / sampling)", min=0,
+            max=env_lights.MAX_LIGHTS),
     )
 
     def check(self, params: dict[str, Any], connected: set[str]) -> list[str]:
@@ -129,9 +135,10 @@ ORBIT_CAMERA = (
 @register
 class RenderToFBO(NodeType):
     type_name = "RenderToFBO"
-    version = 5  # 2: `depth` output + interreflection switch; 3: two-interface refraction, shadow_rest = nearest;
+    version = 6  # 2: `depth` output + interreflection switch; 3: two-interface refraction, shadow_rest = nearest;
     # 4: pbr realtime reads the chain along the dominant direction, accurate takes 256 samples;
-    # 5: shadow_rest = cluster by default (soft contact shadows where `nearest` drew a black disc)
+    # 5: shadow_rest = cluster by default (soft contact shadows where `nearest` drew a black disc);
+    # 6: pbr env lights, accurate pbr's visible-normal sampling (issue 13)
     category = "Render"
     uses_gl = True
     doc = ("Render objects over the background cube (skybox) into a float framebuffer (MSAA resolved): "

@@ -118,6 +118,48 @@ vec3 refractedEnv(vec3 I, vec3 N, float e, vec3 R) {
 }
 #endif
 
+#ifdef SHADER_PBR
+// env_lights.py: the environment's brightest regions as point lights (its excess over `threshold` x the
+// mean luminance, clustered). They get the full view-dependent GGX BRDF (`ggxLight`); realtime takes
+// their share out of the prefiltered read (`prefilterKernel`), accurate samples a residual chain.
+uniform int numEnvLights;
+uniform vec3 envLightDir[MAX_ENV_LIGHTS];
+uniform vec3 envLightE[MAX_ENV_LIGHTS];  // energy: excess radiance x solid angle
+uniform vec4 preKernel;                  // alpha and 1 / (4 W) of the levels preLo, preHi
+
+float ggxD(float noh, float a2) {
+    float d = noh * noh * (a2 - 1.0) + 1.0;
+    return a2 / (3.14159265358979 * d * d);
+}
+
+// env_lights.py `ggx_light`: f(v, l) (n.l) for a unit point light along L
+vec3 ggxLight(vec3 N, vec3 V, vec3 L, vec3 f0, float nov) {
+    float nol = dot(N, L);
+    if (nol <= 0.0) return vec3(0.0);
+    float alpha = max(roughness * roughness, 1e-4);
+    float a2 = alpha * alpha;
+    vec3 h = normalize(V + L);
+    float noh = dot(N, h);
+    float voh = clamp(dot(V, h), 0.0, 1.0);
+    nol = max(nol, 1e-8);
+    float vis = 0.5 / max(nol * sqrt(nov * nov * (1.0 - a2) + a2) + nov * sqrt(nol * nol * (1.0 - a2) + a2), 1e-30);
+    float x = 1.0 - voh;
+    float x2 = x * x;
+    return (f0 + (1.0 - f0) * (x2 * x2 * x)) * (ggxD(noh, a2) * vis * nol);
+}
+
+// env_lights.py `prefilter_kernel`, blended like preLo / preHi: what a unit light along L adds to the
+// prefiltered read along R
+float prefilterKernel(vec3 R, vec3 L) {
+    float rol = dot(R, L);
+    if (rol <= 0.0) return 0.0;
+    float noh = dot(R, normalize(R + L));
+    float lo = ggxD(noh, preKernel.x * preKernel.x) * preKernel.y;
+    float hi = ggxD(noh, preKernel.z * preKernel.z) * preKernel.w;
+    return rol * mix(lo, hi, preT);
+}
+#endif
+
 #ifdef PBR_ACCURATE
 // pbr `quality = accurate`: pbr_vndf.py `fis_specular`, sample for sample (visible-normal GGX samples in a
 // frame whose tangent follows the view, the Hammersley set shifted per pixel, each light direction read
@@ -233,14 +275,21 @@ void main() {
     vec3 kd = (1.0 - fr) * (1.0 - metallic);
     vec2 ab = texture(brdfLut, vec2(ndv, roughness)).rg;
 #ifdef PBR_ACCURATE
-    c = kd * albedo * irradiance(N, vWorld) + fisSpecular(N, -I, f0, f0 * ab.x + ab.y);
+    vec3 direct = vec3(0.0);
+    for (int k = 0; k < numEnvLights; ++k) direct += envLightE[k] * ggxLight(N, -I, envLightDir[k], f0, ndv);
+    c = kd * albedo * irradiance(N, vWorld) + fisSpecular(N, -I, f0, f0 * ab.x + ab.y) + direct;
 #else
     // material.py `dominant_direction`: R pulled toward N (Frostbite's fit, alpha = roughness^2)
     float a = roughness * roughness;
     float lerpF = (1.0 - a) * (sqrt(1.0 - a) + a);
     vec3 Rd = normalize(mix(N, R, lerpF));
     vec3 pre = mix(texture(preLo, Rd).rgb, texture(preHi, Rd).rgb, preT);
-    c = kd * albedo * irradiance(N, vWorld) + pre * (f0 * ab.x + ab.y);
+    vec3 direct = vec3(0.0);
+    for (int k = 0; k < numEnvLights; ++k) {
+        pre -= envLightE[k] * prefilterKernel(Rd, envLightDir[k]);
+        direct += envLightE[k] * ggxLight(N, -I, envLightDir[k], f0, ndv);
+    }
+    c = kd * albedo * irradiance(N, vWorld) + max(pre, vec3(0.0)) * (f0 * ab.x + ab.y) + direct;
 #endif
 #elif defined(SHADER_LIT)
     vec3 ks = mix(vec3(0.04), albedo, metallic);

@@ -16,6 +16,7 @@ split sum or the samples see is the residual, with a small dynamic range.
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 
 import numpy as np
 
@@ -23,14 +24,18 @@ from . import specular
 from .cubemap import face_directions, texel_solid_angles
 
 LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
-MAX_LIGHTS = 32  # object.frag's `envLight` arrays
-THRESHOLD = 8.0  # over the mean luminance
-RADIUS = 4.0  # degrees
+MAX_LIGHTS = 64  # object.frag's `envLight` arrays (MAX_ENV_LIGHTS)
+THRESHOLD = 1.0  # over the mean luminance (realtime on ennis: 8, 4, 2, 1 left 137-168, 52, 39-48, 30-39 % RMS)
+RADIUS = 8.0  # degrees, realtime (4 or 12: uffizi / pisa 11-18 % RMS against 3-9 %)
+RADIUS_ACCURATE = 4.0  # degrees: accurate's samples see the rest, so the lights can be tighter (8: pisa 5-6 %)
 
 
-def extract(faces: np.ndarray, count: int = MAX_LIGHTS, threshold: float = THRESHOLD,
-            radius: float = RADIUS) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(directions (k, 3), energies (k, 3), residual faces) of a cube (6, n, n, C >= 3)."""
+def extract(faces: np.ndarray, count: int = MAX_LIGHTS, threshold: float | None = None,
+            radius: float | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(directions (k, 3), energies (k, 3), residual faces) of a cube (6, n, n, C >= 3); threshold and
+    radius None: `THRESHOLD`, `RADIUS`."""
+    threshold = THRESHOLD if threshold is None else threshold
+    radius = RADIUS if radius is None else radius
     f = np.asarray(faces[..., :3], np.float64)
     n = f.shape[1]
     d = face_directions(n).reshape(-1, 3)
@@ -67,21 +72,13 @@ def extract(faces: np.ndarray, count: int = MAX_LIGHTS, threshold: float = THRES
     return np.array(dirs), np.array(energies), out
 
 
+@lru_cache(maxsize=64)
 def prefilter_weight(roughness: float, samples: int = 4096) -> float:
     """W(alpha) = E[max(n.l, 0)] over the prefilter's GGX samples (n = v): a point light of energy E at l
     adds E (n.l) D(h) / (4 W) to a prefiltered level read along n (`specular.prefilter_level`'s estimator)."""
     alpha = max(float(roughness) ** 2, 1e-4)
     h = specular.ggx_half_vectors(specular.hammersley(samples), alpha)
     return float(np.maximum(2.0 * h[:, 2] ** 2 - 1.0, 0.0).mean())
-
-
-def prefilter_kernel(r: np.ndarray, l: np.ndarray, roughness: float, weight: float) -> np.ndarray:
-    """(...) what a unit point light at l adds to a prefiltered level of `roughness` read along r."""
-    alpha = max(float(roughness) ** 2, 1e-4)
-    rol = np.sum(r * l, axis=-1)
-    h = r + l
-    noh = np.sum(r * h, axis=-1) / np.maximum(np.linalg.norm(h, axis=-1), 1e-30)
-    return np.where(rol > 0, rol * specular.ggx_d(noh, alpha) / (4.0 * weight), 0.0)
 
 
 def ggx_light(n: np.ndarray, v: np.ndarray, l: np.ndarray, f0: np.ndarray, roughness: float) -> np.ndarray:
@@ -97,3 +94,56 @@ def ggx_light(n: np.ndarray, v: np.ndarray, l: np.ndarray, f0: np.ndarray, rough
     vis = specular.smith_ggx_correlated(nov, nol_c, alpha)
     f = f0 + (1.0 - f0) * ((1.0 - voh) ** 5)[..., None]
     return np.where((nol > 0)[..., None], f * (specular.ggx_d(noh, alpha) * vis * nol_c)[..., None], 0.0)
+
+
+def kernel_constants(level_roughness, lo: int, hi: int) -> tuple[float, float, float, float]:
+    """object.frag's `preKernel`: (alpha, 1 / (4 W)) of the prefiltered levels lo and hi."""
+    out = []
+    for i in (lo, hi):
+        r = float(level_roughness[i]) if level_roughness else 0.0
+        out += [max(r * r, 1e-4), 1.0 / (4.0 * prefilter_weight(r))]
+    return tuple(out)
+
+
+def direct(n: np.ndarray, v: np.ndarray, dirs: np.ndarray, energies: np.ndarray, f0: np.ndarray,
+           roughness: float) -> np.ndarray:
+    """(..., 3) the lights' GGX reflection toward v (object.frag's `direct`)."""
+    out = np.zeros(n.shape[:-1] + (3,))
+    for d, e in zip(dirs, energies, strict=True):
+        out += e * ggx_light(n, v, np.broadcast_to(d, n.shape), f0, roughness)
+    return out
+
+
+def take_out(pre: np.ndarray, r: np.ndarray, dirs: np.ndarray, energies: np.ndarray,
+             consts: tuple[float, float, float, float], t: float) -> np.ndarray:
+    """The prefiltered read `pre` (..., 3) along r with the lights' share taken out (clamped at 0)."""
+    a_lo, w_lo, a_hi, w_hi = consts
+    for d, e in zip(dirs, energies, strict=True):
+        rol = np.sum(r * d, axis=-1)
+        h = r + d
+        noh = np.sum(r * h, axis=-1) / np.maximum(np.linalg.norm(h, axis=-1), 1e-30)
+        k = (1 - t) * specular.ggx_d(noh, a_lo) * w_lo + t * specular.ggx_d(noh, a_hi) * w_hi
+        pre = pre - e * np.where(rol > 0, rol * k, 0.0)[..., None]
+    return np.maximum(pre, 0.0)
+
+
+def realtime_lights(cube, count: int, roughness: float):
+    """(directions, energies, `preKernel` constants) of realtime pbr on a prefiltered chain `cube`
+    (levels from its level 0, the unfiltered source), or None: no lights asked for, or a single-level
+    cube (no prefilter whose share could be taken out)."""
+    from .material import prefilter_levels
+
+    levels = cube.levels
+    if count <= 0 or len(levels) <= 1:
+        return None
+    dirs, energies, _ = extract(levels[0], count)
+    lo, hi, _ = prefilter_levels(cube.roughness, len(levels), roughness)
+    return dirs, energies, kernel_constants(cube.roughness or [i / (len(levels) - 1) for i in range(len(levels))],
+                                            lo, hi)
+
+
+def accurate_lights(faces: np.ndarray, count: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(directions, energies, residual faces) of `accurate` pbr's power-of-two source faces."""
+    if count <= 0:
+        return np.zeros((0, 3)), np.zeros((0, 3)), faces
+    return extract(faces, count, radius=RADIUS_ACCURATE)

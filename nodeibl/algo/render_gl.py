@@ -33,8 +33,8 @@ import numpy as np
 from .. import gl
 from ..datatypes import Cube, Lights, Object
 from ..errors import InputError
+from . import env_lights, pbr_vndf
 from . import material as mat
-from . import pbr_vndf
 from .camera import OrbitCamera, gl_bytes
 from .mesh_topology import closed_outward, components, opening_caps, watertight
 from .render_resources import FORMATS, GLResources, RenderSettings, inside, scene_bounds, validate_object
@@ -181,6 +181,8 @@ class SceneRenderer(ShadowsAndGround, GLResources):
         two = self._two_interface(obj)
         if two:
             defines["TWO_INTERFACE"] = 1
+        if obj.shader == "pbr":
+            defines["MAX_ENV_LIGHTS"] = env_lights.MAX_LIGHTS
         if obj.shader == "pbr" and m.get("quality", "realtime") == "accurate":
             defines["PBR_ACCURATE"] = 1
             defines["FIS_SAMPLES"] = int(m["accurate_samples"])
@@ -205,20 +207,44 @@ class SceneRenderer(ShadowsAndGround, GLResources):
             lo, hi = obj.mesh.bounds.astype(np.float64)
             uniforms["exitRange"] = float(np.linalg.norm(hi - lo)) * 1.001
             textures["backPos"], textures["backNrm"] = self._back_targets()
-        if obj.shader == "pbr" and m.get("quality", "realtime") == "accurate":
-            textures["envChain"] = self._chain(obj.specular if obj.specular is not None else obj.prefiltered)
+        if obj.shader == "pbr":
+            self._setup_pbr(obj, m, uniforms, textures)
+        return prog, vao, uniforms, textures
+
+    def _setup_pbr(self, obj: Object, m: dict, uniforms: dict, textures: dict) -> None:
+        """pbr's maps and uniforms: the prefiltered levels around the roughness and the DFG table, the env
+        lights (env_lights.py) and, for `accurate`, the box-mipped (residual) environment."""
+        count = int(m["env_lights"])
+        rough = float(m["roughness"])
+        dirs = energies = np.zeros((0, 3))
+        cube = obj.prefiltered if obj.prefiltered is not None else obj.specular
+        levels = cube.levels
+        lo, hi, t = mat.prefilter_levels(cube.roughness, len(levels), rough)
+        textures["preLo"], textures["preHi"] = self._cube(levels[lo]), self._cube(levels[hi])
+        uniforms["preT"] = t
+        textures["brdfLut"] = self._brdf_lut()
+        uniforms["preKernel"] = (1.0, 1.0, 1.0, 1.0)
+        if m.get("quality", "realtime") == "accurate":
+            src = obj.specular if obj.specular is not None else obj.prefiltered
+            faces = None
+            if count > 0:
+                dirs, energies, faces = env_lights.accurate_lights(mat.fis_source(src), count)
+            textures["envChain"] = self._chain(src, faces, ("residual", count))
             size0 = textures["envChain"].size[0]
             uniforms["envLevels"] = float(int(math.log2(size0)) + 1)
             uniforms["fisU"] = mat.fis_table(int(m["accurate_samples"])).tobytes()
             uniforms["fisLod0"] = pbr_vndf.lod_constant(int(m["accurate_samples"]), size0)
-        if obj.shader == "pbr":
-            cube = obj.prefiltered if obj.prefiltered is not None else obj.specular
-            levels = cube.levels
-            lo, hi, t = mat.prefilter_levels(cube.roughness, len(levels), float(m["roughness"]))
-            textures["preLo"], textures["preHi"] = self._cube(levels[lo]), self._cube(levels[hi])
-            uniforms["preT"] = t
-            textures["brdfLut"] = self._brdf_lut()
-        return prog, vao, uniforms, textures
+        else:
+            lights = env_lights.realtime_lights(cube, count, rough)
+            if lights is not None:
+                dirs, energies, uniforms["preKernel"] = lights
+        k = len(dirs)
+        uniforms["numEnvLights"] = k
+        pad = np.zeros((env_lights.MAX_LIGHTS, 3), np.float32)
+        for name, a in (("envLightDir", dirs), ("envLightE", energies)):
+            arr = pad.copy()
+            arr[:k] = a
+            uniforms[name] = arr.tobytes()
 
     # ------------------------------------------------------------------ passes
     def _matrices(self, cam: OrbitCamera) -> tuple[np.ndarray, np.ndarray]:

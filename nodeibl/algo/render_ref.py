@@ -13,8 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..datatypes import Cube, Lights, Object
+from . import env_lights, pbr_vndf
 from . import material as mat
-from . import pbr_vndf
 from .camera import OrbitCamera
 from .cubemap import sample_cube
 
@@ -161,15 +161,25 @@ def _pbr(obj: Object, m: dict, albedo: np.ndarray, cos_in: np.ndarray, r: np.nda
     fr = f0 + (np.maximum(1 - rough, f0) - f0) * (1 - ndv) ** 5  # Schlick with roughness (Lagarde)
     kd = (1 - fr) * (1 - metal)
     ab = mat.sample_2d(mat.brdf_lut(), ndv[..., 0], np.full(ndv.shape[:-1], rough))
+    count = int(m["env_lights"])
     if m.get("quality", "realtime") == "accurate":
         src = obj.specular if obj.specular is not None else obj.prefiltered
-        chain = mat.box_chain(mat.fis_source(src))
+        dirs, energies, faces = env_lights.accurate_lights(mat.fis_source(src), count)
+        chain = mat.box_chain(faces)
         shift = None if frag is None else pbr_vndf.pixel_shift(frag[..., 0], frag[..., 1])
-        return kd * albedo * irradiance() + mat.fis_specular(chain, n, -i, f0, rough, int(m["accurate_samples"]),
-                                                             shift)
+        spec = mat.fis_specular(chain, n, -i, f0, rough, int(m["accurate_samples"]), shift)
+        return kd * albedo * irradiance() + spec + env_lights.direct(n, -i, dirs, energies, f0, rough)
     cube = obj.prefiltered if obj.prefiltered is not None else obj.specular
-    pre = _prefiltered(cube, mat.dominant_direction(n, r, rough), rough) if cube is not None else np.zeros(r.shape)
-    return kd * albedo * irradiance() + pre * (f0 * ab[..., :1] + ab[..., 1:])
+    rd = mat.dominant_direction(n, r, rough)
+    pre = _prefiltered(cube, rd, rough)
+    spec = 0.0
+    lights = env_lights.realtime_lights(cube, count, rough)
+    if lights is not None:
+        dirs, energies, consts = lights
+        t = mat.prefilter_levels(cube.roughness, len(cube.levels), rough)[2]
+        pre = env_lights.take_out(pre, rd, dirs, energies, consts, t)
+        spec = env_lights.direct(n, -i, dirs, energies, f0, rough)
+    return kd * albedo * irradiance() + pre * (f0 * ab[..., :1] + ab[..., 1:]) + spec
 
 
 def _lit(m: dict, albedo: np.ndarray, n: np.ndarray, p: np.ndarray, i: np.ndarray, split: LightSplit,

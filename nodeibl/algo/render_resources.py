@@ -105,11 +105,12 @@ class GLResources(GLOwner):
             self._cubes[key] = tex
         return self._cubes[key]
 
-    def _chain(self, cube: Cube) -> moderngl.TextureCube:
-        """The environment with box mips for `accurate` pbr (material.fis_source / box_chain)."""
-        key = ("chain", id(cube.faces))
+    def _chain(self, cube: Cube, faces: np.ndarray | None = None, tag: object = None) -> moderngl.TextureCube:
+        """The environment with box mips for `accurate` pbr (material.fis_source / box_chain); `faces`
+        replaces its fis_source (`accurate` pbr's residual without the env lights, cached under `tag`)."""
+        key = ("chain", id(cube.faces), tag)
         if key not in self._cubes:
-            f = mat.fis_source(cube)
+            f = mat.fis_source(cube) if faces is None else faces
             n = f.shape[1]
             tex = self._keep(self.ctx.texture_cube((n, n), 3, dtype="f4"))
             for i in range(6):
