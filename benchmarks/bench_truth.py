@@ -1,9 +1,9 @@
 """Frame cost of the issue-13 shaders on this machine's GL (llvmpipe here), each against its baseline in one
 interleaved run (minimum over rounds, so a burst of load from other processes hits every scene alike):
 
-- pbr `quality = accurate` (per-pixel filtered importance sampling; `accurate_samples` 256, the default, and
-  64) against `realtime` (split sum) on a unit sphere at 1024^2, 4x MSAA. Goal (issue 13): accurate <= 1 s a
-  frame.
+- pbr `quality = accurate` (per-pixel visible-normal filtered importance sampling plus the env lights;
+  `accurate_samples` 64, the default, and 32) and `realtime` with its env lights against the plain split sum
+  (`env_lights = 0`) on a unit sphere at 1024^2, 4x MSAA. Goal (issue 13): accurate <= 1 s a frame.
 - refraction through two interfaces (back-face pass + march) against the single interface, same scene.
 
 Timed: `SceneRenderer.draw()` + `ctx.finish()` of an uploaded scene (what the viewport pays per orbit step).
@@ -43,9 +43,11 @@ def main() -> None:
     settings = rg.RenderSettings(width=args.size, height=args.size, samples=4, camera=cam)
     scenes = {
         "pbr realtime": {"shader": "pbr", "metallic": 1.0, "roughness": 0.3, "quality": "realtime"},
+        "pbr split sum": {"shader": "pbr", "metallic": 1.0, "roughness": 0.3, "quality": "realtime",
+                          "env_lights": 0},
         "pbr accurate": {"shader": "pbr", "metallic": 1.0, "roughness": 0.3, "quality": "accurate"},
-        "pbr accurate 64": {"shader": "pbr", "metallic": 1.0, "roughness": 0.3, "quality": "accurate",
-                            "accurate_samples": 64},
+        "pbr accurate 32": {"shader": "pbr", "metallic": 1.0, "roughness": 0.3, "quality": "accurate",
+                            "accurate_samples": 32},
         "refraction one": {"shader": "refraction", "fresnel": "dielectric", "interfaces": "one"},
         "refraction two": {"shader": "refraction", "fresnel": "dielectric", "interfaces": "two"},
     }
@@ -68,7 +70,7 @@ def main() -> None:
     print(f"unit sphere, {args.size}^2, 4x MSAA, {ctx.info.get('GL_RENDERER', '?')}; min of {args.rounds} rounds")
     print(f"{'scene':16s} {'frame ms':>9s}  {'vs baseline':>11s}  goal")
     for k in scenes:
-        base = "pbr realtime" if k.startswith("pbr") else "refraction one"
+        base = "pbr split sum" if k.startswith("pbr") else "refraction one"
         goal = "<= 1000 ms" if k.startswith("pbr accurate") else ""
         print(f"{k:16s} {best[k]:9.1f}  {best[k] / best[base]:10.2f}x  {goal}")
 

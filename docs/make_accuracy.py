@@ -1,9 +1,11 @@
 """Regenerate docs/accuracy.md: the real-time shaders (RenderToFBO) against the path tracer (PathTrace).
 
-    python docs/make_accuracy.py                 # all five lat-long probes, 96 px, 4096 spp (~15 minutes)
+    python docs/make_accuracy.py                 # all five probes, 96 px, 4096 spp (ennis 32768, grace 8192)
     python docs/make_accuracy.py --quick         # two probes, 48 px, 256 spp (a smoke run, noisier)
     python docs/make_accuracy.py --probes uffizi --size 128 --spp 4096
     python docs/make_accuracy.py --only pbr --spp 1024 --out /tmp/pbr.md   # pbr rows only (no shadows, no figure)
+    python docs/make_accuracy.py --only pbr --cache /tmp/pt-cache --out /tmp/pbr.md  # keep the path-traced
+                                                 # references between runs (.npy, never committed)
 
 Each scene is a unit sphere (Mesh, 64 rings) lit by a probe, camera yaw 0, pitch 15, distance 3,
 fov 45. RenderToFBO renders 8x the size without MSAA and is box-filtered (pixel-area averages, as the
@@ -148,10 +150,10 @@ def main(argv: list[str]) -> int:
     ap.add_argument("--probes", nargs="*", default=PROBES)
     ap.add_argument("--size", type=int, default=96)
     ap.add_argument("--spp", type=int, default=4096)
-    ap.add_argument("--probe-spp", nargs="*", default=["ennis=16384"], metavar="PROBE=SPP",
-                    help="per-probe spp overriding --spp (default ennis=16384: its small bright window keeps "
-                    "4096 spp at 2.4-3.4 %% noise; issue 13 wants the reference under 1.5 %%); --probe-spp "
-                    "with nothing after it: --spp everywhere")
+    ap.add_argument("--probe-spp", nargs="*", default=["ennis=32768", "grace=8192"], metavar="PROBE=SPP",
+                    help="per-probe spp overriding --spp (default ennis=32768 grace=8192: their small bright "
+                    "windows keep 4096 spp at 1.6-3.4 %% noise on pbr, ennis 1.3-1.7 %% at 16384; issue 13 wants "
+                    "the reference under 1.5 %%); --probe-spp with nothing after it: --spp everywhere")
     ap.add_argument("--cache", default="", help="folder keeping the path-traced halves (.npy) between runs "
                     "(e.g. /tmp/pt-cache; never committed)")
     ap.add_argument("--variant", default="llvm_ad_rgb" if pt.find_libllvm() else "scalar_rgb")

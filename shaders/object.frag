@@ -120,8 +120,8 @@ vec3 refractedEnv(vec3 I, vec3 N, float e, vec3 R) {
 
 #ifdef SHADER_PBR
 // env_lights.py: the environment's brightest regions as point lights (its excess over `threshold` x the
-// mean luminance, clustered). They get the full view-dependent GGX BRDF (`ggxLight`); realtime takes
-// their share out of the prefiltered read (`prefilterKernel`), accurate samples a residual chain.
+// mean luminance, clustered). They get the full view-dependent GGX BRDF (`envLights`); realtime takes
+// their share out of the prefiltered read, accurate samples a residual chain.
 uniform int numEnvLights;
 uniform vec3 envLightDir[MAX_ENV_LIGHTS];
 uniform vec3 envLightE[MAX_ENV_LIGHTS];  // energy: excess radiance x solid angle
@@ -132,31 +132,32 @@ float ggxD(float noh, float a2) {
     return a2 / (3.14159265358979 * d * d);
 }
 
-// env_lights.py `ggx_light`: f(v, l) (n.l) for a unit point light along L
-vec3 ggxLight(vec3 N, vec3 V, vec3 L, vec3 f0, float nov) {
-    float nol = dot(N, L);
-    if (nol <= 0.0) return vec3(0.0);
+// env_lights.py `direct` (f(v, l) (n.l) E summed over the lights) and, with `takeOut`, `take_out`: what the
+// lights add to the prefiltered read along Rd (the prefilter's kernel, blended like preLo / preHi)
+vec3 envLights(vec3 N, vec3 V, vec3 Rd, vec3 f0, float nov, bool takeOut, inout vec3 pre) {
     float alpha = max(roughness * roughness, 1e-4);
     float a2 = alpha * alpha;
-    vec3 h = normalize(V + L);
-    float noh = dot(N, h);
-    float voh = clamp(dot(V, h), 0.0, 1.0);
-    nol = max(nol, 1e-8);
-    float vis = 0.5 / max(nol * sqrt(nov * nov * (1.0 - a2) + a2) + nov * sqrt(nol * nol * (1.0 - a2) + a2), 1e-30);
-    float x = 1.0 - voh;
-    float x2 = x * x;
-    return (f0 + (1.0 - f0) * (x2 * x2 * x)) * (ggxD(noh, a2) * vis * nol);
-}
-
-// env_lights.py `prefilter_kernel`, blended like preLo / preHi: what a unit light along L adds to the
-// prefiltered read along R
-float prefilterKernel(vec3 R, vec3 L) {
-    float rol = dot(R, L);
-    if (rol <= 0.0) return 0.0;
-    float noh = dot(R, normalize(R + L));
-    float lo = ggxD(noh, preKernel.x * preKernel.x) * preKernel.y;
-    float hi = ggxD(noh, preKernel.z * preKernel.z) * preKernel.w;
-    return rol * mix(lo, hi, preT);
+    float gv = sqrt(nov * nov * (1.0 - a2) + a2);
+    float kLo = preKernel.x * preKernel.x, kHi = preKernel.z * preKernel.z;
+    vec3 direct = vec3(0.0);
+    for (int k = 0; k < numEnvLights; ++k) {
+        vec3 L = envLightDir[k];
+        vec3 E = envLightE[k];
+        float rol = dot(Rd, L);
+        if (takeOut && rol > 0.0) {
+            float noh = dot(Rd, normalize(Rd + L));
+            pre -= E * (rol * mix(ggxD(noh, kLo) * preKernel.y, ggxD(noh, kHi) * preKernel.w, preT));
+        }
+        float nol = dot(N, L);
+        if (nol > 0.0) {
+            vec3 h = normalize(V + L);
+            float x = 1.0 - clamp(dot(V, h), 0.0, 1.0);
+            float x2 = x * x;
+            float vis = 0.5 / max(nol * gv + nov * sqrt(nol * nol * (1.0 - a2) + a2), 1e-30);
+            direct += E * (f0 + (1.0 - f0) * (x2 * x2 * x)) * (ggxD(dot(N, h), a2) * vis * nol);
+        }
+    }
+    return direct;
 }
 #endif
 
@@ -275,8 +276,8 @@ void main() {
     vec3 kd = (1.0 - fr) * (1.0 - metallic);
     vec2 ab = texture(brdfLut, vec2(ndv, roughness)).rg;
 #ifdef PBR_ACCURATE
-    vec3 direct = vec3(0.0);
-    for (int k = 0; k < numEnvLights; ++k) direct += envLightE[k] * ggxLight(N, -I, envLightDir[k], f0, ndv);
+    vec3 unused = vec3(0.0);
+    vec3 direct = envLights(N, -I, N, f0, ndv, false, unused);
     c = kd * albedo * irradiance(N, vWorld) + fisSpecular(N, -I, f0, f0 * ab.x + ab.y) + direct;
 #else
     // material.py `dominant_direction`: R pulled toward N (Frostbite's fit, alpha = roughness^2)
@@ -284,11 +285,7 @@ void main() {
     float lerpF = (1.0 - a) * (sqrt(1.0 - a) + a);
     vec3 Rd = normalize(mix(N, R, lerpF));
     vec3 pre = mix(texture(preLo, Rd).rgb, texture(preHi, Rd).rgb, preT);
-    vec3 direct = vec3(0.0);
-    for (int k = 0; k < numEnvLights; ++k) {
-        pre -= envLightE[k] * prefilterKernel(Rd, envLightDir[k]);
-        direct += envLightE[k] * ggxLight(N, -I, envLightDir[k], f0, ndv);
-    }
+    vec3 direct = envLights(N, -I, Rd, f0, ndv, true, pre);
     c = kd * albedo * irradiance(N, vWorld) + max(pre, vec3(0.0)) * (f0 * ab.x + ab.y) + direct;
 #endif
 #elif defined(SHADER_LIT)

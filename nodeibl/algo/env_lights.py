@@ -27,6 +27,7 @@ LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
 MAX_LIGHTS = 64  # object.frag's `envLight` arrays (MAX_ENV_LIGHTS)
 THRESHOLD = 1.0  # over the mean luminance (realtime on ennis: 8, 4, 2, 1 left 137-168, 52, 39-48, 30-39 % RMS)
 RADIUS = 8.0  # degrees, realtime (4 or 12: uffizi / pisa 11-18 % RMS against 3-9 %)
+MIN_SHARE = 0.005  # lights below this share of the environment's energy stay in the residual
 RADIUS_ACCURATE = 4.0  # degrees: accurate's samples see the rest, so the lights can be tighter (8: pisa 5-6 %)
 
 
@@ -54,17 +55,22 @@ def extract(faces: np.ndarray, count: int = MAX_LIGHTS, threshold: float | None 
     free = np.ones(len(idx), bool)
     cos_r = math.cos(math.radians(radius))
     dirs, energies, taken = [], [], np.zeros(len(idx), bool)
+    floor = MIN_SHARE * mean * 4.0 * math.pi  # a light's least share of the environment's energy
     for _ in range(count):
         if not free.any():
             break
         seed = idx[np.argmax(np.where(free, ex_y, -1.0))]
         member = free & (d[idx] @ d[seed] >= cos_r)
         w = ex_y[member]
+        free &= ~member
+        if w.sum() < floor:  # too weak to pay for its shading: it stays in the residual
+            continue
         c = (d[idx[member]] * w[:, None]).sum(axis=0)
         dirs.append(c / max(float(np.linalg.norm(c)), 1e-30))
         energies.append((excess[idx[member]] * dw[idx[member], None]).sum(axis=0))
-        free &= ~member
         taken |= member
+    if not dirs:
+        return np.zeros((0, 3)), np.zeros((0, 3)), faces
     residual = rgb.copy()
     residual[idx[taken]] -= excess[idx[taken]]
     out = np.asarray(faces, np.float32).copy()

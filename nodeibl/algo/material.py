@@ -69,11 +69,11 @@ DEFAULTS: dict[str, object] = {
     "metallic": 0.0,
     "interfaces": "two",  # refraction / dispersion on closed meshes: enter and leave (one: entry only)
     "quality": "realtime",  # pbr: realtime = split sum; accurate = per-pixel filtered importance sampling
-    "accurate_samples": 64,  # pbr accurate: GGX samples a pixel (FIS_SAMPLES)
+    "accurate_samples": 48,  # pbr accurate: GGX samples a pixel (FIS_SAMPLES)
     "env_lights": 64,  # pbr: the environment's brightest regions as this many point lights (env_lights.py)
 }
 QUALITIES = ("realtime", "accurate")
-FIS_SAMPLES = 64  # pbr `accurate`: default visible-normal samples a pixel (README "Ground truth")
+FIS_SAMPLES = 48  # pbr `accurate`: default visible-normal samples a pixel (README "Ground truth")
 MAX_FIS_SAMPLES = 1024  # object.frag's `fisU` array (a vec4 slot each: 4096 uniform components)
 INTERFACES = ("two", "one")
 

@@ -1,0 +1,137 @@
+"""pbr's env lights (env_lights.py), visible-normal sampling (pbr_vndf.py) and the brute-force integrator
+(ggx_truth.py): numbers checked against independent integrals, GL against the numpy reference."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from nodeibl.algo import env_lights as el
+from nodeibl.algo import ggx_truth as gt
+from nodeibl.algo import material as mat
+from nodeibl.algo import pbr_vndf, specular
+from nodeibl.algo import render_gl as rg
+from nodeibl.algo import render_ref as rr
+from nodeibl.algo.camera import OrbitCamera
+from nodeibl.algo.cubemap import face_directions, texel_solid_angles
+from nodeibl.datatypes import Cube
+
+sys.path.insert(0, str(Path(__file__).parent))
+from test_render import CAM, IRR, SIZE, SPHERE, rel_rms, settings  # noqa: E402
+
+SUN = np.array([0.3, 0.8, -0.52]) / np.linalg.norm([0.3, 0.8, -0.52])
+
+
+def sun_env(size: int = 32) -> Cube:
+    """A dim gradient plus a small sun ~200x brighter: the case the lights exist for."""
+    d = face_directions(size)
+    sun = np.exp((d @ SUN - 1.0) / 0.002)[..., None]
+    return Cube(((0.3 + 0.2 * d) + 200.0 * sun * np.array([1.0, 0.9, 0.8])).astype(np.float32))
+
+
+def _energy(faces: np.ndarray) -> np.ndarray:
+    return (faces[..., :3].astype(np.float64) * texel_solid_angles(faces.shape[1])[..., None]).sum(axis=(0, 1, 2))
+
+
+def test_extract_keeps_the_energy_and_finds_the_sun():
+    env = sun_env()
+    dirs, energies, residual = el.extract(env.faces, 16)
+    assert 1 <= len(dirs) <= 16
+    assert np.allclose(_energy(residual) + energies.sum(axis=0), _energy(env.faces), rtol=1e-5)
+    assert float(dirs[0] @ SUN) > 0.999  # the strongest light sits on the sun
+    y = residual[..., :3] @ el.LUMINANCE
+    # what is left has a small dynamic range (the sun's faint rim, below MIN_SHARE, stays in it)
+    assert y.max() < 0.05 * (env.faces[..., :3] @ el.LUMINANCE).max()
+    none, _, same = el.extract(np.full((6, 8, 8, 3), 2.0, np.float32), 16)
+    assert len(none) == 0 and np.array_equal(same, np.full((6, 8, 8, 3), 2.0, np.float32))
+
+
+def test_ggx_light_integrates_to_the_dfg_energy():
+    """A uniform white environment as texel-sized lights: sum f (n.l) dw is the DFG table's A + B."""
+    n = 96
+    d = face_directions(n).reshape(-1, 3)
+    dw = texel_solid_angles(n).reshape(-1)
+    for nov, r in ((0.9, 0.5), (0.5, 0.6), (0.7, 0.8)):
+        v = np.array([np.sqrt(1 - nov * nov), 0.0, nov])
+        f = el.ggx_light(np.broadcast_to([0.0, 0.0, 1.0], d.shape), np.broadcast_to(v, d.shape), d,
+                         np.ones(3), r)[:, 0]
+        ab = mat.sample_2d(mat.brdf_lut(), np.array([nov]), np.array([r]))[0]
+        assert float((f * dw).sum()) == pytest.approx(float(ab.sum()), rel=0.02)
+
+
+def test_prefilter_kernel_predicts_the_prefiltered_sun():
+    """What a light adds to a prefiltered level (the kernel) against SpecularConvolve's numpy prefilter."""
+    env = sun_env(64)
+    dirs, energies, residual = el.extract(env.faces, 16)
+    levels, rough = specular.prefilter(env.faces, 32, 3, 256)
+    res_levels, _ = specular.prefilter(residual, 32, 3, 256)
+    r = face_directions(levels[2].shape[1]).reshape(-1, 3)
+    near = r @ SUN > 0.9
+    full = levels[2].reshape(-1, 3)[near].astype(np.float64)
+    rest = res_levels[2].reshape(-1, 3)[near].astype(np.float64)
+    consts = el.kernel_constants(rough, 2, 2)
+    left = el.take_out(full, r[near], dirs, energies, consts, 0.0)
+    assert rel_rms(left, rest) < 0.1  # the sun is taken out of the read ...
+    assert rel_rms(full, rest) > 1.0  # ... where it dominated it
+
+
+def test_vndf_estimator_is_the_dfg_energy():
+    """E[G2 / G1(v)] over visible normals is the directional albedo the DFG table holds (F = 1)."""
+    q = pbr_vndf.sample_table(4096).astype(np.float64)
+    for nov, r in ((0.95, 0.3), (0.3, 0.6)):
+        alpha = r * r
+        v = np.array([[np.sqrt(1 - nov * nov), 0.0, nov]])
+        tot = 0.0
+        for row in q:
+            h = pbr_vndf.vndf(v, alpha, row, np.zeros((1, 2)))
+            l_ = 2 * (v * h).sum(-1, keepdims=True) * h - v
+            if l_[0, 2] > 0:
+                tot += float(gt.smith_g2_correlated(np.array(nov), l_[0, 2], alpha) / gt.smith_g1(np.array(nov), alpha))
+        ab = mat.sample_2d(mat.brdf_lut(), np.array([nov]), np.array([r]))[0]
+        assert tot / len(q) == pytest.approx(float(ab.sum()), rel=0.01)
+
+
+def test_pixel_shift_spreads_and_repeats():
+    y, x = np.mgrid[0:32, 0:32]
+    s = pbr_vndf.pixel_shift(x, y)
+    assert s.shape == (32, 32, 2) and s.min() >= 0 and s.max() < 1
+    assert np.array_equal(s, pbr_vndf.pixel_shift(x, y))
+    assert abs(float(s.mean()) - 0.5) < 0.05 and len(np.unique(s[..., 0])) > 1000
+
+
+def test_integrator_separable_is_darker_than_correlated():
+    """ggx_truth: a uniform environment gives each pixel the lobe's directional albedo: ~the DFG table's
+    with the height-correlated G, a little less with Mitsuba's separable G (most at grazing views)."""
+    cube = np.full((6, 8, 8, 3), 1.0, np.float32)
+    cam = OrbitCamera(0.0, 0.0, 3.0, 45.0)
+    cor = gt.render_sphere(cube, cam, 12, 0.6, samples=256, g="correlated")
+    sep = gt.render_sphere(cube, cam, 12, 0.6, samples=256, g="separable")
+    on = cor[..., 3] == 1
+    centre = cor[6, 6, 0]
+    ab = mat.sample_2d(mat.brdf_lut(), np.array([1.0]), np.array([0.6]))[0]
+    assert centre == pytest.approx(float(ab.sum()), rel=0.02)
+    assert np.all(sep[on][:, 0] <= cor[on][:, 0] + 1e-9)
+    assert float((cor[on][:, 0] / sep[on][:, 0]).max()) > 1.01  # 12 px: the rim pixels are not grazing
+
+
+@pytest.mark.parametrize("quality", ["realtime", "accurate"])
+def test_gl_matches_reference_with_lights(quality):
+    env = sun_env()
+    levels, rough = specular.prefilter(env.faces, 32, 4, 64)
+    pre = Cube(levels[0], mips=tuple(levels[1:]), roughness=tuple(rough))
+    from nodeibl.datatypes import Object
+
+    def obj(**kw):
+        return Object(SPHERE, "pbr", {**mat.DEFAULTS, "metallic": 1.0, "roughness": 0.45, "quality": quality, **kw},
+                      specular=env, diffuse=IRR, prefiltered=pre)
+
+    o = obj()
+    gl = rg.render_scene([o], env, None, settings())
+    ref = rr.render_reference([rr.Sphere((0, 0, 0), 1.0, o)], CAM, SIZE, SIZE, background=env)
+    on = ref[..., 3] == 1
+    assert rel_rms(gl[on][:, :3], ref[on][:, :3]) < 0.01
+    off = rg.render_scene([obj(env_lights=0)], env, None, settings())
+    assert rel_rms(off[on][:, :3], gl[on][:, :3]) > 0.02  # the lights change the picture
