@@ -27,11 +27,13 @@ class PathTrace(NodeType):
            "channel with eta_rgb; fresnel_diffuse -> smooth plastic (Lambert base under a dielectric coat, "
            "approximation: the coat's internal reflections differ from mix(diffuse, mirror, F)); pbr -> "
            "GGX rough conductor (metallic, F = albedo, approximation: no Schlick rise at grazing for "
-           "coloured metals) blended with GGX rough plastic (dielectric, IOR 1.5), alpha = roughness^2 "
-           "as in the shader; lit -> the same as pbr lit by the environment (approximation: the real-time "
-           "`lit` sees only the median-cut lights). The environment is the `environment` cube, else the "
-           "background, else the first object's specular cube; the lights input is not needed (the "
-           "environment itself is sampled).")
+           "coloured metals; Mitsuba's Smith G is the separable G1(v) G1(l), the shader's the height-correlated "
+           "one, which reflects up to 1 % more at roughness 0.3 and 4-7 % more at 0.6 for n.v 0.2-0.1, about "
+           "1-3 % of a metal sphere's light at 0.6) blended with GGX rough plastic (dielectric, IOR 1.5), "
+           "alpha = roughness^2 as in the shader; lit -> the same as pbr lit by the environment "
+           "(approximation: the real-time `lit` sees only the median-cut lights). The environment is the "
+           "`environment` cube, else the background, else the first object's specular cube; the lights "
+           "input is not needed (the environment itself is sampled).")
     inputs = (
         Input("objects", "object", "things to trace (as connected to RenderToFBO)", optional=True, multi=True),
         Input("background", "cube", "environment drawn behind everything (and lighting, without `environment`)",

@@ -66,9 +66,10 @@ class MaterialShader(NodeType):
              "position and normal per pixel, Fresnel at both); one = the seed's single refraction. Open "
              "meshes always use one"),
         Enum("quality", mat.DEFAULTS["quality"], mat.QUALITIES,
-             "pbr: realtime = split sum (prefiltered chain + DFG table); accurate = per-pixel filtered "
-             "importance sampling of the environment's mips (`accurate_samples` GGX samples, the Fresnel and "
-             "visibility of each; no N = V = R assumption)"),
+             "pbr: realtime = split sum (prefiltered chain + DFG table) with the env lights; accurate = "
+             "per-pixel filtered importance sampling of the environment's mips (`accurate_samples` "
+             "visible-normal GGX samples, the Fresnel and visibility of each; no N = V = R assumption) with "
+             "the env lights"),
         Int("accurate_samples", mat.FIS_SAMPLES, "pbr accurate: visible-normal GGX samples a pixel (each pixel "
             "shifts the set, so supersampling averages them); the frame time grows with it",
             min=1, max=mat.MAX_FIS_SAMPLES, soft_max=512),

@@ -59,15 +59,18 @@ def truth() -> np.ndarray:
 
 
 def test_realtime_split_sum_against_the_path_tracer(truth):
-    """Measured: luminance ratio 1.81 (reading along R, as before: 3.0); the split
-    sum stays far from the goal here (see README "Ground truth"), but no longer 3.5x too bright."""
+    """Measured: luminance ratio 1.14, RMS 43 % with the env lights (the split sum alone: 1.81; reading
+    along R, before the dominant direction: 3.0); still far from the goal here (README "Ground truth")."""
     _, s = cmp.compare(_realtime("realtime"), truth)
     assert s["pixels"] > 250
-    assert 1.0 < s["luminance_ratio"] < 2.0
+    assert 1.0 < s["luminance_ratio"] < 1.3
+    obj, cube = _scene(0.6, "realtime")
+    assert obj.material["env_lights"] > 0
 
 
 def test_accurate_pbr_against_the_path_tracer(truth):
-    """Measured: RMS 6.8 %, luminance ratio 1.004 (with 64 samples the window aliased: ~18 %)."""
+    """Measured: RMS 6.0 %, luminance ratio 0.997 (48 visible-normal samples + env lights; 256 box-mip
+    samples before: 6.8 %, 1.004)."""
     _, s = cmp.compare(_realtime("accurate"), truth)
     assert s["rms"] < 0.09
     assert abs(s["luminance_ratio"] - 1.0) < 0.03

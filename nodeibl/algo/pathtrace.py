@@ -151,6 +151,9 @@ def bsdf_for(obj: Object, channel: int | None = None) -> dict:
         return {"type": "twosided", "bsdf": {"type": "plastic", "int_ior": 1.0 / float(m["eta"]), "ext_ior": 1.0,
                                              "diffuse_reflectance": rgb, "nonlinear": False}}
     if s in ("pbr", "lit"):
+        # Mitsuba's roughconductor: separable Smith G and, with material none, F = albedo. The shader's
+        # height-correlated G and Schlick F differ only at grazing views (issue 13: ggx_truth.py measured
+        # 1-3 % of a roughness-0.6 sphere's light; F is the same for white metals); kept, and documented.
         a = _alpha(m["roughness"])
         smooth = a < MIN_ALPHA
         plastic = ({"type": "plastic", "diffuse_reflectance": rgb, "int_ior": 1.5, "nonlinear": False} if smooth else
