@@ -51,9 +51,15 @@ def main() -> None:
         "refraction one": {"shader": "refraction", "fresnel": "dielectric", "interfaces": "one"},
         "refraction two": {"shader": "refraction", "fresnel": "dielectric", "interfaces": "two"},
     }
+    teapot = run_node("Mesh", shape="teapot", normalize=True)[0]["mesh"]
     renderers = {k: rg.SceneRenderer([Object(sphere, v["shader"], {**mat.DEFAULTS, **v}, specular=env,
                                              diffuse=env, prefiltered=pre)], env, None, settings)
                  for k, v in scenes.items()}
+    for k in ("pbr realtime", "pbr split sum"):  # the teapot of bench_scale's chain (no ground here)
+        scenes[f"{k} teapot"] = scenes[k]
+        renderers[f"{k} teapot"] = rg.SceneRenderer([Object(teapot, "pbr", {**mat.DEFAULTS, **scenes[k]},
+                                                           specular=env, diffuse=env, prefiltered=pre)],
+                                                    env, None, settings)
     ctx = gl_context()
     best = {k: float("inf") for k in scenes}
     for r in renderers.values():  # warm up: compile, shadow pass
@@ -68,11 +74,12 @@ def main() -> None:
     for r in renderers.values():
         r.release()
     print(f"unit sphere, {args.size}^2, 4x MSAA, {ctx.info.get('GL_RENDERER', '?')}; min of {args.rounds} rounds")
-    print(f"{'scene':16s} {'frame ms':>9s}  {'vs baseline':>11s}  goal")
+    print(f"{'scene':20s} {'frame ms':>9s}  {'vs baseline':>11s}  goal")
     for k in scenes:
-        base = "pbr split sum" if k.startswith("pbr") else "refraction one"
+        base = ("pbr split sum teapot" if k.endswith("teapot") else "pbr split sum") if k.startswith("pbr") \
+            else "refraction one"
         goal = "<= 1000 ms" if k.startswith("pbr accurate") else ""
-        print(f"{k:16s} {best[k]:9.1f}  {best[k] / best[base]:10.2f}x  {goal}")
+        print(f"{k:20s} {best[k]:9.1f}  {best[k] / best[base]:10.2f}x  {goal}")
 
 
 if __name__ == "__main__":
