@@ -164,8 +164,8 @@ vec3 envLights(vec3 N, vec3 V, vec3 Rd, vec3 f0, float nov, bool takeOut, inout 
 #ifdef PBR_ACCURATE
 // pbr `quality = accurate`: pbr_vndf.py `fis_specular`, sample for sample (visible-normal GGX samples in a
 // frame whose tangent follows the view, the Hammersley set shifted per pixel, each light direction read
-// from the environment's box mips at the level whose texel covers the sample's share of the lobe, finer
-// by LOD_BIAS; normalised by the samples' weights and scaled by the DFG table's energy).
+// from the environment's box mips (nearest level, bilinear) at the level whose texel covers the sample's
+// share of the lobe, finer by LOD_BIAS; normalised by the samples' weights and scaled by the DFG table's energy).
 uniform samplerCube envChain;
 uniform float envLevels;
 uniform float fisLod0;           // 0.5 log2(1 / (S Omega_p)) + LOD_BIAS

@@ -93,18 +93,14 @@ def vndf(v: np.ndarray, alpha: float, q: np.ndarray, shift: np.ndarray) -> np.nd
 
 
 def sample_levels(chain: list[np.ndarray], dirs: np.ndarray, lod: np.ndarray) -> np.ndarray:
-    """Trilinear lookup (..., 3) of a mip chain at a per-direction fractional lod (GL's
-    LINEAR_MIPMAP_LINEAR on the chain as one texture)."""
-    lod = np.clip(lod, 0.0, len(chain) - 1.0)
-    lo = np.floor(lod).astype(np.int64)
-    fr = (lod - lo)[..., None]
+    """Lookup (..., 3) of a mip chain at a per-direction lod: bilinear in the nearest level (GL's
+    LINEAR_MIPMAP_NEAREST, the chain texture's filter: 1.5x faster on llvmpipe than trilinear, and the
+    samples' lods spread anyway)."""
+    lvl = np.clip(np.ceil(np.asarray(lod) + 0.5) - 1.0, 0, len(chain) - 1).astype(np.int64)
     out = np.zeros(dirs.shape[:-1] + (3,))
-    for k in np.unique(lo):
-        sel = lo == k
-        a = sample_cube(chain[k], dirs[sel])[..., :3].astype(np.float64)
-        if k + 1 < len(chain):
-            a = a * (1.0 - fr[sel]) + sample_cube(chain[k + 1], dirs[sel])[..., :3].astype(np.float64) * fr[sel]
-        out[sel] = a
+    for k in np.unique(lvl):
+        sel = lvl == k
+        out[sel] = sample_cube(chain[k], dirs[sel])[..., :3].astype(np.float64)
     return out
 
 

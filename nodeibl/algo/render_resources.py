@@ -116,7 +116,7 @@ class GLResources(GLOwner):
             for i in range(6):
                 tex.write(i, np.ascontiguousarray(f[i]).tobytes())
             tex.build_mipmaps()
-            tex.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
+            tex.filter = (moderngl.LINEAR_MIPMAP_NEAREST, moderngl.LINEAR)  # pbr_vndf.sample_levels
             self._cubes[key] = tex
         return self._cubes[key]
 
