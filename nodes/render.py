@@ -76,7 +76,9 @@ class MaterialShader(NodeType):
         Int("env_lights", mat.DEFAULTS["env_lights"], "pbr: the environment's brightest regions (its excess "
             "over the mean luminance, clustered within 8 degrees, 4 for accurate) become up to this many point "
             "lights shaded with the full, view-dependent GGX BRDF; realtime takes their share out of the "
-            "prefiltered read, accurate samples the rest. 0: off (the plain split sum / sampling)", min=0,
+            "prefiltered read, accurate samples the rest; they fade out toward a mirror (realtime under "
+            "the first prefiltered level's roughness, accurate under 0.2). 0: off (the plain split sum / "
+            "sampling)", min=0,
             max=env_lights.MAX_LIGHTS),
     )
 

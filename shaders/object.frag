@@ -126,6 +126,7 @@ uniform int numEnvLights;
 uniform vec3 envLightDir[MAX_ENV_LIGHTS];
 uniform vec3 envLightE[MAX_ENV_LIGHTS];  // energy: excess radiance x solid angle
 uniform vec4 preKernel;                  // alpha and 1 / (4 W) of the levels preLo, preHi
+uniform float envLightShare;             // realtime between the unfiltered level 0 and level 1: the blend
 
 float ggxD(float noh, float a2) {
     float d = noh * noh * (a2 - 1.0) + 1.0;
@@ -157,7 +158,7 @@ vec3 envLights(vec3 N, vec3 V, vec3 Rd, vec3 f0, float nov, bool takeOut, inout 
             direct += E * (f0 + (1.0 - f0) * (x2 * x2 * x)) * (ggxD(dot(N, h), a2) * vis * nol);
         }
     }
-    return direct;
+    return direct * envLightShare;
 }
 #endif
 

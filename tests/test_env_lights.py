@@ -135,3 +135,32 @@ def test_gl_matches_reference_with_lights(quality):
     assert rel_rms(gl[on][:, :3], ref[on][:, :3]) < 0.01
     off = rg.render_scene([obj(env_lights=0)], env, None, settings())
     assert rel_rms(off[on][:, :3], gl[on][:, :3]) > 0.02  # the lights change the picture
+
+
+def test_lights_fade_out_toward_a_mirror():
+    """Between the unfiltered level 0 and level 1 only the blend's filtered share becomes lights (a mirror
+    level keeps its sun texels): at roughness 0 the lights change nothing, at 0.1 GL still equals numpy."""
+    env = sun_env()
+    levels, rough = specular.prefilter(env.faces, 32, 4, 64)
+    pre = Cube(levels[0], mips=tuple(levels[1:]), roughness=tuple(rough))
+    from nodeibl.datatypes import Object
+
+    def obj(r, **kw):
+        return Object(SPHERE, "pbr", {**mat.DEFAULTS, "metallic": 1.0, "roughness": r, **kw},
+                      specular=env, diffuse=IRR, prefiltered=pre)
+
+    assert el.realtime_lights(pre, 64, 0.0) is None
+    assert el.realtime_lights(pre, 64, 0.1)[3] == pytest.approx(0.3)  # 0.1 of the way to level 1's 1/3
+    on_ = rg.render_scene([obj(0.0)], env, None, settings())
+    off = rg.render_scene([obj(0.0, env_lights=0)], env, None, settings())
+    assert np.array_equal(on_, off)
+    o = obj(0.1)
+    gl = rg.render_scene([o], env, None, settings())
+    ref = rr.render_reference([rr.Sphere((0, 0, 0), 1.0, o)], CAM, SIZE, SIZE, background=env)
+    m = ref[..., 3] == 1
+    # a 0.01-alpha highlight of a tiny sun: the mesh's interpolated normals against numpy's exact ones move
+    # a few pixels (that holds without lights as well), so the bound is on the 95th percentile
+    err = np.abs(gl[m][:, :3] - ref[m][:, :3]).sum(-1) / ref[m][:, :3].sum(-1)
+    assert np.percentile(err, 95) < 0.01 and np.median(err) < 0.002
+    assert len(el.accurate_lights(env.faces, 64, 0.1)[0]) == 0  # accurate: the samples see a near-mirror's sun
+    assert len(el.accurate_lights(env.faces, 64, 0.3)[0]) > 0

@@ -28,6 +28,7 @@ MAX_LIGHTS = 64  # object.frag's `envLight` arrays (MAX_ENV_LIGHTS)
 THRESHOLD = 1.0  # over the mean luminance (realtime on ennis: 8, 4, 2, 1 left 137-168, 52, 39-48, 30-39 % RMS)
 RADIUS = 8.0  # degrees, realtime (4 or 12: uffizi / pisa 11-18 % RMS against 3-9 %)
 MIN_SHARE = 0.005  # lights below this share of the environment's energy stay in the residual
+ACCURATE_MIN_ROUGHNESS = 0.2  # below: no lights in accurate (lobe narrower than RADIUS_ACCURATE)
 RADIUS_ACCURATE = 4.0  # degrees: accurate's samples see the rest, so the lights can be tighter (8: pisa 5-6 %)
 
 
@@ -134,22 +135,35 @@ def take_out(pre: np.ndarray, r: np.ndarray, dirs: np.ndarray, energies: np.ndar
 
 
 def realtime_lights(cube, count: int, roughness: float):
-    """(directions, energies, `preKernel` constants) of realtime pbr on a prefiltered chain `cube`
-    (levels from its level 0, the unfiltered source), or None: no lights asked for, or a single-level
-    cube (no prefilter whose share could be taken out)."""
+    """(directions, energies, `preKernel` constants, share) of realtime pbr on a prefiltered chain `cube`
+    (lights from its level 0, the unfiltered source), or None: no lights asked for, or a single-level cube
+    (no prefilter whose share could be taken out). Between the unfiltered level 0 and level 1 (roughness
+    under level 1's) only the filtered level's part, the blend weight `share`, becomes lights: level 0
+    keeps its light texels (no kernel takes them out of a mirror), so the lights fade out toward a mirror
+    instead of doubling its sun."""
     from .material import prefilter_levels
 
     levels = cube.levels
     if count <= 0 or len(levels) <= 1:
         return None
+    rough = list(cube.roughness) or [i / (len(levels) - 1) for i in range(len(levels))]
+    lo, hi, t = prefilter_levels(rough, len(levels), roughness)
+    share = 1.0
+    consts = list(kernel_constants(rough, lo, hi))
+    if rough[lo] <= 0.0:
+        share = t if hi != lo else 0.0
+        consts[1] = 0.0
+    if share <= 0.0:
+        return None
     dirs, energies, _ = extract(levels[0], count)
-    lo, hi, _ = prefilter_levels(cube.roughness, len(levels), roughness)
-    return dirs, energies, kernel_constants(cube.roughness or [i / (len(levels) - 1) for i in range(len(levels))],
-                                            lo, hi)
+    return dirs, energies, tuple(consts), share
 
 
-def accurate_lights(faces: np.ndarray, count: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(directions, energies, residual faces) of `accurate` pbr's power-of-two source faces."""
-    if count <= 0:
+def accurate_lights(faces: np.ndarray, count: int, roughness: float
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(directions, energies, residual faces) of `accurate` pbr's power-of-two source faces; none under
+    `ACCURATE_MIN_ROUGHNESS`, whose lobes are narrower than a light's cluster (a point light's highlight
+    would shrink below a pixel and the sun vanish from a near-mirror; the samples see it there)."""
+    if count <= 0 or roughness < ACCURATE_MIN_ROUGHNESS:
         return np.zeros((0, 3)), np.zeros((0, 3)), faces
     return extract(faces, count, radius=RADIUS_ACCURATE)

@@ -224,11 +224,12 @@ class SceneRenderer(ShadowsAndGround, GLResources):
         uniforms["preT"] = t
         textures["brdfLut"] = self._brdf_lut()
         uniforms["preKernel"] = (1.0, 1.0, 1.0, 1.0)
+        uniforms["envLightShare"] = 1.0
         if m.get("quality", "realtime") == "accurate":
             src = obj.specular if obj.specular is not None else obj.prefiltered
             faces = None
             if count > 0:
-                dirs, energies, faces = env_lights.accurate_lights(mat.fis_source(src), count)
+                dirs, energies, faces = env_lights.accurate_lights(mat.fis_source(src), count, rough)
             textures["envChain"] = self._chain(src, faces, ("residual", count))
             size0 = textures["envChain"].size[0]
             uniforms["envLevels"] = float(int(math.log2(size0)) + 1)
@@ -237,7 +238,7 @@ class SceneRenderer(ShadowsAndGround, GLResources):
         else:
             lights = env_lights.realtime_lights(cube, count, rough)
             if lights is not None:
-                dirs, energies, uniforms["preKernel"] = lights
+                dirs, energies, uniforms["preKernel"], uniforms["envLightShare"] = lights
         k = len(dirs)
         uniforms["numEnvLights"] = k
         pad = np.zeros((env_lights.MAX_LIGHTS, 3), np.float32)

@@ -164,7 +164,7 @@ def _pbr(obj: Object, m: dict, albedo: np.ndarray, cos_in: np.ndarray, r: np.nda
     count = int(m["env_lights"])
     if m.get("quality", "realtime") == "accurate":
         src = obj.specular if obj.specular is not None else obj.prefiltered
-        dirs, energies, faces = env_lights.accurate_lights(mat.fis_source(src), count)
+        dirs, energies, faces = env_lights.accurate_lights(mat.fis_source(src), count, rough)
         chain = mat.box_chain(faces)
         shift = None if frag is None else pbr_vndf.pixel_shift(frag[..., 0], frag[..., 1])
         spec = mat.fis_specular(chain, n, -i, f0, rough, int(m["accurate_samples"]), shift)
@@ -175,10 +175,10 @@ def _pbr(obj: Object, m: dict, albedo: np.ndarray, cos_in: np.ndarray, r: np.nda
     spec = 0.0
     lights = env_lights.realtime_lights(cube, count, rough)
     if lights is not None:
-        dirs, energies, consts = lights
+        dirs, energies, consts, share = lights
         t = mat.prefilter_levels(cube.roughness, len(cube.levels), rough)[2]
         pre = env_lights.take_out(pre, rd, dirs, energies, consts, t)
-        spec = env_lights.direct(n, -i, dirs, energies, f0, rough)
+        spec = share * env_lights.direct(n, -i, dirs, energies, f0, rough)
     return kd * albedo * irradiance() + pre * (f0 * ab[..., :1] + ab[..., 1:]) + spec
 
 
