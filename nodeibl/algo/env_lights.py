@@ -1,0 +1,169 @@
+"""The environment's few very bright regions as point lights, for pbr (issue 13).
+
+A lat-long probe's window or sun holds most of its energy in a few texels. Sampling the GGX lobe (the
+split sum's one prefiltered read, or `accurate`'s few dozen samples) either blurs that energy into dark
+pixels or misses it; the path tracer samples the emitter directly. So pbr splits the environment:
+
+    L = min(L, T) + sum_i E_i delta(l_i)        (plus what the first `count` clusters leave over)
+
+T = `threshold` x the mean luminance; every texel's excess over T joins the nearest of up to `count`
+clusters (greedy: seeded at the brightest unassigned excess, gathering excess within `radius` degrees),
+each a point light with the cluster's energy E_i (excess radiance x solid angle, summed) at its
+energy-weighted mean direction. The lights are shaded with the full, view-dependent GGX BRDF; what the
+split sum or the samples see is the residual, with a small dynamic range.
+"""
+
+from __future__ import annotations
+
+import math
+from functools import lru_cache
+
+import numpy as np
+
+from . import specular
+from .cubemap import face_directions, texel_solid_angles
+
+LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
+MAX_LIGHTS = 64  # object.frag's `envLight` arrays (MAX_ENV_LIGHTS)
+THRESHOLD = 1.0  # over the mean luminance (realtime on ennis: 8, 4, 2, 1 left 137-168, 52, 39-48, 30-39 % RMS)
+RADIUS = 8.0  # degrees, realtime (4 or 12: uffizi / pisa 11-18 % RMS against 3-9 %)
+MIN_SHARE = 0.005  # lights below this share of the environment's energy stay in the residual
+ACCURATE_MIN_ROUGHNESS = 0.2  # below: no lights in accurate (lobe narrower than RADIUS_ACCURATE)
+RADIUS_ACCURATE = 4.0  # degrees: accurate's samples see the rest, so the lights can be tighter (8: pisa 5-6 %)
+
+
+def extract(faces: np.ndarray, count: int = MAX_LIGHTS, threshold: float | None = None,
+            radius: float | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(directions (k, 3), energies (k, 3), residual faces) of a cube (6, n, n, C >= 3); threshold and
+    radius None: `THRESHOLD`, `RADIUS`."""
+    threshold = THRESHOLD if threshold is None else threshold
+    radius = RADIUS if radius is None else radius
+    f = np.asarray(faces[..., :3], np.float64)
+    n = f.shape[1]
+    d = face_directions(n).reshape(-1, 3)
+    dw = texel_solid_angles(n).reshape(-1)
+    rgb = f.reshape(-1, 3)
+    y = rgb @ LUMINANCE
+    mean = float((y * dw).sum() / dw.sum())
+    t = threshold * mean
+    over = y > t
+    if mean <= 0 or not over.any():
+        return np.zeros((0, 3)), np.zeros((0, 3)), faces
+    scale = np.where(over, t / np.maximum(y, 1e-30), 1.0)  # keep the colour, clamp the luminance
+    excess = rgb * (1.0 - scale)[:, None]
+    idx = np.nonzero(over)[0]
+    ex_y = (excess[idx] @ LUMINANCE) * dw[idx]
+    free = np.ones(len(idx), bool)
+    cos_r = math.cos(math.radians(radius))
+    dirs, energies, taken = [], [], np.zeros(len(idx), bool)
+    floor = MIN_SHARE * mean * 4.0 * math.pi  # a light's least share of the environment's energy
+    for _ in range(count):
+        if not free.any():
+            break
+        seed = idx[np.argmax(np.where(free, ex_y, -1.0))]
+        member = free & (d[idx] @ d[seed] >= cos_r)
+        w = ex_y[member]
+        free &= ~member
+        if w.sum() < floor:  # too weak to pay for its shading: it stays in the residual
+            continue
+        c = (d[idx[member]] * w[:, None]).sum(axis=0)
+        dirs.append(c / max(float(np.linalg.norm(c)), 1e-30))
+        energies.append((excess[idx[member]] * dw[idx[member], None]).sum(axis=0))
+        taken |= member
+    if not dirs:
+        return np.zeros((0, 3)), np.zeros((0, 3)), faces
+    residual = rgb.copy()
+    residual[idx[taken]] -= excess[idx[taken]]
+    out = np.asarray(faces, np.float32).copy()
+    out[..., :3] = residual.reshape(f.shape)
+    return np.array(dirs), np.array(energies), out
+
+
+@lru_cache(maxsize=64)
+def prefilter_weight(roughness: float, samples: int = 4096) -> float:
+    """W(alpha) = E[max(n.l, 0)] over the prefilter's GGX samples (n = v): a point light of energy E at l
+    adds E (n.l) D(h) / (4 W) to a prefiltered level read along n (`specular.prefilter_level`'s estimator)."""
+    alpha = max(float(roughness) ** 2, 1e-4)
+    h = specular.ggx_half_vectors(specular.hammersley(samples), alpha)
+    return float(np.maximum(2.0 * h[:, 2] ** 2 - 1.0, 0.0).mean())
+
+
+def ggx_light(n: np.ndarray, v: np.ndarray, l: np.ndarray, f0: np.ndarray, roughness: float) -> np.ndarray:
+    """(..., 3) f(v, l) (n.l) of the pbr GGX (height-correlated Smith, Schlick F) for a unit point light."""
+    alpha = max(float(roughness) ** 2, 1e-4)
+    nol = np.sum(n * l, axis=-1)
+    nov = np.clip(np.sum(n * v, axis=-1), 1e-4, 1.0)
+    h = v + l
+    h = h / np.maximum(np.linalg.norm(h, axis=-1, keepdims=True), 1e-30)
+    noh = np.sum(n * h, axis=-1)
+    voh = np.clip(np.sum(v * h, axis=-1), 0.0, 1.0)
+    nol_c = np.maximum(nol, 1e-8)
+    vis = specular.smith_ggx_correlated(nov, nol_c, alpha)
+    f = f0 + (1.0 - f0) * ((1.0 - voh) ** 5)[..., None]
+    return np.where((nol > 0)[..., None], f * (specular.ggx_d(noh, alpha) * vis * nol_c)[..., None], 0.0)
+
+
+def kernel_constants(level_roughness, lo: int, hi: int) -> tuple[float, float, float, float]:
+    """object.frag's `preKernel`: (alpha, 1 / (4 W)) of the prefiltered levels lo and hi."""
+    out = []
+    for i in (lo, hi):
+        r = float(level_roughness[i]) if level_roughness else 0.0
+        out += [max(r * r, 1e-4), 1.0 / (4.0 * prefilter_weight(r))]
+    return tuple(out)
+
+
+def direct(n: np.ndarray, v: np.ndarray, dirs: np.ndarray, energies: np.ndarray, f0: np.ndarray,
+           roughness: float) -> np.ndarray:
+    """(..., 3) the lights' GGX reflection toward v (object.frag's `direct`)."""
+    out = np.zeros(n.shape[:-1] + (3,))
+    for d, e in zip(dirs, energies, strict=True):
+        out += e * ggx_light(n, v, np.broadcast_to(d, n.shape), f0, roughness)
+    return out
+
+
+def take_out(pre: np.ndarray, r: np.ndarray, dirs: np.ndarray, energies: np.ndarray,
+             consts: tuple[float, float, float, float], t: float) -> np.ndarray:
+    """The prefiltered read `pre` (..., 3) along r with the lights' share taken out (clamped at 0)."""
+    a_lo, w_lo, a_hi, w_hi = consts
+    for d, e in zip(dirs, energies, strict=True):
+        rol = np.sum(r * d, axis=-1)
+        h = r + d
+        noh = np.sum(r * h, axis=-1) / np.maximum(np.linalg.norm(h, axis=-1), 1e-30)
+        k = (1 - t) * specular.ggx_d(noh, a_lo) * w_lo + t * specular.ggx_d(noh, a_hi) * w_hi
+        pre = pre - e * np.where(rol > 0, rol * k, 0.0)[..., None]
+    return np.maximum(pre, 0.0)
+
+
+def realtime_lights(cube, count: int, roughness: float):
+    """(directions, energies, `preKernel` constants, share) of realtime pbr on a prefiltered chain `cube`
+    (lights from its level 0, the unfiltered source), or None: no lights asked for, or a single-level cube
+    (no prefilter whose share could be taken out). Between the unfiltered level 0 and level 1 (roughness
+    under level 1's) only the filtered level's part, the blend weight `share`, becomes lights: level 0
+    keeps its light texels (no kernel takes them out of a mirror), so the lights fade out toward a mirror
+    instead of doubling its sun."""
+    from .material import prefilter_levels
+
+    levels = cube.levels
+    if count <= 0 or len(levels) <= 1:
+        return None
+    rough = list(cube.roughness) or [i / (len(levels) - 1) for i in range(len(levels))]
+    lo, hi, t = prefilter_levels(rough, len(levels), roughness)
+    share = 1.0
+    consts = list(kernel_constants(rough, lo, hi))
+    if rough[lo] <= 0.0:
+        share = t if hi != lo else 0.0
+        consts[1] = 0.0
+    if share <= 0.0:
+        return None
+    dirs, energies, _ = extract(levels[0], count)
+    return dirs, energies, tuple(consts), share
+
+
+def accurate_lights(faces: np.ndarray, count: int, roughness: float
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(directions, energies, residual faces) of `accurate` pbr's power-of-two source faces; none under
+    `ACCURATE_MIN_ROUGHNESS`, whose lobes are narrower than a light's cluster (a point light's highlight
+    would shrink below a pixel and the sun vanish from a near-mirror; the samples see it there)."""
+    if count <= 0 or roughness < ACCURATE_MIN_ROUGHNESS:
+        return np.zeros((0, 3)), np.zeros((0, 3)), faces
+    return extract(faces, count, radius=RADIUS_ACCURATE)
