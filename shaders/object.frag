@@ -26,6 +26,7 @@ uniform sampler2D backPos;   // the mesh's nearest back face per pixel: world po
 uniform sampler2D backNrm;   // its outward normal
 uniform mat4 viewProj;
 uniform float exitRange;     // the longest chord through the mesh (its bounding-box diagonal)
+uniform vec3 envMean;        // the environment's mean radiance (material.py `mean_radiance`)
 #endif
 
 // FRESNEL_DIELECTRIC (a define, not a uniform: llvmpipe would run both branches of a uniform `if`)
@@ -79,7 +80,9 @@ bool behindBack(vec3 P, out vec3 B, out vec3 N, out bool covered) {
 // material.py `exit_radiance`. At the exit (found by the march) and at each of INTERNAL further hits
 // of the sphere touching the mesh there (every hit at the same angle: exact for a sphere) the share
 // 1 - F leaves along T and F reflects inside; what is left after them leaves at the next hit. An exit
-// past the critical angle (the mesh is not locally a sphere there) keeps the seed model, env(R2). F is
+// past the critical angle (the mesh is not locally a sphere there: a flat face, a non-convex part) traps
+// the light, which leaves after bounces this model cannot follow: it shows envMean, the environment's
+// mean radiance (energy-conserving; the seed's env(R2) made an icosahedron 2.6x too bright). F is
 // the exact dielectric term whatever `fresnel` says: the empirical one would jump from its bias to 1
 // at the critical angle. Falls back to env(T1) where no back face was recorded.
 const int INTERNAL = 3;
@@ -105,7 +108,7 @@ vec3 throughMesh(vec3 P1, vec3 T1, float e, vec3 R) {
     if (dot(n, T1) <= 0.0) n = -n;  // outward at the exit: the ray leaves through it
     float c = clamp(dot(T1, n), 0.0, 1.0);
     vec3 T2 = refract(T1, -n, 1.0 / e);
-    if (dot(T2, T2) == 0.0) return env(reflect(T1, -n));  // past the critical angle: no sphere does that
+    if (dot(T2, T2) == 0.0) return envMean;  // past the critical angle: trapped (no sphere does that)
     float F = dielectricFresnel(c, 1.0 / e);
     vec3 d = T1, acc = vec3(0.0);
     float w = 1.0;

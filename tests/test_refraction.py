@@ -53,9 +53,9 @@ def test_exit_radiance_limits():
     assert np.allclose(mat.exit_radiance(env, t[:1], n[:1], 1 / 1.5, bounces=1),
                        0.96 * env(t[:1]) + 0.04 * env(-t[:1]), atol=1e-6)
     # past the critical angle (sin 0.6 * 1.5 = 0.9 < 1 is inside; 0.8 * 1.5 > 1 is not): no sphere there,
-    # the seed model: all reflected, taken as leaving along R2
+    # the light is trapped and shows the environment's mean (test_glass_meshes.py)
     tir = np.array([[0.0, 0.8, 0.6]])
-    assert np.allclose(mat.exit_radiance(env, tir, n[:1], 1 / 1.5), env(np.array([[0.0, 0.8, -0.6]])))
+    assert np.allclose(mat.exit_radiance(env, tir, n[:1], 1 / 1.5), mat.mean_radiance(env))
     # normal given inward is flipped: the same result
     assert np.allclose(mat.exit_radiance(env, t, -n, 1 / 1.5), mat.exit_radiance(env, t, n, 1 / 1.5))
 

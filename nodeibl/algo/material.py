@@ -115,7 +115,7 @@ INTERNAL_BOUNCES = 3  # object.frag's INTERNAL: internal reflections followed pa
 
 
 def exit_radiance(env, t1: np.ndarray, n2: np.ndarray, eta: float | np.ndarray,
-                  bounces: int = INTERNAL_BOUNCES) -> np.ndarray:
+                  bounces: int = INTERNAL_BOUNCES, trapped: np.ndarray | None = None) -> np.ndarray:
     """Second interface of a closed refracting mesh and the internal bounces after it: light arriving along
     the inside ray t1 at an exit with outward normal n2.
 
@@ -127,14 +127,17 @@ def exit_radiance(env, t1: np.ndarray, n2: np.ndarray, eta: float | np.ndarray,
     showed the inward direction env(R2) there: 44-93 % RMS against the path tracer on wells and ennis,
     where the rim (F near 1 near the critical angle) is the light of many bounces.
     An exit past the critical angle (impossible on a sphere entered from outside, so the mesh is not
-    locally one) keeps that model: env(R2). F is the exact dielectric term whatever the material's
+    locally one: a flat face, a non-convex part) traps the light; it leaves after further bounces that
+    the model cannot follow, in directions it does not know, so it shows `trapped`, the environment's
+    mean radiance (`mean_radiance`): energy-conserving, where the seed's env(R2) showed the one inward
+    direction (2.6x the path tracer's luminance on the icosahedron under uffizi, where R2 sees the
+    bright ceiling; 0.73x on the cube). F is the exact dielectric term whatever the material's
     `fresnel` mode: the empirical one would jump from its bias to 1 at the critical angle.
     `env(d)` looks directions up."""
     n = np.where(np.sum(n2 * t1, axis=-1, keepdims=True) < 0, -n2, n2)
     d = np.asarray(t1, np.float64)
     c = np.clip(np.sum(d * n, axis=-1, keepdims=True), 0.0, 1.0)
     f = dielectric_fresnel(c[..., 0], 1.0 / eta)[..., None]
-    r2 = reflect(d, -n)
     t2 = refract(d, -n, 1.0 / eta)
     tir = np.sum(t2 * t2, axis=-1, keepdims=True) == 0
     acc = np.zeros(d.shape[:-1] + (3,))
@@ -146,7 +149,28 @@ def exit_radiance(env, t1: np.ndarray, n2: np.ndarray, eta: float | np.ndarray,
         w = w * f
         d = d - 2.0 * c * n
         n = n + 2.0 * c * d
-    return np.where(tir, env(r2), acc)
+    if trapped is None:
+        trapped = mean_radiance(env)
+    return np.where(tir, np.asarray(trapped, np.float64), acc)
+
+
+MEAN_DIRECTIONS = 4096  # Fibonacci-sphere directions of `mean_radiance`
+
+
+@lru_cache(maxsize=1)
+def fibonacci_sphere(n: int = MEAN_DIRECTIONS) -> np.ndarray:
+    """(n, 3) directions spread evenly over the sphere (equal-area: z uniform, golden-angle azimuth)."""
+    k = np.arange(n) + 0.5
+    z = 1.0 - 2.0 * k / n
+    r = np.sqrt(np.maximum(1.0 - z * z, 0.0))
+    a = np.pi * (3.0 - np.sqrt(5.0)) * k
+    return np.stack([r * np.cos(a), r * np.sin(a), z], -1)
+
+
+def mean_radiance(env) -> np.ndarray:
+    """The environment's radiance averaged over all directions (RGB): what light trapped in a glass mesh
+    by total internal reflection shows (`exit_radiance`); the GL renderer uploads the same number."""
+    return np.asarray(env(fibonacci_sphere()), np.float64).reshape(-1, 3).mean(axis=0)
 
 
 def shadow_order(lights_colors: np.ndarray) -> np.ndarray:

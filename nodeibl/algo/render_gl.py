@@ -35,6 +35,7 @@ from ..datatypes import Cube, Lights, Object
 from ..errors import InputError
 from . import material as mat
 from .camera import OrbitCamera, gl_bytes
+from .cubemap import sample_cube
 from .mesh_topology import closed_outward, components, opening_caps, watertight
 from .render_resources import FORMATS, GLResources, RenderSettings, inside, scene_bounds, validate_object
 from .render_shadows import GROUND_CELLS, GROUND_EXTENT, MAX_LIGHTS, MAX_SHADOWED, ShadowsAndGround
@@ -203,6 +204,9 @@ class SceneRenderer(ShadowsAndGround, GLResources):
         if two:
             lo, hi = obj.mesh.bounds.astype(np.float64)
             uniforms["exitRange"] = float(np.linalg.norm(hi - lo)) * 1.001
+            spec = obj.specular
+            uniforms["envMean"] = tuple(float(v) for v in (mat.mean_radiance(
+                lambda d: sample_cube(spec.faces, d)[..., :3]) if spec is not None else np.zeros(3)))
             textures["backPos"], textures["backNrm"] = self._back_targets()
         if obj.shader == "pbr" and m.get("quality", "realtime") == "accurate":
             textures["envChain"] = self._chain(obj.specular if obj.specular is not None else obj.prefiltered)
