@@ -1,4 +1,5 @@
-// Back faces of a closed refracting mesh (drawn with front faces culled, nearest kept): world position
+// Back faces (drawn with front faces culled) or front faces (back culled) of a closed refracting mesh,
+// nearest kept: world position
 // (w = 1 where covered) and outward normal per pixel, read by object.frag's two-interface refraction.
 in vec3 vWorld;
 in vec3 vNormal;

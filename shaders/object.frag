@@ -24,6 +24,8 @@ uniform float blinnExponent;
 #ifdef TWO_INTERFACE
 uniform sampler2D backPos;   // the mesh's nearest back face per pixel: world position, w = coverage
 uniform sampler2D backNrm;   // its outward normal
+uniform sampler2D frontPos;  // the nearest front face, likewise (followed after a total internal reflection)
+uniform sampler2D frontNrm;
 uniform mat4 viewProj;
 uniform float exitRange;     // the longest chord through the mesh (its bounding-box diagonal)
 uniform vec3 envMean;        // the environment's mean radiance (material.py `mean_radiance`)
@@ -76,16 +78,58 @@ bool behindBack(vec3 P, out vec3 B, out vec3 N, out bool covered) {
     return covered && dot(P - eye, P - eye) >= dot(B - eye, B - eye);
 }
 
+// Whether P lies outside the mesh as its nearest front and back faces at P's pixel tell (exact for convex
+// meshes): behind the back face or before the front one; N is the normal of the face it passed.
+bool outsideMesh(vec3 P, out vec3 N, out bool covered) {
+    vec4 c = viewProj * vec4(P, 1.0);
+    vec2 uv = c.xy / c.w * 0.5 + 0.5;
+    vec4 b = texture(backPos, uv);
+    vec4 f = texture(frontPos, uv);
+    covered = b.w > 0.25 && f.w > 0.25 && all(greaterThanEqual(uv, vec2(0.0))) && all(lessThanEqual(uv, vec2(1.0)));
+    vec3 B = b.xyz / max(b.w, 1e-6), F = f.xyz / max(f.w, 1e-6);
+    float dp = dot(P - eye, P - eye);
+    bool behind = dp >= dot(B - eye, B - eye);
+    N = behind ? texture(backNrm, uv).xyz : texture(frontNrm, uv).xyz;
+    return covered && (behind || dp <= dot(F - eye, F - eye));
+}
+
+// The next exit of the inside ray P + s d (material.py `exit_radiance`'s `leave`): the march of
+// `throughMesh` against both faces; false where none is found (the light is then taken as trapped).
+bool leaveMesh(inout vec3 P, vec3 d, out vec3 n) {
+    vec3 N;
+    bool covered;
+    float lo = 0.0, hi = -1.0;
+    for (int k = 1; k <= MARCH; ++k) {
+        float s = exitRange * float(k) / float(MARCH);
+        if (outsideMesh(P + d * s, N, covered)) { hi = s; lo = exitRange * float(k - 1) / float(MARCH); break; }
+    }
+    if (hi < 0.0) return false;
+    for (int k = 0; k < BISECT; ++k) {
+        float mid = 0.5 * (lo + hi);
+        if (outsideMesh(P + d * mid, N, covered)) hi = mid; else lo = mid;
+    }
+    outsideMesh(P + d * hi, N, covered);
+    if (!covered) outsideMesh(P + d * lo, N, covered);
+    if (!covered) return false;
+    P += d * lo;  // just inside the exit, where the next hop starts
+    n = normalize(N);
+    if (dot(n, d) <= 0.0) n = -n;
+    return true;
+}
+
 // Radiance entering the eye through a refracting closed mesh (the part past the front interface):
 // material.py `exit_radiance`. At the exit (found by the march) and at each of INTERNAL further hits
 // of the sphere touching the mesh there (every hit at the same angle: exact for a sphere) the share
 // 1 - F leaves along T and F reflects inside; what is left after them leaves at the next hit. An exit
-// past the critical angle (the mesh is not locally a sphere there: a flat face, a non-convex part) traps
-// the light, which leaves after bounces this model cannot follow: it shows envMean, the environment's
-// mean radiance (energy-conserving; the seed's env(R2) made an icosahedron 2.6x too bright). F is
+// past the critical angle (the mesh is not locally a sphere there: a flat face, a non-convex part)
+// reflects it all: up to HOPS such reflections are followed through the mesh (`leaveMesh`) and the
+// series starts at the first exit that lets light out; light still trapped shows envMean, the
+// environment's mean radiance (energy-conserving; the seed's env(R2) made an icosahedron 2.9x too
+// bright). F is
 // the exact dielectric term whatever `fresnel` says: the empirical one would jump from its bias to 1
 // at the critical angle. Falls back to env(T1) where no back face was recorded.
 const int INTERNAL = 3;
+const int HOPS = 3;  // material.py TRAPPED_HOPS
 vec3 throughMesh(vec3 P1, vec3 T1, float e, vec3 R) {
     if (dot(T1, T1) == 0.0) return env(R);
     vec3 B, N2;
@@ -106,11 +150,16 @@ vec3 throughMesh(vec3 P1, vec3 T1, float e, vec3 R) {
     if (!covered) return env(T1);
     vec3 n = normalize(N2);
     if (dot(n, T1) <= 0.0) n = -n;  // outward at the exit: the ray leaves through it
-    float c = clamp(dot(T1, n), 0.0, 1.0);
-    vec3 T2 = refract(T1, -n, 1.0 / e);
-    if (dot(T2, T2) == 0.0) return envMean;  // past the critical angle: trapped (no sphere does that)
+    vec3 d = T1, P = P1 + T1 * lo;  // just inside the exit
+    for (int h = 0; h <= HOPS; ++h) {  // past the critical angle (no sphere does that): follow the reflection
+        vec3 T2 = refract(d, -n, 1.0 / e);
+        if (dot(T2, T2) > 0.0) break;
+        d = reflect(d, -n);
+        if (h == HOPS || !leaveMesh(P, d, n)) return envMean;  // still trapped
+    }
+    float c = clamp(dot(d, n), 0.0, 1.0);
     float F = dielectricFresnel(c, 1.0 / e);
-    vec3 d = T1, acc = vec3(0.0);
+    vec3 acc = vec3(0.0);
     float w = 1.0;
     for (int k = 0; k < INTERNAL; ++k) {
         acc += (w * (1.0 - F)) * env(refract(d, -n, 1.0 / e));

@@ -73,7 +73,7 @@ def trace_polyhedron(mesh, cube: Cube, size: int = SIZE, bounces: int = 60):
     front = f1 * env(mat.reflect(d, n1))
     t1 = mat.refract(d, n1, ETA)
     p2, n2 = _leave(planes, p, t1)
-    model = front + (1 - f1) * mat.exit_radiance(env, t1, n2, ETA)
+    model = front + (1 - f1) * mat.exit_radiance(env, t1, n2, ETA, p2=p2, leave=lambda q, r: _leave(planes, q, r))
     acc, w, dd, pp, nn = np.zeros((len(d), 3)), np.ones((len(d), 1)), t1, p2, n2
     for _ in range(bounces):
         c = np.clip(np.sum(dd * nn, axis=1), 0, 1)
@@ -95,8 +95,8 @@ def _glass(mesh, cube: Cube) -> Object:
     return Object(mesh, "refraction", {**mat.DEFAULTS, "eta": ETA, "fresnel": "dielectric"}, specular=cube)
 
 
-def _gl(mesh, cube: Cube) -> np.ndarray:
-    s = rg.RenderSettings(width=SIZE, height=SIZE, samples=0, format="rgba32f", camera=CAM)
+def _gl(mesh, cube: Cube, size: int = SIZE) -> np.ndarray:
+    s = rg.RenderSettings(width=size, height=size, samples=0, format="rgba32f", camera=CAM)
     return rg.render_scene([_glass(mesh, cube)], None, None, s)
 
 
@@ -126,18 +126,23 @@ def test_trapped_light_is_the_environment_mean():
 
 @pytest.mark.parametrize("shape", ["cube", "icosahedron"])
 def test_gl_matches_the_model_on_flat_faces(shape, uffizi):
-    """GL's march finds the exact flat exit and shades it as `exit_radiance` does, TIR pixels included."""
+    """GL's marches find the exact flat exits (the first, and those after total internal reflections) and
+    shade them as `exit_radiance` does. Where a ray passes near an edge of the mesh (a thin line in the
+    image for each hop) the march's pixel-sized buffers pick the other face."""
     mesh = shapes.make(shape)
-    mask, model, _ = trace_polyhedron(mesh, uffizi)
-    gl = _gl(mesh, uffizi)
+    size = 96
+    mask, model, _ = trace_polyhedron(mesh, uffizi, size)
+    gl = _gl(mesh, uffizi, size)
     keep = _interior(mask) & _interior(gl[..., 3] == 1)
     err = np.abs(gl[..., :3] - model).sum(-1) / np.maximum(model.sum(-1), 1e-3)
-    assert keep.sum() > 300
-    assert np.median(err[keep]) < 0.01  # face edges (a pixel straddling two exits) differ; faces agree
-    assert np.mean(err[keep] < 0.05) > 0.9
+    assert keep.sum() > 1500
+    assert np.median(err[keep]) < 0.01
+    assert np.mean(err[keep] < 0.05) > 0.85  # 0.96 (cube), 0.89 (icosahedron) at 128^2
+    q = (gl[keep][:, :3] @ mat.LUMINANCE).sum() / (model[keep] @ mat.LUMINANCE).sum()
+    assert abs(q - 1) < 0.05, q
 
 
-@pytest.mark.parametrize("shape, lo, hi", [("icosahedron", 0.8, 1.5), ("cube", 0.75, 1.25),
+@pytest.mark.parametrize("shape, lo, hi", [("icosahedron", 0.85, 1.25), ("cube", 0.85, 1.15),
                                            ("dodecahedron", 0.75, 1.5)])
 def test_flat_faced_glass_luminance_near_the_exact_light(shape, lo, hi, uffizi):
     """The model's luminance over the exact light (every internal bounce) of a convex polyhedron: with

@@ -112,12 +112,14 @@ def refract(i: np.ndarray, n: np.ndarray, eta: float) -> np.ndarray:
 
 
 INTERNAL_BOUNCES = 3  # object.frag's INTERNAL: internal reflections followed past the first exit
+TRAPPED_HOPS = 3  # object.frag's HOPS: total internal reflections followed through the mesh's geometry
 
 
 def exit_radiance(env, t1: np.ndarray, n2: np.ndarray, eta: float | np.ndarray,
-                  bounces: int = INTERNAL_BOUNCES, trapped: np.ndarray | None = None) -> np.ndarray:
+                  bounces: int = INTERNAL_BOUNCES, trapped: np.ndarray | None = None,
+                  p2: np.ndarray | None = None, leave=None, hops: int = TRAPPED_HOPS) -> np.ndarray:
     """Second interface of a closed refracting mesh and the internal bounces after it: light arriving along
-    the inside ray t1 at an exit with outward normal n2.
+    the inside ray t1 at an exit (point p2) with outward normal n2.
 
     At each hit k the share (1 - F) leaves along T_k = refract(d_k, -n_k, 1/eta) and F reflects inside,
     d_{k+1} = reflect(d_k, -n_k). Past the measured exit (P2, n2) the mesh is taken as the sphere touching
@@ -127,15 +129,28 @@ def exit_radiance(env, t1: np.ndarray, n2: np.ndarray, eta: float | np.ndarray,
     showed the inward direction env(R2) there: 44-93 % RMS against the path tracer on wells and ennis,
     where the rim (F near 1 near the critical angle) is the light of many bounces.
     An exit past the critical angle (impossible on a sphere entered from outside, so the mesh is not
-    locally one: a flat face, a non-convex part) traps the light; it leaves after further bounces that
-    the model cannot follow, in directions it does not know, so it shows `trapped`, the environment's
-    mean radiance (`mean_radiance`): energy-conserving, where the seed's env(R2) showed the one inward
-    direction (2.6x the path tracer's luminance on the icosahedron under uffizi, where R2 sees the
-    bright ceiling; 0.73x on the cube). F is the exact dielectric term whatever the material's
-    `fresnel` mode: the empirical one would jump from its bias to 1 at the critical angle.
-    `env(d)` looks directions up."""
+    locally one: a flat face, a non-convex part) reflects all of it inside: with `leave(p, d) -> (point,
+    outward normal)`, the next exit of the inside ray p + s d (GL: a march against the nearest front and
+    back faces), up to `hops` such reflections are followed through the mesh's real geometry and the
+    series above starts at the first exit that lets light out. Light still trapped after them (or with no
+    `leave`) shows `trapped`, the environment's mean radiance (`mean_radiance`): energy-conserving, where
+    the seed's env(R2) showed the one inward direction (2.9x the path tracer's luminance on the
+    icosahedron under uffizi, where R2 sees the bright ceiling; 0.73x on the cube). F is the exact
+    dielectric term whatever the material's `fresnel` mode: the empirical one would jump from its bias
+    to 1 at the critical angle. `env(d)` looks directions up."""
     n = np.where(np.sum(n2 * t1, axis=-1, keepdims=True) < 0, -n2, n2)
     d = np.asarray(t1, np.float64)
+    if leave is not None and p2 is not None:
+        p = np.asarray(p2, np.float64)
+        for _ in range(hops):
+            t = refract(d, -n, 1.0 / eta)
+            tir = np.sum(t * t, axis=-1, keepdims=True) == 0
+            if not tir.any():
+                break
+            r = reflect(d, -n)
+            q, m = leave(p, r)
+            m = np.where(np.sum(m * r, axis=-1, keepdims=True) < 0, -m, m)
+            d, p, n = np.where(tir, r, d), np.where(tir, q, p), np.where(tir, m, n)
     c = np.clip(np.sum(d * n, axis=-1, keepdims=True), 0.0, 1.0)
     f = dielectric_fresnel(c[..., 0], 1.0 / eta)[..., None]
     t2 = refract(d, -n, 1.0 / eta)

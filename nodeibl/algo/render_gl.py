@@ -115,31 +115,35 @@ class SceneRenderer(ShadowsAndGround, GLResources):
         return (obj.shader in ("refraction", "chromatic_dispersion") and m.get("interfaces", "two") == "two"
                 and watertight(obj.mesh.positions, obj.mesh.indices))
 
-    def _back_targets(self) -> tuple[moderngl.Texture, moderngl.Texture]:
-        """Per-pixel nearest back face of one refracting mesh (position, normal): shared by all of them,
-        each redrawn just before its object (`_back_pass`)."""
-        if getattr(self, "_back", None) is None:
-            s = self.settings
-            size = (s.width, s.height)
-            pos = self._keep(self.ctx.texture(size, 4, dtype="f4"))
-            nrm = self._keep(self.ctx.texture(size, 4, dtype="f4"))
-            for t in (pos, nrm):
-                t.filter = (moderngl.LINEAR, moderngl.LINEAR)
-                t.repeat_x = t.repeat_y = False
-            depth = self._keep(self.ctx.depth_renderbuffer(size))
-            fbo = self._keep(self.ctx.framebuffer([pos, nrm], depth))
-            self._back = (pos, nrm, fbo)
-        return self._back[0], self._back[1]
+    def _face_targets(self) -> tuple[moderngl.Texture, moderngl.Texture, moderngl.Framebuffer]:
+        s = self.settings
+        size = (s.width, s.height)
+        pos = self._keep(self.ctx.texture(size, 4, dtype="f4"))
+        nrm = self._keep(self.ctx.texture(size, 4, dtype="f4"))
+        for t in (pos, nrm):
+            t.filter = (moderngl.LINEAR, moderngl.LINEAR)
+            t.repeat_x = t.repeat_y = False
+        depth = self._keep(self.ctx.depth_renderbuffer(size))
+        return pos, nrm, self._keep(self.ctx.framebuffer([pos, nrm], depth))
 
-    def _back_pass(self, obj: Object, vp: np.ndarray, eye_inside: bool) -> None:
-        """Fill the back-face targets for one mesh (cleared only, so the shader falls back to one
-        interface, when the eye is inside it)."""
-        pos, nrm, fbo = self._back
+    def _back_targets(self) -> tuple[moderngl.Texture, ...]:
+        """Per-pixel nearest back face and nearest front face of one refracting mesh (position, normal
+        each): shared by all of them, each redrawn just before its object (`_back_pass`)."""
+        if getattr(self, "_back", None) is None:
+            self._back = (self._face_targets(), self._face_targets())
+        (bpos, bnrm, _), (fpos, fnrm, _) = self._back
+        return bpos, bnrm, fpos, fnrm
+
+    def _back_pass(self, obj: Object, vp: np.ndarray, eye_inside: bool, front: bool = True) -> None:
+        """Fill the back- and (if `front`: the shader reads them) front-face targets for one mesh (cleared
+        only, so the shader falls back to one interface, when the eye is inside it)."""
         s, ctx = self.settings, self.ctx
-        fbo.use()
-        fbo.viewport = (0, 0, s.width, s.height)
-        fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
-        if not eye_inside:
+        for (_, _, fbo), cull in zip(self._back[:2 if front else 1], ("front", "back"), strict=False):
+            fbo.use()
+            fbo.viewport = (0, 0, s.width, s.height)
+            fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
+            if eye_inside:
+                continue
             prog = gl.program("object.vert", "backface.frag")
             vbo, ibo = self._mesh(obj)
             key = ("back", id(obj.mesh))
@@ -148,7 +152,7 @@ class SceneRenderer(ShadowsAndGround, GLResources):
                     prog, [(vbo, "3f 3f", "in_position", "in_normal")], ibo))
             prog["viewProj"].write(gl_bytes(vp))
             ctx.enable(moderngl.CULL_FACE)
-            ctx.cull_face = "front"
+            ctx.cull_face = cull
             self._back_vaos[key].render(moderngl.TRIANGLES)
             ctx.cull_face = "back"
             ctx.disable(moderngl.CULL_FACE)
@@ -207,7 +211,8 @@ class SceneRenderer(ShadowsAndGround, GLResources):
             spec = obj.specular
             uniforms["envMean"] = tuple(float(v) for v in (mat.mean_radiance(
                 lambda d: sample_cube(spec.faces, d)[..., :3]) if spec is not None else np.zeros(3)))
-            textures["backPos"], textures["backNrm"] = self._back_targets()
+            textures["backPos"], textures["backNrm"], textures["frontPos"], textures["frontNrm"] = \
+                self._back_targets()
         if obj.shader == "pbr" and m.get("quality", "realtime") == "accurate":
             textures["envChain"] = self._chain(obj.specular if obj.specular is not None else obj.prefiltered)
             size0 = textures["envChain"].size[0]
@@ -239,7 +244,7 @@ class SceneRenderer(ShadowsAndGround, GLResources):
             mesh = obj.mesh
             outside = not inside(eye, mesh.bounds)
             if "backPos" in textures:
-                self._back_pass(obj, vp, eye_inside=not outside)
+                self._back_pass(obj, vp, eye_inside=not outside, front="frontPos" in prog)
             prog["viewProj"].write(gl_bytes(vp))
             for name, v in {**uniforms, "eye": eye}.items():
                 if name in prog:
