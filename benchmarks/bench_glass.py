@@ -3,7 +3,9 @@ interleaved run (minimum over rounds, so a burst of load from other processes hi
 
 Scenes at 1024^2, 4x MSAA, grace probe: the teapot refraction + skybox of bench_render.py (an open mesh:
 one interface, so the internal bounces do not run; goal < 50 ms a frame), a closed unit sphere with
-`refraction` and `chromatic_dispersion` through two interfaces (the internal bounces), and through one.
+`refraction` and `chromatic_dispersion` through two interfaces (the internal bounces), and through one,
+and a glass cube (two interfaces: a flat-faced mesh follows total internal reflections, TIR_HOPS, and
+draws a front-face pass too).
 Timed: `SceneRenderer.draw()` + `ctx.finish()` of an uploaded scene (what the viewport pays per orbit step).
 
     python benchmarks/bench_glass.py [--baseline REV] [--rounds 9]
@@ -56,6 +58,8 @@ def main() -> None:
         "sphere dispersion, two interfaces": Object(sphere, "chromatic_dispersion", glass, specular=env),
         "sphere refraction, one interface": Object(sphere, "refraction", {**glass, "interfaces": "one"},
                                                    specular=env),
+        "cube refraction, two (TIR hops)": Object(run_node("Mesh", shape="cube")[0]["mesh"], "refraction", glass,
+                                                  specular=env),
     }
     settings = rg.RenderSettings(1024, 1024, 4, "rgba16f", OrbitCamera(yaw=30.0, pitch=20.0, distance=3.0, fov=45.0))
     ctx = gl.gl_context()

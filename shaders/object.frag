@@ -78,6 +78,7 @@ bool behindBack(vec3 P, out vec3 B, out vec3 N, out bool covered) {
     return covered && dot(P - eye, P - eye) >= dot(B - eye, B - eye);
 }
 
+#ifdef TIR_HOPS
 // Whether P lies outside the mesh as its nearest front and back faces at P's pixel tell (exact for convex
 // meshes): behind the back face or before the front one; N is the normal of the face it passed.
 bool outsideMesh(vec3 P, out vec3 N, out bool covered) {
@@ -116,14 +117,16 @@ bool leaveMesh(inout vec3 P, vec3 d, out vec3 n) {
     if (dot(n, d) <= 0.0) n = -n;
     return true;
 }
+#endif
 
 // Radiance entering the eye through a refracting closed mesh (the part past the front interface):
 // material.py `exit_radiance`. At the exit (found by the march) and at each of INTERNAL further hits
 // of the sphere touching the mesh there (every hit at the same angle: exact for a sphere) the share
 // 1 - F leaves along T and F reflects inside; what is left after them leaves at the next hit. An exit
 // past the critical angle (the mesh is not locally a sphere there: a flat face, a non-convex part)
-// reflects it all: up to HOPS such reflections are followed through the mesh (`leaveMesh`) and the
-// series starts at the first exit that lets light out; light still trapped shows envMean, the
+// reflects it all: up to HOPS such reflections are followed through the mesh (`leaveMesh`; TIR_HOPS,
+// defined for any mesh but a sphere) and the series starts at the first exit that lets light out;
+// light still trapped shows envMean, the
 // environment's mean radiance (energy-conserving; the seed's env(R2) made an icosahedron 2.9x too
 // bright). F is
 // the exact dielectric term whatever `fresnel` says: the empirical one would jump from its bias to 1
@@ -151,12 +154,21 @@ vec3 throughMesh(vec3 P1, vec3 T1, float e, vec3 R) {
     vec3 n = normalize(N2);
     if (dot(n, T1) <= 0.0) n = -n;  // outward at the exit: the ray leaves through it
     vec3 d = T1, P = P1 + T1 * lo;  // just inside the exit
-    for (int h = 0; h <= HOPS; ++h) {  // past the critical angle (no sphere does that): follow the reflection
-        vec3 T2 = refract(d, -n, 1.0 / e);
-        if (dot(T2, T2) > 0.0) break;
+    vec3 T2 = refract(d, -n, 1.0 / e);
+#ifdef TIR_HOPS
+    // past the critical angle: follow the reflection (a loop, not an `if`: llvmpipe skips a loop no lane
+    // enters, but runs both sides of an `if`)
+    bool trapped = false;
+    for (int h = 0; h <= HOPS && dot(T2, T2) == 0.0; ++h) {
         d = reflect(d, -n);
-        if (h == HOPS || !leaveMesh(P, d, n)) return envMean;  // still trapped
+        trapped = h == HOPS || !leaveMesh(P, d, n);
+        if (trapped) break;
+        T2 = refract(d, -n, 1.0 / e);
     }
+    if (trapped) return envMean;
+#else
+    if (dot(T2, T2) == 0.0) return envMean;  // a sphere never gets here (TIR_HOPS is left out for one)
+#endif
     float c = clamp(dot(d, n), 0.0, 1.0);
     float F = dielectricFresnel(c, 1.0 / e);
     vec3 acc = vec3(0.0);

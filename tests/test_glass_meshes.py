@@ -171,3 +171,16 @@ def test_icosahedron_against_the_path_tracer(uffizi):
     keep = truth[..., 3] > 0.999
     q_exact = (exact[keep] @ mat.LUMINANCE).sum() / (truth[keep][:, :3] @ mat.LUMINANCE).sum()
     assert abs(q_exact - 1) < 0.1, q_exact
+
+
+def test_only_spheres_leave_the_hops_out():
+    """A sphere's exit never lies past the critical angle: its shader skips the hops and the front-face pass."""
+    from nodeibl.algo import mesh as meshalgo
+    from nodeibl.testing import run_node
+
+    moved = run_node("Mesh", shape="sphere", subdivisions=32, translate=(1.0, 2.0, 3.0), scale=2.0)[0]["mesh"]
+    assert meshalgo.is_sphere(moved)
+    for shape in ("cube", "icosahedron", "torus", "teapot"):
+        assert not meshalgo.is_sphere(shapes.make(shape, 8))
+    squashed = type(moved)(moved.positions * np.array([1.0, 1.2, 1.0]), moved.normals, moved.uvs, moved.indices)
+    assert not meshalgo.is_sphere(squashed)

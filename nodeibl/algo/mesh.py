@@ -114,6 +114,22 @@ def signed_volume(mesh: Mesh, origin: np.ndarray | None = None) -> float:
     return float(np.einsum("ij,ij->i", tri[:, 0], np.cross(tri[:, 1], tri[:, 2])).sum() / 6.0)
 
 
+def is_sphere(mesh: Mesh, tolerance: float = 1e-3) -> bool:
+    """Whether the vertices lie on one sphere with normals pointing from its centre (the bounding box's),
+    within `tolerance` of its radius: a glass sphere's exit never lies past the critical angle, so the
+    renderer leaves out what follows total internal reflections."""
+    p = mesh.positions.astype(np.float64)
+    if len(p) == 0:
+        return False
+    lo, hi = p.min(axis=0), p.max(axis=0)
+    r = p - (lo + hi) / 2
+    rad = np.linalg.norm(r, axis=1)
+    big = float(rad.max())
+    if big <= 0 or float(np.ptp(rad)) > tolerance * big:
+        return False
+    return bool(np.all(np.abs(mesh.normals.astype(np.float64) - r / rad[:, None]) <= tolerance))
+
+
 def surface_area(mesh: Mesh) -> float:
     return float(np.linalg.norm(face_cross(mesh.positions, mesh.indices), axis=1).sum() / 2.0)
 

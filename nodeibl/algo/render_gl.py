@@ -36,6 +36,7 @@ from ..errors import InputError
 from . import material as mat
 from .camera import OrbitCamera, gl_bytes
 from .cubemap import sample_cube
+from .mesh import is_sphere
 from .mesh_topology import closed_outward, components, opening_caps, watertight
 from .render_resources import FORMATS, GLResources, RenderSettings, inside, scene_bounds, validate_object
 from .render_shadows import GROUND_CELLS, GROUND_EXTENT, MAX_LIGHTS, MAX_SHADOWED, ShadowsAndGround
@@ -185,6 +186,8 @@ class SceneRenderer(ShadowsAndGround, GLResources):
         two = self._two_interface(obj)
         if two:
             defines["TWO_INTERFACE"] = 1
+            if not is_sphere(obj.mesh):
+                defines["TIR_HOPS"] = 1
         if obj.shader == "pbr" and m.get("quality", "realtime") == "accurate":
             defines["PBR_ACCURATE"] = 1
             defines["FIS_SAMPLES"] = int(m["accurate_samples"])
