@@ -80,7 +80,8 @@ bool behindBack(vec3 P, out vec3 B, out vec3 N, out bool covered) {
 
 #ifdef TIR_HOPS
 // Whether P lies outside the mesh as its nearest front and back faces at P's pixel tell (exact for convex
-// meshes): behind the back face or before the front one; N is the normal of the face it passed.
+// meshes): behind the back face, before the front one, or off the silhouette (`covered` false). N is the
+// normal of the face it passed, or (inside) of the nearer of the two, which the ray leaves through next.
 bool outsideMesh(vec3 P, out vec3 N, out bool covered) {
     vec4 c = viewProj * vec4(P, 1.0);
     vec2 uv = c.xy / c.w * 0.5 + 0.5;
@@ -88,10 +89,10 @@ bool outsideMesh(vec3 P, out vec3 N, out bool covered) {
     vec4 f = texture(frontPos, uv);
     covered = b.w > 0.25 && f.w > 0.25 && all(greaterThanEqual(uv, vec2(0.0))) && all(lessThanEqual(uv, vec2(1.0)));
     vec3 B = b.xyz / max(b.w, 1e-6), F = f.xyz / max(f.w, 1e-6);
-    float dp = dot(P - eye, P - eye);
-    bool behind = dp >= dot(B - eye, B - eye);
-    N = behind ? texture(backNrm, uv).xyz : texture(frontNrm, uv).xyz;
-    return covered && (behind || dp <= dot(F - eye, F - eye));
+    float dp = length(P - eye), db = length(B - eye), df = length(F - eye);
+    bool behind = dp >= db, before = dp <= df;
+    N = behind || (!before && db - dp < dp - df) ? texture(backNrm, uv).xyz : texture(frontNrm, uv).xyz;
+    return !covered || behind || before;
 }
 
 // The next exit of the inside ray P + s d (material.py `exit_radiance`'s `leave`): the march of
@@ -110,7 +111,7 @@ bool leaveMesh(inout vec3 P, vec3 d, out vec3 n) {
         if (outsideMesh(P + d * mid, N, covered)) hi = mid; else lo = mid;
     }
     outsideMesh(P + d * hi, N, covered);
-    if (!covered) outsideMesh(P + d * lo, N, covered);
+    if (!covered) outsideMesh(P + d * lo, N, covered);  // off the silhouette: the face nearest inside it
     if (!covered) return false;
     P += d * lo;  // just inside the exit, where the next hop starts
     n = normalize(N);
@@ -120,19 +121,18 @@ bool leaveMesh(inout vec3 P, vec3 d, out vec3 n) {
 #endif
 
 // Radiance entering the eye through a refracting closed mesh (the part past the front interface):
-// material.py `exit_radiance`. At the exit (found by the march) and at each of INTERNAL further hits
-// of the sphere touching the mesh there (every hit at the same angle: exact for a sphere) the share
-// 1 - F leaves along T and F reflects inside; what is left after them leaves at the next hit. An exit
-// past the critical angle (the mesh is not locally a sphere there: a flat face, a non-convex part)
-// reflects it all: up to HOPS such reflections are followed through the mesh (`leaveMesh`; TIR_HOPS,
-// defined for any mesh but a sphere) and the series starts at the first exit that lets light out;
-// light still trapped shows envMean, the
-// environment's mean radiance (energy-conserving; the seed's env(R2) made an icosahedron 2.9x too
-// bright). F is
+// material.py `exit_radiance`. At the exit (found by the march) the share 1 - F leaves along T and F
+// reflects inside. On a sphere each of INTERNAL further hits is taken on the sphere touching the mesh at
+// the exit (every hit at the same angle: exact), and what is left after them leaves at the next hit. On
+// any other mesh (TIR_HOPS) each further hit is found by `leaveMesh` (exact for convex meshes, where the
+// sphere fit was not: flat faces send light past the critical angle, which reflects it all), up to HOPS
+// of them or until less than TRAPPED_CUT is left inside; what is left shows envMean, the environment's
+// mean radiance (energy-conserving; the seed's env(R2) there made an icosahedron 2.9x too bright). F is
 // the exact dielectric term whatever `fresnel` says: the empirical one would jump from its bias to 1
 // at the critical angle. Falls back to env(T1) where no back face was recorded.
 const int INTERNAL = 3;
-const int HOPS = 3;  // material.py TRAPPED_HOPS
+const int HOPS = 8;  // material.py TRAPPED_HOPS
+const float TRAPPED_CUT = 0.01;  // material.py TRAPPED_CUT
 vec3 throughMesh(vec3 P1, vec3 T1, float e, vec3 R) {
     if (dot(T1, T1) == 0.0) return env(R);
     vec3 B, N2;
@@ -153,22 +153,26 @@ vec3 throughMesh(vec3 P1, vec3 T1, float e, vec3 R) {
     if (!covered) return env(T1);
     vec3 n = normalize(N2);
     if (dot(n, T1) <= 0.0) n = -n;  // outward at the exit: the ray leaves through it
-    vec3 d = T1, P = P1 + T1 * lo;  // just inside the exit
-    vec3 T2 = refract(d, -n, 1.0 / e);
+    vec3 d = T1;
 #ifdef TIR_HOPS
-    // past the critical angle: follow the reflection (a loop, not an `if`: llvmpipe skips a loop no lane
-    // enters, but runs both sides of an `if`)
-    bool trapped = false;
-    for (int h = 0; h <= HOPS && dot(T2, T2) == 0.0; ++h) {
+    // any mesh but a sphere: every further hit is found by the march (exact for convex meshes), up to HOPS
+    // of them, until all but 1 % has left; what is left shows envMean
+    vec3 P = P1 + T1 * lo, acc = vec3(0.0);  // just inside the exit
+    float w = 1.0;
+    for (int k = 0; k <= HOPS; ++k) {
+        vec3 T = refract(d, -n, 1.0 / e);
+        if (dot(T, T) > 0.0) {
+            float F = dielectricFresnel(clamp(dot(d, n), 0.0, 1.0), 1.0 / e);
+            acc += (w * (1.0 - F)) * env(T);
+            w *= F;
+        }
         d = reflect(d, -n);
-        trapped = h == HOPS || !leaveMesh(P, d, n);
-        if (trapped) break;
-        T2 = refract(d, -n, 1.0 / e);
+        if (w < TRAPPED_CUT || k == HOPS || !leaveMesh(P, d, n)) break;
     }
-    if (trapped) return envMean;
+    return acc + w * envMean;
 #else
+    vec3 T2 = refract(d, -n, 1.0 / e);
     if (dot(T2, T2) == 0.0) return envMean;  // a sphere never gets here (TIR_HOPS is left out for one)
-#endif
     float c = clamp(dot(d, n), 0.0, 1.0);
     float F = dielectricFresnel(c, 1.0 / e);
     vec3 acc = vec3(0.0);
@@ -180,6 +184,7 @@ vec3 throughMesh(vec3 P1, vec3 T1, float e, vec3 R) {
         n += 2.0 * c * d;
     }
     return acc + w * env(refract(d, -n, 1.0 / e));
+#endif
 }
 
 vec3 refractedEnv(vec3 I, vec3 N, float e, vec3 R) {

@@ -112,7 +112,8 @@ def refract(i: np.ndarray, n: np.ndarray, eta: float) -> np.ndarray:
 
 
 INTERNAL_BOUNCES = 3  # object.frag's INTERNAL: internal reflections followed past the first exit
-TRAPPED_HOPS = 3  # object.frag's HOPS: total internal reflections followed through the mesh's geometry
+TRAPPED_HOPS = 8  # object.frag's HOPS: hits followed through the mesh's geometry (meshes but spheres)
+TRAPPED_CUT = 0.01  # object.frag's TRAPPED_CUT: the share left inside below which the hops stop
 
 
 def exit_radiance(env, t1: np.ndarray, n2: np.ndarray, eta: float | np.ndarray,
@@ -122,35 +123,47 @@ def exit_radiance(env, t1: np.ndarray, n2: np.ndarray, eta: float | np.ndarray,
     the inside ray t1 at an exit (point p2) with outward normal n2.
 
     At each hit k the share (1 - F) leaves along T_k = refract(d_k, -n_k, 1/eta) and F reflects inside,
-    d_{k+1} = reflect(d_k, -n_k). Past the measured exit (P2, n2) the mesh is taken as the sphere touching
-    it there, on which every hit sees the same angle: n_{k+1} = n_k - 2 (n_k . d_{k+1}) d_{k+1} (exact for a
-    sphere, a local fit for convex meshes). `bounces` internal reflections are followed; what is still
-    inside after them leaves at the next hit (its share F^bounces). The seed model stopped after one and
-    showed the inward direction env(R2) there: 44-93 % RMS against the path tracer on wells and ennis,
-    where the rim (F near 1 near the critical angle) is the light of many bounces.
-    An exit past the critical angle (impossible on a sphere entered from outside, so the mesh is not
-    locally one: a flat face, a non-convex part) reflects all of it inside: with `leave(p, d) -> (point,
-    outward normal)`, the next exit of the inside ray p + s d (GL: a march against the nearest front and
-    back faces), up to `hops` such reflections are followed through the mesh's real geometry and the
-    series above starts at the first exit that lets light out. Light still trapped after them (or with no
-    `leave`) shows `trapped`, the environment's mean radiance (`mean_radiance`): energy-conserving, where
-    the seed's env(R2) showed the one inward direction (2.9x the path tracer's luminance on the
-    icosahedron under uffizi, where R2 sees the bright ceiling; 0.73x on the cube). F is the exact
-    dielectric term whatever the material's `fresnel` mode: the empirical one would jump from its bias
-    to 1 at the critical angle. `env(d)` looks directions up."""
+    d_{k+1} = reflect(d_k, -n_k). Without `leave` (a sphere) the mesh past the measured exit is taken as
+    the sphere touching it there, on which every hit sees the same angle: n_{k+1} = n_k - 2 (n_k . d_{k+1})
+    d_{k+1} (exact for a sphere). `bounces` internal reflections are followed; what is still inside after
+    them leaves at the next hit (its share F^bounces). The seed model stopped after one and showed the
+    inward direction env(R2) there: 44-93 % RMS against the path tracer on wells and ennis, where the rim
+    (F near 1 near the critical angle) is the light of many bounces.
+    With `leave(p, d) -> (point, outward normal)`, the next exit of the inside ray p + s d (GL: a march
+    against the nearest front and back faces; any mesh but a sphere), each further hit is found through
+    the mesh's geometry instead, up to `hops` of them or until less than TRAPPED_CUT is left inside: exact
+    for convex meshes, where the sphere fit is not (flat faces send light past the critical angle, which
+    reflects all of it; the sphere fit took the cube to 0.95 and the dodecahedron to 1.4 of the exact
+    light). What is left inside then, or at an exit past the critical angle without `leave`, shows
+    `trapped`, the environment's mean radiance (`mean_radiance`): energy-conserving, where the seed's
+    env(R2) showed the one inward direction (2.9x the path tracer's luminance on the icosahedron under
+    uffizi, where R2 sees the bright ceiling; 0.73x on the cube). F is the exact dielectric term whatever
+    the material's `fresnel` mode: the empirical one would jump from its bias to 1 at the critical angle.
+    `env(d)` looks directions up."""
     n = np.where(np.sum(n2 * t1, axis=-1, keepdims=True) < 0, -n2, n2)
     d = np.asarray(t1, np.float64)
+    if trapped is None:
+        trapped = mean_radiance(env)
+    trapped = np.asarray(trapped, np.float64)
     if leave is not None and p2 is not None:
         p = np.asarray(p2, np.float64)
-        for _ in range(hops):
+        acc = np.zeros(d.shape[:-1] + (3,))
+        w = np.ones(d.shape[:-1] + (1,))
+        active = np.ones(w.shape, bool)
+        for k in range(hops + 1):
             t = refract(d, -n, 1.0 / eta)
-            tir = np.sum(t * t, axis=-1, keepdims=True) == 0
-            if not tir.any():
+            out = active & (np.sum(t * t, axis=-1, keepdims=True) > 0)
+            f = dielectric_fresnel(np.clip(np.sum(d * n, axis=-1), 0.0, 1.0), 1.0 / eta)[..., None]
+            acc = acc + np.where(out, w * (1.0 - f) * env(np.where(out, t, n)), 0.0)
+            w = np.where(out, w * f, w)
+            d = reflect(d, -n)
+            active = active & (w >= TRAPPED_CUT) & (k < hops)
+            if not active.any():
                 break
-            r = reflect(d, -n)
-            q, m = leave(p, r)
-            m = np.where(np.sum(m * r, axis=-1, keepdims=True) < 0, -m, m)
-            d, p, n = np.where(tir, r, d), np.where(tir, q, p), np.where(tir, m, n)
+            q, m = leave(p, d)
+            m = np.where(np.sum(m * d, axis=-1, keepdims=True) < 0, -m, m)
+            p, n = np.where(active, q, p), np.where(active, m, n)
+        return acc + w * trapped
     c = np.clip(np.sum(d * n, axis=-1, keepdims=True), 0.0, 1.0)
     f = dielectric_fresnel(c[..., 0], 1.0 / eta)[..., None]
     t2 = refract(d, -n, 1.0 / eta)
@@ -164,9 +177,7 @@ def exit_radiance(env, t1: np.ndarray, n2: np.ndarray, eta: float | np.ndarray,
         w = w * f
         d = d - 2.0 * c * n
         n = n + 2.0 * c * d
-    if trapped is None:
-        trapped = mean_radiance(env)
-    return np.where(tir, np.asarray(trapped, np.float64), acc)
+    return np.where(tir, trapped, acc)
 
 
 MEAN_DIRECTIONS = 4096  # Fibonacci-sphere directions of `mean_radiance`
