@@ -62,8 +62,14 @@ class MaterialShader(NodeType):
         Float("metallic", mat.DEFAULTS["metallic"], "pbr/lit: 0 dielectric, 1 metal", min=0.0, max=1.0),
         Enum("interfaces", mat.DEFAULTS["interfaces"], mat.INTERFACES,
              "refraction/chromatic_dispersion on a closed mesh: two = the ray enters and leaves (back-face "
-             "position and normal per pixel, Fresnel at both, then 3 internal bounces on the sphere touching "
-             "the mesh at the exit); one = the seed's single refraction. Open meshes always use one"),
+             "position and normal per pixel, Fresnel at both, then the light reflected inside: on a sphere 3 "
+             "more hits of the sphere itself, exact; on any other mesh up to 4 more hits found by marching "
+             "against the nearest front and back faces, exact for convex meshes (cube, polyhedra) up to the "
+             "march, which picks the wrong face next to edges; light still inside after them, past the "
+             "critical angle, shows the environment's mean). Non-convex meshes (torus, teapot-like shapes): "
+             "only the nearest front and back faces are known, so a ray that would leave and re-enter "
+             "stops at the first exit (luminance within ~15 % of the path tracer's, details off); one = "
+             "the seed's single refraction. Open meshes always use one"),
         Enum("quality", mat.DEFAULTS["quality"], mat.QUALITIES,
              "pbr: realtime = split sum (prefiltered chain + DFG table); accurate = per-pixel filtered "
              "importance sampling of the environment's mips (`accurate_samples` GGX samples, the Fresnel and "
@@ -129,15 +135,19 @@ ORBIT_CAMERA = (
 @register
 class RenderToFBO(NodeType):
     type_name = "RenderToFBO"
-    version = 6  # 2: `depth` output + interreflection switch; 3: two-interface refraction, shadow_rest = nearest;
+    version = 7  # 2: `depth` output + interreflection switch; 3: two-interface refraction, shadow_rest = nearest;
     # 4: pbr realtime reads the chain along the dominant direction, accurate takes 256 samples;
     # 5: shadow_rest = cluster by default (soft contact shadows where `nearest` drew a black disc);
-    # 6: two-interface glass follows 3 internal bounces past the exit (was: one, leaving along R2)
+    # 6: two-interface glass follows 3 internal bounces past the exit (was: one, leaving along R2);
+    # 7: on meshes but spheres those bounces are found through the mesh (front- and back-face march), trapped
+    # light shows the environment's mean (was: the sphere fit, and env(R2) past the critical angle)
     category = "Render"
     uses_gl = True
     doc = ("Render objects over the background cube (skybox) into a float framebuffer (MSAA resolved): "
            "linear HDR, alpha = coverage. With lights, the strongest `shadow_lights` cast shadow maps "
-           "onto the objects and the optional shadow-catching ground.")
+           "onto the objects and the optional shadow-catching ground. Glass (`interfaces = two`) is exact "
+           "for spheres and convex meshes (up to the exit march); non-convex meshes are approximate "
+           "(see MaterialShader `interfaces`).")
     inputs = (
         Input("objects", "object", "things to draw (none: background only)", optional=True, multi=True),
         Input("background", "cube", "environment drawn behind everything", optional=True),

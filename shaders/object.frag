@@ -131,8 +131,8 @@ bool leaveMesh(inout vec3 P, vec3 d, out vec3 n) {
 // the exact dielectric term whatever `fresnel` says: the empirical one would jump from its bias to 1
 // at the critical angle. Falls back to env(T1) where no back face was recorded.
 const int INTERNAL = 3;
-const int HOPS = 8;  // material.py TRAPPED_HOPS
-const float TRAPPED_CUT = 0.01;  // material.py TRAPPED_CUT
+const int HOPS = 4;  // material.py TRAPPED_HOPS
+const float TRAPPED_CUT = 0.05;  // material.py TRAPPED_CUT
 vec3 throughMesh(vec3 P1, vec3 T1, float e, vec3 R) {
     if (dot(T1, T1) == 0.0) return env(R);
     vec3 B, N2;
@@ -156,7 +156,7 @@ vec3 throughMesh(vec3 P1, vec3 T1, float e, vec3 R) {
     vec3 d = T1;
 #ifdef TIR_HOPS
     // any mesh but a sphere: every further hit is found by the march (exact for convex meshes), up to HOPS
-    // of them, until all but 1 % has left; what is left shows envMean
+    // of them, until all but 5 % has left; what is left shows envMean
     vec3 P = P1 + T1 * lo, acc = vec3(0.0);  // just inside the exit
     float w = 1.0;
     for (int k = 0; k <= HOPS; ++k) {

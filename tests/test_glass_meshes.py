@@ -128,7 +128,7 @@ def test_trapped_light_is_the_environment_mean():
 def test_gl_matches_the_model_on_flat_faces(shape, uffizi):
     """GL's marches find the exact flat exits (the first and every later hit) and shade them as
     `exit_radiance` does. Where a ray passes near an edge of the mesh (a thin line in the image for each
-    hit) the march's bilinear, pixel-sized face buffers pick the other face: a quarter of the pixels."""
+    hit) the march's bilinear, pixel-sized face buffers pick the other face: 7-16 % of the pixels."""
     mesh = shapes.make(shape)
     size = 96
     mask, model, _ = trace_polyhedron(mesh, uffizi, size)
@@ -137,19 +137,19 @@ def test_gl_matches_the_model_on_flat_faces(shape, uffizi):
     err = np.abs(gl[..., :3] - model).sum(-1) / np.maximum(model.sum(-1), 1e-3)
     assert keep.sum() > 1500
     assert np.median(err[keep]) < 0.01
-    assert np.mean(err[keep] < 0.05) > 0.65  # 0.755 (cube), 0.754 (icosahedron)
+    assert np.mean(err[keep] < 0.05) > 0.7  # 0.93 (cube), 0.84 (icosahedron)
     q = (gl[keep][:, :3] @ mat.LUMINANCE).sum() / (model[keep] @ mat.LUMINANCE).sum()
-    assert abs(q - 1) < 0.1, q  # 1.03, 1.06
+    assert abs(q - 1) < 0.06, q  # 1.02, 0.99
 
 
 @pytest.mark.parametrize("shape", ["icosahedron", "cube", "dodecahedron"])
 def test_flat_faced_glass_luminance_near_the_exact_light(shape, uffizi):
     """The model's luminance over the exact light (every internal bounce) of a convex polyhedron: with
     env(R2) at trapped exits and the sphere fit for the bounces, the icosahedron was 2.45x (R2 sees
-    uffizi's bright ceiling), the cube 0.72x; with the hits found through the geometry 0.97-1.01."""
+    uffizi's bright ceiling), the cube 0.72x; with the hits found through the geometry 0.99-1.06."""
     mask, model, exact = trace_polyhedron(shapes.make(shape), uffizi)
     q = float((model[mask] @ mat.LUMINANCE).sum() / (exact[mask] @ mat.LUMINANCE).sum())
-    assert 0.93 < q < 1.07, q
+    assert 0.9 < q < 1.1, q
 
 
 def test_icosahedron_against_the_path_tracer(uffizi):

@@ -112,8 +112,8 @@ def refract(i: np.ndarray, n: np.ndarray, eta: float) -> np.ndarray:
 
 
 INTERNAL_BOUNCES = 3  # object.frag's INTERNAL: internal reflections followed past the first exit
-TRAPPED_HOPS = 8  # object.frag's HOPS: hits followed through the mesh's geometry (meshes but spheres)
-TRAPPED_CUT = 0.01  # object.frag's TRAPPED_CUT: the share left inside below which the hops stop
+TRAPPED_HOPS = 4  # object.frag's HOPS: hits followed through the mesh's geometry (meshes but spheres)
+TRAPPED_CUT = 0.05  # object.frag's TRAPPED_CUT: the share left inside below which the hops stop
 
 
 def exit_radiance(env, t1: np.ndarray, n2: np.ndarray, eta: float | np.ndarray,
@@ -132,14 +132,14 @@ def exit_radiance(env, t1: np.ndarray, n2: np.ndarray, eta: float | np.ndarray,
     With `leave(p, d) -> (point, outward normal)`, the next exit of the inside ray p + s d (GL: a march
     against the nearest front and back faces; any mesh but a sphere), each further hit is found through
     the mesh's geometry instead, up to `hops` of them or until less than TRAPPED_CUT is left inside: exact
-    for convex meshes, where the sphere fit is not (flat faces send light past the critical angle, which
-    reflects all of it; the sphere fit took the cube to 0.95 and the dodecahedron to 1.4 of the exact
-    light). What is left inside then, or at an exit past the critical angle without `leave`, shows
-    `trapped`, the environment's mean radiance (`mean_radiance`): energy-conserving, where the seed's
-    env(R2) showed the one inward direction (2.9x the path tracer's luminance on the icosahedron under
-    uffizi, where R2 sees the bright ceiling; 0.73x on the cube). F is the exact dielectric term whatever
-    the material's `fresnel` mode: the empirical one would jump from its bias to 1 at the critical angle.
-    `env(d)` looks directions up."""
+    for convex meshes up to those limits, where the sphere fit is not (flat faces send light past the
+    critical angle, which reflects all of it; the sphere fit left the cube at 0.95 and the dodecahedron at
+    1.4 of the exact light, the hops at 0.99 and 1.06). What is left inside then, or at an exit past the
+    critical angle without `leave`, shows `trapped`, the environment's mean radiance (`mean_radiance`):
+    energy-conserving, where the seed's env(R2) showed the one inward direction (2.9x the path tracer's
+    luminance on the icosahedron under uffizi, where R2 sees the bright ceiling; 0.73x on the cube). F is
+    the exact dielectric term whatever the material's `fresnel` mode: the empirical one would jump from
+    its bias to 1 at the critical angle. `env(d)` looks directions up."""
     n = np.where(np.sum(n2 * t1, axis=-1, keepdims=True) < 0, -n2, n2)
     d = np.asarray(t1, np.float64)
     if trapped is None:
