@@ -4,7 +4,6 @@ real-time model is checked against it without the path tracer, and against the p
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -16,8 +15,6 @@ from nodeibl.algo import shapes
 from nodeibl.algo.camera import OrbitCamera
 from nodeibl.algo.cubemap import latlong_to_cube, sample_cube
 from nodeibl.datatypes import Cube, Object
-
-sys.path.insert(0, str(Path(__file__).parent))
 
 ROOT = Path(__file__).resolve().parent.parent
 CAM = OrbitCamera(yaw=0.0, pitch=15.0, distance=3.0, fov=45.0)  # docs/make_accuracy.py's camera
