@@ -24,8 +24,11 @@ uniform float blinnExponent;
 #ifdef TWO_INTERFACE
 uniform sampler2D backPos;   // the mesh's nearest back face per pixel: world position, w = coverage
 uniform sampler2D backNrm;   // its outward normal
+uniform sampler2D frontPos;  // the nearest front face, likewise (followed after a total internal reflection)
+uniform sampler2D frontNrm;
 uniform mat4 viewProj;
 uniform float exitRange;     // the longest chord through the mesh (its bounding-box diagonal)
+uniform vec3 envMean;        // the environment's mean radiance (material.py `mean_radiance`)
 #endif
 
 // FRESNEL_DIELECTRIC (a define, not a uniform: llvmpipe would run both branches of a uniform `if`)
@@ -75,14 +78,61 @@ bool behindBack(vec3 P, out vec3 B, out vec3 N, out bool covered) {
     return covered && dot(P - eye, P - eye) >= dot(B - eye, B - eye);
 }
 
+#ifdef TIR_HOPS
+// Whether P lies outside the mesh as its nearest front and back faces at P's pixel tell (exact for convex
+// meshes): behind the back face, before the front one, or off the silhouette (`covered` false). N is the
+// normal of the face it passed, or (inside) of the nearer of the two, which the ray leaves through next.
+bool outsideMesh(vec3 P, out vec3 N, out bool covered) {
+    vec4 c = viewProj * vec4(P, 1.0);
+    vec2 uv = c.xy / c.w * 0.5 + 0.5;
+    vec4 b = texture(backPos, uv);
+    vec4 f = texture(frontPos, uv);
+    covered = b.w > 0.25 && f.w > 0.25 && all(greaterThanEqual(uv, vec2(0.0))) && all(lessThanEqual(uv, vec2(1.0)));
+    vec3 B = b.xyz / max(b.w, 1e-6), F = f.xyz / max(f.w, 1e-6);
+    float dp = length(P - eye), db = length(B - eye), df = length(F - eye);
+    bool behind = dp >= db, before = dp <= df;
+    N = behind || (!before && db - dp < dp - df) ? texture(backNrm, uv).xyz : texture(frontNrm, uv).xyz;
+    return !covered || behind || before;
+}
+
+// The next exit of the inside ray P + s d (material.py `exit_radiance`'s `leave`): the march of
+// `throughMesh` against both faces; false where none is found (the light is then taken as trapped).
+bool leaveMesh(inout vec3 P, vec3 d, out vec3 n) {
+    vec3 N;
+    bool covered;
+    float lo = 0.0, hi = -1.0;
+    for (int k = 1; k <= MARCH; ++k) {
+        float s = exitRange * float(k) / float(MARCH);
+        if (outsideMesh(P + d * s, N, covered)) { hi = s; lo = exitRange * float(k - 1) / float(MARCH); break; }
+    }
+    if (hi < 0.0) return false;
+    for (int k = 0; k < BISECT; ++k) {
+        float mid = 0.5 * (lo + hi);
+        if (outsideMesh(P + d * mid, N, covered)) hi = mid; else lo = mid;
+    }
+    outsideMesh(P + d * hi, N, covered);
+    if (!covered) outsideMesh(P + d * lo, N, covered);  // off the silhouette: the face nearest inside it
+    if (!covered) return false;
+    P += d * lo;  // just inside the exit, where the next hop starts
+    n = normalize(N);
+    if (dot(n, d) <= 0.0) n = -n;
+    return true;
+}
+#endif
+
 // Radiance entering the eye through a refracting closed mesh (the part past the front interface):
-// material.py `exit_radiance`. At the exit (found by the march) and at each of INTERNAL further hits
-// of the sphere touching the mesh there (every hit at the same angle: exact for a sphere) the share
-// 1 - F leaves along T and F reflects inside; what is left after them leaves at the next hit. An exit
-// past the critical angle (the mesh is not locally a sphere there) keeps the seed model, env(R2). F is
+// material.py `exit_radiance`. At the exit (found by the march) the share 1 - F leaves along T and F
+// reflects inside. On a sphere each of INTERNAL further hits is taken on the sphere touching the mesh at
+// the exit (every hit at the same angle: exact), and what is left after them leaves at the next hit. On
+// any other mesh (TIR_HOPS) each further hit is found by `leaveMesh` (exact for convex meshes, where the
+// sphere fit was not: flat faces send light past the critical angle, which reflects it all), up to HOPS
+// of them or until less than TRAPPED_CUT is left inside; what is left shows envMean, the environment's
+// mean radiance (energy-conserving; the seed's env(R2) there made an icosahedron 2.9x too bright). F is
 // the exact dielectric term whatever `fresnel` says: the empirical one would jump from its bias to 1
 // at the critical angle. Falls back to env(T1) where no back face was recorded.
 const int INTERNAL = 3;
+const int HOPS = 4;  // material.py TRAPPED_HOPS
+const float TRAPPED_CUT = 0.05;  // material.py TRAPPED_CUT
 vec3 throughMesh(vec3 P1, vec3 T1, float e, vec3 R) {
     if (dot(T1, T1) == 0.0) return env(R);
     vec3 B, N2;
@@ -103,11 +153,29 @@ vec3 throughMesh(vec3 P1, vec3 T1, float e, vec3 R) {
     if (!covered) return env(T1);
     vec3 n = normalize(N2);
     if (dot(n, T1) <= 0.0) n = -n;  // outward at the exit: the ray leaves through it
-    float c = clamp(dot(T1, n), 0.0, 1.0);
-    vec3 T2 = refract(T1, -n, 1.0 / e);
-    if (dot(T2, T2) == 0.0) return env(reflect(T1, -n));  // past the critical angle: no sphere does that
+    vec3 d = T1;
+#ifdef TIR_HOPS
+    // any mesh but a sphere: every further hit is found by the march (exact for convex meshes), up to HOPS
+    // of them, until all but 5 % has left; what is left shows envMean
+    vec3 P = P1 + T1 * lo, acc = vec3(0.0);  // just inside the exit
+    float w = 1.0;
+    for (int k = 0; k <= HOPS; ++k) {
+        vec3 T = refract(d, -n, 1.0 / e);
+        if (dot(T, T) > 0.0) {
+            float F = dielectricFresnel(clamp(dot(d, n), 0.0, 1.0), 1.0 / e);
+            acc += (w * (1.0 - F)) * env(T);
+            w *= F;
+        }
+        d = reflect(d, -n);
+        if (w < TRAPPED_CUT || k == HOPS || !leaveMesh(P, d, n)) break;
+    }
+    return acc + w * envMean;
+#else
+    vec3 T2 = refract(d, -n, 1.0 / e);
+    if (dot(T2, T2) == 0.0) return envMean;  // a sphere never gets here (TIR_HOPS is left out for one)
+    float c = clamp(dot(d, n), 0.0, 1.0);
     float F = dielectricFresnel(c, 1.0 / e);
-    vec3 d = T1, acc = vec3(0.0);
+    vec3 acc = vec3(0.0);
     float w = 1.0;
     for (int k = 0; k < INTERNAL; ++k) {
         acc += (w * (1.0 - F)) * env(refract(d, -n, 1.0 / e));
@@ -116,6 +184,7 @@ vec3 throughMesh(vec3 P1, vec3 T1, float e, vec3 R) {
         n += 2.0 * c * d;
     }
     return acc + w * env(refract(d, -n, 1.0 / e));
+#endif
 }
 
 vec3 refractedEnv(vec3 I, vec3 N, float e, vec3 R) {

@@ -36,6 +36,8 @@ from ..errors import InputError
 from . import env_lights, pbr_vndf
 from . import material as mat
 from .camera import OrbitCamera, gl_bytes
+from .cubemap import sample_cube
+from .mesh import is_sphere
 from .mesh_topology import closed_outward, components, opening_caps, watertight
 from .render_resources import FORMATS, GLResources, RenderSettings, inside, scene_bounds, validate_object
 from .render_shadows import GROUND_CELLS, GROUND_EXTENT, MAX_LIGHTS, MAX_SHADOWED, ShadowsAndGround
@@ -115,31 +117,35 @@ class SceneRenderer(ShadowsAndGround, GLResources):
         return (obj.shader in ("refraction", "chromatic_dispersion") and m.get("interfaces", "two") == "two"
                 and watertight(obj.mesh.positions, obj.mesh.indices))
 
-    def _back_targets(self) -> tuple[moderngl.Texture, moderngl.Texture]:
-        """Per-pixel nearest back face of one refracting mesh (position, normal): shared by all of them,
-        each redrawn just before its object (`_back_pass`)."""
-        if getattr(self, "_back", None) is None:
-            s = self.settings
-            size = (s.width, s.height)
-            pos = self._keep(self.ctx.texture(size, 4, dtype="f4"))
-            nrm = self._keep(self.ctx.texture(size, 4, dtype="f4"))
-            for t in (pos, nrm):
-                t.filter = (moderngl.LINEAR, moderngl.LINEAR)
-                t.repeat_x = t.repeat_y = False
-            depth = self._keep(self.ctx.depth_renderbuffer(size))
-            fbo = self._keep(self.ctx.framebuffer([pos, nrm], depth))
-            self._back = (pos, nrm, fbo)
-        return self._back[0], self._back[1]
+    def _face_targets(self) -> tuple[moderngl.Texture, moderngl.Texture, moderngl.Framebuffer]:
+        s = self.settings
+        size = (s.width, s.height)
+        pos = self._keep(self.ctx.texture(size, 4, dtype="f4"))
+        nrm = self._keep(self.ctx.texture(size, 4, dtype="f4"))
+        for t in (pos, nrm):
+            t.filter = (moderngl.LINEAR, moderngl.LINEAR)
+            t.repeat_x = t.repeat_y = False
+        depth = self._keep(self.ctx.depth_renderbuffer(size))
+        return pos, nrm, self._keep(self.ctx.framebuffer([pos, nrm], depth))
 
-    def _back_pass(self, obj: Object, vp: np.ndarray, eye_inside: bool) -> None:
-        """Fill the back-face targets for one mesh (cleared only, so the shader falls back to one
-        interface, when the eye is inside it)."""
-        pos, nrm, fbo = self._back
+    def _back_targets(self) -> tuple[moderngl.Texture, ...]:
+        """Per-pixel nearest back face and nearest front face of one refracting mesh (position, normal
+        each): shared by all of them, each redrawn just before its object (`_back_pass`)."""
+        if getattr(self, "_back", None) is None:
+            self._back = (self._face_targets(), self._face_targets())
+        (bpos, bnrm, _), (fpos, fnrm, _) = self._back
+        return bpos, bnrm, fpos, fnrm
+
+    def _back_pass(self, obj: Object, vp: np.ndarray, eye_inside: bool, front: bool = True) -> None:
+        """Fill the back- and (if `front`: the shader reads them) front-face targets for one mesh (cleared
+        only, so the shader falls back to one interface, when the eye is inside it)."""
         s, ctx = self.settings, self.ctx
-        fbo.use()
-        fbo.viewport = (0, 0, s.width, s.height)
-        fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
-        if not eye_inside:
+        for (_, _, fbo), cull in zip(self._back[:2 if front else 1], ("front", "back"), strict=False):
+            fbo.use()
+            fbo.viewport = (0, 0, s.width, s.height)
+            fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
+            if eye_inside:
+                continue
             prog = gl.program("object.vert", "backface.frag")
             vbo, ibo = self._mesh(obj)
             key = ("back", id(obj.mesh))
@@ -148,7 +154,7 @@ class SceneRenderer(ShadowsAndGround, GLResources):
                     prog, [(vbo, "3f 3f", "in_position", "in_normal")], ibo))
             prog["viewProj"].write(gl_bytes(vp))
             ctx.enable(moderngl.CULL_FACE)
-            ctx.cull_face = "front"
+            ctx.cull_face = cull
             self._back_vaos[key].render(moderngl.TRIANGLES)
             ctx.cull_face = "back"
             ctx.disable(moderngl.CULL_FACE)
@@ -181,6 +187,8 @@ class SceneRenderer(ShadowsAndGround, GLResources):
         two = self._two_interface(obj)
         if two:
             defines["TWO_INTERFACE"] = 1
+            if not is_sphere(obj.mesh):
+                defines["TIR_HOPS"] = 1
         if obj.shader == "pbr":
             defines["MAX_ENV_LIGHTS"] = env_lights.MAX_LIGHTS
         if obj.shader == "pbr" and m.get("quality", "realtime") == "accurate":
@@ -206,7 +214,11 @@ class SceneRenderer(ShadowsAndGround, GLResources):
         if two:
             lo, hi = obj.mesh.bounds.astype(np.float64)
             uniforms["exitRange"] = float(np.linalg.norm(hi - lo)) * 1.001
-            textures["backPos"], textures["backNrm"] = self._back_targets()
+            spec = obj.specular
+            uniforms["envMean"] = tuple(float(v) for v in (mat.mean_radiance(
+                lambda d: sample_cube(spec.faces, d)[..., :3]) if spec is not None else np.zeros(3)))
+            textures["backPos"], textures["backNrm"], textures["frontPos"], textures["frontNrm"] = \
+                self._back_targets()
         if obj.shader == "pbr":
             self._setup_pbr(obj, m, uniforms, textures)
         return prog, vao, uniforms, textures
@@ -264,7 +276,7 @@ class SceneRenderer(ShadowsAndGround, GLResources):
             mesh = obj.mesh
             outside = not inside(eye, mesh.bounds)
             if "backPos" in textures:
-                self._back_pass(obj, vp, eye_inside=not outside)
+                self._back_pass(obj, vp, eye_inside=not outside, front="frontPos" in prog)
             prog["viewProj"].write(gl_bytes(vp))
             for name, v in {**uniforms, "eye": eye}.items():
                 if name in prog:
