@@ -241,6 +241,20 @@ vec3 envLights(vec3 N, vec3 V, vec3 Rd, vec3 f0, float nov, bool takeOut, inout 
 }
 #endif
 
+#ifdef SHADER_PBR
+// material.py `horizon_lift`: a read direction under HORIZON_LIFT x alpha of elevation moved half way there
+vec3 horizonLift(vec3 N, vec3 Rd, float a) {
+    float hz = HORIZON_LIFT * a;
+    float c = clamp(dot(N, Rd), -1.0, 1.0);
+    float el = asin(c);
+    vec3 T = Rd - N * c;
+    float lt = length(T);
+    if (el >= hz || lt < 1e-6) return Rd;
+    float e = 0.5 * (el + hz);
+    return cos(e) * (T / lt) + sin(e) * N;
+}
+#endif
+
 #ifdef PBR_ACCURATE
 // pbr `quality = accurate`: pbr_vndf.py `fis_specular`, sample for sample (visible-normal GGX samples in a
 // frame whose tangent follows the view, the Hammersley set shifted per pixel, each light direction read
@@ -363,7 +377,7 @@ void main() {
     // material.py `dominant_direction`: R pulled toward N (Frostbite's fit, alpha = roughness^2)
     float a = roughness * roughness;
     float lerpF = (1.0 - a) * (sqrt(1.0 - a) + a);
-    vec3 Rd = normalize(mix(N, R, lerpF));
+    vec3 Rd = horizonLift(N, normalize(mix(N, R, lerpF)), a);
     vec3 pre = mix(texture(preLo, Rd).rgb, texture(preHi, Rd).rgb, preT);
     vec3 direct = envLights(N, -I, Rd, f0, ndv, true, pre);
     c = kd * albedo * irradiance(N, vWorld) + max(pre, vec3(0.0)) * (f0 * ab.x + ab.y) + direct;

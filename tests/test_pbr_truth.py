@@ -33,6 +33,17 @@ def test_dominant_direction_numbers():
     assert np.allclose(mat.dominant_direction(n, r, 0.6), want)
 
 
+def test_horizon_lift_numbers():
+    n = np.array([[0.0, 0.0, 1.0]] * 3)
+    rd = np.array([[1.0, 0.0, 0.0], [np.cos(0.1), 0.0, np.sin(0.1)], [0.0, np.cos(1.2), np.sin(1.2)]])
+    out = mat.horizon_lift(n, rd, 0.6)  # bound 3 x 0.36 = 1.08 rad of elevation
+    want = [0.54, 0.59, 1.2]  # half way from 0 and 0.1 to the bound; 1.2 is above it
+    assert np.allclose(np.arcsin(out[:, 2]), want)
+    assert np.allclose(out[2], rd[2])
+    assert np.allclose(np.linalg.norm(out, axis=-1), 1.0)
+    assert np.allclose(mat.horizon_lift(n[:1], rd[:1], 0.0), rd[:1])  # a mirror reads along R
+
+
 def _scene(roughness: float, quality: str):
     image = run_node("HDRLoad", path=str(ROOT / "graphs" / "probes" / "ennis.hdr"))[0]["image"]
     cube = run_node("CrossToCube", {"image": image}, layout="latlong", size=64)[0]["cube"]
@@ -60,10 +71,12 @@ def truth() -> np.ndarray:
 
 def test_realtime_split_sum_against_the_path_tracer(truth):
     """Measured: luminance ratio 1.14, RMS 43 % with the env lights (the split sum alone: 1.81; reading
-    along R, before the dominant direction: 3.0); still far from the goal here (README "Ground truth")."""
+    along R, before the dominant direction: 3.0); with the horizon lift 31 %, ratio 1.10; still off the goal here
+    (README "Ground truth")."""
     _, s = cmp.compare(_realtime("realtime"), truth)
     assert s["pixels"] > 250
-    assert 1.0 < s["luminance_ratio"] < 1.3
+    assert 1.0 < s["luminance_ratio"] < 1.2
+    assert s["rms"] < 0.36
     obj, cube = _scene(0.6, "realtime")
     assert obj.material["env_lights"] > 0
 

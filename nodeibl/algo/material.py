@@ -289,6 +289,25 @@ def dominant_direction(n: np.ndarray, r: np.ndarray, roughness: float) -> np.nda
     return d / np.maximum(np.linalg.norm(d, axis=-1, keepdims=True), 1e-12)
 
 
+HORIZON_LIFT = 3.0  # realtime pbr: read directions under HORIZON_LIFT x alpha of elevation are lifted half way
+# there (ennis metal 0.6: 37.8 -> 26 % RMS; 2 or 4 x alpha, or all the way: 33-28 % and the other probes worse)
+
+
+def horizon_lift(n: np.ndarray, rd: np.ndarray, roughness: float) -> np.ndarray:
+    """The dominant direction rd raised off the horizon (object.frag's `horizonLift`): where the chain's
+    isotropic n = v = r kernel around rd reaches below the surface's horizon (elevation under
+    HORIZON_LIFT x alpha), it averages light the real lobe never sees (ennis: a bright window behind the
+    sphere); reading at the mean of the elevation and that bound moves the read toward the lobe's visible part."""
+    hz = HORIZON_LIFT * float(roughness) ** 2
+    c = np.clip(np.sum(n * rd, axis=-1, keepdims=True), -1.0, 1.0)
+    el = np.arcsin(c)
+    t = rd - n * c
+    lt = np.linalg.norm(t, axis=-1, keepdims=True)
+    e = 0.5 * (el + hz)
+    lifted = np.cos(e) * t / np.maximum(lt, 1e-30) + np.sin(e) * n
+    return np.where((el < hz) & (lt >= 1e-6), lifted, rd)
+
+
 def blinn_exponent(roughness: float) -> float:
     """Blinn-Phong exponent equivalent to GGX alpha = roughness^2 (Walter et al. 2007: n = 2/alpha^2 - 2)."""
     a = max(roughness * roughness, 1e-3)

@@ -191,6 +191,7 @@ class SceneRenderer(ShadowsAndGround, GLResources):
                 defines["TIR_HOPS"] = 1
         if obj.shader == "pbr":
             defines["MAX_ENV_LIGHTS"] = env_lights.MAX_LIGHTS
+            defines["HORIZON_LIFT"] = float(mat.HORIZON_LIFT)
         if obj.shader == "pbr" and m.get("quality", "realtime") == "accurate":
             defines["PBR_ACCURATE"] = 1
             defines["FIS_SAMPLES"] = int(m["accurate_samples"])

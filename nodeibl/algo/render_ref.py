@@ -170,7 +170,7 @@ def _pbr(obj: Object, m: dict, albedo: np.ndarray, cos_in: np.ndarray, r: np.nda
         spec = mat.fis_specular(chain, n, -i, f0, rough, int(m["accurate_samples"]), shift)
         return kd * albedo * irradiance() + spec + env_lights.direct(n, -i, dirs, energies, f0, rough)
     cube = obj.prefiltered if obj.prefiltered is not None else obj.specular
-    rd = mat.dominant_direction(n, r, rough)
+    rd = mat.horizon_lift(n, mat.dominant_direction(n, r, rough), rough)
     pre = _prefiltered(cube, rd, rough)
     spec = 0.0
     lights = env_lights.realtime_lights(cube, count, rough)
