@@ -206,6 +206,7 @@ uniform vec3 envLightDir[MAX_ENV_LIGHTS];
 uniform vec3 envLightE[MAX_ENV_LIGHTS];  // energy: excess radiance x solid angle
 uniform vec4 preKernel;                  // alpha and 1 / (4 W) of the levels preLo, preHi
 uniform float envLightShare;             // realtime between the unfiltered level 0 and level 1: the blend
+uniform bool envTakeOut;                 // realtime on the chain (not the residual's own level): take_out
 
 float ggxD(float noh, float a2) {
     float d = noh * noh * (a2 - 1.0) + 1.0;
@@ -379,7 +380,7 @@ void main() {
     float lerpF = (1.0 - a) * (sqrt(1.0 - a) + a);
     vec3 Rd = horizonLift(N, normalize(mix(N, R, lerpF)), a);
     vec3 pre = mix(texture(preLo, Rd).rgb, texture(preHi, Rd).rgb, preT);
-    vec3 direct = envLights(N, -I, Rd, f0, ndv, true, pre);
+    vec3 direct = envLights(N, -I, Rd, f0, ndv, envTakeOut, pre);
     c = kd * albedo * irradiance(N, vWorld) + max(pre, vec3(0.0)) * (f0 * ab.x + ab.y) + direct;
 #endif
 #elif defined(SHADER_LIT)

@@ -137,6 +137,28 @@ def test_gl_matches_reference_with_lights(quality):
     assert rel_rms(off[on][:, :3], gl[on][:, :3]) > 0.02  # the lights change the picture
 
 
+def test_residual_prefilter_is_the_residual_at_the_roughness():
+    """Realtime's own level: the residual (source less the lights) GGX-prefiltered at exactly the material's
+    roughness, against the brute-force integral; None where the chain path stays; cached."""
+    env = sun_env()
+    levels, rough = specular.prefilter(env.faces, 32, 4, 64)
+    pre = Cube(levels[0], mips=tuple(levels[1:]), roughness=tuple(rough))
+    dirs, energies, level = el.residual_prefilter(pre, 64, 0.45)
+    d0, e0, residual = el.extract(levels[0], 64)
+    assert np.allclose(dirs, d0) and np.allclose(energies, e0)
+    assert level.shape[1] == levels[1].shape[1]  # the size of the chain's level below 0.45 (1/3)
+    want = specular.prefilter_reference(residual[..., :3], face_directions(level.shape[1]), 0.45)
+    got = level[..., :3].reshape(-1, 3)
+    assert float(np.abs(got - want).max() / want.max()) < 0.03
+    assert float(np.abs(got.mean(0) - want.mean(0)).max() / want.mean()) < 0.01
+    # the residual has no sun left: its level is far darker than the chain's near the sun
+    i = int(np.argmax(face_directions(level.shape[1]).reshape(-1, 3) @ SUN))
+    assert got[i, 0] < 0.2 * rr.sample_cube(levels[1], SUN[None])[0, 0]
+    assert el.residual_prefilter(pre, 64, 0.45)[2] is level  # cached
+    assert el.residual_prefilter(pre, 64, 0.1) is None  # under level 1: the lights fade (`realtime_lights`)
+    assert el.residual_prefilter(pre, 0, 0.45) is None
+
+
 def test_lights_fade_out_toward_a_mirror():
     """Between the unfiltered level 0 and level 1 only the blend's filtered share becomes lights (a mirror
     level keeps its sun texels): at roughness 0 the lights change nothing, at 0.1 GL still equals numpy."""

@@ -71,12 +71,13 @@ def truth() -> np.ndarray:
 
 def test_realtime_split_sum_against_the_path_tracer(truth):
     """Measured: luminance ratio 1.14, RMS 43 % with the env lights (the split sum alone: 1.81; reading
-    along R, before the dominant direction: 3.0); with the horizon lift 31 %, ratio 1.10; still off the goal here
+    along R, before the dominant direction: 3.0); with the horizon lift 31 %, ratio 1.10;
+    with the residual's own level at the roughness (no take_out) 21 %, ratio 1.05; still off the goal here
     (README "Ground truth")."""
     _, s = cmp.compare(_realtime("realtime"), truth)
     assert s["pixels"] > 250
-    assert 1.0 < s["luminance_ratio"] < 1.2
-    assert s["rms"] < 0.36
+    assert 1.0 < s["luminance_ratio"] < 1.1
+    assert s["rms"] < 0.25
     obj, cube = _scene(0.6, "realtime")
     assert obj.material["env_lights"] > 0
 

@@ -30,6 +30,9 @@ RADIUS = 8.0  # degrees, realtime (4 or 12: uffizi / pisa 11-18 % RMS against 3-
 MIN_SHARE = 0.005  # lights below this share of the environment's energy stay in the residual
 ACCURATE_MIN_ROUGHNESS = 0.2  # below: no lights in accurate (lobe narrower than RADIUS_ACCURATE)
 RADIUS_ACCURATE = 4.0  # degrees: accurate's samples see the rest, so the lights can be tighter (8: pisa 5-6 %)
+RESIDUAL_SAMPLES = 256  # realtime: GGX samples a texel of the residual's own prefiltered level
+_RESIDUAL_CACHE: dict[tuple, tuple] = {}  # (id(level 0), count, roughness) -> (level 0, result): keeps the id live
+_RESIDUAL_CACHE_SIZE = 16
 
 
 def extract(faces: np.ndarray, count: int = MAX_LIGHTS, threshold: float | None = None,
@@ -167,3 +170,37 @@ def accurate_lights(faces: np.ndarray, count: int, roughness: float
     if count <= 0 or roughness < ACCURATE_MIN_ROUGHNESS:
         return np.zeros((0, 3)), np.zeros((0, 3)), faces
     return extract(faces, count, radius=RADIUS_ACCURATE)
+
+
+def residual_prefilter(cube, count: int, roughness: float):
+    """(directions, energies, residual level) of realtime pbr on a prefiltered chain `cube`: the lights
+    from its level 0 (the unfiltered source) and the residual (level 0 without them) prefiltered at
+    exactly `roughness` (`specular.prefilter_level`, at the size of the chain's level below it), read in
+    place of the chain. Taking the lights' analytic share out of the chain's levels (`take_out`) missed
+    the filtered importance sampling's wider tails and blended two levels' kernels (ennis metal 0.3: 43 %
+    RMS against 34 % with the residual's own levels, 24 % at the exact roughness). None where the old path
+    stays: no lights asked for or found, a single-level cube, or a roughness under level 1's (toward a
+    mirror the lights fade out, `realtime_lights`). Cached (the prefilter takes a fraction of a second)."""
+    from .material import prefilter_levels
+
+    levels = cube.levels
+    if count <= 0 or len(levels) <= 1:
+        return None
+    rough = list(cube.roughness) or [i / (len(levels) - 1) for i in range(len(levels))]
+    lo = prefilter_levels(rough, len(levels), roughness)[0]
+    if rough[lo] <= 0.0:
+        return None
+    key = (id(levels[0]), int(count), float(roughness))
+    hit = _RESIDUAL_CACHE.get(key)
+    if hit is not None and hit[0] is levels[0]:
+        return hit[1]
+    dirs, energies, residual = extract(levels[0], count)
+    out = None
+    if len(dirs):
+        chain = specular.source_chain(np.asarray(residual[..., :3], np.float32))
+        level = specular.prefilter_level(chain, int(levels[lo].shape[1]), float(roughness), RESIDUAL_SAMPLES)
+        out = (dirs, energies, level)
+    if len(_RESIDUAL_CACHE) >= _RESIDUAL_CACHE_SIZE:
+        _RESIDUAL_CACHE.pop(next(iter(_RESIDUAL_CACHE)))
+    _RESIDUAL_CACHE[key] = (levels[0], out)
+    return out

@@ -238,6 +238,7 @@ class SceneRenderer(ShadowsAndGround, GLResources):
         textures["brdfLut"] = self._brdf_lut()
         uniforms["preKernel"] = (1.0, 1.0, 1.0, 1.0)
         uniforms["envLightShare"] = 1.0
+        uniforms["envTakeOut"] = True
         if m.get("quality", "realtime") == "accurate":
             src = obj.specular if obj.specular is not None else obj.prefiltered
             faces = None
@@ -248,6 +249,11 @@ class SceneRenderer(ShadowsAndGround, GLResources):
             uniforms["envLevels"] = float(int(math.log2(size0)) + 1)
             uniforms["fisU"] = mat.fis_table(int(m["accurate_samples"])).tobytes()
             uniforms["fisLod0"] = pbr_vndf.lod_constant(int(m["accurate_samples"]), size0)
+        elif (own := env_lights.residual_prefilter(cube, count, rough)) is not None:
+            dirs, energies, level = own
+            textures["preLo"] = textures["preHi"] = self._cube(level)
+            uniforms["preT"] = 0.0
+            uniforms["envTakeOut"] = False
         else:
             lights = env_lights.realtime_lights(cube, count, rough)
             if lights is not None:

@@ -171,6 +171,12 @@ def _pbr(obj: Object, m: dict, albedo: np.ndarray, cos_in: np.ndarray, r: np.nda
         return kd * albedo * irradiance() + spec + env_lights.direct(n, -i, dirs, energies, f0, rough)
     cube = obj.prefiltered if obj.prefiltered is not None else obj.specular
     rd = mat.horizon_lift(n, mat.dominant_direction(n, r, rough), rough)
+    own = env_lights.residual_prefilter(cube, count, rough)
+    if own is not None:
+        dirs, energies, level = own
+        pre = sample_cube(level, rd)[..., :3].astype(np.float64)
+        spec = env_lights.direct(n, -i, dirs, energies, f0, rough)
+        return kd * albedo * irradiance() + pre * (f0 * ab[..., :1] + ab[..., 1:]) + spec
     pre = _prefiltered(cube, rd, rough)
     spec = 0.0
     lights = env_lights.realtime_lights(cube, count, rough)
