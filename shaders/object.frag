@@ -251,7 +251,7 @@ vec3 horizonLift(vec3 N, vec3 Rd, float a) {
     vec3 T = Rd - N * c;
     float lt = length(T);
     if (el >= hz || lt < 1e-6) return Rd;
-    float e = 0.5 * (el + hz);
+    float e = el + HORIZON_MIX * (hz - el);
     return cos(e) * (T / lt) + sin(e) * N;
 }
 #endif

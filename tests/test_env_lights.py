@@ -144,7 +144,7 @@ def test_residual_prefilter_is_the_residual_at_the_roughness():
     levels, rough = specular.prefilter(env.faces, 32, 4, 64)
     pre = Cube(levels[0], mips=tuple(levels[1:]), roughness=tuple(rough))
     dirs, energies, level = el.residual_prefilter(pre, 64, 0.45)
-    d0, e0, residual = el.extract(levels[0], 64)
+    d0, e0, residual = el.extract(levels[0], 64, el.THRESHOLD_OWN, min_share=el.MIN_SHARE_OWN)
     assert np.allclose(dirs, d0) and np.allclose(energies, e0)
     assert level.shape[1] == levels[1].shape[1]  # the size of the chain's level below 0.45 (1/3)
     want = specular.prefilter_reference(residual[..., :3], face_directions(level.shape[1]), 0.45)

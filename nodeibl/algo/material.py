@@ -289,8 +289,9 @@ def dominant_direction(n: np.ndarray, r: np.ndarray, roughness: float) -> np.nda
     return d / np.maximum(np.linalg.norm(d, axis=-1, keepdims=True), 1e-12)
 
 
-HORIZON_LIFT = 3.0  # realtime pbr: read directions under HORIZON_LIFT x alpha of elevation are lifted half way
-# there (ennis metal 0.6: 37.8 -> 26 % RMS; 2 or 4 x alpha, or all the way: 33-28 % and the other probes worse)
+HORIZON_LIFT = 3.0  # realtime pbr: read directions under HORIZON_LIFT x alpha of elevation are lifted
+HORIZON_MIX = 0.5  # this far toward that bound (metal 0.6, with the residual's own level: pisa 8.7 -> 6.8 %,
+# wells 3.0 -> 2.2, ennis 10.9 -> 10.8 % RMS; all the way or 4 x alpha: ennis 14-15 %; README "Ground truth")
 
 
 def horizon_lift(n: np.ndarray, rd: np.ndarray, roughness: float) -> np.ndarray:
@@ -303,7 +304,7 @@ def horizon_lift(n: np.ndarray, rd: np.ndarray, roughness: float) -> np.ndarray:
     el = np.arcsin(c)
     t = rd - n * c
     lt = np.linalg.norm(t, axis=-1, keepdims=True)
-    e = 0.5 * (el + hz)
+    e = el + HORIZON_MIX * (hz - el)
     lifted = np.cos(e) * t / np.maximum(lt, 1e-30) + np.sin(e) * n
     return np.where((el < hz) & (lt >= 1e-6), lifted, rd)
 

@@ -192,6 +192,7 @@ class SceneRenderer(ShadowsAndGround, GLResources):
         if obj.shader == "pbr":
             defines["MAX_ENV_LIGHTS"] = env_lights.MAX_LIGHTS
             defines["HORIZON_LIFT"] = float(mat.HORIZON_LIFT)
+            defines["HORIZON_MIX"] = float(mat.HORIZON_MIX)
         if obj.shader == "pbr" and m.get("quality", "realtime") == "accurate":
             defines["PBR_ACCURATE"] = 1
             defines["FIS_SAMPLES"] = int(m["accurate_samples"])
