@@ -32,7 +32,7 @@ ACCURATE_MIN_ROUGHNESS = 0.2  # below: no lights in accurate (lobe narrower than
 RADIUS_ACCURATE = 4.0  # degrees: accurate's samples see the rest, so the lights can be tighter (8: pisa 5-6 %)
 THRESHOLD_OWN = 0.35  # realtime on the residual's own level: lower, more of the energy in exact-BRDF lights
 MIN_SHARE_OWN = 0.001  # (ennis metal 0.3 / 0.6: 25 / 21 % RMS at 1 x mean and 0.5 %; 12 / 11 % here)
-RESIDUAL_SAMPLES = 256  # realtime: GGX samples a texel of the residual's own prefiltered level
+RESIDUAL_SAMPLES = 128  # realtime: GGX samples a texel of the residual's own level (256: RMS within 0.3 %, 2x the time)
 _RESIDUAL_CACHE: dict[tuple, tuple] = {}  # (id(level 0), count, roughness) -> (level 0, result): keeps the id live
 _RESIDUAL_CACHE_SIZE = 16
 
