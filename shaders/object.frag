@@ -199,8 +199,9 @@ vec3 refractedEnv(vec3 I, vec3 N, float e, vec3 R) {
 
 #ifdef SHADER_PBR
 // env_lights.py: the environment's brightest regions as point lights (its excess over `threshold` x the
-// mean luminance, clustered). They get the full view-dependent GGX BRDF (`envLights`); realtime takes
-// their share out of the prefiltered read, accurate samples a residual chain.
+// mean luminance, clustered). They get the full view-dependent GGX BRDF (`envLights`); realtime reads the
+// residual's own level as preLo (`residual_prefilter`; near a mirror: takes their share out of the chain's
+// read, `envTakeOut`), accurate samples a residual chain.
 uniform int numEnvLights;
 uniform vec3 envLightDir[MAX_ENV_LIGHTS];
 uniform vec3 envLightE[MAX_ENV_LIGHTS];  // energy: excess radiance x solid angle

@@ -10,7 +10,10 @@ T = `threshold` x the mean luminance; every texel's excess over T joins the near
 clusters (greedy: seeded at the brightest unassigned excess, gathering excess within `radius` degrees),
 each a point light with the cluster's energy E_i (excess radiance x solid angle, summed) at its
 energy-weighted mean direction. The lights are shaded with the full, view-dependent GGX BRDF; what the
-split sum or the samples see is the residual, with a small dynamic range.
+split sum or the samples see is the residual, with a small dynamic range. Realtime (`residual_prefilter`)
+reads the residual's own GGX level at exactly the material's roughness, with a lower threshold and more,
+smaller lights than accurate; near a mirror (under the chain's level 1) it takes the lights' share out of
+the chain's levels instead (`realtime_lights`, `take_out`).
 """
 
 from __future__ import annotations

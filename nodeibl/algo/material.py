@@ -12,7 +12,9 @@ R = reflect(I, N), E(N) = diffuse irradiance in E/pi units, env = the `specular`
 - fresnel_diffuse:      mix(albedo * E(N), env(R), F)
 - chromatic_dispersion: per channel c: mix(env(T_c).c, env(R).c, F_c), T_c = refract(I, N, eta_rgb.c)
 - pbr:                  GGX split sum: kD * albedo * E(N) + pre(R', roughness) * (F0 * A + B), R' =
-                        `dominant_direction` (R pulled toward N); with
+                        `dominant_direction` (R pulled toward N) lifted off the horizon
+                        (`horizon_lift`), pre the residual's own level with the env lights apart
+                        (env_lights.py); with
                         quality = accurate the specular term is `fis_specular` instead (per pixel,
                         visible-normal samples of the real lobe, no N = V = R assumption; pbr_vndf.py)
 - lit:                  Lambert + normalised Blinn-Phong from the lights (+ irradiance ambient)
