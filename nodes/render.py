@@ -80,11 +80,13 @@ class MaterialShader(NodeType):
             "shifts the set, so supersampling averages them); the frame time grows with it",
             min=1, max=mat.MAX_FIS_SAMPLES, soft_max=512),
         Int("env_lights", mat.DEFAULTS["env_lights"], "pbr: the environment's brightest regions (its excess "
-            "over the mean luminance, clustered within 8 degrees, 4 for accurate) become up to this many point "
-            "lights shaded with the full, view-dependent GGX BRDF; realtime takes their share out of the "
-            "prefiltered read, accurate samples the rest; they fade out toward a mirror (realtime under "
-            "the first prefiltered level's roughness, accurate under 0.2). 0: off (the plain split sum / "
-            "sampling)", min=0,
+            "over 0.35 x the mean luminance, clustered within 8 degrees, for realtime; over the mean, within 4, "
+            "for accurate) become up to this many point lights shaded with the full, view-dependent GGX BRDF; "
+            "realtime reads the rest from its own GGX level at the roughness (computed when the roughness or "
+            "environment changes), accurate samples the rest; they fade out toward a mirror (realtime under "
+            "the first prefiltered level's roughness, where their share is taken out of the chain's read, "
+            "accurate under 0.2). Fewer is faster (realtime ennis metal: 40 lights 14 % RMS against the path "
+            "tracer, 64: 12 %). 0: off (the plain split sum / sampling)", min=0,
             max=env_lights.MAX_LIGHTS),
     )
 
