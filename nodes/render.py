@@ -80,11 +80,13 @@ class MaterialShader(NodeType):
             "shifts the set, so supersampling averages them); the frame time grows with it",
             min=1, max=mat.MAX_FIS_SAMPLES, soft_max=512),
         Int("env_lights", mat.DEFAULTS["env_lights"], "pbr: the environment's brightest regions (its excess "
-            "over the mean luminance, clustered within 8 degrees, 4 for accurate) become up to this many point "
-            "lights shaded with the full, view-dependent GGX BRDF; realtime takes their share out of the "
-            "prefiltered read, accurate samples the rest; they fade out toward a mirror (realtime under "
-            "the first prefiltered level's roughness, accurate under 0.2). 0: off (the plain split sum / "
-            "sampling)", min=0,
+            "over 0.35 x the mean luminance, clustered within 8 degrees, for realtime; over the mean, within 4, "
+            "for accurate) become up to this many point lights shaded with the full, view-dependent GGX BRDF; "
+            "realtime reads the rest from its own GGX level at the roughness (computed when the roughness or "
+            "environment changes), accurate samples the rest; they fade out toward a mirror (realtime under "
+            "the first prefiltered level's roughness, where their share is taken out of the chain's read, "
+            "accurate under 0.2). Fewer is faster (realtime ennis metal: 40 lights 14 % RMS against the path "
+            "tracer, 64: 12 %). 0: off (the plain split sum / sampling)", min=0,
             max=env_lights.MAX_LIGHTS),
     )
 
@@ -144,13 +146,14 @@ ORBIT_CAMERA = (
 @register
 class RenderToFBO(NodeType):
     type_name = "RenderToFBO"
-    version = 8  # 2: `depth` output + interreflection switch; 3: two-interface refraction, shadow_rest = nearest;
+    version = 9  # 2: `depth` output + interreflection switch; 3: two-interface refraction, shadow_rest = nearest;
     # 4: pbr realtime reads the chain along the dominant direction, accurate takes 256 samples;
     # 5: shadow_rest = cluster by default (soft contact shadows where `nearest` drew a black disc);
     # 6: two-interface glass follows 3 internal bounces past the exit (was: one, leaving along R2);
     # 7: pbr env lights, accurate pbr's visible-normal sampling (issue 13);
     # 8: on meshes but spheres the glass bounces are found through the mesh (front- and back-face march), trapped
-    # light shows the environment's mean (was: the sphere fit, and env(R2) past the critical angle)
+    # light shows the environment's mean (was: the sphere fit, and env(R2) past the critical angle);
+    # 9: realtime pbr lifts its read direction off the horizon (material.py `horizon_lift`)
     category = "Render"
     uses_gl = True
     doc = ("Render objects over the background cube (skybox) into a float framebuffer (MSAA resolved): "

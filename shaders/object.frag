@@ -199,13 +199,15 @@ vec3 refractedEnv(vec3 I, vec3 N, float e, vec3 R) {
 
 #ifdef SHADER_PBR
 // env_lights.py: the environment's brightest regions as point lights (its excess over `threshold` x the
-// mean luminance, clustered). They get the full view-dependent GGX BRDF (`envLights`); realtime takes
-// their share out of the prefiltered read, accurate samples a residual chain.
+// mean luminance, clustered). They get the full view-dependent GGX BRDF (`envLights`); realtime reads the
+// residual's own level as preLo (`residual_prefilter`; near a mirror: takes their share out of the chain's
+// read, `envTakeOut`), accurate samples a residual chain.
 uniform int numEnvLights;
 uniform vec3 envLightDir[MAX_ENV_LIGHTS];
 uniform vec3 envLightE[MAX_ENV_LIGHTS];  // energy: excess radiance x solid angle
 uniform vec4 preKernel;                  // alpha and 1 / (4 W) of the levels preLo, preHi
 uniform float envLightShare;             // realtime between the unfiltered level 0 and level 1: the blend
+uniform bool envTakeOut;                 // realtime on the chain (not the residual's own level): take_out
 
 float ggxD(float noh, float a2) {
     float d = noh * noh * (a2 - 1.0) + 1.0;
@@ -238,6 +240,20 @@ vec3 envLights(vec3 N, vec3 V, vec3 Rd, vec3 f0, float nov, bool takeOut, inout 
         }
     }
     return direct * envLightShare;
+}
+#endif
+
+#ifdef SHADER_PBR
+// material.py `horizon_lift`: a read direction under HORIZON_LIFT x alpha of elevation moved half way there
+vec3 horizonLift(vec3 N, vec3 Rd, float a) {
+    float hz = HORIZON_LIFT * a;
+    float c = clamp(dot(N, Rd), -1.0, 1.0);
+    float el = asin(c);
+    vec3 T = Rd - N * c;
+    float lt = length(T);
+    if (el >= hz || lt < 1e-6) return Rd;
+    float e = el + HORIZON_MIX * (hz - el);
+    return cos(e) * (T / lt) + sin(e) * N;
 }
 #endif
 
@@ -363,9 +379,9 @@ void main() {
     // material.py `dominant_direction`: R pulled toward N (Frostbite's fit, alpha = roughness^2)
     float a = roughness * roughness;
     float lerpF = (1.0 - a) * (sqrt(1.0 - a) + a);
-    vec3 Rd = normalize(mix(N, R, lerpF));
+    vec3 Rd = horizonLift(N, normalize(mix(N, R, lerpF)), a);
     vec3 pre = mix(texture(preLo, Rd).rgb, texture(preHi, Rd).rgb, preT);
-    vec3 direct = envLights(N, -I, Rd, f0, ndv, true, pre);
+    vec3 direct = envLights(N, -I, Rd, f0, ndv, envTakeOut, pre);
     c = kd * albedo * irradiance(N, vWorld) + max(pre, vec3(0.0)) * (f0 * ab.x + ab.y) + direct;
 #endif
 #elif defined(SHADER_LIT)

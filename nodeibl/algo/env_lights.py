@@ -10,7 +10,10 @@ T = `threshold` x the mean luminance; every texel's excess over T joins the near
 clusters (greedy: seeded at the brightest unassigned excess, gathering excess within `radius` degrees),
 each a point light with the cluster's energy E_i (excess radiance x solid angle, summed) at its
 energy-weighted mean direction. The lights are shaded with the full, view-dependent GGX BRDF; what the
-split sum or the samples see is the residual, with a small dynamic range.
+split sum or the samples see is the residual, with a small dynamic range. Realtime (`residual_prefilter`)
+reads the residual's own GGX level at exactly the material's roughness, with a lower threshold and more,
+smaller lights than accurate; near a mirror (under the chain's level 1) it takes the lights' share out of
+the chain's levels instead (`realtime_lights`, `take_out`).
 """
 
 from __future__ import annotations
@@ -30,14 +33,21 @@ RADIUS = 8.0  # degrees, realtime (4 or 12: uffizi / pisa 11-18 % RMS against 3-
 MIN_SHARE = 0.005  # lights below this share of the environment's energy stay in the residual
 ACCURATE_MIN_ROUGHNESS = 0.2  # below: no lights in accurate (lobe narrower than RADIUS_ACCURATE)
 RADIUS_ACCURATE = 4.0  # degrees: accurate's samples see the rest, so the lights can be tighter (8: pisa 5-6 %)
+THRESHOLD_OWN = 0.35  # realtime on the residual's own level: lower, more of the energy in exact-BRDF lights
+MIN_SHARE_OWN = 0.001  # (ennis metal 0.3 / 0.6: 25 / 21 % RMS at 1 x mean and 0.5 %; 12 / 11 % here)
+RESIDUAL_SAMPLES = 128  # realtime: GGX samples a texel of the residual's own level (256: RMS within 0.3 %, 2x the time)
+_RESIDUAL_CACHE: dict[tuple, tuple] = {}  # (id(level 0), count, roughness) -> (level 0, result): keeps the id live
+_RESIDUAL_CACHE_SIZE = 16
 
 
 def extract(faces: np.ndarray, count: int = MAX_LIGHTS, threshold: float | None = None,
-            radius: float | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(directions (k, 3), energies (k, 3), residual faces) of a cube (6, n, n, C >= 3); threshold and
-    radius None: `THRESHOLD`, `RADIUS`."""
+            radius: float | None = None, min_share: float | None = None
+            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(directions (k, 3), energies (k, 3), residual faces) of a cube (6, n, n, C >= 3); threshold,
+    radius and min_share None: `THRESHOLD`, `RADIUS`, `MIN_SHARE`."""
     threshold = THRESHOLD if threshold is None else threshold
     radius = RADIUS if radius is None else radius
+    min_share = MIN_SHARE if min_share is None else min_share
     f = np.asarray(faces[..., :3], np.float64)
     n = f.shape[1]
     d = face_directions(n).reshape(-1, 3)
@@ -56,7 +66,7 @@ def extract(faces: np.ndarray, count: int = MAX_LIGHTS, threshold: float | None 
     free = np.ones(len(idx), bool)
     cos_r = math.cos(math.radians(radius))
     dirs, energies, taken = [], [], np.zeros(len(idx), bool)
-    floor = MIN_SHARE * mean * 4.0 * math.pi  # a light's least share of the environment's energy
+    floor = min_share * mean * 4.0 * math.pi  # a light's least share of the environment's energy
     for _ in range(count):
         if not free.any():
             break
@@ -167,3 +177,38 @@ def accurate_lights(faces: np.ndarray, count: int, roughness: float
     if count <= 0 or roughness < ACCURATE_MIN_ROUGHNESS:
         return np.zeros((0, 3)), np.zeros((0, 3)), faces
     return extract(faces, count, radius=RADIUS_ACCURATE)
+
+
+def residual_prefilter(cube, count: int, roughness: float):
+    """(directions, energies, residual level) of realtime pbr on a prefiltered chain `cube`: the lights
+    from its level 0 (the unfiltered source; `THRESHOLD_OWN`, `MIN_SHARE_OWN`) and the residual (level 0
+    without them) prefiltered at exactly `roughness` (`specular.prefilter_level`, at the size of the
+    chain's level below it), read in place of the chain. Taking the lights' analytic share out of the
+    chain's levels (`take_out`) missed the filtered importance sampling's wider tails and blended two
+    levels' kernels (ennis metal 0.3: 43 % RMS against 34 % with the residual's own levels, 24 % at the
+    exact roughness; 12 % with the lower threshold). None where the old path stays: no lights asked for or
+    found, a single-level cube, or a roughness under level 1's (toward a mirror the lights fade out,
+    `realtime_lights`). Cached: the prefilter is numpy work when the material or environment changes."""
+    from .material import prefilter_levels
+
+    levels = cube.levels
+    if count <= 0 or len(levels) <= 1:
+        return None
+    rough = list(cube.roughness) or [i / (len(levels) - 1) for i in range(len(levels))]
+    lo = prefilter_levels(rough, len(levels), roughness)[0]
+    if rough[lo] <= 0.0:
+        return None
+    key = (id(levels[0]), int(count), float(roughness))
+    hit = _RESIDUAL_CACHE.get(key)
+    if hit is not None and hit[0] is levels[0]:
+        return hit[1]
+    dirs, energies, residual = extract(levels[0], count, THRESHOLD_OWN, min_share=MIN_SHARE_OWN)
+    out = None
+    if len(dirs):
+        chain = specular.source_chain(np.asarray(residual[..., :3], np.float32))
+        level = specular.prefilter_level(chain, int(levels[lo].shape[1]), float(roughness), RESIDUAL_SAMPLES)
+        out = (dirs, energies, level)
+    if len(_RESIDUAL_CACHE) >= _RESIDUAL_CACHE_SIZE:
+        _RESIDUAL_CACHE.pop(next(iter(_RESIDUAL_CACHE)))
+    _RESIDUAL_CACHE[key] = (levels[0], out)
+    return out

@@ -12,7 +12,9 @@ R = reflect(I, N), E(N) = diffuse irradiance in E/pi units, env = the `specular`
 - fresnel_diffuse:      mix(albedo * E(N), env(R), F)
 - chromatic_dispersion: per channel c: mix(env(T_c).c, env(R).c, F_c), T_c = refract(I, N, eta_rgb.c)
 - pbr:                  GGX split sum: kD * albedo * E(N) + pre(R', roughness) * (F0 * A + B), R' =
-                        `dominant_direction` (R pulled toward N); with
+                        `dominant_direction` (R pulled toward N) lifted off the horizon
+                        (`horizon_lift`), pre the residual's own level with the env lights apart
+                        (env_lights.py); with
                         quality = accurate the specular term is `fis_specular` instead (per pixel,
                         visible-normal samples of the real lobe, no N = V = R assumption; pbr_vndf.py)
 - lit:                  Lambert + normalised Blinn-Phong from the lights (+ irradiance ambient)
@@ -287,6 +289,26 @@ def dominant_direction(n: np.ndarray, r: np.ndarray, roughness: float) -> np.nda
     f = s * (np.sqrt(s) + a)
     d = n * (1.0 - f) + r * f
     return d / np.maximum(np.linalg.norm(d, axis=-1, keepdims=True), 1e-12)
+
+
+HORIZON_LIFT = 3.0  # realtime pbr: read directions under HORIZON_LIFT x alpha of elevation are lifted
+HORIZON_MIX = 0.5  # this far toward that bound (metal 0.6, with the residual's own level: pisa 8.7 -> 6.8 %,
+# wells 3.0 -> 2.2, ennis 10.9 -> 10.8 % RMS; all the way or 4 x alpha: ennis 14-15 %; README "Ground truth")
+
+
+def horizon_lift(n: np.ndarray, rd: np.ndarray, roughness: float) -> np.ndarray:
+    """The dominant direction rd raised off the horizon (object.frag's `horizonLift`): where the chain's
+    isotropic n = v = r kernel around rd reaches below the surface's horizon (elevation under
+    HORIZON_LIFT x alpha), it averages light the real lobe never sees (ennis: a bright window behind the
+    sphere); reading at the mean of the elevation and that bound moves the read toward the lobe's visible part."""
+    hz = HORIZON_LIFT * float(roughness) ** 2
+    c = np.clip(np.sum(n * rd, axis=-1, keepdims=True), -1.0, 1.0)
+    el = np.arcsin(c)
+    t = rd - n * c
+    lt = np.linalg.norm(t, axis=-1, keepdims=True)
+    e = el + HORIZON_MIX * (hz - el)
+    lifted = np.cos(e) * t / np.maximum(lt, 1e-30) + np.sin(e) * n
+    return np.where((el < hz) & (lt >= 1e-6), lifted, rd)
 
 
 def blinn_exponent(roughness: float) -> float:

@@ -191,6 +191,8 @@ class SceneRenderer(ShadowsAndGround, GLResources):
                 defines["TIR_HOPS"] = 1
         if obj.shader == "pbr":
             defines["MAX_ENV_LIGHTS"] = env_lights.MAX_LIGHTS
+            defines["HORIZON_LIFT"] = float(mat.HORIZON_LIFT)
+            defines["HORIZON_MIX"] = float(mat.HORIZON_MIX)
         if obj.shader == "pbr" and m.get("quality", "realtime") == "accurate":
             defines["PBR_ACCURATE"] = 1
             defines["FIS_SAMPLES"] = int(m["accurate_samples"])
@@ -237,6 +239,7 @@ class SceneRenderer(ShadowsAndGround, GLResources):
         textures["brdfLut"] = self._brdf_lut()
         uniforms["preKernel"] = (1.0, 1.0, 1.0, 1.0)
         uniforms["envLightShare"] = 1.0
+        uniforms["envTakeOut"] = True
         if m.get("quality", "realtime") == "accurate":
             src = obj.specular if obj.specular is not None else obj.prefiltered
             faces = None
@@ -247,6 +250,11 @@ class SceneRenderer(ShadowsAndGround, GLResources):
             uniforms["envLevels"] = float(int(math.log2(size0)) + 1)
             uniforms["fisU"] = mat.fis_table(int(m["accurate_samples"])).tobytes()
             uniforms["fisLod0"] = pbr_vndf.lod_constant(int(m["accurate_samples"]), size0)
+        elif (own := env_lights.residual_prefilter(cube, count, rough)) is not None:
+            dirs, energies, level = own
+            textures["preLo"] = textures["preHi"] = self._cube(level)
+            uniforms["preT"] = 0.0
+            uniforms["envTakeOut"] = False
         else:
             lights = env_lights.realtime_lights(cube, count, rough)
             if lights is not None:
