@@ -37,7 +37,7 @@ THRESHOLD_OWN = 0.35  # realtime on the residual's own level: lower, more of the
 MIN_SHARE_OWN = 0.001  # (ennis metal 0.3 / 0.6: 25 / 21 % RMS at 1 x mean and 0.5 %; 12 / 11 % here)
 RESIDUAL_SAMPLES = 128  # realtime: GGX samples a texel of the residual's own level (256: RMS within 0.3 %, 2x the time)
 _RESIDUAL_CACHE: dict[tuple, tuple] = {}  # (id(level 0), count, roughness) -> (level 0, result): keeps the id live
-_RESIDUAL_CACHE_SIZE = 16
+_RESIDUAL_CACHE_SIZE = 8  # each entry pins a level-0 array; a roughness drag reuses the same one
 
 
 def extract(faces: np.ndarray, count: int = MAX_LIGHTS, threshold: float | None = None,
