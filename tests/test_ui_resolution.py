@@ -158,3 +158,35 @@ def test_small_images_and_nodes_without_image_inputs_stay_full(win, qtbot, tmp_p
     win.set_view("t")
     settle(qtbot, win)
     assert not win.viewport.display and win.viewport.value.width == W and "1/" not in win.viewport.title.text()
+
+
+@pytest.mark.parametrize("drag", [False, True])
+def test_old_full_result_is_gone_when_the_new_full_job_starts(win, qtbot, tmp_path, drag):
+    """Issue 10: at 1:1 a change shows at display resolution first so that, when the full-size job
+    starts, nothing holds the superseded full-size array any more (not the viewer, the canvas, the
+    window's last result, the engine's cache): probe + one result, never two (a weakref on the old
+    array, checked on the worker thread as the full evaluation starts; a slider drag too)."""
+    import weakref
+
+    _graph(win, tmp_path)
+    settle(qtbot, win)
+    vp, c, ev = win.viewport, win.viewport.canvas, win.evaluator
+    c.zoom_at(QPointF(c.width() / 2, c.height() / 2), 1.0 / c.params.scale)
+    _shown_at(win, 1, qtbot)
+    old = weakref.ref(vp.value.pixels)
+    alive: list[bool] = []
+    evaluate = ev._evaluate
+
+    def spy(job, targets, token):
+        if "t" in targets and job.view == "t" and not alive:
+            alive.append(old() is not None)  # the full-resolution job of the viewed node starts
+        return evaluate(job, targets, token)
+
+    ev._evaluate = spy
+    win.dragging = drag  # a slider move at 1:1 (evaluated in full, no proxy) or a plain edit
+    win.use_proxy = False
+    win.doc.undo.push(commands.SetParams(win.doc, "t", {"sigma": 0.8}))
+    win.dragging = False
+    _shown_at(win, 1, qtbot)
+    assert alive == [False]
+    assert vp.value.pixels.shape == (H, W, 3)

@@ -8,9 +8,11 @@ nodes finished before the cancel stay in the engine's cache, so no work is waste
 
 from __future__ import annotations
 
+import gc
 import math
 import threading
 import time
+import weakref
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -25,6 +27,7 @@ from . import preview, proxy, resolution
 from .write_job import run_write
 
 ALL_PHASE_DELAY_S = 0.12  # phase two (statuses, thumbnails) waits this long for a newer request
+RELEASE_WAIT_S = 1.0  # at 1:1 the full job waits at most this long for the viewer to drop the old image
 
 
 @dataclass
@@ -301,7 +304,8 @@ class Evaluator(QObject):
         """Zoomed in to 1:1 on a big image that changed: show it at the fitted view's display
         resolution first (tens of ms; the full one takes seconds at 8K). Why else: the viewer then
         lets go of the superseded full-size image before the new one is made (its cache entry is
-        dropped here), so two full-size results are never alive together."""
+        dropped here, and the full job waits until the UI thread has let go of the old pixels), so
+        two full-size results are never alive together, however the threads are scheduled."""
         g, nid = job.graph, job.view
         old = self.display.full_key(nid)
         if old is None or job.zoom is None:
@@ -312,6 +316,7 @@ class Evaluator(QObject):
             return  # the full evaluation reports it
         if key == old:
             return
+        pixels = self.display.full_pixels(nid)
         self.display.supersede(g, nid, key)
         fitted = resolution.Zoom(0.0, job.zoom.view, (0, 0))
         s = self.display.get(g, nid, fitted, token, {})
@@ -319,6 +324,29 @@ class Evaluator(QObject):
             self.resultReady.emit(Result(job.generation, "view", {}, nid, s.value, proxy=s.full, display=True,
                                          scalable=True, seconds=time.perf_counter() - t0,
                                          requested_at=job.requested_at, compare=compare))
+            if pixels is not None and old not in self.engine.memory:  # (kept: another node uses it)
+                self._await_release(pixels, token)
+
+    def _await_release(self, pixels: weakref.ref, token: CancelToken) -> None:
+        """Wait (at most RELEASE_WAIT_S, less when cancelled) until the old full-size array is freed:
+        the UI thread drops it when it shows the display-resolution result just sent (the GL viewer
+        on its next paint). Why: the worker started the full job before the UI thread got there, so
+        old and new were alive together (3.8x the 8K probe instead of 2.9x in a quiet run)."""
+        arr = pixels()
+        if arr is None:
+            return
+        freed = threading.Event()
+        watch = weakref.finalize(arr, freed.set)
+        del arr
+        deadline = time.perf_counter() + RELEASE_WAIT_S
+        collected = False
+        while not freed.wait(0.01):
+            if token.cancelled or time.perf_counter() > deadline:
+                break
+            if not collected and time.perf_counter() > deadline - RELEASE_WAIT_S * 0.8:
+                collected = True
+                gc.collect()  # held only by a reference cycle: free it now
+        watch.detach()
 
     def _drop_superseded(self, job: Job, reports: dict[str, NodeReport]) -> None:
         """During a drag, each move's result replaces the previous move's in the memory cache (the

@@ -13,6 +13,7 @@ readout at 1:1 reads full-resolution pixels. Pure Python (no Qt): the worker thr
 from __future__ import annotations
 
 import time
+import weakref
 from dataclasses import dataclass
 from typing import Any
 
@@ -113,6 +114,7 @@ class DisplayResults:
         self.engine = engine
         self._made: dict[str, tuple[str, Shown]] = {}  # node id -> (its cache key, the result)
         self._full: dict[str, str] = {}  # node id -> key of the big full-size result last shown
+        self._full_px: dict[str, weakref.ref] = {}  # node id -> its pixels (who still holds them?)
         self._small: set[str] = set()  # nodes whose last full-size result was small (no display res)
         self._graph_ids: frozenset[str] = frozenset()  # the node ids of the graph `_small` is about
 
@@ -161,12 +163,18 @@ class DisplayResults:
         """The key of the big full-size result of `nid` last shown, if any."""
         return self._full.get(nid)
 
+    def full_pixels(self, nid: str) -> weakref.ref | None:
+        """A weak reference to the pixels of the big full-size result of `nid` last shown: the
+        evaluator waits for it to die before computing its successor at 1:1."""
+        return self._full_px.get(nid)
+
     def shown_full(self, graph: Graph, nid: str, key: str, value: Any) -> None:
         """A full-resolution result of `nid` is shown: drop the big one shown before if superseded."""
         self.supersede(graph, nid, key)
         big = isinstance(value, Image) and value.width * value.height > DISPLAY_MIN_PX
         if big:
             self._full[nid] = key
+            self._full_px[nid] = weakref.ref(value.pixels)
         if big or not isinstance(value, Image):
             self._small.discard(nid)
         else:
@@ -177,6 +185,7 @@ class DisplayResults:
         if old is None or old == key:
             return
         del self._full[nid]
+        self._full_px.pop(nid, None)
         try:  # another node with the same inputs and params may still use that result
             live = set(self.engine.plan(graph, list(graph.nodes)).keys.values())
         except NodeiblError:
