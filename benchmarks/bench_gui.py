@@ -411,7 +411,24 @@ def measure_stages(app, graph, graph_path: Path, nid: str, param: str, values: l
     slider = editor.slider
     vp, canvas = win.viewport, win.viewport.canvas
 
+    import weakref
+
+    evaluate = win.evaluator._evaluate
+    watched: list = []  # the viewer's full-size pixels before a move at 1:1 (a weakref), if any
+    held: dict[str, list[bool]] = {}  # stage -> per full job of the viewed node: was the old one alive?
+
+    def spy(job, targets, token):
+        if watched and nid in targets and job.view == nid:
+            held.setdefault(watched[1], []).append(watched[0]() is not None)
+            watched.clear()
+        return evaluate(job, targets, token)
+
+    win.evaluator._evaluate = spy
+
     def move(v: float, done, stage: str) -> None:
+        watched.clear()
+        if vp.value is not None and vp.proxy == 1 and vp.value.width * vp.value.height > 4 * 1024 * 1024:
+            watched.extend([weakref.ref(vp.value.pixels), stage])
         t = time.perf_counter()
         slider.setValue(editor._to_slider(v))
         st.latency[stage].append(st.until(done, t, stage))
@@ -464,7 +481,7 @@ def measure_stages(app, graph, graph_path: Path, nid: str, param: str, values: l
     drag("drags at display resolution", False, values)
     fit_scale = canvas.params.scale
     zoom_to(1.0, "zoom to 1:1 -> full resolution", True)
-    drag("moves at 1:1 (full resolution)", False, back[:3], full=True)
+    drag("moves at 1:1 (full resolution)", False, back[1:], full=True)
     zoom_to(fit_scale, "zoom back out -> display resolution", False)
     stage_order = list(st.latency)
     # baselines in the same window: today's behaviour (every result at full resolution, fitted)
@@ -493,13 +510,17 @@ def measure_stages(app, graph, graph_path: Path, nid: str, param: str, values: l
         p90 = sorted(lat)[max(0, math.ceil(0.9 * len(lat)) - 1)]  # nearest rank: the worst of a few
         mem = st.peaks[stage] - rss0
         fast = stage.startswith(("drag", "release"))  # the goal's stages; the zooms wait ZOOM_SETTLE_MS first
-        rows.append((f"8K {stage} ({where}; {st.shown[stage]}, n={len(lat)})",
+        old = (f"; old full result alive as the new full job started: {sum(held[stage])} of {len(held[stage])}"
+               if stage in held else "")
+        rows.append((f"8K {stage} ({where}; {st.shown[stage]}, n={len(lat)}{old})",
                      f"{med * 1000:.0f} ms (p90 {p90 * 1000:.0f}); peak {mem / 2**20:.0f} MiB = {mem / decoded:.2f}x",
                      f"{full_med * 1000:.0f} ms (full res. before) / {base_med * 1000:.0f} ms (engine, full)",
                      f"{med / full_med:.3f}x", "p90 <= 150 ms, <= 3x" if fast else "<= 3x",
                      "ok" if (p90 * 1000 <= 150 or not fast) and mem <= 3 * decoded else "MISS"))
     mem = st.peaks["baseline: full resolution (display resolution off)"] - rss0
-    rows.append((f"8K baseline: full resolution a move (display resolution off, n={len(full_lat)})",
+    b = held.get("baseline: full resolution (display resolution off)", [])
+    rows.append((f"8K baseline: full resolution a move (display resolution off, n={len(full_lat)}; old full "
+                 f"result alive as the new full job started: {sum(b)} of {len(b)})",
                  f"{full_med * 1000:.0f} ms; peak {mem / 2**20:.0f} MiB = {mem / decoded:.2f}x",
                  f"{base_med * 1000:.0f} ms (engine, full)", f"{full_med / base_med:.2f}x", "", ""))
     print(f"{nid}.{param}, 8192x4096 probe: {win.doc.undo.count()} undo step(s); decoded image "

@@ -28,6 +28,9 @@ def application() -> object:
 
     app = QApplication.instance()
     if app is None:
+        from .heap import return_big_frees
+
+        return_big_frees()  # the editor's big transient buffers leave the RSS when freed (ui/heap.py)
         _surface_format()
         app = QApplication(sys.argv[:1])
         app.setApplicationName("nodeibl")
