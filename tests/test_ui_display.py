@@ -226,3 +226,24 @@ def test_a_big_image_is_uploaded_only_where_the_view_shows_it(gl, monkeypatch, v
         got = np.frombuffer(r.tex.read(), np.float32).reshape(16, 32, 4)
         assert np.array_equal(got, img[1::2, 1::2])  # the middle pixel of each 2x2 block
         _ = tex
+
+
+def test_a_big_image_is_let_go_of_when_another_is_shown(gl, monkeypatch):
+    """`forget_big` (the GL canvas calls it as a new value arrives, before the next paint): the big A
+    kept for region uploads is released at once, unless it is the image shown again (no re-upload)."""
+    import weakref
+
+    from nodeibl.ui import display_gl
+    from nodeibl.ui.display_gl import DisplayRenderer, ViewParams
+
+    monkeypatch.setattr(display_gl, "REGION_ABOVE_BYTES", 1024)
+    img = np.ones((32, 64, 3), np.float32)
+    old = weakref.ref(img)
+    with DisplayRenderer(gl) as r:
+        r.set_image(img)
+        r.draw((24, 16), ViewParams(scale=2.0), None)
+        r.forget_big(img)  # the same image again: kept
+        assert r._big is not None and r._big[0] is img
+        r.forget_big(None)
+        del img
+        assert old() is None and r._big is None and r.region is None

@@ -277,6 +277,8 @@ def make_gl_canvas(viewport: Viewport) -> QWidget:
                        proxy: tuple[int, int] | None = None) -> None:
             self.kind = kind
             self._pending = (kind, rgb, faces, alpha, encoded)
+            if self.renderer is not None:
+                self.renderer.forget_big(rgb if kind == "image" else None)
             if kind == "image" and rgb is not None:
                 new_size = proxy or (rgb.shape[1], rgb.shape[0])  # a proxy fills the full frame
             elif kind == "cube" and faces is not None:

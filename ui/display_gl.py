@@ -144,6 +144,13 @@ class DisplayRenderer:
                 self.tex = self._upload(self.tex, rgb, alpha)
         self.mode, self.size, self.encoded = 0, (w, h), encoded
 
+    def forget_big(self, rgb: np.ndarray | None) -> None:
+        """Let go of the big A kept for `draw` unless `rgb` is it, before the next paint. Why: at 1:1
+        the worker computes the next full-size result once the viewer has let go of this one."""
+        if self._big is not None and self._big[0] is not rgb:
+            self._big = self.region = None
+            self._uploaded.pop("a", None)
+
     def _visible(self, view_size: tuple[int, int], params: ViewParams, k: tuple[float, float]
                  ) -> tuple[int, int, int, int, int]:
         """The big A's pixels (x0, y0, x1, y1) to hold for this view and the step between the ones

@@ -27,7 +27,7 @@ from . import preview, proxy, resolution
 from .write_job import run_write
 
 ALL_PHASE_DELAY_S = 0.12  # phase two (statuses, thumbnails) waits this long for a newer request
-RELEASE_WAIT_S = 1.0  # at 1:1 the full job waits at most this long for the viewer to drop the old image
+RELEASE_WAIT_S = 10.0  # at 1:1 the full job waits at most this long for the viewer to drop the old image
 
 
 @dataclass
@@ -61,6 +61,7 @@ class Result:
     error: str | None = None  # a graph-level problem (cycle, no output)
     seconds: float = 0.0
     requested_at: float = 0.0
+    shown: threading.Event | None = None  # set by the window once the viewer shows this value
 
 
 class Evaluator(QObject):
@@ -321,17 +322,20 @@ class Evaluator(QObject):
         fitted = resolution.Zoom(0.0, job.zoom.view, (0, 0))
         s = self.display.get(g, nid, fitted, token, {})
         if s is not None:
+            shown = threading.Event()
             self.resultReady.emit(Result(job.generation, "view", {}, nid, s.value, proxy=s.full, display=True,
                                          scalable=True, seconds=time.perf_counter() - t0,
-                                         requested_at=job.requested_at, compare=compare))
+                                         requested_at=job.requested_at, compare=compare, shown=shown))
             if pixels is not None and old not in self.engine.memory:  # (kept: another node uses it)
-                self._await_release(pixels, token)
+                self._await_release(pixels, shown, token)
 
-    def _await_release(self, pixels: weakref.ref, token: CancelToken) -> None:
-        """Wait (at most RELEASE_WAIT_S, less when cancelled) until the old full-size array is freed:
-        the UI thread drops it when it shows the display-resolution result just sent (the GL viewer
-        on its next paint). Why: the worker started the full job before the UI thread got there, so
-        old and new were alive together (3.8x the 8K probe instead of 2.9x in a quiet run)."""
+    def _await_release(self, pixels: weakref.ref, shown: threading.Event, token: CancelToken) -> None:
+        """Wait until the old full-size array is freed: the window sets `shown` once the viewer shows
+        the display-resolution result just sent, which lets go of the old image. Why: the worker
+        started the full job before the UI thread got there, so old and new were alive together
+        (3.8x the 8K probe instead of 2.9x in a quiet run). Stops early when cancelled, when the
+        array outlives `shown` and a collection (someone else holds it: waiting would not help), and
+        after RELEASE_WAIT_S (no window listening)."""
         arr = pixels()
         if arr is None:
             return
@@ -339,13 +343,10 @@ class Evaluator(QObject):
         watch = weakref.finalize(arr, freed.set)
         del arr
         deadline = time.perf_counter() + RELEASE_WAIT_S
-        collected = False
-        while not freed.wait(0.01):
-            if token.cancelled or time.perf_counter() > deadline:
-                break
-            if not collected and time.perf_counter() > deadline - RELEASE_WAIT_S * 0.8:
-                collected = True
+        while not freed.wait(0.005) and not token.cancelled and time.perf_counter() < deadline:
+            if shown.is_set():
                 gc.collect()  # held only by a reference cycle: free it now
+                break
         watch.detach()
 
     def _drop_superseded(self, job: Job, reports: dict[str, NodeReport]) -> None:

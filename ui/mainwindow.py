@@ -574,6 +574,8 @@ class MainWindow(FileActions, QMainWindow):
                 b = self.viewport.value_b  # B depends on the drag too: keep it until the full result
             self.viewport.show_value(result.view, result.view_value, node_b=result.compare, value_b=b,
                                      proxy=result.proxy, display=result.display, scalable=result.scalable)
+            if result.shown is not None:
+                result.shown.set()  # the viewer let go of the image before: the worker goes on (ui.evaluator)
             self.shown_generation = result.generation
             self.latencies.append(time.perf_counter() - result.requested_at)
         else:
@@ -591,10 +593,4 @@ class MainWindow(FileActions, QMainWindow):
             rep = live[self.params.node_id]
             self.params.show_report(rep, model.waiting_for_input(self.doc.graph, self.params.node_id, rep))
         self.evaluated.emit(result)
-
-
-def model_node(where: str) -> str | None:
-    from .logpanel import _node_of
-
-    return _node_of(where)
 
