@@ -4,6 +4,7 @@ this one earlier tests left free heap chunks that would serve the buffers instea
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 
@@ -33,7 +34,9 @@ print(grown >> 20, (rss() - before) >> 20)
 
 
 def _grown_and_left(mode: str) -> tuple[int, int] | None:
-    out = subprocess.run([sys.executable, "-c", CODE, mode], capture_output=True, text=True, check=True).stdout
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("MALLOC_", "GLIBC_TUNABLES"))}
+    out = subprocess.run([sys.executable, "-c", CODE, mode], capture_output=True, text=True, check=True,
+                         env=env).stdout  # (Dask, imported by other tests, sets MALLOC_TRIM_THRESHOLD_)
     return None if "not glibc" in out else tuple(int(x) for x in out.split())
 
 
