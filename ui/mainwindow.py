@@ -572,10 +572,12 @@ class MainWindow(FileActions, QMainWindow):
             b = result.compare_value
             if result.proxy and b is None and result.compare == self.viewport.node_b:
                 b = self.viewport.value_b  # B depends on the drag too: keep it until the full result
-            self.viewport.show_value(result.view, result.view_value, node_b=result.compare, value_b=b,
-                                     proxy=result.proxy, display=result.display, scalable=result.scalable)
-            if result.shown is not None:
-                result.shown.set()  # the viewer let go of the image before: the worker goes on (ui.evaluator)
+            try:
+                self.viewport.show_value(result.view, result.view_value, node_b=result.compare, value_b=b,
+                                         proxy=result.proxy, display=result.display, scalable=result.scalable)
+            finally:  # the viewer let go of the image before (or failed): the worker goes on (ui.evaluator)
+                if result.shown is not None:
+                    result.shown.set()
             self.shown_generation = result.generation
             self.latencies.append(time.perf_counter() - result.requested_at)
         else:
