@@ -154,6 +154,10 @@ def main(argv: list[str]) -> int:
                     help="per-probe spp overriding --spp (default ennis=32768 grace=8192: their small bright "
                     "windows keep 4096 spp at 1.6-3.4 %% noise on pbr, ennis 1.3-1.7 %% at 16384; issue 13 wants "
                     "the reference under 1.5 %%); --probe-spp with nothing after it: --spp everywhere")
+    ap.add_argument("--scene-spp", nargs="*", default=["glass=32768"], metavar="WORD=SPP",
+                    help="a lower bound on the spp of the scenes whose name contains WORD (default glass=32768: "
+                    "refraction paths keep pisa, uffizi and wells at 1.6-2.5 %% noise at 4096 spp, grace 1.7 %% at "
+                    "16384); --scene-spp with nothing after it: none")
     ap.add_argument("--cache", default="", help="folder keeping the path-traced halves (.npy) between runs "
                     "(e.g. /tmp/pt-cache; never committed)")
     ap.add_argument("--variant", default="llvm_ad_rgb" if pt.find_libllvm() else "scalar_rgb")
@@ -169,8 +173,9 @@ def main(argv: list[str]) -> int:
     if args.quick:
         args.probes, args.size, args.spp = args.probes[:2] if args.probes != PROBES else ["uffizi", "grace"], 48, 256
     probe_spp = {k: int(v) for k, v in (e.split("=", 1) for e in args.probe_spp)}
+    scene_spp = {k: int(v) for k, v in (e.split("=", 1) for e in args.scene_spp)}
     if args.quick:
-        probe_spp = {}
+        probe_spp, scene_spp = {}, {}
     cache = Path(args.cache) if args.cache else None
     if args.pictures not in args.probes:
         args.pictures = args.probes[0]
@@ -194,8 +199,8 @@ def main(argv: list[str]) -> int:
             obj = run_node("MaterialShader", {"mesh": sphere, "specular": cube, "diffuse": irr[method],
                                               "prefiltered": pre}, **params)[0]["object"]
             rt = realtime([obj], cube, args.size)
-            truth, noise = traced([obj], cube, args.size, probe_spp.get(probe, args.spp), args.variant,
-                                  cache=cache, probe=probe)
+            spp = max([probe_spp.get(probe, args.spp)] + [v for k, v in scene_spp.items() if k in name])
+            truth, noise = traced([obj], cube, args.size, spp, args.variant, cache=cache, probe=probe)
             err, s = cmp.compare(rt, truth)
             rows[name].append({"probe": probe, "rms": s["rms"], "mean": s["mean"], "nrms": s["rms_normalized"],
                                "ratio": s["luminance_ratio"], "noise": noise})
@@ -240,6 +245,8 @@ def main(argv: list[str]) -> int:
 
 def _spp_note(args) -> str:
     extra = [e.replace("=", " ") for e in args.probe_spp if e.split("=", 1)[0] in args.probes] if not args.quick else []
+    if not args.quick:
+        extra += [f"{w} scenes at least {n}" for w, n in (e.split("=", 1) for e in args.scene_spp)]
     return f" ({', '.join(extra)})" if extra else ""
 
 
