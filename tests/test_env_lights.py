@@ -159,6 +159,23 @@ def test_residual_prefilter_is_the_residual_at_the_roughness():
     assert el.residual_prefilter(pre, 0, 0.45) is None
 
 
+def test_residual_prefilter_on_the_gpu_equals_numpy():
+    """RenderToFBO prefilters the residual with the GPU pass (a roughness drag must not cost a numpy
+    prefilter a move); it takes the same samples and lods as numpy's, so the levels agree closely."""
+    from nodeibl.gl import gl_context
+
+    env = sun_env()
+    levels, rough = specular.prefilter(env.faces, 32, 4, 64)
+    pre = Cube(levels[0], mips=tuple(levels[1:]), roughness=tuple(rough))
+    el._RESIDUAL_CACHE.clear()
+    want = el.residual_prefilter(pre, 64, 0.55)[2]
+    el._RESIDUAL_CACHE.clear()
+    got = el.residual_prefilter(pre, 64, 0.55, gl_context())[2]
+    el._RESIDUAL_CACHE.clear()
+    assert got.shape == want.shape and got is not want
+    assert float(np.abs(got - want).max() / np.abs(want).max()) < 1e-4
+
+
 def test_lights_fade_out_toward_a_mirror():
     """Between the unfiltered level 0 and level 1 only the blend's filtered share becomes lights (a mirror
     level keeps its sun texels): at roughness 0 the lights change nothing, at 0.1 GL still equals numpy."""

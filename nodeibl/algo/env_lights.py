@@ -179,7 +179,7 @@ def accurate_lights(faces: np.ndarray, count: int, roughness: float
     return extract(faces, count, radius=RADIUS_ACCURATE)
 
 
-def residual_prefilter(cube, count: int, roughness: float):
+def residual_prefilter(cube, count: int, roughness: float, ctx=None):
     """(directions, energies, residual level) of realtime pbr on a prefiltered chain `cube`: the lights
     from its level 0 (the unfiltered source; `THRESHOLD_OWN`, `MIN_SHARE_OWN`) and the residual (level 0
     without them) prefiltered at exactly `roughness` (`specular.prefilter_level`, at the size of the
@@ -206,9 +206,22 @@ def residual_prefilter(cube, count: int, roughness: float):
     out = None
     if len(dirs):
         chain = specular.source_chain(np.asarray(residual[..., :3], np.float32))
-        level = specular.prefilter_level(chain, int(levels[lo].shape[1]), float(roughness), RESIDUAL_SAMPLES)
+        level = _prefilter(chain, int(levels[lo].shape[1]), float(roughness), ctx)
         out = (dirs, energies, level)
     if len(_RESIDUAL_CACHE) >= _RESIDUAL_CACHE_SIZE:
         _RESIDUAL_CACHE.pop(next(iter(_RESIDUAL_CACHE)))
     _RESIDUAL_CACHE[key] = (levels[0], out)
     return out
+
+
+def _prefilter(chain: list[np.ndarray], size: int, roughness: float, ctx) -> np.ndarray:
+    """The residual's level: the GPU pass where a GL context is given and the chain is a power of two
+    (same samples and lods as numpy's, equal to ~1e-7; a roughness drag then costs ~20 ms instead of
+    0.2-0.6 s of numpy a move), else `specular.prefilter_level`."""
+    n = chain[0].shape[1]
+    if ctx is not None and n & (n - 1) == 0:
+        from .specular_gl import ChainTexture, prefilter_level_gl
+
+        with ChainTexture(ctx, chain) as env:
+            return prefilter_level_gl(env, size, roughness, RESIDUAL_SAMPLES)
+    return specular.prefilter_level(chain, size, roughness, RESIDUAL_SAMPLES)

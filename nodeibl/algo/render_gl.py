@@ -250,7 +250,7 @@ class SceneRenderer(ShadowsAndGround, GLResources):
             uniforms["envLevels"] = float(int(math.log2(size0)) + 1)
             uniforms["fisU"] = mat.fis_table(int(m["accurate_samples"])).tobytes()
             uniforms["fisLod0"] = pbr_vndf.lod_constant(int(m["accurate_samples"]), size0)
-        elif (own := env_lights.residual_prefilter(cube, count, rough)) is not None:
+        elif (own := env_lights.residual_prefilter(cube, count, rough, self.ctx)) is not None:
             dirs, energies, level = own
             textures["preLo"] = textures["preHi"] = self._cube(level)
             uniforms["preT"] = 0.0
