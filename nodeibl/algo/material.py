@@ -196,6 +196,16 @@ def fibonacci_sphere(n: int = MEAN_DIRECTIONS) -> np.ndarray:
     return np.stack([r * np.cos(a), r * np.sin(a), z], -1)
 
 
+def cube_mean_radiance(faces: np.ndarray) -> np.ndarray:
+    """`mean_radiance` of a cube exactly: its texels weighted by their solid angles (one reduction; the
+    renderers use it, where sampling 4096 directions padded and copied the whole cube every render)."""
+    from .cube_conventions import texel_solid_angles
+
+    faces = np.asarray(faces)
+    w = texel_solid_angles(faces.shape[1])[..., None]
+    return (np.asarray(faces[..., :3], np.float64) * w).sum(axis=(0, 1, 2)) / w.sum()
+
+
 def mean_radiance(env) -> np.ndarray:
     """The environment's radiance averaged over all directions (RGB): what light trapped in a glass mesh
     by total internal reflection shows (`exit_radiance`); the GL renderer uploads the same number."""

@@ -36,7 +36,6 @@ from ..errors import InputError
 from . import env_lights, pbr_vndf
 from . import material as mat
 from .camera import OrbitCamera, gl_bytes
-from .cubemap import sample_cube
 from .mesh import is_sphere
 from .mesh_topology import closed_outward, components, opening_caps, watertight
 from .render_resources import FORMATS, GLResources, RenderSettings, inside, scene_bounds, validate_object
@@ -217,8 +216,8 @@ class SceneRenderer(ShadowsAndGround, GLResources):
             lo, hi = obj.mesh.bounds.astype(np.float64)
             uniforms["exitRange"] = float(np.linalg.norm(hi - lo)) * 1.001
             spec = obj.specular
-            uniforms["envMean"] = tuple(float(v) for v in (mat.mean_radiance(
-                lambda d: sample_cube(spec.faces, d)[..., :3]) if spec is not None else np.zeros(3)))
+            mean = mat.cube_mean_radiance(spec.faces) if spec is not None else np.zeros(3)
+            uniforms["envMean"] = tuple(float(v) for v in mean)
             textures["backPos"], textures["backNrm"], textures["frontPos"], textures["frontNrm"] = \
                 self._back_targets()
         if obj.shader == "pbr":

@@ -110,7 +110,8 @@ def shade(obj: Object, p: np.ndarray, n: np.ndarray, i: np.ndarray, split: Light
             return spec_at(t, r)
         tir = np.sum(t * t, axis=-1, keepdims=True) == 0
         safe = np.where(tir, -n, t)  # TIR never happens entering a denser medium; keep the maths finite
-        through = mat.exit_radiance(lambda d: _env(obj.specular, d), safe, exit_at(p, safe), eta)
+        through = mat.exit_radiance(lambda d: _env(obj.specular, d), safe, exit_at(p, safe), eta,
+                                    trapped=mat.cube_mean_radiance(obj.specular.faces))
         return np.where(tir, _env(obj.specular, r), through)
 
     def irradiance() -> np.ndarray:
