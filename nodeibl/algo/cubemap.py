@@ -22,6 +22,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from . import kernels
 from .cube_conventions import (
     FACE_NAMES,
     _face_directions,
@@ -91,7 +92,8 @@ def clear_caches() -> None:
 def latlong_to_cube(image: np.ndarray, size: int, filter: str = "bilinear", progress=None) -> np.ndarray:
     """Resample a lat-long image (H, W, C) to cube faces (6, size, size, C).
 
-    `bilinear` samples each texel centre; `area` averages every source pixel whose centre falls in a
+    `bilinear` samples each texel centre (the compiled `kernels` loop when built, else numpy's; the
+    same taps and weights); `area` averages every source pixel whose centre falls in a
     texel, weighted by its solid angle (an exact box filter when minifying a lot; computed by
     `pyramid.splat_latlong` in one banded pass, the same numbers as `latlong_to_cube_exact`);
     `auto` picks `area` when each texel covers at least ~3x3 source pixels, else `bilinear`.
@@ -104,6 +106,8 @@ def latlong_to_cube(image: np.ndarray, size: int, filter: str = "bilinear", prog
         from . import pyramid
 
         return pyramid.area_to_cube(image, int(size), progress)
+    if kernels.available() and h >= 2 and w >= 2:
+        return kernels.latlong_to_cube_bilinear(image, int(size))
     return _latlong_to_cube_bilinear(image, int(size))
 
 

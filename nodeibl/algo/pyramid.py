@@ -25,6 +25,7 @@ import threading
 
 import numpy as np
 
+from . import kernels
 from .cube_conventions import (
     _face_directions,
     _texel_solid_angles,
@@ -170,8 +171,10 @@ def splat_latlong(image: np.ndarray, size: int, progress=None) -> np.ndarray:
     the input, on a few threads: per band of rows the texel index comes from separable tables
     (`_texel_index`), runs of a row's consecutive pixels in one texel are summed with one reduceat
     over all channels, and the runs are added (float64, one bincount per channel) over the band's
-    short range of texels in `_polar_rank` order into float64 totals. `progress(fraction)` is called
-    in this thread as bands complete; an exception it raises (a cancel) stops the pass.
+    short range of texels in `_polar_rank` order into float64 totals. With the compiled kernels
+    built (`kernels.splat_faces`), the same per-pixel texel choice runs in C, a face per task.
+    `progress(fraction)` is called in this thread as bands (faces) complete; an exception it raises
+    (a cancel) stops the pass.
     """
     image = np.asarray(image)
     if image.ndim == 2:
@@ -180,6 +183,13 @@ def splat_latlong(image: np.ndarray, size: int, progress=None) -> np.ndarray:
     n = int(size)
     tab = _IndexTables(w, h, n)
     rows = row_solid_angles(h, w)
+    if kernels.available() and image.dtype == np.float32 and image.flags.c_contiguous:  # else: bands, no copy
+        out, empty = kernels.splat_faces(image, n, tab, rows, progress)
+        if empty.any():
+            flat = out.reshape(-1, c)
+            dirs = face_directions(n, np.float32).reshape(-1, 3)[empty]
+            flat[empty] = sample_few(np.asarray(image, np.float32), dirs)
+        return out
     count = 6 * n * n
     rank = _polar_rank(n, h)
     band = max(1, _SPLAT_BAND // w)

@@ -1,0 +1,522 @@
+/* nodeibl._kernels: the compiled inner loops of the probe-size-bound resamplings (issue 10).
+ *
+ * Why C: CrossToCube on a real probe is one pass over every source pixel (`area`) or one gather per
+ * texel (`bilinear`); numpy spends most of that time on temporaries and index arrays, not on the
+ * arithmetic. Each function here does one row block or one face, releases the GIL, and is called
+ * from a small thread pool by nodeibl/algo/kernels.py, which keeps the numpy implementations as the
+ * references and the fallback when this module was not built.
+ *
+ * Conventions are not decided here: the face table (major axis, sign, s axis, s sign, t axis, t sign
+ * per face) and the per-column / per-row index tables come from Python (cube_conventions.py,
+ * pyramid._IndexTables), and every float32 operation that picks a texel is the same operation, in the
+ * same order, as the numpy path (compile with -ffp-contract=off), so both put a pixel in the same texel.
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#include <math.h>
+#include <stdint.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/mman.h>
+#ifdef __SSE2__
+#include <emmintrin.h>
+#endif
+
+/* ------------------------------------------------------------------------------------------ atan2 */
+
+/* atan(a) for a in [0, 1]: minimax-fitted odd polynomial, max error 1.0e-7 rad (float32 rounding). */
+static inline float atan_unit(float a)
+{
+    const float s = a * a;
+    float p = 0.002456716960296035f;
+    p = p * s - 0.0144013287499547f;
+    p = p * s + 0.039781179279088974f;
+    p = p * s - 0.07234854251146317f;
+    p = p * s + 0.1049894466996193f;
+    p = p * s - 0.14161229133605957f;
+    p = p * s + 0.19985906779766083f;
+    p = p * s - 0.33332598209381104f;
+    p = p * s + 0.9999998807907104f;
+    return p * a;
+}
+
+/* atan2(y, x) with IEEE signed-zero semantics (atan2(+0, -0) = pi, as numpy's), branch-free so that
+ * a loop of them vectorises. */
+static inline float atan2_fast(float y, float x)
+{
+    const float ax = fabsf(x), ay = fabsf(y);
+    const float hi = ax > ay ? ax : ay;
+    const float lo = ax > ay ? ay : ax;
+    const float a = lo / (hi > 0.0f ? hi : 1.0f); /* 0 / 0 is 0 here, and no branch */
+    float r = atan_unit(a);
+    r = ay > ax ? 1.57079632679489662f - r : r;
+    r = signbit(x) ? 3.14159265358979324f - r : r;
+    return copysignf(r, y);
+}
+
+/* --------------------------------------------------------------------------------- buffer helpers */
+
+static int check_len(const Py_buffer *b, Py_ssize_t want, const char *what)
+{
+    if (b->len != want) {
+        PyErr_Format(PyExc_ValueError, "%s: buffer has %zd bytes, expected %zd", what, b->len, want);
+        return -1;
+    }
+    return 0;
+}
+
+/* ------------------------------------------------------------------------------- bilinear gather */
+
+/* floor for |x| < 2^31 without a libm call (baseline x86-64 has no rounding instruction). */
+static inline float floor_fast(float x)
+{
+    const float t = (float)(int)x;
+    return t > x ? t - 1.0f : t;
+}
+
+/* Texel centres in [-1, 1], exactly antisymmetric about the face centre, as cube_conventions'. */
+static inline float centre(Py_ssize_t i, Py_ssize_t n)
+{
+    const double step = 2.0 / (double)n;
+    return (float)(0.5 * (((double)i + 0.5) * step - ((double)(n - 1 - i) + 0.5) * step));
+}
+
+/* Lat-long pixel coordinates (u w - 1/2, v h - 1/2) of the directions (x, y, z)[k], k < count. */
+static void latlong_coords(const float *restrict x, const float *restrict y, const float *restrict z,
+                           Py_ssize_t count, float xscale, float xoff, float yscale,
+                           float *restrict xs, float *restrict ys)
+{
+    for (Py_ssize_t k = 0; k < count; k++) {
+        xs[k] = atan2_fast(x[k], -z[k]) * xscale + xoff;
+        ys[k] = atan2_fast(sqrtf(x[k] * x[k] + z[k] * z[k]), y[k]) * yscale - 0.5f;
+    }
+}
+
+/* Texels k0..k1 of a row at lat-long coordinates (xs, ys)[k]: GL's bilinear filter, u wrapping, v
+ * clamped. Two loops: the taps' offsets and weights (vectorised), then the blends (with SSE2 all
+ * channels at once: 4-float loads, so the last pixel of the image and the row's last texel, whose 4th
+ * float belongs to a texel another thread writes, take the scalar path). The blend is the numpy
+ * path's, operation for operation: top = a + (b - a) fx, bottom likewise, top + (bottom - top) fy. */
+static void gather_span(const float *restrict px, Py_ssize_t h, Py_ssize_t w, Py_ssize_t c,
+                        const float *restrict xs, const float *restrict ys, Py_ssize_t k0, Py_ssize_t k1,
+                        Py_ssize_t n, float *restrict o, int32_t *restrict off, float *restrict wt)
+{
+    const int32_t W = (int32_t)w, H = (int32_t)h, C = (int32_t)c;
+    const Py_ssize_t m = k1 - k0;
+    int32_t *oa = off, *ob = off + m, *oc = off + 2 * m, *od = off + 3 * m;
+    float *fx = wt, *fy = wt + m;
+    for (Py_ssize_t i = 0; i < m; i++) {
+        const float x = xs[k0 + i], y = ys[k0 + i];
+        const float x0 = floor_fast(x), y0 = floor_fast(y);
+        fx[i] = x - x0;
+        const float v = y - y0;
+        fy[i] = v < 0.0f ? 0.0f : (v > 1.0f ? 1.0f : v);
+        int32_t ca = (int32_t)x0;
+        ca = (ca < 0) | (ca > W - 1) ? W - 1 : ca;
+        const int32_t cb = ca + 1 == W ? 0 : ca + 1;
+        int32_t ra = (int32_t)y0, rb = ra + 1;
+        ra = ra < 0 ? 0 : (ra > H - 1 ? H - 1 : ra);
+        rb = rb < 0 ? 0 : (rb > H - 1 ? H - 1 : rb);
+        oa[i] = (ra * W + ca) * C;
+        ob[i] = (ra * W + cb) * C;
+        oc[i] = (rb * W + ca) * C;
+        od[i] = (rb * W + cb) * C;
+    }
+    const int32_t last = (int32_t)(h * w * c - 4); /* a 4-float load from here on stays inside */
+    for (Py_ssize_t i = 0; i < m; i++) {
+        float *q = o + (k0 + i) * c;
+#ifdef __SSE2__
+        if ((c == 3 || c == 4) && k0 + i < n - 1 && oa[i] <= last && ob[i] <= last && oc[i] <= last &&
+            od[i] <= last) {
+            const __m128 va = _mm_loadu_ps(px + oa[i]), vb = _mm_loadu_ps(px + ob[i]);
+            const __m128 vc = _mm_loadu_ps(px + oc[i]), vd = _mm_loadu_ps(px + od[i]);
+            const __m128 vx = _mm_set1_ps(fx[i]), vy = _mm_set1_ps(fy[i]);
+            const __m128 top = _mm_add_ps(va, _mm_mul_ps(_mm_sub_ps(vb, va), vx));
+            const __m128 bottom = _mm_add_ps(vc, _mm_mul_ps(_mm_sub_ps(vd, vc), vx));
+            _mm_storeu_ps(q, _mm_add_ps(top, _mm_mul_ps(_mm_sub_ps(bottom, top), vy)));
+            continue;
+        }
+#endif
+        const float *pa = px + oa[i], *pb = px + ob[i], *pc = px + oc[i], *pd = px + od[i];
+        for (Py_ssize_t ch = 0; ch < c; ch++) {
+            const float top = pa[ch] + (pb[ch] - pa[ch]) * fx[i];
+            const float bottom = pc[ch] + (pd[ch] - pc[ch]) * fx[i];
+            q[ch] = top + (bottom - top) * fy[i];
+        }
+    }
+}
+
+/* Texels 0..n of a side-face row: the taps are a row part (rA, rB: row offsets, fy) shared by the
+ * four side faces and a column part (cA, cB: column offsets, fx) fixed per face, so a texel costs
+ * four adds, four loads and the blend (same operations as gather_span's). */
+static void blend_separable(const float *restrict px, Py_ssize_t c, const int32_t *restrict rA,
+                            const int32_t *restrict rB, const float *restrict fy, const int32_t *restrict cA,
+                            const int32_t *restrict cB, const float *restrict fx, Py_ssize_t n, int32_t last,
+                            float *restrict o)
+{
+    for (Py_ssize_t k = 0; k < n; k++) {
+        const int32_t oa = rA[k] + cA[k], ob = rA[k] + cB[k], oc = rB[k] + cA[k], od = rB[k] + cB[k];
+        float *q = o + k * c;
+#ifdef __SSE2__
+        if ((c == 3 || c == 4) && k < n - 1 && oa <= last && ob <= last && oc <= last && od <= last) {
+            const __m128 va = _mm_loadu_ps(px + oa), vb = _mm_loadu_ps(px + ob);
+            const __m128 vc = _mm_loadu_ps(px + oc), vd = _mm_loadu_ps(px + od);
+            const __m128 vx = _mm_set1_ps(fx[k]), vy = _mm_set1_ps(fy[k]);
+            const __m128 top = _mm_add_ps(va, _mm_mul_ps(_mm_sub_ps(vb, va), vx));
+            const __m128 bottom = _mm_add_ps(vc, _mm_mul_ps(_mm_sub_ps(vd, vc), vx));
+            _mm_storeu_ps(q, _mm_add_ps(top, _mm_mul_ps(_mm_sub_ps(bottom, top), vy)));
+            continue;
+        }
+#endif
+        for (Py_ssize_t ch = 0; ch < c; ch++) {
+            const float top = px[oa + ch] + (px[ob + ch] - px[oa + ch]) * fx[k];
+            const float bottom = px[oc + ch] + (px[od + ch] - px[oc + ch]) * fx[k];
+            q[ch] = top + (bottom - top) * fy[k];
+        }
+    }
+}
+
+#define SPAN 32    /* texels per span: the scratch of one span stays in L1 */
+#define CAP_ROWS 8 /* cap rows gathered together, span by span: their taps share cache lines */
+
+/* latlong_to_cube_bilinear(src, h, w, c, out, n, r0, r1, table)
+ *
+ * Rows r0..r1 of all six faces of `out` (6, n, n, c) float32 from the lat-long `src` (h, w, c)
+ * float32: the direction through each texel centre, u = 1/2 + atan2(x, -z) / (2 pi),
+ * v = atan2(sqrt(x^2 + z^2), y) / pi, then GL's bilinear filter at (u w - 1/2, v h - 1/2) with u
+ * wrapping and v clamped: the same taps and weights as latlong_to_cube._latlong_to_cube_bilinear.
+ * `table`: 36 ints, per face (major, sign, s axis, s sign, t axis, t sign). A face whose t axis is y
+ * (the four sides) is separable: u depends on the column only and v is one row shared by all of them. */
+static PyObject *latlong_to_cube_bilinear(PyObject *self, PyObject *args)
+{
+    Py_buffer src, out, table;
+    Py_ssize_t h, w, c, n, r0, r1;
+    if (!PyArg_ParseTuple(args, "y*nnnw*nnny*", &src, &h, &w, &c, &out, &n, &r0, &r1, &table))
+        return NULL;
+    PyObject *ret = NULL;
+    float *buf = NULL;
+    if (h < 1 || w < 1 || c < 1 || n < 1 || r0 < 0 || r1 > n || r0 > r1) {
+        PyErr_SetString(PyExc_ValueError, "latlong_to_cube_bilinear: bad sizes");
+        goto done;
+    }
+    if (check_len(&src, h * w * c * 4, "src") || check_len(&out, 6 * n * n * c * 4, "out") ||
+        check_len(&table, 36 * sizeof(int32_t), "table"))
+        goto done;
+    const int32_t *ft = table.buf;
+    for (int f = 0; f < 6; f++) {
+        const int32_t *e = ft + 6 * f;
+        if (e[0] < 0 || e[0] > 2 || e[2] < 0 || e[2] > 2 || e[4] < 0 || e[4] > 2 || e[0] == e[2] || e[0] == e[4] ||
+            e[2] == e[4]) {
+            PyErr_SetString(PyExc_ValueError, "latlong_to_cube_bilinear: bad face table");
+            goto done;
+        }
+    }
+    buf = malloc(sizeof(float) * (n * (22 + 2 * CAP_ROWS) + 6 * SPAN));
+    if (!buf) {
+        PyErr_NoMemory();
+        goto done;
+    }
+    const float *px = src.buf;
+    float *dst = out.buf;
+    Py_BEGIN_ALLOW_THREADS
+    float *sc = buf, *d[3] = {buf + n, buf + 2 * n, buf + 3 * n};
+    float *cx = buf + 4 * n, *cy = cx + CAP_ROWS * n, *wt = cy + CAP_ROWS * n;
+    int32_t *off = (int32_t *)(wt + 2 * SPAN); /* 4 * SPAN int32 (the size of float) */
+    /* the side faces: per column of each (cA, cB, fx) x 4; per row (rA, rB, fy) */
+    int32_t *cA = (int32_t *)(off + 4 * SPAN), *cB = cA + 4 * n, *rA = cB + 4 * n, *rB = rA + n;
+    float *fxs = (float *)(rB + n), *fy = fxs + 4 * n;
+    const int32_t W = (int32_t)w, H = (int32_t)h, C = (int32_t)c, last = (int32_t)(h * w * c - 4);
+    const float xscale = (float)(w / (2.0 * 3.14159265358979323846)), xoff = (float)(w / 2.0 - 0.5);
+    const float yscale = (float)(h / 3.14159265358979323846);
+    for (Py_ssize_t k = 0; k < n; k++)
+        sc[k] = centre(k, n);
+    /* faces whose t axis is y (the sides): x and z depend on the column only, so u does (float64, as
+     * the numpy side plan's), and v is one row for all of them */
+    int slot[6], nsides = 0, tsign = 0;
+    for (int f = 0; f < 6; f++) {
+        const int32_t *e = ft + 6 * f;
+        slot[f] = -1;
+        if (e[4] != 1 || nsides == 4 || (tsign && e[5] != tsign))
+            continue;
+        tsign = e[5];
+        const Py_ssize_t s0 = nsides * n;
+        for (Py_ssize_t k = 0; k < n; k++) {
+            const double step = 2.0 / (double)n;
+            const double cs = 0.5 * (((double)k + 0.5) * step - ((double)(n - 1 - k) + 0.5) * step);
+            double dd[3] = {0.0, 0.0, 0.0};
+            dd[e[0]] = (double)e[1];
+            dd[e[2]] = (double)e[3] * cs;
+            const double x = atan2(dd[0], -dd[2]) * (w / (2.0 * 3.14159265358979323846)) + (w / 2.0 - 0.5);
+            const double x0 = floor(x);
+            int32_t ca = (int32_t)x0;
+            if (ca < 0 || ca > W - 1) ca = W - 1;
+            cA[s0 + k] = ca * C;
+            cB[s0 + k] = (ca + 1 == W ? 0 : ca + 1) * C;
+            fxs[s0 + k] = (float)(x - x0);
+        }
+        slot[f] = nsides++;
+    }
+    for (Py_ssize_t r = r0; r < r1 && nsides; r++) { /* the side faces, row by row */
+        const float y = (float)tsign * centre(r, n); /* v = atan2(sqrt(1 + sc^2), t sign * tc) */
+        for (Py_ssize_t k = 0; k < n; k++) {
+            const float v = atan2_fast(sqrtf(1.0f + sc[k] * sc[k]), y) * yscale - 0.5f;
+            const float v0 = floor_fast(v), t = v - v0;
+            fy[k] = t < 0.0f ? 0.0f : (t > 1.0f ? 1.0f : t);
+            int32_t ra = (int32_t)v0, rb = ra + 1;
+            ra = ra < 0 ? 0 : (ra > H - 1 ? H - 1 : ra);
+            rb = rb < 0 ? 0 : (rb > H - 1 ? H - 1 : rb);
+            rA[k] = ra * W * C;
+            rB[k] = rb * W * C;
+        }
+        for (int f = 0; f < 6; f++)
+            if (slot[f] >= 0) {
+                const Py_ssize_t s0 = slot[f] * n;
+                blend_separable(px, c, rA, rB, fy, cA + s0, cB + s0, fxs + s0, n, last,
+                                dst + ((f * n + r) * n) * c);
+            }
+    }
+    for (int f = 0; f < 6; f++) { /* the others (the caps): CAP_ROWS rows at a time, span by span */
+        const int32_t *e = ft + 6 * f;
+        if (slot[f] >= 0)
+            continue;
+        for (Py_ssize_t rb = r0; rb < r1; rb += CAP_ROWS) {
+            const Py_ssize_t re = rb + CAP_ROWS < r1 ? rb + CAP_ROWS : r1;
+            for (Py_ssize_t r = rb; r < re; r++) {
+                const float tc = centre(r, n);
+                for (Py_ssize_t k = 0; k < n; k++) {
+                    d[e[0]][k] = (float)e[1];
+                    d[e[2]][k] = (float)e[3] * sc[k];
+                    d[e[4]][k] = (float)e[5] * tc;
+                }
+                latlong_coords(d[0], d[1], d[2], n, xscale, xoff, yscale, cx + (r - rb) * n, cy + (r - rb) * n);
+            }
+            for (Py_ssize_t k = 0; k < n; k += SPAN)
+                for (Py_ssize_t r = rb; r < re; r++)
+                    gather_span(px, h, w, c, cx + (r - rb) * n, cy + (r - rb) * n, k, k + SPAN < n ? k + SPAN : n,
+                                n, dst + ((f * n + r) * n) * c, off, wt);
+        }
+    }
+    Py_END_ALLOW_THREADS
+    ret = Py_None;
+    Py_INCREF(ret);
+done:
+    free(buf);
+    PyBuffer_Release(&src);
+    PyBuffer_Release(&out);
+    PyBuffer_Release(&table);
+    return ret;
+}
+
+/* ------------------------------------------------------------------------------------- area splat */
+
+/* Zeroed memory for a face's float64 totals (8 MiB at 512^2): 2 MiB-aligned and marked for huge
+ * pages, so a first call takes a few page faults instead of thousands. free() releases it. */
+static void *alloc_zeroed(size_t bytes)
+{
+    void *p = NULL;
+    const size_t huge = (size_t)2 << 20;
+    if (bytes >= huge) {
+        const size_t rounded = (bytes + huge - 1) / huge * huge;
+        if (posix_memalign(&p, huge, rounded) != 0)
+            return NULL;
+#ifdef MADV_HUGEPAGE
+        madvise(p, rounded, MADV_HUGEPAGE);
+#endif
+        memset(p, 0, rounded);
+        return p;
+    }
+    return calloc(1, bytes);
+}
+
+/* Adds pixels j0..j1 of one lat-long row (weight rw each) to the texels idx[j] (-1: not this face's):
+ * runs of consecutive pixels in one texel are summed in float32 first, then added in float64.
+ * simd_ok: a 4-float load at the row's last pixel stays inside the image (not the image's last row). */
+static inline void accumulate_row(const float *restrict row, const int32_t *restrict idx, Py_ssize_t j0,
+                                  Py_ssize_t j1, Py_ssize_t c, double rw, double *restrict tot, int simd_ok)
+{
+    Py_ssize_t j = j0;
+    while (j < j1) {
+        const int32_t t = idx[j];
+        if (t < 0) {
+            j++;
+            continue;
+        }
+        const Py_ssize_t start = j;
+        double *q = tot + (Py_ssize_t)t * (c + 1);
+        if (c == 3 && simd_ok) {
+#ifdef __SSE2__
+            /* RGB plus the next pixel's R in one 4-float load; two sums so that adds overlap */
+            __m128 a0 = _mm_setzero_ps(), a1 = _mm_setzero_ps();
+            for (; j + 1 < j1 && idx[j] == t && idx[j + 1] == t; j += 2) {
+                a0 = _mm_add_ps(a0, _mm_loadu_ps(row + j * 3));
+                a1 = _mm_add_ps(a1, _mm_loadu_ps(row + j * 3 + 3));
+            }
+            if (j < j1 && idx[j] == t) {
+                a0 = _mm_add_ps(a0, _mm_loadu_ps(row + j * 3));
+                j++;
+            }
+            float s[4];
+            _mm_storeu_ps(s, _mm_add_ps(a0, a1));
+            q[1] += rw * (double)s[0];
+            q[2] += rw * (double)s[1];
+            q[3] += rw * (double)s[2];
+#endif
+        } else if (c == 3) {
+            float s0 = 0.0f, s1 = 0.0f, s2 = 0.0f;
+            for (; j < j1 && idx[j] == t; j++) {
+                const float *p = row + j * 3;
+                s0 += p[0];
+                s1 += p[1];
+                s2 += p[2];
+            }
+            q[1] += rw * (double)s0;
+            q[2] += rw * (double)s1;
+            q[3] += rw * (double)s2;
+        } else {
+            float sums[16] = {0.0f};
+            for (; j < j1 && idx[j] == t; j++)
+                for (Py_ssize_t ch = 0; ch < c; ch++)
+                    sums[ch] += row[j * c + ch];
+            for (Py_ssize_t ch = 0; ch < c; ch++)
+                q[ch + 1] += rw * (double)sums[ch];
+        }
+        q[0] += rw * (double)(j - start);
+    }
+}
+
+/* splat_face(src, h, w, c, n, face, out, col_ranges, side_base, g, m, na, nb, cot, tan, roww,
+ *            m_min, m_max) -> number of texels that got no pixel (set to NaN in `out`)
+ *
+ * The exact `area` splat (pyramid.splat_latlong) into one face `out` (n, n, c) float32: every
+ * lat-long pixel whose centre falls in this face, weighted by its row's solid angle `roww` (h,
+ * float64), averaged per texel. Faces 0, 1, 4, 5 (sides) read the columns of `col_ranges` (int32
+ * pairs [start, end): where the side face of a column is `face`); 2 (+Y) and 3 (-Y) read every column
+ * of the rows that reach them. The texel of a pixel is pyramid._texel_index's, with its float32
+ * operations in its order: side row = min(n-1, trunc(max(0, g[j] * (float)-cot[i] + n/2))), cap
+ * (col, row) = floor(na[j] * tan + n/2), floor(nb[j] * (+-tan) + n/2) clipped; a pixel is on a cap
+ * where |cot| > m[j], or everywhere in rows with |cot| >= m_max. A row's texel indices are computed
+ * first (a loop that vectorises), then its runs are summed (accumulate_row). */
+static PyObject *splat_face(PyObject *self, PyObject *args)
+{
+    Py_buffer src, out, ranges, side_base, g, m, na, nb, cot, tan_, roww;
+    Py_ssize_t h, w, c, n, face;
+    double m_min, m_max;
+    if (!PyArg_ParseTuple(args, "y*nnnnnw*y*y*y*y*y*y*y*y*y*dd", &src, &h, &w, &c, &n, &face, &out, &ranges,
+                          &side_base, &g, &m, &na, &nb, &cot, &tan_, &roww, &m_min, &m_max))
+        return NULL;
+    PyObject *ret = NULL;
+    double *tot = NULL;
+    int32_t *idx = NULL;
+    Py_ssize_t empty = 0;
+    if (h < 1 || w < 1 || c < 1 || c > 16 || n < 1 || face < 0 || face > 5) {
+        PyErr_SetString(PyExc_ValueError, "splat_face: bad sizes or face");
+        goto done;
+    }
+    if (check_len(&src, h * w * c * 4, "src") || check_len(&out, n * n * c * 4, "out") ||
+        check_len(&side_base, w * 4, "side_base") || check_len(&g, w * 4, "g") || check_len(&m, w * 8, "m") ||
+        check_len(&na, w * 4, "na") || check_len(&nb, w * 4, "nb") || check_len(&cot, h * 8, "cot") ||
+        check_len(&tan_, h * 8, "tan") || check_len(&roww, h * 8, "roww") || ranges.len % 8)
+        goto done;
+    const Py_ssize_t nranges = ranges.len / 8;
+    const int32_t *rg = ranges.buf;
+    for (Py_ssize_t k = 0; k < nranges; k++) {
+        if (rg[2 * k] < 0 || rg[2 * k + 1] > w || rg[2 * k] > rg[2 * k + 1]) {
+            PyErr_SetString(PyExc_ValueError, "splat_face: column range outside the image");
+            goto done;
+        }
+    }
+    tot = alloc_zeroed((size_t)(n * n * (c + 1)) * sizeof(double));
+    idx = malloc(sizeof(int32_t) * w);
+    if (!tot || !idx) {
+        PyErr_NoMemory();
+        goto done;
+    }
+    const float *px = src.buf;
+    const int32_t *sb = side_base.buf;
+    const float *gg = g.buf, *nna = na.buf, *nnb = nb.buf;
+    const double *mm = m.buf, *ct = cot.buf, *tn = tan_.buf, *rw = roww.buf;
+    float *dst = out.buf;
+    Py_BEGIN_ALLOW_THREADS
+    const float half = (float)(n / 2.0), top = (float)(n - 1);
+    const Py_ssize_t nn = n * n;
+    const int32_t N = (int32_t)n, base = (int32_t)(face * nn);
+    const int cap = face == 2 || face == 3;
+    for (Py_ssize_t i = 0; i < h; i++) { /* row by row: the image is read as it lies in memory */
+        const double cv = ct[i], acot = fabs(cv);
+        const float *row = px + i * w * c;
+        if (cap) {
+            const int up = cv > 0;
+            if (!(acot > m_min) || up != (face == 2))
+                continue;
+            const int all = acot >= m_max;
+            const float t32 = (float)tn[i], tr = up ? t32 : -t32;
+            for (Py_ssize_t j = 0; j < w; j++) {
+                float cs = floor_fast(nna[j] * t32 + half), rs = floor_fast(nnb[j] * tr + half);
+                cs = cs < 0.0f ? 0.0f : (cs > top ? top : cs);
+                rs = rs < 0.0f ? 0.0f : (rs > top ? top : rs);
+                const int32_t t = (int32_t)rs * N + (int32_t)cs;
+                idx[j] = all || acot > mm[j] ? t : -1;
+            }
+            accumulate_row(row, idx, 0, w, c, rw[i], tot, i < h - 1);
+        } else {
+            if (!(acot < m_max))
+                continue;
+            const float negcot = (float)(-cv);
+            for (Py_ssize_t k = 0; k < nranges; k++) {
+                const Py_ssize_t j0 = rg[2 * k], j1 = rg[2 * k + 1];
+                for (Py_ssize_t j = j0; j < j1; j++) {
+                    float tv = gg[j] * negcot;
+                    tv = tv + half;
+                    tv = tv < 0.0f ? 0.0f : tv;
+                    int32_t r = (int32_t)tv;
+                    r = r > N - 1 ? N - 1 : r;
+                    idx[j] = acot > mm[j] ? -1 : r * N + (sb[j] - base);
+                }
+                accumulate_row(row, idx, j0, j1, c, rw[i], tot, i < h - 1);
+            }
+        }
+    }
+    for (Py_ssize_t t = 0; t < nn; t++) {
+        const double *q = tot + t * (c + 1);
+        float *o = dst + t * c;
+        if (q[0] > 0.0) {
+            for (Py_ssize_t ch = 0; ch < c; ch++)
+                o[ch] = (float)(q[ch + 1] / q[0]);
+        } else {
+            empty++;
+            for (Py_ssize_t ch = 0; ch < c; ch++)
+                o[ch] = NAN;
+        }
+    }
+    Py_END_ALLOW_THREADS
+    ret = PyLong_FromSsize_t(empty);
+done:
+    free(tot);
+    free(idx);
+    PyBuffer_Release(&src);
+    PyBuffer_Release(&out);
+    PyBuffer_Release(&ranges);
+    PyBuffer_Release(&side_base);
+    PyBuffer_Release(&g);
+    PyBuffer_Release(&m);
+    PyBuffer_Release(&na);
+    PyBuffer_Release(&nb);
+    PyBuffer_Release(&cot);
+    PyBuffer_Release(&tan_);
+    PyBuffer_Release(&roww);
+    return ret;
+}
+
+static PyMethodDef methods[] = {
+    {"latlong_to_cube_bilinear", latlong_to_cube_bilinear, METH_VARARGS,
+     "Rows r0..r1 of all six faces: bilinear lat-long lookups at the texel centres."},
+    {"splat_face", splat_face, METH_VARARGS,
+     "One face of the exact area splat of a lat-long; returns the count of texels that got no pixel."},
+    {NULL, NULL, 0, NULL},
+};
+
+static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "_kernels",
+                                    "Compiled inner loops of CrossToCube (see nodeibl/algo/kernels.py).", -1,
+                                    methods};
+
+PyMODINIT_FUNC PyInit__kernels(void) { return PyModule_Create(&module); }

@@ -1,0 +1,101 @@
+"""The compiled inner loops (nodeibl/_kernels.c) behind CrossToCube, split into tasks for a few threads.
+
+Why: on a real probe CrossToCube is one pass over every source pixel (`area`) or a gather per texel
+(`bilinear`), and numpy spends most of that on temporaries and index arrays; the C loops do the same
+float32 operations in the same order without them (issue 10: 2K -> 512 in a few ms, 8K in tens).
+The numpy implementations stay: they are the references the tests compare against, and they run
+when the extension was not built (no C compiler at install) or NODEIBL_NO_KERNELS=1 is set.
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+from collections.abc import Callable
+
+import numpy as np
+
+from .cube_conventions import _FACE_TABLE
+from .cube_sample import _pool
+
+try:  # built by setup.py at install; optional
+    from nodeibl import _kernels
+except ImportError:  # pragma: no cover - exercised only on installs without a compiler
+    _kernels = None
+
+_FACES = np.array([[major, sign, sa, ss, ta, ts] for major, sign, (sa, ss), (ta, ts) in _FACE_TABLE],
+                  np.int32).ravel()
+_FACES.setflags(write=False)
+_ROWS_PER_TASK = 64  # face rows (of all six faces) per bilinear task: ~0.5-1 ms, enough to balance
+
+
+def available() -> bool:
+    """True when the compiled kernels are built and not switched off by NODEIBL_NO_KERNELS."""
+    return _kernels is not None and not os.environ.get("NODEIBL_NO_KERNELS")
+
+
+def latlong_to_cube_bilinear(image: np.ndarray, size: int) -> np.ndarray:
+    """(6, size, size, C) float32 bilinear faces of a lat-long (H, W, C): the same taps and weights
+    as `latlong_to_cube._latlong_to_cube_bilinear`, rows of faces spread over the pool's threads."""
+    h, w, c = image.shape
+    n = int(size)
+    src = np.ascontiguousarray(image, np.float32)
+    out = np.empty((6, n, n, c), np.float32)
+    blocks = [(r, min(r + _ROWS_PER_TASK, n)) for r in range(0, n, _ROWS_PER_TASK)]
+
+    def work(block: tuple[int, int]) -> None:
+        _kernels.latlong_to_cube_bilinear(src, h, w, c, out, n, block[0], block[1], _FACES)
+
+    if len(blocks) == 1:
+        work(blocks[0])
+    else:
+        list(_pool().map(work, blocks))
+    return out
+
+
+def _column_ranges(face_of_column: np.ndarray, face: int) -> np.ndarray:
+    """int32 [start, end) pairs of the runs of columns whose side face is `face` (at most two: +Z
+    wraps around the seam)."""
+    mask = np.concatenate([[False], face_of_column == face, [False]])
+    edges = np.flatnonzero(mask[1:] != mask[:-1]).astype(np.int32)
+    return np.ascontiguousarray(edges)
+
+
+def splat_faces(image: np.ndarray, size: int, tab, rows: np.ndarray,
+                progress: Callable[[float], None] | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """The exact `area` splat's faces (6, size, size, C) float32, and a mask of the texels that got
+    no pixel (NaN in the faces; the caller fills them). `tab` is `pyramid._IndexTables(W, H, size)`,
+    `rows` the per-row solid angles. One task per face, the caps first (each ~1/4 of the pixels,
+    a side face ~1/9), so two threads finish together. `progress(fraction)` is called in this thread
+    after each face; an exception it raises (a cancel) stops the faces not yet started."""
+    h, w, c = image.shape
+    n = int(size)
+    src = np.ascontiguousarray(image, np.float32)
+    out = np.empty((6, n, n, c), np.float32)
+    face_of_column = tab.side_base // (n * n)
+    ranges = {f: _column_ranges(face_of_column, f) for f in (0, 1, 4, 5)}
+    none = np.zeros(0, np.int32)
+    tables = (np.ascontiguousarray(tab.side_base, np.int32), np.ascontiguousarray(tab.g, np.float32),
+              np.ascontiguousarray(tab.m, np.float64), np.ascontiguousarray(tab.na, np.float32),
+              np.ascontiguousarray(tab.nb, np.float32), np.ascontiguousarray(tab.cot, np.float64),
+              np.ascontiguousarray(tab.tan, np.float64), np.ascontiguousarray(rows, np.float64))
+    stop = threading.Event()
+
+    def work(face: int) -> int:
+        if stop.is_set():
+            return 0
+        return _kernels.splat_face(src, h, w, c, n, face, out[face], ranges.get(face, none), *tables,
+                                   float(tab.m_min), float(tab.m_max))
+
+    order = (2, 3, 0, 1, 4, 5)
+    empties = 0
+    try:
+        for i, count in enumerate(_pool().map(work, order)):
+            empties += count
+            if progress is not None:
+                progress((i + 1) / len(order))
+    except BaseException:
+        stop.set()
+        raise
+    empty = np.isnan(out[..., 0]).ravel() if empties else np.zeros(6 * n * n, bool)
+    return out, empty
