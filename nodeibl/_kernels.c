@@ -22,6 +22,15 @@
 #include <emmintrin.h>
 #endif
 
+/* The hot loops are compiled twice on x86-64, for the baseline and for AVX2 (x86-64-v3), and the
+ * loader picks one for the CPU it runs on (GNU ifunc): 1.4x on the area splat, same results
+ * (-ffp-contract=off: no fused multiply-add in either). */
+#if defined(__x86_64__) && defined(__GNUC__) && defined(__linux__)
+#define HOT __attribute__((target_clones("default", "arch=x86-64-v3")))
+#else
+#define HOT
+#endif
+
 /* ------------------------------------------------------------------------------------------ atan2 */
 
 /* atan(a) for a in [0, 1]: minimax-fitted odd polynomial, max error 1.0e-7 rad (float32 rounding). */
@@ -82,7 +91,7 @@ static inline float centre(Py_ssize_t i, Py_ssize_t n)
 }
 
 /* Lat-long pixel coordinates (u w - 1/2, v h - 1/2) of the directions (x, y, z)[k], k < count. */
-static void latlong_coords(const float *restrict x, const float *restrict y, const float *restrict z,
+HOT static void latlong_coords(const float *restrict x, const float *restrict y, const float *restrict z,
                            Py_ssize_t count, float xscale, float xoff, float yscale,
                            float *restrict xs, float *restrict ys)
 {
@@ -97,7 +106,7 @@ static void latlong_coords(const float *restrict x, const float *restrict y, con
  * channels at once: 4-float loads, so the last pixel of the image and the row's last texel, whose 4th
  * float belongs to a texel another thread writes, take the scalar path). The blend is the numpy
  * path's, operation for operation: top = a + (b - a) fx, bottom likewise, top + (bottom - top) fy. */
-static void gather_span(const float *restrict px, Py_ssize_t h, Py_ssize_t w, Py_ssize_t c,
+HOT static void gather_span(const float *restrict px, Py_ssize_t h, Py_ssize_t w, Py_ssize_t c,
                         const float *restrict xs, const float *restrict ys, Py_ssize_t k0, Py_ssize_t k1,
                         Py_ssize_t n, float *restrict o, int32_t *restrict off, float *restrict wt)
 {
@@ -105,6 +114,7 @@ static void gather_span(const float *restrict px, Py_ssize_t h, Py_ssize_t w, Py
     const Py_ssize_t m = k1 - k0;
     int32_t *oa = off, *ob = off + m, *oc = off + 2 * m, *od = off + 3 * m;
     float *fx = wt, *fy = wt + m;
+    int32_t top_row = 0;
     for (Py_ssize_t i = 0; i < m; i++) {
         const float x = xs[k0 + i], y = ys[k0 + i];
         const float x0 = floor_fast(x), y0 = floor_fast(y);
@@ -121,22 +131,25 @@ static void gather_span(const float *restrict px, Py_ssize_t h, Py_ssize_t w, Py
         ob[i] = (ra * W + cb) * C;
         oc[i] = (rb * W + ca) * C;
         od[i] = (rb * W + cb) * C;
+        top_row = rb > top_row ? rb : top_row;
     }
-    const int32_t last = (int32_t)(h * w * c - 4); /* a 4-float load from here on stays inside */
-    for (Py_ssize_t i = 0; i < m; i++) {
-        float *q = o + (k0 + i) * c;
+    /* 4-float loads stay inside the image unless a tap is in its last row; the row's last texel's
+     * 4th float belongs to a texel another thread writes */
+    const Py_ssize_t fast = (c == 3 || c == 4) && top_row < H - 1 ? (k1 == n ? m - 1 : m) : 0;
+    Py_ssize_t i = 0;
 #ifdef __SSE2__
-        if ((c == 3 || c == 4) && k0 + i < n - 1 && oa[i] <= last && ob[i] <= last && oc[i] <= last &&
-            od[i] <= last) {
-            const __m128 va = _mm_loadu_ps(px + oa[i]), vb = _mm_loadu_ps(px + ob[i]);
-            const __m128 vc = _mm_loadu_ps(px + oc[i]), vd = _mm_loadu_ps(px + od[i]);
-            const __m128 vx = _mm_set1_ps(fx[i]), vy = _mm_set1_ps(fy[i]);
-            const __m128 top = _mm_add_ps(va, _mm_mul_ps(_mm_sub_ps(vb, va), vx));
-            const __m128 bottom = _mm_add_ps(vc, _mm_mul_ps(_mm_sub_ps(vd, vc), vx));
-            _mm_storeu_ps(q, _mm_add_ps(top, _mm_mul_ps(_mm_sub_ps(bottom, top), vy)));
-            continue;
-        }
+    for (; i < fast; i++) {
+        float *q = o + (k0 + i) * c;
+        const __m128 va = _mm_loadu_ps(px + oa[i]), vb = _mm_loadu_ps(px + ob[i]);
+        const __m128 vc = _mm_loadu_ps(px + oc[i]), vd = _mm_loadu_ps(px + od[i]);
+        const __m128 vx = _mm_set1_ps(fx[i]), vy = _mm_set1_ps(fy[i]);
+        const __m128 top = _mm_add_ps(va, _mm_mul_ps(_mm_sub_ps(vb, va), vx));
+        const __m128 bottom = _mm_add_ps(vc, _mm_mul_ps(_mm_sub_ps(vd, vc), vx));
+        _mm_storeu_ps(q, _mm_add_ps(top, _mm_mul_ps(_mm_sub_ps(bottom, top), vy)));
+    }
 #endif
+    for (; i < m; i++) {
+        float *q = o + (k0 + i) * c;
         const float *pa = px + oa[i], *pb = px + ob[i], *pc = px + oc[i], *pd = px + od[i];
         for (Py_ssize_t ch = 0; ch < c; ch++) {
             const float top = pa[ch] + (pb[ch] - pa[ch]) * fx[i];
@@ -148,26 +161,28 @@ static void gather_span(const float *restrict px, Py_ssize_t h, Py_ssize_t w, Py
 
 /* Texels 0..n of a side-face row: the taps are a row part (rA, rB: row offsets, fy) shared by the
  * four side faces and a column part (cA, cB: column offsets, fx) fixed per face, so a texel costs
- * four adds, four loads and the blend (same operations as gather_span's). */
-static void blend_separable(const float *restrict px, Py_ssize_t c, const int32_t *restrict rA,
-                            const int32_t *restrict rB, const float *restrict fy, const int32_t *restrict cA,
-                            const int32_t *restrict cB, const float *restrict fx, Py_ssize_t n, int32_t last,
-                            float *restrict o)
+ * four adds, four loads and the blend (same operations as gather_span's); texels below `fast` take
+ * the 4-float path. */
+HOT static void blend_separable(const float *restrict px, Py_ssize_t c, const int32_t *restrict rA,
+                                const int32_t *restrict rB, const float *restrict fy, const int32_t *restrict cA,
+                                const int32_t *restrict cB, const float *restrict fx, Py_ssize_t n,
+                                Py_ssize_t fast, float *restrict o)
 {
-    for (Py_ssize_t k = 0; k < n; k++) {
+    Py_ssize_t k = 0;
+#ifdef __SSE2__
+    for (; k < fast; k++) { /* 4-float loads and stores: see gather_span */
+        const int32_t oa = rA[k] + cA[k], ob = rA[k] + cB[k], oc = rB[k] + cA[k], od = rB[k] + cB[k];
+        const __m128 va = _mm_loadu_ps(px + oa), vb = _mm_loadu_ps(px + ob);
+        const __m128 vc = _mm_loadu_ps(px + oc), vd = _mm_loadu_ps(px + od);
+        const __m128 vx = _mm_set1_ps(fx[k]), vy = _mm_set1_ps(fy[k]);
+        const __m128 top = _mm_add_ps(va, _mm_mul_ps(_mm_sub_ps(vb, va), vx));
+        const __m128 bottom = _mm_add_ps(vc, _mm_mul_ps(_mm_sub_ps(vd, vc), vx));
+        _mm_storeu_ps(o + k * c, _mm_add_ps(top, _mm_mul_ps(_mm_sub_ps(bottom, top), vy)));
+    }
+#endif
+    for (; k < n; k++) {
         const int32_t oa = rA[k] + cA[k], ob = rA[k] + cB[k], oc = rB[k] + cA[k], od = rB[k] + cB[k];
         float *q = o + k * c;
-#ifdef __SSE2__
-        if ((c == 3 || c == 4) && k < n - 1 && oa <= last && ob <= last && oc <= last && od <= last) {
-            const __m128 va = _mm_loadu_ps(px + oa), vb = _mm_loadu_ps(px + ob);
-            const __m128 vc = _mm_loadu_ps(px + oc), vd = _mm_loadu_ps(px + od);
-            const __m128 vx = _mm_set1_ps(fx[k]), vy = _mm_set1_ps(fy[k]);
-            const __m128 top = _mm_add_ps(va, _mm_mul_ps(_mm_sub_ps(vb, va), vx));
-            const __m128 bottom = _mm_add_ps(vc, _mm_mul_ps(_mm_sub_ps(vd, vc), vx));
-            _mm_storeu_ps(q, _mm_add_ps(top, _mm_mul_ps(_mm_sub_ps(bottom, top), vy)));
-            continue;
-        }
-#endif
         for (Py_ssize_t ch = 0; ch < c; ch++) {
             const float top = px[oa + ch] + (px[ob + ch] - px[oa + ch]) * fx[k];
             const float bottom = px[oc + ch] + (px[od + ch] - px[oc + ch]) * fx[k];
@@ -178,6 +193,26 @@ static void blend_separable(const float *restrict px, Py_ssize_t c, const int32_
 
 #define SPAN 32    /* texels per span: the scratch of one span stays in L1 */
 #define CAP_ROWS 8 /* cap rows gathered together, span by span: their taps share cache lines */
+
+/* The row part of a side-face row's taps (blend_separable): v = atan2(sqrt(1 + sc^2), y), the two
+ * rows' offsets (clamped at the poles) and the weight between them. */
+HOT static int32_t side_row_taps(const float *restrict sc, Py_ssize_t n, float y, float yscale, int32_t H,
+                                 int32_t stride, float *restrict fy, int32_t *restrict rA, int32_t *restrict rB)
+{
+    int32_t top_row = 0;
+    for (Py_ssize_t k = 0; k < n; k++) {
+        const float v = atan2_fast(sqrtf(1.0f + sc[k] * sc[k]), y) * yscale - 0.5f;
+        const float v0 = floor_fast(v), t = v - v0;
+        fy[k] = t < 0.0f ? 0.0f : (t > 1.0f ? 1.0f : t);
+        int32_t ra = (int32_t)v0, rb = ra + 1;
+        ra = ra < 0 ? 0 : (ra > H - 1 ? H - 1 : ra);
+        rb = rb < 0 ? 0 : (rb > H - 1 ? H - 1 : rb);
+        rA[k] = ra * stride;
+        rB[k] = rb * stride;
+        top_row = rb > top_row ? rb : top_row;
+    }
+    return top_row;
+}
 
 /* latlong_to_cube_bilinear(src, h, w, c, out, n, r0, r1, table)
  *
@@ -225,7 +260,7 @@ static PyObject *latlong_to_cube_bilinear(PyObject *self, PyObject *args)
     /* the side faces: per column of each (cA, cB, fx) x 4; per row (rA, rB, fy) */
     int32_t *cA = (int32_t *)(off + 4 * SPAN), *cB = cA + 4 * n, *rA = cB + 4 * n, *rB = rA + n;
     float *fxs = (float *)(rB + n), *fy = fxs + 4 * n;
-    const int32_t W = (int32_t)w, H = (int32_t)h, C = (int32_t)c, last = (int32_t)(h * w * c - 4);
+    const int32_t W = (int32_t)w, H = (int32_t)h, C = (int32_t)c;
     const float xscale = (float)(w / (2.0 * 3.14159265358979323846)), xoff = (float)(w / 2.0 - 0.5);
     const float yscale = (float)(h / 3.14159265358979323846);
     for (Py_ssize_t k = 0; k < n; k++)
@@ -258,20 +293,12 @@ static PyObject *latlong_to_cube_bilinear(PyObject *self, PyObject *args)
     }
     for (Py_ssize_t r = r0; r < r1 && nsides; r++) { /* the side faces, row by row */
         const float y = (float)tsign * centre(r, n); /* v = atan2(sqrt(1 + sc^2), t sign * tc) */
-        for (Py_ssize_t k = 0; k < n; k++) {
-            const float v = atan2_fast(sqrtf(1.0f + sc[k] * sc[k]), y) * yscale - 0.5f;
-            const float v0 = floor_fast(v), t = v - v0;
-            fy[k] = t < 0.0f ? 0.0f : (t > 1.0f ? 1.0f : t);
-            int32_t ra = (int32_t)v0, rb = ra + 1;
-            ra = ra < 0 ? 0 : (ra > H - 1 ? H - 1 : ra);
-            rb = rb < 0 ? 0 : (rb > H - 1 ? H - 1 : rb);
-            rA[k] = ra * W * C;
-            rB[k] = rb * W * C;
-        }
+        const int32_t top_row = side_row_taps(sc, n, y, yscale, H, W * C, fy, rA, rB);
+        const Py_ssize_t fast = (c == 3 || c == 4) && top_row < H - 1 ? n - 1 : 0;
         for (int f = 0; f < 6; f++)
             if (slot[f] >= 0) {
                 const Py_ssize_t s0 = slot[f] * n;
-                blend_separable(px, c, rA, rB, fy, cA + s0, cB + s0, fxs + s0, n, last,
+                blend_separable(px, c, rA, rB, fy, cA + s0, cB + s0, fxs + s0, n, fast,
                                 dst + ((f * n + r) * n) * c);
             }
     }
@@ -384,6 +411,90 @@ static inline void accumulate_row(const float *restrict row, const int32_t *rest
     }
 }
 
+/* Everything splat_face's loop reads and writes (one face of one image). */
+typedef struct {
+    const float *px;
+    Py_ssize_t h, w, c, n, face;
+    const int32_t *rg;
+    Py_ssize_t nranges;
+    const int32_t *sb;
+    const float *gg;
+    const double *mm;
+    const float *nna, *nnb;
+    const double *ct, *tn, *rw;
+    double m_min, m_max;
+    double *tot;
+    int32_t *idx;
+    float *dst;
+} SplatJob;
+
+/* The splat of one face (see splat_face): returns the count of texels that got no pixel. */
+HOT static Py_ssize_t splat_rows(const SplatJob *job)
+{
+    const float *px = job->px;
+    const Py_ssize_t h = job->h, w = job->w, c = job->c, n = job->n, face = job->face, nranges = job->nranges;
+    const int32_t *rg = job->rg, *sb = job->sb;
+    const float *gg = job->gg, *nna = job->nna, *nnb = job->nnb;
+    const double *mm = job->mm, *ct = job->ct, *tn = job->tn, *rw = job->rw;
+    const double m_min = job->m_min, m_max = job->m_max;
+    double *tot = job->tot;
+    int32_t *idx = job->idx;
+    float *dst = job->dst;
+    Py_ssize_t empty = 0;
+    const float half = (float)(n / 2.0), top = (float)(n - 1);
+    const Py_ssize_t nn = n * n;
+    const int32_t N = (int32_t)n, base = (int32_t)(face * nn);
+    const int cap = face == 2 || face == 3;
+    for (Py_ssize_t i = 0; i < h; i++) { /* row by row: the image is read as it lies in memory */
+        const double cv = ct[i], acot = fabs(cv);
+        const float *row = px + i * w * c;
+        if (cap) {
+            const int up = cv > 0;
+            if (!(acot > m_min) || up != (face == 2))
+                continue;
+            const int all = acot >= m_max;
+            const float t32 = (float)tn[i], tr = up ? t32 : -t32;
+            for (Py_ssize_t j = 0; j < w; j++) {
+                float cs = floor_fast(nna[j] * t32 + half), rs = floor_fast(nnb[j] * tr + half);
+                cs = cs < 0.0f ? 0.0f : (cs > top ? top : cs);
+                rs = rs < 0.0f ? 0.0f : (rs > top ? top : rs);
+                const int32_t t = (int32_t)rs * N + (int32_t)cs;
+                idx[j] = all || acot > mm[j] ? t : -1;
+            }
+            accumulate_row(row, idx, 0, w, c, rw[i], tot, i < h - 1);
+        } else {
+            if (!(acot < m_max))
+                continue;
+            const float negcot = (float)(-cv);
+            for (Py_ssize_t k = 0; k < nranges; k++) {
+                const Py_ssize_t j0 = rg[2 * k], j1 = rg[2 * k + 1];
+                for (Py_ssize_t j = j0; j < j1; j++) {
+                    float tv = gg[j] * negcot;
+                    tv = tv + half;
+                    tv = tv < 0.0f ? 0.0f : tv;
+                    int32_t r = (int32_t)tv;
+                    r = r > N - 1 ? N - 1 : r;
+                    idx[j] = acot > mm[j] ? -1 : r * N + (sb[j] - base);
+                }
+                accumulate_row(row, idx, j0, j1, c, rw[i], tot, i < h - 1);
+            }
+        }
+    }
+    for (Py_ssize_t t = 0; t < nn; t++) {
+        const double *q = tot + t * (c + 1);
+        float *o = dst + t * c;
+        if (q[0] > 0.0) {
+            for (Py_ssize_t ch = 0; ch < c; ch++)
+                o[ch] = (float)(q[ch + 1] / q[0]);
+        } else {
+            empty++;
+            for (Py_ssize_t ch = 0; ch < c; ch++)
+                o[ch] = NAN;
+        }
+    }
+    return empty;
+}
+
 /* splat_face(src, h, w, c, n, face, out, col_ranges, side_base, g, m, na, nb, cot, tan, roww,
  *            m_min, m_max) -> number of texels that got no pixel (set to NaN in `out`)
  *
@@ -436,58 +547,9 @@ static PyObject *splat_face(PyObject *self, PyObject *args)
     const float *gg = g.buf, *nna = na.buf, *nnb = nb.buf;
     const double *mm = m.buf, *ct = cot.buf, *tn = tan_.buf, *rw = roww.buf;
     float *dst = out.buf;
+    const SplatJob job = {px, h, w, c, n, face, rg, nranges, sb, gg, mm, nna, nnb, ct, tn, rw, m_min, m_max, tot, idx, dst};
     Py_BEGIN_ALLOW_THREADS
-    const float half = (float)(n / 2.0), top = (float)(n - 1);
-    const Py_ssize_t nn = n * n;
-    const int32_t N = (int32_t)n, base = (int32_t)(face * nn);
-    const int cap = face == 2 || face == 3;
-    for (Py_ssize_t i = 0; i < h; i++) { /* row by row: the image is read as it lies in memory */
-        const double cv = ct[i], acot = fabs(cv);
-        const float *row = px + i * w * c;
-        if (cap) {
-            const int up = cv > 0;
-            if (!(acot > m_min) || up != (face == 2))
-                continue;
-            const int all = acot >= m_max;
-            const float t32 = (float)tn[i], tr = up ? t32 : -t32;
-            for (Py_ssize_t j = 0; j < w; j++) {
-                float cs = floor_fast(nna[j] * t32 + half), rs = floor_fast(nnb[j] * tr + half);
-                cs = cs < 0.0f ? 0.0f : (cs > top ? top : cs);
-                rs = rs < 0.0f ? 0.0f : (rs > top ? top : rs);
-                const int32_t t = (int32_t)rs * N + (int32_t)cs;
-                idx[j] = all || acot > mm[j] ? t : -1;
-            }
-            accumulate_row(row, idx, 0, w, c, rw[i], tot, i < h - 1);
-        } else {
-            if (!(acot < m_max))
-                continue;
-            const float negcot = (float)(-cv);
-            for (Py_ssize_t k = 0; k < nranges; k++) {
-                const Py_ssize_t j0 = rg[2 * k], j1 = rg[2 * k + 1];
-                for (Py_ssize_t j = j0; j < j1; j++) {
-                    float tv = gg[j] * negcot;
-                    tv = tv + half;
-                    tv = tv < 0.0f ? 0.0f : tv;
-                    int32_t r = (int32_t)tv;
-                    r = r > N - 1 ? N - 1 : r;
-                    idx[j] = acot > mm[j] ? -1 : r * N + (sb[j] - base);
-                }
-                accumulate_row(row, idx, j0, j1, c, rw[i], tot, i < h - 1);
-            }
-        }
-    }
-    for (Py_ssize_t t = 0; t < nn; t++) {
-        const double *q = tot + t * (c + 1);
-        float *o = dst + t * c;
-        if (q[0] > 0.0) {
-            for (Py_ssize_t ch = 0; ch < c; ch++)
-                o[ch] = (float)(q[ch + 1] / q[0]);
-        } else {
-            empty++;
-            for (Py_ssize_t ch = 0; ch < c; ch++)
-                o[ch] = NAN;
-        }
-    }
+    empty = splat_rows(&job);
     Py_END_ALLOW_THREADS
     ret = PyLong_FromSsize_t(empty);
 done:
