@@ -569,11 +569,142 @@ done:
     return ret;
 }
 
+/* --------------------------------------------------------------------------- median cut, pyramid */
+
+HOT static void profile_rows(const float *restrict map, Py_ssize_t w, Py_ssize_t x0, Py_ssize_t y0, Py_ssize_t x1,
+                             Py_ssize_t y1, int axis, double *restrict out)
+{
+    const Py_ssize_t nx = x1 - x0;
+    if (axis == 0) {
+        for (Py_ssize_t k = 0; k < nx; k++)
+            out[k] = 0.0;
+        for (Py_ssize_t y = y0; y < y1; y++) { /* row by row, in float64: numpy's order for axis 0 */
+            const float *row = map + y * w + x0;
+            for (Py_ssize_t k = 0; k < nx; k++)
+                out[k] += (double)row[k];
+        }
+    } else {
+        for (Py_ssize_t y = y0; y < y1; y++) {
+            const float *row = map + y * w + x0;
+            double a0 = 0.0, a1 = 0.0, a2 = 0.0, a3 = 0.0;
+            Py_ssize_t k = 0;
+            for (; k + 3 < nx; k += 4) {
+                a0 += (double)row[k];
+                a1 += (double)row[k + 1];
+                a2 += (double)row[k + 2];
+                a3 += (double)row[k + 3];
+            }
+            for (; k < nx; k++)
+                a0 += (double)row[k];
+            out[y - y0] = (a0 + a1) + (a2 + a3);
+        }
+    }
+}
+
+/* region_profile(map, h, w, x0, y0, x1, y1, axis, out)
+ *
+ * MedianCut's profile of a region of the float32 energy map (h, w): per column sums over its rows
+ * (axis 0, len x1 - x0) or per row sums over its columns (axis 1, len y1 - y0), in float64, into
+ * `out` (float64). numpy's `map[y0:y1, x0:x1].sum(axis, dtype=float64)` without its casting buffers. */
+static PyObject *region_profile(PyObject *self, PyObject *args)
+{
+    Py_buffer map, out;
+    Py_ssize_t h, w, x0, y0, x1, y1, axis;
+    if (!PyArg_ParseTuple(args, "y*nnnnnnnw*", &map, &h, &w, &x0, &y0, &x1, &y1, &axis, &out))
+        return NULL;
+    PyObject *ret = NULL;
+    if (h < 1 || w < 1 || x0 < 0 || y0 < 0 || x1 > w || y1 > h || x0 >= x1 || y0 >= y1 || (axis != 0 && axis != 1)) {
+        PyErr_SetString(PyExc_ValueError, "region_profile: bad region or axis");
+        goto done;
+    }
+    if (check_len(&map, h * w * 4, "map") || check_len(&out, (axis == 0 ? x1 - x0 : y1 - y0) * 8, "out"))
+        goto done;
+    const float *m = map.buf;
+    double *o = out.buf;
+    Py_BEGIN_ALLOW_THREADS
+    profile_rows(m, w, x0, y0, x1, y1, (int)axis, o);
+    Py_END_ALLOW_THREADS
+    ret = Py_None;
+    Py_INCREF(ret);
+done:
+    PyBuffer_Release(&map);
+    PyBuffer_Release(&out);
+    return ret;
+}
+
+HOT static void reduce_block_rows(const float *restrict src, Py_ssize_t w, Py_ssize_t c, Py_ssize_t k,
+                                  const float *restrict rw, Py_ssize_t r0, Py_ssize_t r1, float *restrict out,
+                                  float *restrict acc)
+{
+    const Py_ssize_t wo = w / k, line = w * c;
+    for (Py_ssize_t r = r0; r < r1; r++) {
+        for (Py_ssize_t t = 0; t < line; t++)
+            acc[t] = 0.0f;
+        for (Py_ssize_t i = r * k; i < (r + 1) * k; i++) { /* weighted sum of the block's rows */
+            const float *row = src + i * line;
+            const float wi = rw[i];
+            for (Py_ssize_t t = 0; t < line; t++)
+                acc[t] += wi * row[t];
+        }
+        float *o = out + r * wo * c;
+        for (Py_ssize_t q = 0; q < wo; q++) /* then the plain sum of the block's columns */
+            for (Py_ssize_t ch = 0; ch < c; ch++) {
+                float v = 0.0f;
+                for (Py_ssize_t jj = 0; jj < k; jj++)
+                    v += acc[(q * k + jj) * c + ch];
+                o[q * c + ch] = v;
+            }
+    }
+}
+
+/* reduce_latlong(src, h, w, c, k, rw, out, r0, r1)
+ *
+ * Rows r0..r1 of pyramid.reduce_latlong's level: out (h/k, w/k, c) float32 block means of src
+ * (h, w, c) float32 with per-row weights rw (h, float32: a block's row solid angles normalised to
+ * sum 1/k, so they include the 1/k column mean); one pass over the rows, float32 sums as numpy's
+ * matmul path. */
+static PyObject *reduce_latlong(PyObject *self, PyObject *args)
+{
+    Py_buffer src, rw, out;
+    Py_ssize_t h, w, c, k, r0, r1;
+    if (!PyArg_ParseTuple(args, "y*nnnny*w*nn", &src, &h, &w, &c, &k, &rw, &out, &r0, &r1))
+        return NULL;
+    PyObject *ret = NULL;
+    float *acc = NULL;
+    if (h < 1 || w < 1 || c < 1 || k < 1 || h % k || w % k || r0 < 0 || r1 > h / k || r0 > r1) {
+        PyErr_SetString(PyExc_ValueError, "reduce_latlong: bad sizes");
+        goto done;
+    }
+    if (check_len(&src, h * w * c * 4, "src") || check_len(&rw, h * 4, "rw") ||
+        check_len(&out, (h / k) * (w / k) * c * 4, "out"))
+        goto done;
+    acc = malloc(sizeof(float) * w * c);
+    if (!acc) {
+        PyErr_NoMemory();
+        goto done;
+    }
+    const float *sp = src.buf, *wp = rw.buf;
+    float *op = out.buf;
+    Py_BEGIN_ALLOW_THREADS
+    reduce_block_rows(sp, w, c, k, wp, r0, r1, op, acc);
+    Py_END_ALLOW_THREADS
+    ret = Py_None;
+    Py_INCREF(ret);
+done:
+    free(acc);
+    PyBuffer_Release(&src);
+    PyBuffer_Release(&rw);
+    PyBuffer_Release(&out);
+    return ret;
+}
+
 static PyMethodDef methods[] = {
     {"latlong_to_cube_bilinear", latlong_to_cube_bilinear, METH_VARARGS,
      "Rows r0..r1 of all six faces: bilinear lat-long lookups at the texel centres."},
     {"splat_face", splat_face, METH_VARARGS,
      "One face of the exact area splat of a lat-long; returns the count of texels that got no pixel."},
+    {"region_profile", region_profile, METH_VARARGS, "Per column or per row float64 sums of a region of a map."},
+    {"reduce_latlong", reduce_latlong, METH_VARARGS, "Rows of a solid-angle-weighted k x k block reduction."},
     {NULL, NULL, 0, NULL},
 };
 

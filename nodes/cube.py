@@ -17,8 +17,11 @@ _FILTER_DOC = ("bilinear: sample each texel centre; area: solid-angle-weighted b
 @register
 class CrossToCube(NodeType):
     type_name = "CrossToCube"
-    version = 2  # 2: `area` sums its runs band by band into float64 totals (same result to ~2e-7)
-    #: numpy/OpenImageIO only, no GL, no shared state: the engine may run it on a worker thread (nodeibl.dispatch)
+    # 2: `area` sums its runs band by band into float64 totals (same result to ~2e-7); 3: the compiled
+    # kernels (nodeibl/_kernels.c) when built: the same texels, float32 coordinates rounded differently (~1e-5)
+    version = 3
+    #: numpy/OpenImageIO/the GIL-free kernels only, no GL, no shared state: the engine may run it on a worker
+    #: thread (nodeibl.dispatch)
     threadsafe = True
     category = "IBL"
     doc = ("Turn a light probe (lat-long, vertical/horizontal cross, angular map, mirror ball or 6:1 strip) "

@@ -108,3 +108,54 @@ def test_kernels_refuse_buffers_of_the_wrong_size() -> None:
         k.splat_face(img, 8, 16, 3, 4, 0, out[0], np.array([0, 17], np.int32), *args[1:])
     with pytest.raises(ValueError, match="cot"):
         k.splat_face(img, 8, 16, 3, 4, 0, out[0], *args[:6], tab.cot[:-1], *args[7:])
+
+
+def test_region_profile_is_numpys_float64_sum() -> None:
+    energy = np.random.default_rng(5).exponential(1.0, (96, 160)).astype(np.float32)
+    for region in [(0, 0, 160, 96), (3, 7, 41, 90), (159, 0, 160, 96), (10, 95, 150, 96)]:
+        x0, y0, x1, y1 = region
+        sub = energy[y0:y1, x0:x1]
+        np.testing.assert_array_equal(kernels.region_profile(energy, region, 0), sub.sum(axis=0, dtype=np.float64))
+        np.testing.assert_allclose(kernels.region_profile(energy, region, 1), sub.sum(axis=1, dtype=np.float64),
+                                   rtol=1e-13)
+    with pytest.raises(ValueError, match="region"):
+        kernels.region_profile(energy, (5, 5, 5, 9), 0)
+    with pytest.raises(ValueError, match="region"):
+        kernels.region_profile(energy, (0, 0, 161, 9), 1)
+
+
+def _numpy_reduce(img: np.ndarray, k: int, monkeypatch) -> np.ndarray:
+    with monkeypatch.context() as m:
+        m.setenv("NODEIBL_NO_KERNELS", "1")
+        return pm.reduce_latlong(img, k)
+
+
+@pytest.mark.parametrize("w,h,k,c", [(256, 128, 4, 3), (240, 120, 3, 4), (64, 32, 32, 1), (16, 8, 1, 3)])
+def test_reduce_kernel_is_the_numpy_block_mean(w: int, h: int, k: int, c: int, monkeypatch) -> None:
+    img = _random(h, w, c, seed=k)
+    got = pm.reduce_latlong(img, k)
+    np.testing.assert_allclose(got, _numpy_reduce(img, k, monkeypatch), rtol=2e-6)
+
+
+def test_median_cut_regions_are_the_same_with_the_kernels(monkeypatch) -> None:
+    from nodeibl.algo import mediancut as mc
+
+    img = _probe("uffizi", 1024, noise=0.05)
+    got = mc.median_cut(img, 64)
+    with monkeypatch.context() as m:
+        m.setenv("NODEIBL_NO_KERNELS", "1")
+        ref = mc.median_cut(img, 64)
+    np.testing.assert_array_equal(got.regions, ref.regions)
+    np.testing.assert_allclose(got.colors, ref.colors, rtol=1e-6)
+
+
+@pytest.mark.parametrize("method", ["median", "variance"])
+def test_median_cut_passes_cut_on_threads_give_the_serial_regions(method: str, monkeypatch) -> None:
+    from nodeibl.algo import mediancut as mc
+
+    img = _probe("grace", 512, noise=0.05)
+    serial = mc.median_cut(img, 37, method)
+    monkeypatch.setattr(mc, "_PARALLEL_PIXELS", 0)
+    threaded = mc.median_cut(img, 37, method)
+    np.testing.assert_array_equal(threaded.regions, serial.regions)
+    np.testing.assert_array_equal(threaded.directions, serial.directions)

@@ -99,3 +99,37 @@ def splat_faces(image: np.ndarray, size: int, tab, rows: np.ndarray,
         raise
     empty = np.isnan(out[..., 0]).ravel() if empties else np.zeros(6 * n * n, bool)
     return out, empty
+
+
+def region_profile(energy: np.ndarray, region: tuple[int, int, int, int], axis: int) -> np.ndarray:
+    """MedianCut's profile of a region (x0, y0, x1, y1) of a float32 C-contiguous (H, W) map: float64
+    sums per column (axis 0) or per row (axis 1); numpy's `sum(axis, dtype=float64)` without its
+    casting buffers (the same sums; axis 1 adds in another order, to float64 rounding)."""
+    x0, y0, x1, y1 = region
+    h, w = energy.shape
+    out = np.empty(x1 - x0 if axis == 0 else y1 - y0, np.float64)
+    _kernels.region_profile(energy, h, w, x0, y0, x1, y1, axis, out)
+    return out
+
+
+_REDUCE_ROWS_PER_TASK = 16  # output rows per task of `reduce_latlong`
+
+
+def reduce_latlong(image: np.ndarray, k: int, row_weights: np.ndarray) -> np.ndarray:
+    """`pyramid.reduce_latlong`'s level (H/k, W/k, C) of a float32 C-contiguous (H, W, C) image, with
+    its per-row weights (H,) float32 (each block's row solid angles normalised to sum 1/k), in one
+    pass over the rows, bands of output rows on the pool's threads."""
+    h, w, c = image.shape
+    ho = h // k
+    out = np.empty((ho, w // k, c), np.float32)
+    rw = np.ascontiguousarray(row_weights, np.float32)
+    blocks = [(r, min(r + _REDUCE_ROWS_PER_TASK, ho)) for r in range(0, ho, _REDUCE_ROWS_PER_TASK)]
+
+    def work(block: tuple[int, int]) -> None:
+        _kernels.reduce_latlong(image, h, w, c, k, rw, out, block[0], block[1])
+
+    if len(blocks) == 1:
+        work(blocks[0])
+    else:
+        list(_pool().map(work, blocks))
+    return out

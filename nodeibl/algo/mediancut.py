@@ -37,7 +37,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import cubemap
+from . import cubemap, kernels
+from .cube_sample import _pool
 
 LUMA = np.array([0.2125, 0.7154, 0.0721])
 METHODS = ("median", "variance")
@@ -62,6 +63,7 @@ def luminance(rgb: np.ndarray) -> np.ndarray:
 
 
 _BAND = 512  # rows per float64 block when profiles are weighted (moments)
+_PARALLEL_PIXELS = 1 << 22  # from this map size on, the regions of a pass are cut on the pool's threads
 
 
 class _Tables:
@@ -77,6 +79,8 @@ class _Tables:
         self.map = np.asarray(energy)
         self.h, self.w = self.map.shape
         self.moments = moments
+        # the compiled profile (nodeibl/_kernels.c) reads a float32 C-contiguous map in place
+        self.compiled = kernels.available() and self.map.dtype == np.float32 and self.map.flags.c_contiguous
         self._energy: dict[tuple[int, int, int, int], float] = {}
 
     def energy(self, r: tuple[int, int, int, int]) -> float:
@@ -93,6 +97,8 @@ class _Tables:
 
     def profile(self, r: tuple[int, int, int, int], axis: int) -> np.ndarray:
         """Energy per column (axis 0: a cut at a column) or per row (axis 1) of the region, float64."""
+        if self.compiled:
+            return kernels.region_profile(self.map, r, axis)
         x0, y0, x1, y1 = r
         return self.map[y0:y1, x0:x1].sum(axis=axis, dtype=np.float64)
 
@@ -193,9 +199,14 @@ def cut_regions(energy: np.ndarray, count: int, method: str = "median",
             chosen = {candidates[i] for i in order}
         else:
             chosen = set(candidates)
+        todo = [r for i, r in enumerate(regions) if i in chosen]
+        if len(todo) > 1 and h * w >= _PARALLEL_PIXELS:  # a pass reads the whole map: share it out
+            cuts = dict(zip(todo, _pool().map(lambda r: cut(t, r), todo), strict=True))
+        else:
+            cuts = {r: cut(t, r) for r in todo}
         nxt: list[tuple[int, int, int, int]] = []
         for i, r in enumerate(regions):
-            nxt.extend(_split(r, *cut(t, r)) if i in chosen else [r])
+            nxt.extend(_split(r, *cuts[r]) if i in chosen else [r])
         regions = nxt
         if progress is not None:
             progress(math.log2(len(regions)) / max(1.0, math.log2(count)))

@@ -69,6 +69,8 @@ def reduce_latlong(image: np.ndarray, k: int) -> np.ndarray:
     ho, wo = h // k, w // k
     rw = row_solid_angles(h, w).reshape(ho, k)
     rw = (rw / rw.sum(axis=1, keepdims=True) / k).astype(np.float32)  # also the 1/k column mean
+    if kernels.available() and image.dtype == np.float32 and image.flags.c_contiguous:
+        return kernels.reduce_latlong(image, k, rw.ravel())
     out = np.empty((ho, wo, c), np.float32)
     band = max(1, _BAND_BYTES // max(1, k * w * c * 4))
     starts = list(range(0, ho, band))
