@@ -106,7 +106,7 @@ def latlong_to_cube(image: np.ndarray, size: int, filter: str = "bilinear", prog
         from . import pyramid
 
         return pyramid.area_to_cube(image, int(size), progress)
-    if kernels.available() and h >= 2 and w >= 2:
+    if kernels.available() and h >= 2 and w >= 2 and image.size < kernels.MAX_GATHER_FLOATS:
         return kernels.latlong_to_cube_bilinear(image, int(size))
     return _latlong_to_cube_bilinear(image, int(size))
 

@@ -27,6 +27,7 @@ _FACES = np.array([[major, sign, sa, ss, ta, ts] for major, sign, (sa, ss), (ta,
                   np.int32).ravel()
 _FACES.setflags(write=False)
 _ROWS_PER_TASK = 64  # face rows (of all six faces) per bilinear task: ~0.5-1 ms, enough to balance
+MAX_GATHER_FLOATS = 2**31 - 16  # the bilinear kernel's tap offsets are int32 (a 32K x 16K RGBA probe is not)
 
 
 def available() -> bool:
