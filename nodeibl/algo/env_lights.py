@@ -50,40 +50,46 @@ def extract(faces: np.ndarray, count: int = MAX_LIGHTS, threshold: float | None 
     min_share = MIN_SHARE if min_share is None else min_share
     f = np.asarray(faces[..., :3], np.float64)
     n = f.shape[1]
-    d = face_directions(n).reshape(-1, 3)
-    dw = texel_solid_angles(n).reshape(-1)
     rgb = f.reshape(-1, 3)
+    dw = texel_solid_angles(n).reshape(-1)
     y = rgb @ LUMINANCE
     mean = float((y * dw).sum() / dw.sum())
     t = threshold * mean
-    over = y > t
-    if mean <= 0 or not over.any():
+    idx = np.flatnonzero(y > t)
+    if mean <= 0 or not len(idx):
         return np.zeros((0, 3)), np.zeros((0, 3)), faces
-    scale = np.where(over, t / np.maximum(y, 1e-30), 1.0)  # keep the colour, clamp the luminance
-    excess = rgb * (1.0 - scale)[:, None]
-    idx = np.nonzero(over)[0]
-    ex_y = (excess[idx] @ LUMINANCE) * dw[idx]
-    free = np.ones(len(idx), bool)
+    # only the texels over T: the loop below reads these compact arrays, never the whole cube
+    excess = rgb[idx] * (1.0 - t / np.maximum(y[idx], 1e-30))[:, None]  # keep the colour, clamp the luminance
+    e_dw = excess * dw[idx, None]  # each texel's excess energy
+    ex_y = (excess @ LUMINANCE) * dw[idx]
+    d = face_directions(n).reshape(-1, 3)[idx]
     cos_r = math.cos(math.radians(radius))
-    dirs, energies, taken = [], [], np.zeros(len(idx), bool)
     floor = min_share * mean * 4.0 * math.pi  # a light's least share of the environment's energy
+    dirs, energies = [], []
+    free, taken = np.ones(len(idx), bool), np.zeros(len(idx), bool)
+    # seeds in falling excess (stable: ties go to the lower index, as an argmax over the free texels)
+    order = np.argsort(-ex_y, kind="stable")
+    free_sorted, rank = np.ones(len(idx), bool), np.empty(len(idx), np.intp)
+    rank[order] = np.arange(len(idx))
+    at = 0
     for _ in range(count):
-        if not free.any():
+        at += int(np.argmax(free_sorted[at:]))
+        if not free_sorted[at]:
             break
-        seed = idx[np.argmax(np.where(free, ex_y, -1.0))]
-        member = free & (d[idx] @ d[seed] >= cos_r)
+        member = np.flatnonzero((d @ d[order[at]] >= cos_r) & free)
+        free[member] = False
+        free_sorted[rank[member]] = False
         w = ex_y[member]
-        free &= ~member
         if w.sum() < floor:  # too weak to pay for its shading: it stays in the residual
             continue
-        c = (d[idx[member]] * w[:, None]).sum(axis=0)
+        c = (d[member] * w[:, None]).sum(axis=0)
         dirs.append(c / max(float(np.linalg.norm(c)), 1e-30))
-        energies.append((excess[idx[member]] * dw[idx[member], None]).sum(axis=0))
-        taken |= member
+        energies.append(e_dw[member].sum(axis=0))
+        taken[member] = True
     if not dirs:
         return np.zeros((0, 3)), np.zeros((0, 3)), faces
     residual = rgb.copy()
-    residual[idx[taken]] -= excess[idx[taken]]
+    residual[idx[taken]] -= excess[taken]
     out = np.asarray(faces, np.float32).copy()
     out[..., :3] = residual.reshape(f.shape)
     return np.array(dirs), np.array(energies), out
@@ -217,11 +223,24 @@ def residual_prefilter(cube, count: int, roughness: float, ctx=None):
 def _prefilter(chain: list[np.ndarray], size: int, roughness: float, ctx) -> np.ndarray:
     """The residual's level: the GPU pass where a GL context is given and the chain is a power of two
     (same samples and lods as numpy's, equal to ~1e-7; a roughness drag then costs ~20 ms instead of
-    0.2-0.6 s of numpy a move), else `specular.prefilter_level`."""
+    0.2-0.6 s of numpy a move), else `specular.prefilter_level`. Only the mips some sample reads are
+    uploaded (as `specular_gl.prefilter_gl` does): at roughness 0.3 from a 256^2 source every lod is
+    over 2, so the 256^2 and 128^2 levels, 15/16 of the upload, were written and never read."""
     n = chain[0].shape[1]
     if ctx is not None and n & (n - 1) == 0:
-        from .specular_gl import ChainTexture, prefilter_level_gl
+        from .specular_gl import ChainTexture, _run_level, sample_table
 
-        with ChainTexture(ctx, chain) as env:
-            return prefilter_level_gl(env, size, roughness, RESIDUAL_SAMPLES)
+        table, total = sample_table(RESIDUAL_SAMPLES, roughness, n)
+        base = first_read_level(table, len(chain))
+        table[:, 3] -= base  # lods relative to the first uploaded mip; GL clamps at the chain's end as before
+        with ChainTexture(ctx, chain[base:]) as env:
+            return _run_level(env, size, table, total)
     return specular.prefilter_level(chain, size, roughness, RESIDUAL_SAMPLES)
+
+
+def first_read_level(table: np.ndarray, levels: int) -> int:
+    """The finest mip a prefilter sample table (K, 4: half vector, lod) reads: trilinear at lod L reads
+    levels floor(L) and floor(L) + 1, and lods under 0 read level 0."""
+    if not len(table):
+        return 0
+    return int(min(max(0.0, math.floor(float(table[:, 3].min()))), levels - 1))
