@@ -80,10 +80,11 @@ def _run(ctx: ComputeContext, inputs: dict[str, Any], params: dict[str, Any],
     """Sanitise, run on the GPU (or the numpy reference), merge alpha back. `encoding` "display" marks
     the result as display-referred, so writers and the viewer show it as is (no second sRGB curve).
 
-    `pointwise` nodes (one pass reading .rgb of each texel) get a clean RGBA input as is, and
-    `gpu(src, read_channels)` reads RGBA back, whose alpha is then copied from the input. Why: on a
-    1024² RGBA render, slicing RGB out, uploading and reading back 3 channels and concatenating
-    alpha cost 3x the pass itself (the editor runs this on every slider move)."""
+    `pointwise` nodes (whose GL passes read only .rgb of the input: the per-texel ones, and Bloom) get
+    a clean RGBA input as is, and `gpu(src, read_channels)` reads RGBA back, whose alpha is then
+    copied from the input. Why: on a 1024² RGBA render, slicing RGB out, uploading and reading back
+    3 channels and concatenating alpha cost 3x the pass itself (the editor runs this on every slider
+    move)."""
     img = inputs["image"]  # a required input: the engine has checked it is connected
     px = img.pixels
     c = px.shape[2]
@@ -248,7 +249,9 @@ class Bloom(_ToneNode):
     def compute(self, ctx, inputs, params):
         args = (params["method"], params["threshold"], params["knee"], params["intensity"], params["radius"],
                 params["levels"], params["karis"])
-        return _run(ctx, inputs, params, lambda rgb: glp.bloom(rgb, *args), lambda rgb: ref.bloom(rgb, *args))
+        return _run(ctx, inputs, params,
+                    lambda rgb, read_channels=3: glp.bloom(rgb, *args, read_channels=read_channels),
+                    lambda rgb: ref.bloom(rgb, *args), pointwise=True)
 
     @staticmethod
     def peak_bytes(params: dict[str, Any], inputs: dict[str, Any]) -> int:

@@ -1,5 +1,7 @@
 // Shadow catcher: the background behind the ground times the shadow ratio (shadowed / unshadowed
-// light-only irradiance, luminance); alpha is the shadow's opacity 1 - ratio.
+// light-only irradiance, luminance); alpha is the shadow's opacity 1 - ratio. The ratio is at most 1 (clamped:
+// rounding made it 1 + 2^-23 where nothing shadows, so alpha -1.2e-7, and every tone node downstream then
+// took its slow, sanitising path for a render that had nothing to sanitise).
 // The normal is +Y everywhere, so every unshadowed sum is one constant of the scene (computed on the
 // CPU) and each shadowed light's atlas position is affine in (x, z): per pixel only the lookups remain.
 #include "lights.glsl"
@@ -26,7 +28,7 @@ void main() {
         vec3 q = groundO[k].xyz + vWorld.x * groundX[k].xyz + vWorld.z * groundZ[k].xyz;
         lit += groundX[k].w * shadowLookup(q, groundTile[k]);
     }
-    float ratio = lit * groundInvTotal;
+    float ratio = min(lit * groundInvTotal, 1.0);
     vec3 bg = hasBg ? texture(bgMap, normalize(vWorld - eye)).rgb : vec3(0.0);
     fragColor = vec4(bg * ratio, 1.0 - ratio);
 }

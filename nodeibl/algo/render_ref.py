@@ -276,7 +276,7 @@ def render_reference(spheres: Sequence[Sphere], camera: OrbitCamera, width: int,
                     shadowed, full, rest = split.gather(up, pg[hit_g], visibility)
                     lum_u = (full + rest) @ mat.LUMINANCE
                     lum_s = (shadowed + rest) @ mat.LUMINANCE
-                    ratio = np.where(lum_u > 1e-12, lum_s / np.maximum(lum_u, 1e-12), 1.0)
+                    ratio = np.minimum(np.where(lum_u > 1e-12, lum_s / np.maximum(lum_u, 1e-12), 1.0), 1.0)
                     rgb[hit_g] *= ratio[:, None]
                     alpha[hit_g] = 1.0 - ratio
             for k, sp in enumerate(spheres):

@@ -258,12 +258,12 @@ def bloom_tex(g: GpuPasses, tex: Tex, method: str, threshold: float, knee: float
 # ------------------------------------------------------------------------------ array wrappers
 
 
-def _on_gpu(rgb: np.ndarray, fn, *args, **kwargs) -> np.ndarray:
+def _on_gpu(rgb: np.ndarray, fn, *args, read_channels: int = 3, **kwargs) -> np.ndarray:
     with GpuPasses() as g:
         out = fn(g, g.upload(rgb), *args, **kwargs)
         if isinstance(out, tuple):
             out = out[0]
-        return g.read(out, 3)
+        return g.read(out, read_channels)
 
 
 BAND_TEXELS = 1 << 21
@@ -312,5 +312,9 @@ def retinex(rgb: np.ndarray, **params: float | int | str) -> tuple[np.ndarray, t
 
 
 def bloom(rgb: np.ndarray, method: str, threshold: float, knee: float, intensity: float, radius: float,
-          levels: int, karis: bool = True) -> np.ndarray:
-    return _on_gpu(rgb, bloom_tex, method, threshold, knee, intensity, radius, levels, karis)
+          levels: int, karis: bool = True, read_channels: int = 3) -> np.ndarray:
+    """GL bloom. Every pass reads only .rgb of the input, so `rgb` may have a 4th channel (ignored) and
+    `read_channels` 4 reads RGBA back (alpha undefined), as for `scurve`: on a 1024^2 render the RGB
+    slice copy, the 3-channel read-back and putting alpha back cost a third of the node."""
+    return _on_gpu(rgb, bloom_tex, method, threshold, knee, intensity, radius, levels, karis,
+                   read_channels=read_channels)
