@@ -290,24 +290,36 @@ def _write_float(path: Path, px: np.ndarray, precision: str = "auto") -> None:
             raise InputError(f"{path}: write failed ({oiio.geterror()})")
 
 
-#: zlib level of written PNGs (0-9): what `run -o x.png`, Save and the figures get
-PNG_COMPRESS_LEVEL = 3
+#: zlib level of written PNGs (0-9): what `run -o x.png`, Save and the figures get. 1 with our Up-filtered
+#: encoder (io/png.py): a 1024^2 render in ~35 ms, not ~105 ms (Pillow, level 3) + ~45 ms importing imageio;
+#: files ~13 % larger (the issue-10 chain's frame: 813 KB against 719 KB)
+PNG_COMPRESS_LEVEL = 1
+
+
+def encode_8bit(px: np.ndarray, display_referred: bool) -> np.ndarray:
+    """(H, W, 3) uint8 code values of float pixels: sRGB-encoded, or (display-referred) as is, clamped to
+    [0, 1], rounded half to even. RGB only: a render's alpha is object coverage while its RGB already
+    holds the background, so an RGBA file would show the background as transparent (EXR keeps alpha)."""
+    rgb = as_rgb(px)
+    if display_referred:
+        enc = np.nan_to_num(rgb, nan=0.0, posinf=1.0, neginf=0.0)  # a new array: the rest works in place
+        np.clip(enc, 0, 1, out=enc)
+    else:
+        enc = linear_to_srgb(rgb)
+    enc *= np.float32(255.0)
+    np.rint(enc, out=enc)
+    return enc.astype(np.uint8)
 
 
 def _write_ldr(path: Path, px: np.ndarray, display_referred: bool) -> None:
-    import imageio.v3 as iio
-
-    # 8-bit files are for viewing: RGB only. A render's alpha is object coverage while its RGB already
-    # holds the background, so an RGBA PNG would show the background as transparent. EXR keeps alpha.
-    rgb = as_rgb(px)
-    if display_referred:
-        enc = np.clip(np.nan_to_num(rgb, nan=0.0, posinf=1.0, neginf=0.0), 0, 1)
-    else:
-        enc = linear_to_srgb(rgb)
-    data = np.round(enc * 255.0).astype(np.uint8)
+    data = encode_8bit(px, display_referred)
     ext = path.suffix.lower()
-    # PNG: zlib level 3, not Pillow's 6: 2.5-3x faster to write a 1024^2 render (0.12 vs 0.33 s),
-    # files ~20 % larger; the pixels are the same
-    extra = {"compress_level": PNG_COMPRESS_LEVEL} if ext == ".png" else {}
     with atomic_path(path) as tmp:
-        iio.imwrite(tmp, data, extension=ext, **extra)
+        if ext == ".png":
+            from .png import encode_png
+
+            tmp.write_bytes(encode_png(data, PNG_COMPRESS_LEVEL))
+            return
+        import imageio.v3 as iio
+
+        iio.imwrite(tmp, data, extension=ext)
