@@ -215,21 +215,29 @@ float ggxD(float noh, float a2) {
 }
 
 // env_lights.py `direct` (f(v, l) (n.l) E summed over the lights) and, with `takeOut`, `take_out`: what the
-// lights add to the prefiltered read along Rd (the prefilter's kernel, blended like preLo / preHi)
+// lights add to the prefiltered read along Rd (the prefilter's kernel, blended like preLo / preHi).
+// Two loops, the take-out one empty unless `takeOut`: llvmpipe runs an `if` on masked lanes, so inside
+// the one loop the kernel was evaluated for every light even where nothing is taken out (the residual's
+// own level, realtime's usual path). Both bounded by the post-depth coverage (lights.glsl `shadedCount`).
 vec3 envLights(vec3 N, vec3 V, vec3 Rd, vec3 f0, float nov, bool takeOut, inout vec3 pre) {
     float alpha = max(roughness * roughness, 1e-4);
     float a2 = alpha * alpha;
     float gv = sqrt(nov * nov * (1.0 - a2) + a2);
     float kLo = preKernel.x * preKernel.x, kHi = preKernel.z * preKernel.z;
+    int n = shadedCount(numEnvLights);
+    int nTake = takeOut ? n : 0;
+    for (int k = 0; k < nTake; ++k) {
+        vec3 L = envLightDir[k];
+        float rol = dot(Rd, L);
+        if (rol > 0.0) {
+            float noh = dot(Rd, normalize(Rd + L));
+            pre -= envLightE[k] * (rol * mix(ggxD(noh, kLo) * preKernel.y, ggxD(noh, kHi) * preKernel.w, preT));
+        }
+    }
     vec3 direct = vec3(0.0);
-    for (int k = 0; k < numEnvLights; ++k) {
+    for (int k = 0; k < n; ++k) {
         vec3 L = envLightDir[k];
         vec3 E = envLightE[k];
-        float rol = dot(Rd, L);
-        if (takeOut && rol > 0.0) {
-            float noh = dot(Rd, normalize(Rd + L));
-            pre -= E * (rol * mix(ggxD(noh, kLo) * preKernel.y, ggxD(noh, kHi) * preKernel.w, preT));
-        }
         float nol = dot(N, L);
         if (nol > 0.0) {
             vec3 h = normalize(V + L);
