@@ -59,3 +59,16 @@ def test_render_modules_stay_small(module):
 
     src = inspect.getsource(importlib.import_module(f"nodeibl.algo.{module}"))
     assert len(src.splitlines()) <= 600
+
+
+def test_gl_brdf_lut_is_the_numpy_table():
+    """The renderer's split-sum table comes from the GPU pass: within 5e-5 of `material.brdf_lut` (the
+    numpy reference renderer's), never above 1 in albedo, computed once and read-only."""
+    from nodeibl.algo import material as mat
+
+    got = render_resources.gl_brdf_lut()
+    want = mat.brdf_lut()
+    assert got.shape == want.shape == (64, 64, 2) and got.dtype == np.float32
+    assert float(np.abs(got - want).max()) < 5e-5
+    assert float(got.sum(axis=-1).max()) <= 1 + 1e-6
+    assert render_resources.gl_brdf_lut() is got and not got.flags.writeable

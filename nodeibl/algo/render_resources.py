@@ -9,6 +9,7 @@ so objects sharing a cube or a mesh upload it once.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import lru_cache
 from typing import TypeVar
 
 import moderngl
@@ -76,6 +77,21 @@ def inside(point: tuple[float, float, float], bounds: np.ndarray) -> bool:
     return bool(np.all(np.asarray(point) >= b[0]) and np.all(np.asarray(point) <= b[1]))
 
 
+@lru_cache(maxsize=1)
+def gl_brdf_lut() -> np.ndarray:
+    """pbr's split-sum table (`material.brdf_lut`'s size and samples) from the GPU pass
+    (`specular_gl.dfg_lut_gl`, float32 sums: within 5e-5 of the numpy table, which the numpy reference
+    renderer keeps). Why: the numpy table cost a one-shot render ~0.1 s (64 rows of 1024 samples in
+    float64); the pass takes ~20 ms, its program already compiled where SpecularConvolve ran on the GPU.
+    Cached for the process, read-only, like the numpy table."""
+    from . import specular
+    from .specular_gl import dfg_lut_gl
+
+    lut = dfg_lut_gl(64, specular.LUT_SAMPLES)
+    lut.setflags(write=False)
+    return lut
+
+
 class GLResources(GLOwner):
     """The thread's GL context and the GL objects made for one scene (a `GLOwner`: `keep` registers one,
     `release` or the end of a `with` block frees them all, newest first), with upload caches."""
@@ -131,7 +147,7 @@ class GLResources(GLOwner):
 
     def _brdf_lut(self) -> moderngl.Texture:
         if self._lut is None:
-            lut = mat.brdf_lut()
+            lut = gl_brdf_lut()
             self._lut = self._keep(self.ctx.texture(lut.shape[1::-1], 2, lut.tobytes(), dtype="f4"))
             self._lut.repeat_x = self._lut.repeat_y = False
         return self._lut
