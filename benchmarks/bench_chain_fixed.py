@@ -1,0 +1,138 @@
+"""The issue-10 chain's probe-independent steps (render setup, frame, PNG write, SCurve, Bloom) against a
+baseline revision, in one interleaved run.
+
+Each round runs `nodeibl run` of `bench_scale.chain_graph()` (`--jobs 1`, serial, so the steps do not
+overlap) once with this checkout and once with the baseline (`git archive REV` into a temporary folder,
+put first on PYTHONPATH), alternating which goes first. A wrapper times these functions in the child
+(wall seconds, cold: what one `nodeibl run` pays):
+
+- `residual_prefilter` (pbr realtime's lights and residual level; inside it `extract` and `_prefilter`),
+- `SceneRenderer.__init__` (uploads, programs, the residual level), `draw` + `read` (the frame: `draw`
+  queues it and waits in the resolve pass, `read` waits for the rest),
+- `_write_ldr` (the `-o out.png` write), `tonemap_gl.scurve` / `bloom` (the GL passes of the tone nodes),
+
+plus the node times of `--timings`, and the process wall (process start to exit). Prints the minimum
+over rounds of each, the ratio baseline / ours, the PNG sizes and the load average before and after.
+
+    python benchmarks/bench_chain_fixed.py [--probe PATH] [--base main] [--rounds 3]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_scale import chain_graph, make_probes  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+
+_RUNNER = r"""
+import atexit, functools, importlib, json, sys, time
+acc = {}
+def wrap(modname, qual):
+    obj = importlib.import_module(modname)
+    parts = qual.split(".")
+    for p in parts[:-1]:
+        obj = getattr(obj, p)
+    fn = getattr(obj, parts[-1], None)
+    if fn is None:
+        return
+    @functools.wraps(fn)
+    def timed(*a, **k):
+        t = time.perf_counter()
+        try:
+            return fn(*a, **k)
+        finally:
+            acc[qual] = acc.get(qual, 0.0) + time.perf_counter() - t
+    setattr(obj, parts[-1], timed)
+for spec in sys.argv[1].split(","):
+    wrap(*spec.split(":"))
+atexit.register(lambda: print("STEPS " + json.dumps(acc), file=sys.stderr))
+from nodeibl.cli import main
+sys.exit(main(sys.argv[2:]))
+"""
+
+STEPS = [("nodeibl.algo.env_lights", "residual_prefilter"), ("nodeibl.algo.env_lights", "extract"),
+         ("nodeibl.algo.env_lights", "_prefilter"), ("nodeibl.algo.render_gl", "SceneRenderer.__init__"),
+         ("nodeibl.algo.render_gl", "SceneRenderer.draw"), ("nodeibl.algo.render_gl", "SceneRenderer.read"),
+         ("nodeibl.io.images", "_write_ldr"), ("nodeibl.algo.tonemap_gl", "scurve"),
+         ("nodeibl.algo.tonemap_gl", "bloom")]
+NODES = ["render", "tone", "bloom"]
+
+
+def baseline_tree(rev: str, folder: Path) -> Path:
+    """`git archive rev` unpacked, with the package's mapped folders linked in (nodes, ui, shaders live
+    beside nodeibl/ in the repository), so PYTHONPATH=folder imports the baseline's code only."""
+    data = subprocess.run(["git", "-C", str(ROOT), "archive", rev], capture_output=True, check=True).stdout
+    subprocess.run(["tar", "-x", "-C", str(folder)], input=data, check=True)
+    for sub in ("nodes", "ui", "shaders"):
+        (folder / "nodeibl" / sub).symlink_to(folder / sub, target_is_directory=True)
+    return folder
+
+
+def run_once(tree: Path | None, graph: Path, probe: Path, out: Path) -> dict:
+    env = dict(os.environ)
+    if tree is not None:
+        env["PYTHONPATH"] = str(tree) + os.pathsep + env.get("PYTHONPATH", "")
+    steps = ",".join(f"{m}:{q}" for m, q in STEPS)
+    cmd = [sys.executable, "-c", _RUNNER, steps, "run", str(graph), "--set", f"load.path={probe}", "-o", str(out),
+           "--jobs", "1", "--timings"]
+    t = time.perf_counter()
+    res = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=graph.parent)
+    wall = time.perf_counter() - t
+    if res.returncode:
+        raise SystemExit(f"failed ({tree or 'ours'}):\n{res.stderr[-3000:]}")
+    line = next(ln for ln in res.stderr.splitlines() if ln.startswith("STEPS "))
+    got = {q: json.loads(line[6:]).get(q, float("nan")) for _, q in STEPS}
+    for ln in res.stdout.splitlines():
+        parts = ln.split()
+        if len(parts) >= 4 and parts[0] in NODES and parts[2] == "computed":
+            got[f"node {parts[0]}"] = float(parts[3]) / 1000
+    got["process wall"] = wall
+    got["png bytes"] = out.stat().st_size
+    return got
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--probe", type=Path, help="lat-long EXR (default: a 2048x1024 probe made in a temp folder)")
+    ap.add_argument("--base", default="main", help="baseline git revision")
+    ap.add_argument("--rounds", type=int, default=3)
+    args = ap.parse_args()
+    with tempfile.TemporaryDirectory() as tmp_s:
+        tmp = Path(tmp_s)
+        probe = args.probe or make_probes([2048], tmp)[2048]
+        graph = tmp / "chain.json"
+        graph.write_text(json.dumps(chain_graph()))
+        (tmp / "base").mkdir()
+        base = baseline_tree(args.base, tmp / "base")
+        load0 = os.getloadavg()
+        runs: dict[str, list[dict]] = {"base": [], "ours": []}
+        for r in range(args.rounds):
+            order = [("base", base), ("ours", None)]
+            for name, tree in order if r % 2 == 0 else order[::-1]:
+                runs[name].append(run_once(tree, graph, probe, tmp / f"{name}.png"))
+                print(f"  round {r + 1} {name}: {runs[name][-1]['process wall']:.2f} s", flush=True)
+        load1 = os.getloadavg()
+    keys = [k for k in runs["ours"][0] if k != "png bytes"]
+    print(f"\nprobe {probe.name}, {args.rounds} rounds, --jobs 1; load average {load0[0]:.2f} -> {load1[0]:.2f}")
+    head = ("base min", "ours min", "ratio", "", "base med", "ours med", "ratio")
+    print(f"{'step (ms; ratio = base / ours)':30s} " + " ".join(f"{h:>9s}" if h else "" for h in head))
+    for k in keys:
+        b = [x.get(k, float("nan")) * 1e3 for x in runs["base"]]
+        o = [x.get(k, float("nan")) * 1e3 for x in runs["ours"]]
+        bm, om, bd, od = min(b), min(o), statistics.median(b), statistics.median(o)
+        print(f"{k:30s} {bm:9.1f} {om:9.1f} {bm / om:9.2f}  {bd:9.1f} {od:9.1f} {bd / od:9.2f}")
+    print(f"{'PNG bytes':30s} {runs['base'][0]['png bytes']:9d} {runs['ours'][0]['png bytes']:9d}")
+
+
+if __name__ == "__main__":
+    main()
