@@ -11,8 +11,9 @@ put first on PYTHONPATH), alternating which goes first. A wrapper times these fu
   queues it and waits in the resolve pass, `read` waits for the rest),
 - `_write_ldr` (the `-o out.png` write), `tonemap_gl.scurve` / `bloom` (the GL passes of the tone nodes),
 
-plus the node times of `--timings`, and the process wall (process start to exit). Prints the minimum
-over rounds of each, the ratio baseline / ours, the PNG sizes and the load average before and after.
+plus the node times of `--timings`, the process wall (process start to exit) and its CPU time (user +
+system, every thread: llvmpipe's too; steadier than wall on a loaded machine). Prints the minimum and
+median over rounds of each, the ratio baseline / ours, the PNG sizes and the load average before and after.
 
     python benchmarks/bench_chain_fixed.py [--probe PATH] [--base main] [--rounds 3]
 """
@@ -22,6 +23,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -85,9 +87,9 @@ def run_once(tree: Path | None, graph: Path, probe: Path, out: Path) -> dict:
     steps = ",".join(f"{m}:{q}" for m, q in STEPS)
     cmd = [sys.executable, "-c", _RUNNER, steps, "run", str(graph), "--set", f"load.path={probe}", "-o", str(out),
            "--jobs", "1", "--timings"]
-    t = time.perf_counter()
+    t, before = time.perf_counter(), resource.getrusage(resource.RUSAGE_CHILDREN)
     res = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=graph.parent)
-    wall = time.perf_counter() - t
+    wall, after = time.perf_counter() - t, resource.getrusage(resource.RUSAGE_CHILDREN)
     if res.returncode:
         raise SystemExit(f"failed ({tree or 'ours'}):\n{res.stderr[-3000:]}")
     line = next(ln for ln in res.stderr.splitlines() if ln.startswith("STEPS "))
@@ -97,6 +99,7 @@ def run_once(tree: Path | None, graph: Path, probe: Path, out: Path) -> dict:
         if len(parts) >= 4 and parts[0] in NODES and parts[2] == "computed":
             got[f"node {parts[0]}"] = float(parts[3]) / 1000
     got["process wall"] = wall
+    got["process CPU (all threads)"] = (after.ru_utime + after.ru_stime) - (before.ru_utime + before.ru_stime)
     got["png bytes"] = out.stat().st_size
     return got
 
