@@ -15,7 +15,7 @@ plus the node times of `--timings`, the process wall (process start to exit) and
 system, every thread: llvmpipe's too; steadier than wall on a loaded machine). Prints the minimum and
 median over rounds of each, the ratio baseline / ours, the PNG sizes and the load average before and after.
 
-    python benchmarks/bench_chain_fixed.py [--probe PATH] [--base main] [--rounds 3]
+    python benchmarks/bench_chain_fixed.py [--probe PATH] [--base REV] [--rounds 3]
 """
 
 from __future__ import annotations
@@ -107,9 +107,13 @@ def run_once(tree: Path | None, graph: Path, probe: Path, out: Path) -> dict:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--probe", type=Path, help="lat-long EXR (default: a 2048x1024 probe made in a temp folder)")
-    ap.add_argument("--base", default="main", help="baseline git revision")
+    ap.add_argument("--base", help="baseline git revision (default: this branch's point on main, "
+                                   "`git merge-base HEAD main`: other work merged into main since stays out)")
     ap.add_argument("--rounds", type=int, default=3)
     args = ap.parse_args()
+    if args.base is None:
+        args.base = subprocess.run(["git", "-C", str(ROOT), "merge-base", "HEAD", "main"], capture_output=True,
+                                   text=True, check=True).stdout.strip()
     with tempfile.TemporaryDirectory() as tmp_s:
         tmp = Path(tmp_s)
         probe = args.probe or make_probes([2048], tmp)[2048]
@@ -126,7 +130,8 @@ def main() -> None:
                 print(f"  round {r + 1} {name}: {runs[name][-1]['process wall']:.2f} s", flush=True)
         load1 = os.getloadavg()
     keys = [k for k in runs["ours"][0] if k != "png bytes"]
-    print(f"\nprobe {probe.name}, {args.rounds} rounds, --jobs 1; load average {load0[0]:.2f} -> {load1[0]:.2f}")
+    print(f"\nbase {args.base[:12]}, probe {probe.name}, {args.rounds} rounds, --jobs 1; "
+          f"load average {load0[0]:.2f} -> {load1[0]:.2f}")
     head = ("base min", "ours min", "ratio", "", "base med", "ours med", "ratio")
     print(f"{'step (ms; ratio = base / ours)':30s} " + " ".join(f"{h:>9s}" if h else "" for h in head))
     for k in keys:
