@@ -97,13 +97,16 @@ class SceneRenderer(ShadowsAndGround, GLResources):
             self._setup_lights(objects, lights)
             self._setup_targets()
             self._closed = [closed_outward(o.mesh.positions, o.mesh.indices) for o in objects]
-            self._caps = [None if c else opening_caps(o.mesh.positions, o.mesh.indices)
-                          for o, c in zip(objects, self._closed, strict=True)]
-            self._draws = [self._setup_object(o) for o in objects]
             depth_prog = gl.program("shadow_depth.vert", "shadow_depth.frag")
             self._depth_vaos = [self._keep(self.ctx.vertex_array(depth_prog, [(vbo, "3f 12x", "in_position")],
                                                                  ibo))
                                 for vbo, ibo in (self._mesh(o) for o in objects)]
+            # the shadow atlas first: llvmpipe rasterises it on its own threads while the numpy set-up
+            # below (opening caps, pbr's env lights and residual chain) runs here
+            self._shadow_pass()
+            self._caps = [None if c else opening_caps(o.mesh.positions, o.mesh.indices)
+                          for o, c in zip(objects, self._closed, strict=True)]
+            self._draws = [self._setup_object(o) for o in objects]
             self._setup_ground()
         except BaseException:
             self.release()  # a refused scene must not leak GL objects into the thread's context

@@ -199,6 +199,7 @@ class ShadowsAndGround:
                 # the light sits outside the objects' sphere: a closed mesh's nearest faces face it
                 self._draw_faces(vao, front_only=closed)
         ctx.polygon_offset = (0.0, 0.0)
+        ctx.disable(moderngl.DEPTH_TEST)  # the context is shared: GL's default state until a frame sets its own
         self._shadow_pass_done = True
 
     def _bind_lights(self, prog: moderngl.Program, unit: int) -> None:
