@@ -123,3 +123,17 @@ def test_residual_gl_prefilter_skipping_unread_mips_is_exact(roughness, size):
     got = el._prefilter(chain, size, roughness, ctx)
     assert got.shape == (6, size, size, 3)
     assert np.array_equal(got, want)
+
+
+@pytest.mark.parametrize("layout", ["fortran", "float64", "float16"])
+def test_extract_is_the_reference_on_other_layouts_and_dtypes(layout):
+    """The residual is written into a C-ordered float32 copy of the input: any layout or dtype in, the
+    reference's numbers out."""
+    faces = _envs()[0]
+    x = {"fortran": np.asfortranarray(faces), "float64": faces.astype(np.float64),
+         "float16": faces.astype(np.float16)}[layout]
+    want = extract_reference(x, 64, el.THRESHOLD_OWN, el.RADIUS, el.MIN_SHARE_OWN)
+    got = el.extract(x, 64, el.THRESHOLD_OWN, el.RADIUS, el.MIN_SHARE_OWN)
+    assert len(want[0]) > 0
+    for g, w in zip(got, want, strict=True):
+        assert g.dtype == w.dtype and np.array_equal(g, w)

@@ -88,10 +88,9 @@ def extract(faces: np.ndarray, count: int = MAX_LIGHTS, threshold: float | None 
         taken[member] = True
     if not dirs:
         return np.zeros((0, 3)), np.zeros((0, 3)), faces
-    residual = rgb.copy()
-    residual[idx[taken]] -= excess[taken]
-    out = np.asarray(faces, np.float32).copy()
-    out[..., :3] = residual.reshape(f.shape)
+    out = np.array(faces, np.float32, order="C")  # the residual: the input but where a light took its excess
+    flat = out.reshape(-1, out.shape[-1])
+    flat[idx[taken], :3] = rgb[idx[taken]] - excess[taken]
     return np.array(dirs), np.array(energies), out
 
 
