@@ -1,8 +1,8 @@
 """The issue-10 chain's probe-independent steps (render setup, frame, PNG write, SCurve, Bloom) against a
 baseline revision, in one interleaved run.
 
-Each round runs `nodeibl run` of `bench_scale.chain_graph()` (`--jobs 1`, serial, so the steps do not
-overlap) once with this checkout and once with the baseline (`git archive REV` into a temporary folder,
+Each round runs `nodeibl run` of `bench_scale.chain_graph()` (`--jobs 1` unless told: serial, so the steps
+do not overlap) once with this checkout and once with the baseline (`git archive REV` into a temporary folder,
 put first on PYTHONPATH), alternating which goes first. A wrapper times these functions in the child
 (wall seconds, cold: what one `nodeibl run` pays):
 
@@ -15,7 +15,7 @@ plus the node times of `--timings`, the process wall (process start to exit) and
 system, every thread: llvmpipe's too; steadier than wall on a loaded machine). Prints the minimum and
 median over rounds of each, the ratio baseline / ours, the PNG sizes and the load average before and after.
 
-    python benchmarks/bench_chain_fixed.py [--probe PATH] [--base REV] [--rounds 3]
+    python benchmarks/bench_chain_fixed.py [--probe PATH] [--base REV] [--rounds 3] [--jobs N]
 """
 
 from __future__ import annotations
@@ -80,13 +80,13 @@ def baseline_tree(rev: str, folder: Path) -> Path:
     return folder
 
 
-def run_once(tree: Path | None, graph: Path, probe: Path, out: Path) -> dict:
+def run_once(tree: Path | None, graph: Path, probe: Path, out: Path, jobs: str) -> dict:
     env = dict(os.environ)
     if tree is not None:
         env["PYTHONPATH"] = str(tree) + os.pathsep + env.get("PYTHONPATH", "")
     steps = ",".join(f"{m}:{q}" for m, q in STEPS)
     cmd = [sys.executable, "-c", _RUNNER, steps, "run", str(graph), "--set", f"load.path={probe}", "-o", str(out),
-           "--jobs", "1", "--timings"]
+           *(["--jobs", jobs] if jobs else []), "--timings"]
     t, before = time.perf_counter(), resource.getrusage(resource.RUSAGE_CHILDREN)
     res = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=graph.parent)
     wall, after = time.perf_counter() - t, resource.getrusage(resource.RUSAGE_CHILDREN)
@@ -110,6 +110,8 @@ def main() -> None:
     ap.add_argument("--base", help="baseline git revision (default: this branch's point on main, "
                                    "`git merge-base HEAD main`: other work merged into main since stays out)")
     ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--jobs", default="1", help="`run --jobs` (default 1: serial, clean step times; '' for the "
+                                               "default, concurrent)")
     args = ap.parse_args()
     if args.base is None:
         args.base = subprocess.run(["git", "-C", str(ROOT), "merge-base", "HEAD", "main"], capture_output=True,
@@ -126,11 +128,11 @@ def main() -> None:
         for r in range(args.rounds):
             order = [("base", base), ("ours", None)]
             for name, tree in order if r % 2 == 0 else order[::-1]:
-                runs[name].append(run_once(tree, graph, probe, tmp / f"{name}.png"))
+                runs[name].append(run_once(tree, graph, probe, tmp / f"{name}.png", args.jobs))
                 print(f"  round {r + 1} {name}: {runs[name][-1]['process wall']:.2f} s", flush=True)
         load1 = os.getloadavg()
     keys = [k for k in runs["ours"][0] if k != "png bytes"]
-    print(f"\nbase {args.base[:12]}, probe {probe.name}, {args.rounds} rounds, --jobs 1; "
+    print(f"\nbase {args.base[:12]}, probe {probe.name}, {args.rounds} rounds, --jobs {args.jobs or 'default'}; "
           f"load average {load0[0]:.2f} -> {load1[0]:.2f}")
     head = ("base min", "ours min", "ratio", "", "base med", "ours med", "ratio")
     print(f"{'step (ms; ratio = base / ours)':30s} " + " ".join(f"{h:>9s}" if h else "" for h in head))
