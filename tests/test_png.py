@@ -1,8 +1,6 @@
-"""Our PNG encoder (io/png.py) and the 8-bit writer on it: every decoder reads back the exact pixels."""
+"""The 8-bit PNG writer (OpenImageIO, zlib level 1, Up filter): every decoder reads back the exact pixels."""
 
 from __future__ import annotations
-
-import io
 
 import numpy as np
 import OpenImageIO as oiio
@@ -10,60 +8,6 @@ import pytest
 from PIL import Image
 
 from nodeibl.io import images
-from nodeibl.io.png import encode_png, up_filtered
-
-
-def _pil(data: bytes) -> np.ndarray:
-    return np.asarray(Image.open(io.BytesIO(data)))
-
-
-@pytest.mark.parametrize("channels", [1, 2, 3, 4])
-@pytest.mark.parametrize("shape", [(1, 1), (7, 5), (33, 64)])
-def test_encode_png_round_trips_through_pillow_and_oiio(tmp_path, channels, shape):
-    rng = np.random.default_rng(channels * 100 + shape[0])
-    px = rng.integers(0, 256, shape + (channels,), dtype=np.uint8)
-    px[0] = 255  # the Up filter wraps modulo 256 below a bright row and above a dark one
-    if shape[0] > 1:
-        px[1] = 0
-    data = encode_png(px, 1)
-    got = _pil(data)
-    assert np.array_equal(got.reshape(px.shape), px)
-    path = tmp_path / "x.png"
-    path.write_bytes(data)
-    config = oiio.ImageSpec()
-    config.attribute("oiio:UnassociatedAlpha", 1)  # as stored (OIIO premultiplies by default)
-    inp = oiio.ImageInput.open(str(path), config)
-    try:
-        assert inp.spec().nchannels == channels
-        assert np.array_equal(np.asarray(inp.read_image(oiio.UINT8)).reshape(px.shape), px)
-    finally:
-        inp.close()
-
-
-def test_encode_png_grey_2d_and_levels():
-    px = (np.add.outer(np.arange(40), np.arange(50)) % 256).astype(np.uint8)  # a smooth ramp
-    fast, small = encode_png(px, 1), encode_png(px, 9)
-    assert np.array_equal(_pil(fast), px) and np.array_equal(_pil(small), px)
-    assert len(small) <= len(fast)
-    assert len(encode_png(px, 0)) > px.size  # stored: every byte and a filter byte a row
-
-
-def test_up_filter_is_the_difference_to_the_row_above():
-    px = np.array([[[10, 200, 3]], [[5, 250, 3]], [[0, 0, 255]]], np.uint8)  # 3 rows, 1 pixel
-    f = up_filtered(px)
-    assert f.shape == (3, 4) and np.all(f[:, 0] == 2)
-    assert f[0, 1:].tolist() == [10, 200, 3]
-    assert f[1, 1:].tolist() == [(5 - 10) % 256, 50, 0]
-    assert f[2, 1:].tolist() == [(0 - 5) % 256, (0 - 250) % 256, 252]
-
-
-@pytest.mark.parametrize("bad", [np.zeros((4, 4, 3), np.float32), np.zeros((4, 4, 5), np.uint8),
-                                 np.zeros((0, 4, 3), np.uint8), np.zeros((2, 2, 2, 2), np.uint8)])
-def test_encode_png_refuses_what_it_cannot_write(bad):
-    with pytest.raises(ValueError):
-        encode_png(bad, 1)
-    with pytest.raises(ValueError, match="level"):
-        encode_png(np.zeros((2, 2, 3), np.uint8), 10)
 
 
 @pytest.mark.parametrize("display_referred", [True, False])
@@ -84,3 +28,15 @@ def test_write_image_png_holds_the_8bit_encoding(tmp_path, display_referred):
     if display_referred:
         assert got[0, 0, 0] == 0 and got[0, 1, 1] == 255 and got[0, 2, 2] == 0 and got[1, 0, 0] == 0
     assert not list(tmp_path.glob(".*"))  # atomic: no temp file left behind
+
+
+def test_png_writer_level_and_filter_round_trip_through_oiio(tmp_path):
+    px = (np.add.outer(np.arange(40), np.arange(50))[..., None] % 256 / 255.0).repeat(3, axis=2).astype(np.float32)
+    path = images.write_image(tmp_path / "ramp.png", px, display_referred=True)
+    inp = oiio.ImageInput.open(str(path))
+    try:
+        got = np.asarray(inp.read_image(oiio.UINT8))
+    finally:
+        inp.close()
+    assert np.array_equal(got, images.encode_8bit(px, True))
+    assert images.PNG_COMPRESS_LEVEL == 1

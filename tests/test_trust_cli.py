@@ -163,12 +163,11 @@ def test_save_exposure_overflow_is_a_node_error_not_a_crash(tmp_path):
 
 
 def test_disk_full_on_png_and_report_writes_is_one_line(tmp_path, probe_graph, capsys, monkeypatch):
-    import pathlib
 
     def full(*a, **k):
         raise OSError(errno.ENOSPC, "No space left on device")
 
-    monkeypatch.setattr(pathlib.Path, "write_bytes", full)  # the PNG writer's (io/png.py) bytes hit a full disk
+    monkeypatch.setattr("nodeibl.io.images._write_png", full)  # the PNG writer's bytes hit a full disk
     one_error(capsys, 1, main(["run", str(probe_graph), "-o", str(tmp_path / "o.png")]), "No space left")
     assert not list(tmp_path.glob(".o.*")) and not (tmp_path / "o.png").exists()
     monkeypatch.setattr("nodeibl.io.atomic.os.replace", full)

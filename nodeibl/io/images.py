@@ -290,10 +290,12 @@ def _write_float(path: Path, px: np.ndarray, precision: str = "auto") -> None:
             raise InputError(f"{path}: write failed ({oiio.geterror()})")
 
 
-#: zlib level of written PNGs (0-9): what `run -o x.png`, Save and the figures get. 1 with our Up-filtered
-#: encoder (io/png.py): a 1024^2 render in ~35 ms, not ~105 ms (Pillow, level 3) + ~45 ms importing imageio;
-#: files ~13 % larger (the issue-10 chain's frame: 813 KB against 719 KB)
+#: zlib level of written PNGs (0-9): what `run -o x.png`, Save and the figures get. Level 1 with libpng's
+#: Up filter on every row (OpenImageIO's `png:filter`): a 1024^2 render in ~32 ms, where Pillow through
+#: imageio (adaptive filters, level 3) took ~105 ms plus ~45 ms to import imageio; files ~15 % larger
+#: (the issue-10 chain's frame: 855 KB against 725 KB)
 PNG_COMPRESS_LEVEL = 1
+_PNG_FILTER_UP = 16  # libpng's PNG_FILTER_UP flag
 
 
 def encode_8bit(px: np.ndarray, display_referred: bool) -> np.ndarray:
@@ -316,10 +318,26 @@ def _write_ldr(path: Path, px: np.ndarray, display_referred: bool) -> None:
     ext = path.suffix.lower()
     with atomic_path(path) as tmp:
         if ext == ".png":
-            from .png import encode_png
-
-            tmp.write_bytes(encode_png(data, PNG_COMPRESS_LEVEL))
+            _write_png(tmp, data, path)
             return
         import imageio.v3 as iio
 
         iio.imwrite(tmp, data, extension=ext)
+
+
+def _write_png(tmp: Path, data: np.ndarray, path: Path) -> None:
+    """(H, W, C) uint8 to a PNG at `tmp` with OpenImageIO (already loaded for every HDR format): zlib
+    level PNG_COMPRESS_LEVEL, the Up filter on every row."""
+    import OpenImageIO as oiio
+
+    h, w, c = data.shape
+    spec = oiio.ImageSpec(w, h, c, oiio.UINT8)
+    spec.attribute("png:compressionLevel", PNG_COMPRESS_LEVEL)
+    spec.attribute("png:filter", _PNG_FILTER_UP)
+    out = oiio.ImageOutput.create(str(tmp))
+    if out is None or not out.open(str(tmp), spec):
+        raise InputError(f"{path}: cannot write ({oiio.geterror()})")
+    ok = out.write_image(np.ascontiguousarray(data))
+    out.close()
+    if not ok:
+        raise InputError(f"{path}: write failed ({oiio.geterror()})")
