@@ -146,7 +146,7 @@ ORBIT_CAMERA = (
 @register
 class RenderToFBO(NodeType):
     type_name = "RenderToFBO"
-    version = 10  # 2: `depth` output + interreflection switch; 3: two-interface refraction, shadow_rest = nearest;
+    version = 11  # 2: `depth` output + interreflection switch; 3: two-interface refraction, shadow_rest = nearest;
     # 4: pbr realtime reads the chain along the dominant direction, accurate takes 256 samples;
     # 5: shadow_rest = cluster by default (soft contact shadows where `nearest` drew a black disc);
     # 6: two-interface glass follows 3 internal bounces past the exit (was: one, leaving along R2);
@@ -155,7 +155,8 @@ class RenderToFBO(NodeType):
     # light shows the environment's mean (was: the sphere fit, and env(R2) past the critical angle);
     # 9: realtime pbr lifts its read direction off the horizon (material.py `horizon_lift`)
     # 10: glass's trapped light shows the cube's exact solid-angle mean (was a 4096-direction estimate:
-    # 41 % off on grace, whose sun few directions hit)
+    # 41 % off on grace, whose sun few directions hit); 11: the ground's shadow ratio clamped at 1 and pbr's
+    # split-sum table from the GPU pass (float noise, <= 1e-4)
     category = "Render"
     uses_gl = True
     doc = ("Render objects over the background cube (skybox) into a float framebuffer (MSAA resolved): "
