@@ -18,8 +18,6 @@ import traceback
 from dataclasses import dataclass, field
 from typing import Any
 
-import networkx as nx
-
 from .cache import DiskCache, MemoryCache, Outputs, code_fingerprint, file_digest
 from .context import DEFAULT_MEMORY_LIMIT, CancelToken, ComputeContext, ProgressCallback
 from .datatypes import ANY, type_of, value_nbytes
@@ -27,6 +25,7 @@ from .errors import Cancelled, GraphError, InputError, NodeiblError, Problem
 from .graph import Edge, Graph, Node
 from .io.paths import WritePolicy, resolve_param_path
 from .registry import NodeType, Registry
+from .topo import CycleError, ancestors, topological_order
 
 COMPUTED, CACHED, ERROR, BLOCKED = "computed", "cached", "error", "blocked"
 
@@ -203,16 +202,16 @@ class Engine:
             targets = [targets]
         for t in targets:
             graph.node(t)
-        dg = graph.digraph()
+        pairs = [(e.src, e.dst) for e in graph.edges]  # graph.digraph() without networkx (nodeibl.topo)
         incoming: dict[str, list[Edge]] = {nid: [] for nid in graph.nodes}
         for e in graph.edges:
             incoming[e.dst].append(e)
         needed: set[str] = set(targets)
         for t in targets:
-            needed |= nx.ancestors(dg, t)
+            needed |= ancestors(pairs, t)
         try:
-            order = [n for n in nx.topological_sort(dg) if n in needed]
-        except nx.NetworkXUnfeasible:
+            order = [n for n in topological_order(graph.nodes, pairs) if n in needed]
+        except CycleError:
             raise GraphError(graph.problems() or [Problem("edges", "the graph has a cycle")]) from None
         classes = {nid: self._class(graph, graph.nodes[nid]) for nid in order}
         keys: dict[str, str] = {}
