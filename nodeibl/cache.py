@@ -10,6 +10,7 @@ Input files are keyed by a BLAKE3 digest of their bytes, memoised per process by
 from __future__ import annotations
 
 import hashlib
+import importlib.util
 import io
 import json
 import os
@@ -198,11 +199,14 @@ def code_fingerprint() -> str:
         pkg = Path(__file__).resolve().parent
         roots = [pkg]
         for sub in ("nodes", "algo", "io", "shaders"):
+            # the folder only: importing nodeibl.nodes would not import the families any more, but
+            # find_spec runs nothing at all
             try:
-                mod = __import__(f"nodeibl.{sub}", fromlist=["__file__"])
-                roots.append(Path(mod.__path__[0]).resolve())
+                spec = importlib.util.find_spec(f"nodeibl.{sub}")
             except ImportError:
                 continue
+            if spec is not None and spec.submodule_search_locations:
+                roots.append(Path(list(spec.submodule_search_locations)[0]).resolve())
         h = hashlib.sha256(__version__.encode())
         seen: set[Path] = set()
         for root in roots:

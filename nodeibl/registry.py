@@ -20,9 +20,13 @@ Node logic never imports Qt.
 
 from __future__ import annotations
 
+import importlib
+import importlib.util
+import re
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
+from pathlib import Path
 from typing import TYPE_CHECKING, Any, ClassVar
 
 from .datatypes import is_known_type
@@ -224,10 +228,12 @@ class Registry:
     (and its children) only, so nothing leaks into the process-wide catalogue.
     """
 
-    def __init__(self, parent: Registry | None = None, loader: Callable[[], None] | None = None) -> None:
+    def __init__(self, parent: Registry | None = None, loader: Callable[[], None] | None = None,
+                 finder: Callable[[str], None] | None = None) -> None:
         self._types: dict[str, type[NodeType]] = {}
         self._parent = parent
         self._loader = loader
+        self._finder = finder  # registers one type by name (its module only) before `loader` runs
 
     def _load(self) -> None:
         if self._loader is not None:
@@ -256,8 +262,14 @@ class Registry:
         return cls
 
     def get(self, type_name: str) -> type[NodeType] | None:
-        self._load()
         cls = self._types.get(type_name)
+        if cls is None and self._loader is not None:
+            if self._finder is not None:
+                self._finder(type_name)
+                cls = self._types.get(type_name)
+            if cls is None:
+                self._load()
+                cls = self._types.get(type_name)
         if cls is None and self._parent is not None:
             cls = self._parent.get(type_name)
         return cls
@@ -278,11 +290,48 @@ class Registry:
 
 
 def _load_builtin_nodes() -> None:
-    from . import nodes  # noqa: F401  (importing registers every built-in family)
+    from .nodes import load_all
+
+    with registering_into(BUILTINS):
+        load_all()
+
+
+_TYPE_NAME = re.compile(r'^\s+type_name\s*=\s*"([^"]+)"', re.MULTILINE)
+_index: dict[str, str] | None = None
+
+
+def builtin_index() -> dict[str, str]:
+    """Built-in type name -> its module in `nodeibl.nodes`, read from the modules' sources (their
+    `type_name = "..."` lines) without importing any: a graph then imports only the families it
+    uses (a run of a small graph skipped ~0.1 s of node and algorithm modules). A type the scan
+    misses is still found: `get` falls back to importing every family."""
+    global _index
+    if _index is None:
+        index: dict[str, str] = {}
+        spec = importlib.util.find_spec("nodeibl.nodes")  # the package's folder, not executed
+        for folder in (spec.submodule_search_locations or []) if spec is not None else []:
+            for path in sorted(Path(folder).glob("*.py")):
+                if path.name.startswith("_"):
+                    continue
+                try:
+                    text = path.read_text(encoding="utf-8")
+                except OSError:
+                    continue
+                for name in _TYPE_NAME.findall(text):
+                    index.setdefault(name, path.stem)
+        _index = index
+    return _index
+
+
+def _find_builtin(type_name: str) -> None:
+    module = builtin_index().get(type_name)
+    if module is not None:
+        with registering_into(BUILTINS):
+            importlib.import_module(f"nodeibl.nodes.{module}")
 
 
 #: The built-in node types; the default catalogue of `Graph` and `Engine`.
-BUILTINS = Registry(loader=_load_builtin_nodes)
+BUILTINS = Registry(loader=_load_builtin_nodes, finder=_find_builtin)
 
 
 _target: list[Registry] = [BUILTINS]  # where `@register` puts types: BUILTINS unless redirected
