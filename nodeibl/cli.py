@@ -19,8 +19,19 @@ from .registry import BUILTINS, Registry
 from .usage import MAX_EXPOSURE, check_number, memory_size
 from .writers import write_report
 
+#: commands parsed without the batch/bake subparsers, whose modules (`nodeibl.batch`, `nodeibl.bake`:
+#: ~25 ms of imports) load only when the command line names them or no command (the full help)
+_LIGHT_COMMANDS = ("run", "validate", "nodes", "info", "gui")
 
-def _parser() -> argparse.ArgumentParser:
+
+def _command_word(argv: list[str]) -> str | None:
+    """The first word that is not an option: the sub-command (the top level has only flags)."""
+    return next((a for a in argv if not a.startswith("-")), None)
+
+
+def _parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The full parser; with a light `command` named, one without the batch/bake subparsers (the
+    same parse for that command, without importing their modules)."""
     p = argparse.ArgumentParser(prog="nodeibl", description="Node-graph image-based lighting.")
     p.add_argument("--debug", action="store_true", help="show Python tracebacks on errors")
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
@@ -65,6 +76,8 @@ def _parser() -> argparse.ArgumentParser:
     gui.add_argument("--screenshot", metavar="PNG", help="open, evaluate, save a screenshot, exit")
     gui.add_argument("--cache-memory", default="2G", metavar="SIZE",
                      help="bound of the editor's in-memory result cache (512M, 2G, bytes with B; default 2G)")
+    if command in _LIGHT_COMMANDS:
+        return p
     from .batch import add_batch_parser  # Dask itself is imported only when a batch runs
 
     add_batch_parser(sub)
@@ -82,7 +95,7 @@ def main(argv: list[str] | None = None, registry: Registry | None = None) -> int
             stream.reconfigure(errors="backslashreplace")  # type: ignore[union-attr]
         except (AttributeError, ValueError):
             pass
-    parser = _parser()
+    parser = _parser(_command_word(sys.argv[1:] if argv is None else list(argv)))
     try:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # argparse: 0 for --help, 2 for usage errors
@@ -91,11 +104,13 @@ def main(argv: list[str] | None = None, registry: Registry | None = None) -> int
         parser.print_help(sys.stderr)
         return EXIT_USAGE
     args.registry = registry
-    from .bake import cmd_bake
-    from .batch import cmd_batch
-
-    handler = {"run": cmd_run, "validate": cmd_validate, "nodes": cmd_nodes, "info": cmd_info,
-               "gui": cmd_gui, "batch": cmd_batch, "bake": cmd_bake}[args.command]
+    if args.command == "batch":
+        from .batch import cmd_batch as handler
+    elif args.command == "bake":
+        from .bake import cmd_bake as handler
+    else:
+        handler = {"run": cmd_run, "validate": cmd_validate, "nodes": cmd_nodes, "info": cmd_info,
+                   "gui": cmd_gui}[args.command]
     try:
         return handler(args)
     except UsageError as exc:
