@@ -8,12 +8,14 @@ file name, never a path, so nothing outside the package is ever compiled.
 
 from __future__ import annotations
 
+import ctypes
 import os
 import re
 import threading
 from importlib import resources
 
 import moderngl
+import numpy as np
 
 from .errors import NodeiblError
 
@@ -109,3 +111,80 @@ def fullscreen_quad(prog: moderngl.Program) -> moderngl.VertexArray:
     if key not in progs:
         progs[key] = ctx.vertex_array(prog, [])
     return progs[key]
+
+
+# GL enums for `texture_cube_levels` (moderngl has no call that allocates a cube's mip levels)
+_GL_TEXTURE0 = 0x84C0
+_GL_TEXTURE_CUBE_MAP = 0x8513
+_GL_TEXTURE_CUBE_MAP_POSITIVE_X = 0x8515
+_GL_TEXTURE_MAX_LEVEL = 0x813D
+_GL_RGBA32F = 0x8814
+_GL_RGB = 0x1907
+_GL_FLOAT = 0x1406
+_GL_UNPACK_ALIGNMENT = 0x0CF5
+_GL_PIXEL_UNPACK_BUFFER = 0x88EC
+_GL_NO_ERROR = 0
+
+
+def _gl_functions(ctx: moderngl.Context) -> dict[str, ctypes._CFuncPtr] | None:
+    """The few raw GL entry points `texture_cube_levels` calls, from the context's own loader (the
+    same driver moderngl uses); None where the backend has no loader."""
+    progs = _local.__dict__.setdefault("programs", {})
+    key = ("gl-functions", id(ctx))
+    if key not in progs:
+        void, u32, i32, ptr = None, ctypes.c_uint32, ctypes.c_int32, ctypes.c_void_p
+        sigs = {
+            "glActiveTexture": (void, u32), "glBindTexture": (void, u32, u32),
+            "glBindBuffer": (void, u32, u32), "glPixelStorei": (void, u32, i32),
+            "glTexParameteri": (void, u32, u32, i32), "glGetError": (u32,),
+            "glTexImage2D": (void, u32, i32, i32, i32, i32, i32, u32, u32, ptr),
+        }
+        funcs: dict[str, ctypes._CFuncPtr] | None = {}
+        try:
+            load = ctx.mglo._context.load
+            for name, (res, *args) in sigs.items():
+                addr = load(name)
+                if not addr:
+                    raise AttributeError(name)
+                funcs[name] = ctypes.CFUNCTYPE(res, *args)(addr)
+        except (AttributeError, TypeError):
+            funcs = None
+        progs[key] = funcs
+    return progs[key]
+
+
+def texture_cube_levels(levels: list[np.ndarray]) -> moderngl.TextureCube | None:
+    """An RGBA32F cube texture (this thread's context) holding `levels` (each (6, m, m, 3) float32,
+    m halving from N to 1) as its mip levels, or None when raw GL calls are not available (callers
+    then allocate with `build_mipmaps` and write the levels themselves).
+
+    Why raw glTexImage2D: moderngl writes only level 0 of a cube, and allocating the others with
+    `build_mipmaps` costs ~90 ms the first time in a process on llvmpipe (Mesa compiles its
+    mipmap-generation blit), more than uploading a 512^2 chain. Faces are rows t, columns s, as
+    `TextureCube.write` takes them; alpha reads 1."""
+    ctx = gl_context()
+    gl = _gl_functions(ctx)
+    if gl is None:
+        return None
+    n = levels[0].shape[1]
+    tex = ctx.texture_cube((n, n), 4, dtype="f4")
+    try:
+        gl["glGetError"]()  # clear a stale error, so the check below is ours
+        gl["glActiveTexture"](_GL_TEXTURE0 + ctx.default_texture_unit)  # the unit moderngl writes through
+        gl["glBindTexture"](_GL_TEXTURE_CUBE_MAP, tex.glo)
+        gl["glBindBuffer"](_GL_PIXEL_UNPACK_BUFFER, 0)
+        gl["glPixelStorei"](_GL_UNPACK_ALIGNMENT, 4)
+        for level, faces in enumerate(levels):
+            m = faces.shape[1]
+            data = np.ascontiguousarray(faces, dtype=np.float32)
+            for f in range(6):
+                gl["glTexImage2D"](_GL_TEXTURE_CUBE_MAP_POSITIVE_X + f, level, _GL_RGBA32F, m, m, 0, _GL_RGB,
+                                   _GL_FLOAT, data[f].ctypes.data)
+        gl["glTexParameteri"](_GL_TEXTURE_CUBE_MAP, _GL_TEXTURE_MAX_LEVEL, len(levels) - 1)
+        err = gl["glGetError"]()
+        if err != _GL_NO_ERROR:
+            raise moderngl.Error(f"glTexImage2D failed (GL error 0x{err:04X})")
+    except BaseException:
+        tex.release()
+        raise
+    return tex

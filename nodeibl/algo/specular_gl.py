@@ -47,28 +47,37 @@ class ChainTexture:
     """A source mip chain (N, N/2, ..., 1; N a power of two) as one mipmapped float cube texture."""
 
     def __init__(self, ctx: moderngl.Context, chain: list[np.ndarray]) -> None:
-        from nodeibl.gl import compute_shader
+        from nodeibl.gl import gl_context, texture_cube_levels
 
         n = chain[0].shape[1]
         self.ctx = ctx
-        self.tex = ctx.texture_cube((n, n), 4, dtype="f4")
-        self.tex.build_mipmaps(0, len(chain) - 1)  # allocates every level; overwritten below
+        rgb = [_rgb(faces) for faces in chain]
+        tex = texture_cube_levels(rgb) if ctx is gl_context() else None
+        self.tex = tex if tex is not None else self._stored(ctx, rgb)
+        self.tex.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
+        self.size = n
+
+    @staticmethod
+    def _stored(ctx: moderngl.Context, chain: list[np.ndarray]) -> moderngl.TextureCube:
+        """The levels written by `cube_store.comp` into `build_mipmaps`' allocation (where raw GL
+        calls are unavailable)."""
+        from nodeibl.gl import compute_shader
+
+        n = chain[0].shape[1]
+        tex = ctx.texture_cube((n, n), 4, dtype="f4")
+        tex.build_mipmaps(0, len(chain) - 1)  # allocates every level; overwritten below
         store = compute_shader("cube_store.comp")
         for level, faces in enumerate(chain):
             m = faces.shape[1]
             rgba = np.zeros((6, m, m, 4), np.float32)
-            c = min(3, faces.shape[3])
-            rgba[..., :c] = faces[..., :c]
-            if c == 1:
-                rgba[..., 1:3] = faces[..., :1]
+            rgba[..., :3] = faces
             with GLOwner() as own:
                 own.add(ctx.buffer(rgba.tobytes())).bind_to_storage_buffer(0)
-                self.tex.bind_to_image(0, read=False, write=True, level=level)
+                tex.bind_to_image(0, read=False, write=True, level=level)
                 store["size"] = m
                 store.run(group_x=(6 * m * m + 63) // 64)
                 ctx.memory_barrier()
-        self.tex.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
-        self.size = n
+        return tex
 
     def release(self) -> None:
         self.tex.release()
@@ -78,6 +87,18 @@ class ChainTexture:
 
     def __exit__(self, *exc: object) -> None:
         self.release()
+
+
+def _rgb(faces: np.ndarray) -> np.ndarray:
+    """(6, m, m, 3) float32 of a level: grey broadcast to RGB, a missing third channel 0."""
+    c = min(3, faces.shape[3])
+    if c == 3 and faces.shape[3] == 3 and faces.dtype == np.float32:
+        return faces
+    out = np.zeros((*faces.shape[:3], 3), np.float32)
+    out[..., :c] = faces[..., :c]
+    if c == 1:
+        out[..., 1:3] = faces[..., :1]
+    return out
 
 
 def prefilter_level_gl(env: ChainTexture, size: int, roughness: float, samples: int) -> np.ndarray:

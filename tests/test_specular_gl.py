@@ -1,0 +1,49 @@
+"""SpecularConvolve's GPU chain texture: the raw glTexImage2D upload holds the same texels as the
+compute-shader store into `build_mipmaps`' allocation (the fallback), so every prefiltered level
+is bit-identical; grey and two-channel levels keep their old RGB expansion."""
+
+from __future__ import annotations
+
+import moderngl
+import numpy as np
+import pytest
+
+from nodeibl.algo import specular, specular_gl
+from nodeibl.gl import GLUnavailable, gl_context, texture_cube_levels
+
+
+@pytest.fixture(scope="module")
+def ctx():
+    try:
+        return gl_context()
+    except GLUnavailable as exc:
+        pytest.skip(str(exc))
+
+
+def _stored(ctx, chain) -> specular_gl.ChainTexture:
+    env = specular_gl.ChainTexture.__new__(specular_gl.ChainTexture)
+    env.ctx, env.size = ctx, chain[0].shape[1]
+    env.tex = specular_gl.ChainTexture._stored(ctx, [specular_gl._rgb(c) for c in chain])
+    env.tex.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
+    return env
+
+
+@pytest.mark.parametrize("channels", [3, 1, 2, 4])
+def test_direct_upload_equals_the_store_pass(ctx, channels):
+    rng = np.random.default_rng(channels)
+    chain = specular.source_chain(rng.random((6, 16, 16, channels)).astype(np.float32) * 4.0)
+    assert texture_cube_levels([specular_gl._rgb(c) for c in chain]) is not None  # the fast path runs here
+    with specular_gl.ChainTexture(ctx, chain) as new, _stored(ctx, chain) as old:
+        for r in (0.25, 0.6, 1.0):
+            a = specular_gl.prefilter_level_gl(new, 4, r, 32)
+            b = specular_gl.prefilter_level_gl(old, 4, r, 32)
+            assert np.array_equal(a, b)
+            ref = specular.prefilter_level([specular_gl._rgb(c) for c in chain], 4, r, 32)
+            assert np.abs(a - ref).max() < 1e-4 * np.abs(ref).max()
+
+
+def test_rgb_expansion():
+    grey = np.full((6, 2, 2, 1), 3.0, np.float32)
+    assert np.all(specular_gl._rgb(grey) == 3.0)
+    two = np.ones((6, 2, 2, 2), np.float32)
+    assert np.all(specular_gl._rgb(two)[..., 2] == 0.0) and np.all(specular_gl._rgb(two)[..., :2] == 1.0)
