@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from nodeibl.algo import cubemap, irradiance, pyramid, sh, specular, specular_gl
+from nodeibl.algo import box_mips, cubemap, irradiance, pyramid, sh, specular, specular_gl
 from nodeibl.color import as_rgb
 from nodeibl.datatypes import SH, Cube, Image
 from nodeibl.gl import GLUnavailable
@@ -99,7 +99,8 @@ class DiffuseConvolve(NodeType):
             src = rgb(value.faces)
             # SH9 of the cube's solid-angle box mip at SH_SOURCE_SIZE: the nine smooth harmonics barely
             # vary inside a block (coefficients within 1e-4 of the full cube's), at 1/16 of the cost
-            coeffs = sh.project_cube(pyramid.reduce_cube(src, SH_SOURCE_SIZE) if src.shape[1] > SH_SOURCE_SIZE
+            # (box_mips.reduce_pow2: reduce_cube by halving where the factor is a power of two, ~2x faster)
+            coeffs = sh.project_cube(box_mips.reduce_pow2(src, SH_SOURCE_SIZE) if src.shape[1] > SH_SOURCE_SIZE
                                      and src.shape[1] % SH_SOURCE_SIZE == 0 else src)
             meta = dict(value.meta)
         else:

@@ -48,15 +48,3 @@ def test_rgb_expansion():
     two = np.ones((6, 2, 2, 2), np.float32)
     assert np.all(specular_gl._rgb(two)[..., 2] == 0.0) and np.all(specular_gl._rgb(two)[..., :2] == 1.0)
 
-
-@pytest.mark.parametrize("n", [2, 8, 64])
-def test_halve_cube_is_reduce_cube(n):
-    from nodeibl.algo import pyramid
-
-    src = np.random.default_rng(n).random((6, n, n, 3)).astype(np.float32) * 100.0
-    a = specular.halve_cube(src)
-    b = pyramid.reduce_cube(src, n // 2)
-    assert a.shape == b.shape and a.dtype == np.float32
-    assert np.abs(a / b - 1.0).max() < 2e-6
-    const = np.full((6, n, n, 1), 0.7, np.float32)
-    assert np.allclose(specular.halve_cube(const), 0.7, rtol=1e-6)

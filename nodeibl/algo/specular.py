@@ -124,7 +124,8 @@ def tangent_frames(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def source_chain(faces: np.ndarray) -> list[np.ndarray]:
     """Box-filtered mips of a cube (N, N/2, ..., 1; solid-angle weighted, exact when N halves evenly;
-    float32 passes: `halve_cube`, else `pyramid.reduce_cube`)."""
+    float32 passes: `box_mips.halve_cube`, else `pyramid.reduce_cube`)."""
+    from .box_mips import halve_cube
     from .pyramid import reduce_cube
 
     chain = [np.asarray(faces, dtype=np.float32)]
@@ -132,30 +133,6 @@ def source_chain(faces: np.ndarray) -> list[np.ndarray]:
         n = chain[-1].shape[1]
         chain.append(halve_cube(chain[-1]) if n % 2 == 0 else reduce_cube(chain[-1], max(1, n // 2)))
     return chain
-
-
-@lru_cache(maxsize=16)
-def _halving_weights(n: int) -> tuple[np.ndarray, np.ndarray]:
-    """(n, n) float32 texel solid angles of a face and (n/2, n/2) the sums of their 2x2 blocks."""
-    w = cubemap.texel_solid_angles(n)[0].astype(np.float32)
-    rows = w[0::2] + w[1::2]
-    den = rows[:, 0::2] + rows[:, 1::2]
-    w.setflags(write=False)
-    den.setflags(write=False)
-    return w, den
-
-
-def halve_cube(faces: np.ndarray) -> np.ndarray:
-    """(6, n, n, C) float32 -> (6, n/2, n/2, C): each 2x2 block's solid-angle-weighted mean, what
-    `pyramid.reduce_cube(faces, n // 2)` computes (to float32 rounding, ~4e-7), ~3x faster: strided
-    adds of rows then columns instead of a reshaped two-axis sum (512^2: ~16 ms, not ~50-100 ms)."""
-    faces = np.asarray(faces, dtype=np.float32)
-    w, den = _halving_weights(faces.shape[1])
-    fw = faces * w[None, :, :, None]
-    rows = fw[:, 0::2] + fw[:, 1::2]
-    out = rows[:, :, 0::2] + rows[:, :, 1::2]
-    out /= den[None, :, :, None]
-    return out
 
 
 def level_zero(chain: list[np.ndarray], size: int) -> np.ndarray:
