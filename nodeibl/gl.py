@@ -155,8 +155,8 @@ def _gl_functions(ctx: moderngl.Context) -> dict[str, ctypes._CFuncPtr] | None:
 
 def texture_cube_levels(levels: list[np.ndarray]) -> moderngl.TextureCube | None:
     """An RGBA32F cube texture (this thread's context) holding `levels` (each (6, m, m, 3) float32,
-    m halving from N to 1) as its mip levels, or None when raw GL calls are not available (callers
-    then allocate with `build_mipmaps` and write the levels themselves).
+    m halving from N to 1) as its mip levels, or None when raw GL calls are not available or the
+    driver refuses them (callers then allocate with `build_mipmaps` and write the levels themselves).
 
     Why raw glTexImage2D: moderngl writes only level 0 of a cube, and allocating the others with
     `build_mipmaps` costs ~90 ms the first time in a process on llvmpipe (Mesa compiles its
@@ -181,10 +181,10 @@ def texture_cube_levels(levels: list[np.ndarray]) -> moderngl.TextureCube | None
                 gl["glTexImage2D"](_GL_TEXTURE_CUBE_MAP_POSITIVE_X + f, level, _GL_RGBA32F, m, m, 0, _GL_RGB,
                                    _GL_FLOAT, data[f].ctypes.data)
         gl["glTexParameteri"](_GL_TEXTURE_CUBE_MAP, _GL_TEXTURE_MAX_LEVEL, len(levels) - 1)
-        err = gl["glGetError"]()
-        if err != _GL_NO_ERROR:
-            raise moderngl.Error(f"glTexImage2D failed (GL error 0x{err:04X})")
     except BaseException:
         tex.release()
         raise
+    if gl["glGetError"]() != _GL_NO_ERROR:  # a driver that refuses these uploads: the caller's fallback
+        tex.release()
+        return None
     return tex

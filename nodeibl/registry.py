@@ -223,7 +223,8 @@ def _copy(v: Any) -> Any:
 class Registry:
     """A catalogue of node types by name. Graphs and engines look types up in one of these.
 
-    `BUILTINS` holds the built-in node families (imported on first lookup). A test or a plug-in
+    `BUILTINS` holds the built-in node families (a family is imported on the first lookup of one of
+    its types, all of them for the catalogue or an unknown name). A test or a plug-in
     host makes its own with `BUILTINS.extended()`: types registered there are visible through it
     (and its children) only, so nothing leaks into the process-wide catalogue.
     """
