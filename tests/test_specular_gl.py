@@ -48,3 +48,15 @@ def test_rgb_expansion():
     two = np.ones((6, 2, 2, 2), np.float32)
     assert np.all(specular_gl._rgb(two)[..., 2] == 0.0) and np.all(specular_gl._rgb(two)[..., :2] == 1.0)
 
+
+
+def test_chain_texture_falls_back_without_raw_gl(ctx, monkeypatch):
+    import nodeibl.gl
+
+    chain = specular.source_chain(np.random.default_rng(7).random((6, 8, 8, 3)).astype(np.float32))
+    with specular_gl.ChainTexture(ctx, chain) as fast:
+        a = specular_gl.prefilter_level_gl(fast, 4, 0.5, 16)
+    monkeypatch.setattr(nodeibl.gl, "texture_cube_levels", lambda levels: None)
+    with specular_gl.ChainTexture(ctx, chain) as slow:
+        b = specular_gl.prefilter_level_gl(slow, 4, 0.5, 16)
+    assert np.array_equal(a, b)
