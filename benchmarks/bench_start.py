@@ -2,9 +2,10 @@
 process, against a baseline commit, interleaved (each case alternates ours and the baseline's
 child processes, so the VM's drift hits both). One run prints a table of medians and their ratio.
 
-    python benchmarks/bench_start.py [--baseline main] [--rounds 6] [--chain PROBE.exr]
+    python benchmarks/bench_start.py [--baseline REF] [--rounds 6] [--chain PROBE.exr]
 
-The baseline is `git archive`d into a temporary folder and imported through PYTHONPATH (its
+The baseline (default: the branch point, `git merge-base HEAD main`, so commits merged into main
+since do not count as ours) is `git archive`d into a temporary folder and imported through PYTHONPATH (its
 nodes/, shaders/ and ui/ linked in where the installed package maps them), so both sides run
 under the same interpreter, packages and Mesa. `--chain` adds issue 10's chain (`bench_scale`'s
 `chain_graph`, `--jobs 1`) on that probe.
@@ -74,10 +75,13 @@ def timed(cmd: list[str], cwd: Path, pythonpath: str | None) -> tuple[float, str
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--baseline", default="main", help="git ref to compare against (default main)")
+    ap.add_argument("--baseline", default=None, help="git ref to compare against (default: merge-base HEAD main)")
     ap.add_argument("--rounds", type=int, default=6)
     ap.add_argument("--chain", metavar="PROBE", help="also time the issue-10 chain on this probe (--jobs 1)")
     args = ap.parse_args()
+    if args.baseline is None:
+        args.baseline = subprocess.run(["git", "-C", str(ROOT), "merge-base", "HEAD", "main"], capture_output=True,
+                                       text=True, check=True).stdout.strip()[:12]
     py = sys.executable
     with tempfile.TemporaryDirectory(prefix="bench_start_") as tmp:
         tmpd = Path(tmp)
