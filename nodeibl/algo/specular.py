@@ -124,13 +124,14 @@ def tangent_frames(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def source_chain(faces: np.ndarray) -> list[np.ndarray]:
     """Box-filtered mips of a cube (N, N/2, ..., 1; solid-angle weighted, exact when N halves evenly;
-    float32 passes: `pyramid.reduce_cube`)."""
+    float32 passes: `box_mips.halve_cube`, else `pyramid.reduce_cube`)."""
+    from .box_mips import halve_cube
     from .pyramid import reduce_cube
 
     chain = [np.asarray(faces, dtype=np.float32)]
     while chain[-1].shape[1] > 1:
         n = chain[-1].shape[1]
-        chain.append(reduce_cube(chain[-1], max(1, n // 2)))
+        chain.append(halve_cube(chain[-1]) if n % 2 == 0 else reduce_cube(chain[-1], max(1, n // 2)))
     return chain
 
 
