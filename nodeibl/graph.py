@@ -15,17 +15,15 @@ import re
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
+
+import networkx as nx
 
 from .datatypes import compatible
 from .errors import GraphError, Problem, UsageError
 from .io.jsonio import parse_json_text
 from .io.paths import _show, input_file_problem
 from .registry import BUILTINS, NodeType, Registry, coerce_param, coerce_params
-from .topo import ancestors, has_cycle
-
-if TYPE_CHECKING:  # networkx is imported where it is used: ~0.16 s that `nodeibl run` never needs
-    import networkx as nx
 
 FORMAT = "nodeibl-graph"
 VERSION = 1
@@ -120,9 +118,7 @@ class Graph:
 
     def digraph(self, ids: Iterable[str] | None = None) -> nx.DiGraph:
         """The dependency graph (node ids; an edge per connected pair) of all nodes or of `ids` only:
-        the one place it is built (cycle messages, the editor's auto-layout)."""
-        import networkx as nx
-
+        the one place it is built (scheduling, cycle checks, the editor's auto-layout)."""
         g = nx.DiGraph()
         if ids is None:
             g.add_nodes_from(self.nodes)
@@ -279,7 +275,7 @@ class Graph:
         why = self._edge_problem(src, src_port, dst, dst_port)
         if why is not None:
             return why
-        if src == dst or dst in ancestors(((e.src, e.dst) for e in self.edges), src):
+        if src == dst or nx.has_path(self.digraph(), dst, src):
             return f"connecting {src}.{src_port} -> {dst}.{dst_port} would make a cycle"
         if any(e.src == src and e.src_port == src_port and e.dst == dst and e.dst_port == dst_port
                for e in self.edges):
@@ -327,11 +323,10 @@ class Graph:
                     if not port.optional and port.name not in connected:
                         out.append(Problem(f"node '{node.id}' ({node.type}) input '{port.name}'",
                                            "is not connected"))
-        cycle = None
-        if has_cycle(self.nodes, ((e.src, e.dst) for e in self.edges)):  # networkx only to name it
-            import networkx as nx
-
+        try:
             cycle = nx.find_cycle(self.digraph())
+        except nx.NetworkXNoCycle:
+            cycle = None
         if cycle:
             path = " -> ".join([c[0] for c in cycle] + [cycle[0][0]])
             out.append(Problem("edges", f"the graph has a cycle: {path}"))

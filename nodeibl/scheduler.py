@@ -18,6 +18,8 @@ import traceback
 from dataclasses import dataclass, field
 from typing import Any
 
+import networkx as nx
+
 from .cache import DiskCache, MemoryCache, Outputs, code_fingerprint, file_digest
 from .context import DEFAULT_MEMORY_LIMIT, CancelToken, ComputeContext, ProgressCallback
 from .datatypes import ANY, type_of, value_nbytes
@@ -25,7 +27,6 @@ from .errors import Cancelled, GraphError, InputError, NodeiblError, Problem
 from .graph import Edge, Graph, Node
 from .io.paths import WritePolicy, resolve_param_path
 from .registry import NodeType, Registry
-from .topo import CycleError, ancestors, topological_order
 
 COMPUTED, CACHED, ERROR, BLOCKED = "computed", "cached", "error", "blocked"
 
@@ -202,16 +203,16 @@ class Engine:
             targets = [targets]
         for t in targets:
             graph.node(t)
-        pairs = [(e.src, e.dst) for e in graph.edges]  # graph.digraph() without networkx (nodeibl.topo)
+        dg = graph.digraph()
         incoming: dict[str, list[Edge]] = {nid: [] for nid in graph.nodes}
         for e in graph.edges:
             incoming[e.dst].append(e)
         needed: set[str] = set(targets)
         for t in targets:
-            needed |= ancestors(pairs, t)
+            needed |= nx.ancestors(dg, t)
         try:
-            order = [n for n in topological_order(graph.nodes, pairs) if n in needed]
-        except CycleError:
+            order = [n for n in nx.topological_sort(dg) if n in needed]
+        except nx.NetworkXUnfeasible:
             raise GraphError(graph.problems() or [Problem("edges", "the graph has a cycle")]) from None
         classes = {nid: self._class(graph, graph.nodes[nid]) for nid in order}
         keys: dict[str, str] = {}
