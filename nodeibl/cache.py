@@ -210,12 +210,15 @@ def code_fingerprint() -> str:
         h = hashlib.sha256(__version__.encode())
         seen: set[Path] = set()
         for root in roots:
+            # sources, shaders, and the compiled kernels (their C source, and the built module itself)
             files = sorted(root.glob("*.py")) + sorted(f for f in root.iterdir()
-                                                       if f.suffix in (".glsl", ".vert", ".frag", ".comp"))
+                                                       if f.suffix in (".glsl", ".vert", ".frag", ".comp", ".c", ".so"))
             for f in files:
                 if f in seen or not f.is_file():
                     continue
                 seen.add(f)
                 h.update(f.name.encode() + b"\0" + f.read_bytes() + b"\0")
+        if os.environ.get("NODEIBL_NO_KERNELS"):  # the numpy paths: the same results to float rounding, not bits
+            h.update(b"no-kernels")
         _fingerprint = f"{__version__}:{h.hexdigest()[:16]}"
     return _fingerprint

@@ -26,7 +26,8 @@ def test_run_imports_only_what_its_graph_needs(tmp_path):
                           GRAPHS)
     families = {m for m in mods if m.startswith("nodeibl.nodes.")}
     assert families == {"nodeibl.nodes.io", "nodeibl.nodes.cube", "nodeibl.nodes.convolve"}
-    for heavy in ("networkx", "nodeibl.batch", "nodeibl.bake", "dask", "distributed", "PySide6",
+    assert "networkx" in mods  # the scheduler's graph algorithms: the library the product is specified on
+    for heavy in ("nodeibl.batch", "nodeibl.bake", "dask", "distributed", "PySide6",
                   "matplotlib", "mitsuba", "nodeibl.ui"):
         assert heavy not in mods, heavy
 
