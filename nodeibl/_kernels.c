@@ -698,6 +698,52 @@ done:
     return ret;
 }
 
+HOT static void energy_rows(const float *restrict src, Py_ssize_t w, Py_ssize_t c, const float *restrict dw,
+                            Py_ssize_t r0, Py_ssize_t r1, float *restrict out)
+{
+    for (Py_ssize_t i = r0; i < r1; i++) {
+        const float *p = src + i * w * c;
+        float *o = out + i * w;
+        const float wi = dw[i];
+        for (Py_ssize_t j = 0; j < w; j++) {
+            const float y = (p[j * c] * 0.2125f + p[j * c + 1] * 0.7154f) + p[j * c + 2] * 0.0721f;
+            o[j] = (y > 0.0f ? y : 0.0f) * wi;
+        }
+    }
+}
+
+/* energy_map(src, h, w, c, dw, out, r0, r1)
+ *
+ * Rows r0..r1 of MedianCut's energy map: out (h, w) float32 = max(Y, 0) * dw[row], Y the Debevec 2005
+ * luminance (0.2125 R + 0.7154 G + 0.0721 B, float32) of src (h, w, c >= 3) float32, dw (h) float32
+ * the rows' solid angles: one pass instead of a product, a clamp and a scale over the full map. */
+static PyObject *energy_map(PyObject *self, PyObject *args)
+{
+    Py_buffer src, dw, out;
+    Py_ssize_t h, w, c, r0, r1;
+    if (!PyArg_ParseTuple(args, "y*nnny*w*nn", &src, &h, &w, &c, &dw, &out, &r0, &r1))
+        return NULL;
+    PyObject *ret = NULL;
+    if (h < 1 || w < 1 || c < 3 || r0 < 0 || r1 > h || r0 > r1) {
+        PyErr_SetString(PyExc_ValueError, "energy_map: bad sizes");
+        goto done;
+    }
+    if (check_len(&src, h * w * c * 4, "src") || check_len(&dw, h * 4, "dw") || check_len(&out, h * w * 4, "out"))
+        goto done;
+    const float *sp = src.buf, *wp = dw.buf;
+    float *op = out.buf;
+    Py_BEGIN_ALLOW_THREADS
+    energy_rows(sp, w, c, wp, r0, r1, op);
+    Py_END_ALLOW_THREADS
+    ret = Py_None;
+    Py_INCREF(ret);
+done:
+    PyBuffer_Release(&src);
+    PyBuffer_Release(&dw);
+    PyBuffer_Release(&out);
+    return ret;
+}
+
 static PyMethodDef methods[] = {
     {"latlong_to_cube_bilinear", latlong_to_cube_bilinear, METH_VARARGS,
      "Rows r0..r1 of all six faces: bilinear lat-long lookups at the texel centres."},
@@ -705,6 +751,7 @@ static PyMethodDef methods[] = {
      "One face of the exact area splat of a lat-long; returns the count of texels that got no pixel."},
     {"region_profile", region_profile, METH_VARARGS, "Per column or per row float64 sums of a region of a map."},
     {"reduce_latlong", reduce_latlong, METH_VARARGS, "Rows of a solid-angle-weighted k x k block reduction."},
+    {"energy_map", energy_map, METH_VARARGS, "Rows of MedianCut's energy map: max(luminance, 0) x solid angle."},
     {NULL, NULL, 0, NULL},
 };
 

@@ -159,3 +159,16 @@ def test_median_cut_passes_cut_on_threads_give_the_serial_regions(method: str, m
     threaded = mc.median_cut(img, 37, method)
     np.testing.assert_array_equal(threaded.regions, serial.regions)
     np.testing.assert_array_equal(threaded.directions, serial.directions)
+
+
+def test_energy_kernel_is_the_luminance_times_the_solid_angle() -> None:
+    from nodeibl.algo import mediancut as mc
+
+    img = _random(64, 128, 4, seed=9) - 0.3  # some negative luminance: clamped to 0
+    dw = pm.row_solid_angles(64, 128)
+    got = kernels.energy_map(img, dw)
+    want = np.maximum(mc.luminance(img), 0) * dw[:, None].astype(np.float32)
+    np.testing.assert_allclose(got, want, rtol=1e-6, atol=1e-12)
+    assert (got >= 0).all() and (got == 0).any()
+    with pytest.raises(ValueError, match="sizes"):
+        kernels._kernels.energy_map(img[..., :2].copy(), 64, 128, 2, dw.astype(np.float32), got, 0, 64)

@@ -134,3 +134,24 @@ def reduce_latlong(image: np.ndarray, k: int, row_weights: np.ndarray) -> np.nda
     else:
         list(_pool().map(work, blocks))
     return out
+
+
+_ENERGY_ROWS_PER_TASK = 256  # lat-long rows per task of `energy_map`
+
+
+def energy_map(image: np.ndarray, row_solid_angles: np.ndarray) -> np.ndarray:
+    """MedianCut's (H, W) float32 energy map of a float32 C-contiguous (H, W, C >= 3) lat-long: max(Y, 0)
+    times each row's solid angle, Y = 0.2125 R + 0.7154 G + 0.0721 B in float32, in one threaded pass."""
+    h, w, c = image.shape
+    out = np.empty((h, w), np.float32)
+    dw = np.ascontiguousarray(row_solid_angles, np.float32)
+    blocks = [(r, min(r + _ENERGY_ROWS_PER_TASK, h)) for r in range(0, h, _ENERGY_ROWS_PER_TASK)]
+
+    def work(block: tuple[int, int]) -> None:
+        _kernels.energy_map(image, h, w, c, dw, out, block[0], block[1])
+
+    if len(blocks) == 1:
+        work(blocks[0])
+    else:
+        list(_pool().map(work, blocks))
+    return out

@@ -230,9 +230,12 @@ def median_cut(image: np.ndarray, count: int = 64, method: str = "median", progr
         raise ValueError(f"median cut needs an RGB lat-long image (H, W, 3), got shape {img.shape}")
     h, w = img.shape[:2]
     dw, sin_t, cos_t, cols = _row_geometry(w, h)
-    energy = luminance(img)  # in place from here: a 16K probe's map is 512 MiB
-    np.maximum(energy, 0.0, out=energy)
-    energy *= dw[:, None].astype(np.float32)
+    if kernels.available() and img.dtype == np.float32 and img.flags.c_contiguous:
+        energy = kernels.energy_map(img, dw)  # one compiled pass (the same formula, without BLAS)
+    else:
+        energy = luminance(img)  # in place from here: a 16K probe's map is 512 MiB
+        np.maximum(energy, 0.0, out=energy)
+        energy *= dw[:, None].astype(np.float32)
     regions = cut_regions(energy, count, method, progress)
 
     k = len(regions)
