@@ -168,7 +168,7 @@ def test_energy_kernel_is_the_luminance_times_the_solid_angle() -> None:
     dw = pm.row_solid_angles(64, 128)
     got = kernels.energy_map(img, dw)
     want = np.maximum(mc.luminance(img), 0) * dw[:, None].astype(np.float32)
-    np.testing.assert_allclose(got, want, rtol=1e-6, atol=1e-12)
+    np.testing.assert_allclose(got, want, rtol=1e-6, atol=1e-6 * float(want.max()))  # ulps near Y = 0
     assert (got >= 0).all() and (got == 0).any()
     with pytest.raises(ValueError, match="sizes"):
         kernels._kernels.energy_map(img[..., :2].copy(), 64, 128, 2, dw.astype(np.float32), got, 0, 64)
