@@ -93,12 +93,14 @@ def test_progress_between_bands_and_a_cancel_stops_the_decode(tmp_path, small_ba
         read_image(tmp_path / "a.exr", LIMIT, progress=cancel)
 
 
-def test_the_memory_check_counts_the_result_and_one_band(tmp_path, small_bands):
+def test_the_memory_check_counts_the_result_and_a_band_per_decoder(tmp_path, small_bands):
     from nodeibl.errors import InputError
 
     write_exr(tmp_path / "a.exr", pixels(3), ["R", "G", "B"])
     result = 61 * 40 * 3 * 4
-    band = 7 * 40 * 3 * 4
+    from nodeibl.io import images
+
+    band = images.EXR_DECODERS * 7 * 40 * 3 * 4  # a band in flight per decoder thread
     # a whole-image decode held 6 floats a pixel (every channel + the result): refused at 1.5x the result
     assert read_image(tmp_path / "a.exr", result + band)[0].shape == (61, 40, 3)
     with pytest.raises(InputError, match="more than the"):
@@ -106,3 +108,16 @@ def test_the_memory_check_counts_the_result_and_one_band(tmp_path, small_bands):
     write_exr(tmp_path / "t.exr", pixels(3), ["R", "G", "B"], tile=16)  # tiled: one call, every channel twice
     with pytest.raises(InputError, match="more than the"):
         read_image(tmp_path / "t.exr", result + band)
+
+
+def test_a_file_cut_short_is_one_clear_error_from_the_decoder_threads(tmp_path, small_bands):
+    # two decoders read alternate bands: the one that meets the missing data reports it, the other
+    # stops, and the caller gets one InputError naming the file (no hang, no partial image)
+    from nodeibl.errors import InputError
+
+    write_exr(tmp_path / "a.exr", pixels(3), ["R", "G", "B"])
+    data = (tmp_path / "a.exr").read_bytes()
+    (tmp_path / "cut.exr").write_bytes(data[: len(data) * 2 // 3])
+    with pytest.raises(InputError, match="cut.exr"):
+        read_image(tmp_path / "cut.exr", LIMIT)
+    assert images.EXR_DECODERS >= 2

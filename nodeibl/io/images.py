@@ -7,6 +7,7 @@ Float formats keep values above 1; 8-bit formats get the sRGB transfer curve aft
 from __future__ import annotations
 
 import math
+import threading
 from pathlib import Path
 from typing import Any
 
@@ -72,7 +73,9 @@ def _starts_with(path: Path, magics: tuple[bytes, ...]) -> bool:
 
 
 #: scanlines an EXR is decoded in per call (OpenEXR still decodes a call's blocks on its threads)
-EXR_BAND_ROWS = 256
+EXR_BAND_ROWS = 128
+#: threads decoding bands of one EXR at once (8K half EXR: ~0.45 -> ~0.35 s on 2 cores)
+EXR_DECODERS = 2
 
 
 def _exr_pick(names: list[str]) -> list[int] | None:
@@ -100,8 +103,8 @@ def _read_exr(path: Path, memory_limit: int, progress=None) -> tuple[np.ndarray,
         names = list(spec.channelnames)
         pick = _exr_pick(names)
         if spec.tile_width == 0 and spec.deep is False and pick is not None:
-            # the peak: the RGB(A) result plus one band of every channel (float32)
-            band = min(EXR_BAND_ROWS, spec.height) / max(1, spec.height)
+            # the peak: the RGB(A) result plus a band of every channel (float32) per decoder
+            band = EXR_DECODERS * min(EXR_BAND_ROWS, spec.height) / max(1, spec.height)  # one per decoder
             check_size(path, spec.width, spec.height, len(pick) + band * spec.nchannels, memory_limit)
             pixels = _read_exr_bands(path, inp, spec, pick, progress)
         else:
@@ -125,21 +128,59 @@ def _read_exr(path: Path, memory_limit: int, progress=None) -> tuple[np.ndarray,
 
 
 def _read_exr_bands(path: Path, inp: Any, spec: Any, pick: list[int], progress=None) -> np.ndarray:
+    """Bands of EXR_BAND_ROWS scanlines decoded straight into the result by EXR_DECODERS threads, one
+    ImageInput each (OpenImageIO releases the GIL while it decodes, and one band's zlib blocks alone
+    leave a core idle). `progress(fraction)` is called in this thread as bands arrive; an exception it
+    raises (a cancel) stops the decoders after their current band."""
+    import queue
+
     import OpenImageIO as oiio
 
     lo, hi = min(pick), max(pick) + 1  # one contiguous channel range per call
     sel = [c - lo for c in pick]
     out = np.empty((spec.height, spec.width, len(pick)), np.float32)
     y0 = spec.y
-    for r in range(0, spec.height, EXR_BAND_ROWS):
-        r1 = min(r + EXR_BAND_ROWS, spec.height)
-        band = inp.read_scanlines(0, 0, y0 + r, y0 + r1, 0, lo, hi, oiio.FLOAT)
-        if band is None or not hasattr(band, "shape"):
-            raise InputError(f"{path}: truncated or corrupt pixel data ({inp.geterror() or 'read error'})")
-        band = np.asarray(band, np.float32).reshape(r1 - r, spec.width, hi - lo)
-        out[r:r1] = band if sel == list(range(hi - lo)) else band[:, :, sel]
-        if progress is not None:
-            progress(r1 / spec.height)
+    starts = list(range(0, spec.height, EXR_BAND_ROWS))
+    extra = [oiio.ImageInput.open(str(path)) for _ in range(min(EXR_DECODERS, len(starts)) - 1)]
+    handles = [inp] + [h for h in extra if h is not None]
+    stop = threading.Event()
+    done: queue.SimpleQueue = queue.SimpleQueue()  # rows decoded, or the exception a decoder raised
+
+    def decode(handle: Any, mine: list[int]) -> None:
+        try:
+            for r in mine:
+                if stop.is_set():
+                    return
+                r1 = min(r + EXR_BAND_ROWS, spec.height)
+                band = handle.read_scanlines(0, 0, y0 + r, y0 + r1, 0, lo, hi, oiio.FLOAT)
+                if band is None or not hasattr(band, "shape"):
+                    raise InputError(f"{path}: truncated or corrupt pixel data "
+                                     f"({handle.geterror() or 'read error'})")
+                band = np.asarray(band, np.float32).reshape(r1 - r, spec.width, hi - lo)
+                out[r:r1] = band if sel == list(range(hi - lo)) else band[:, :, sel]
+                done.put(r1 - r)
+        except BaseException as exc:  # re-raised below, in the calling thread
+            done.put(exc)
+
+    threads = [threading.Thread(target=decode, args=(h, starts[k::len(handles)]), daemon=True,
+                                name="nodeibl-exr") for k, h in enumerate(handles)]
+    try:
+        for t in threads:
+            t.start()
+        rows = 0
+        while rows < spec.height:  # every band arrives once, or a decoder's exception does
+            item = done.get()
+            if isinstance(item, BaseException):
+                raise item
+            rows += item
+            if progress is not None:
+                progress(rows / spec.height)
+    finally:
+        stop.set()
+        for t in threads:
+            t.join()
+        for h in handles[1:]:
+            h.close()
     return out
 
 
