@@ -9,15 +9,13 @@ import numpy as np
 import pytest
 
 from nodeibl.algo import specular, specular_gl
-from nodeibl.gl import GLUnavailable, gl_context, texture_cube_levels
+from nodeibl.gl import texture_cube_levels
 
 
 @pytest.fixture(scope="module")
-def ctx():
-    try:
-        return gl_context()
-    except GLUnavailable as exc:
-        pytest.skip(str(exc))
+def ctx(gl):
+    """conftest's headless context (the suite needs GL: no skip)."""
+    return gl
 
 
 def _stored(ctx, chain) -> specular_gl.ChainTexture:
