@@ -698,9 +698,10 @@ done:
     return ret;
 }
 
-HOT static void energy_rows(const float *restrict src, Py_ssize_t w, Py_ssize_t c, const float *restrict dw,
-                            Py_ssize_t r0, Py_ssize_t r1, float *restrict out)
+HOT static Py_ssize_t energy_rows(const float *restrict src, Py_ssize_t w, Py_ssize_t c, const float *restrict dw,
+                                  Py_ssize_t r0, Py_ssize_t r1, float *restrict out)
 {
+    Py_ssize_t bad = 0;
     for (Py_ssize_t i = r0; i < r1; i++) {
         const float *p = src + i * w * c;
         float *o = out + i * w;
@@ -709,14 +710,19 @@ HOT static void energy_rows(const float *restrict src, Py_ssize_t w, Py_ssize_t 
             const float y = (p[j * c] * 0.2125f + p[j * c + 1] * 0.7154f) + p[j * c + 2] * 0.0721f;
             o[j] = (y > 0.0f ? y : 0.0f) * wi;
         }
+        float probe = 0.0f; /* NaN once any sample of the row is NaN or infinite (x * 0) */
+        for (Py_ssize_t t = 0; t < w * c; t++)
+            probe += p[t] * 0.0f;
+        bad += probe != probe;
     }
+    return bad;
 }
 
-/* energy_map(src, h, w, c, dw, out, r0, r1)
+/* energy_map(src, h, w, c, dw, out, r0, r1) -> the count of rows holding a NaN or infinite sample
  *
  * Rows r0..r1 of MedianCut's energy map: out (h, w) float32 = max(Y, 0) * dw[row], Y the Debevec 2005
  * luminance (0.2125 R + 0.7154 G + 0.0721 B, float32) of src (h, w, c >= 3) float32, dw (h) float32
- * the rows' solid angles: one pass instead of a product, a clamp and a scale over the full map. */
+ * the rows' solid angles: one pass instead of a product, a clamp, a scale and a finiteness check. */
 static PyObject *energy_map(PyObject *self, PyObject *args)
 {
     Py_buffer src, dw, out;
@@ -732,14 +738,121 @@ static PyObject *energy_map(PyObject *self, PyObject *args)
         goto done;
     const float *sp = src.buf, *wp = dw.buf;
     float *op = out.buf;
+    Py_ssize_t bad;
     Py_BEGIN_ALLOW_THREADS
-    energy_rows(sp, w, c, wp, r0, r1, op);
+    bad = energy_rows(sp, w, c, wp, r0, r1, op);
+    Py_END_ALLOW_THREADS
+    ret = PyLong_FromSsize_t(bad);
+done:
+    PyBuffer_Release(&src);
+    PyBuffer_Release(&dw);
+    PyBuffer_Release(&out);
+    return ret;
+}
+
+HOT static void region_rows(const float *restrict img, const float *restrict energy, Py_ssize_t w, Py_ssize_t c,
+                            Py_ssize_t x0, Py_ssize_t y0, Py_ssize_t x1, Py_ssize_t y1, const float *restrict cols,
+                            const double *restrict dw, const double *restrict sin_t, const double *restrict cos_t,
+                            double *restrict out)
+{
+    double v0 = 0.0, v1 = 0.0, v2 = 0.0, tot = 0.0, col[16] = {0.0};
+    float rowc[16];
+    for (Py_ssize_t y = y0; y < y1; y++) {
+        const float *e = energy + y * w, *p = img + y * w * c;
+        float a0 = 0.0f, a1 = 0.0f, b0 = 0.0f, b1 = 0.0f, t0 = 0.0f, t1 = 0.0f;
+        Py_ssize_t x = x0;
+        for (; x + 1 < x1; x += 2) { /* sum E (sin phi, -cos phi, 1) along the row, two pixels a step */
+            a0 += e[x] * cols[3 * x];
+            b0 += e[x] * cols[3 * x + 1];
+            t0 += e[x];
+            a1 += e[x + 1] * cols[3 * x + 3];
+            b1 += e[x + 1] * cols[3 * x + 4];
+            t1 += e[x + 1];
+        }
+        if (x < x1) {
+            a0 += e[x] * cols[3 * x];
+            b0 += e[x] * cols[3 * x + 1];
+            t0 += e[x];
+        }
+        const float a = a0 + a1, b = b0 + b1, t = t0 + t1;
+        if (c == 3) {
+            float r0 = 0.0f, g0 = 0.0f, q0 = 0.0f, r1 = 0.0f, g1 = 0.0f, q1 = 0.0f;
+            for (x = x0; x + 1 < x1; x += 2) {
+                r0 += p[3 * x];
+                g0 += p[3 * x + 1];
+                q0 += p[3 * x + 2];
+                r1 += p[3 * x + 3];
+                g1 += p[3 * x + 4];
+                q1 += p[3 * x + 5];
+            }
+            if (x < x1) {
+                r0 += p[3 * x];
+                g0 += p[3 * x + 1];
+                q0 += p[3 * x + 2];
+            }
+            rowc[0] = r0 + r1;
+            rowc[1] = g0 + g1;
+            rowc[2] = q0 + q1;
+        } else {
+            for (Py_ssize_t ch = 0; ch < c; ch++)
+                rowc[ch] = 0.0f;
+            for (x = x0; x < x1; x++)
+                for (Py_ssize_t ch = 0; ch < c; ch++)
+                    rowc[ch] += p[x * c + ch];
+        }
+        v0 += sin_t[y] * (double)a;
+        v1 += cos_t[y] * (double)t;
+        v2 += sin_t[y] * (double)b;
+        tot += (double)t;
+        for (Py_ssize_t ch = 0; ch < c; ch++)
+            col[ch] += dw[y] * (double)rowc[ch];
+    }
+    out[0] = v0;
+    out[1] = v1;
+    out[2] = v2;
+    out[3] = tot;
+    for (Py_ssize_t ch = 0; ch < c; ch++)
+        out[4 + ch] = col[ch];
+}
+
+/* region_sums(img, energy, h, w, c, x0, y0, x1, y1, cols, dw, sin_t, cos_t, out)
+ *
+ * MedianCut's light of one region (x0, y0, x1, y1) in one pass over its pixels: out (4 + c, float64)
+ * = the unnormalised direction (sum E sin(theta) sin(phi), sum E cos(theta), sum E sin(theta)
+ * (-cos(phi))), the energy sum E, and the colour sum L dw per channel. img (h, w, c) and energy (h, w)
+ * float32, cols (w, 3) float32 = (sin phi, -cos phi, 1), dw, sin_t, cos_t (h) float64. Row sums in
+ * float32 (as the numpy path's BLAS products), across rows in float64. */
+static PyObject *region_sums(PyObject *self, PyObject *args)
+{
+    Py_buffer img, energy, cols, dw, st, ct, out;
+    Py_ssize_t h, w, c, x0, y0, x1, y1;
+    if (!PyArg_ParseTuple(args, "y*y*nnnnnnny*y*y*y*w*", &img, &energy, &h, &w, &c, &x0, &y0, &x1, &y1, &cols, &dw,
+                          &st, &ct, &out))
+        return NULL;
+    PyObject *ret = NULL;
+    if (h < 1 || w < 1 || c < 1 || c > 16 || x0 < 0 || y0 < 0 || x1 > w || y1 > h || x0 >= x1 || y0 >= y1) {
+        PyErr_SetString(PyExc_ValueError, "region_sums: bad sizes or region");
+        goto done;
+    }
+    if (check_len(&img, h * w * c * 4, "img") || check_len(&energy, h * w * 4, "energy") ||
+        check_len(&cols, w * 3 * 4, "cols") || check_len(&dw, h * 8, "dw") || check_len(&st, h * 8, "sin_t") ||
+        check_len(&ct, h * 8, "cos_t") || check_len(&out, (4 + c) * 8, "out"))
+        goto done;
+    const float *ip = img.buf, *ep = energy.buf, *cp = cols.buf;
+    const double *dp = dw.buf, *sp = st.buf, *tp = ct.buf;
+    double *op = out.buf;
+    Py_BEGIN_ALLOW_THREADS
+    region_rows(ip, ep, w, c, x0, y0, x1, y1, cp, dp, sp, tp, op);
     Py_END_ALLOW_THREADS
     ret = Py_None;
     Py_INCREF(ret);
 done:
-    PyBuffer_Release(&src);
+    PyBuffer_Release(&img);
+    PyBuffer_Release(&energy);
+    PyBuffer_Release(&cols);
     PyBuffer_Release(&dw);
+    PyBuffer_Release(&st);
+    PyBuffer_Release(&ct);
     PyBuffer_Release(&out);
     return ret;
 }
@@ -752,6 +865,7 @@ static PyMethodDef methods[] = {
     {"region_profile", region_profile, METH_VARARGS, "Per column or per row float64 sums of a region of a map."},
     {"reduce_latlong", reduce_latlong, METH_VARARGS, "Rows of a solid-angle-weighted k x k block reduction."},
     {"energy_map", energy_map, METH_VARARGS, "Rows of MedianCut's energy map: max(luminance, 0) x solid angle."},
+    {"region_sums", region_sums, METH_VARARGS, "One MedianCut region's direction, energy and colour sums."},
     {NULL, NULL, 0, NULL},
 };
 

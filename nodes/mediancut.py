@@ -75,12 +75,13 @@ class MedianCut(NodeType):
             ctx.stats["resampled_to"] = [width, width // 2]
         else:
             img = latlong_pixels(value, ctx, self.type_name)
-        if not np.isfinite(img.sum()) and not np.isfinite(img).all():  # `keep`-ed NaN/Inf cannot be cut
-            raise InputError(f"{self.type_name}: the probe holds non-finite pixels; load it with "
-                             "HDRLoad nonfinite=repair")
         count = params["count"]
-        res = mediancut.median_cut(img, count, params["method"],
-                                   progress=lambda f: ctx.progress(0.6 * f, f"{params['method']} cut"))
+        try:  # median_cut checks the pixels in its first pass: `keep`-ed NaN/Inf cannot be cut
+            res = mediancut.median_cut(img, count, params["method"],
+                                       progress=lambda f: ctx.progress(0.6 * f, f"{params['method']} cut"))
+        except mediancut.NonFinitePixels:
+            raise InputError(f"{self.type_name}: the probe holds non-finite pixels; load it with "
+                             "HDRLoad nonfinite=repair") from None
         ctx.progress(0.7, "lights")
         if len(res.regions) < count:
             ctx.warn(f"{self.type_name}: only {len(res.regions)} regions fit a {img.shape[1]}x{img.shape[0]} map")

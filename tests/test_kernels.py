@@ -166,9 +166,70 @@ def test_energy_kernel_is_the_luminance_times_the_solid_angle() -> None:
 
     img = _random(64, 128, 4, seed=9) - 0.3  # some negative luminance: clamped to 0
     dw = pm.row_solid_angles(64, 128)
-    got = kernels.energy_map(img, dw)
+    got, finite = kernels.energy_map(img, dw)
+    assert finite
     want = np.maximum(mc.luminance(img), 0) * dw[:, None].astype(np.float32)
     np.testing.assert_allclose(got, want, rtol=1e-6, atol=1e-6 * float(want.max()))  # ulps near Y = 0
     assert (got >= 0).all() and (got == 0).any()
     with pytest.raises(ValueError, match="sizes"):
         kernels._kernels.energy_map(img[..., :2].copy(), 64, 128, 2, dw.astype(np.float32), got, 0, 64)
+
+
+def test_region_lights_kernel_is_the_numpy_sums(monkeypatch) -> None:
+    from nodeibl.algo import mediancut as mc
+
+    img = _probe("pisa", 512, noise=0.05)
+    img[:40, :100] = 0.0  # an all-black region: its direction is the solid-angle centroid
+    dw, sin_t, cos_t, cols = mc._row_geometry(512, 256)
+    energy, _ = kernels.energy_map(img, dw)
+    regions = mc.cut_regions(energy, 40) + [(0, 0, 100, 40)]
+    got = mc.median_cut(img, 40)
+    sums = kernels.region_lights(img, energy, regions, cols, dw, sin_t, cos_t)
+    dirs, colors, energies = mc._region_lights(img, energy, regions, dw, sin_t, cos_t, cols)
+    np.testing.assert_allclose(sums[:, 3], energies, rtol=1e-5)
+    np.testing.assert_allclose(sums[:, 4:], colors, rtol=1e-5)
+    unit = sums[:-1, :3] / np.linalg.norm(sums[:-1, :3], axis=1, keepdims=True)
+    assert np.degrees(np.arccos(np.clip(np.sum(unit * dirs[:-1], axis=1), -1, 1))).max() < 1e-3
+    assert sums[-1, 3] == 0.0
+    np.testing.assert_allclose(got.directions, dirs[:-1], atol=1e-6)
+    with monkeypatch.context() as m:
+        m.setenv("NODEIBL_NO_KERNELS", "1")
+        black = mc.median_cut(np.zeros((64, 128, 3), np.float32), 4)
+    np.testing.assert_allclose(mc.median_cut(np.zeros((64, 128, 3), np.float32), 4).directions, black.directions,
+                               atol=1e-9)
+
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_energy_kernel_sees_every_non_finite_sample(bad: float, monkeypatch) -> None:
+    from nodeibl.algo import mediancut as mc
+
+    img = _random(300, 600, 4, seed=3)
+    dw = pm.row_solid_angles(300, 600)
+    assert kernels.energy_map(img, dw)[1]
+    for where in [(0, 0, 0), (299, 599, 3), (150, 17, 1)]:  # first and last sample, alpha, one channel
+        img2 = img.copy()
+        img2[where] = bad
+        assert not kernels.energy_map(img2, dw)[1]
+        for env in ("", "1"):  # the compiled pass and numpy's check refuse it alike
+            with monkeypatch.context() as m:
+                if env:
+                    m.setenv("NODEIBL_NO_KERNELS", env)
+                with pytest.raises(mc.NonFinitePixels):
+                    mc.median_cut(img2, 8)
+
+
+def test_median_cut_node_names_the_fix_for_non_finite_pixels() -> None:
+    from nodeibl import registry
+    from nodeibl.context import CancelToken, ComputeContext
+    from nodeibl.datatypes import Image
+    from nodeibl.errors import InputError
+    from nodeibl.testing import coerce_params
+
+    registry.catalogue()
+    img = _random(64, 128, 3)
+    img[10, 20, 1] = np.nan
+    ctx = ComputeContext("t", "MedianCut", None, CancelToken(), diagnostics=False)
+    with pytest.raises(InputError, match="nonfinite=repair"):
+        registry.get("MedianCut")().compute(ctx, {"image": Image(img), "cube": None},
+                                            coerce_params("MedianCut", {"count": 4}))

@@ -139,19 +139,35 @@ def reduce_latlong(image: np.ndarray, k: int, row_weights: np.ndarray) -> np.nda
 _ENERGY_ROWS_PER_TASK = 256  # lat-long rows per task of `energy_map`
 
 
-def energy_map(image: np.ndarray, row_solid_angles: np.ndarray) -> np.ndarray:
+def energy_map(image: np.ndarray, row_solid_angles: np.ndarray) -> tuple[np.ndarray, bool]:
     """MedianCut's (H, W) float32 energy map of a float32 C-contiguous (H, W, C >= 3) lat-long: max(Y, 0)
-    times each row's solid angle, Y = 0.2125 R + 0.7154 G + 0.0721 B in float32, in one threaded pass."""
+    times each row's solid angle, Y = 0.2125 R + 0.7154 G + 0.0721 B in float32, in one threaded pass;
+    and whether every sample of the image is finite (checked in the same pass)."""
     h, w, c = image.shape
     out = np.empty((h, w), np.float32)
     dw = np.ascontiguousarray(row_solid_angles, np.float32)
     blocks = [(r, min(r + _ENERGY_ROWS_PER_TASK, h)) for r in range(0, h, _ENERGY_ROWS_PER_TASK)]
 
-    def work(block: tuple[int, int]) -> None:
-        _kernels.energy_map(image, h, w, c, dw, out, block[0], block[1])
+    def work(block: tuple[int, int]) -> int:
+        return _kernels.energy_map(image, h, w, c, dw, out, block[0], block[1])
 
-    if len(blocks) == 1:
-        work(blocks[0])
-    else:
-        list(_pool().map(work, blocks))
+    bad = sum(map(work, blocks) if len(blocks) == 1 else _pool().map(work, blocks))
+    return out, bad == 0
+
+
+def region_lights(image: np.ndarray, energy: np.ndarray, regions: list[tuple[int, int, int, int]],
+                  cols: np.ndarray, dw: np.ndarray, sin_t: np.ndarray, cos_t: np.ndarray) -> np.ndarray:
+    """(K, 4 + C) float64 per region (x0, y0, x1, y1): the unnormalised direction sum E (sin t sin p,
+    cos t, sin t (-cos p)), the energy sum E and the colour sum L dw, one pass over each region's
+    pixels, the regions on the pool's threads. image (H, W, C) and energy (H, W) float32 C-contiguous."""
+    h, w, c = image.shape
+    out = np.empty((len(regions), 4 + c), np.float64)
+    cols32 = np.ascontiguousarray(cols, np.float32)
+    geo = [np.ascontiguousarray(a, np.float64) for a in (dw, sin_t, cos_t)]
+
+    def work(i: int) -> None:
+        x0, y0, x1, y1 = regions[i]
+        _kernels.region_sums(image, energy, h, w, c, x0, y0, x1, y1, cols32, *geo, out[i])
+
+    list(_pool().map(work, range(len(regions))))
     return out

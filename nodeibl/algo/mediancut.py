@@ -45,6 +45,10 @@ METHODS = ("median", "variance")
 MAX_COUNT = 4096
 
 
+class NonFinitePixels(ValueError):
+    """The probe holds NaN or infinite samples: no cut is defined (HDRLoad nonfinite=repair fixes them)."""
+
+
 @dataclass(frozen=True)
 class MedianCutResult:
     """Regions (K, 4) int (x0, y0, x1, y1), directions (K, 3), colours sum L dw (K, C),
@@ -231,15 +235,40 @@ def median_cut(image: np.ndarray, count: int = 64, method: str = "median", progr
     h, w = img.shape[:2]
     dw, sin_t, cos_t, cols = _row_geometry(w, h)
     if kernels.available() and img.dtype == np.float32 and img.flags.c_contiguous:
-        energy = kernels.energy_map(img, dw)  # one compiled pass (the same formula, without BLAS)
+        energy, finite = kernels.energy_map(img, dw)  # one compiled pass: the formula below, and the check
+        if not finite:
+            raise NonFinitePixels("the probe holds NaN or infinite pixels")
     else:
+        if not np.isfinite(img.sum()) and not np.isfinite(img).all():  # one sum sees any NaN/Inf
+            raise NonFinitePixels("the probe holds NaN or infinite pixels")
         energy = luminance(img)  # in place from here: a 16K probe's map is 512 MiB
         np.maximum(energy, 0.0, out=energy)
         energy *= dw[:, None].astype(np.float32)
     regions = cut_regions(energy, count, method, progress)
 
-    k = len(regions)
     c = img.shape[2]
+    if kernels.available() and img.dtype == np.float32 and img.flags.c_contiguous and c <= 16:
+        sums = kernels.region_lights(img, energy, regions, cols, dw, sin_t, cos_t)
+        dirs, energies, colors = sums[:, :3].copy(), sums[:, 3].copy(), sums[:, 4:].copy()
+        for i in np.flatnonzero(energies <= 0.0):  # an all-black region: its solid-angle centroid
+            x0, y0, x1, y1 = regions[i]
+            m = np.outer(dw[y0:y1], cols[x0:x1].sum(axis=0))
+            st = sin_t[y0:y1]
+            dirs[i] = [st @ m[:, 0], cos_t[y0:y1] @ m[:, 2], st @ m[:, 1]]
+        dirs /= np.maximum(np.linalg.norm(dirs, axis=1, keepdims=True), 1e-300)
+    else:
+        dirs, colors, energies = _region_lights(img, energy, regions, dw, sin_t, cos_t, cols)
+    u, v = cubemap.direction_to_latlong_uv(dirs)
+    pixels = np.stack([np.asarray(u) * w, np.asarray(v) * h], axis=1)
+    return MedianCutResult(np.array(regions, dtype=np.int64).reshape(-1, 4), dirs, colors, pixels, energies)
+
+
+def _region_lights(img: np.ndarray, energy: np.ndarray, regions: list[tuple[int, int, int, int]],
+                   dw: np.ndarray, sin_t: np.ndarray, cos_t: np.ndarray, cols: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """numpy's (directions, colours, energies) of the regions (the reference of `kernels.region_lights`)."""
+    h, w, c = img.shape
+    k = len(regions)
     flat = img.reshape(h, w * c)  # a region's rows are contiguous runs of (cols * C) values
     # float32 products (BLAS sgemv/sgemm on views, no copies); the per-region sums are then float64
     cols32 = cols.astype(np.float32)
@@ -258,9 +287,7 @@ def median_cut(image: np.ndarray, count: int = 64, method: str = "median", progr
         dirs[i] = v / max(float(np.linalg.norm(v)), 1e-300)
         colors[i] = (dw32[y0:y1] @ flat[y0:y1, x0 * c:x1 * c]).reshape(-1, c).sum(axis=0, dtype=np.float64)
         energies[i] = tot
-    u, v = cubemap.direction_to_latlong_uv(dirs)
-    pixels = np.stack([np.asarray(u) * w, np.asarray(v) * h], axis=1)
-    return MedianCutResult(np.array(regions, dtype=np.int64).reshape(-1, 4), dirs, colors, pixels, energies)
+    return dirs, colors, energies
 
 
 def overlay(image: np.ndarray, regions: np.ndarray, pixels: np.ndarray,
