@@ -17,7 +17,6 @@
 #include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
-#include <sys/mman.h>
 #ifdef __SSE2__
 #include <emmintrin.h>
 #endif
@@ -336,25 +335,6 @@ done:
 
 /* ------------------------------------------------------------------------------------- area splat */
 
-/* Zeroed memory for a face's float64 totals (8 MiB at 512^2): 2 MiB-aligned and marked for huge
- * pages, so a first call takes a few page faults instead of thousands. free() releases it. */
-static void *alloc_zeroed(size_t bytes)
-{
-    void *p = NULL;
-    const size_t huge = (size_t)2 << 20;
-    if (bytes >= huge) {
-        const size_t rounded = (bytes + huge - 1) / huge * huge;
-        if (posix_memalign(&p, huge, rounded) != 0)
-            return NULL;
-#ifdef MADV_HUGEPAGE
-        madvise(p, rounded, MADV_HUGEPAGE);
-#endif
-        memset(p, 0, rounded);
-        return p;
-    }
-    return calloc(1, bytes);
-}
-
 /* Adds pixels j0..j1 of one lat-long row (weight rw each) to the texels idx[j] (-1: not this face's):
  * runs of consecutive pixels in one texel are summed in float32 first, then added in float64.
  * simd_ok: a 4-float load at the row's last pixel stays inside the image (not the image's last row). */
@@ -536,7 +516,7 @@ static PyObject *splat_face(PyObject *self, PyObject *args)
             goto done;
         }
     }
-    tot = alloc_zeroed((size_t)(n * n * (c + 1)) * sizeof(double));
+    tot = calloc((size_t)(n * n * (c + 1)), sizeof(double));
     idx = malloc(sizeof(int32_t) * w);
     if (!tot || !idx) {
         PyErr_NoMemory();

@@ -103,6 +103,9 @@ def main(argv: list[str] | None = None, registry: Registry | None = None) -> int
     if not args.command:
         parser.print_help(sys.stderr)
         return EXIT_USAGE
+    from .pages import configure_numpy_hugepages
+
+    configure_numpy_hugepages()  # no synchronous THP compaction at each big array's first touch
     args.registry = registry
     if args.command == "batch":
         from .batch import cmd_batch as handler
