@@ -4,7 +4,9 @@ Synthetic probes: graphs/probes/uffizi.hdr resized with OpenImageIO to 1024x512 
 5 % multiplicative noise, written as half EXR to a temporary folder (never committed, removed at the
 end unless --keep). For each size, interleaved round by round:
 
-- `decode`: a bare OpenImageIO read of the file to float32 in a fresh process (the baseline);
+- `decode`: a bare OpenImageIO read of the file to float32 in a fresh process (the baseline), with
+  numpy's default transparent-huge-page advice and without it (which `nodeibl run` turns off,
+  nodeibl/pages.py), the faster of the two kinds over the rounds;
 - `chain`: one `nodeibl run` of HDRLoad -> CrossToCube 512 -> DiffuseConvolve sh9 -> SpecularConvolve
   256 -> MedianCut 64 -> teapot pbr -> RenderToFBO 1024^2 (ground, 16 shadowed lights) -> SCurve ->
   Bloom, as a user runs it (default `--jobs`: independent nodes concurrently); per-node times come
@@ -150,9 +152,13 @@ def bench_chain(paths: dict[int, Path], rounds: int, folder: Path, serial: bool 
                               "serial": [], "serial_rss": []}
         run = [*nodeibl, "run", str(gpath), "--set", f"load.path={p}", "--timings", "-o", str(folder / f"out_{w}.png")]
         for _ in range(rounds):
-            wall, rss, out = run_measured([sys.executable, "-c", _DECODE, str(p)])
-            r["decode"].append(float(out.strip().splitlines()[-1]))
-            r["decode_rss"].append(rss)
+            # the baseline twice: numpy's default page advice and without it, as `nodeibl run` runs
+            # (nodeibl/pages.py); the ratio uses the faster of all of them
+            for env in ({}, {"NUMPY_MADVISE_HUGEPAGE": "0"}):
+                wall, rss, out = run_measured(["env", *(f"{k}={v}" for k, v in env.items()), sys.executable, "-c",
+                                               _DECODE, str(p)])
+                r["decode"].append(float(out.strip().splitlines()[-1]))
+                r["decode_rss"].append(rss)
             wall, rss, out = run_measured(run)
             r["chain"].append(wall)
             r["rss"].append(rss)
