@@ -13,6 +13,7 @@
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
+#include <fenv.h>
 #include <math.h>
 #include <stdint.h>
 #include <stdlib.h>
@@ -322,6 +323,7 @@ static PyObject *latlong_to_cube_bilinear(PyObject *self, PyObject *args)
                                 n, dst + ((f * n + r) * n) * c, off, wt);
         }
     }
+    feclearexcept(FE_ALL_EXCEPT); /* our loops' flags are not Python's (numpy reads them later) */
     Py_END_ALLOW_THREADS
     ret = Py_None;
     Py_INCREF(ret);
@@ -530,6 +532,7 @@ static PyObject *splat_face(PyObject *self, PyObject *args)
     const SplatJob job = {px, h, w, c, n, face, rg, nranges, sb, gg, mm, nna, nnb, ct, tn, rw, m_min, m_max, tot, idx, dst};
     Py_BEGIN_ALLOW_THREADS
     empty = splat_rows(&job);
+    feclearexcept(FE_ALL_EXCEPT); /* our loops' flags are not Python's (numpy reads them later) */
     Py_END_ALLOW_THREADS
     ret = PyLong_FromSsize_t(empty);
 done:
@@ -603,6 +606,7 @@ static PyObject *region_profile(PyObject *self, PyObject *args)
     double *o = out.buf;
     Py_BEGIN_ALLOW_THREADS
     profile_rows(m, w, x0, y0, x1, y1, (int)axis, o);
+    feclearexcept(FE_ALL_EXCEPT); /* our loops' flags are not Python's (numpy reads them later) */
     Py_END_ALLOW_THREADS
     ret = Py_None;
     Py_INCREF(ret);
@@ -667,6 +671,7 @@ static PyObject *reduce_latlong(PyObject *self, PyObject *args)
     float *op = out.buf;
     Py_BEGIN_ALLOW_THREADS
     reduce_block_rows(sp, w, c, k, wp, r0, r1, op, acc);
+    feclearexcept(FE_ALL_EXCEPT); /* our loops' flags are not Python's (numpy reads them later) */
     Py_END_ALLOW_THREADS
     ret = Py_None;
     Py_INCREF(ret);
@@ -721,6 +726,7 @@ static PyObject *energy_map(PyObject *self, PyObject *args)
     Py_ssize_t bad;
     Py_BEGIN_ALLOW_THREADS
     bad = energy_rows(sp, w, c, wp, r0, r1, op);
+    feclearexcept(FE_ALL_EXCEPT); /* our loops' flags are not Python's (numpy reads them later) */
     Py_END_ALLOW_THREADS
     ret = PyLong_FromSsize_t(bad);
 done:
@@ -823,6 +829,7 @@ static PyObject *region_sums(PyObject *self, PyObject *args)
     double *op = out.buf;
     Py_BEGIN_ALLOW_THREADS
     region_rows(ip, ep, w, c, x0, y0, x1, y1, cp, dp, sp, tp, op);
+    feclearexcept(FE_ALL_EXCEPT); /* our loops' flags are not Python's (numpy reads them later) */
     Py_END_ALLOW_THREADS
     ret = Py_None;
     Py_INCREF(ret);

@@ -145,6 +145,10 @@ def bilinear_gather(flat: np.ndarray, base: np.ndarray, stride: int, fx: np.ndar
     """
     k = len(base)
     ch = flat.shape[1]
+    # the blend is float32: convert a float64 source once here, not in every chunk's four takes (a
+    # take that casts into a float32 buffer also reports floating-point flags left by earlier work
+    # on its worker thread as a spurious "invalid value encountered in cast")
+    flat = np.asarray(flat, np.float32)
     out = np.empty((k, ch), np.float32)
     local = threading.local()
 
