@@ -185,6 +185,19 @@ def file_digest(path: Path) -> str:
     return digest
 
 
+def file_identity(path: Path) -> str:
+    """A file's identity without reading it: (dev, inode, size, mtime_ns, ctime_ns), the tuple
+    `file_digest` memoises by; the same kinds for missing and not-regular files. Stands in for the
+    digest where no key outlives the process (Engine content_keys=False)."""
+    try:
+        st = os.stat(path)
+    except (OSError, ValueError):
+        return "missing"
+    if not stat.S_ISREG(st.st_mode):
+        return f"not-a-file:{stat.S_IFMT(st.st_mode)}"
+    return f"stat:{st.st_dev}:{st.st_ino}:{st.st_size}:{st.st_mtime_ns}:{st.st_ctime_ns}"
+
+
 _fingerprint: str | None = None
 
 

@@ -199,10 +199,13 @@ def cmd_run(args: argparse.Namespace) -> int:
         raise UsageError(f"--memory-limit is in GiB; {args.memory_limit:g} is more than any machine has")
     if args.jobs is not None and not 1 <= args.jobs <= 256:
         raise UsageError(f"--jobs must be between 1 and 256, not {args.jobs}")
-    engine = Engine(memory_bytes=memory_size(args.cache_memory, "--cache-memory"), cache_dir=args.cache_dir,
+    cache_bytes = memory_size(args.cache_memory, "--cache-memory")
+    engine = Engine(memory_bytes=cache_bytes, cache_dir=args.cache_dir,
                     memory_limit=int(args.memory_limit * 2**30),
                     allow_write=[str(Path.cwd()), *args.allow_write], diagnostics=bool(args.report),
-                    jobs=args.jobs or os.cpu_count() or 2)
+                    jobs=args.jobs or os.cpu_count() or 2,
+                    # nothing cached, no report: no key leaves the process, so files need no digest
+                    content_keys=bool(args.cache_dir or cache_bytes or args.report))
     bar = _ProgressBar()
     try:
         result = engine.evaluate(graph, target, progress=bar)

@@ -20,7 +20,7 @@ from typing import Any
 
 import networkx as nx
 
-from .cache import DiskCache, MemoryCache, Outputs, code_fingerprint, file_digest
+from .cache import DiskCache, MemoryCache, Outputs, code_fingerprint, file_digest, file_identity
 from .context import DEFAULT_MEMORY_LIMIT, CancelToken, ComputeContext, ProgressCallback
 from .datatypes import ANY, type_of, value_nbytes
 from .errors import Cancelled, GraphError, InputError, NodeiblError, Problem
@@ -124,7 +124,7 @@ class Engine:
     def __init__(self, memory_bytes: int | None = None, cache_dir: str | None = None,
                  memory_limit: int = DEFAULT_MEMORY_LIMIT, write_outputs: bool = True,
                  allow_write: list[str] | None = None, diagnostics: bool = True,
-                 registry: Registry | None = None, jobs: int = 1) -> None:
+                 registry: Registry | None = None, jobs: int = 1, content_keys: bool = True) -> None:
         """`write_outputs=False` (the editor) makes Save nodes pass through without writing;
         `allow_write` (a list, possibly empty) turns on the write policy: Save may write under the
         graph's folder and these folders only. None (library use) writes anywhere. `diagnostics`
@@ -132,7 +132,11 @@ class Engine:
         `registry` is the node catalogue types are looked up in; None: each graph's own.
         `jobs` > 1 runs independent ready nodes concurrently (nodeibl.dispatch: only node types
         with `threadsafe = True` on worker threads, GL and all others on the calling thread, within
-        `memory_limit` by their planned peaks); 1 (the default, the editor) runs them in order."""
+        `memory_limit` by their planned peaks); 1 (the default, the editor) runs them in order.
+        `content_keys=False` keys the files nodes read by their identity (device, inode, size, times)
+        instead of a BLAKE3 digest of their bytes: for a one-shot run that caches nothing and reports
+        no keys (`run` without --cache-dir, --cache-memory or --report), where a digest would only
+        cost time (0.05 s for an 8K EXR, 0.2 s at 16K) before the first node can start."""
         self.registry = registry
         self.memory = MemoryCache() if memory_bytes is None else MemoryCache(memory_bytes)
         self.diagnostics = diagnostics
@@ -142,6 +146,7 @@ class Engine:
         self.write_outputs = write_outputs
         self.allow_write = allow_write
         self.jobs = max(1, int(jobs))
+        self.content_keys = content_keys
 
     # ---------------------------------------------------------------------------------- keys
     def node_key(self, graph: Graph, node: Node, upstream: dict[str, str],
@@ -159,7 +164,7 @@ class Engine:
                     continue
                 params[spec.name] = str(resolved)
                 if not getattr(spec, "output", False):
-                    files[spec.name] = file_digest(resolved)
+                    files[spec.name] = file_digest(resolved) if self.content_keys else file_identity(resolved)
         edges = graph.edges_into(node.id) if incoming is None else incoming
         inputs = []
         for port in cls.inputs:
