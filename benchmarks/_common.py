@@ -32,3 +32,16 @@ def upsampled_probe(path: Path, width: int = 2048) -> tuple[np.ndarray, np.ndarr
 
     small = oiio.ImageBuf(str(path)).get_pixels(oiio.FLOAT)[:, :, :3]
     return small, cubemap.sample_latlong(small, cubemap.latlong_directions(width, width // 2, np.float32))
+
+
+def interleaved_frame_ms(renderers: dict, ctx, rounds: int) -> dict:
+    """Best frame time in ms of each renderer (`draw()` + `ctx.finish()`), drawn round by round in
+    turn so that every one sees the same machine load."""
+    best = {key: float("inf") for key in renderers}
+    for _ in range(max(1, rounds)):
+        for key, r in renderers.items():
+            t = time.perf_counter()
+            r.draw()
+            ctx.finish()
+            best[key] = min(best[key], (time.perf_counter() - t) * 1000)
+    return best

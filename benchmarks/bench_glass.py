@@ -16,10 +16,10 @@ from __future__ import annotations
 import argparse
 import os
 import subprocess
-import time
 from pathlib import Path
 
 import OpenImageIO as oiio
+from _common import interleaved_frame_ms
 
 from nodeibl import gl
 from nodeibl.algo import material as mat
@@ -77,14 +77,8 @@ def main() -> None:
             renderers[name, tag] = r
     gl._source_cache.pop("object.frag", None)
     gl._local.programs.clear()
-    best = {key: float("inf") for key in renderers}
     load0 = os.getloadavg()[0]
-    for _ in range(max(1, args.rounds)):
-        for key, r in renderers.items():
-            t = time.perf_counter()
-            r.draw()
-            ctx.finish()
-            best[key] = min(best[key], (time.perf_counter() - t) * 1000)
+    best = interleaved_frame_ms(renderers, ctx, args.rounds)
     for r in renderers.values():
         r.release()
     print(f"{ctx.info.get('GL_RENDERER', '?')}, 1024^2, 4x MSAA; min of {args.rounds} interleaved rounds; load "

@@ -14,8 +14,9 @@ Timed: `SceneRenderer.draw()` + `ctx.finish()` of an uploaded scene (what the vi
 from __future__ import annotations
 
 import argparse
-import time
 from pathlib import Path
+
+from _common import interleaved_frame_ms
 
 from nodeibl.algo import material as mat
 from nodeibl.algo import render_gl as rg
@@ -61,16 +62,10 @@ def main() -> None:
                                                            specular=env, diffuse=env, prefiltered=pre)],
                                                     env, None, settings)
     ctx = gl_context()
-    best = {k: float("inf") for k in scenes}
     for r in renderers.values():  # warm up: compile, shadow pass
         r.draw()
         ctx.finish()
-    for _ in range(args.rounds):
-        for k, r in renderers.items():
-            t = time.perf_counter()
-            r.draw()
-            ctx.finish()
-            best[k] = min(best[k], (time.perf_counter() - t) * 1000)
+    best = interleaved_frame_ms(renderers, ctx, args.rounds)
     for r in renderers.values():
         r.release()
     print(f"unit sphere, {args.size}^2, 4x MSAA, {ctx.info.get('GL_RENDERER', '?')}; min of {args.rounds} rounds")

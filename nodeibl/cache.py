@@ -156,18 +156,26 @@ _digests: dict[tuple[int, int, int, int, int], str] = {}
 _digest_lock = threading.Lock()
 
 
-def file_digest(path: Path) -> str:
-    """BLAKE3 digest of a file a node reads, memoised by (dev, inode, size, mtime_ns, ctime_ns).
-
-    Not-regular files (FIFOs, devices, folders) are never opened: they digest as their kind, and the
-    node reading them refuses them. Missing or unreadable files digest as 'missing'."""
+def _file_ident(path: Path) -> tuple[int, int, int, int, int] | str:
+    """(dev, inode, size, mtime_ns, ctime_ns) of a regular file, else what stands for it in a key:
+    'missing' or 'not-a-file:<kind>' (FIFOs, devices and folders are never opened)."""
     try:
         st = os.stat(path)
     except (OSError, ValueError):
         return "missing"
     if not stat.S_ISREG(st.st_mode):
         return f"not-a-file:{stat.S_IFMT(st.st_mode)}"
-    ident = (st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns, st.st_ctime_ns)
+    return (st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns, st.st_ctime_ns)
+
+
+def file_digest(path: Path) -> str:
+    """BLAKE3 digest of a file a node reads, memoised by (dev, inode, size, mtime_ns, ctime_ns).
+
+    Not-regular files (FIFOs, devices, folders) are never opened: they digest as their kind, and the
+    node reading them refuses them. Missing or unreadable files digest as 'missing'."""
+    ident = _file_ident(path)
+    if isinstance(ident, str):
+        return ident
     with _digest_lock:
         hit = _digests.get(ident)
     if hit is not None:
@@ -186,16 +194,11 @@ def file_digest(path: Path) -> str:
 
 
 def file_identity(path: Path) -> str:
-    """A file's identity without reading it: (dev, inode, size, mtime_ns, ctime_ns), the tuple
-    `file_digest` memoises by; the same kinds for missing and not-regular files. Stands in for the
-    digest where no key outlives the process (Engine content_keys=False)."""
-    try:
-        st = os.stat(path)
-    except (OSError, ValueError):
-        return "missing"
-    if not stat.S_ISREG(st.st_mode):
-        return f"not-a-file:{stat.S_IFMT(st.st_mode)}"
-    return f"stat:{st.st_dev}:{st.st_ino}:{st.st_size}:{st.st_mtime_ns}:{st.st_ctime_ns}"
+    """A file's identity without reading it (the tuple `file_digest` memoises by), or the same
+    'missing' / 'not-a-file' kinds. Stands in for the digest where no key outlives the process
+    (Engine content_keys=False)."""
+    ident = _file_ident(path)
+    return ident if isinstance(ident, str) else "stat:" + ":".join(map(str, ident))
 
 
 _fingerprint: str | None = None

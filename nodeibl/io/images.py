@@ -7,6 +7,7 @@ Float formats keep values above 1; 8-bit formats get the sRGB transfer curve aft
 from __future__ import annotations
 
 import math
+import queue
 import threading
 from pathlib import Path
 from typing import Any
@@ -132,8 +133,6 @@ def _read_exr_bands(path: Path, inp: Any, spec: Any, pick: list[int], progress=N
     ImageInput each (OpenImageIO releases the GIL while it decodes, and one band's zlib blocks alone
     leave a core idle). `progress(fraction)` is called in this thread as bands arrive; an exception it
     raises (a cancel) stops the decoders after their current band."""
-    import queue
-
     import OpenImageIO as oiio
 
     lo, hi = min(pick), max(pick) + 1  # one contiguous channel range per call
