@@ -5,11 +5,28 @@ Imported by bare name (`python benchmarks/bench_x.py` puts this folder on `sys.p
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def ensure_bytecode() -> None:
+    """Compile nodeibl's modules to __pycache__ once, as a user's first run (or `pip install`) does.
+
+    Why: an environment with PYTHONDONTWRITEBYTECODE=1 (the development VM sets it) never writes
+    .pyc files, so every `nodeibl` process timed here would compile ~60 modules from source first
+    (0.1-0.2 s a run) — a cost no user pays after their first run. Children inherit the variable; it
+    only stops writing, so compiled files written here are then read."""
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    subprocess.run([sys.executable, "-m", "compileall", "-q", str(ROOT / "nodeibl"), str(ROOT / "nodes")],
+                   env=env, check=True, stdout=subprocess.DEVNULL)
 
 
 def run_times(fn: Callable[[], object], repeat: int) -> list[float]:

@@ -14,6 +14,9 @@ end unless --keep). For each size, interleaved round by round:
   the kernel (wait4). The goals: wall <= 3x the decode, peak RSS <= 3x the decoded float32 image;
 - `serial` (with --serial): the same run with `--jobs 1`, interleaved, for the concurrency's gain.
 
+Before the runs, nodeibl's modules are compiled to __pycache__ (`_common.ensure_bytecode`): with
+PYTHONDONTWRITEBYTECODE set, each run would otherwise compile them from source, which no user pays.
+
 Then, in this process, on the same arrays: CrossToCube `auto` to 512 (as a user gets it: geometry
 caches cleared) against py360convert.e2c (warm: its sampler cached by two earlier calls), at every
 size; and MedianCut variance with 16 lights on a 256x128 probe at the node level against colour-hdri.
@@ -37,6 +40,9 @@ import time
 from pathlib import Path
 
 import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import ensure_bytecode  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 PROBE = ROOT / "graphs" / "probes" / "uffizi.hdr"
@@ -294,6 +300,7 @@ def main() -> None:
     folder = Path(args.keep) if args.keep else Path(tempfile.mkdtemp(prefix="nodeibl-scale-"))
     folder.mkdir(parents=True, exist_ok=True)
     print(f"load average {os.getloadavg()[0]:.2f}; probes in {folder}")
+    ensure_bytecode()  # the runs read compiled modules, as a user's second run does
     try:
         paths = make_probes(sizes, folder)
         res = {} if args.skip_chain else bench_chain(paths, args.rounds, folder, args.serial)
