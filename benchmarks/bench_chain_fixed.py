@@ -10,10 +10,15 @@ put first on PYTHONPATH), alternating which goes first. A wrapper times these fu
 - `SceneRenderer.__init__` (uploads, programs, the residual level), `draw` + `read` (the frame: `draw`
   queues it and waits in the resolve pass, `read` waits for the rest),
 - `_write_ldr` (the `-o out.png` write), `tonemap_gl.scurve` / `bloom` (the GL passes of the tone nodes),
+- `specular_gl._run_level` (every GGX prefilter pass: SpecularConvolve's levels and the residual's level),
+  `dfg_lut_gl` (the split-sum table),
 
-plus the node times of `--timings`, the process wall (process start to exit) and its CPU time (user +
-system, every thread: llvmpipe's too; steadier than wall on a loaded machine). Prints the minimum and
-median over rounds of each, the ratio baseline / ours, the PNG sizes and the load average before and after.
+plus the node times of `--timings` (every node of the chain but the instant ones), the process wall
+(process start to exit) and its CPU time (user + system, every thread: llvmpipe's too; steadier than
+wall on a loaded machine). Prints the minimum and median over rounds of each, the ratio baseline / ours,
+the PNG sizes, whether every run wrote the same PNG bytes and the load average before and after. The
+baseline tree gets the checkout's compiled kernels where its `_kernels.c` is the same, and is
+byte-compiled once (as ours is installed).
 
     python benchmarks/bench_chain_fixed.py [--probe PATH] [--base REV] [--rounds 3] [--jobs N]
 """
@@ -21,9 +26,11 @@ median over rounds of each, the ratio baseline / ours, the PNG sizes and the loa
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import os
 import resource
+import shutil
 import statistics
 import subprocess
 import sys
@@ -66,8 +73,9 @@ STEPS = [("nodeibl.algo.env_lights", "residual_prefilter"), ("nodeibl.algo.env_l
          ("nodeibl.algo.env_lights", "_prefilter"), ("nodeibl.algo.render_gl", "SceneRenderer.__init__"),
          ("nodeibl.algo.render_gl", "SceneRenderer.draw"), ("nodeibl.algo.render_gl", "SceneRenderer.read"),
          ("nodeibl.io.images", "_write_ldr"), ("nodeibl.algo.tonemap_gl", "scurve"),
-         ("nodeibl.algo.tonemap_gl", "bloom")]
-NODES = ["render", "tone", "bloom"]
+         ("nodeibl.algo.tonemap_gl", "bloom"), ("nodeibl.algo.specular_gl", "_run_level"),
+         ("nodeibl.algo.specular_gl", "dfg_lut_gl")]
+NODES = ["load", "cube", "lights", "irradiance", "specular", "render", "tone", "bloom"]
 
 
 def baseline_tree(rev: str, folder: Path) -> Path:
@@ -77,6 +85,15 @@ def baseline_tree(rev: str, folder: Path) -> Path:
     subprocess.run(["tar", "-x", "-C", str(folder)], input=data, check=True)
     for sub in ("nodes", "ui", "shaders"):
         (folder / "nodeibl" / sub).symlink_to(folder / sub, target_is_directory=True)
+    # the compiled kernels are a build product (not in git): the checkout's, where the source is the same
+    ours = ROOT / "nodeibl" / "_kernels.c"
+    if ours.exists() and (folder / "nodeibl" / "_kernels.c").read_bytes() == ours.read_bytes():
+        for so in (ROOT / "nodeibl").glob("_kernels*.so"):
+            shutil.copy2(so, folder / "nodeibl" / so.name)
+    # compiled once, as an installed package is (PYTHONDONTWRITEBYTECODE would recompile it in every process)
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    subprocess.run([sys.executable, "-m", "compileall", "-q", str(folder)], env=env, check=False,
+                   capture_output=True)
     return folder
 
 
@@ -101,6 +118,7 @@ def run_once(tree: Path | None, graph: Path, probe: Path, out: Path, jobs: str) 
     got["process wall"] = wall
     got["process CPU (all threads)"] = (after.ru_utime + after.ru_stime) - (before.ru_utime + before.ru_stime)
     got["png bytes"] = out.stat().st_size
+    got["png digest"] = hashlib.sha256(out.read_bytes()).hexdigest()[:16]
     return got
 
 
@@ -131,7 +149,7 @@ def main() -> None:
                 runs[name].append(run_once(tree, graph, probe, tmp / f"{name}.png", args.jobs))
                 print(f"  round {r + 1} {name}: {runs[name][-1]['process wall']:.2f} s", flush=True)
         load1 = os.getloadavg()
-    keys = [k for k in runs["ours"][0] if k != "png bytes"]
+    keys = [k for k in runs["ours"][0] if not k.startswith("png ")]
     print(f"\nbase {args.base[:12]}, probe {probe.name}, {args.rounds} rounds, --jobs {args.jobs or 'default'}; "
           f"load average {load0[0]:.2f} -> {load1[0]:.2f}")
     head = ("base min", "ours min", "ratio", "", "base med", "ours med", "ratio")
@@ -142,6 +160,8 @@ def main() -> None:
         bm, om, bd, od = min(b), min(o), statistics.median(b), statistics.median(o)
         print(f"{k:30s} {bm:9.1f} {om:9.1f} {bm / om:9.2f}  {bd:9.1f} {od:9.1f} {bd / od:9.2f}")
     print(f"{'PNG bytes':30s} {runs['base'][0]['png bytes']:9d} {runs['ours'][0]['png bytes']:9d}")
+    same = {r["png digest"] for r in runs["base"] + runs["ours"]}
+    print(f"PNG files identical across all runs: {'yes' if len(same) == 1 else 'no (' + ', '.join(sorted(same)) + ')'}")
 
 
 if __name__ == "__main__":

@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from .color import as_rgb, is_display_meta
+from .deferred import DeferredLevels
 
 _TYPES: dict[str, type] = {}
 _COLORS: dict[str, str] = {}
@@ -109,7 +110,9 @@ class Cube:
     """A float32 cubemap (6, N, N, C) in OpenGL face order +X,-X,+Y,-Y,+Z,-Z (docs/conventions.md).
 
     `mips` holds optional extra levels (N/2, N/4, ...) of a prefiltered chain; `roughness` then gives
-    the GGX roughness of every level, level 0 (= `faces`) included.
+    the GGX roughness of every level, level 0 (= `faces`) included. `mips` may be a `DeferredLevels`
+    (computed on first read): `level_count`, `level_size` and `level` read a chain without computing
+    the levels nobody reads.
     """
 
     faces: np.ndarray
@@ -122,7 +125,8 @@ class Cube:
         if f.ndim != 4 or f.shape[0] != 6 or f.shape[1] != f.shape[2] or not 1 <= f.shape[3] <= 4:
             raise ValueError(f"cube faces must be (6, N, N, C), got shape {f.shape}")
         object.__setattr__(self, "faces", _f32(f))
-        object.__setattr__(self, "mips", tuple(_f32(m) for m in self.mips))
+        if not isinstance(self.mips, DeferredLevels):
+            object.__setattr__(self, "mips", tuple(_f32(m) for m in self.mips))
         object.__setattr__(self, "roughness", tuple(float(r) for r in self.roughness))
         if self.roughness and len(self.roughness) != 1 + len(self.mips):
             raise ValueError("cube roughness needs one value per level (faces + mips)")
@@ -133,7 +137,23 @@ class Cube:
 
     @property
     def levels(self) -> list[np.ndarray]:
+        """Every level, `faces` first (computes deferred mips)."""
         return [self.faces, *self.mips]
+
+    @property
+    def level_count(self) -> int:
+        return 1 + len(self.mips)
+
+    def level(self, i: int) -> np.ndarray:
+        """Level i (0 = `faces`), computing only that one where the mips are deferred."""
+        return self.faces if i == 0 else self.mips[i - 1]
+
+    def level_size(self, i: int) -> int:
+        """Face size of level i, without computing it."""
+        if i == 0:
+            return self.size
+        m = self.mips
+        return int(m.shapes[i - 1][1]) if isinstance(m, DeferredLevels) else int(m[i - 1].shape[1])
 
 
 @datatype("sh", color="#9b59b6")
@@ -234,8 +254,8 @@ def value_nbytes(value: Any) -> int:
 
     def walk(v: Any) -> None:
         nonlocal total
-        if isinstance(v, np.ndarray):
-            total += v.nbytes
+        if isinstance(v, (np.ndarray, DeferredLevels)):
+            total += v.nbytes  # deferred levels: their size once computed
         elif dataclasses.is_dataclass(v) and not isinstance(v, type):
             for f in dataclasses.fields(v):
                 walk(getattr(v, f.name))
@@ -266,6 +286,8 @@ def encode(value: Any, arrays: dict[str, np.ndarray]) -> Any:
             "__type__": name,
             "fields": {f.name: encode(getattr(value, f.name), arrays) for f in dataclasses.fields(value)},
         }
+    if isinstance(value, DeferredLevels):
+        value = tuple(value)  # a cache entry holds the levels themselves
     if isinstance(value, tuple):
         return {"__tuple__": [encode(v, arrays) for v in value]}
     if isinstance(value, list):

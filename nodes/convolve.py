@@ -10,7 +10,8 @@ import numpy as np
 from nodeibl.algo import box_mips, cubemap, irradiance, pyramid, sh, specular, specular_gl
 from nodeibl.color import as_rgb
 from nodeibl.datatypes import SH, Cube, Image
-from nodeibl.gl import GLUnavailable
+from nodeibl.deferred import DeferredLevels
+from nodeibl.gl import GLUnavailable, gl_context
 from nodeibl.params import Enum, Int
 from nodeibl.registry import Input, NodeType, Output, register
 
@@ -209,18 +210,25 @@ class SpecularConvolve(NodeType):
         backend, mapping = params["backend"], params["level_mapping"]
         if backend == "gpu":
             try:
-                chain, rough = specular_gl.prefilter_gl(src, size, levels, samples, progress=step, mapping=mapping)
+                gl_context()  # here, not when a consumer first reads a level: the fallback is this node's
+                plan = specular_gl.GLPrefilter(src, size, levels, samples, mapping)
             except GLUnavailable as exc:
                 ctx.warn(f"OpenGL unavailable, using the numpy reference: {exc}")
                 backend = "numpy"
+            else:
+                # levels > 0 run on the GPU when a consumer first reads them (realtime pbr with environment
+                # lights reads none: it filters its own residual), the same pass as an eager prefilter_gl
+                chain, rough = [plan.level_zero], plan.roughness
+                mips = DeferredLevels(plan.shapes, plan.levels)
         if backend == "numpy":
             chain, rough = specular.prefilter(src, size, levels, samples, progress=step, mapping=mapping)
+            mips = tuple(chain[1:])
         ctx.stats["backend"] = backend
         lut = specular_gl.dfg_lut_gl(64) if backend == "gpu" else specular.dfg_lut(64)
         ctx.progress(0.95, "DFG table")
         ctx.stats["levels"] = levels
         ctx.stats["roughness"] = [round(r, 6) for r in rough]
-        ctx.stats["sizes"] = [int(c.shape[1]) for c in chain]
+        ctx.stats["sizes"] = [size] + [max(1, size >> i) for i in range(1, levels)]
         ctx.stats["samples"] = [specular.level_samples(samples, i) for i in range(1, levels)]
         ctx.stats["lut"] = "64x64 GGX + Smith height-correlated, (scale, bias)"
         if levels > 1 and ctx.diagnostics:
@@ -232,7 +240,7 @@ class SpecularConvolve(NodeType):
         lut_meta = {"axes": "column: n.v (texel centres), row: perceptual roughness (row 0 = 0)",
                     "channels": "scale, bias: specular = prefiltered * (f0 * scale + bias)",
                     "model": "GGX, Smith height-correlated visibility"}
-        return {"prefiltered": Cube(chain[0], mips=tuple(chain[1:]), roughness=tuple(rough), meta=meta),
+        return {"prefiltered": Cube(chain[0], mips=mips, roughness=tuple(rough), meta=meta),
                 "brdf_lut": Image(lut, lut_meta)}
 
     @staticmethod

@@ -158,11 +158,11 @@ def realtime_lights(cube, count: int, roughness: float):
     instead of doubling its sun."""
     from .material import prefilter_levels
 
-    levels = cube.levels
-    if count <= 0 or len(levels) <= 1:
+    n_levels = cube.level_count
+    if count <= 0 or n_levels <= 1:
         return None
-    rough = list(cube.roughness) or [i / (len(levels) - 1) for i in range(len(levels))]
-    lo, hi, t = prefilter_levels(rough, len(levels), roughness)
+    rough = list(cube.roughness) or [i / (n_levels - 1) for i in range(n_levels)]
+    lo, hi, t = prefilter_levels(rough, n_levels, roughness)
     share = 1.0
     consts = list(kernel_constants(rough, lo, hi))
     if rough[lo] <= 0.0:
@@ -170,7 +170,7 @@ def realtime_lights(cube, count: int, roughness: float):
         consts[1] = 0.0
     if share <= 0.0:
         return None
-    dirs, energies, _ = extract(levels[0], count)
+    dirs, energies, _ = extract(cube.faces, count)
     return dirs, energies, tuple(consts), share
 
 
@@ -196,26 +196,27 @@ def residual_prefilter(cube, count: int, roughness: float, ctx=None):
     `realtime_lights`). Cached: the prefilter is numpy work when the material or environment changes."""
     from .material import prefilter_levels
 
-    levels = cube.levels
-    if count <= 0 or len(levels) <= 1:
+    n_levels = cube.level_count  # the chain's levels themselves are never read here (they may be deferred)
+    if count <= 0 or n_levels <= 1:
         return None
-    rough = list(cube.roughness) or [i / (len(levels) - 1) for i in range(len(levels))]
-    lo = prefilter_levels(rough, len(levels), roughness)[0]
+    rough = list(cube.roughness) or [i / (n_levels - 1) for i in range(n_levels)]
+    lo = prefilter_levels(rough, n_levels, roughness)[0]
     if rough[lo] <= 0.0:
         return None
-    key = (id(levels[0]), int(count), float(roughness))
+    top = cube.faces
+    key = (id(top), int(count), float(roughness))
     hit = _RESIDUAL_CACHE.get(key)
-    if hit is not None and hit[0] is levels[0]:
+    if hit is not None and hit[0] is top:
         return hit[1]
-    dirs, energies, residual = extract(levels[0], count, THRESHOLD_OWN, min_share=MIN_SHARE_OWN)
+    dirs, energies, residual = extract(top, count, THRESHOLD_OWN, min_share=MIN_SHARE_OWN)
     out = None
     if len(dirs):
         chain = specular.source_chain(np.asarray(residual[..., :3], np.float32))
-        level = _prefilter(chain, int(levels[lo].shape[1]), float(roughness), ctx)
+        level = _prefilter(chain, cube.level_size(lo), float(roughness), ctx)
         out = (dirs, energies, level)
     if len(_RESIDUAL_CACHE) >= _RESIDUAL_CACHE_SIZE:
         _RESIDUAL_CACHE.pop(next(iter(_RESIDUAL_CACHE)))
-    _RESIDUAL_CACHE[key] = (levels[0], out)
+    _RESIDUAL_CACHE[key] = (top, out)
     return out
 
 

@@ -234,10 +234,14 @@ class SceneRenderer(ShadowsAndGround, GLResources):
         rough = float(m["roughness"])
         dirs = energies = np.zeros((0, 3))
         cube = obj.prefiltered if obj.prefiltered is not None else obj.specular
-        levels = cube.levels
-        lo, hi, t = mat.prefilter_levels(cube.roughness, len(levels), rough)
-        textures["preLo"], textures["preHi"] = self._cube(levels[lo]), self._cube(levels[hi])
-        uniforms["preT"] = t
+        lo, hi, t = mat.prefilter_levels(cube.roughness, cube.level_count, rough)
+        # the chain's levels are read (and uploaded) only where the residual's own level does not replace them
+        own = None
+        if m.get("quality", "realtime") != "accurate":
+            own = env_lights.residual_prefilter(cube, count, rough, self.ctx)
+        if own is None:
+            textures["preLo"], textures["preHi"] = self._cube(cube.level(lo)), self._cube(cube.level(hi))
+            uniforms["preT"] = t
         textures["brdfLut"] = self._brdf_lut()
         uniforms["preKernel"] = (1.0, 1.0, 1.0, 1.0)
         uniforms["envLightShare"] = 1.0
@@ -252,7 +256,7 @@ class SceneRenderer(ShadowsAndGround, GLResources):
             uniforms["envLevels"] = float(int(math.log2(size0)) + 1)
             uniforms["fisU"] = mat.fis_table(int(m["accurate_samples"])).tobytes()
             uniforms["fisLod0"] = pbr_vndf.lod_constant(int(m["accurate_samples"]), size0)
-        elif (own := env_lights.residual_prefilter(cube, count, rough, self.ctx)) is not None:
+        elif own is not None:
             dirs, energies, level = own
             textures["preLo"] = textures["preHi"] = self._cube(level)
             uniforms["preT"] = 0.0

@@ -35,12 +35,11 @@ def _env(cube: Cube | None, dirs: np.ndarray) -> np.ndarray:
 
 
 def _prefiltered(cube: Cube, dirs: np.ndarray, roughness: float) -> np.ndarray:
-    levels = cube.levels
-    lo, hi, t = mat.prefilter_levels(cube.roughness, len(levels), roughness)
-    a = sample_cube(levels[lo], dirs)[..., :3].astype(np.float64)
+    lo, hi, t = mat.prefilter_levels(cube.roughness, cube.level_count, roughness)
+    a = sample_cube(cube.level(lo), dirs)[..., :3].astype(np.float64)
     if hi == lo:
         return a
-    b = sample_cube(levels[hi], dirs)[..., :3].astype(np.float64)
+    b = sample_cube(cube.level(hi), dirs)[..., :3].astype(np.float64)
     return a * (1 - t) + b * t
 
 
@@ -183,7 +182,7 @@ def _pbr(obj: Object, m: dict, albedo: np.ndarray, cos_in: np.ndarray, r: np.nda
     lights = env_lights.realtime_lights(cube, count, rough)
     if lights is not None:
         dirs, energies, consts, share = lights
-        t = mat.prefilter_levels(cube.roughness, len(cube.levels), rough)[2]
+        t = mat.prefilter_levels(cube.roughness, cube.level_count, rough)[2]
         pre = env_lights.take_out(pre, rd, dirs, energies, consts, t)
         spec = share * env_lights.direct(n, -i, dirs, energies, f0, rough)
     return kd * albedo * irradiance() + pre * (f0 * ab[..., :1] + ab[..., 1:]) + spec

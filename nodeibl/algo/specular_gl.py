@@ -10,6 +10,7 @@ differs from `prefilter_level` only by the sampler's filtering precision (tests 
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 
 import moderngl
 import numpy as np
@@ -133,38 +134,70 @@ def _run_level(env: ChainTexture, size: int, table: np.ndarray, total: float) ->
         return np.ascontiguousarray(out[..., :3])
 
 
-def prefilter_gl(faces: np.ndarray, size: int, levels: int, samples: int,
-                 progress=None, mapping: str = "linear") -> tuple[list[np.ndarray], list[float]]:
-    """`specular.prefilter` with every level > 0 computed on the engine's GL context.
+class GLPrefilter:
+    """`specular.prefilter`'s chain set up for the GPU, its levels > 0 run on demand (`levels`), so a
+    chain whose filtered levels nobody reads costs only its source mips and level 0.
 
     Only the source mips that some sample reads are uploaded: every lod is at least the smallest
     over all levels' samples, so the texture starts at that mip (lods shifted to match; GL clamps
     at the end of the chain as `sample_chain` does). A 512^2 source read for 256^2 output needs
-    its 128^2 mip and below, 1/16 of the upload.
+    its 128^2 mip and below, 1/16 of the upload; only those mips are kept.
     """
-    from nodeibl.gl import gl_context
 
-    chain = specular.source_chain(faces)
-    rough = specular.level_roughness(levels, mapping)
-    tables = [sample_table(specular.level_samples(samples, i), rough[i], chain[0].shape[1])
-              for i in range(1, levels)]
-    lods = [float(t[:, 3].min()) for t, _ in tables if len(t)]
-    base = int(min(max(0.0, math.floor(min(lods))) if lods else 0, len(chain) - 1))
-    out = [specular.level_zero(chain, size)]
-    with ChainTexture(gl_context(), chain[base:]) as env:
-        for i in range(1, levels):
-            table, total = tables[i - 1]
+    def __init__(self, faces: np.ndarray, size: int, levels: int, samples: int, mapping: str = "linear") -> None:
+        chain = specular.source_chain(faces)
+        self.roughness = specular.level_roughness(levels, mapping)
+        tables = [sample_table(specular.level_samples(samples, i), self.roughness[i], chain[0].shape[1])
+                  for i in range(1, levels)]
+        lods = [float(t[:, 3].min()) for t, _ in tables if len(t)]
+        base = int(min(max(0.0, math.floor(min(lods))) if lods else 0, len(chain) - 1))
+        self.tables = []
+        for table, total in tables:
             table = table.copy()
             table[:, 3] -= base
-            out.append(_run_level(env, max(1, size >> i), table, total))
-            if progress is not None:
-                progress(i / max(1, levels - 1))
-    return out, rough
+            self.tables.append((table, total))
+        self.level_zero = specular.level_zero(chain, size)
+        self.sizes = [max(1, size >> i) for i in range(1, levels)]
+        self._chain = chain[base:]  # the mips some sample reads; chain[0] (the source) is not kept
+
+    @property
+    def shapes(self) -> list[tuple[int, int, int, int]]:
+        """Shapes of levels 1.. (what `levels` returns)."""
+        return [(6, n, n, 3) for n in self.sizes]
+
+    def levels(self, indices: list[int], progress=None) -> list[np.ndarray]:
+        """Levels 1 + k for k in `indices` (each (6, n, n, 3) float32), one chain upload for all."""
+        from nodeibl.gl import gl_context
+
+        if not indices:
+            return []
+        out = []
+        with ChainTexture(gl_context(), self._chain) as env:
+            for done, k in enumerate(indices, 1):
+                table, total = self.tables[k]
+                out.append(_run_level(env, self.sizes[k], table, total))
+                if progress is not None:
+                    progress(done / len(indices))
+        return out
+
+
+def prefilter_gl(faces: np.ndarray, size: int, levels: int, samples: int,
+                 progress=None, mapping: str = "linear") -> tuple[list[np.ndarray], list[float]]:
+    """`specular.prefilter` with every level > 0 computed on the engine's GL context (`GLPrefilter`)."""
+    plan = GLPrefilter(faces, size, levels, samples, mapping)
+    return [plan.level_zero, *plan.levels(list(range(levels - 1)), progress)], plan.roughness
 
 
 def dfg_lut_gl(size: int = 64, samples: int = specular.LUT_SAMPLES) -> np.ndarray:
     """`specular.dfg_lut` on the GPU (`dfg_lut.comp`, float32; equal to the numpy table to ~1e-6):
-    milliseconds instead of the numpy table's ~0.3-0.8 s, which a one-shot run pays every time."""
+    milliseconds instead of the numpy table's ~0.3-0.8 s, which a one-shot run pays every time.
+    A pure function of its arguments, computed once per process (SpecularConvolve's `brdf_lut` and
+    the renderer's table are the same 64^2 x 1024 pass: ~35 ms of llvmpipe each in the issue-10 chain)."""
+    return _dfg_lut_gl(int(size), int(samples)).copy()
+
+
+@lru_cache(maxsize=4)
+def _dfg_lut_gl(size: int, samples: int) -> np.ndarray:
     from nodeibl.gl import compute_shader, gl_context
 
     ctx = gl_context()
@@ -177,4 +210,6 @@ def dfg_lut_gl(size: int = 64, samples: int = specular.LUT_SAMPLES) -> np.ndarra
         prog["size"] = size
         prog["nsamples"] = samples
         prog.run(group_x=(size * size + 63) // 64)
-        return np.frombuffer(out.read(), np.float32).reshape(size, size, 2).copy()
+        lut = np.frombuffer(out.read(), np.float32).reshape(size, size, 2).copy()
+    lut.setflags(write=False)
+    return lut
