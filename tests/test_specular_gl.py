@@ -58,3 +58,21 @@ def test_chain_texture_falls_back_without_raw_gl(ctx, monkeypatch):
     with specular_gl.ChainTexture(ctx, chain) as slow:
         b = specular_gl.prefilter_level_gl(slow, 4, 0.5, 16)
     assert np.array_equal(a, b)
+
+
+@pytest.mark.parametrize("samples", [16, 300, 2048])
+def test_uniform_block_samples_equal_the_storage_buffer(ctx, monkeypatch, samples):
+    """The sample table read from a uniform block (the fast path) sums exactly what the storage-buffer
+    variant sums, and both stay within the sampler's precision of numpy's `prefilter_level`."""
+    rng = np.random.default_rng(7)
+    faces = (rng.random((6, 16, 16, 3)) ** 3 * 5).astype(np.float32)
+    chain = specular.source_chain(faces)
+    table, _ = specular_gl.sample_table(samples, 0.45, 16)
+    assert specular_gl._block_samples(ctx, len(table)) >= len(table)  # the block path is the one taken
+    with specular_gl.ChainTexture(ctx, chain) as env:
+        fast = specular_gl.prefilter_level_gl(env, 8, 0.45, samples)
+        monkeypatch.setattr(specular_gl, "_block_samples", lambda c, n: 0)
+        slow = specular_gl.prefilter_level_gl(env, 8, 0.45, samples)
+    np.testing.assert_array_equal(fast, slow)
+    ref = specular.prefilter_level(chain, 8, 0.45, samples)
+    assert float(np.abs(fast - ref).max() / np.abs(ref).max()) < 2e-3

@@ -102,6 +102,17 @@ def _rgb(faces: np.ndarray) -> np.ndarray:
     return out
 
 
+UNIFORM_BLOCK_BYTES = 16384  # GL's guaranteed GL_MAX_UNIFORM_BLOCK_SIZE (llvmpipe: 65536)
+
+
+def _block_samples(ctx: moderngl.Context, count: int) -> int:
+    """The sample table's uniform-block length (a power of two >= count, at least 64: few program variants),
+    or 0 where it does not fit the context's largest block (the storage-buffer variant then)."""
+    n = max(64, 1 << max(0, count - 1).bit_length())
+    limit = int(ctx.info.get("GL_MAX_UNIFORM_BLOCK_SIZE", UNIFORM_BLOCK_BYTES))
+    return n if 16 * n <= limit else 0
+
+
 def prefilter_level_gl(env: ChainTexture, size: int, roughness: float, samples: int) -> np.ndarray:
     """One prefiltered level (6, size, size, 3) float32 on the GPU (reference: prefilter_level);
     `env` holds the whole source chain."""
@@ -117,12 +128,21 @@ def _run_level(env: ChainTexture, size: int, table: np.ndarray, total: float) ->
     if not len(table):
         return np.zeros((6, size, size, 3), np.float32)
     fr = frames(size)
-    prog = compute_shader("specular_prefilter.comp")
+    block = _block_samples(ctx, len(table))
+    prog = compute_shader("specular_prefilter.comp", {"MAX_SAMPLES": block} if block else None)
     with GLOwner() as own:
-        bufs = [own.add(ctx.buffer(fr.tobytes())), own.add(ctx.buffer(table.tobytes())),
+        rows = table
+        if block:
+            rows = np.zeros((block, 4), np.float32)
+            rows[:len(table)] = table
+        bufs = [own.add(ctx.buffer(fr.tobytes())), own.add(ctx.buffer(rows.tobytes())),
                 own.add(ctx.buffer(reserve=count * 16))]
         for i, b in enumerate(bufs):
-            b.bind_to_storage_buffer(i)
+            if i == 1 and block:
+                prog["Samples"].binding = 1
+                b.bind_to_uniform_block(1)
+            else:
+                b.bind_to_storage_buffer(i)
         ctx.enable_direct(_SEAMLESS)
         env.tex.use(0)
         prog["env"] = 0
