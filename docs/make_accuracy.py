@@ -163,6 +163,8 @@ def main(argv: list[str]) -> int:
     ap.add_argument("--variant", default="llvm_ad_rgb" if pt.find_libllvm() else "scalar_rgb")
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--levels", type=int, default=None, help="SpecularConvolve levels (default: the node's)")
+    ap.add_argument("--specular-size", type=int, default=None,
+                    help="SpecularConvolve size (default: the node's; the issue-10 chain takes 256)")
     ap.add_argument("--only", default="", help="run only the scenes whose name contains this (e.g. pbr); "
                     "skips the shadow scene and the figure unless it matches 'shadows'")
     ap.add_argument("--pictures", default="uffizi", help="the probe whose pictures go into the document")
@@ -193,8 +195,8 @@ def main(argv: list[str]) -> int:
         irr = {m: run_node("DiffuseConvolve", {"cube": cube}, method=m[:3] if m != "exact" else m, size=32,
                            window="auto" if m == "sh9w" else "off")[0]["irradiance"]
                for m in ("exact", "sh9", "sh9w")}
-        pre = run_node("SpecularConvolve", {"cube": cube},
-                       **({} if args.levels is None else {"levels": args.levels}))[0]["prefiltered"]
+        spec = {k: v for k, v in (("levels", args.levels), ("size", args.specular_size)) if v is not None}
+        pre = run_node("SpecularConvolve", {"cube": cube}, **spec)[0]["prefiltered"]
         for name, params, method, _, _ in scenes:
             obj = run_node("MaterialShader", {"mesh": sphere, "specular": cube, "diffuse": irr[method],
                                               "prefiltered": pre}, **params)[0]["object"]

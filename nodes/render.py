@@ -146,7 +146,7 @@ ORBIT_CAMERA = (
 @register
 class RenderToFBO(NodeType):
     type_name = "RenderToFBO"
-    version = 11  # 2: `depth` output + interreflection switch; 3: two-interface refraction, shadow_rest = nearest;
+    version = 12  # 2: `depth` output + interreflection switch; 3: two-interface refraction, shadow_rest = nearest;
     # 4: pbr realtime reads the chain along the dominant direction, accurate takes 256 samples;
     # 5: shadow_rest = cluster by default (soft contact shadows where `nearest` drew a black disc);
     # 6: two-interface glass follows 3 internal bounces past the exit (was: one, leaving along R2);
@@ -156,7 +156,8 @@ class RenderToFBO(NodeType):
     # 9: realtime pbr lifts its read direction off the horizon (material.py `horizon_lift`)
     # 10: glass's trapped light shows the cube's exact solid-angle mean (was a 4096-direction estimate:
     # 41 % off on grace, whose sun few directions hit); 11: the ground's shadow ratio clamped at 1 and pbr's
-    # split-sum table from the GPU pass (float noise, <= 1e-4)
+    # split-sum table from the GPU pass (float noise, <= 1e-4); 12: realtime pbr's residual level at most the size
+    # its GGX lobe needs (`env_lights.residual_size`: r 0.3 on a 256^2 chain 64^2, was 128^2; r 0.6 16^2, was 32^2)
     category = "Render"
     uses_gl = True
     doc = ("Render objects over the background cube (skybox) into a float framebuffer (MSAA resolved): "

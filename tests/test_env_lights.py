@@ -203,3 +203,23 @@ def test_lights_fade_out_toward_a_mirror():
     assert np.percentile(err, 95) < 0.01 and np.median(err) < 0.002
     assert len(el.accurate_lights(env.faces, 64, 0.1)[0]) == 0  # accurate: the samples see a near-mirror's sun
     assert len(el.accurate_lights(env.faces, 64, 0.3)[0]) > 0
+
+
+def test_residual_level_size_follows_the_lobe():
+    """The residual's own level is the chain's level below the roughness, capped where a face-centre texel is a
+    third of the lobe's half width: a 256^2 chain's r 0.3 level is 64^2 (as a 128^2 chain's), not 128^2."""
+    assert [el.residual_size(1024, r) for r in (0.2, 0.3, 0.4, 0.6, 0.8, 1.0)] == [128, 64, 32, 16, 8, 8]
+    assert el.residual_size(16, 0.3) == 16 and el.residual_size(1, 0.9) == 1  # never above the chain's level
+    for r in (0.2, 0.3, 0.45, 0.6, 0.9):
+        n = el.residual_size(4096, r)
+        half_width = 2 * np.arctan(np.sqrt(np.sqrt(2) - 1) * r * r)
+        assert 2 / n <= half_width / el.RESIDUAL_TEXELS_PER_LOBE < 4 / n  # the smallest power of two that holds
+    from nodeibl.gl import gl_context
+
+    env = sun_env(256)  # a 256^2 chain (only level 0 and the sizes are read)
+    pre = Cube(env.faces, mips=tuple(np.zeros((6, 256 >> i, 256 >> i, 3), np.float32) for i in range(1, 6)),
+               roughness=tuple(specular.level_roughness(6)))
+    el._RESIDUAL_CACHE.clear()
+    level = el.residual_prefilter(pre, 64, 0.3, gl_context())[2]
+    el._RESIDUAL_CACHE.clear()
+    assert level.shape == (6, 64, 64, 3) and pre.level_size(1) == 128
