@@ -16,9 +16,9 @@ put first on PYTHONPATH), alternating which goes first. A wrapper times these fu
 plus the node times of `--timings` (every node of the chain but the instant ones), the process wall
 (process start to exit) and its CPU time (user + system, every thread: llvmpipe's too; steadier than
 wall on a loaded machine). Prints the minimum and median over rounds of each, the ratio baseline / ours,
-the PNG sizes, whether every run wrote the same PNG bytes and the load average before and after. The
-baseline tree gets the checkout's compiled kernels where its `_kernels.c` is the same, and is
-byte-compiled once (as ours is installed).
+the PNG sizes, whether the runs wrote the same PNG bytes (each side's, and base = ours) and the load
+average before and after. The baseline tree gets the checkout's compiled kernels where its `_kernels.c`
+is the same, and is byte-compiled once (as ours is installed).
 
     python benchmarks/bench_chain_fixed.py [--probe PATH] [--base REV] [--rounds 3] [--jobs N]
 """
@@ -160,8 +160,10 @@ def main() -> None:
         bm, om, bd, od = min(b), min(o), statistics.median(b), statistics.median(o)
         print(f"{k:30s} {bm:9.1f} {om:9.1f} {bm / om:9.2f}  {bd:9.1f} {od:9.1f} {bd / od:9.2f}")
     print(f"{'PNG bytes':30s} {runs['base'][0]['png bytes']:9d} {runs['ours'][0]['png bytes']:9d}")
-    same = {r["png digest"] for r in runs["base"] + runs["ours"]}
-    print(f"PNG files identical across all runs: {'yes' if len(same) == 1 else 'no (' + ', '.join(sorted(same)) + ')'}")
+    digests = {name: {r["png digest"] for r in rs} for name, rs in runs.items()}
+    print("PNG bytes the same in every run: base " + ("yes" if len(digests["base"]) == 1 else "no") + ", ours "
+          + ("yes" if len(digests["ours"]) == 1 else "no") + ", base = ours "
+          + ("yes" if digests["base"] == digests["ours"] and len(digests["base"]) == 1 else "no"))
 
 
 if __name__ == "__main__":
