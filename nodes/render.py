@@ -156,8 +156,8 @@ class RenderToFBO(NodeType):
     # 9: realtime pbr lifts its read direction off the horizon (material.py `horizon_lift`)
     # 10: glass's trapped light shows the cube's exact solid-angle mean (was a 4096-direction estimate:
     # 41 % off on grace, whose sun few directions hit); 11: the ground's shadow ratio clamped at 1 and pbr's
-    # split-sum table from the GPU pass (float noise, <= 1e-4); 12: realtime pbr's residual level at most the size
-    # its GGX lobe needs (`env_lights.residual_size`: r 0.3 on a 256^2 chain 64^2, was 128^2; r 0.6 16^2, was 32^2)
+    # split-sum table from the GPU pass (float noise, <= 1e-4); 12: realtime pbr's residual level at most 16 / r
+    # texels a face (`env_lights.residual_size`: on a 256^2 chain r 0.3 64^2, was 128^2; a 128^2 chain unchanged)
     category = "Render"
     uses_gl = True
     doc = ("Render objects over the background cube (skybox) into a float framebuffer (MSAA resolved): "

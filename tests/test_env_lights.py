@@ -206,14 +206,18 @@ def test_lights_fade_out_toward_a_mirror():
 
 
 def test_residual_level_size_follows_the_lobe():
-    """The residual's own level is the chain's level below the roughness, capped where a face-centre texel is a
-    third of the lobe's half width: a 256^2 chain's r 0.3 level is 64^2 (as a 128^2 chain's), not 128^2."""
-    assert [el.residual_size(1024, r) for r in (0.2, 0.3, 0.4, 0.6, 0.8, 1.0)] == [128, 64, 32, 16, 8, 8]
+    """The residual's own level is the chain's level below the roughness, capped at the power of two whose
+    face-centre texel is r / 8 radians: a 256^2 chain's r 0.3 level is 64^2 (as a 128^2 chain's), not 128^2;
+    on a 128^2 six-level chain (where the accuracy figures are measured) the cap never bites."""
+    assert [el.residual_size(1024, r) for r in (0.2, 0.3, 0.4, 0.6, 0.8, 1.0)] == [128, 64, 64, 32, 32, 16]
     assert el.residual_size(16, 0.3) == 16 and el.residual_size(1, 0.9) == 1  # never above the chain's level
     for r in (0.2, 0.3, 0.45, 0.6, 0.9):
         n = el.residual_size(4096, r)
-        half_width = 2 * np.arctan(np.sqrt(np.sqrt(2) - 1) * r * r)
-        assert 2 / n <= half_width / el.RESIDUAL_TEXELS_PER_LOBE < 4 / n  # the smallest power of two that holds
+        assert 2 / n <= el.RESIDUAL_PITCH * r < 4 / n  # the smallest power of two that holds
+    rough = specular.level_roughness(6)
+    for r in np.linspace(0.201, 1.0, 80):
+        lo = mat.prefilter_levels(rough, 6, float(r))[0]
+        assert el.residual_size(128 >> lo, float(r)) == 128 >> lo
     from nodeibl.gl import gl_context
 
     env = sun_env(256)  # a 256^2 chain (only level 0 and the sizes are read)

@@ -36,7 +36,7 @@ RADIUS_ACCURATE = 4.0  # degrees: accurate's samples see the rest, so the lights
 THRESHOLD_OWN = 0.35  # realtime on the residual's own level: lower, more of the energy in exact-BRDF lights
 MIN_SHARE_OWN = 0.001  # (ennis metal 0.3 / 0.6: 25 / 21 % RMS at 1 x mean and 0.5 %; 12 / 11 % here)
 RESIDUAL_SAMPLES = 128  # realtime: GGX samples a texel of the residual's own level (256: RMS within 0.3 %, 2x the time)
-RESIDUAL_TEXELS_PER_LOBE = 3.0  # face-centre texels across the GGX lobe's half width in the residual's level
+RESIDUAL_PITCH = 0.125  # the residual level's face-centre texel (radians) over the perceptual roughness
 _RESIDUAL_CACHE: dict[tuple, tuple] = {}  # (id(level 0), count, roughness) -> (level 0, result): keeps the id live
 _RESIDUAL_CACHE_SIZE = 8  # each entry pins a level-0 array; a roughness drag reuses the same one
 
@@ -223,16 +223,15 @@ def residual_prefilter(cube, count: int, roughness: float, ctx=None):
 
 def residual_size(chain_size: int, roughness: float) -> int:
     """Face size of the residual's own level: the chain's level below the roughness, at most the power of two
-    whose face-centre texel (2 / n radians) is 1 / `RESIDUAL_TEXELS_PER_LOBE` of the reflected GGX lobe's half
-    width at half maximum (2 atan(0.6436 alpha), 0.6436 = sqrt(sqrt(2) - 1)). Why: a 256^2 chain put r 0.3's
-    level at 128^2, four times the texels (and llvmpipe time: ~0.15 s of the issue-10 chain's render) of the
-    64^2 a 128^2 chain gives, for 0.02-0.03 points of RMS against the path tracer (`docs/make_accuracy.py`,
-    the five probes); the lobe, not the chain, sets what the level can show. r 0.3 -> 64, 0.6 -> 16 (was 32 on
-    a 128^2 chain: equal or better RMS on all five probes), 0.2 -> 128."""
-    alpha = max(float(roughness) ** 2, 1e-6)
-    half_width = 2.0 * math.atan(math.sqrt(math.sqrt(2.0) - 1.0) * alpha)
-    need = 2.0 * RESIDUAL_TEXELS_PER_LOBE / half_width
-    cap = 1 << max(0, math.ceil(math.log2(need)))
+    whose face-centre texel (2 / n radians) is `RESIDUAL_PITCH` x the perceptual roughness (n >= 16 / r).
+
+    Why: the level's size came from the chain's, so a 256^2 chain put r 0.3's level at 128^2, four times the
+    texels (and llvmpipe time: ~0.15 s of the issue-10 chain's render) of the 64^2 a 128^2 chain gives, for
+    0.00-0.03 points of RMS against the path tracer (`docs/make_accuracy.py --specular-size 256`, the five
+    probes). The cap never bites on a 128^2 six-level chain (the node's default, where every accuracy figure
+    is measured: its level below any r is at most 16 / r), so those images are unchanged."""
+    r = max(float(roughness), 1e-3)
+    cap = 1 << max(0, math.ceil(math.log2(2.0 / (RESIDUAL_PITCH * r))))
     return int(max(1, min(int(chain_size), cap)))
 
 
