@@ -36,6 +36,7 @@ RADIUS_ACCURATE = 4.0  # degrees: accurate's samples see the rest, so the lights
 THRESHOLD_OWN = 0.35  # realtime on the residual's own level: lower, more of the energy in exact-BRDF lights
 MIN_SHARE_OWN = 0.001  # (ennis metal 0.3 / 0.6: 25 / 21 % RMS at 1 x mean and 0.5 %; 12 / 11 % here)
 RESIDUAL_SAMPLES = 128  # realtime: GGX samples a texel of the residual's own level (256: RMS within 0.3 %, 2x the time)
+RESIDUAL_PITCH = 0.125  # the residual level's face-centre texel (radians) over the perceptual roughness
 _RESIDUAL_CACHE: dict[tuple, tuple] = {}  # (id(level 0), count, roughness) -> (level 0, result): keeps the id live
 _RESIDUAL_CACHE_SIZE = 8  # each entry pins a level-0 array; a roughness drag reuses the same one
 
@@ -158,11 +159,11 @@ def realtime_lights(cube, count: int, roughness: float):
     instead of doubling its sun."""
     from .material import prefilter_levels
 
-    levels = cube.levels
-    if count <= 0 or len(levels) <= 1:
+    n_levels = cube.level_count
+    if count <= 0 or n_levels <= 1:
         return None
-    rough = list(cube.roughness) or [i / (len(levels) - 1) for i in range(len(levels))]
-    lo, hi, t = prefilter_levels(rough, len(levels), roughness)
+    rough = list(cube.roughness) or [i / (n_levels - 1) for i in range(n_levels)]
+    lo, hi, t = prefilter_levels(rough, n_levels, roughness)
     share = 1.0
     consts = list(kernel_constants(rough, lo, hi))
     if rough[lo] <= 0.0:
@@ -170,7 +171,7 @@ def realtime_lights(cube, count: int, roughness: float):
         consts[1] = 0.0
     if share <= 0.0:
         return None
-    dirs, energies, _ = extract(levels[0], count)
+    dirs, energies, _ = extract(cube.faces, count)
     return dirs, energies, tuple(consts), share
 
 
@@ -196,27 +197,42 @@ def residual_prefilter(cube, count: int, roughness: float, ctx=None):
     `realtime_lights`). Cached: the prefilter is numpy work when the material or environment changes."""
     from .material import prefilter_levels
 
-    levels = cube.levels
-    if count <= 0 or len(levels) <= 1:
+    n_levels = cube.level_count  # the chain's levels themselves are never read here (they may be deferred)
+    if count <= 0 or n_levels <= 1:
         return None
-    rough = list(cube.roughness) or [i / (len(levels) - 1) for i in range(len(levels))]
-    lo = prefilter_levels(rough, len(levels), roughness)[0]
+    rough = list(cube.roughness) or [i / (n_levels - 1) for i in range(n_levels)]
+    lo = prefilter_levels(rough, n_levels, roughness)[0]
     if rough[lo] <= 0.0:
         return None
-    key = (id(levels[0]), int(count), float(roughness))
+    top = cube.faces
+    key = (id(top), int(count), float(roughness))
     hit = _RESIDUAL_CACHE.get(key)
-    if hit is not None and hit[0] is levels[0]:
+    if hit is not None and hit[0] is top:
         return hit[1]
-    dirs, energies, residual = extract(levels[0], count, THRESHOLD_OWN, min_share=MIN_SHARE_OWN)
+    dirs, energies, residual = extract(top, count, THRESHOLD_OWN, min_share=MIN_SHARE_OWN)
     out = None
     if len(dirs):
         chain = specular.source_chain(np.asarray(residual[..., :3], np.float32))
-        level = _prefilter(chain, int(levels[lo].shape[1]), float(roughness), ctx)
+        level = _prefilter(chain, residual_size(cube.level_size(lo), roughness), float(roughness), ctx)
         out = (dirs, energies, level)
     if len(_RESIDUAL_CACHE) >= _RESIDUAL_CACHE_SIZE:
         _RESIDUAL_CACHE.pop(next(iter(_RESIDUAL_CACHE)))
-    _RESIDUAL_CACHE[key] = (levels[0], out)
+    _RESIDUAL_CACHE[key] = (top, out)
     return out
+
+
+def residual_size(chain_size: int, roughness: float) -> int:
+    """Face size of the residual's own level: the chain's level below the roughness, at most the power of two
+    whose face-centre texel (2 / n radians) is `RESIDUAL_PITCH` x the perceptual roughness (n >= 16 / r).
+
+    Why: the level's size came from the chain's, so a 256^2 chain put r 0.3's level at 128^2, four times the
+    texels (and llvmpipe time: ~0.15 s of the issue-10 chain's render) of the 64^2 a 128^2 chain gives, for
+    0.00-0.03 points of RMS against the path tracer (`docs/make_accuracy.py --specular-size 256`, the five
+    probes). The cap never bites on a 128^2 six-level chain (the node's default, where every accuracy figure
+    is measured: its level below any r is at most 16 / r), so those images are unchanged."""
+    r = max(float(roughness), 1e-3)
+    cap = 1 << max(0, math.ceil(math.log2(2.0 / (RESIDUAL_PITCH * r))))
+    return int(max(1, min(int(chain_size), cap)))
 
 
 def _prefilter(chain: list[np.ndarray], size: int, roughness: float, ctx) -> np.ndarray:

@@ -10,6 +10,7 @@ differs from `prefilter_level` only by the sampler's filtering precision (tests 
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 
 import moderngl
 import numpy as np
@@ -101,6 +102,17 @@ def _rgb(faces: np.ndarray) -> np.ndarray:
     return out
 
 
+UNIFORM_BLOCK_BYTES = 16384  # GL's guaranteed GL_MAX_UNIFORM_BLOCK_SIZE (llvmpipe: 65536)
+
+
+def _block_samples(ctx: moderngl.Context, count: int) -> int:
+    """The sample table's uniform-block length (a power of two >= count, at least 64: few program variants),
+    or 0 where it does not fit the context's largest block (the storage-buffer variant then)."""
+    n = max(64, 1 << max(0, count - 1).bit_length())
+    limit = int(ctx.info.get("GL_MAX_UNIFORM_BLOCK_SIZE", UNIFORM_BLOCK_BYTES))
+    return n if 16 * n <= limit else 0
+
+
 def prefilter_level_gl(env: ChainTexture, size: int, roughness: float, samples: int) -> np.ndarray:
     """One prefiltered level (6, size, size, 3) float32 on the GPU (reference: prefilter_level);
     `env` holds the whole source chain."""
@@ -116,12 +128,21 @@ def _run_level(env: ChainTexture, size: int, table: np.ndarray, total: float) ->
     if not len(table):
         return np.zeros((6, size, size, 3), np.float32)
     fr = frames(size)
-    prog = compute_shader("specular_prefilter.comp")
+    block = _block_samples(ctx, len(table))
+    prog = compute_shader("specular_prefilter.comp", {"MAX_SAMPLES": block} if block else None)
     with GLOwner() as own:
-        bufs = [own.add(ctx.buffer(fr.tobytes())), own.add(ctx.buffer(table.tobytes())),
+        rows = table
+        if block:
+            rows = np.zeros((block, 4), np.float32)
+            rows[:len(table)] = table
+        bufs = [own.add(ctx.buffer(fr.tobytes())), own.add(ctx.buffer(rows.tobytes())),
                 own.add(ctx.buffer(reserve=count * 16))]
         for i, b in enumerate(bufs):
-            b.bind_to_storage_buffer(i)
+            if i == 1 and block:
+                prog["Samples"].binding = 1
+                b.bind_to_uniform_block(1)
+            else:
+                b.bind_to_storage_buffer(i)
         ctx.enable_direct(_SEAMLESS)
         env.tex.use(0)
         prog["env"] = 0
@@ -133,38 +154,70 @@ def _run_level(env: ChainTexture, size: int, table: np.ndarray, total: float) ->
         return np.ascontiguousarray(out[..., :3])
 
 
-def prefilter_gl(faces: np.ndarray, size: int, levels: int, samples: int,
-                 progress=None, mapping: str = "linear") -> tuple[list[np.ndarray], list[float]]:
-    """`specular.prefilter` with every level > 0 computed on the engine's GL context.
+class GLPrefilter:
+    """`specular.prefilter`'s chain set up for the GPU, its levels > 0 run on demand (`levels`), so a
+    chain whose filtered levels nobody reads costs only its source mips and level 0.
 
     Only the source mips that some sample reads are uploaded: every lod is at least the smallest
     over all levels' samples, so the texture starts at that mip (lods shifted to match; GL clamps
     at the end of the chain as `sample_chain` does). A 512^2 source read for 256^2 output needs
-    its 128^2 mip and below, 1/16 of the upload.
+    its 128^2 mip and below, 1/16 of the upload; only those mips are kept.
     """
-    from nodeibl.gl import gl_context
 
-    chain = specular.source_chain(faces)
-    rough = specular.level_roughness(levels, mapping)
-    tables = [sample_table(specular.level_samples(samples, i), rough[i], chain[0].shape[1])
-              for i in range(1, levels)]
-    lods = [float(t[:, 3].min()) for t, _ in tables if len(t)]
-    base = int(min(max(0.0, math.floor(min(lods))) if lods else 0, len(chain) - 1))
-    out = [specular.level_zero(chain, size)]
-    with ChainTexture(gl_context(), chain[base:]) as env:
-        for i in range(1, levels):
-            table, total = tables[i - 1]
+    def __init__(self, faces: np.ndarray, size: int, levels: int, samples: int, mapping: str = "linear") -> None:
+        chain = specular.source_chain(faces)
+        self.roughness = specular.level_roughness(levels, mapping)
+        tables = [sample_table(specular.level_samples(samples, i), self.roughness[i], chain[0].shape[1])
+                  for i in range(1, levels)]
+        lods = [float(t[:, 3].min()) for t, _ in tables if len(t)]
+        base = int(min(max(0.0, math.floor(min(lods))) if lods else 0, len(chain) - 1))
+        self.tables = []
+        for table, total in tables:
             table = table.copy()
             table[:, 3] -= base
-            out.append(_run_level(env, max(1, size >> i), table, total))
-            if progress is not None:
-                progress(i / max(1, levels - 1))
-    return out, rough
+            self.tables.append((table, total))
+        self.level_zero = specular.level_zero(chain, size)
+        self.sizes = [max(1, size >> i) for i in range(1, levels)]
+        self._chain = chain[base:]  # the mips some sample reads; chain[0] (the source) is not kept
+
+    @property
+    def shapes(self) -> list[tuple[int, int, int, int]]:
+        """Shapes of levels 1.. (what `levels` returns)."""
+        return [(6, n, n, 3) for n in self.sizes]
+
+    def levels(self, indices: list[int], progress=None) -> list[np.ndarray]:
+        """Levels 1 + k for k in `indices` (each (6, n, n, 3) float32), one chain upload for all."""
+        from nodeibl.gl import gl_context
+
+        if not indices:
+            return []
+        out = []
+        with ChainTexture(gl_context(), self._chain) as env:
+            for done, k in enumerate(indices, 1):
+                table, total = self.tables[k]
+                out.append(_run_level(env, self.sizes[k], table, total))
+                if progress is not None:
+                    progress(done / len(indices))
+        return out
+
+
+def prefilter_gl(faces: np.ndarray, size: int, levels: int, samples: int,
+                 progress=None, mapping: str = "linear") -> tuple[list[np.ndarray], list[float]]:
+    """`specular.prefilter` with every level > 0 computed on the engine's GL context (`GLPrefilter`)."""
+    plan = GLPrefilter(faces, size, levels, samples, mapping)
+    return [plan.level_zero, *plan.levels(list(range(levels - 1)), progress)], plan.roughness
 
 
 def dfg_lut_gl(size: int = 64, samples: int = specular.LUT_SAMPLES) -> np.ndarray:
     """`specular.dfg_lut` on the GPU (`dfg_lut.comp`, float32; equal to the numpy table to ~1e-6):
-    milliseconds instead of the numpy table's ~0.3-0.8 s, which a one-shot run pays every time."""
+    milliseconds instead of the numpy table's ~0.3-0.8 s, which a one-shot run pays every time.
+    A pure function of its arguments, computed once per process (SpecularConvolve's `brdf_lut` and
+    the renderer's table are the same 64^2 x 1024 pass: ~35 ms of llvmpipe each in the issue-10 chain)."""
+    return _dfg_lut_gl(int(size), int(samples)).copy()
+
+
+@lru_cache(maxsize=4)
+def _dfg_lut_gl(size: int, samples: int) -> np.ndarray:
     from nodeibl.gl import compute_shader, gl_context
 
     ctx = gl_context()
@@ -177,4 +230,6 @@ def dfg_lut_gl(size: int = 64, samples: int = specular.LUT_SAMPLES) -> np.ndarra
         prog["size"] = size
         prog["nsamples"] = samples
         prog.run(group_x=(size * size + 63) // 64)
-        return np.frombuffer(out.read(), np.float32).reshape(size, size, 2).copy()
+        lut = np.frombuffer(out.read(), np.float32).reshape(size, size, 2).copy()
+    lut.setflags(write=False)
+    return lut
