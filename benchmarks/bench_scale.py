@@ -19,7 +19,8 @@ PYTHONDONTWRITEBYTECODE set, each run would otherwise compile them from source, 
 
 Then, in this process, on the same arrays: CrossToCube `auto` to 512 (as a user gets it: geometry
 caches cleared) against py360convert.e2c (warm: its sampler cached by two earlier calls), at every
-size; and MedianCut variance with 16 lights on a 256x128 probe at the node level against colour-hdri.
+size, with the floor of any exact `area` resampling (one read of every pixel on the same two
+threads, `read_floor`); and MedianCut variance with 16 lights on a 256x128 probe at the node level against colour-hdri.
 Baselines (benchmark only): pip install -e ".[bench]"  (py360convert, colour-hdri, matplotlib).
 
 Prints tables; writes the plot (per-node seconds against megapixels, log-log) to --plot.
@@ -183,8 +184,20 @@ def bench_chain(paths: dict[int, Path], rounds: int, folder: Path, serial: bool 
     return res
 
 
-def bench_cube(paths: dict[int, Path], rounds: int) -> dict[int, tuple[float, float | None]]:
-    """CrossToCube auto -> 512 (caches cleared) vs py360convert.e2c warm, same array, min of rounds."""
+def read_floor(px: np.ndarray) -> float:
+    """Seconds to read every pixel once on the node's two worker threads (a sum of each half of the
+    rows): the memory-bound floor of any exact `area` resampling, which must read them all."""
+    from nodeibl.algo.cube_sample import _pool
+
+    half = px.shape[0] // 2
+    t = time.perf_counter()
+    list(_pool().map(lambda rows: np.add.reduce(px[rows], axis=0), (slice(0, half), slice(half, None))))
+    return time.perf_counter() - t
+
+
+def bench_cube(paths: dict[int, Path], rounds: int) -> dict[int, tuple[float, float | None, float]]:
+    """CrossToCube auto -> 512 (caches cleared) vs py360convert.e2c warm, same array, min of rounds;
+    and the read floor of the array."""
     from nodeibl import registry
     from nodeibl.algo import cubemap as cm
     from nodeibl.datatypes import Image
@@ -200,7 +213,7 @@ def bench_cube(paths: dict[int, Path], rounds: int) -> dict[int, tuple[float, fl
     for w, p in paths.items():
         px, _ = read_image(p, 1 << 40)
         image = Image(px)
-        ours, theirs = [], []
+        ours, theirs, floor = [], [], []
         if py360convert is not None:
             for _ in range(2):
                 py360convert.e2c(px, face_w=512, mode="bilinear")
@@ -209,11 +222,12 @@ def bench_cube(paths: dict[int, Path], rounds: int) -> dict[int, tuple[float, fl
             t = time.perf_counter()
             run_node("CrossToCube", {"image": image}, layout="latlong", size=512, filter="auto")
             ours.append(time.perf_counter() - t)
+            floor.append(read_floor(px))
             if py360convert is not None:
                 t = time.perf_counter()
                 py360convert.e2c(px, face_w=512, mode="bilinear")
                 theirs.append(time.perf_counter() - t)
-        out[w] = (min(ours), min(theirs) if theirs else None)
+        out[w] = (min(ours), min(theirs) if theirs else None, min(floor))
         del px, image
     return out
 
@@ -324,11 +338,13 @@ def main() -> None:
             sc = f"{min(r['serial']):.2f} | {min(r['serial']) / d:.2f}x | " if args.serial else ""
             print(f"| {w}x{w // 2} | {d:.2f} | {c:.2f} | {c / d:.2f}x | {sc}{m / 2**30:.2f} | {m / image:.2f}x | "
                   + " | ".join(f"{t:.3f}" for t in per) + " |")
-    print("\n| CrossToCube auto -> 512 | ours s (cold) | py360convert e2c s (warm) | speed-up |")
-    print("|---|---|---|---|")
-    for w, (ours, theirs) in cube.items():
+    print("\n| CrossToCube auto -> 512 | ours s (cold) | py360convert e2c s (warm) | speed-up | "
+          "read floor s (2 threads) | ours / floor |")
+    print("|---|---|---|---|---|---|")
+    for w, (ours, theirs, floor) in cube.items():
         ratio = f"{theirs / ours:.2f}x" if theirs else "n/a (pip install py360convert)"
-        print(f"| {w}x{w // 2} | {ours:.3f} | {theirs if theirs is None else f'{theirs:.3f}'} | {ratio} |")
+        print(f"| {w}x{w // 2} | {ours:.3f} | {theirs if theirs is None else f'{theirs:.3f}'} | {ratio} | "
+              f"{floor:.3f} | {ours / floor:.2f}x |")
     plain, diag, other = var
     ratio = f"{other / plain:.0f}x (with diagnostics {other / diag:.0f}x)" if other else "n/a (pip install colour-hdri)"
     print(f"\nMedianCut variance 16 lights 256x128 at the node: {plain * 1e3:.2f} ms (diagnostics on: "
