@@ -683,6 +683,24 @@ done:
     return ret;
 }
 
+/* Whether every sample of a row is finite: x * 0 is NaN for a NaN or an infinity, and 0 otherwise. Sixteen
+ * independent sums, so the loop vectorises (one running sum was a chain of dependent adds: half the
+ * energy pass's time at 8K); any NaN reaches one of them and stays. */
+static inline int row_finite(const float *restrict p, Py_ssize_t n)
+{
+    float acc[16] = {0.0f};
+    Py_ssize_t t = 0;
+    for (; t + 16 <= n; t += 16)
+        for (int l = 0; l < 16; l++)
+            acc[l] += p[t + l] * 0.0f;
+    for (; t < n; t++)
+        acc[0] += p[t] * 0.0f;
+    float probe = 0.0f;
+    for (int l = 0; l < 16; l++)
+        probe += acc[l];
+    return probe == probe;
+}
+
 HOT static Py_ssize_t energy_rows(const float *restrict src, Py_ssize_t w, Py_ssize_t c, const float *restrict dw,
                                   Py_ssize_t r0, Py_ssize_t r1, float *restrict out)
 {
@@ -691,14 +709,23 @@ HOT static Py_ssize_t energy_rows(const float *restrict src, Py_ssize_t w, Py_ss
         const float *p = src + i * w * c;
         float *o = out + i * w;
         const float wi = dw[i];
-        for (Py_ssize_t j = 0; j < w; j++) {
-            const float y = (p[j * c] * 0.2125f + p[j * c + 1] * 0.7154f) + p[j * c + 2] * 0.0721f;
-            o[j] = (y > 0.0f ? y : 0.0f) * wi;
+        if (c == 3) { /* the same float ops as below, with a stride the compiler knows */
+            for (Py_ssize_t j = 0; j < w; j++) {
+                const float y = (p[j * 3] * 0.2125f + p[j * 3 + 1] * 0.7154f) + p[j * 3 + 2] * 0.0721f;
+                o[j] = (y > 0.0f ? y : 0.0f) * wi;
+            }
+        } else if (c == 4) {
+            for (Py_ssize_t j = 0; j < w; j++) {
+                const float y = (p[j * 4] * 0.2125f + p[j * 4 + 1] * 0.7154f) + p[j * 4 + 2] * 0.0721f;
+                o[j] = (y > 0.0f ? y : 0.0f) * wi;
+            }
+        } else {
+            for (Py_ssize_t j = 0; j < w; j++) {
+                const float y = (p[j * c] * 0.2125f + p[j * c + 1] * 0.7154f) + p[j * c + 2] * 0.0721f;
+                o[j] = (y > 0.0f ? y : 0.0f) * wi;
+            }
         }
-        float probe = 0.0f; /* NaN once any sample of the row is NaN or infinite (x * 0) */
-        for (Py_ssize_t t = 0; t < w * c; t++)
-            probe += p[t] * 0.0f;
-        bad += probe != probe;
+        bad += !row_finite(p, w * c);
     }
     return bad;
 }
@@ -844,6 +871,54 @@ done:
     return ret;
 }
 
+/* energy_level(src, h, w, c, dw, out, k, rw, level, r0, r1) -> the count of rows holding a NaN or infinite sample
+ *
+ * energy_map's rows r0..r1 (multiples of k, or r1 = h) into out (h, w), and reduce_latlong's rows r0/k..r1/k of
+ * the k-level of the same src into level (h/k, w/k, c) with its row weights rw (h): block row by block row,
+ * while the block's k rows are in cache, so MedianCut reads the probe once for its energy, its finiteness
+ * check and its overlay's display copy instead of twice. The same functions as the two separate calls, so
+ * the same values bit for bit. */
+static PyObject *energy_level(PyObject *self, PyObject *args)
+{
+    Py_buffer src, dw, out, rw, level;
+    Py_ssize_t h, w, c, k, r0, r1;
+    if (!PyArg_ParseTuple(args, "y*nnny*w*ny*w*nn", &src, &h, &w, &c, &dw, &out, &k, &rw, &level, &r0, &r1))
+        return NULL;
+    PyObject *ret = NULL;
+    float *acc = NULL;
+    if (h < 1 || w < 1 || c < 3 || k < 1 || h % k || w % k || r0 < 0 || r1 > h || r0 > r1 || r0 % k || r1 % k) {
+        PyErr_SetString(PyExc_ValueError, "energy_level: bad sizes");
+        goto done;
+    }
+    if (check_len(&src, h * w * c * 4, "src") || check_len(&dw, h * 4, "dw") || check_len(&out, h * w * 4, "out") ||
+        check_len(&rw, h * 4, "rw") || check_len(&level, (h / k) * (w / k) * c * 4, "level"))
+        goto done;
+    acc = malloc(sizeof(float) * w * c);
+    if (!acc) {
+        PyErr_NoMemory();
+        goto done;
+    }
+    const float *sp = src.buf, *wp = dw.buf, *rp = rw.buf;
+    float *op = out.buf, *lp = level.buf;
+    Py_ssize_t bad = 0;
+    Py_BEGIN_ALLOW_THREADS
+    for (Py_ssize_t r = r0 / k; r < r1 / k; r++) {
+        bad += energy_rows(sp, w, c, wp, r * k, (r + 1) * k, op);
+        reduce_block_rows(sp, w, c, k, rp, r, r + 1, lp, acc);
+    }
+    feclearexcept(FE_ALL_EXCEPT); /* our loops' flags are not Python's (numpy reads them later) */
+    Py_END_ALLOW_THREADS
+    ret = PyLong_FromSsize_t(bad);
+done:
+    free(acc);
+    PyBuffer_Release(&src);
+    PyBuffer_Release(&dw);
+    PyBuffer_Release(&out);
+    PyBuffer_Release(&rw);
+    PyBuffer_Release(&level);
+    return ret;
+}
+
 static PyMethodDef methods[] = {
     {"latlong_to_cube_bilinear", latlong_to_cube_bilinear, METH_VARARGS,
      "Rows r0..r1 of all six faces: bilinear lat-long lookups at the texel centres."},
@@ -853,6 +928,7 @@ static PyMethodDef methods[] = {
     {"reduce_latlong", reduce_latlong, METH_VARARGS, "Rows of a solid-angle-weighted k x k block reduction."},
     {"energy_map", energy_map, METH_VARARGS, "Rows of MedianCut's energy map: max(luminance, 0) x solid angle."},
     {"region_sums", region_sums, METH_VARARGS, "One MedianCut region's direction, energy and colour sums."},
+    {"energy_level", energy_level, METH_VARARGS, "Rows of MedianCut's energy map and of a block-reduced level, one read."},
     {NULL, NULL, 0, NULL},
 };
 

@@ -78,7 +78,8 @@ class MedianCut(NodeType):
         count = params["count"]
         try:  # median_cut checks the pixels in its first pass: `keep`-ed NaN/Inf cannot be cut
             res = mediancut.median_cut(img, count, params["method"],
-                                       progress=lambda f: ctx.progress(0.6 * f, f"{params['method']} cut"))
+                                       progress=lambda f: ctx.progress(0.6 * f, f"{params['method']} cut"),
+                                       level_width=params["overlay_width"])
         except mediancut.NonFinitePixels:
             raise InputError(f"{self.type_name}: the probe holds non-finite pixels; load it with "
                              "HDRLoad nonfinite=repair") from None
@@ -96,7 +97,7 @@ class MedianCut(NodeType):
         meta = {"method": params["method"], "probe_size": [w, h],
                 "pixel": "continuous lat-long pixel coordinates (u W, v H) of the direction"}
         lights = Lights(res.directions, res.colors, res.pixels, res.regions, meta)
-        small, scale = pyramid.reduce_to_width(img, params["overlay_width"])
+        small, scale = res.level  # the overlay's display copy, read with the energy (at most overlay_width wide)
         regions = res.regions
         if scale != 1.0:
             regions = np.floor(res.regions * np.array([scale, small.shape[0] / h] * 2) + 1e-9).astype(np.int64)

@@ -155,6 +155,26 @@ def energy_map(image: np.ndarray, row_solid_angles: np.ndarray) -> tuple[np.ndar
     return out, bad == 0
 
 
+def energy_level(image: np.ndarray, row_solid_angles: np.ndarray, k: int, row_weights: np.ndarray
+                 ) -> tuple[np.ndarray, bool, np.ndarray]:
+    """`energy_map`'s (energy, finite) and `reduce_latlong`'s k-level (H/k, W/k, C) of the same float32
+    C-contiguous image in one threaded pass (each band's rows are read once for both): MedianCut's
+    energy and its overlay's display copy. k must divide H and W; `row_weights` as `reduce_latlong`'s."""
+    h, w, c = image.shape
+    out = np.empty((h, w), np.float32)
+    level = np.empty((h // k, w // k, c), np.float32)
+    dw = np.ascontiguousarray(row_solid_angles, np.float32)
+    rw = np.ascontiguousarray(row_weights, np.float32)
+    band = max(1, _ENERGY_ROWS_PER_TASK // k) * k
+    blocks = [(r, min(r + band, h)) for r in range(0, h, band)]
+
+    def work(block: tuple[int, int]) -> int:
+        return _kernels.energy_level(image, h, w, c, dw, out, k, rw, level, block[0], block[1])
+
+    bad = sum(map(work, blocks) if len(blocks) == 1 else _pool().map(work, blocks))
+    return out, bad == 0, level
+
+
 def region_lights(image: np.ndarray, energy: np.ndarray, regions: list[tuple[int, int, int, int]],
                   cols: np.ndarray, dw: np.ndarray, sin_t: np.ndarray, cos_t: np.ndarray) -> np.ndarray:
     """(K, 4 + C) float64 per region (x0, y0, x1, y1): the unnormalised direction sum E (sin t sin p,

@@ -37,7 +37,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import cubemap, kernels
+from . import cubemap, kernels, pyramid
 from .cube_sample import _pool
 
 LUMA = np.array([0.2125, 0.7154, 0.0721])
@@ -52,13 +52,15 @@ class NonFinitePixels(ValueError):
 @dataclass(frozen=True)
 class MedianCutResult:
     """Regions (K, 4) int (x0, y0, x1, y1), directions (K, 3), colours sum L dw (K, C),
-    pixels (K, 2) (u W, v H) and energies sum Y dw (K,)."""
+    pixels (K, 2) (u W, v H) and energies sum Y dw (K,); optionally a display copy of the probe."""
 
     regions: np.ndarray
     directions: np.ndarray
     colors: np.ndarray
     pixels: np.ndarray
     energies: np.ndarray
+    #: `pyramid.reduce_to_width(image, level_width)` (the copy and its scale) when asked for, else None
+    level: tuple[np.ndarray, float] | None = None
 
 
 def luminance(rgb: np.ndarray) -> np.ndarray:
@@ -86,6 +88,9 @@ class _Tables:
         # the compiled profile (nodeibl/_kernels.c) reads a float32 C-contiguous map in place
         self.compiled = kernels.available() and self.map.dtype == np.float32 and self.map.flags.c_contiguous
         self._energy: dict[tuple[int, int, int, int], float] = {}
+        # (region, axis) -> its profile, known without a pass: the halves of the last pass's cuts (`keep`)
+        self._known: dict[tuple[tuple[int, int, int, int], int], np.ndarray] = {}
+        self._next: dict[tuple[tuple[int, int, int, int], int], np.ndarray] = {}
 
     def energy(self, r: tuple[int, int, int, int]) -> float:
         v = self._energy.get(r)
@@ -101,10 +106,26 @@ class _Tables:
 
     def profile(self, r: tuple[int, int, int, int], axis: int) -> np.ndarray:
         """Energy per column (axis 0: a cut at a column) or per row (axis 1) of the region, float64."""
+        known = self._known.get((r, axis))
+        if known is not None:
+            return known
         if self.compiled:
             return kernels.region_profile(self.map, r, axis)
         x0, y0, x1, y1 = r
         return self.map[y0:y1, x0:x1].sum(axis=axis, dtype=np.float64)
+
+    def keep(self, r: tuple[int, int, int, int], axis: int, pos: int, prof: np.ndarray) -> None:
+        """After r is cut at `pos` across `axis`: each half's profile along that axis is a slice of r's,
+        the same sums over the same rows (columns) in the same order, so a half cut across the same axis
+        in the next pass (about half of them) reads nothing: 6 passes over the map for 64 lights -> ~3."""
+        for half in _split(r, axis, pos):
+            lo = half[0] - r[0] if axis == 0 else half[1] - r[1]
+            n = half[2] - half[0] if axis == 0 else half[3] - half[1]
+            self._next[(half, axis)] = prof[lo:lo + n]
+
+    def next_pass(self) -> None:
+        """The halves kept in this pass are the regions of the next: forget older profiles."""
+        self._known, self._next = self._next, {}
 
     def moment_profile(self, r: tuple[int, int, int, int], axis: int) -> np.ndarray:
         """(3, n) per column (axis 0) sums of E, E y, E y^2, or per row (axis 1) of E, E x, E x^2, with
@@ -141,8 +162,11 @@ def _median_cut(t: _Tables, r: tuple[int, int, int, int]) -> tuple[int, int]:
     part = np.cumsum(prof)[:-1]  # energy before each candidate position
     total = float(prof.sum())
     if total <= 0.0:
-        return axis, int(pos[len(pos) // 2])
-    return axis, int(pos[int(np.argmin(np.abs(part - 0.5 * total)))])
+        cut = int(pos[len(pos) // 2])
+    else:
+        cut = int(pos[int(np.argmin(np.abs(part - 0.5 * total)))])
+    t.keep(r, axis, cut, prof)
+    return axis, cut
 
 
 def _variance(e, sa, saa, sb, sbb, scale_a2: float, scale_b2: float) -> np.ndarray:
@@ -212,6 +236,7 @@ def cut_regions(energy: np.ndarray, count: int, method: str = "median",
         for i, r in enumerate(regions):
             nxt.extend(_split(r, *cuts[r]) if i in chosen else [r])
         regions = nxt
+        t.next_pass()
         if progress is not None:
             progress(math.log2(len(regions)) / max(1.0, math.log2(count)))
     return regions
@@ -226,16 +251,25 @@ def _row_geometry(width: int, height: int) -> tuple[np.ndarray, np.ndarray, np.n
     return dw, np.sin(theta), np.cos(theta), cols
 
 
-def median_cut(image: np.ndarray, count: int = 64, method: str = "median", progress=None) -> MedianCutResult:
+def median_cut(image: np.ndarray, count: int = 64, method: str = "median", progress=None,
+               level_width: int | None = None) -> MedianCutResult:
     """Sample a lat-long probe (H, W, C>=3) into `count` directional lights (see module doc);
-    `progress` as in `cut_regions`."""
+    `progress` as in `cut_regions`. With `level_width`, the result's `level` is the probe reduced
+    to at most that width (`pyramid.reduce_to_width`), read in the energy pass when it is a block
+    level (one read of a big probe instead of two)."""
     img = np.asarray(image)
     if img.ndim != 3 or img.shape[2] < 3:
         raise ValueError(f"median cut needs an RGB lat-long image (H, W, 3), got shape {img.shape}")
     h, w = img.shape[:2]
     dw, sin_t, cos_t, cols = _row_geometry(w, h)
+    level = None
     if kernels.available() and img.dtype == np.float32 and img.flags.c_contiguous:
-        energy, finite = kernels.energy_map(img, dw)  # one compiled pass: the formula below, and the check
+        k = None if level_width is None else pyramid.width_factor(w, h, level_width)
+        if k is not None and k > 1:  # the overlay's block level from the same read of each band
+            energy, finite, small = kernels.energy_level(img, dw, k, pyramid.block_row_weights(h, w, k))
+            level = (small, 1.0 / k)
+        else:
+            energy, finite = kernels.energy_map(img, dw)  # one compiled pass: the formula below, and the check
         if not finite:
             raise NonFinitePixels("the probe holds NaN or infinite pixels")
     else:
@@ -260,7 +294,9 @@ def median_cut(image: np.ndarray, count: int = 64, method: str = "median", progr
         dirs, colors, energies = _region_lights(img, energy, regions, dw, sin_t, cos_t, cols)
     u, v = cubemap.direction_to_latlong_uv(dirs)
     pixels = np.stack([np.asarray(u) * w, np.asarray(v) * h], axis=1)
-    return MedianCutResult(np.array(regions, dtype=np.int64).reshape(-1, 4), dirs, colors, pixels, energies)
+    if level is None and level_width is not None:
+        level = pyramid.reduce_to_width(img, level_width)
+    return MedianCutResult(np.array(regions, dtype=np.int64).reshape(-1, 4), dirs, colors, pixels, energies, level)
 
 
 def _region_lights(img: np.ndarray, energy: np.ndarray, regions: list[tuple[int, int, int, int]],

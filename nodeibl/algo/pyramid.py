@@ -52,6 +52,13 @@ def block_factor(width: int, height: int, want: int) -> int:
     return 1
 
 
+def block_row_weights(height: int, width: int, k: int) -> np.ndarray:
+    """(height,) float32 weights of `reduce_latlong`'s k-level: each block's row solid angles
+    normalised to sum 1/k (so they include the 1/k column mean)."""
+    rw = row_solid_angles(height, width).reshape(height // k, k)
+    return (rw / rw.sum(axis=1, keepdims=True) / k).astype(np.float32).ravel()
+
+
 def reduce_latlong(image: np.ndarray, k: int) -> np.ndarray:
     """(H/k, W/k, C) float32 solid-angle-weighted k x k block means of a lat-long image (H, W, C).
 
@@ -67,8 +74,7 @@ def reduce_latlong(image: np.ndarray, k: int) -> np.ndarray:
     if k == 1:
         return np.ascontiguousarray(image, dtype=np.float32)
     ho, wo = h // k, w // k
-    rw = row_solid_angles(h, w).reshape(ho, k)
-    rw = (rw / rw.sum(axis=1, keepdims=True) / k).astype(np.float32)  # also the 1/k column mean
+    rw = block_row_weights(h, w, k).reshape(ho, k)
     if kernels.available() and image.dtype == np.float32 and image.flags.c_contiguous:
         return kernels.reduce_latlong(image, k, rw.ravel())
     out = np.empty((ho, wo, c), np.float32)
@@ -267,6 +273,15 @@ def area_to_cube(image: np.ndarray, size: int, progress=None) -> np.ndarray:
     return splat_latlong(image, size, progress)
 
 
+def width_factor(width: int, height: int, max_width: int) -> int | None:
+    """`reduce_to_width`'s block factor: 1 when the image is narrow enough, the smallest k >= W /
+    max_width dividing both sides within 2x of it, or None (then it resamples)."""
+    if width <= max_width:
+        return 1
+    want = -(-width // max_width)
+    return next((k for k in range(want, 2 * want + 1) if width % k == 0 and height % k == 0), None)
+
+
 def reduce_to_width(image: np.ndarray, max_width: int) -> tuple[np.ndarray, float]:
     """A copy of a lat-long at most `max_width` wide, and its scale (its width over the image's).
 
@@ -276,10 +291,9 @@ def reduce_to_width(image: np.ndarray, max_width: int) -> tuple[np.ndarray, floa
     """
     image = np.asarray(image)
     h, w = image.shape[:2]
-    if w <= max_width:
+    k = width_factor(w, h, max_width)
+    if k == 1:
         return image, 1.0
-    want = -(-w // max_width)
-    k = next((k for k in range(want, 2 * want + 1) if w % k == 0 and h % k == 0), None)
     if k is not None:
         return reduce_latlong(image, k), 1.0 / k
     width = max(2, int(max_width) - int(max_width) % 2)

@@ -1,0 +1,92 @@
+"""MedianCut 64 (the node, as a plain `run` computes it) on real-size probes, ours against a baseline
+checkout, interleaved: each round is a fresh process per tree that times the node's compute on the
+same probe array (min of `--reps` calls, and its process CPU seconds), so both see the same machine.
+
+    python benchmarks/bench_mediancut_big.py --base /tmp/base --probe /tmp/p8192.npy [--rounds 3]
+
+`--probe` is an (H, W, 3) float32 .npy lat-long (save one from an EXR with OpenImageIO); `--base` a
+tree with the code to compare (e.g. `git archive` of main, its extension built in place). Prints a
+table of wall and CPU seconds with ratios ours / base, and checks the lights are the same.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+
+WORKER = r"""
+import json, os, resource, sys, time
+import numpy as np
+from nodeibl import registry
+from nodeibl.context import CancelToken, ComputeContext
+from nodeibl.datatypes import Image
+from nodeibl.testing import coerce_params
+
+registry.catalogue()
+from nodeibl.pages import configure_numpy_hugepages
+configure_numpy_hugepages()
+img = np.load(sys.argv[1])
+reps = int(sys.argv[2])
+node = registry.get("MedianCut")()
+params = coerce_params("MedianCut", {"count": 64})
+walls, cpus = [], []
+for _ in range(reps):
+    ctx = ComputeContext("lights", "MedianCut", None, CancelToken(), diagnostics=False)
+    c0, t0 = time.process_time(), time.perf_counter()
+    out = node.compute(ctx, {"image": Image(img), "cube": None}, params)
+    walls.append(time.perf_counter() - t0)
+    cpus.append(time.process_time() - c0)
+    lights = out["lights"]
+rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+np.savez(sys.argv[3], regions=lights.regions, directions=lights.directions, colors=lights.colors,
+         overlay=out["overlay"].pixels)
+print(json.dumps({"wall": min(walls), "cpu": min(cpus), "rss": rss, "img": img.nbytes}))
+"""
+
+
+def run(tree: Path, probe: str, reps: int, out: str) -> dict:
+    env = dict(os.environ, PYTHONPATH=str(tree))
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
+    res = subprocess.run([sys.executable, "-c", WORKER, probe, str(reps), out], env=env, cwd=str(tree),
+                         capture_output=True, text=True, check=True)
+    return json.loads(res.stdout.strip().splitlines()[-1])
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--base", required=True, type=Path, help="tree of the baseline code")
+    ap.add_argument("--probe", required=True, action="append", help="(H, W, 3) float32 .npy; repeatable")
+    ap.add_argument("--rounds", type=int, default=3, help="interleaved process pairs per probe")
+    ap.add_argument("--reps", type=int, default=3, help="timed calls per process (min taken)")
+    args = ap.parse_args()
+    import numpy as np
+
+    print(f"load average at start: {os.getloadavg()[0]:.2f}")
+    print(f"{'probe':>10s} {'base wall':>10s} {'ours wall':>10s} {'ratio':>6s} {'base cpu':>9s} "
+          f"{'ours cpu':>9s} {'ratio':>6s} {'base RSS/img':>12s} {'ours RSS/img':>12s}  same lights")
+    for probe in args.probe:
+        got: dict[str, list[dict]] = {"base": [], "ours": []}
+        for _ in range(args.rounds):
+            for name, tree in (("base", args.base), ("ours", ROOT)):
+                got[name].append(run(tree, probe, args.reps, f"/tmp/_mc_{name}.npz"))
+        a, b = np.load("/tmp/_mc_base.npz"), np.load("/tmp/_mc_ours.npz")
+        same = (np.array_equal(a["regions"], b["regions"])
+                and np.allclose(a["directions"], b["directions"], rtol=0, atol=1e-9)
+                and np.allclose(a["colors"], b["colors"], rtol=1e-9, atol=0)
+                and np.array_equal(a["overlay"], b["overlay"]))
+        bw, ow = (min(r["wall"] for r in got[k]) for k in ("base", "ours"))
+        bc, oc = (min(r["cpu"] for r in got[k]) for k in ("base", "ours"))
+        br, orr = (max(r["rss"] for r in got[k]) / got[k][0]["img"] for k in ("base", "ours"))
+        print(f"{Path(probe).stem:>10s} {bw:10.3f} {ow:10.3f} {ow / bw:6.2f} {bc:9.3f} {oc:9.3f} {oc / bc:6.2f} "
+              f"{br:12.2f} {orr:12.2f}  {same}")
+    print(f"load average at end: {os.getloadavg()[0]:.2f}")
+
+
+if __name__ == "__main__":
+    main()
