@@ -763,15 +763,27 @@ done:
     return ret;
 }
 
-HOT static void region_rows(const float *restrict img, const float *restrict energy, Py_ssize_t w, Py_ssize_t c,
+/* With energy NULL, each row's energies are made from its pixels into scratch (w floats) by energy_rows'
+ * formula and dw32 (the same float32 values the map holds), so the pass reads the image only. */
+HOT static void region_rows(const float *restrict img, const float *energy, Py_ssize_t w, Py_ssize_t c,
                             Py_ssize_t x0, Py_ssize_t y0, Py_ssize_t x1, Py_ssize_t y1, const float *restrict cols,
                             const double *restrict dw, const double *restrict sin_t, const double *restrict cos_t,
-                            double *restrict out)
+                            double *restrict out, const float *restrict dw32, float *scratch)
 {
     double v0 = 0.0, v1 = 0.0, v2 = 0.0, tot = 0.0, col[16] = {0.0};
     float rowc[16];
     for (Py_ssize_t y = y0; y < y1; y++) {
-        const float *e = energy + y * w, *p = img + y * w * c;
+        const float *e, *p = img + y * w * c;
+        if (energy) {
+            e = energy + y * w;
+        } else {
+            const float wi = dw32[y];
+            for (Py_ssize_t x = x0; x < x1; x++) {
+                const float l = (p[x * c] * 0.2125f + p[x * c + 1] * 0.7154f) + p[x * c + 2] * 0.0721f;
+                scratch[x] = (l > 0.0f ? l : 0.0f) * wi;
+            }
+            e = scratch;
+        }
         float a0 = 0.0f, a1 = 0.0f, b0 = 0.0f, b1 = 0.0f, t0 = 0.0f, t1 = 0.0f;
         Py_ssize_t x = x0;
         for (; x + 1 < x1; x += 2) { /* sum E (sin phi, -cos phi, 1) along the row, two pixels a step */
@@ -855,7 +867,7 @@ static PyObject *region_sums(PyObject *self, PyObject *args)
     const double *dp = dw.buf, *sp = st.buf, *tp = ct.buf;
     double *op = out.buf;
     Py_BEGIN_ALLOW_THREADS
-    region_rows(ip, ep, w, c, x0, y0, x1, y1, cp, dp, sp, tp, op);
+    region_rows(ip, ep, w, c, x0, y0, x1, y1, cp, dp, sp, tp, op, NULL, NULL);
     feclearexcept(FE_ALL_EXCEPT); /* our loops' flags are not Python's (numpy reads them later) */
     Py_END_ALLOW_THREADS
     ret = Py_None;
@@ -919,6 +931,54 @@ done:
     return ret;
 }
 
+/* region_sums_image(img, h, w, c, x0, y0, x1, y1, cols, dw32, dw, sin_t, cos_t, out)
+ *
+ * region_sums without the energy map: each row's energies are made from its pixels (energy_rows' formula,
+ * dw32 (h) float32 the rows' solid angles as energy_map takes them), so the sums are the same bit for bit
+ * and the pass reads the image only, not the image and the map. */
+static PyObject *region_sums_image(PyObject *self, PyObject *args)
+{
+    Py_buffer img, cols, dw32, dw, st, ct, out;
+    Py_ssize_t h, w, c, x0, y0, x1, y1;
+    if (!PyArg_ParseTuple(args, "y*nnnnnnny*y*y*y*y*w*", &img, &h, &w, &c, &x0, &y0, &x1, &y1, &cols, &dw32, &dw,
+                          &st, &ct, &out))
+        return NULL;
+    PyObject *ret = NULL;
+    float *scratch = NULL;
+    if (h < 1 || w < 1 || c < 3 || c > 16 || x0 < 0 || y0 < 0 || x1 > w || y1 > h || x0 >= x1 || y0 >= y1) {
+        PyErr_SetString(PyExc_ValueError, "region_sums_image: bad sizes or region");
+        goto done;
+    }
+    if (check_len(&img, h * w * c * 4, "img") || check_len(&cols, w * 3 * 4, "cols") ||
+        check_len(&dw32, h * 4, "dw32") || check_len(&dw, h * 8, "dw") || check_len(&st, h * 8, "sin_t") ||
+        check_len(&ct, h * 8, "cos_t") || check_len(&out, (4 + c) * 8, "out"))
+        goto done;
+    scratch = malloc(sizeof(float) * w);
+    if (!scratch) {
+        PyErr_NoMemory();
+        goto done;
+    }
+    const float *ip = img.buf, *cp = cols.buf, *fp = dw32.buf;
+    const double *dp = dw.buf, *sp = st.buf, *tp = ct.buf;
+    double *op = out.buf;
+    Py_BEGIN_ALLOW_THREADS
+    region_rows(ip, NULL, w, c, x0, y0, x1, y1, cp, dp, sp, tp, op, fp, scratch);
+    feclearexcept(FE_ALL_EXCEPT); /* our loops' flags are not Python's (numpy reads them later) */
+    Py_END_ALLOW_THREADS
+    ret = Py_None;
+    Py_INCREF(ret);
+done:
+    free(scratch);
+    PyBuffer_Release(&img);
+    PyBuffer_Release(&cols);
+    PyBuffer_Release(&dw32);
+    PyBuffer_Release(&dw);
+    PyBuffer_Release(&st);
+    PyBuffer_Release(&ct);
+    PyBuffer_Release(&out);
+    return ret;
+}
+
 static PyMethodDef methods[] = {
     {"latlong_to_cube_bilinear", latlong_to_cube_bilinear, METH_VARARGS,
      "Rows r0..r1 of all six faces: bilinear lat-long lookups at the texel centres."},
@@ -928,6 +988,8 @@ static PyMethodDef methods[] = {
     {"reduce_latlong", reduce_latlong, METH_VARARGS, "Rows of a solid-angle-weighted k x k block reduction."},
     {"energy_map", energy_map, METH_VARARGS, "Rows of MedianCut's energy map: max(luminance, 0) x solid angle."},
     {"region_sums", region_sums, METH_VARARGS, "One MedianCut region's direction, energy and colour sums."},
+    {"region_sums_image", region_sums_image, METH_VARARGS,
+     "region_sums with the energies made from the pixels: the same sums, one read of the image."},
     {"energy_level", energy_level, METH_VARARGS, "Rows of MedianCut's energy map and of a block-reduced level, one read."},
     {NULL, NULL, 0, NULL},
 };

@@ -175,19 +175,25 @@ def energy_level(image: np.ndarray, row_solid_angles: np.ndarray, k: int, row_we
     return out, bad == 0, level
 
 
-def region_lights(image: np.ndarray, energy: np.ndarray, regions: list[tuple[int, int, int, int]],
+def region_lights(image: np.ndarray, energy: np.ndarray | None, regions: list[tuple[int, int, int, int]],
                   cols: np.ndarray, dw: np.ndarray, sin_t: np.ndarray, cos_t: np.ndarray) -> np.ndarray:
     """(K, 4 + C) float64 per region (x0, y0, x1, y1): the unnormalised direction sum E (sin t sin p,
     cos t, sin t (-cos p)), the energy sum E and the colour sum L dw, one pass over each region's
-    pixels, the regions on the pool's threads. image (H, W, C) and energy (H, W) float32 C-contiguous."""
+    pixels, the regions on the pool's threads. image (H, W, C) and energy (H, W) float32 C-contiguous;
+    energy None: each row's energies are made from its pixels as `energy_map` makes them (the same
+    sums, bit for bit, reading the image only)."""
     h, w, c = image.shape
     out = np.empty((len(regions), 4 + c), np.float64)
     cols32 = np.ascontiguousarray(cols, np.float32)
     geo = [np.ascontiguousarray(a, np.float64) for a in (dw, sin_t, cos_t)]
+    dw32 = np.ascontiguousarray(dw, np.float32)  # energy_map's row factors
 
     def work(i: int) -> None:
         x0, y0, x1, y1 = regions[i]
-        _kernels.region_sums(image, energy, h, w, c, x0, y0, x1, y1, cols32, *geo, out[i])
+        if energy is None:
+            _kernels.region_sums_image(image, h, w, c, x0, y0, x1, y1, cols32, dw32, *geo, out[i])
+        else:
+            _kernels.region_sums(image, energy, h, w, c, x0, y0, x1, y1, cols32, *geo, out[i])
 
     list(_pool().map(work, range(len(regions))))
     return out

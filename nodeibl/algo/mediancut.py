@@ -282,7 +282,8 @@ def median_cut(image: np.ndarray, count: int = 64, method: str = "median", progr
 
     c = img.shape[2]
     if kernels.available() and img.dtype == np.float32 and img.flags.c_contiguous and c <= 16:
-        sums = kernels.region_lights(img, energy, regions, cols, dw, sin_t, cos_t)
+        del energy  # the lights' pass makes each row's energies from its pixels: one read, and 4 bytes a pixel freed
+        sums = kernels.region_lights(img, None, regions, cols, dw, sin_t, cos_t)
         dirs, energies, colors = sums[:, :3].copy(), sums[:, 3].copy(), sums[:, 4:].copy()
         for i in np.flatnonzero(energies <= 0.0):  # an all-black region: its solid-angle centroid
             x0, y0, x1, y1 = regions[i]
