@@ -883,54 +883,6 @@ done:
     return ret;
 }
 
-/* energy_level(src, h, w, c, dw, out, k, rw, level, r0, r1) -> the count of rows holding a NaN or infinite sample
- *
- * energy_map's rows r0..r1 (multiples of k, or r1 = h) into out (h, w), and reduce_latlong's rows r0/k..r1/k of
- * the k-level of the same src into level (h/k, w/k, c) with its row weights rw (h): block row by block row,
- * while the block's k rows are in cache, so MedianCut reads the probe once for its energy, its finiteness
- * check and its overlay's display copy instead of twice. The same functions as the two separate calls, so
- * the same values bit for bit. */
-static PyObject *energy_level(PyObject *self, PyObject *args)
-{
-    Py_buffer src, dw, out, rw, level;
-    Py_ssize_t h, w, c, k, r0, r1;
-    if (!PyArg_ParseTuple(args, "y*nnny*w*ny*w*nn", &src, &h, &w, &c, &dw, &out, &k, &rw, &level, &r0, &r1))
-        return NULL;
-    PyObject *ret = NULL;
-    float *acc = NULL;
-    if (h < 1 || w < 1 || c < 3 || k < 1 || h % k || w % k || r0 < 0 || r1 > h || r0 > r1 || r0 % k || r1 % k) {
-        PyErr_SetString(PyExc_ValueError, "energy_level: bad sizes");
-        goto done;
-    }
-    if (check_len(&src, h * w * c * 4, "src") || check_len(&dw, h * 4, "dw") || check_len(&out, h * w * 4, "out") ||
-        check_len(&rw, h * 4, "rw") || check_len(&level, (h / k) * (w / k) * c * 4, "level"))
-        goto done;
-    acc = malloc(sizeof(float) * w * c);
-    if (!acc) {
-        PyErr_NoMemory();
-        goto done;
-    }
-    const float *sp = src.buf, *wp = dw.buf, *rp = rw.buf;
-    float *op = out.buf, *lp = level.buf;
-    Py_ssize_t bad = 0;
-    Py_BEGIN_ALLOW_THREADS
-    for (Py_ssize_t r = r0 / k; r < r1 / k; r++) {
-        bad += energy_rows(sp, w, c, wp, r * k, (r + 1) * k, op);
-        reduce_block_rows(sp, w, c, k, rp, r, r + 1, lp, acc);
-    }
-    feclearexcept(FE_ALL_EXCEPT); /* our loops' flags are not Python's (numpy reads them later) */
-    Py_END_ALLOW_THREADS
-    ret = PyLong_FromSsize_t(bad);
-done:
-    free(acc);
-    PyBuffer_Release(&src);
-    PyBuffer_Release(&dw);
-    PyBuffer_Release(&out);
-    PyBuffer_Release(&rw);
-    PyBuffer_Release(&level);
-    return ret;
-}
-
 /* region_sums_image(img, h, w, c, x0, y0, x1, y1, cols, dw32, dw, sin_t, cos_t, out)
  *
  * region_sums without the energy map: each row's energies are made from its pixels (energy_rows' formula,
@@ -979,6 +931,140 @@ done:
     return ret;
 }
 
+/* One row of blocks of MedianCut's lights table: for each b x b block of the map rows y0..y0 + b, per column x
+ * of the block the float32 sums over its rows of sin(theta) E, cos(theta) E, E and dw L per channel
+ * (elementwise along a block's row: they vectorise, and a block's accumulators stay in L1; float32 as the
+ * row sums of region_rows), then in float64 the block's region_rows sums: sum sin(phi) A, sum C,
+ * sum -cos(phi) A, sum T and sum L, i.e. (sum E sin t sin p, sum E cos t, sum E sin t (-cos p), sum E,
+ * sum L dw). acc holds (3 + c) * b floats (or more). */
+static inline __attribute__((always_inline)) void block_rows_(
+    const float *restrict src, const float *restrict energy, Py_ssize_t w, Py_ssize_t c, Py_ssize_t b, Py_ssize_t y0,
+    const double *restrict sphi, const double *restrict mcphi, const double *restrict st, const double *restrict ct,
+    const double *restrict dw, double *restrict acc, double *restrict table)
+{
+    float *restrict a = (float *)acc, *restrict cc = a + b, *restrict t = a + 2 * b, *restrict l = a + 3 * b;
+    const Py_ssize_t bc = b * c;
+    for (Py_ssize_t q = 0; q < w / b; q++) {
+        const Py_ssize_t x0 = q * b;
+        for (Py_ssize_t x = 0; x < 3 * b + bc; x++)
+            a[x] = 0.0f;
+        for (Py_ssize_t y = y0; y < y0 + b; y++) {
+            const float *e = energy + y * w + x0, *p = src + (y * w + x0) * c;
+            const float s = (float)st[y], co = (float)ct[y], d = (float)dw[y];
+            for (Py_ssize_t x = 0; x < b; x++) {
+                const float ev = e[x];
+                a[x] += s * ev;
+                cc[x] += co * ev;
+                t[x] += ev;
+            }
+            for (Py_ssize_t k = 0; k < bc; k++)
+                l[k] += d * p[k];
+        }
+        double v0 = 0.0, v1 = 0.0, v2 = 0.0, tot = 0.0, col[16] = {0.0};
+        for (Py_ssize_t x = 0; x < b; x++) {
+            v0 += sphi[x0 + x] * (double)a[x];
+            v1 += (double)cc[x];
+            v2 += mcphi[x0 + x] * (double)a[x];
+            tot += (double)t[x];
+            for (Py_ssize_t ch = 0; ch < c; ch++)
+                col[ch] += (double)l[x * c + ch];
+        }
+        double *o = table + q * (4 + c);
+        o[0] = v0;
+        o[1] = v1;
+        o[2] = v2;
+        o[3] = tot;
+        for (Py_ssize_t ch = 0; ch < c; ch++)
+            o[4 + ch] = col[ch];
+    }
+}
+
+HOT static void block_rows(const float *restrict src, const float *restrict energy, Py_ssize_t w, Py_ssize_t c,
+                           Py_ssize_t b, Py_ssize_t y0, const double *restrict sphi, const double *restrict mcphi,
+                           const double *restrict st, const double *restrict ct, const double *restrict dw,
+                           double *restrict acc, double *restrict table)
+{
+    if (b == 16 && c == 3) /* the sizes MedianCut uses, known to the compiler: its loops unrolled */
+        block_rows_(src, energy, w, 3, 16, y0, sphi, mcphi, st, ct, dw, acc, table);
+    else
+        block_rows_(src, energy, w, c, b, y0, sphi, mcphi, st, ct, dw, acc, table);
+}
+
+/* energy_pass(src, h, w, c, dw, out, k, rw, level, b, colgeo, rowgeo, table, r0, r1)
+ *     -> the count of rows holding a NaN or infinite sample
+ *
+ * MedianCut's one read of the probe, a band of rows r0..r1 at a time, in chunks of lcm(k, b) rows while they
+ * are in cache: energy_map's rows into out (h, w) float32; with k > 0, reduce_latlong's k-level (the overlay's
+ * display copy) into level (h/k, w/k, c) with row weights rw (h, float32); with b > 0, the lights table
+ * (h/b, w/b, 4 + c) float64 of block_rows, colgeo (2, w) = sin(phi), -cos(phi) and rowgeo (3, h) = sin(theta),
+ * cos(theta), the row solid angle, all float64 (rows and columns past the last whole block are left out).
+ * r0 and r1 are multiples of the chunk (or r1 = h). The energies and the level are those of energy_map and
+ * reduce_latlong bit for bit (the same functions). */
+static PyObject *energy_pass(PyObject *self, PyObject *args)
+{
+    Py_buffer src, dw, out, rw, level, colgeo, rowgeo, table;
+    Py_ssize_t h, w, c, k, b, r0, r1;
+    if (!PyArg_ParseTuple(args, "y*nnny*w*ny*w*ny*y*w*nn", &src, &h, &w, &c, &dw, &out, &k, &rw, &level, &b, &colgeo,
+                          &rowgeo, &table, &r0, &r1))
+        return NULL;
+    PyObject *ret = NULL;
+    float *racc = NULL;
+    double *bacc = NULL;
+    const Py_ssize_t kk = k > 0 ? k : 1, bb = b > 0 ? b : 1;
+    Py_ssize_t g = kk, m = bb; /* chunk = lcm(k, b) */
+    while (m) {
+        const Py_ssize_t r = g % m;
+        g = m;
+        m = r;
+    }
+    const Py_ssize_t chunk = kk / g * bb;
+    if (h < 1 || w < 1 || c < 3 || c > 16 || k < 0 || b < 0 || (k && (h % k || w % k)) || r0 < 0 || r1 > h ||
+        r0 > r1 || r0 % chunk || (r1 % chunk && r1 != h)) {
+        PyErr_SetString(PyExc_ValueError, "energy_pass: bad sizes");
+        goto done;
+    }
+    if (check_len(&src, h * w * c * 4, "src") || check_len(&dw, h * 4, "dw") || check_len(&out, h * w * 4, "out") ||
+        (k && (check_len(&rw, h * 4, "rw") || check_len(&level, (h / kk) * (w / kk) * c * 4, "level"))) ||
+        (b && (check_len(&colgeo, 2 * w * 8, "colgeo") || check_len(&rowgeo, 3 * h * 8, "rowgeo") ||
+               check_len(&table, (h / bb) * (w / bb) * (4 + c) * 8, "table"))))
+        goto done;
+    racc = k ? malloc(sizeof(float) * w * c) : NULL;
+    bacc = b ? malloc(sizeof(double) * (3 + c) * b) : NULL;
+    if ((k && !racc) || (b && !bacc)) {
+        PyErr_NoMemory();
+        goto done;
+    }
+    const float *sp = src.buf, *wp = dw.buf, *rp = k ? rw.buf : NULL;
+    const double *cg = b ? colgeo.buf : NULL, *rg = b ? rowgeo.buf : NULL;
+    float *op = out.buf, *lp = k ? level.buf : NULL;
+    double *tp = b ? table.buf : NULL;
+    Py_ssize_t bad = 0;
+    Py_BEGIN_ALLOW_THREADS
+    for (Py_ssize_t y = r0; y < r1; y += chunk) {
+        const Py_ssize_t y1 = y + chunk < r1 ? y + chunk : r1;
+        bad += energy_rows(sp, w, c, wp, y, y1, op);
+        for (Py_ssize_t q = y / bb; b && (q + 1) * b <= y1; q++) /* while the energies are in cache */
+            block_rows(sp, op, w, c, b, q * b, cg, cg + w, rg, rg + h, rg + 2 * h, bacc, tp + q * (w / b) * (4 + c));
+        if (k)
+            reduce_block_rows(sp, w, c, k, rp, y / k, y1 / k, lp, racc);
+    }
+    feclearexcept(FE_ALL_EXCEPT); /* our loops' flags are not Python's (numpy reads them later) */
+    Py_END_ALLOW_THREADS
+    ret = PyLong_FromSsize_t(bad);
+done:
+    free(racc);
+    free(bacc);
+    PyBuffer_Release(&src);
+    PyBuffer_Release(&dw);
+    PyBuffer_Release(&out);
+    PyBuffer_Release(&rw);
+    PyBuffer_Release(&level);
+    PyBuffer_Release(&colgeo);
+    PyBuffer_Release(&rowgeo);
+    PyBuffer_Release(&table);
+    return ret;
+}
+
 static PyMethodDef methods[] = {
     {"latlong_to_cube_bilinear", latlong_to_cube_bilinear, METH_VARARGS,
      "Rows r0..r1 of all six faces: bilinear lat-long lookups at the texel centres."},
@@ -990,7 +1076,8 @@ static PyMethodDef methods[] = {
     {"region_sums", region_sums, METH_VARARGS, "One MedianCut region's direction, energy and colour sums."},
     {"region_sums_image", region_sums_image, METH_VARARGS,
      "region_sums with the energies made from the pixels: the same sums, one read of the image."},
-    {"energy_level", energy_level, METH_VARARGS, "Rows of MedianCut's energy map and of a block-reduced level, one read."},
+    {"energy_pass", energy_pass, METH_VARARGS,
+     "Rows of MedianCut's energy map, of a block-reduced level and of its lights table, one read of the probe."},
     {NULL, NULL, 0, NULL},
 };
 

@@ -19,33 +19,71 @@ def _img(h: int, w: int, c: int, seed: int = 0) -> np.ndarray:
     return (np.random.default_rng(seed).exponential(1.0, (h, w, c)) - 0.2).astype(np.float32)
 
 
-@pytest.mark.parametrize("w,h,k,c", [(256, 128, 4, 3), (600, 300, 3, 4), (160, 520, 8, 3), (64, 32, 32, 5),
-                                     (48, 24, 1, 3)])
-def test_energy_level_is_the_energy_map_and_the_block_level_bit_for_bit(w: int, h: int, k: int, c: int) -> None:
+@pytest.mark.parametrize("w,h,k,block,c", [(256, 128, 4, 16, 3), (600, 300, 3, 16, 4), (160, 520, 8, 0, 3),
+                                           (64, 32, 32, 8, 5), (48, 24, 0, 16, 3), (50, 26, 0, 0, 3)])
+def test_energy_pass_is_the_energy_map_the_block_level_and_the_lights_table(w: int, h: int, k: int, block: int,
+                                                                             c: int) -> None:
     img = _img(h, w, c, seed=k)
-    dw = mc._row_geometry(w, h)[0]
-    energy, finite, level = kernels.energy_level(img, dw, k, pm.block_row_weights(h, w, k))
+    dw, sin_t, cos_t, cols = mc._row_geometry(w, h)
+    rw = pm.block_row_weights(h, w, k) if k else None
+    energy, finite, level, table = kernels.energy_pass(img, dw, k, rw, block, (cols, sin_t, cos_t))
     want_e, want_finite = kernels.energy_map(img, dw)
     assert finite and want_finite
-    np.testing.assert_array_equal(energy, want_e)
-    np.testing.assert_array_equal(level, pm.reduce_latlong(img, k))
-    assert level.shape == (h // k, w // k, c) and (energy == 0).any() and energy.max() > 0
+    np.testing.assert_array_equal(energy, want_e)  # the same energies bit for bit, and the same level
+    assert (energy == 0).any() and energy.max() > 0
+    if k:
+        np.testing.assert_array_equal(level, pm.reduce_latlong(img, k))
+        assert level.shape == (h // k, w // k, c)
+    else:
+        assert level is None
+    if block:  # each whole block's table entry is its region_lights sums (here numpy's, in float64)
+        assert table.shape == (h // block, w // block, 4 + c)
+        e64, px = want_e.astype(np.float64), img.astype(np.float64)
+        for by, bx in [(0, 0), (h // block - 1, w // block - 1), (h // block // 2, 1)]:
+            ys, xs = slice(by * block, (by + 1) * block), slice(bx * block, (bx + 1) * block)
+            e = e64[ys, xs]
+            st, ct, sp, mcp = sin_t[ys, None], cos_t[ys, None], cols[xs, 0], cols[xs, 1]
+            want = [(st * e * sp).sum(), (ct * e).sum(), (st * e * mcp).sum(), e.sum(),
+                    *(dw[ys, None, None] * px[ys, xs]).sum(axis=(0, 1))]
+            # float32 sums over a block's rows, float64 across its columns: float32 rounding of the block's energy
+            np.testing.assert_allclose(table[by, bx], want, rtol=1e-6, atol=1e-7 * e.sum())
+    else:
+        assert table is None
     bad = img.copy()
     bad[h - 1, w - 1, c - 1] = np.inf  # the last sample of the last band
-    assert not kernels.energy_level(bad, dw, k, pm.block_row_weights(h, w, k))[1]
+    assert not kernels.energy_pass(bad, dw, k, rw, block, (cols, sin_t, cos_t))[1]
 
 
-def test_energy_level_refuses_bad_bands() -> None:
+def test_energy_pass_refuses_bad_bands() -> None:
     img = _img(32, 64, 3)
     dw = mc._row_geometry(64, 32)[0].astype(np.float32)
     rw = pm.block_row_weights(32, 64, 4)
-    e, lv = np.empty((32, 64), np.float32), np.empty((8, 16, 3), np.float32)
+    e, lv, none = np.empty((32, 64), np.float32), np.empty((8, 16, 3), np.float32), np.zeros(1)
     with pytest.raises(ValueError, match="sizes"):
-        kernels._kernels.energy_level(img, 32, 64, 3, dw, e, 4, rw, lv, 2, 8)  # a band not on a block row
+        kernels._kernels.energy_pass(img, 32, 64, 3, dw, e, 4, rw, lv, 0, none, none, none, 2, 8)  # off a block row
     with pytest.raises(ValueError, match="sizes"):
-        kernels._kernels.energy_level(img, 32, 64, 3, dw, e, 5, rw, lv, 0, 30)  # k not dividing the sides
+        kernels._kernels.energy_pass(img, 32, 64, 3, dw, e, 5, rw, lv, 0, none, none, none, 0, 30)  # k not dividing
     with pytest.raises(ValueError, match="level"):
-        kernels._kernels.energy_level(img, 32, 64, 3, dw, e, 4, rw, lv[:4], 0, 32)
+        kernels._kernels.energy_pass(img, 32, 64, 3, dw, e, 4, rw, lv[:4], 0, none, none, none, 0, 32)
+    with pytest.raises(ValueError, match="table"):
+        kernels._kernels.energy_pass(img, 32, 64, 3, dw, e, 0, none, none, 16, np.zeros(128), np.zeros(96),
+                                     np.zeros(7), 0, 32)
+
+
+@pytest.mark.parametrize("w,h,c", [(1024, 512, 3), (1000, 500, 4), (520, 260, 3)])
+def test_table_lights_are_the_region_sums(w: int, h: int, c: int) -> None:
+    img = _probe("grace", w, noise=0.05) if c == 3 and w == 2 * h else _img(h, w, c, seed=w) + 0.2
+    img[:40, :100] = 0.0  # an all-black region
+    dw, sin_t, cos_t, cols = mc._row_geometry(w, h)
+    energy, _, _, table = kernels.energy_pass(img, dw, 0, None, 16, (cols, sin_t, cos_t))
+    regions = mc.cut_regions(energy, 64) + [(0, 0, w, h), (3, 5, 40, 33), (0, 0, 15, 15), (0, 0, 100, 40),
+                                            (w - 20, h - 37, w, h)]
+    want = kernels.region_lights(img, energy, regions, cols, dw, sin_t, cos_t)
+    got = kernels.table_lights(img, table, 16, regions, cols, dw, sin_t, cos_t)
+    scale = want[:, 3:4]  # direction sums against the region's energy (they cancel in a uniform map)
+    np.testing.assert_allclose(got[:, 3:], want[:, 3:], rtol=1e-6)
+    assert np.abs(got[:-5, :3] - want[:-5, :3]).max(axis=1).max() < 1e-6 * scale[:-5].min()
+    assert got[-2, 3] == 0.0 and (got[-2] == 0).all()
 
 
 @pytest.mark.parametrize("c", [3, 4, 6])

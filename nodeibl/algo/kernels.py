@@ -9,6 +9,7 @@ when the extension was not built (no C compiler at install) or NODEIBL_NO_KERNEL
 
 from __future__ import annotations
 
+import math
 import os
 import threading
 from collections.abc import Callable
@@ -155,24 +156,74 @@ def energy_map(image: np.ndarray, row_solid_angles: np.ndarray) -> tuple[np.ndar
     return out, bad == 0
 
 
-def energy_level(image: np.ndarray, row_solid_angles: np.ndarray, k: int, row_weights: np.ndarray
-                 ) -> tuple[np.ndarray, bool, np.ndarray]:
-    """`energy_map`'s (energy, finite) and `reduce_latlong`'s k-level (H/k, W/k, C) of the same float32
-    C-contiguous image in one threaded pass (each band's rows are read once for both): MedianCut's
-    energy and its overlay's display copy. k must divide H and W; `row_weights` as `reduce_latlong`'s."""
+def energy_pass(image: np.ndarray, row_solid_angles: np.ndarray, k: int = 0, row_weights: np.ndarray | None = None,
+                block: int = 0, geometry: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+                ) -> tuple[np.ndarray, bool, np.ndarray | None, np.ndarray | None]:
+    """MedianCut's one threaded read of a float32 C-contiguous (H, W, 3 <= C <= 16) probe: `energy_map`'s
+    (energy, finite); with k > 0 `reduce_latlong`'s k-level (H/k, W/k, C) (the overlay's display copy,
+    `row_weights` as there; k divides H and W); with block > 0 the lights table (H//block, W//block, 4 + C)
+    float64 of each block x block's `region_lights` sums, from `geometry` = (cols (W, 3), sin_t (H,),
+    cos_t (H,)) as `region_lights` takes them. Each band's rows are read once for all of them."""
     h, w, c = image.shape
     out = np.empty((h, w), np.float32)
-    level = np.empty((h // k, w // k, c), np.float32)
     dw = np.ascontiguousarray(row_solid_angles, np.float32)
-    rw = np.ascontiguousarray(row_weights, np.float32)
-    band = max(1, _ENERGY_ROWS_PER_TASK // k) * k
+    none = np.zeros(1, np.float32)
+    level = np.empty((h // k, w // k, c), np.float32) if k else None
+    rw = np.ascontiguousarray(row_weights, np.float32) if k else none
+    table = np.empty((h // block, w // block, 4 + c), np.float64) if block else None
+    if block:
+        cols, sin_t, cos_t = geometry
+        colgeo = np.ascontiguousarray(np.asarray(cols, np.float64)[:, :2].T)
+        rowgeo = np.ascontiguousarray(np.stack([sin_t, cos_t, row_solid_angles]), np.float64)
+    else:
+        colgeo = rowgeo = np.zeros(1)
+    chunk = math.lcm(max(k, 1), max(block, 1))
+    band = max(1, _ENERGY_ROWS_PER_TASK // chunk) * chunk
     blocks = [(r, min(r + band, h)) for r in range(0, h, band)]
 
-    def work(block: tuple[int, int]) -> int:
-        return _kernels.energy_level(image, h, w, c, dw, out, k, rw, level, block[0], block[1])
+    def work(rows: tuple[int, int]) -> int:
+        return _kernels.energy_pass(image, h, w, c, dw, out, k, rw, none if level is None else level, block,
+                                    colgeo, rowgeo, np.zeros(1) if table is None else table, rows[0], rows[1])
 
     bad = sum(map(work, blocks) if len(blocks) == 1 else _pool().map(work, blocks))
-    return out, bad == 0, level
+    return out, bad == 0, level, table
+
+
+def table_lights(image: np.ndarray, table: np.ndarray, block: int, regions: list[tuple[int, int, int, int]],
+                 cols: np.ndarray, dw: np.ndarray, sin_t: np.ndarray, cos_t: np.ndarray) -> np.ndarray:
+    """`region_lights(image, None, ...)` from `energy_pass`'s table: a region's whole blocks are summed
+    from the table and only the strips along its edges (the pixels of partial blocks) are read, so the
+    probe is not read a second time. The same sums to float64 rounding of float32 row sums."""
+    h, w, c = image.shape
+    nby, nbx = table.shape[:2]
+    out = np.empty((len(regions), 4 + c), np.float64)
+    cols32 = np.ascontiguousarray(cols, np.float32)
+    geo = [np.ascontiguousarray(a, np.float64) for a in (dw, sin_t, cos_t)]
+    dw32 = np.ascontiguousarray(dw, np.float32)
+
+    def strip(x0: int, y0: int, x1: int, y1: int, acc: np.ndarray, part: np.ndarray) -> None:
+        if x0 < x1 and y0 < y1:
+            _kernels.region_sums_image(image, h, w, c, x0, y0, x1, y1, cols32, dw32, *geo, part)
+            acc += part
+
+    def work(i: int) -> None:
+        x0, y0, x1, y1 = regions[i]
+        bx0, by0 = -(-x0 // block), -(-y0 // block)
+        bx1, by1 = min(x1 // block, nbx), min(y1 // block, nby)
+        acc, part = out[i], np.empty(4 + c)
+        if bx0 >= bx1 or by0 >= by1:  # no whole block: read it all
+            acc[:] = 0.0
+            strip(x0, y0, x1, y1, acc, part)
+            return
+        acc[:] = table[by0:by1, bx0:bx1].sum(axis=(0, 1))
+        ix0, iy0, ix1, iy1 = bx0 * block, by0 * block, bx1 * block, by1 * block
+        strip(x0, y0, x1, iy0, acc, part)  # top, bottom, then left and right of the whole blocks
+        strip(x0, iy1, x1, y1, acc, part)
+        strip(x0, iy0, ix0, iy1, acc, part)
+        strip(ix1, iy0, x1, iy1, acc, part)
+
+    list(_pool().map(work, range(len(regions))))
+    return out
 
 
 def region_lights(image: np.ndarray, energy: np.ndarray | None, regions: list[tuple[int, int, int, int]],

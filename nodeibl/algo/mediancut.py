@@ -70,6 +70,10 @@ def luminance(rgb: np.ndarray) -> np.ndarray:
 
 _BAND = 512  # rows per float64 block when profiles are weighted (moments)
 _PARALLEL_PIXELS = 1 << 22  # from this map size on, the regions of a pass are cut on the pool's threads
+#: from this map size on, the lights are summed from a table of blocks made in the energy pass
+#: (`kernels.energy_pass`: the probe is not read again for them), blocks of this many pixels a side
+_TABLE_PIXELS = 1 << 22
+_LIGHTS_BLOCK = 16
 
 
 class _Tables:
@@ -262,14 +266,20 @@ def median_cut(image: np.ndarray, count: int = 64, method: str = "median", progr
         raise ValueError(f"median cut needs an RGB lat-long image (H, W, 3), got shape {img.shape}")
     h, w = img.shape[:2]
     dw, sin_t, cos_t, cols = _row_geometry(w, h)
-    level = None
-    if kernels.available() and img.dtype == np.float32 and img.flags.c_contiguous:
+    level = table = None
+    compiled = kernels.available() and img.dtype == np.float32 and img.flags.c_contiguous
+    if compiled and img.shape[2] <= 16:
+        # one read of the probe for the energy, the check, the overlay's block level and (a big map) the lights'
+        # block table, so that neither the overlay nor the lights read it again
         k = None if level_width is None else pyramid.width_factor(w, h, level_width)
-        if k is not None and k > 1:  # the overlay's block level from the same read of each band
-            energy, finite, small = kernels.energy_level(img, dw, k, pyramid.block_row_weights(h, w, k))
-            level = (small, 1.0 / k)
-        else:
-            energy, finite = kernels.energy_map(img, dw)  # one compiled pass: the formula below, and the check
+        k = k if k is not None and k > 1 else 0
+        block = _LIGHTS_BLOCK if h * w >= _TABLE_PIXELS else 0
+        rw = pyramid.block_row_weights(h, w, k) if k else None
+        energy, finite, small, table = kernels.energy_pass(img, dw, k, rw, block, (cols, sin_t, cos_t))
+        level = (small, 1.0 / k) if k else None
+    elif compiled:
+        energy, finite = kernels.energy_map(img, dw)  # one compiled pass: the formula below, and the check
+    if compiled:
         if not finite:
             raise NonFinitePixels("the probe holds NaN or infinite pixels")
     else:
@@ -283,7 +293,10 @@ def median_cut(image: np.ndarray, count: int = 64, method: str = "median", progr
     c = img.shape[2]
     if kernels.available() and img.dtype == np.float32 and img.flags.c_contiguous and c <= 16:
         del energy  # the lights' pass makes each row's energies from its pixels: one read, and 4 bytes a pixel freed
-        sums = kernels.region_lights(img, None, regions, cols, dw, sin_t, cos_t)
+        if table is not None:  # whole blocks from the table, the strips along the regions' edges from the probe
+            sums = kernels.table_lights(img, table, _LIGHTS_BLOCK, regions, cols, dw, sin_t, cos_t)
+        else:
+            sums = kernels.region_lights(img, None, regions, cols, dw, sin_t, cos_t)
         dirs, energies, colors = sums[:, :3].copy(), sums[:, 3].copy(), sums[:, 4:].copy()
         for i in np.flatnonzero(energies <= 0.0):  # an all-black region: its solid-angle centroid
             x0, y0, x1, y1 = regions[i]
