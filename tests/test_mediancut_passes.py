@@ -158,3 +158,25 @@ def test_median_cut_level_is_reduce_to_width(w: int, h: int, width: int, monkeyp
         ref = mc.median_cut(img, 16, level_width=width)
     np.testing.assert_allclose(ref.level[0], small, rtol=2e-6)
     np.testing.assert_array_equal(ref.regions, res.regions)
+
+
+@pytest.mark.parametrize("method", ["median", "variance"])
+def test_median_cut_with_the_table_gives_the_same_lights(method: str, monkeypatch) -> None:
+    img = _probe("uffizi", 1024, noise=0.05)
+    plain = mc.median_cut(img, 64, method, level_width=256)
+    with monkeypatch.context() as m:
+        m.setenv("NODEIBL_NO_KERNELS", "1")
+        ref = mc.median_cut(img, 64, method, level_width=256)
+    monkeypatch.setattr(mc, "_TABLE_PIXELS", 0)  # the big-map path on a 1K probe
+    table = mc.median_cut(img, 64, method, level_width=256)
+    monkeypatch.setattr(mc, "_PARALLEL_PIXELS", 0)
+    threaded = mc.median_cut(img, 64, method, level_width=256)
+    for got in (table, threaded):
+        np.testing.assert_array_equal(got.regions, plain.regions)
+        np.testing.assert_array_equal(got.regions, ref.regions)
+        np.testing.assert_allclose(got.colors, plain.colors, rtol=1e-6)
+        np.testing.assert_allclose(got.energies, plain.energies, rtol=1e-6)
+        np.testing.assert_allclose(got.directions, plain.directions, atol=1e-6)
+        np.testing.assert_allclose(got.colors, ref.colors, rtol=1e-5)
+        np.testing.assert_array_equal(got.level[0], plain.level[0])
+    np.testing.assert_array_equal(threaded.directions, table.directions)  # the same sums whatever the threads

@@ -1,4 +1,5 @@
-"""The compiled inner loops (nodeibl/_kernels.c) behind CrossToCube, split into tasks for a few threads.
+"""The compiled inner loops (nodeibl/_kernels.c) behind CrossToCube, MedianCut and the pyramid, split
+into tasks for a few threads.
 
 Why: on a real probe CrossToCube is one pass over every source pixel (`area`) or a gather per texel
 (`bilinear`), and numpy spends most of that on temporaries and index arrays; the C loops do the same

@@ -20,6 +20,14 @@ Regions are half-open pixel rectangles (x0, y0, x1, y1).
 Each cut reads only its region's profile (`_Tables`): one pass of the cut reads the map about
 once, with no summed-area tables (five float64 SATs were 1.3 GiB and 1.4 s to build at 8K; the
 regions are identical, the 8K cut is 2-2.5x faster and its memory is the float32 energy map).
+A cut's halves inherit their slice of its profile (the same sums), so a half cut across the same
+axis reads nothing: 64 lights read the 8K map ~3.4 times instead of 6.
+
+The probe itself is read once (compiled kernels, `kernels.energy_pass`): that pass makes the energy
+map, checks finiteness, makes the overlay's block level (`level_width`) and, from 4 Mpx, a table of
+16 x 16 blocks' light sums, so the lights sum whole blocks from the table and read only the strips
+along their regions' edges (`kernels.table_lights`; float32 block sums as the row sums they replace:
+the lights agree to float32 rounding, the regions are the same).
 
 Counts: each pass splits every region, as Debevec does, so 2^k gives exactly 2^k regions. For other
 counts the last pass splits only the `count - current` regions with the most energy (ties: the
