@@ -616,9 +616,9 @@ done:
     return ret;
 }
 
-HOT static void reduce_block_rows(const float *restrict src, Py_ssize_t w, Py_ssize_t c, Py_ssize_t k,
-                                  const float *restrict rw, Py_ssize_t r0, Py_ssize_t r1, float *restrict out,
-                                  float *restrict acc)
+static inline __attribute__((always_inline)) void reduce_block_rows_(
+    const float *restrict src, Py_ssize_t w, Py_ssize_t c, Py_ssize_t k, const float *restrict rw, Py_ssize_t r0,
+    Py_ssize_t r1, float *restrict out, float *restrict acc)
 {
     const Py_ssize_t wo = w / k, line = w * c;
     for (Py_ssize_t r = r0; r < r1; r++) {
@@ -639,6 +639,19 @@ HOT static void reduce_block_rows(const float *restrict src, Py_ssize_t w, Py_ss
                 o[q * c + ch] = v;
             }
     }
+}
+
+HOT static void reduce_block_rows(const float *restrict src, Py_ssize_t w, Py_ssize_t c, Py_ssize_t k,
+                                  const float *restrict rw, Py_ssize_t r0, Py_ssize_t r1, float *restrict out,
+                                  float *restrict acc)
+{
+    /* the overlay's usual factors with RGB, known to the compiler: its column sums unrolled (same order) */
+    if (c == 3 && k == 4)
+        reduce_block_rows_(src, w, 3, 4, rw, r0, r1, out, acc);
+    else if (c == 3 && k == 8)
+        reduce_block_rows_(src, w, 3, 8, rw, r0, r1, out, acc);
+    else
+        reduce_block_rows_(src, w, c, k, rw, r0, r1, out, acc);
 }
 
 /* reduce_latlong(src, h, w, c, k, rw, out, r0, r1)
