@@ -21,6 +21,7 @@ import json
 import os
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -63,6 +64,28 @@ def run(tree: Path, probe: str, reps: int, out: str) -> dict:
     return json.loads(res.stdout.strip().splitlines()[-1])
 
 
+def _idle_fraction(dt: float = 1.0) -> float:
+    """Share of the CPUs' time idle over dt seconds (/proc/stat)."""
+    def read() -> tuple[int, int]:
+        with open("/proc/stat") as f:
+            v = [int(x) for x in f.readline().split()[1:]]
+        return v[3] + v[4], sum(v)
+
+    i0, t0 = read()
+    time.sleep(dt)
+    i1, t1 = read()
+    return (i1 - i0) / max(1, t1 - t0)
+
+
+def wait_quiet(max_wait: float) -> bool:
+    """Wait until the machine is >= 90 % idle for a second (other sessions' work), at most max_wait s."""
+    end = time.monotonic() + max_wait
+    while time.monotonic() < end:
+        if _idle_fraction() >= 0.9:
+            return True
+    return False
+
+
 def run_chain(tree: Path, graph: str, exr: str) -> dict:
     env = dict(os.environ, PYTHONPATH=str(tree))
     env.pop("PYTHONDONTWRITEBYTECODE", None)
@@ -79,9 +102,13 @@ def chain(args) -> None:
     import statistics
 
     got: dict[str, list[dict]] = {"base": [], "ours": []}
+    quiet = 0
     for _ in range(args.rounds):
         for name, tree in (("base", args.base), ("ours", ROOT)):
+            quiet += bool(args.quiet) and wait_quiet(args.quiet)
             got[name].append(run_chain(tree, args.chain, args.exr))
+    if args.quiet:
+        print(f"{quiet} of {2 * args.rounds} runs started on an idle machine (waited up to {args.quiet:g} s each)")
     print(f"{'':6s} {'wall s (median, min)':>22s} {'CPU s (median)':>15s} {'MedianCut s (median, min)':>26s} "
           f"{'peak RSS GiB':>13s}")
     for name in ("base", "ours"):
@@ -102,6 +129,8 @@ def main() -> None:
     ap.add_argument("--probe", action="append", default=[], help="(H, W, 3) float32 .npy; repeatable")
     ap.add_argument("--chain", help="a graph to time as whole `nodeibl run`s instead (with --exr)")
     ap.add_argument("--exr", help="the probe the chain's `load` node reads")
+    ap.add_argument("--quiet", type=float, default=0.0,
+                    help="before each chain run, wait up to this many seconds for an idle machine")
     ap.add_argument("--rounds", type=int, default=3, help="interleaved process pairs per probe")
     ap.add_argument("--reps", type=int, default=3, help="timed calls per process (min taken)")
     args = ap.parse_args()
