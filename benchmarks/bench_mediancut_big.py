@@ -120,6 +120,8 @@ def chain(args) -> None:
     ratio = {k: statistics.median(r[k] for r in o) / statistics.median(r[k] for r in b)
              for k in ("wall", "cpu", "node")}
     print(f"ratio ours/base (medians): wall {ratio['wall']:.2f}, CPU {ratio['cpu']:.2f}, MedianCut {ratio['node']:.2f}")
+    for k in ("wall", "cpu", "node"):
+        print(f"every {k}: base {' '.join(f'{r[k]:.2f}' for r in b)} | ours {' '.join(f'{r[k]:.2f}' for r in o)}")
     print(f"load average at end: {os.getloadavg()[0]:.2f}")
 
 

@@ -194,7 +194,8 @@ def table_lights(image: np.ndarray, table: np.ndarray, block: int, regions: list
                  cols: np.ndarray, dw: np.ndarray, sin_t: np.ndarray, cos_t: np.ndarray) -> np.ndarray:
     """`region_lights(image, None, ...)` from `energy_pass`'s table: a region's whole blocks are summed
     from the table and only the strips along its edges (the pixels of partial blocks) are read, so the
-    probe is not read a second time. The same sums to float64 rounding of float32 row sums."""
+    probe is not read a second time. The same sums to float32 rounding (the table's block sums are
+    float32 over a block's rows, as `region_lights`' row sums are float32 over a region's row)."""
     h, w, c = image.shape
     nby, nbx = table.shape[:2]
     out = np.empty((len(regions), 4 + c), np.float64)
