@@ -616,9 +616,9 @@ done:
     return ret;
 }
 
-HOT static void reduce_block_rows(const float *restrict src, Py_ssize_t w, Py_ssize_t c, Py_ssize_t k,
-                                  const float *restrict rw, Py_ssize_t r0, Py_ssize_t r1, float *restrict out,
-                                  float *restrict acc)
+static inline __attribute__((always_inline)) void reduce_block_rows_(
+    const float *restrict src, Py_ssize_t w, Py_ssize_t c, Py_ssize_t k, const float *restrict rw, Py_ssize_t r0,
+    Py_ssize_t r1, float *restrict out, float *restrict acc)
 {
     const Py_ssize_t wo = w / k, line = w * c;
     for (Py_ssize_t r = r0; r < r1; r++) {
@@ -639,6 +639,19 @@ HOT static void reduce_block_rows(const float *restrict src, Py_ssize_t w, Py_ss
                 o[q * c + ch] = v;
             }
     }
+}
+
+HOT static void reduce_block_rows(const float *restrict src, Py_ssize_t w, Py_ssize_t c, Py_ssize_t k,
+                                  const float *restrict rw, Py_ssize_t r0, Py_ssize_t r1, float *restrict out,
+                                  float *restrict acc)
+{
+    /* the overlay's usual factors with RGB, known to the compiler: its column sums unrolled (same order) */
+    if (c == 3 && k == 4)
+        reduce_block_rows_(src, w, 3, 4, rw, r0, r1, out, acc);
+    else if (c == 3 && k == 8)
+        reduce_block_rows_(src, w, 3, 8, rw, r0, r1, out, acc);
+    else
+        reduce_block_rows_(src, w, c, k, rw, r0, r1, out, acc);
 }
 
 /* reduce_latlong(src, h, w, c, k, rw, out, r0, r1)
@@ -683,6 +696,24 @@ done:
     return ret;
 }
 
+/* Whether every sample of a row is finite: x * 0 is NaN for a NaN or an infinity, and 0 otherwise. Sixteen
+ * independent sums, so the loop vectorises (one running sum was a chain of dependent adds: half the
+ * energy pass's time at 8K); any NaN reaches one of them and stays. */
+static inline int row_finite(const float *restrict p, Py_ssize_t n)
+{
+    float acc[16] = {0.0f};
+    Py_ssize_t t = 0;
+    for (; t + 16 <= n; t += 16)
+        for (int l = 0; l < 16; l++)
+            acc[l] += p[t + l] * 0.0f;
+    for (; t < n; t++)
+        acc[0] += p[t] * 0.0f;
+    float probe = 0.0f;
+    for (int l = 0; l < 16; l++)
+        probe += acc[l];
+    return probe == probe;
+}
+
 HOT static Py_ssize_t energy_rows(const float *restrict src, Py_ssize_t w, Py_ssize_t c, const float *restrict dw,
                                   Py_ssize_t r0, Py_ssize_t r1, float *restrict out)
 {
@@ -691,14 +722,23 @@ HOT static Py_ssize_t energy_rows(const float *restrict src, Py_ssize_t w, Py_ss
         const float *p = src + i * w * c;
         float *o = out + i * w;
         const float wi = dw[i];
-        for (Py_ssize_t j = 0; j < w; j++) {
-            const float y = (p[j * c] * 0.2125f + p[j * c + 1] * 0.7154f) + p[j * c + 2] * 0.0721f;
-            o[j] = (y > 0.0f ? y : 0.0f) * wi;
+        if (c == 3) { /* the same float ops as below, with a stride the compiler knows */
+            for (Py_ssize_t j = 0; j < w; j++) {
+                const float y = (p[j * 3] * 0.2125f + p[j * 3 + 1] * 0.7154f) + p[j * 3 + 2] * 0.0721f;
+                o[j] = (y > 0.0f ? y : 0.0f) * wi;
+            }
+        } else if (c == 4) {
+            for (Py_ssize_t j = 0; j < w; j++) {
+                const float y = (p[j * 4] * 0.2125f + p[j * 4 + 1] * 0.7154f) + p[j * 4 + 2] * 0.0721f;
+                o[j] = (y > 0.0f ? y : 0.0f) * wi;
+            }
+        } else {
+            for (Py_ssize_t j = 0; j < w; j++) {
+                const float y = (p[j * c] * 0.2125f + p[j * c + 1] * 0.7154f) + p[j * c + 2] * 0.0721f;
+                o[j] = (y > 0.0f ? y : 0.0f) * wi;
+            }
         }
-        float probe = 0.0f; /* NaN once any sample of the row is NaN or infinite (x * 0) */
-        for (Py_ssize_t t = 0; t < w * c; t++)
-            probe += p[t] * 0.0f;
-        bad += probe != probe;
+        bad += !row_finite(p, w * c);
     }
     return bad;
 }
@@ -736,15 +776,27 @@ done:
     return ret;
 }
 
-HOT static void region_rows(const float *restrict img, const float *restrict energy, Py_ssize_t w, Py_ssize_t c,
+/* With energy NULL, each row's energies are made from its pixels into scratch (w floats) by energy_rows'
+ * formula and dw32 (the same float32 values the map holds), so the pass reads the image only. */
+HOT static void region_rows(const float *restrict img, const float *energy, Py_ssize_t w, Py_ssize_t c,
                             Py_ssize_t x0, Py_ssize_t y0, Py_ssize_t x1, Py_ssize_t y1, const float *restrict cols,
                             const double *restrict dw, const double *restrict sin_t, const double *restrict cos_t,
-                            double *restrict out)
+                            double *restrict out, const float *restrict dw32, float *scratch)
 {
     double v0 = 0.0, v1 = 0.0, v2 = 0.0, tot = 0.0, col[16] = {0.0};
     float rowc[16];
     for (Py_ssize_t y = y0; y < y1; y++) {
-        const float *e = energy + y * w, *p = img + y * w * c;
+        const float *e, *p = img + y * w * c;
+        if (energy) {
+            e = energy + y * w;
+        } else {
+            const float wi = dw32[y];
+            for (Py_ssize_t x = x0; x < x1; x++) {
+                const float l = (p[x * c] * 0.2125f + p[x * c + 1] * 0.7154f) + p[x * c + 2] * 0.0721f;
+                scratch[x] = (l > 0.0f ? l : 0.0f) * wi;
+            }
+            e = scratch;
+        }
         float a0 = 0.0f, a1 = 0.0f, b0 = 0.0f, b1 = 0.0f, t0 = 0.0f, t1 = 0.0f;
         Py_ssize_t x = x0;
         for (; x + 1 < x1; x += 2) { /* sum E (sin phi, -cos phi, 1) along the row, two pixels a step */
@@ -828,7 +880,7 @@ static PyObject *region_sums(PyObject *self, PyObject *args)
     const double *dp = dw.buf, *sp = st.buf, *tp = ct.buf;
     double *op = out.buf;
     Py_BEGIN_ALLOW_THREADS
-    region_rows(ip, ep, w, c, x0, y0, x1, y1, cp, dp, sp, tp, op);
+    region_rows(ip, ep, w, c, x0, y0, x1, y1, cp, dp, sp, tp, op, NULL, NULL);
     feclearexcept(FE_ALL_EXCEPT); /* our loops' flags are not Python's (numpy reads them later) */
     Py_END_ALLOW_THREADS
     ret = Py_None;
@@ -844,6 +896,188 @@ done:
     return ret;
 }
 
+/* region_sums_image(img, h, w, c, x0, y0, x1, y1, cols, dw32, dw, sin_t, cos_t, out)
+ *
+ * region_sums without the energy map: each row's energies are made from its pixels (energy_rows' formula,
+ * dw32 (h) float32 the rows' solid angles as energy_map takes them), so the sums are the same bit for bit
+ * and the pass reads the image only, not the image and the map. */
+static PyObject *region_sums_image(PyObject *self, PyObject *args)
+{
+    Py_buffer img, cols, dw32, dw, st, ct, out;
+    Py_ssize_t h, w, c, x0, y0, x1, y1;
+    if (!PyArg_ParseTuple(args, "y*nnnnnnny*y*y*y*y*w*", &img, &h, &w, &c, &x0, &y0, &x1, &y1, &cols, &dw32, &dw,
+                          &st, &ct, &out))
+        return NULL;
+    PyObject *ret = NULL;
+    float *scratch = NULL;
+    if (h < 1 || w < 1 || c < 3 || c > 16 || x0 < 0 || y0 < 0 || x1 > w || y1 > h || x0 >= x1 || y0 >= y1) {
+        PyErr_SetString(PyExc_ValueError, "region_sums_image: bad sizes or region");
+        goto done;
+    }
+    if (check_len(&img, h * w * c * 4, "img") || check_len(&cols, w * 3 * 4, "cols") ||
+        check_len(&dw32, h * 4, "dw32") || check_len(&dw, h * 8, "dw") || check_len(&st, h * 8, "sin_t") ||
+        check_len(&ct, h * 8, "cos_t") || check_len(&out, (4 + c) * 8, "out"))
+        goto done;
+    scratch = malloc(sizeof(float) * w);
+    if (!scratch) {
+        PyErr_NoMemory();
+        goto done;
+    }
+    const float *ip = img.buf, *cp = cols.buf, *fp = dw32.buf;
+    const double *dp = dw.buf, *sp = st.buf, *tp = ct.buf;
+    double *op = out.buf;
+    Py_BEGIN_ALLOW_THREADS
+    region_rows(ip, NULL, w, c, x0, y0, x1, y1, cp, dp, sp, tp, op, fp, scratch);
+    feclearexcept(FE_ALL_EXCEPT); /* our loops' flags are not Python's (numpy reads them later) */
+    Py_END_ALLOW_THREADS
+    ret = Py_None;
+    Py_INCREF(ret);
+done:
+    free(scratch);
+    PyBuffer_Release(&img);
+    PyBuffer_Release(&cols);
+    PyBuffer_Release(&dw32);
+    PyBuffer_Release(&dw);
+    PyBuffer_Release(&st);
+    PyBuffer_Release(&ct);
+    PyBuffer_Release(&out);
+    return ret;
+}
+
+/* One row of blocks of MedianCut's lights table: for each b x b block of the map rows y0..y0 + b, per column x
+ * of the block the float32 sums over its rows of sin(theta) E, cos(theta) E, E and dw L per channel
+ * (elementwise along a block's row: they vectorise, and a block's accumulators stay in L1; float32 as the
+ * row sums of region_rows), then in float64 the block's region_rows sums: sum sin(phi) A, sum C,
+ * sum -cos(phi) A, sum T and sum L, i.e. (sum E sin t sin p, sum E cos t, sum E sin t (-cos p), sum E,
+ * sum L dw). acc holds (3 + c) * b floats (or more). */
+static inline __attribute__((always_inline)) void block_rows_(
+    const float *restrict src, const float *restrict energy, Py_ssize_t w, Py_ssize_t c, Py_ssize_t b, Py_ssize_t y0,
+    const double *restrict sphi, const double *restrict mcphi, const double *restrict st, const double *restrict ct,
+    const double *restrict dw, double *restrict acc, double *restrict table)
+{
+    float *restrict a = (float *)acc, *restrict cc = a + b, *restrict t = a + 2 * b, *restrict l = a + 3 * b;
+    const Py_ssize_t bc = b * c;
+    for (Py_ssize_t q = 0; q < w / b; q++) {
+        const Py_ssize_t x0 = q * b;
+        for (Py_ssize_t x = 0; x < 3 * b + bc; x++)
+            a[x] = 0.0f;
+        for (Py_ssize_t y = y0; y < y0 + b; y++) {
+            const float *e = energy + y * w + x0, *p = src + (y * w + x0) * c;
+            const float s = (float)st[y], co = (float)ct[y], d = (float)dw[y];
+            for (Py_ssize_t x = 0; x < b; x++) {
+                const float ev = e[x];
+                a[x] += s * ev;
+                cc[x] += co * ev;
+                t[x] += ev;
+            }
+            for (Py_ssize_t k = 0; k < bc; k++)
+                l[k] += d * p[k];
+        }
+        double v0 = 0.0, v1 = 0.0, v2 = 0.0, tot = 0.0, col[16] = {0.0};
+        for (Py_ssize_t x = 0; x < b; x++) {
+            v0 += sphi[x0 + x] * (double)a[x];
+            v1 += (double)cc[x];
+            v2 += mcphi[x0 + x] * (double)a[x];
+            tot += (double)t[x];
+            for (Py_ssize_t ch = 0; ch < c; ch++)
+                col[ch] += (double)l[x * c + ch];
+        }
+        double *o = table + q * (4 + c);
+        o[0] = v0;
+        o[1] = v1;
+        o[2] = v2;
+        o[3] = tot;
+        for (Py_ssize_t ch = 0; ch < c; ch++)
+            o[4 + ch] = col[ch];
+    }
+}
+
+HOT static void block_rows(const float *restrict src, const float *restrict energy, Py_ssize_t w, Py_ssize_t c,
+                           Py_ssize_t b, Py_ssize_t y0, const double *restrict sphi, const double *restrict mcphi,
+                           const double *restrict st, const double *restrict ct, const double *restrict dw,
+                           double *restrict acc, double *restrict table)
+{
+    if (b == 16 && c == 3) /* the sizes MedianCut uses, known to the compiler: its loops unrolled */
+        block_rows_(src, energy, w, 3, 16, y0, sphi, mcphi, st, ct, dw, acc, table);
+    else
+        block_rows_(src, energy, w, c, b, y0, sphi, mcphi, st, ct, dw, acc, table);
+}
+
+/* energy_pass(src, h, w, c, dw, out, k, rw, level, b, colgeo, rowgeo, table, r0, r1)
+ *     -> the count of rows holding a NaN or infinite sample
+ *
+ * MedianCut's one read of the probe, a band of rows r0..r1 at a time, in chunks of lcm(k, b) rows while they
+ * are in cache: energy_map's rows into out (h, w) float32; with k > 0, reduce_latlong's k-level (the overlay's
+ * display copy) into level (h/k, w/k, c) with row weights rw (h, float32); with b > 0, the lights table
+ * (h/b, w/b, 4 + c) float64 of block_rows, colgeo (2, w) = sin(phi), -cos(phi) and rowgeo (3, h) = sin(theta),
+ * cos(theta), the row solid angle, all float64 (rows and columns past the last whole block are left out).
+ * r0 and r1 are multiples of the chunk (or r1 = h). The energies and the level are those of energy_map and
+ * reduce_latlong bit for bit (the same functions). */
+static PyObject *energy_pass(PyObject *self, PyObject *args)
+{
+    Py_buffer src, dw, out, rw, level, colgeo, rowgeo, table;
+    Py_ssize_t h, w, c, k, b, r0, r1;
+    if (!PyArg_ParseTuple(args, "y*nnny*w*ny*w*ny*y*w*nn", &src, &h, &w, &c, &dw, &out, &k, &rw, &level, &b, &colgeo,
+                          &rowgeo, &table, &r0, &r1))
+        return NULL;
+    PyObject *ret = NULL;
+    float *racc = NULL;
+    double *bacc = NULL;
+    const Py_ssize_t kk = k > 0 ? k : 1, bb = b > 0 ? b : 1;
+    Py_ssize_t g = kk, m = bb; /* chunk = lcm(k, b) */
+    while (m) {
+        const Py_ssize_t r = g % m;
+        g = m;
+        m = r;
+    }
+    const Py_ssize_t chunk = kk / g * bb;
+    if (h < 1 || w < 1 || c < 3 || c > 16 || k < 0 || b < 0 || (k && (h % k || w % k)) || r0 < 0 || r1 > h ||
+        r0 > r1 || r0 % chunk || (r1 % chunk && r1 != h)) {
+        PyErr_SetString(PyExc_ValueError, "energy_pass: bad sizes");
+        goto done;
+    }
+    if (check_len(&src, h * w * c * 4, "src") || check_len(&dw, h * 4, "dw") || check_len(&out, h * w * 4, "out") ||
+        (k && (check_len(&rw, h * 4, "rw") || check_len(&level, (h / kk) * (w / kk) * c * 4, "level"))) ||
+        (b && (check_len(&colgeo, 2 * w * 8, "colgeo") || check_len(&rowgeo, 3 * h * 8, "rowgeo") ||
+               check_len(&table, (h / bb) * (w / bb) * (4 + c) * 8, "table"))))
+        goto done;
+    racc = k ? malloc(sizeof(float) * w * c) : NULL;
+    bacc = b ? malloc(sizeof(double) * (3 + c) * b) : NULL;
+    if ((k && !racc) || (b && !bacc)) {
+        PyErr_NoMemory();
+        goto done;
+    }
+    const float *sp = src.buf, *wp = dw.buf, *rp = k ? rw.buf : NULL;
+    const double *cg = b ? colgeo.buf : NULL, *rg = b ? rowgeo.buf : NULL;
+    float *op = out.buf, *lp = k ? level.buf : NULL;
+    double *tp = b ? table.buf : NULL;
+    Py_ssize_t bad = 0;
+    Py_BEGIN_ALLOW_THREADS
+    for (Py_ssize_t y = r0; y < r1; y += chunk) {
+        const Py_ssize_t y1 = y + chunk < r1 ? y + chunk : r1;
+        bad += energy_rows(sp, w, c, wp, y, y1, op);
+        for (Py_ssize_t q = y / bb; b && (q + 1) * b <= y1; q++) /* while the energies are in cache */
+            block_rows(sp, op, w, c, b, q * b, cg, cg + w, rg, rg + h, rg + 2 * h, bacc, tp + q * (w / b) * (4 + c));
+        if (k)
+            reduce_block_rows(sp, w, c, k, rp, y / k, y1 / k, lp, racc);
+    }
+    feclearexcept(FE_ALL_EXCEPT); /* our loops' flags are not Python's (numpy reads them later) */
+    Py_END_ALLOW_THREADS
+    ret = PyLong_FromSsize_t(bad);
+done:
+    free(racc);
+    free(bacc);
+    PyBuffer_Release(&src);
+    PyBuffer_Release(&dw);
+    PyBuffer_Release(&out);
+    PyBuffer_Release(&rw);
+    PyBuffer_Release(&level);
+    PyBuffer_Release(&colgeo);
+    PyBuffer_Release(&rowgeo);
+    PyBuffer_Release(&table);
+    return ret;
+}
+
 static PyMethodDef methods[] = {
     {"latlong_to_cube_bilinear", latlong_to_cube_bilinear, METH_VARARGS,
      "Rows r0..r1 of all six faces: bilinear lat-long lookups at the texel centres."},
@@ -853,6 +1087,10 @@ static PyMethodDef methods[] = {
     {"reduce_latlong", reduce_latlong, METH_VARARGS, "Rows of a solid-angle-weighted k x k block reduction."},
     {"energy_map", energy_map, METH_VARARGS, "Rows of MedianCut's energy map: max(luminance, 0) x solid angle."},
     {"region_sums", region_sums, METH_VARARGS, "One MedianCut region's direction, energy and colour sums."},
+    {"region_sums_image", region_sums_image, METH_VARARGS,
+     "region_sums with the energies made from the pixels: the same sums, one read of the image."},
+    {"energy_pass", energy_pass, METH_VARARGS,
+     "Rows of MedianCut's energy map, of a block-reduced level and of its lights table, one read of the probe."},
     {NULL, NULL, 0, NULL},
 };
 

@@ -1,4 +1,5 @@
-"""The compiled inner loops (nodeibl/_kernels.c) behind CrossToCube, split into tasks for a few threads.
+"""The compiled inner loops (nodeibl/_kernels.c) behind CrossToCube, MedianCut and the pyramid, split
+into tasks for a few threads.
 
 Why: on a real probe CrossToCube is one pass over every source pixel (`area`) or a gather per texel
 (`bilinear`), and numpy spends most of that on temporaries and index arrays; the C loops do the same
@@ -9,6 +10,7 @@ when the extension was not built (no C compiler at install) or NODEIBL_NO_KERNEL
 
 from __future__ import annotations
 
+import math
 import os
 import threading
 from collections.abc import Callable
@@ -155,19 +157,96 @@ def energy_map(image: np.ndarray, row_solid_angles: np.ndarray) -> tuple[np.ndar
     return out, bad == 0
 
 
-def region_lights(image: np.ndarray, energy: np.ndarray, regions: list[tuple[int, int, int, int]],
+def energy_pass(image: np.ndarray, row_solid_angles: np.ndarray, k: int = 0, row_weights: np.ndarray | None = None,
+                block: int = 0, geometry: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+                ) -> tuple[np.ndarray, bool, np.ndarray | None, np.ndarray | None]:
+    """MedianCut's one threaded read of a float32 C-contiguous (H, W, 3 <= C <= 16) probe: `energy_map`'s
+    (energy, finite); with k > 0 `reduce_latlong`'s k-level (H/k, W/k, C) (the overlay's display copy,
+    `row_weights` as there; k divides H and W); with block > 0 the lights table (H//block, W//block, 4 + C)
+    float64 of each block x block's `region_lights` sums, from `geometry` = (cols (W, 3), sin_t (H,),
+    cos_t (H,)) as `region_lights` takes them. Each band's rows are read once for all of them."""
+    h, w, c = image.shape
+    out = np.empty((h, w), np.float32)
+    dw = np.ascontiguousarray(row_solid_angles, np.float32)
+    none = np.zeros(1, np.float32)
+    level = np.empty((h // k, w // k, c), np.float32) if k else None
+    rw = np.ascontiguousarray(row_weights, np.float32) if k else none
+    table = np.empty((h // block, w // block, 4 + c), np.float64) if block else None
+    if block:
+        cols, sin_t, cos_t = geometry
+        colgeo = np.ascontiguousarray(np.asarray(cols, np.float64)[:, :2].T)
+        rowgeo = np.ascontiguousarray(np.stack([sin_t, cos_t, row_solid_angles]), np.float64)
+    else:
+        colgeo = rowgeo = np.zeros(1)
+    chunk = math.lcm(max(k, 1), max(block, 1))
+    band = max(1, _ENERGY_ROWS_PER_TASK // chunk) * chunk
+    blocks = [(r, min(r + band, h)) for r in range(0, h, band)]
+
+    def work(rows: tuple[int, int]) -> int:
+        return _kernels.energy_pass(image, h, w, c, dw, out, k, rw, none if level is None else level, block,
+                                    colgeo, rowgeo, np.zeros(1) if table is None else table, rows[0], rows[1])
+
+    bad = sum(map(work, blocks) if len(blocks) == 1 else _pool().map(work, blocks))
+    return out, bad == 0, level, table
+
+
+def table_lights(image: np.ndarray, table: np.ndarray, block: int, regions: list[tuple[int, int, int, int]],
+                 cols: np.ndarray, dw: np.ndarray, sin_t: np.ndarray, cos_t: np.ndarray) -> np.ndarray:
+    """`region_lights(image, None, ...)` from `energy_pass`'s table: a region's whole blocks are summed
+    from the table and only the strips along its edges (the pixels of partial blocks) are read, so the
+    probe is not read a second time. The same sums to float32 rounding (the table's block sums are
+    float32 over a block's rows, as `region_lights`' row sums are float32 over a region's row)."""
+    h, w, c = image.shape
+    nby, nbx = table.shape[:2]
+    out = np.empty((len(regions), 4 + c), np.float64)
+    cols32 = np.ascontiguousarray(cols, np.float32)
+    geo = [np.ascontiguousarray(a, np.float64) for a in (dw, sin_t, cos_t)]
+    dw32 = np.ascontiguousarray(dw, np.float32)
+
+    def strip(x0: int, y0: int, x1: int, y1: int, acc: np.ndarray, part: np.ndarray) -> None:
+        if x0 < x1 and y0 < y1:
+            _kernels.region_sums_image(image, h, w, c, x0, y0, x1, y1, cols32, dw32, *geo, part)
+            acc += part
+
+    def work(i: int) -> None:
+        x0, y0, x1, y1 = regions[i]
+        bx0, by0 = -(-x0 // block), -(-y0 // block)
+        bx1, by1 = min(x1 // block, nbx), min(y1 // block, nby)
+        acc, part = out[i], np.empty(4 + c)
+        if bx0 >= bx1 or by0 >= by1:  # no whole block: read it all
+            acc[:] = 0.0
+            strip(x0, y0, x1, y1, acc, part)
+            return
+        acc[:] = table[by0:by1, bx0:bx1].sum(axis=(0, 1))
+        ix0, iy0, ix1, iy1 = bx0 * block, by0 * block, bx1 * block, by1 * block
+        strip(x0, y0, x1, iy0, acc, part)  # top, bottom, then left and right of the whole blocks
+        strip(x0, iy1, x1, y1, acc, part)
+        strip(x0, iy0, ix0, iy1, acc, part)
+        strip(ix1, iy0, x1, iy1, acc, part)
+
+    list(_pool().map(work, range(len(regions))))
+    return out
+
+
+def region_lights(image: np.ndarray, energy: np.ndarray | None, regions: list[tuple[int, int, int, int]],
                   cols: np.ndarray, dw: np.ndarray, sin_t: np.ndarray, cos_t: np.ndarray) -> np.ndarray:
     """(K, 4 + C) float64 per region (x0, y0, x1, y1): the unnormalised direction sum E (sin t sin p,
     cos t, sin t (-cos p)), the energy sum E and the colour sum L dw, one pass over each region's
-    pixels, the regions on the pool's threads. image (H, W, C) and energy (H, W) float32 C-contiguous."""
+    pixels, the regions on the pool's threads. image (H, W, C) and energy (H, W) float32 C-contiguous;
+    energy None: each row's energies are made from its pixels as `energy_map` makes them (the same
+    sums, bit for bit, reading the image only)."""
     h, w, c = image.shape
     out = np.empty((len(regions), 4 + c), np.float64)
     cols32 = np.ascontiguousarray(cols, np.float32)
     geo = [np.ascontiguousarray(a, np.float64) for a in (dw, sin_t, cos_t)]
+    dw32 = np.ascontiguousarray(dw, np.float32)  # energy_map's row factors
 
     def work(i: int) -> None:
         x0, y0, x1, y1 = regions[i]
-        _kernels.region_sums(image, energy, h, w, c, x0, y0, x1, y1, cols32, *geo, out[i])
+        if energy is None:
+            _kernels.region_sums_image(image, h, w, c, x0, y0, x1, y1, cols32, dw32, *geo, out[i])
+        else:
+            _kernels.region_sums(image, energy, h, w, c, x0, y0, x1, y1, cols32, *geo, out[i])
 
     list(_pool().map(work, range(len(regions))))
     return out
