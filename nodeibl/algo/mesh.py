@@ -64,12 +64,30 @@ def smooth_normals(positions: np.ndarray, indices: np.ndarray) -> np.ndarray:
 
 def weld_normals(keys: np.ndarray, normals: np.ndarray) -> np.ndarray:
     """Average unit normals over vertices that share a key (same position): smooth shading across seams."""
-    _, inv = np.unique(keys, axis=0, return_inverse=True)
-    inv = inv.reshape(-1)
+    inv = unique_rows(keys)[1]
     acc = np.zeros((int(inv.max()) + 1 if len(inv) else 0, 3))
     for c in range(3):
         acc[:, c] = np.bincount(inv, weights=normals[:, c], minlength=len(acc))
     return normalize_rows(acc)[inv]
+
+
+def unique_rows(keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For integer key rows (N, K): the index of each distinct row's first occurrence, in the rows'
+    lexicographic order, and each row's index among them, i.e. `np.unique(keys, axis=0,
+    return_index=True, return_inverse=True)[1:]` exactly (tested), by a stable lexsort of the columns
+    instead of numpy's sort of the rows as one structured dtype (~10x slower)."""
+    k = np.asarray(keys)
+    if len(k) == 0:
+        return np.zeros(0, np.intp), np.zeros(0, np.intp)
+    k = k.reshape(len(k), -1)
+    perm = np.lexsort(k.T[::-1])  # first column most significant; ties keep the row order
+    ordered = k[perm]
+    new = np.empty(len(k), dtype=bool)
+    new[0] = True
+    new[1:] = (ordered[1:] != ordered[:-1]).any(axis=1)
+    inv = np.empty(len(k), dtype=np.intp)
+    inv[perm] = np.cumsum(new) - 1
+    return perm[new], inv
 
 
 def position_keys(positions: np.ndarray, tolerance: float) -> np.ndarray:

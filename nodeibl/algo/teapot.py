@@ -20,7 +20,7 @@ from importlib import resources
 import numpy as np
 
 from ..datatypes import Mesh
-from .mesh import drop_degenerate, new_mesh, normalize_rows, position_keys, weld_normals
+from .mesh import drop_degenerate, new_mesh, normalize_rows, position_keys, unique_rows, weld_normals
 
 _DATA = "teapot_newell.txt"  # the control points and patches (package data next to this module)
 
@@ -74,10 +74,26 @@ def evaluate(cp: np.ndarray, t: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, 
     """
     bt, dbt = _bernstein(t)
     bs, dbs = _bernstein(s)
-    p = np.einsum("ai,bj,pijk->pabk", bt, bs, cp)
-    dt = np.einsum("ai,bj,pijk->pabk", dbt, bs, cp)
-    ds = np.einsum("ai,bj,pijk->pabk", bt, dbs, cp)
+    p = patch_sum(bt, bs, cp)
+    dt = patch_sum(dbt, bs, cp)
+    ds = patch_sum(bt, dbs, cp)
     return p, np.cross(ds, dt)
+
+
+def patch_sum(wa: np.ndarray, wb: np.ndarray, cp: np.ndarray) -> np.ndarray:
+    """sum over i, j of wa[a, i] wb[b, j] cp[p, i, j, k]: (P, A, B, 3). The terms are added in the
+    order np.einsum("ai,bj,pijk->pabk") adds them (i, then j, from zero; each product (wa wb) cp),
+    so the result is bit-identical to it (tested), in 16 whole-array steps instead of einsum's
+    unoptimised three-operand loop (the teapot's build was 0.06 s, over half of it in einsum)."""
+    n_p, n_a, n_b, n_k = cp.shape[0], wa.shape[0], wb.shape[0], cp.shape[3]
+    out = np.zeros((n_p * n_k, n_a * n_b))  # (p k, a b): long contiguous rows for every step
+    term = np.empty_like(out)
+    for i in range(wa.shape[1]):
+        for j in range(wb.shape[1]):
+            w = (wa[:, i, None] * wb[None, :, j]).reshape(1, -1)
+            np.multiply(w, cp[:, i, j, :].reshape(-1, 1), out=term)
+            out += term
+    return np.ascontiguousarray(out.reshape(n_p, n_k, n_a, n_b).transpose(0, 2, 3, 1))
 
 
 #: patch numbers (0-based) of each part of the teapot
@@ -121,8 +137,7 @@ def teapot(subdivisions: int = 16, parts: tuple[str, ...] | None = None, progres
     step(0.5)
     # ... and share a vertex wherever the uv agrees too (uv seams keep their own vertices).
     vkey = np.hstack([pkey, np.round(uv * 1e6).astype(np.int64)])
-    _, first, inv = np.unique(vkey, axis=0, return_index=True, return_inverse=True)
-    inv = inv.reshape(-1)
+    first, inv = unique_rows(vkey)
     step(0.8)
 
     # two CCW triangles per grid cell of every patch
