@@ -89,7 +89,9 @@ def _parser(command: str | None = None) -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None, registry: Registry | None = None) -> int:
     """Run one `nodeibl` command; returns its exit code. `registry`: the node catalogue graphs are
-    loaded with and `nodes` lists (default: the built-ins; tests pass their own)."""
+    loaded with and `nodes` lists (default: the built-ins; tests pass their own). Only a `run` read
+    from the process's own command line (`argv` None) sets the process-wide malloc policy of
+    `pages.configure_malloc_reuse`; a program calling `main([...])` keeps its own."""
     for stream in (sys.stdout, sys.stderr):  # non-UTF-8 file names must not crash a message
         try:
             stream.reconfigure(errors="backslashreplace")  # type: ignore[union-attr]
@@ -103,9 +105,11 @@ def main(argv: list[str] | None = None, registry: Registry | None = None) -> int
     if not args.command:
         parser.print_help(sys.stderr)
         return EXIT_USAGE
-    from .pages import configure_numpy_hugepages
+    from .pages import configure_malloc_reuse, configure_numpy_hugepages
 
     configure_numpy_hugepages()  # no synchronous THP compaction at each big array's first touch
+    if args.command == "run" and argv is None:  # this process's own one-shot command line, not a
+        configure_malloc_reuse()  # caller's: freed big blocks are reused, not unmapped (nodeibl/pages.py)
     args.registry = registry
     if args.command == "batch":
         from .batch import cmd_batch as handler

@@ -121,3 +121,22 @@ def test_a_file_cut_short_is_one_clear_error_from_the_decoder_threads(tmp_path, 
     with pytest.raises(InputError, match="cut.exr"):
         read_image(tmp_path / "cut.exr", LIMIT)
     assert images.EXR_DECODERS >= 2
+
+
+def test_bands_prefaulted_before_decoding_give_the_same_pixels(tmp_path, monkeypatch):
+    # bands of 128 rows x 700 px span whole pages: each is mapped in one call (pages.prefault)
+    # just before its decode writes it, which changes no pixel
+    px = pixels(3, h=300, w=700)
+    write_exr(tmp_path / "big.exr", px, ["R", "G", "B"])
+    calls = []
+
+    def recording(a):
+        calls.append((a.shape, real(a)))
+        return calls[-1][1]
+
+    real = images.prefault
+    monkeypatch.setattr(images, "prefault", recording)
+    got = read_image(tmp_path / "big.exr", LIMIT)[0]
+    assert np.array_equal(got, px)
+    assert sorted(s for s, _ in calls) == sorted([(128, 700, 3), (128, 700, 3), (44, 700, 3)])
+    assert all(ok for _, ok in calls) or not real(np.empty(1 << 20, np.uint8))  # kernel < 5.14: none

@@ -16,6 +16,7 @@ import numpy as np
 
 from ..color import as_rgb, srgb_decode, srgb_encode
 from ..errors import InputError
+from ..pages import prefault
 from .atomic import atomic_path
 from .hdr import check_size, read_hdr
 from .paths import check_input_file
@@ -151,6 +152,7 @@ def _read_exr_bands(path: Path, inp: Any, spec: Any, pick: list[int], progress=N
                 if stop.is_set():
                     return
                 r1 = min(r + EXR_BAND_ROWS, spec.height)
+                prefault(out[r:r1])  # the band's pages in one call, not one fault per page
                 band = handle.read_scanlines(0, 0, y0 + r, y0 + r1, 0, lo, hi, oiio.FLOAT)
                 if band is None or not hasattr(band, "shape"):
                     raise InputError(f"{path}: truncated or corrupt pixel data "

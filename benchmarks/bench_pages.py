@@ -1,0 +1,116 @@
+"""The issue-10 chain's process costs: wall, user, kernel time, peak RSS and page faults, interleaved.
+
+Per round, each a fresh process, in turn: a bare OpenImageIO decode of the probe (the goal's
+baseline: its own read time, the faster of numpy's huge-page advice on and off, as bench_scale
+times it), the chain as `nodeibl run` runs it, the same without the malloc reuse policy
+(NODEIBL_MALLOC_REUSE=0, nodeibl/pages.py), and with `--baseline PYTHON` the chain under another
+checkout's interpreter (`PYTHON -m nodeibl`, e.g. /work/main/.venv/bin/python: before/after in one run).
+Every chain variant's row gives medians and minima over the rounds and its ratios to the first
+chain variant and to the decode; `--idle` waits (up to 20 s) for both cores to be idle before each
+process. The chain graph is bench_scale's (`chain_graph`).
+
+Usage: python benchmarks/bench_pages.py --probe /tmp/big/probe_8192.exr [--rounds 4]
+       [--baseline /work/main/.venv/bin/python] [--idle]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_scale import _DECODE, chain_graph  # noqa: E402
+
+
+def _idle_fraction(dt: float = 0.5) -> float:
+    def read() -> tuple[int, int]:
+        with open("/proc/stat") as fh:
+            v = [int(x) for x in fh.readline().split()[1:]]
+        return v[3] + v[4], sum(v)
+
+    i0, t0 = read()
+    time.sleep(dt)
+    i1, t1 = read()
+    return (i1 - i0) / max(1, t1 - t0)
+
+
+def _wait_idle(limit: float = 20.0) -> None:
+    end = time.time() + limit
+    while time.time() < end and _idle_fraction() < 0.9:
+        pass
+
+
+def _run(cmd: list[str], env: dict[str, str], cwd: Path) -> dict[str, float]:
+    """Wall, user, sys seconds, peak RSS (GiB), minor faults of one child process (wait4: its own
+    usage alone), and the last line it printed."""
+    t = time.perf_counter()
+    p = subprocess.Popen(cmd, env=env, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    out = p.stdout.read() if p.stdout else ""
+    err = p.stderr.read() if p.stderr else ""
+    _, status, ru = os.wait4(p.pid, 0)
+    p.returncode = status
+    wall = time.perf_counter() - t
+    if status:
+        raise SystemExit(f"failed: {' '.join(cmd)}\n{err[-2000:]}")
+    return {"wall": wall, "user": ru.ru_utime, "sys": ru.ru_stime, "rss": ru.ru_maxrss / 2**20,
+            "faults": ru.ru_minflt, "out": (out.strip().splitlines() or [""])[-1]}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--probe", required=True, help="a half EXR lat-long (bench_scale --keep makes them)")
+    ap.add_argument("--rounds", type=int, default=4)
+    ap.add_argument("--baseline", help="another checkout's python, run as `PYTHON -m nodeibl`")
+    ap.add_argument("--idle", action="store_true", help="wait for idle cores before each process")
+    args = ap.parse_args()
+    probe = Path(args.probe)
+    folder = Path(tempfile.mkdtemp(prefix="bench_pages_"))
+    gpath = folder / "chain.json"
+    gpath.write_text(json.dumps(chain_graph(), indent=1))
+    base_env = dict(os.environ)
+    run_args = ["run", str(gpath), "--set", f"load.path={probe}", "-o", str(folder / "out.png")]
+    variants: dict[str, tuple[list[str], dict[str, str]]] = {}
+    if args.baseline:
+        variants["baseline"] = ([args.baseline, "-m", "nodeibl", *run_args], base_env)
+    variants["chain"] = ([sys.executable, "-m", "nodeibl", *run_args], base_env)
+    variants["chain, no reuse"] = ([sys.executable, "-m", "nodeibl", *run_args],
+                                   {**base_env, "NODEIBL_MALLOC_REUSE": "0"})
+    rows: dict[str, list[dict[str, float]]] = {k: [] for k in variants}
+    decode: list[float] = []
+    for r in range(args.rounds):
+        for env in ({}, {"NUMPY_MADVISE_HUGEPAGE": "0"}):
+            if args.idle:
+                _wait_idle()
+            decode.append(float(_run([sys.executable, "-c", _DECODE, str(probe)], {**base_env, **env}, folder)["out"]))
+        for name, (cmd, env) in variants.items():
+            if args.idle:
+                _wait_idle()
+            m = _run(cmd, env, folder)  # not from a checkout: `-m nodeibl` would import that one
+            rows[name].append(m)
+            print(f"  round {r + 1} {name:16s} wall {m['wall']:.2f} user {m['user']:.2f} sys {m['sys']:.2f} "
+                  f"rss {m['rss']:.3f} GiB faults {m['faults']:.0f} (load {os.getloadavg()[0]:.2f})", flush=True)
+    dec = min(decode)
+    first = next(iter(rows))
+    ref = statistics.median(m["wall"] for m in rows[first])
+    print(f"\n{probe.name}: bare decode {dec:.2f} s (min of {len(decode)}), {args.rounds} rounds, "
+          f"load at the end {os.getloadavg()[0]:.2f}")
+    print("| variant | wall s median (min) | vs " + first + " | / decode (min) | user s | sys s | user+sys s "
+          "| peak RSS GiB | minor faults |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for name, ms in rows.items():
+        med = {k: statistics.median(m[k] for m in ms) for k in ("wall", "user", "sys", "rss", "faults")}
+        low = min(m["wall"] for m in ms)
+        print(f"| {name} | {med['wall']:.2f} ({low:.2f}) | {med['wall'] / ref:.2f}x | {low / dec:.2f}x "
+              f"| {med['user']:.2f} | {med['sys']:.2f} | {med['user'] + med['sys']:.2f} | {med['rss']:.3f} "
+              f"| {med['faults']:.0f} |")
+
+
+if __name__ == "__main__":
+    main()
