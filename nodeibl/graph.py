@@ -15,17 +15,15 @@ import re
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
-from . import dag as dagwalk
+import networkx as nx
+
 from .datatypes import compatible
 from .errors import GraphError, Problem, UsageError
 from .io.jsonio import parse_json_text
 from .io.paths import _show, input_file_problem
 from .registry import BUILTINS, NodeType, Registry, coerce_param, coerce_params
-
-if TYPE_CHECKING:
-    import networkx as nx
 
 FORMAT = "nodeibl-graph"
 VERSION = 1
@@ -118,16 +116,9 @@ class Graph:
     def edges_into(self, node_id: str, port: str | None = None) -> list[Edge]:
         return [e for e in self.edges if e.dst == node_id and (port is None or e.dst_port == port)]
 
-    def dag(self) -> dagwalk.Dag:
-        """The dependency graph of all nodes (an edge per connected pair) for the walks a run needs:
-        scheduling and cycle checks (`nodeibl/dag.py`, no networkx import)."""
-        return dagwalk.Dag(self.nodes, ((e.src, e.dst) for e in self.edges))
-
     def digraph(self, ids: Iterable[str] | None = None) -> nx.DiGraph:
-        """The dependency graph (node ids; an edge per connected pair) of all nodes or of `ids` only,
-        as a networkx DiGraph: the editor's auto-layout and a cycle's path in `problems`."""
-        import networkx as nx  # ~0.16 s: only where its algorithms are used
-
+        """The dependency graph (node ids; an edge per connected pair) of all nodes or of `ids` only:
+        the one place it is built (scheduling, cycle checks, the editor's auto-layout)."""
         g = nx.DiGraph()
         if ids is None:
             g.add_nodes_from(self.nodes)
@@ -284,7 +275,7 @@ class Graph:
         why = self._edge_problem(src, src_port, dst, dst_port)
         if why is not None:
             return why
-        if src == dst or dagwalk.has_path(self.dag(), dst, src):
+        if src == dst or nx.has_path(self.digraph(), dst, src):
             return f"connecting {src}.{src_port} -> {dst}.{dst_port} would make a cycle"
         if any(e.src == src and e.src_port == src_port and e.dst == dst and e.dst_port == dst_port
                for e in self.edges):
@@ -332,11 +323,10 @@ class Graph:
                     if not port.optional and port.name not in connected:
                         out.append(Problem(f"node '{node.id}' ({node.type}) input '{port.name}'",
                                            "is not connected"))
-        cycle = None
-        if dagwalk.has_cycle(self.dag()):  # networkx names the cycle
-            import networkx as nx
-
+        try:
             cycle = nx.find_cycle(self.digraph())
+        except nx.NetworkXNoCycle:
+            cycle = None
         if cycle:
             path = " -> ".join([c[0] for c in cycle] + [cycle[0][0]])
             out.append(Problem("edges", f"the graph has a cycle: {path}"))

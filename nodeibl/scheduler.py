@@ -18,7 +18,8 @@ import traceback
 from dataclasses import dataclass, field
 from typing import Any
 
-from . import dag as dagwalk
+import networkx as nx
+
 from .cache import DiskCache, MemoryCache, Outputs, code_fingerprint, file_digest, file_identity
 from .context import DEFAULT_MEMORY_LIMIT, CancelToken, ComputeContext, ProgressCallback
 from .datatypes import ANY, type_of, value_nbytes
@@ -207,16 +208,16 @@ class Engine:
             targets = [targets]
         for t in targets:
             graph.node(t)
-        dg = graph.dag()
+        dg = graph.digraph()
         incoming: dict[str, list[Edge]] = {nid: [] for nid in graph.nodes}
         for e in graph.edges:
             incoming[e.dst].append(e)
         needed: set[str] = set(targets)
         for t in targets:
-            needed |= dagwalk.ancestors(dg, t)
+            needed |= nx.ancestors(dg, t)
         try:
-            order = [n for n in dagwalk.topological_order(dg) if n in needed]
-        except dagwalk.CycleError:
+            order = [n for n in nx.topological_sort(dg) if n in needed]
+        except nx.NetworkXUnfeasible:
             raise GraphError(graph.problems() or [Problem("edges", "the graph has a cycle")]) from None
         classes = {nid: self._class(graph, graph.nodes[nid]) for nid in order}
         keys: dict[str, str] = {}
