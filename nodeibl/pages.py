@@ -17,8 +17,9 @@ one-shot `nodeibl run` therefore takes its blocks from one heap that it never tr
 (`configure_malloc_reuse`): a freed block is handed out again with its pages still mapped. The 8K
 chain faults ~170 000 pages instead of ~330 000 (sys 0.85 -> 0.55 s). The heap only grows to the
 run's high-water mark, so the peak RSS is the same, but nothing freed goes back to the kernel before
-the process ends, which is why the editor (a long-lived process whose memory is watched while it
-idles) and library users keep glibc's defaults. NODEIBL_MALLOC_REUSE=0 turns it off.
+the process ends. So the editor, a long-lived process, keeps the opposite policy (`ui/heap.py`: a
+1 MiB mmap threshold, so every big buffer it frees leaves the RSS at once), and programs that call
+`cli.main([...])` or the library keep theirs. NODEIBL_MALLOC_REUSE=0 turns it off.
 
 Prefaulting (`prefault`): MADV_POPULATE_WRITE (Linux 5.14) maps a whole range in one system call,
 about half the kernel time of taking the same page faults one by one (384 MiB: ~85 against
