@@ -9,8 +9,11 @@ Every chain variant's row gives medians and minima over the rounds and its ratio
 chain variant and to the decode; `--idle` waits (up to 20 s) for both cores to be idle before each
 process. The chain graph is bench_scale's (`chain_graph`).
 
+`--prefault` first times, in this process, the first touch of a fresh 384 MiB anonymous mapping
+(the 8K probe's float32 size) page by page against one `pages.prefault` call (MADV_POPULATE_WRITE).
+
 Usage: python benchmarks/bench_pages.py --probe /tmp/big/probe_8192.exr [--rounds 4]
-       [--baseline /work/main/.venv/bin/python] [--idle]
+       [--baseline /work/main/.venv/bin/python] [--idle] [--prefault]
 """
 
 from __future__ import annotations
@@ -63,13 +66,43 @@ def _run(cmd: list[str], env: dict[str, str], cwd: Path) -> dict[str, float]:
             "faults": ru.ru_minflt, "out": (out.strip().splitlines() or [""])[-1]}
 
 
+def bench_prefault(rounds: int, size: int = 384 << 20) -> None:
+    """Fresh anonymous mappings of `size` bytes: written one byte per page (a fault each) against
+    mapped by one prefault call, interleaved; best of `rounds`."""
+    import mmap
+
+    import numpy as np
+
+    from nodeibl.pages import prefault
+
+    best = {"touch": float("inf"), "prefault": float("inf")}
+    for _ in range(rounds):
+        for kind in best:
+            m = mmap.mmap(-1, size, flags=mmap.MAP_PRIVATE | mmap.MAP_ANONYMOUS)
+            a = np.frombuffer(m, np.uint8)
+            t = time.perf_counter()
+            if kind == "touch":
+                a[::4096] = 1
+            elif not prefault(a):
+                print("  prefault: not supported here (Linux < 5.14 or not glibc)")
+                return
+            best[kind] = min(best[kind], time.perf_counter() - t)
+            del a
+            m.close()
+    print(f"| {size >> 20} MiB first touch | page by page {best['touch'] * 1e3:.0f} ms | one prefault call "
+          f"{best['prefault'] * 1e3:.0f} ms | {best['touch'] / best['prefault']:.2f}x |")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--probe", required=True, help="a half EXR lat-long (bench_scale --keep makes them)")
     ap.add_argument("--rounds", type=int, default=4)
     ap.add_argument("--baseline", help="another checkout's python, run as `PYTHON -m nodeibl`")
     ap.add_argument("--idle", action="store_true", help="wait for idle cores before each process")
+    ap.add_argument("--prefault", action="store_true", help="also time pages.prefault against faults")
     args = ap.parse_args()
+    if args.prefault:
+        bench_prefault(max(3, args.rounds))
     probe = Path(args.probe)
     folder = Path(tempfile.mkdtemp(prefix="bench_pages_"))
     gpath = folder / "chain.json"
