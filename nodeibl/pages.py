@@ -15,15 +15,17 @@ anything over 64 MiB: every big array of a run is faulted in 4 KiB page by page,
 kernel, and unmapped again, even when an array of the same size was freed a moment before. A
 one-shot `nodeibl run` therefore takes its blocks from one heap that it never trims
 (`configure_malloc_reuse`): a freed block is handed out again with its pages still mapped. The 8K
-chain faults ~170 000 pages instead of ~330 000 (sys 0.85 -> 0.55 s). The heap only grows to the
-run's high-water mark, so the peak RSS is the same, but nothing freed goes back to the kernel before
+chain faults 170 000-190 000 pages instead of ~330 000 (kernel time ~1.0 -> ~0.5 s, README). The
+heap only grows to the run's high-water mark, so the peak RSS stays about the same (8K 0.73-0.81
+against 0.70-0.81 GiB, 16K 2.24 against 2.30 GiB), but nothing freed goes back to the kernel before
 the process ends. So the editor, a long-lived process, keeps the opposite policy (`ui/heap.py`: a
 1 MiB mmap threshold, so every big buffer it frees leaves the RSS at once), and programs that call
 `cli.main([...])` or the library keep theirs. NODEIBL_MALLOC_REUSE=0 turns it off.
 
 Prefaulting (`prefault`): MADV_POPULATE_WRITE (Linux 5.14) maps a whole range in one system call,
-about half the kernel time of taking the same page faults one by one (384 MiB: ~85 against
-~150 ms here); HDRLoad asks it for each band of its result just before decoding into it.
+1.3-1.9x faster than taking the same page faults one by one (384 MiB: 85-136 against 132-180 ms
+here, `bench_pages.py --prefault`); HDRLoad asks it for each band of its result just before
+decoding into it (a result nothing freed can serve: it is the run's first big block).
 """
 
 from __future__ import annotations
