@@ -17,7 +17,7 @@ one-shot `nodeibl run` therefore takes its blocks from one heap that it never tr
 (`configure_malloc_reuse`): a freed block is handed out again with its pages still mapped. The 8K
 chain faults 170 000-190 000 pages instead of ~330 000 (kernel time ~1.0 -> ~0.5 s, README). The
 heap only grows to the run's high-water mark, so the peak RSS stays about the same (8K 0.73-0.81
-against 0.70-0.81 GiB, 16K 2.24 against 2.30 GiB), but nothing freed goes back to the kernel before
+against 0.70-0.81 GiB, 16K 2.24-2.34 against 2.30-2.36 GiB), but nothing freed goes back to the kernel before
 the process ends. So the editor, a long-lived process, keeps the opposite policy (`ui/heap.py`: a
 1 MiB mmap threshold, so every big buffer it frees leaves the RSS at once), and programs that call
 `cli.main([...])` or the library keep theirs. NODEIBL_MALLOC_REUSE=0 turns it off.
