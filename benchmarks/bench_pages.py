@@ -3,8 +3,10 @@
 Per round, each a fresh process, in turn: a bare OpenImageIO decode of the probe (the goal's
 baseline: its own read time, the faster of numpy's huge-page advice on and off, as bench_scale
 times it), the chain as `nodeibl run` runs it, the same without the malloc reuse policy
-(NODEIBL_MALLOC_REUSE=0, nodeibl/pages.py), and with `--baseline PYTHON` the chain under another
-checkout's interpreter (`PYTHON -m nodeibl`, e.g. /work/main/.venv/bin/python: before/after in one run).
+(NODEIBL_MALLOC_REUSE=0, nodeibl/pages.py), and with `--baseline-commit REV` the chain as it ran at
+that commit (a `git archive` of its package, with this checkout's compiled kernels when its
+_kernels.c is the same, run by this interpreter: before/after in one run), or with `--baseline
+PYTHON` under another checkout's interpreter (`PYTHON -m nodeibl`).
 Every chain variant's row gives medians and minima over the rounds and its ratios to the first
 chain variant and to the decode; `--idle` waits (up to 20 s) for both cores to be idle before each
 process. The chain graph is bench_scale's (`chain_graph`).
@@ -13,7 +15,7 @@ process. The chain graph is bench_scale's (`chain_graph`).
 (the 8K probe's float32 size) page by page against one `pages.prefault` call (MADV_POPULATE_WRITE).
 
 Usage: python benchmarks/bench_pages.py --probe /tmp/big/probe_8192.exr [--rounds 4]
-       [--baseline /work/main/.venv/bin/python] [--idle] [--prefault]
+       [--baseline-commit REV | --baseline PYTHON] [--idle] [--prefault]
 """
 
 from __future__ import annotations
@@ -66,6 +68,35 @@ def _run(cmd: list[str], env: dict[str, str], cwd: Path) -> dict[str, float]:
             "faults": ru.ru_minflt, "out": (out.strip().splitlines() or [""])[-1]}
 
 
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def export_commit(rev: str, folder: Path) -> Path:
+    """The package as it was at `rev`, laid out as installed (nodeibl/, nodeibl/nodes, ui, shaders),
+    with this checkout's compiled kernels (refused if _kernels.c changed since) and bytecode."""
+    import io
+    import shutil
+    import tarfile
+
+    def git(*args: str) -> bytes:
+        return subprocess.run(["git", "-C", str(ROOT), *args], capture_output=True, check=True).stdout
+
+    if git("rev-parse", f"{rev}:nodeibl/_kernels.c") != git("rev-parse", "HEAD:nodeibl/_kernels.c"):
+        raise SystemExit(f"{rev}: nodeibl/_kernels.c differs from HEAD's; build that checkout instead (--baseline)")
+    src = folder / "src"
+    with tarfile.open(fileobj=io.BytesIO(git("archive", rev, "nodeibl", "nodes", "ui", "shaders"))) as tar:
+        tar.extractall(src, filter="data")
+    pkg = folder / "pkg" / "nodeibl"
+    shutil.move(src / "nodeibl", pkg)
+    for sub in ("nodes", "ui", "shaders"):
+        shutil.move(src / sub, pkg / sub)
+    for so in (ROOT / "nodeibl").glob("_kernels*.so"):
+        shutil.copy(so, pkg)
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    subprocess.run([sys.executable, "-m", "compileall", "-q", str(pkg)], check=True, env=env)
+    return pkg.parent
+
+
 def bench_prefault(rounds: int, size: int = 384 << 20) -> None:
     """Fresh anonymous mappings of `size` bytes: written one byte per page (a fault each) against
     mapped by one prefault call, interleaved; best of `rounds`."""
@@ -98,6 +129,7 @@ def main() -> None:
     ap.add_argument("--probe", required=True, help="a half EXR lat-long (bench_scale --keep makes them)")
     ap.add_argument("--rounds", type=int, default=4)
     ap.add_argument("--baseline", help="another checkout's python, run as `PYTHON -m nodeibl`")
+    ap.add_argument("--baseline-commit", metavar="REV", help="this repository's package at REV")
     ap.add_argument("--idle", action="store_true", help="wait for idle cores before each process")
     ap.add_argument("--prefault", action="store_true", help="also time pages.prefault against faults")
     args = ap.parse_args()
@@ -110,7 +142,11 @@ def main() -> None:
     base_env = dict(os.environ)
     run_args = ["run", str(gpath), "--set", f"load.path={probe}", "-o", str(folder / "out.png")]
     variants: dict[str, tuple[list[str], dict[str, str]]] = {}
-    if args.baseline:
+    if args.baseline_commit:
+        pkg = export_commit(args.baseline_commit, folder)
+        variants[f"baseline {args.baseline_commit}"] = ([sys.executable, "-m", "nodeibl", *run_args],
+                                                        {**base_env, "PYTHONPATH": str(pkg)})
+    elif args.baseline:
         variants["baseline"] = ([args.baseline, "-m", "nodeibl", *run_args], base_env)
     variants["chain"] = ([sys.executable, "-m", "nodeibl", *run_args], base_env)
     variants["chain, no reuse"] = ([sys.executable, "-m", "nodeibl", *run_args],
@@ -129,6 +165,9 @@ def main() -> None:
             rows[name].append(m)
             print(f"  round {r + 1} {name:16s} wall {m['wall']:.2f} user {m['user']:.2f} sys {m['sys']:.2f} "
                   f"rss {m['rss']:.3f} GiB faults {m['faults']:.0f} (load {os.getloadavg()[0]:.2f})", flush=True)
+    import shutil
+
+    shutil.rmtree(folder, ignore_errors=True)
     dec = min(decode)
     first = next(iter(rows))
     ref = statistics.median(m["wall"] for m in rows[first])
