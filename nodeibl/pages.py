@@ -9,18 +9,19 @@ saves: the issue-10 chain on an 8K probe spent 1.3-2.0 s of kernel time with it 
 written once, front to back, so the TLB gain of huge pages is small. NODEIBL_HUGEPAGES=1 keeps
 numpy's default.
 
-Reuse of freed blocks (`run` only). glibc serves every block over its mmap threshold (at most 32 MiB)
-with a fresh mmap and gives it back with munmap when freed, and a thread's arena does the same for
-anything over 64 MiB: every big array of a run is faulted in 4 KiB page by page, zeroed by the
-kernel, and unmapped again, even when an array of the same size was freed a moment before. A
-one-shot `nodeibl run` therefore takes its blocks from one heap that it never trims
-(`configure_malloc_reuse`): a freed block is handed out again with its pages still mapped. The 8K
-chain faults 170 000-190 000 pages instead of ~330 000 (kernel time ~1.0 -> ~0.5 s, README). The
-heap only grows to the run's high-water mark, so the peak RSS stays about the same (8K 0.73-0.81
-against 0.70-0.81 GiB, 16K 2.24-2.34 against 2.30-2.36 GiB), but nothing freed goes back to the kernel before
-the process ends. So the editor, a long-lived process, keeps the opposite policy (`ui/heap.py`: a
-1 MiB mmap threshold, so every big buffer it frees leaves the RSS at once), and programs that call
-`cli.main([...])` or the library keep theirs. NODEIBL_MALLOC_REUSE=0 turns it off.
+Reuse of freed blocks (`run` only). glibc serves every block over its mmap threshold (128 KiB,
+raised to at most 32 MiB as such blocks are freed) with a fresh mmap and gives it back with munmap
+when freed, and a thread's arena does the same for anything over 64 MiB: every big array of a run is
+faulted in 4 KiB page by page, zeroed by the kernel, and unmapped again, even when an array of the
+same size was freed a moment before. A one-shot `nodeibl run` therefore takes its blocks from one
+heap that it never trims (`configure_malloc_reuse`): a freed block is handed out again with its
+pages still mapped. The 8K chain faults 170 000-190 000 pages instead of ~330 000 (kernel time ~1.0
+-> ~0.5 s, README). The heap only grows to the run's high-water mark, so the peak RSS stays about
+the same (8K 0.73-0.81 against 0.70-0.81 GiB, 16K 2.24-2.34 against 2.30-2.36 GiB), but nothing
+freed goes back to the kernel before the process ends. So the editor, a long-lived process, keeps
+the opposite policy (`ui/heap.py`: a 1 MiB mmap threshold, so every big buffer it frees leaves the
+RSS at once), and programs that call `cli.main([...])` or the library keep theirs.
+NODEIBL_MALLOC_REUSE=0 turns it off.
 
 Prefaulting (`prefault`): MADV_POPULATE_WRITE (Linux 5.14) maps a whole range in one system call,
 1.3-1.9x faster than taking the same page faults one by one (384 MiB: 85-136 against 132-180 ms
