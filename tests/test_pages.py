@@ -87,7 +87,16 @@ def _python(code: str, tmp_path, **env: str) -> list[str]:
     return out.stdout.strip().splitlines()
 
 
+def _thp_always() -> bool:
+    try:
+        with open("/sys/kernel/mm/transparent_hugepage/enabled") as fh:
+            return "[always]" in fh.read()
+    except OSError:
+        return False
+
+
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's mallopt")
+@pytest.mark.skipif(_thp_always(), reason="THP 'always' maps fresh blocks in 2 MiB pages: no 4 KiB faults to count")
 def test_reuse_serves_a_freed_big_block_again_without_faults(tmp_path) -> None:
     # 64 MiB is 16 384 pages: with glibc's defaults the second array is a fresh mmap, faulted in
     # again page by page; with the reuse policy it is the first one's block, already mapped
