@@ -263,6 +263,11 @@ static PyObject *latlong_to_cube_bilinear(PyObject *self, PyObject *args)
     const int32_t W = (int32_t)w, H = (int32_t)h, C = (int32_t)c;
     const float xscale = (float)(w / (2.0 * 3.14159265358979323846)), xoff = (float)(w / 2.0 - 0.5);
     const float yscale = (float)(h / 3.14159265358979323846);
+    /* Where neighbouring texels share the source's cache lines (up to ~1.5 source pixels a texel;
+     * 2K -> 512 is 1), the taps walk short curved spans of many rows, which the hardware prefetchers
+     * miss, so the loops ask for the next row's (sides) or span's (caps) lines ahead: 2K -> 512 1.3-1.4x
+     * faster, the same texels; sparser taps (4K, 8K -> 512) gained nothing or lost ~5 %. */
+    const int ahead = w <= 6 * n;
     for (Py_ssize_t k = 0; k < n; k++)
         sc[k] = centre(k, n);
     /* faces whose t axis is y (the sides): x and z depend on the column only, so u does (float64, as
@@ -294,6 +299,20 @@ static PyObject *latlong_to_cube_bilinear(PyObject *self, PyObject *args)
     for (Py_ssize_t r = r0; r < r1 && nsides; r++) { /* the side faces, row by row */
         const float y = (float)tsign * centre(r, n); /* v = atan2(sqrt(1 + sc^2), t sign * tc) */
         const int32_t top_row = side_row_taps(sc, n, y, yscale, H, W * C, fy, rA, rB);
+        if (ahead && r + 1 < r1) {
+            /* the next face row reads one new source row per texel (above rA or below rB): asked for
+             * now, a whole face row ahead, one hint per ~cache line (see `ahead`) */
+            const int32_t last = (H - 1) * W * C;
+            for (int f = 0; f < 6; f++)
+                if (slot[f] >= 0) {
+                    const Py_ssize_t s0 = slot[f] * n;
+                    for (Py_ssize_t k = 0; k < n; k += 4) {
+                        const int32_t up = rA[k] - W * C, down = rB[k] + W * C;
+                        __builtin_prefetch(px + (up < 0 ? 0 : up) + cA[s0 + k]);
+                        __builtin_prefetch(px + (down > last ? last : down) + cA[s0 + k]);
+                    }
+                }
+        }
         const Py_ssize_t fast = (c == 3 || c == 4) && top_row < H - 1 ? n - 1 : 0;
         for (int f = 0; f < 6; f++)
             if (slot[f] >= 0) {
@@ -318,9 +337,21 @@ static PyObject *latlong_to_cube_bilinear(PyObject *self, PyObject *args)
                 latlong_coords(d[0], d[1], d[2], n, xscale, xoff, yscale, cx + (r - rb) * n, cy + (r - rb) * n);
             }
             for (Py_ssize_t k = 0; k < n; k += SPAN)
-                for (Py_ssize_t r = rb; r < re; r++)
+                for (Py_ssize_t r = rb; r < re; r++) {
+                    if (ahead) { /* the top-left taps of the next span's every second texel, and the row below */
+                        const float *xs = cx + (r - rb) * n, *ys = cy + (r - rb) * n;
+                        const Py_ssize_t e = k + 2 * SPAN < n ? k + 2 * SPAN : n;
+                        for (Py_ssize_t i = k + SPAN; i < e; i += 2) {
+                            int32_t col = (int32_t)xs[i], row = (int32_t)ys[i];
+                            col = col < 0 ? 0 : (col > W - 1 ? W - 1 : col);
+                            row = row < 0 ? 0 : (row > H - 2 ? H - 2 : row);
+                            __builtin_prefetch(px + ((Py_ssize_t)row * W + col) * C);
+                            __builtin_prefetch(px + ((Py_ssize_t)(row + 1) * W + col) * C);
+                        }
+                    }
                     gather_span(px, h, w, c, cx + (r - rb) * n, cy + (r - rb) * n, k, k + SPAN < n ? k + SPAN : n,
                                 n, dst + ((f * n + r) * n) * c, off, wt);
+                }
         }
     }
     feclearexcept(FE_ALL_EXCEPT); /* our loops' flags are not Python's (numpy reads them later) */
