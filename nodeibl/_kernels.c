@@ -807,9 +807,9 @@ done:
     return ret;
 }
 
-/* With energy NULL, each row's energies are made from its pixels into scratch (w floats) by energy_rows'
- * formula and dw32 (the same float32 values the map holds), so the pass reads the image only. */
-HOT static void region_rows(const float *restrict img, const float *energy, Py_ssize_t w, Py_ssize_t c,
+/* region_sums_image's sums: each row's energies are made from its pixels into scratch (w floats) by
+ * energy_rows' formula and dw32 (the same float32 values the map holds), so the pass reads the image only. */
+HOT static void region_rows(const float *restrict img, Py_ssize_t w, Py_ssize_t c,
                             Py_ssize_t x0, Py_ssize_t y0, Py_ssize_t x1, Py_ssize_t y1, const float *restrict cols,
                             const double *restrict dw, const double *restrict sin_t, const double *restrict cos_t,
                             double *restrict out, const float *restrict dw32, float *scratch)
@@ -817,16 +817,11 @@ HOT static void region_rows(const float *restrict img, const float *energy, Py_s
     double v0 = 0.0, v1 = 0.0, v2 = 0.0, tot = 0.0, col[16] = {0.0};
     float rowc[16];
     for (Py_ssize_t y = y0; y < y1; y++) {
-        const float *e, *p = img + y * w * c;
-        if (energy) {
-            e = energy + y * w;
-        } else {
-            const float wi = dw32[y];
-            for (Py_ssize_t x = x0; x < x1; x++) {
-                const float l = (p[x * c] * 0.2125f + p[x * c + 1] * 0.7154f) + p[x * c + 2] * 0.0721f;
-                scratch[x] = (l > 0.0f ? l : 0.0f) * wi;
-            }
-            e = scratch;
+        const float *p = img + y * w * c, *e = scratch;
+        const float wi = dw32[y];
+        for (Py_ssize_t x = x0; x < x1; x++) {
+            const float l = (p[x * c] * 0.2125f + p[x * c + 1] * 0.7154f) + p[x * c + 2] * 0.0721f;
+            scratch[x] = (l > 0.0f ? l : 0.0f) * wi;
         }
         float a0 = 0.0f, a1 = 0.0f, b0 = 0.0f, b1 = 0.0f, t0 = 0.0f, t1 = 0.0f;
         Py_ssize_t x = x0;
@@ -884,54 +879,13 @@ HOT static void region_rows(const float *restrict img, const float *energy, Py_s
         out[4 + ch] = col[ch];
 }
 
-/* region_sums(img, energy, h, w, c, x0, y0, x1, y1, cols, dw, sin_t, cos_t, out)
+/* region_sums_image(img, h, w, c, x0, y0, x1, y1, cols, dw32, dw, sin_t, cos_t, out)
  *
  * MedianCut's light of one region (x0, y0, x1, y1) in one pass over its pixels: out (4 + c, float64)
  * = the unnormalised direction (sum E sin(theta) sin(phi), sum E cos(theta), sum E sin(theta)
- * (-cos(phi))), the energy sum E, and the colour sum L dw per channel. img (h, w, c) and energy (h, w)
- * float32, cols (w, 3) float32 = (sin phi, -cos phi, 1), dw, sin_t, cos_t (h) float64. Row sums in
- * float32 (as the numpy path's BLAS products), across rows in float64. */
-static PyObject *region_sums(PyObject *self, PyObject *args)
-{
-    Py_buffer img, energy, cols, dw, st, ct, out;
-    Py_ssize_t h, w, c, x0, y0, x1, y1;
-    if (!PyArg_ParseTuple(args, "y*y*nnnnnnny*y*y*y*w*", &img, &energy, &h, &w, &c, &x0, &y0, &x1, &y1, &cols, &dw,
-                          &st, &ct, &out))
-        return NULL;
-    PyObject *ret = NULL;
-    if (h < 1 || w < 1 || c < 1 || c > 16 || x0 < 0 || y0 < 0 || x1 > w || y1 > h || x0 >= x1 || y0 >= y1) {
-        PyErr_SetString(PyExc_ValueError, "region_sums: bad sizes or region");
-        goto done;
-    }
-    if (check_len(&img, h * w * c * 4, "img") || check_len(&energy, h * w * 4, "energy") ||
-        check_len(&cols, w * 3 * 4, "cols") || check_len(&dw, h * 8, "dw") || check_len(&st, h * 8, "sin_t") ||
-        check_len(&ct, h * 8, "cos_t") || check_len(&out, (4 + c) * 8, "out"))
-        goto done;
-    const float *ip = img.buf, *ep = energy.buf, *cp = cols.buf;
-    const double *dp = dw.buf, *sp = st.buf, *tp = ct.buf;
-    double *op = out.buf;
-    Py_BEGIN_ALLOW_THREADS
-    region_rows(ip, ep, w, c, x0, y0, x1, y1, cp, dp, sp, tp, op, NULL, NULL);
-    feclearexcept(FE_ALL_EXCEPT); /* our loops' flags are not Python's (numpy reads them later) */
-    Py_END_ALLOW_THREADS
-    ret = Py_None;
-    Py_INCREF(ret);
-done:
-    PyBuffer_Release(&img);
-    PyBuffer_Release(&energy);
-    PyBuffer_Release(&cols);
-    PyBuffer_Release(&dw);
-    PyBuffer_Release(&st);
-    PyBuffer_Release(&ct);
-    PyBuffer_Release(&out);
-    return ret;
-}
-
-/* region_sums_image(img, h, w, c, x0, y0, x1, y1, cols, dw32, dw, sin_t, cos_t, out)
- *
- * region_sums without the energy map: each row's energies are made from its pixels (energy_rows' formula,
- * dw32 (h) float32 the rows' solid angles as energy_map takes them), so the sums are the same bit for bit
- * and the pass reads the image only, not the image and the map. */
+ * (-cos(phi))), the energy sum E, and the colour sum L dw per channel. Each row's energies E are made
+ * from its pixels with energy_rows' formula (dw32 (h) float32: the rows' solid angles as energy_map
+ * takes them), so the sums are those over the energy map bit for bit, reading the image only. */
 static PyObject *region_sums_image(PyObject *self, PyObject *args)
 {
     Py_buffer img, cols, dw32, dw, st, ct, out;
@@ -958,7 +912,7 @@ static PyObject *region_sums_image(PyObject *self, PyObject *args)
     const double *dp = dw.buf, *sp = st.buf, *tp = ct.buf;
     double *op = out.buf;
     Py_BEGIN_ALLOW_THREADS
-    region_rows(ip, NULL, w, c, x0, y0, x1, y1, cp, dp, sp, tp, op, fp, scratch);
+    region_rows(ip, w, c, x0, y0, x1, y1, cp, dp, sp, tp, op, fp, scratch);
     feclearexcept(FE_ALL_EXCEPT); /* our loops' flags are not Python's (numpy reads them later) */
     Py_END_ALLOW_THREADS
     ret = Py_None;
@@ -1117,9 +1071,8 @@ static PyMethodDef methods[] = {
     {"region_profile", region_profile, METH_VARARGS, "Per column or per row float64 sums of a region of a map."},
     {"reduce_latlong", reduce_latlong, METH_VARARGS, "Rows of a solid-angle-weighted k x k block reduction."},
     {"energy_map", energy_map, METH_VARARGS, "Rows of MedianCut's energy map: max(luminance, 0) x solid angle."},
-    {"region_sums", region_sums, METH_VARARGS, "One MedianCut region's direction, energy and colour sums."},
     {"region_sums_image", region_sums_image, METH_VARARGS,
-     "region_sums with the energies made from the pixels: the same sums, one read of the image."},
+     "One MedianCut region's direction, energy and colour sums, its energies made from the pixels."},
     {"energy_pass", energy_pass, METH_VARARGS,
      "Rows of MedianCut's energy map, of a block-reduced level and of its lights table, one read of the probe."},
     {NULL, NULL, 0, NULL},

@@ -184,7 +184,7 @@ def test_region_lights_kernel_is_the_numpy_sums(monkeypatch) -> None:
     energy, _ = kernels.energy_map(img, dw)
     regions = mc.cut_regions(energy, 40) + [(0, 0, 100, 40)]
     got = mc.median_cut(img, 40)
-    sums = kernels.region_lights(img, energy, regions, cols, dw, sin_t, cos_t)
+    sums = kernels.region_lights(img, regions, cols, dw, sin_t, cos_t)
     dirs, colors, energies = mc._region_lights(img, energy, regions, dw, sin_t, cos_t, cols)
     np.testing.assert_allclose(sums[:, 3], energies, rtol=1e-5)
     np.testing.assert_allclose(sums[:, 4:], colors, rtol=1e-5)

@@ -1,6 +1,6 @@
 """MedianCut's fewer passes over a big probe give the same numbers: the energy pass that also makes the
 overlay's block level (`kernels.energy_level`), the lights' pass that makes the energies from the pixels
-(`region_lights(energy=None)`), and the profiles a cut's halves inherit from it (`_Tables.keep`)."""
+(`region_lights`), and the profiles a cut's halves inherit from it (`_Tables.keep`)."""
 
 from __future__ import annotations
 
@@ -78,7 +78,7 @@ def test_table_lights_are_the_region_sums(w: int, h: int, c: int) -> None:
     energy, _, _, table = kernels.energy_pass(img, dw, 0, None, 16, (cols, sin_t, cos_t))
     regions = mc.cut_regions(energy, 64) + [(0, 0, w, h), (3, 5, 40, 33), (0, 0, 15, 15), (0, 0, 100, 40),
                                             (w - 20, h - 37, w, h)]
-    want = kernels.region_lights(img, energy, regions, cols, dw, sin_t, cos_t)
+    want = kernels.region_lights(img, regions, cols, dw, sin_t, cos_t)
     got = kernels.table_lights(img, table, 16, regions, cols, dw, sin_t, cos_t)
     scale = want[:, 3:4]  # direction sums against the region's energy (they cancel in a uniform map)
     np.testing.assert_allclose(got[:, 3:], want[:, 3:], rtol=1e-6)
@@ -93,8 +93,12 @@ def test_region_lights_from_the_pixels_are_the_sums_from_the_map(c: int) -> None
     dw, sin_t, cos_t, cols = mc._row_geometry(160, 96)
     energy, _ = kernels.energy_map(img, dw)
     regions = mc.cut_regions(energy, 13) + [(0, 0, 50, 30), (159, 95, 160, 96)]
-    got = kernels.region_lights(img, None, regions, cols, dw, sin_t, cos_t)
-    np.testing.assert_array_equal(got, kernels.region_lights(img, energy, regions, cols, dw, sin_t, cos_t))
+    got = kernels.region_lights(img, regions, cols, dw, sin_t, cos_t)
+    dirs, colors, energies = mc._region_lights(img, energy, regions, dw, sin_t, cos_t, cols)  # numpy, the map's
+    np.testing.assert_allclose(got[:, 3], energies, rtol=1e-5)
+    np.testing.assert_allclose(got[:, 4:], colors, rtol=1e-5)
+    unit = got[:-2, :3] / np.linalg.norm(got[:-2, :3], axis=1, keepdims=True)
+    assert np.degrees(np.arccos(np.clip(np.sum(unit * dirs[:-2], axis=1), -1, 1))).max() < 1e-3
     assert got[-2, 3] == 0.0 and got[:-2, 3].min() > 0
     with pytest.raises(ValueError, match="region"):
         kernels._kernels.region_sums_image(img, 96, 160, c, 5, 5, 5, 9, cols.astype(np.float32),

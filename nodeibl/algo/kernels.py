@@ -192,7 +192,7 @@ def energy_pass(image: np.ndarray, row_solid_angles: np.ndarray, k: int = 0, row
 
 def table_lights(image: np.ndarray, table: np.ndarray, block: int, regions: list[tuple[int, int, int, int]],
                  cols: np.ndarray, dw: np.ndarray, sin_t: np.ndarray, cos_t: np.ndarray) -> np.ndarray:
-    """`region_lights(image, None, ...)` from `energy_pass`'s table: a region's whole blocks are summed
+    """`region_lights(image, ...)` from `energy_pass`'s table: a region's whole blocks are summed
     from the table and only the strips along its edges (the pixels of partial blocks) are read, so the
     probe is not read a second time. The same sums to float32 rounding (the table's block sums are
     float32 over a block's rows, as `region_lights`' row sums are float32 over a region's row)."""
@@ -228,13 +228,13 @@ def table_lights(image: np.ndarray, table: np.ndarray, block: int, regions: list
     return out
 
 
-def region_lights(image: np.ndarray, energy: np.ndarray | None, regions: list[tuple[int, int, int, int]],
-                  cols: np.ndarray, dw: np.ndarray, sin_t: np.ndarray, cos_t: np.ndarray) -> np.ndarray:
+def region_lights(image: np.ndarray, regions: list[tuple[int, int, int, int]], cols: np.ndarray, dw: np.ndarray,
+                  sin_t: np.ndarray, cos_t: np.ndarray) -> np.ndarray:
     """(K, 4 + C) float64 per region (x0, y0, x1, y1): the unnormalised direction sum E (sin t sin p,
     cos t, sin t (-cos p)), the energy sum E and the colour sum L dw, one pass over each region's
-    pixels, the regions on the pool's threads. image (H, W, C) and energy (H, W) float32 C-contiguous;
-    energy None: each row's energies are made from its pixels as `energy_map` makes them (the same
-    sums, bit for bit, reading the image only)."""
+    pixels, the regions on the pool's threads. image (H, W, C) float32 C-contiguous; each row's
+    energies are made from its pixels as `energy_map` makes them (the same sums as over its map, bit
+    for bit, reading the image only)."""
     h, w, c = image.shape
     out = np.empty((len(regions), 4 + c), np.float64)
     cols32 = np.ascontiguousarray(cols, np.float32)
@@ -243,10 +243,7 @@ def region_lights(image: np.ndarray, energy: np.ndarray | None, regions: list[tu
 
     def work(i: int) -> None:
         x0, y0, x1, y1 = regions[i]
-        if energy is None:
-            _kernels.region_sums_image(image, h, w, c, x0, y0, x1, y1, cols32, dw32, *geo, out[i])
-        else:
-            _kernels.region_sums(image, energy, h, w, c, x0, y0, x1, y1, cols32, *geo, out[i])
+        _kernels.region_sums_image(image, h, w, c, x0, y0, x1, y1, cols32, dw32, *geo, out[i])
 
     list(_pool().map(work, range(len(regions))))
     return out

@@ -304,7 +304,7 @@ def median_cut(image: np.ndarray, count: int = 64, method: str = "median", progr
         if table is not None:  # whole blocks from the table, the strips along the regions' edges from the probe
             sums = kernels.table_lights(img, table, _LIGHTS_BLOCK, regions, cols, dw, sin_t, cos_t)
         else:
-            sums = kernels.region_lights(img, None, regions, cols, dw, sin_t, cos_t)
+            sums = kernels.region_lights(img, regions, cols, dw, sin_t, cos_t)
         dirs, energies, colors = sums[:, :3].copy(), sums[:, 3].copy(), sums[:, 4:].copy()
         for i in np.flatnonzero(energies <= 0.0):  # an all-black region: its solid-angle centroid
             x0, y0, x1, y1 = regions[i]
