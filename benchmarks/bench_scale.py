@@ -318,7 +318,7 @@ def main() -> None:
     try:
         paths = make_probes(sizes, folder)
         res = {} if args.skip_chain else bench_chain(paths, args.rounds, folder, args.serial)
-        cube = bench_cube(paths, args.rounds)
+        cube = bench_cube(paths, max(5, args.rounds))  # milliseconds each: more rounds, both sides
         var = bench_variance(args.rounds)
     finally:
         if not args.keep:
