@@ -29,6 +29,29 @@ def ensure_bytecode() -> None:
                    env=env, check=True, stdout=subprocess.DEVNULL)
 
 
+def idle_fraction(dt: float = 1.0) -> float:
+    """Share of all CPUs' time idle over dt seconds (/proc/stat), to start a timed run on idle cores."""
+    def read() -> tuple[int, int]:
+        with open("/proc/stat") as fh:
+            v = [int(x) for x in fh.readline().split()[1:]]
+        return v[3] + v[4], sum(v)
+
+    i0, t0 = read()
+    time.sleep(dt)
+    i1, t1 = read()
+    return (i1 - i0) / max(1, t1 - t0)
+
+
+def wait_quiet(max_wait: float, dt: float = 1.0) -> bool:
+    """Wait until the machine is >= 90 % idle over dt seconds (other sessions' work), at most max_wait
+    seconds; returns whether it was."""
+    end = time.monotonic() + max_wait
+    while time.monotonic() < end:
+        if idle_fraction(dt) >= 0.9:
+            return True
+    return False
+
+
 def run_times(fn: Callable[[], object], repeat: int) -> list[float]:
     """Wall times in seconds of `repeat` calls of `fn`, after one warm-up call (geometry tables, BLAS
     threads, shader compiles are paid there)."""

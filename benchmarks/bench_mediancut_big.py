@@ -21,8 +21,10 @@ import json
 import os
 import subprocess
 import sys
-import time
 from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import wait_quiet  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -62,28 +64,6 @@ def run(tree: Path, probe: str, reps: int, out: str) -> dict:
     res = subprocess.run([sys.executable, "-c", WORKER, probe, str(reps), out], env=env, cwd=str(tree),
                          capture_output=True, text=True, check=True)
     return json.loads(res.stdout.strip().splitlines()[-1])
-
-
-def _idle_fraction(dt: float = 1.0) -> float:
-    """Share of the CPUs' time idle over dt seconds (/proc/stat)."""
-    def read() -> tuple[int, int]:
-        with open("/proc/stat") as f:
-            v = [int(x) for x in f.readline().split()[1:]]
-        return v[3] + v[4], sum(v)
-
-    i0, t0 = read()
-    time.sleep(dt)
-    i1, t1 = read()
-    return (i1 - i0) / max(1, t1 - t0)
-
-
-def wait_quiet(max_wait: float) -> bool:
-    """Wait until the machine is >= 90 % idle for a second (other sessions' work), at most max_wait s."""
-    end = time.monotonic() + max_wait
-    while time.monotonic() < end:
-        if _idle_fraction() >= 0.9:
-            return True
-    return False
 
 
 def run_chain(tree: Path, graph: str, exr: str) -> dict:

@@ -31,25 +31,8 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import wait_quiet  # noqa: E402
 from bench_scale import _DECODE, chain_graph  # noqa: E402
-
-
-def _idle_fraction(dt: float = 0.5) -> float:
-    def read() -> tuple[int, int]:
-        with open("/proc/stat") as fh:
-            v = [int(x) for x in fh.readline().split()[1:]]
-        return v[3] + v[4], sum(v)
-
-    i0, t0 = read()
-    time.sleep(dt)
-    i1, t1 = read()
-    return (i1 - i0) / max(1, t1 - t0)
-
-
-def _wait_idle(limit: float = 20.0) -> None:
-    end = time.time() + limit
-    while time.time() < end and _idle_fraction() < 0.9:
-        pass
 
 
 def _run(cmd: list[str], env: dict[str, str], cwd: Path) -> dict[str, float]:
@@ -156,11 +139,11 @@ def main() -> None:
     for r in range(args.rounds):
         for env in ({}, {"NUMPY_MADVISE_HUGEPAGE": "0"}):
             if args.idle:
-                _wait_idle()
+                wait_quiet(20.0, 0.5)
             decode.append(float(_run([sys.executable, "-c", _DECODE, str(probe)], {**base_env, **env}, folder)["out"]))
         for name, (cmd, env) in variants.items():
             if args.idle:
-                _wait_idle()
+                wait_quiet(20.0, 0.5)
             m = _run(cmd, env, folder)  # not from a checkout: `-m nodeibl` would import that one
             rows[name].append(m)
             print(f"  round {r + 1} {name:16s} wall {m['wall']:.2f} user {m['user']:.2f} sys {m['sys']:.2f} "
